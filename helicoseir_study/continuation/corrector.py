@@ -1,0 +1,268 @@
+"""Bordered linear algebra and the Newton corrector shared by every algorithm.
+
+Every corrector of the engine solves the square system
+
+    F(u, param) = 0,    row_u . u + row_p * param = c
+
+(a linear constraint: the pseudo-arclength hyperplane, or param = const for natural
+continuation) by Newton on the bordered matrix [[J, F_p], [row_u, row_p]]. The sign of its
+determinant is the branch-point test function. Dense and scipy-sparse Jacobians are both
+handled; nothing here knows the problem's meaning.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from helicoseir_study.continuation.options import NewtonOptions
+from helicoseir_study.continuation.protocol import (
+    ContinuationProblem,
+    FloatArray,
+    JacobianLike,
+    NewtonDidNotConverge,
+)
+
+logger = logging.getLogger(__name__)
+
+
+def riesz_row(problem: ContinuationProblem, a: FloatArray) -> FloatArray:
+    """Return the row r with r . b = inner(a, b) for every b (inner is bilinear)."""
+    n = a.size
+    row = np.empty(n)
+    unit = np.zeros(n)
+    for i in range(n):
+        unit[i] = 1.0
+        row[i] = problem.inner(a, unit)
+        unit[i] = 0.0
+    return row
+
+
+def bordered_matrix(
+    jac: JacobianLike, dparam: FloatArray, row_u: FloatArray, row_p: float
+) -> JacobianLike:
+    """Assemble [[J, F_p], [row_u, row_p]] (sparse CSC if J is sparse, else dense)."""
+    if sp.issparse(jac):
+        return sp.bmat(
+            [
+                [sp.csc_matrix(jac), sp.csc_matrix(dparam.reshape(-1, 1))],
+                [sp.csc_matrix(row_u.reshape(1, -1)), sp.csc_matrix([[row_p]])],
+            ],
+            format="csc",
+        )
+    top = np.hstack([np.asarray(jac, dtype=float), dparam.reshape(-1, 1)])
+    return np.vstack([top, np.append(row_u, row_p)])
+
+
+def solve(matrix: JacobianLike, rhs: FloatArray) -> FloatArray:
+    """Solve matrix x = rhs; raise NewtonDidNotConverge on a singular or non-finite result."""
+    try:
+        if sp.issparse(matrix):
+            x = spla.splu(sp.csc_matrix(matrix)).solve(rhs)
+        else:
+            x = np.linalg.solve(matrix, rhs)
+    except (np.linalg.LinAlgError, RuntimeError) as exc:
+        raise NewtonDidNotConverge(f"singular linear system: {exc}") from exc
+    if not np.all(np.isfinite(x)):
+        raise NewtonDidNotConverge("linear solve produced non-finite values")
+    return x
+
+
+def _permutation_sign(perm: np.ndarray) -> int:
+    seen = np.zeros(perm.size, dtype=bool)
+    sign = 1
+    for start in range(perm.size):
+        if seen[start]:
+            continue
+        length = 0
+        j = start
+        while not seen[j]:
+            seen[j] = True
+            j = perm[j]
+            length += 1
+        if length % 2 == 0:
+            sign = -sign
+    return sign
+
+
+def signed_log_det(matrix: JacobianLike) -> tuple[float, float]:
+    """Return (sign, log|det|) of a dense or sparse square matrix (sign 0 if singular)."""
+    if sp.issparse(matrix):
+        try:
+            lu = spla.splu(sp.csc_matrix(matrix))
+        except RuntimeError:
+            return 0.0, -np.inf
+        diag = lu.U.diagonal()
+        sign = _permutation_sign(lu.perm_r) * _permutation_sign(lu.perm_c)
+        sign *= int(np.prod(np.sign(diag)))
+        with np.errstate(divide="ignore"):
+            return float(sign), float(np.sum(np.log(np.abs(diag))))
+    sign, logdet = np.linalg.slogdet(np.asarray(matrix, dtype=float))
+    return float(sign), float(logdet)
+
+
+def null_vector(matrix: JacobianLike) -> FloatArray:
+    """Return a unit vector spanning the (near) kernel of a square matrix.
+
+    Dense: the right singular vector of the smallest singular value. Sparse: inverse
+    iteration with one LU factorization (shifted by a round-off-sized multiple of the
+    identity if the matrix is exactly singular).
+    """
+    if not sp.issparse(matrix):
+        _, _, vh = sla.svd(np.asarray(matrix, dtype=float))
+        return vh[-1].copy()
+    a = sp.csc_matrix(matrix)
+    try:
+        lu = spla.splu(a)
+    except RuntimeError:
+        scale = float(abs(a).max()) or 1.0
+        lu = spla.splu(sp.csc_matrix(a + 1e-13 * scale * sp.identity(a.shape[0])))
+    v = np.random.default_rng(0).standard_normal(a.shape[0])
+    for _ in range(6):
+        v = lu.solve(v)
+        v /= np.linalg.norm(v)
+    return v
+
+
+@dataclass(frozen=True)
+class Correction:
+    """A converged point with the Jacobian data at it (reused for tangents and tests)."""
+
+    u: FloatArray
+    param: float
+    iterations: int
+    jac: JacobianLike
+    dparam: FloatArray
+
+
+def correct(
+    problem: ContinuationProblem,
+    u: FloatArray,
+    param: float,
+    row_u: FloatArray,
+    row_p: float,
+    value: float,
+    options: NewtonOptions,
+) -> Correction:
+    """Newton on F(u, param) = 0, row_u . u + row_p param = value, from (u, param).
+
+    Raises
+    ------
+    NewtonDidNotConverge
+        After `options.max_iter` iterations, on divergence, a non-finite residual or a
+        singular bordered matrix.
+    """
+    u = np.array(u, dtype=float)
+    param = float(param)
+    first_norm = None
+    for iteration in range(options.max_iter + 1):
+        res = np.asarray(problem.residual(u, param), dtype=float)
+        norm = float(np.max(np.abs(res))) if res.size else 0.0
+        if not np.isfinite(norm):
+            raise NewtonDidNotConverge(
+                f"non-finite residual at param={param:.6g} (iteration {iteration})"
+            )
+        if first_norm is None:
+            first_norm = max(norm, options.tol)
+        constraint = float(row_u @ u + row_p * param - value)
+        scale = 1.0 + abs(value)
+        if norm <= options.tol and abs(constraint) <= 1e-12 * scale:
+            jac = problem.jacobian(u, param)
+            dparam = np.asarray(problem.dresidual_dparam(u, param), dtype=float)
+            return Correction(u, param, iteration, jac, dparam)
+        if iteration == options.max_iter or norm > options.divergence_factor * first_norm:
+            break
+        jac = problem.jacobian(u, param)
+        dparam = np.asarray(problem.dresidual_dparam(u, param), dtype=float)
+        step = solve(
+            bordered_matrix(jac, dparam, row_u, row_p), -np.append(res, constraint)
+        )
+        u = u + step[:-1]
+        param = param + float(step[-1])
+    raise NewtonDidNotConverge(
+        f"Newton did not converge at param={param:.6g}: residual {norm:.3e} > "
+        f"tol {options.tol:.1e} after {iteration} iterations"
+    )
+
+
+@dataclass(frozen=True)
+class PointState:
+    """A corrected point, its unit tangent (last entry: param) and its test-function data.
+
+    `row_u` is the Riesz row of the tangent's u part (inner(t_u, .)); `det_sign`, `det_log`
+    describe the bordered matrix [[J, F_p], [row_u, weight t_p]] built with this tangent.
+    """
+
+    u: FloatArray
+    param: float
+    tangent: FloatArray
+    iterations: int
+    jac: JacobianLike
+    dparam: FloatArray
+    row_u: FloatArray
+    det_sign: float
+    det_log: float
+
+
+def metric_dot(
+    problem: ContinuationProblem, a: FloatArray, b: FloatArray, weight: float
+) -> float:
+    """Return inner(a_u, b_u) + weight a_p b_p for extended vectors (u, param)."""
+    return float(problem.inner(a[:-1], b[:-1]) + weight * a[-1] * b[-1])
+
+
+def make_state(
+    problem: ContinuationProblem,
+    corr: Correction,
+    reference: FloatArray | None,
+    weight: float,
+    sign: float = 1.0,
+    bordered_test: bool = True,
+) -> PointState:
+    """Compute the unit tangent at a corrected point and the branch-point test data.
+
+    The tangent solves [[J, F_p], [r]] t = [0, 1] with r the metric row of `reference`
+    (orientation kept: the new tangent has positive metric product with the reference), or
+    r = (0, 1) when `reference` is None (tangent with increasing param, times `sign`).
+    With `bordered_test` the determinant is of the matrix bordered by the new tangent's own
+    row (pseudo-arclength test function); otherwise of [[J, F_p], [0, 1]], i.e. det J.
+    """
+    n = corr.u.size
+    if reference is None:
+        row_u, row_p = np.zeros(n), 1.0
+    else:
+        row_u, row_p = riesz_row(problem, reference[:-1]), weight * reference[-1]
+    rhs = np.zeros(n + 1)
+    rhs[-1] = 1.0
+    try:
+        tangent = solve(bordered_matrix(corr.jac, corr.dparam, row_u, row_p), rhs)
+    except NewtonDidNotConverge as exc:
+        # Exactly at a branch point (a trial point of the locator can land on it) the
+        # tangent is not unique; keep the reference direction (natural continuation: the
+        # parameter axis). The test determinant is then 0, which the locator takes as the
+        # root. Only a pseudo-arclength start without a tangent has no fallback.
+        if reference is not None:
+            tangent = np.asarray(reference, dtype=float)
+        elif not bordered_test:
+            tangent = rhs.copy()
+        else:
+            raise NewtonDidNotConverge(
+                f"no tangent at param={corr.param:.6g}: the bordered Jacobian is singular "
+                "(start point at a fold or branch point? pass a tangent)"
+            ) from exc
+    tangent = sign * tangent / np.sqrt(metric_dot(problem, tangent, tangent, weight))
+    own_row = riesz_row(problem, tangent[:-1])
+    if bordered_test:
+        test_matrix = bordered_matrix(corr.jac, corr.dparam, own_row, weight * tangent[-1])
+    else:
+        test_matrix = bordered_matrix(corr.jac, corr.dparam, np.zeros(n), 1.0)
+    det_sign, det_log = signed_log_det(test_matrix)
+    return PointState(
+        corr.u, corr.param, tangent, corr.iterations, corr.jac, corr.dparam, own_row,
+        det_sign, det_log,
+    )
