@@ -1,0 +1,29 @@
+"""The scene table: one explicit dict from scene name to its specification.
+
+Each scene is a function of keyword-only SI parameters returning a SceneModel; no
+self-registration (STYLE.md).  Use :func:`get_scene` to look one up with a clear error.
+"""
+
+from __future__ import annotations
+
+from ancf_core.scenes import cantilever as _cantilever
+from ancf_core.scenes.spec import Output, Parameter, SceneModel, SceneSpec
+
+SCENES: dict[str, SceneSpec] = {
+    "cantilever": SceneSpec(
+        "cantilever",
+        "clamped planar 2D ANCF beam under tip force, distributed load and gravity",
+        _cantilever.PARAMETERS,
+        _cantilever.cantilever,
+    ),
+}
+
+
+def get_scene(name: str) -> SceneSpec:
+    """Return the scene called ``name``; ValueError lists the known scenes otherwise."""
+    if name not in SCENES:
+        raise ValueError(f"unknown scene {name!r} (known: {', '.join(sorted(SCENES))})")
+    return SCENES[name]
+
+
+__all__ = ["SCENES", "Output", "Parameter", "SceneModel", "SceneSpec", "get_scene"]

@@ -1,0 +1,201 @@
+"""The ``ancf`` command line: thin wrappers over public functions returning Datasets.
+
+Core subcommands (``scenes``, ``static``, ``modes``) live here; the others are provided by
+their packages' ``cli`` modules, imported lazily only when invoked (the one sanctioned
+upward reference, STYLE.md section 1).  Errors are one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import logging
+import sys
+from collections.abc import Sequence
+
+import numpy as np
+
+#: Subcommands provided by other modules: name -> (module, function adding the parser).
+EXTERNAL_COMMANDS: dict[str, tuple[str, str, str]] = {
+    "simulate": ("ancf_core.simulate_cli", "add_simulate_parser", "time-integrate a scene"),
+    "identify": ("ancf_core.identify_cli", "add_identify_parser",
+                 "modal parameters and Rayleigh damping from a free-decay record"),
+    "helicoseir": ("helicoseir_study.cli", "add_helicoseir_parser",
+                   "continuation of the rotating chain's quasi-equilibria"),
+    "fmu": ("fmu.cli", "add_fmu_parser", "build and check FMI 2.0 co-simulation FMUs"),
+    "report": ("ancf_core.report_cli", "add_report_parser",
+               "regenerate the figures and tables under reports/"),
+    "sweep": ("ancf_core.sweep_cli", "add_sweep_parser",
+              "parameter sweeps and ensembles on Dask"),
+}
+
+
+class CliError(Exception):
+    """A user error reported as one line."""
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"not JSON serializable: {type(o)}")
+
+
+def emit_json(obj: dict) -> None:
+    """Print ``obj`` as one JSON object on stdout."""
+    sys.stdout.write(json.dumps(obj, default=_json_default) + "\n")
+
+
+def _cmd_scenes(args: argparse.Namespace) -> int:
+    from ancf_core.scenes import SCENES
+
+    if args.json:
+        emit_json({
+            name: {
+                "description": s.description,
+                "analyses": list(s.analyses),
+                "parameters": {
+                    p.name: {"default": p.default, "unit": p.unit,
+                             "description": p.description,
+                             **({"choices": list(p.choices)} if p.choices else {})}
+                    for p in s.parameters
+                },
+            }
+            for name, s in SCENES.items()
+        })
+        return 0
+    for name, s in SCENES.items():
+        print(f"{name}: {s.description}  [{', '.join(s.analyses)}]")
+        for p in s.parameters:
+            extra = f" one of {{{', '.join(p.choices)}}}" if p.choices else ""
+            unit = f" [{p.unit}]" if p.unit else ""
+            print(f"    {p.name:<22}{unit:<12} default {p.default!r:<12} {p.description}{extra}")
+    return 0
+
+
+def _scene_outputs(ds) -> dict:
+    return {str(k): float(v) for k, v in ds.data_vars.items() if v.ndim == 0}
+
+
+def _cmd_static(args: argparse.Namespace) -> int:
+    from ancf_core.analysis import static_analysis
+    from ancf_core.results import write_netcdf
+    from ancf_core.scenes.spec import parse_assignments
+
+    ds = static_analysis(args.scene, parse_assignments(args.set))
+    if args.output:
+        write_netcdf(ds, args.output)
+    stats = {k: ds.attrs[k] for k in ("load_steps", "newton_iterations", "wall_time",
+                                      "residual_norm")}
+    if args.json:
+        emit_json({**_scene_outputs(ds), **stats})
+    else:
+        for k, v in _scene_outputs(ds).items():
+            print(f"{k} = {v:.10g} {ds[k].attrs['units']}")
+        print(f"({stats['load_steps']} load steps, {stats['newton_iterations']} Newton "
+              f"iterations, {stats['wall_time']:.3g} s)")
+    return 0
+
+
+def _cmd_modes(args: argparse.Namespace) -> int:
+    from ancf_core.analysis import modal_analysis
+    from ancf_core.results import write_netcdf
+    from ancf_core.scenes.spec import parse_assignments
+
+    ds = modal_analysis(args.scene, parse_assignments(args.set), count=args.count,
+                        about=args.about)
+    if args.output:
+        write_netcdf(ds, args.output)
+    freq = [float(f) for f in ds.frequency.values]
+    if args.json:
+        emit_json({"frequency": freq, "n_dof": int(ds.attrs["n_dof"])})
+    else:
+        for k, f in enumerate(freq, 1):
+            print(f"mode {k}: {f:.10g} Hz")
+    return 0
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return v
+
+
+def add_scene_arguments(p: argparse.ArgumentParser) -> None:
+    """Add the SCENE positional and repeated ``--set NAME=VALUE`` options."""
+    p.add_argument("scene", help="scene name (see `ancf scenes`)")
+    p.add_argument("--set", action="append", metavar="NAME=VALUE",
+                   help="scene parameter in SI units (repeatable)")
+
+
+def build_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
+    """Return the argument parser; external subcommands load only when named in argv."""
+    parser = argparse.ArgumentParser(
+        prog="ancf", description="ANCF flexible multibody dynamics (ancfkit)")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    p = sub.add_parser("scenes", help="list scenes and their parameters (units, defaults)")
+    p.add_argument("--json", action="store_true", help="print the table as JSON")
+    p.set_defaults(func=_cmd_scenes)
+
+    p = sub.add_parser("static", help="static equilibrium of a scene")
+    add_scene_arguments(p)
+    p.add_argument("-o", "--output", metavar="OUT.nc", help="write the Dataset (netCDF)")
+    p.add_argument("--json", action="store_true", help="print outputs and statistics as JSON")
+    p.set_defaults(func=_cmd_static)
+
+    p = sub.add_parser("modes", help="natural frequencies [Hz] and mode shapes of a scene")
+    add_scene_arguments(p)
+    p.add_argument("--count", type=_positive_int, default=6, metavar="K",
+                   help="number of modes (default 6)")
+    p.add_argument("--about", choices=("reference", "static"), default="reference",
+                   help="linearize about the reference or the static equilibrium")
+    p.add_argument("-o", "--output", metavar="OUT.nc", help="write the Dataset (netCDF)")
+    p.add_argument("--json", action="store_true", help='print {"frequency": [...]} as JSON')
+    p.set_defaults(func=_cmd_modes)
+
+    wanted = argv[0] if argv else None
+    for name, (module, func, help_text) in EXTERNAL_COMMANDS.items():
+        if name == wanted:
+            try:
+                mod = importlib.import_module(module)
+            except ModuleNotFoundError as exc:
+                if exc.name != module:
+                    raise
+                raise CliError(f"command {name!r} is not available in this version") from None
+            getattr(mod, func)(sub)
+        else:
+            sub.add_parser(name, help=help_text, add_help=False)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``ancf`` command; return the exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        parser = build_parser(argv)
+        args = parser.parse_args(argv)
+        logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                            format="%(levelname)s %(name)s: %(message)s")
+        return int(args.func(args) or 0)
+    except (CliError, ValueError, TypeError, FileNotFoundError) as exc:
+        sys.stderr.write(f"ancf: error: {exc}\n")
+        return 2
+    except RuntimeError as exc:  # failed solves: StaticSolveFailed, NewtonDidNotConverge
+        sys.stderr.write(f"ancf: error: {exc}\n")
+        return 3
+    except KeyboardInterrupt:
+        sys.stderr.write("ancf: interrupted\n")
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

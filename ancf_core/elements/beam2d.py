@@ -1,0 +1,133 @@
+"""The planar Euler-Bernoulli ANCF beam element with 8 coordinates (paper, eq. 1-2).
+
+Nodal coordinates e = (r0, r0', rl, rl') in the plane; cubic Hermite interpolation; constant
+mass matrix and generalized gravity; strain energy
+
+    U = 1/2 int_0^l EA eps^2 dp + 1/2 int_0^l EI kappa^2 dp.
+
+Strain measures (options):
+
+* axial ``"norm"`` (default): eps = |r'| - 1; ``"green"``: eps = (|r'|^2 - 1) / 2.
+* curvature ``"gerstmayr"`` (default): K = e3 . (r' x r'') / |r'|^2 (Gerstmayr and Irschik
+  2008, as Exudyn's ANCFCable2D, so that results compare one to one); ``"exact"``: the
+  geometric curvature (r' x r'') / |r'|^3.
+
+This module owns the element's data and energy; forces and Jacobians are generated in the
+base class, assembly lives in :mod:`ancf_core.model`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from ancf_core.elements.base import AbstractElement, GaussRule
+from ancf_core.elements.hermite import scaled_hermite
+
+AxialStrain = Literal["norm", "green"]
+Curvature = Literal["gerstmayr", "exact"]
+
+
+@dataclass(frozen=True, eq=False)
+class Beam2D(AbstractElement):
+    """Planar ANCF Euler-Bernoulli beam (8 DOF), parameters (l, EA, EI).
+
+    Parameters
+    ----------
+    axial : {"norm", "green"}
+        Axial strain measure.
+    curvature : {"gerstmayr", "exact"}
+        Bending strain measure.
+    n_gauss_axial, n_gauss_bending : int
+        Gauss points per element.  The energy integrands are rational in x; with these
+        defaults, raising either order changes Q by round-off only for elements of a mesh
+        fine enough to be accurate (see tests/ancf_core/test_elements.py).
+
+    References
+    ----------
+    Yoo, Dmitrochenko, Park, Moon, eq. 1-2 (shape functions, mass matrix, gravity).
+    Gerstmayr, Irschik, J. Sound Vib. 318 (2008) 461-487 (curvature measure).
+    """
+
+    axial: AxialStrain = "norm"
+    curvature: Curvature = "gerstmayr"
+    n_gauss_axial: int = 5
+    n_gauss_bending: int = 5
+
+    name = "beam2d"
+    dim = 2
+    n_nodes = 2
+    node_dof_names = ("rx", "ry", "drx", "dry")
+    param_names = ("l", "EA", "EI")
+
+    def __post_init__(self) -> None:
+        if self.axial not in ("norm", "green"):
+            raise ValueError(f"Beam2D: axial must be 'norm' or 'green', got {self.axial!r}")
+        if self.curvature not in ("gerstmayr", "exact"):
+            raise ValueError(
+                f"Beam2D: curvature must be 'gerstmayr' or 'exact', got {self.curvature!r}"
+            )
+        GaussRule(self.n_gauss_axial)
+        GaussRule(self.n_gauss_bending)
+
+    def cache_tag(self) -> str:
+        return (
+            f"beam2d_{self.axial}_{self.curvature}"
+            f"_{self.n_gauss_axial}_{self.n_gauss_bending}"
+        )
+
+    # ---------------------------------------------------------------- symbolic
+    @staticmethod
+    def _derivative(e: ca.SX, x: float, l: ca.SX, order: int) -> ca.SX:
+        s = scaled_hermite(x, l, order)
+        return sum(s[k] * e[2 * k : 2 * k + 2] for k in range(4))
+
+    def strain_energy(self, e: ca.SX, params: ca.SX) -> ca.SX:
+        l, EA, EI = params[0], params[1], params[2]
+        U = 0
+        xs, ws = GaussRule(self.n_gauss_axial).points_weights
+        for x, w in zip(xs, ws, strict=True):
+            d1 = self._derivative(e, x, l, 1)
+            n2 = ca.dot(d1, d1)
+            eps = ca.sqrt(n2) - 1 if self.axial == "norm" else 0.5 * (n2 - 1)
+            U += 0.5 * EA * eps**2 * w * l
+        xs, ws = GaussRule(self.n_gauss_bending).points_weights
+        for x, w in zip(xs, ws, strict=True):
+            d1 = self._derivative(e, x, l, 1)
+            d2 = self._derivative(e, x, l, 2)
+            cross = d1[0] * d2[1] - d1[1] * d2[0]
+            n2 = ca.dot(d1, d1)
+            kappa = cross / n2 if self.curvature == "gerstmayr" else cross / n2**1.5
+            U += 0.5 * EI * kappa**2 * w * l
+        return U
+
+    # ----------------------------------------------------------------- numeric
+    def shape_matrix(self, x: float, l: float) -> NDArray[np.float64]:
+        s = scaled_hermite(x, l, 0)
+        return np.hstack([sk * np.eye(2) for sk in s])
+
+    def mass_matrix(
+        self, params: NDArray[np.float64], density: float
+    ) -> NDArray[np.float64]:
+        """Return mu int S^T S dp, the paper's mu l / 420 [...] (eq. 2) [kg, kg m, kg m^2]."""
+        l = float(params[0])
+        # S^T S is a degree-6 polynomial: 4 Gauss points integrate it exactly.
+        xs, ws = GaussRule(4).points_weights
+        M = sum(
+            w * self.shape_matrix(x, l).T @ self.shape_matrix(x, l)
+            for x, w in zip(xs, ws, strict=True)
+        )
+        return density * l * M
+
+    def gravity_force(
+        self, params: NDArray[np.float64], density: float, g: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """Return mu int S^T g dp (paper, eq. 2) [N, N m]."""
+        l = float(params[0])
+        xs, ws = GaussRule(2).points_weights
+        S = sum(w * self.shape_matrix(x, l) for x, w in zip(xs, ws, strict=True))
+        return density * l * S.T @ np.asarray(g, dtype=float)

@@ -1,0 +1,142 @@
+"""Generic assembly of element kernels over a mesh: one mapped call, sparse scatter.
+
+The element Functions (energy, force, tangent) are mapped over all elements at once with
+``Function.map`` and optionally compiled to C (:mod:`ancf_core.compile`); the results are
+scattered into global vectors and a sparse matrix with index arrays computed once.  No
+Python loop over elements runs in the hot path.  This module names no element family.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from ancf_core.compile import compile_function
+from ancf_core.model.mesh import Mesh
+
+
+@dataclass(frozen=True)
+class SparsePattern:
+    """Scatter plan of element matrices into a CSC matrix of a given index subset.
+
+    ``rows``/``cols`` select global indices (``index_map`` maps global -> local or -1).
+    """
+
+    n: int
+    indptr: NDArray[np.int64]
+    indices: NDArray[np.int64]
+    keep: NDArray[np.bool_]  # which element-matrix entries land in this matrix
+    slot: NDArray[np.int64]  # their position in the CSC data array
+
+    @classmethod
+    def build(
+        cls, elem_dofs: NDArray[np.int64], index_map: NDArray[np.int64], n: int
+    ) -> SparsePattern:
+        n_el, n_dof = elem_dofs.shape
+        rows = np.repeat(elem_dofs, n_dof, axis=1).ravel()  # entry (e, i, j) -> dof i
+        cols = np.tile(elem_dofs, (1, n_dof)).ravel()
+        r, c = index_map[rows], index_map[cols]
+        keep = (r >= 0) & (c >= 0)
+        key = c[keep].astype(np.int64) * n + r[keep]  # CSC order: column-major
+        uniq, slot = np.unique(key, return_inverse=True)
+        indices = (uniq % n).astype(np.int64)
+        counts = np.bincount((uniq // n).astype(np.int64), minlength=n)
+        indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        return cls(n, indptr, indices, keep, slot.astype(np.int64))
+
+    def assemble(self, element_matrices: NDArray[np.float64]) -> sp.csc_matrix:
+        """Return the CSC matrix from element matrices laid out (n_el, n_dof, n_dof)."""
+        data = np.bincount(
+            self.slot,
+            weights=element_matrices.reshape(-1)[self.keep],
+            minlength=self.indices.size,
+        )
+        return sp.csc_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
+
+
+class Assembler:
+    """Evaluate mapped element kernels and scatter them into global arrays.
+
+    Parameters
+    ----------
+    mesh : Mesh
+    compiled : bool -- compile the mapped kernels to C (cached); False uses CasADi's VM
+    cache_dir : path, optional -- compiled-library cache (see :mod:`ancf_core.compile`)
+    """
+
+    def __init__(self, mesh: Mesh, compiled: bool = True, cache_dir=None) -> None:
+        self.mesh = mesh
+        self.compiled = bool(compiled)
+        el = mesh.element
+        n_el = mesh.n_elements
+        self.elem_dofs = mesh.element_dofs
+        self._flat_dofs = self.elem_dofs.T.ravel(order="F")  # (n_dof, n_el) column-major
+        k = el.kernels
+        tag = f"{el.cache_tag()}_x{n_el}"
+        maps = {
+            "energy": k.energy.map(f"U_map_{tag}", "serial", n_el, [1], []),
+            "force": k.force.map(f"Q_map_{tag}", "serial", n_el, [], []),
+            "tangent": k.tangent.map(f"K_map_{tag}", "serial", n_el, [], []),
+        }
+        if self.compiled:
+            maps = {
+                key: compile_function(fn, cache_dir=cache_dir) for key, fn in maps.items()
+            }
+        self._energy_fn = maps["energy"]
+        self._force_fn = maps["force"]
+        self._tangent_fn = maps["tangent"]
+        self.n = mesh.n_coordinates
+
+    # --------------------------------------------------------------- evaluation
+    def element_coordinates(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Return element coordinates as a (n_dof, n_el) array."""
+        return q[self.elem_dofs].T
+
+    def energy(self, q: NDArray[np.float64], params: NDArray[np.float64]) -> float:
+        """Return the total strain energy [J]; params is (n_params, n_el)."""
+        return float(np.sum(np.asarray(self._energy_fn(self.element_coordinates(q), params))))
+
+    def element_energies(
+        self, q: NDArray[np.float64], params: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """Return the strain energy of each element [J]."""
+        fn = self.mesh.element.kernels.energy.map(self.mesh.n_elements, "serial")
+        return np.asarray(fn(self.element_coordinates(q), params)).ravel()
+
+    def force(self, q: NDArray[np.float64], params: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Return the global elastic force Q(q) = dU/dq, (n,)."""
+        Qe = np.asarray(self._force_fn(self.element_coordinates(q), params))
+        return np.bincount(self.elem_dofs.ravel(), weights=Qe.T.ravel(), minlength=self.n)
+
+    def element_tangents(
+        self, q: NDArray[np.float64], params: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """Return element tangents dQ_e/de as a (n_el, n_dof, n_dof) array."""
+        Ke = np.asarray(self._tangent_fn(self.element_coordinates(q), params))
+        n_dof = self.elem_dofs.shape[1]
+        # Ke is (n_dof, n_dof * n_el): blocks side by side; K_e symmetric.
+        return Ke.reshape(n_dof, -1, n_dof).transpose(1, 0, 2)
+
+    def pattern(self, index_map: NDArray[np.int64], n: int) -> SparsePattern:
+        """Return the scatter plan of tangents onto the coordinates selected by index_map."""
+        return SparsePattern.build(self.elem_dofs, index_map, n)
+
+    # ---------------------------------------------------------------- symbolic
+    def symbolic_force(self, q: ca.MX, params: ca.MX) -> ca.MX:
+        """Return the global elastic force as an MX expression of q (n,) and params.
+
+        The element kernel stays an SX Function mapped in MX, so that generated C code
+        contains the kernel once and compiles in about constant time (DESIGN.md).
+        """
+        n_el = self.mesh.n_elements
+        n_dof = self.elem_dofs.shape[1]
+        E = ca.reshape(q[self.elem_dofs.ravel().tolist()], n_dof, n_el)
+        Qe = self.mesh.element.kernels.force.map(n_el, "serial")(E, params)
+        rows = self.elem_dofs.ravel()
+        cols = np.arange(rows.size)
+        A = ca.DM(sp.csc_matrix((np.ones(rows.size), (rows, cols)), shape=(self.n, rows.size)))
+        return ca.mtimes(A, ca.vec(Qe))

@@ -1,0 +1,91 @@
+"""The planar cantilever: a clamped 2D ANCF beam under tip force, distributed load, gravity.
+
+Clamp at the origin, beam along +x, loads downward (-y).  Outputs: ``tip_u`` (horizontal
+displacement of the tip toward the clamp, m), ``tip_w`` (vertical deflection, downward
+positive, m), ``tip_angle`` (slope angle at the tip, downward positive, rad).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ancf_core.elements.beam2d import Beam2D
+from ancf_core.model.constraints import NodeConstraint
+from ancf_core.model.loads import NodalForce
+from ancf_core.model.mesh import Segment, line_mesh
+from ancf_core.model.model import Model
+from ancf_core.scenes.spec import Output, Parameter, SceneModel
+
+PARAMETERS = (
+    Parameter("length", 1.0, "m", "beam length", bound="positive"),
+    Parameter("EI", 1.0, "N m2", "bending stiffness", bound="positive"),
+    Parameter("EA", 1e7, "N", "axial stiffness", bound="positive"),
+    Parameter("mu", 1.0, "kg m-1", "mass per length", bound="positive"),
+    Parameter("n_elements", 8, "1", "number of elements", kind="int", bound="positive"),
+    Parameter("tip_force", 0.0, "N", "vertical tip force, downward positive"),
+    Parameter("distributed_load", 0.0, "N m-1", "uniform load per length, downward"),
+    Parameter("gravity", 0.0, "m s-2", "gravitational acceleration, downward"),
+    Parameter("curvature", "gerstmayr", "", "bending strain measure", kind="str",
+              choices=("gerstmayr", "exact")),
+    Parameter("axial", "norm", "", "axial strain measure", kind="str",
+              choices=("norm", "green")),
+)
+
+OUTPUTS = (
+    Output("tip_u", "m", "horizontal tip displacement toward the clamp"),
+    Output("tip_w", "m", "vertical tip deflection, downward positive"),
+    Output("tip_angle", "rad", "tip slope angle, downward positive"),
+)
+
+
+def cantilever(
+    *,
+    length: float,
+    EI: float,
+    EA: float,
+    mu: float,
+    n_elements: int,
+    tip_force: float,
+    distributed_load: float,
+    gravity: float,
+    curvature: str = "gerstmayr",
+    axial: str = "norm",
+    compiled: bool = True,
+) -> SceneModel:
+    """Build the clamped planar cantilever (parameters in SI, see ``PARAMETERS``)."""
+    element = Beam2D(axial=axial, curvature=curvature)
+    mesh = line_mesh(element, [Segment(length, n_elements, {"EA": EA, "EI": EI}, mu)])
+    forces = [NodalForce(n_elements, (0.0, -tip_force))]
+    if distributed_load != 0.0:
+        # A uniform load per length has the consistent nodal loads of gravity on a unit
+        # density: F_e = int S^T w dp.
+        w = np.array([0.0, -distributed_load])
+        for i in range(mesh.n_elements):
+            Fe = element.gravity_force(mesh.params[i], 1.0, w)
+            for k, node in enumerate(mesh.connectivity[i]):
+                forces.append(NodalForce(int(node), tuple(Fe[4 * k: 4 * k + 4]),
+                                         dofs=(0, 1, 2, 3)))
+    model = Model(
+        mesh,
+        constraints=[NodeConstraint(0, "clamped")],
+        forces=forces,
+        gravity=(0.0, -gravity),
+        compiled=compiled,
+    )
+    tip = mesh.node_dofs(n_elements)
+
+    def outputs(q_full: np.ndarray) -> dict[str, float]:
+        x, y, dx, dy = q_full[tip]
+        return {
+            "tip_u": float(length - x),
+            "tip_w": float(-y),
+            "tip_angle": float(np.arctan2(-dy, dx)),
+        }
+
+    return SceneModel(
+        model, outputs, OUTPUTS,
+        params=dict(length=length, EI=EI, EA=EA, mu=mu, n_elements=n_elements,
+                    tip_force=tip_force, distributed_load=distributed_load,
+                    gravity=gravity, curvature=curvature, axial=axial),
+        info={"n_dof": model.n_dof, "element": element.name},
+    )

@@ -1,0 +1,147 @@
+"""Scene specifications: named SI parameters with units, defaults and validation.
+
+A scene is a function of keyword-only SI parameters returning a :class:`SceneModel` (the
+assembled model plus its outputs of interest).  This module owns the parameter table and
+its validation (the one place that turns ``--set NAME=VALUE`` strings into checked values);
+the scene table itself is the explicit dict in :mod:`ancf_core.scenes`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+Kind = Literal["float", "int", "str"]
+Bound = Literal["any", "positive", "nonnegative"]
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One scene parameter.
+
+    Parameters
+    ----------
+    name : str
+    default : float, int or str
+    unit : str -- UDUNITS string ("m", "N m2", "1", "" for choices)
+    description : str
+    kind : {"float", "int", "str"}
+    bound : {"any", "positive", "nonnegative"} -- for numbers
+    choices : tuple of str -- allowed values (kind "str")
+    """
+
+    name: str
+    default: Any
+    unit: str
+    description: str
+    kind: Kind = "float"
+    bound: Bound = "any"
+    choices: tuple[str, ...] = ()
+
+    def convert(self, value: Any) -> Any:
+        """Return ``value`` converted and checked, or raise ValueError naming it."""
+        if self.kind == "str":
+            v = str(value)
+            if self.choices and v not in self.choices:
+                raise ValueError(
+                    f"parameter {self.name}={v!r}: must be one of {', '.join(self.choices)}"
+                )
+            return v
+        if isinstance(value, bool):
+            raise ValueError(f"parameter {self.name}={value!r}: expected a number")
+        try:
+            x = float(value)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"parameter {self.name}={value!r}: expected a number"
+            ) from None
+        if not math.isfinite(x):
+            raise ValueError(f"parameter {self.name}={value!r}: must be finite (not NaN/inf)")
+        if self.kind == "int":
+            if x != int(x):
+                raise ValueError(f"parameter {self.name}={value!r}: expected an integer")
+            x = int(x)
+        if self.bound == "positive" and not x > 0:
+            raise ValueError(f"parameter {self.name}={value!r}: must be positive")
+        if self.bound == "nonnegative" and not x >= 0:
+            raise ValueError(f"parameter {self.name}={value!r}: must be >= 0")
+        return x
+
+
+@dataclass(frozen=True)
+class Output:
+    """An output of interest: name, unit, long name."""
+
+    name: str
+    unit: str
+    long_name: str
+
+
+@dataclass
+class SceneModel:
+    """What a scene builds: the model, its outputs and what a solver needs to know.
+
+    Attributes
+    ----------
+    model : the assembled model (MechanicalSystem)
+    outputs : callable q_full -> dict name -> float (the outputs of interest)
+    output_table : tuple of Output -- names, units, long names, in order
+    params : dict -- the validated SI parameters
+    info : dict -- scene facts worth recording (DOF counts, modelling choices)
+    """
+
+    model: Any
+    outputs: Callable[[NDArray[np.float64]], dict[str, float]]
+    output_table: tuple[Output, ...]
+    params: dict[str, Any]
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class SceneSpec:
+    """A named scene: its parameter table, outputs and builder."""
+
+    name: str
+    description: str
+    parameters: tuple[Parameter, ...]
+    build: Callable[..., SceneModel]
+    analyses: tuple[str, ...] = ("static", "modes")
+
+    def parameter(self, name: str) -> Parameter:
+        """Return the parameter called ``name`` or raise ValueError listing the known."""
+        for p in self.parameters:
+            if p.name == name:
+                return p
+        known = ", ".join(p.name for p in self.parameters)
+        raise ValueError(f"scene {self.name}: unknown parameter {name!r} (known: {known})")
+
+    def resolve(self, values: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        """Return all parameters: defaults overridden by ``values``, each validated."""
+        values = dict(values or {})
+        out = {p.name: p.default for p in self.parameters}
+        for name, v in values.items():
+            out[name] = self.parameter(name).convert(v)
+        return out
+
+    def make(self, values: Mapping[str, Any] | None = None, **options: Any) -> SceneModel:
+        """Validate the parameters and build the scene."""
+        params = self.resolve(values)
+        return self.build(**params, **options)
+
+
+def parse_assignments(items: list[str] | None) -> dict[str, str]:
+    """Parse ``NAME=VALUE`` strings; raise ValueError naming a malformed one."""
+    out: dict[str, str] = {}
+    for item in items or []:
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip() or not value.strip():
+            raise ValueError(f"--set {item!r}: expected NAME=VALUE")
+        if name.strip() in out:
+            raise ValueError(f"--set: parameter {name.strip()!r} given twice")
+        out[name.strip()] = value.strip()
+    return out
