@@ -1,0 +1,265 @@
+"""The FMU's variable table and its modelDescription.xml (FMI 2.0 Co-Simulation).
+
+This module owns the single source of value references: `variable_table` lays out every
+scalar variable of an FMU built from a `StepModel`, and both the XML (`model_description_xml`)
+and the C wrapper's configuration (`fmu.codegen`) are written from that one table. It does
+not generate C or package files.
+
+Layout of the value references (Real and Integer share one numbering, no reuse)::
+
+    Real    0 .. nu-1                  inputs u           causality input, continuous
+    Real    nu .. nu+np-1              parameters p       parameter, tunable | fixed, exact
+    Real    nu+np                      max_step           parameter, tunable, exact  [s]
+    Real    nu+np+1                    newton_tolerance   parameter, tunable, exact
+    Real    nu+np+2 .. nu+np+2+ny-1    outputs y          output, continuous, calculated
+    Integer nu+np+2+ny                 max_substep_halvings  parameter, tunable, exact
+
+References
+----------
+FMI 2.0.4 standard, sections 2.2.1 (fmiModelDescription), 2.2.7 (ScalarVariable, Table of
+causality/variability/initial combinations), 2.2.8 (ModelStructure), 4.3.1 (CoSimulation).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import uuid
+from dataclasses import dataclass
+from typing import Literal
+from xml.sax.saxutils import quoteattr
+
+from fmu.step_model import StepModel
+
+__all__ = ["ScalarVariable", "variable_table", "model_description_xml", "guid_from_content", "LOG_CATEGORIES"]
+
+GENERATION_TOOL = "ancfkit fmu 0.1.0"
+
+# Log categories the wrapper uses (declared in LogCategories, accepted by fmi2SetDebugLogging).
+LOG_CATEGORIES = (
+    ("logStatusWarning", "Warnings"),
+    ("logStatusDiscard", "doStep gave up: fmi2Discard"),
+    ("logStatusError", "Bad calls and values: fmi2Error"),
+    ("logSubsteps", "Failed substeps that were retried with half the step"),
+)
+
+Role = Literal["input", "parameter", "max_step", "newton_tolerance", "output", "max_substep_halvings"]
+# Smallest legal max_step [s]: 1 ns, the resolution of libcosim's clock.
+MIN_MAX_STEP = 1e-9
+# Smallest legal newton_tolerance: positive and above the double underflow range.
+MIN_NEWTON_TOLERANCE = 1e-300
+
+
+@dataclass(frozen=True)
+class ScalarVariable:
+    """One row of the variable table (one fmi2 ScalarVariable)."""
+
+    name: str
+    value_reference: int
+    type: Literal["Real", "Integer"]
+    causality: Literal["input", "parameter", "output"]
+    variability: Literal["continuous", "tunable", "fixed"]
+    initial: Literal["exact", "calculated"] | None
+    start: float | int | None
+    unit: str
+    description: str
+    min: float | int | None
+    max: float | int | None
+    role: Role
+    index: int  # position within its role (u index, p index, y index; 0 otherwise)
+
+
+def _unit(u: str) -> str:
+    return "" if u in ("", "1") else u
+
+
+def variable_table(step_model: StepModel) -> tuple[ScalarVariable, ...]:
+    """Lay out every scalar variable of the FMU of a step model.
+
+    Parameters
+    ----------
+    step_model : StepModel
+
+    Returns
+    -------
+    tuple of ScalarVariable
+        In value-reference order (see the module docstring).
+
+    Raises
+    ------
+    ValueError
+        If step_model is not a StepModel.
+
+    Examples
+    --------
+    >>> from fmu.scenes import oscillator_step_model
+    >>> [v.name for v in variable_table(oscillator_step_model())][:2]
+    ['force', 'mass']
+    """
+    if not isinstance(step_model, StepModel):
+        raise ValueError(f"step_model must be a StepModel, got {type(step_model).__name__}")
+    rows: list[ScalarVariable] = []
+
+    def add(**kw: object) -> None:
+        rows.append(ScalarVariable(value_reference=len(rows), **kw))  # type: ignore[arg-type]
+
+    for i, q in enumerate(step_model.inputs):
+        add(name=q.name, type="Real", causality="input", variability="continuous", initial=None,
+            start=q.start, unit=_unit(q.unit), description=q.description, min=q.min, max=q.max,
+            role="input", index=i)
+    for i, q in enumerate(step_model.parameters):
+        add(name=q.name, type="Real", causality="parameter",
+            variability="tunable" if q.tunable else "fixed", initial="exact", start=q.start,
+            unit=_unit(q.unit), description=q.description, min=q.min, max=q.max,
+            role="parameter", index=i)
+    add(name="max_step", type="Real", causality="parameter", variability="tunable",
+        initial="exact", start=step_model.max_step, unit="s",
+        description="largest internal substep of one doStep", min=MIN_MAX_STEP, max=None,
+        role="max_step", index=0)
+    add(name="newton_tolerance", type="Real", causality="parameter", variability="tunable",
+        initial="exact", start=step_model.newton_tolerance, unit="",
+        description="largest accepted Newton residual norm of a substep",
+        min=MIN_NEWTON_TOLERANCE, max=None, role="newton_tolerance", index=0)
+    for i, q in enumerate(step_model.outputs):
+        add(name=q.name, type="Real", causality="output", variability="continuous",
+            initial="calculated", start=None, unit=_unit(q.unit), description=q.description,
+            min=q.min, max=q.max, role="output", index=i)
+    add(name="max_substep_halvings", type="Integer", causality="parameter",
+        variability="tunable", initial="exact", start=step_model.max_substep_halvings, unit="",
+        description="how often a failed substep may be halved before fmi2Discard",
+        min=0, max=30, role="max_substep_halvings", index=0)
+    return tuple(rows)
+
+
+def guid_from_content(content: bytes) -> str:
+    """Return a GUID string derived from a content hash (identical content, identical GUID).
+
+    Examples
+    --------
+    >>> guid_from_content(b"x") == guid_from_content(b"x")
+    True
+    """
+    if not isinstance(content, bytes | bytearray):
+        raise ValueError(f"content must be bytes, got {type(content).__name__}")
+    digest = hashlib.sha256(content).digest()
+    return "{" + str(uuid.UUID(bytes=digest[:16], version=5)) + "}"
+
+
+def _num(value: float | int) -> str:
+    # repr gives the shortest string that round-trips; valid xs:double / xs:int lexically.
+    return repr(int(value)) if isinstance(value, int) else repr(float(value))
+
+
+def model_description_xml(
+    step_model: StepModel, guid: str, source_files: tuple[str, ...] = ()
+) -> str:
+    """Write the modelDescription.xml of the FMU of a step model.
+
+    Parameters
+    ----------
+    step_model : StepModel
+    guid : str
+        The FMU's GUID (see `guid_from_content`); must match the compiled wrapper.
+    source_files : tuple of str
+        C files under sources/ that an importer compiles to rebuild the binary.
+
+    Returns
+    -------
+    str
+        The XML text, deterministic (no generation date).
+
+    Raises
+    ------
+    ValueError
+        If guid is empty or a source file name is not a plain relative name.
+    """
+    if not isinstance(guid, str) or not guid or any(ch in guid for ch in "<>&\""):
+        raise ValueError(f"guid {guid!r} is not a plain non-empty string")
+    for f in source_files:
+        if not isinstance(f, str) or not f or "\\" in f or f.startswith("/") or ".." in f:
+            raise ValueError(f"source file name {f!r} is not a relative name under sources/")
+    table = variable_table(step_model)
+    ident = step_model.name
+    lines = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        "<fmiModelDescription",
+        '  fmiVersion="2.0"',
+        f"  modelName={quoteattr(ident)}",
+        f"  guid={quoteattr(guid)}",
+        f"  description={quoteattr(step_model.description)}",
+        f"  generationTool={quoteattr(GENERATION_TOOL)}",
+        '  variableNamingConvention="structured"',
+        '  numberOfEventIndicators="0">',
+        "  <CoSimulation",
+        f"    modelIdentifier={quoteattr(ident)}",
+        '    needsExecutionTool="false"',
+        '    canHandleVariableCommunicationStepSize="true"',
+        '    canInterpolateInputs="false"',
+        '    maxOutputDerivativeOrder="0"',
+        '    canRunAsynchronuously="false"',
+        '    canBeInstantiatedOnlyOncePerProcess="false"',
+        '    canNotUseMemoryManagementFunctions="false"',
+        '    canGetAndSetFMUstate="true"',
+        '    canSerializeFMUstate="true"',
+        '    providesDirectionalDerivative="false">',
+    ]
+    if source_files:
+        lines.append("    <SourceFiles>")
+        lines += [f"      <File name={quoteattr(f)}/>" for f in source_files]
+        lines.append("    </SourceFiles>")
+    lines.append("  </CoSimulation>")
+    units = sorted({v.unit for v in table if v.unit})
+    if units:
+        lines.append("  <UnitDefinitions>")
+        lines += [f"    <Unit name={quoteattr(u)}/>" for u in units]
+        lines.append("  </UnitDefinitions>")
+    lines.append("  <LogCategories>")
+    lines += [
+        f"    <Category name={quoteattr(n)} description={quoteattr(d)}/>" for n, d in LOG_CATEGORIES
+    ]
+    lines.append("  </LogCategories>")
+    step = step_model.communication_step or step_model.max_step
+    lines.append(
+        f'  <DefaultExperiment startTime="0.0" stopTime="{_num(step_model.stop_time)}"'
+        f' stepSize="{_num(step)}"/>'
+    )
+    lines.append("  <ModelVariables>")
+    for v in table:
+        attrs = [
+            f"name={quoteattr(v.name)}",
+            f'valueReference="{v.value_reference}"',
+        ]
+        if v.description:
+            attrs.append(f"description={quoteattr(v.description)}")
+        attrs.append(f'causality="{v.causality}"')
+        attrs.append(f'variability="{v.variability}"')
+        if v.initial is not None:
+            attrs.append(f'initial="{v.initial}"')
+        type_attrs = []
+        if v.start is not None:
+            type_attrs.append(f'start="{_num(v.start)}"')
+        if v.type == "Real" and v.unit:
+            type_attrs.append(f"unit={quoteattr(v.unit)}")
+        if v.min is not None:
+            type_attrs.append(f'min="{_num(v.min)}"')
+        if v.max is not None:
+            type_attrs.append(f'max="{_num(v.max)}"')
+        lines.append(f"    <ScalarVariable {' '.join(attrs)}>")
+        lines.append(f"      <{v.type} {' '.join(type_attrs)}/>")
+        lines.append("    </ScalarVariable>")
+    lines.append("  </ModelVariables>")
+    lines.append("  <ModelStructure>")
+    # index: 1-based position in ModelVariables, which is value-reference order here.
+    outputs = [v for v in table if v.causality == "output"]
+    lines.append("    <Outputs>")
+    lines += [f'      <Unknown index="{v.value_reference + 1}"/>' for v in outputs]
+    lines.append("    </Outputs>")
+    lines.append("    <InitialUnknowns>")
+    lines += [
+        f'      <Unknown index="{v.value_reference + 1}"/>'
+        for v in outputs
+        if v.initial in ("calculated", "approx")
+    ]
+    lines.append("    </InitialUnknowns>")
+    lines.append("  </ModelStructure>")
+    lines.append("</fmiModelDescription>")
+    return "\n".join(lines) + "\n"
