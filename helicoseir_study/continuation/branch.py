@@ -248,6 +248,11 @@ def iter_branch(
     if not isinstance(opts, ContinuationOptions):
         raise TypeError(f"options={opts!r} must be a ContinuationOptions")
     u, param, tangent = _validate_start(u0, param0, tangent)
+    if not opts.param_min <= param <= opts.param_max:
+        raise ValueError(
+            f"param0={param} is outside [param_min, param_max] = "
+            f"[{opts.param_min}, {opts.param_max}]"
+        )
     state = algo.start(problem, u, param, tangent, opts)
     stab = _stability(problem, state)
     yield _point(problem, state, 0.0, "endpoint", stab)
