@@ -1,0 +1,172 @@
+"""In-process run of a `StepModel`, the reference an FMU of the same model must reproduce.
+
+This module owns the Python twin of the wrapper's doStep algorithm (fmu/templates/
+fmi2_wrapper.c): the same substep count ceil(H / max_step - 1e-9), the same substep times,
+the same acceptance test (finite values, res_norm <= newton_tolerance), the same halving of
+failed substeps and the same reinit after a change of the inputs or parameters, evaluated
+with CasADi's own virtual machine instead of the generated C. It does not build FMUs.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+import xarray as xr
+from numpy.typing import ArrayLike, NDArray
+
+from fmu.step_model import StepModel
+
+__all__ = ["simulate_in_process", "substep_count"]
+
+
+def substep_count(communication_step: float, max_step: float) -> int:
+    """Return the number of equal substeps the FMU takes for one communication step.
+
+    Examples
+    --------
+    >>> substep_count(0.01, 1e-3), substep_count(0.0105, 1e-3)
+    (10, 11)
+    """
+    if not (communication_step > 0 and max_step > 0):
+        raise ValueError(f"communication_step={communication_step} and max_step={max_step} must be > 0")
+    # -1e-9: a communication step that is a multiple of max_step up to round-off must not
+    # get an extra substep (same expression as in the C wrapper).
+    return max(1, int(math.ceil(communication_step / max_step - 1e-9)))
+
+
+def simulate_in_process(
+    step_model: StepModel,
+    times: ArrayLike,
+    inputs: ArrayLike | None = None,
+    *,
+    parameters: Mapping[str, float] | None = None,
+    max_step: float | None = None,
+    newton_tolerance: float | None = None,
+    max_substep_halvings: int | None = None,
+) -> xr.Dataset:
+    """Run a step model over a communication grid with zero-order-held inputs.
+
+    Parameters
+    ----------
+    step_model : StepModel
+    times : (n,) array_like
+        Communication points [s], strictly increasing, n >= 1.
+    inputs : (n, nu) array_like, optional
+        Input values; row k is held over [times[k], times[k+1]] (row 0 is also the value in
+        initialization). Default: the start values.
+    parameters : mapping, optional
+        Parameter values by name (others at their start values).
+    max_step, newton_tolerance, max_substep_halvings : optional
+        The FMU's wrapper parameters (defaults from the step model).
+
+    Returns
+    -------
+    xarray.Dataset
+        One variable per output on dim ``time`` (units in attrs); attrs ``status``
+        ('ok' or 'discard: ...'), ``last_successful_time`` and ``substeps``. After a failure
+        the remaining rows are NaN.
+
+    Raises
+    ------
+    ValueError
+        On a bad grid, wrongly shaped inputs or an unknown parameter name.
+
+    Examples
+    --------
+    >>> from fmu.scenes import oscillator_step_model
+    >>> ds = simulate_in_process(oscillator_step_model(), [0.0, 0.01])
+    >>> float(ds["position"][0])
+    0.1
+    """
+    if not isinstance(step_model, StepModel):
+        raise ValueError(f"step_model must be a StepModel, got {type(step_model).__name__}")
+    t_grid = np.asarray(times, dtype=float)
+    if t_grid.ndim != 1 or t_grid.size < 1 or not np.all(np.isfinite(t_grid)):
+        raise ValueError(f"times must be a finite 1-D array with >= 1 entry, got shape {t_grid.shape}")
+    if np.any(np.diff(t_grid) <= 0):
+        raise ValueError("times must be strictly increasing")
+    n, nu = t_grid.size, step_model.nu
+    if inputs is None:
+        u_all = np.tile(np.asarray(step_model.start_inputs(), dtype=float), (n, 1))
+    else:
+        u_all = np.asarray(inputs, dtype=float).reshape(n, nu) if nu else np.zeros((n, 0))
+        if not np.all(np.isfinite(u_all)):
+            raise ValueError("inputs must be finite")
+    p = np.asarray(step_model.start_parameters(), dtype=float)
+    names = [q.name for q in step_model.parameters]
+    for key, value in (parameters or {}).items():
+        if key not in names:
+            raise ValueError(f"unknown parameter {key!r} (parameters: {names})")
+        p[names.index(key)] = float(value)
+    h_max = step_model.max_step if max_step is None else float(max_step)
+    tol = step_model.newton_tolerance if newton_tolerance is None else float(newton_tolerance)
+    halvings = step_model.max_substep_halvings if max_substep_halvings is None else int(max_substep_halvings)
+
+    y = np.full((n, step_model.ny), np.nan)
+    x = np.asarray(step_model.init_fn(u_all[0], p, t_grid[0])).ravel()
+    last_up = np.concatenate([u_all[0], p])
+    y[0] = np.asarray(step_model.output_fn(x, u_all[0], p, t_grid[0])).ravel()
+    status, t_reached, substeps = "ok", float(t_grid[0]), 0
+
+    def try_step(x0: NDArray[np.float64], u: NDArray[np.float64], t: float, h: float):
+        xn, yn, res = step_model.step_fn(x0, u, p, t, h)
+        xn, yn, res = np.asarray(xn).ravel(), np.asarray(yn).ravel(), float(res)
+        ok = bool(np.all(np.isfinite(xn)) and np.all(np.isfinite(yn)) and math.isfinite(res) and res <= tol)
+        return ok, xn, yn, res
+
+    def advance(x0, u, t, h, depth):  # -> (ok, x, y, t_reached, n_steps, message)
+        ok, xn, yn, res = try_step(x0, u, t, h)
+        if ok:
+            return True, xn, yn, t + h, 1, ""
+        if depth >= halvings:
+            return False, x0, None, t, 0, f"substep at t={t!r} h={h!r} failed (res_norm={res})"
+        ok1, x1, y1, t1, n1, m1 = advance(x0, u, t, 0.5 * h, depth + 1)
+        if not ok1:
+            return False, x1, y1, t1, n1, m1
+        ok2, x2, y2, t2, n2, m2 = advance(x1, u, t + 0.5 * h, 0.5 * h, depth + 1)
+        return ok2, x2, (y2 if y2 is not None else y1), t2, n1 + n2, m2
+
+    for k in range(n - 1):
+        u = u_all[k]
+        up = np.concatenate([u, p])
+        if not np.array_equal(up, last_up):
+            if step_model.reinit_fn is not None:
+                x = np.asarray(step_model.reinit_fn(x, u, p, t_grid[k])).ravel()
+            last_up = up
+        t0 = float(t_grid[k])
+        H = float(t_grid[k + 1]) - t0
+        m = substep_count(H, h_max)
+        hs = H / m
+        y_last = None
+        for j in range(m):
+            ok, x, y_new, t_reached, ns, message = advance(x, u, t0 + j * hs, hs, 0)
+            substeps += ns
+            if y_new is not None:
+                y_last = y_new
+            if not ok:
+                status = "discard: " + message
+                break
+        if status != "ok":
+            break
+        y[k + 1] = y_last
+        t_reached = float(t_grid[k + 1])
+
+    data = {
+        q.name: ("time", y[:, i], {"units": q.unit, "long_name": q.description or q.name})
+        for i, q in enumerate(step_model.outputs)
+    }
+    return xr.Dataset(
+        data,
+        coords={"time": ("time", t_grid, {"units": "s", "long_name": "communication point"})},
+        attrs={
+            "status": status,
+            "last_successful_time": t_reached,
+            "substeps": substeps,
+            "model": step_model.name,
+            "max_step": h_max,
+            "newton_tolerance": tol,
+        },
+    )
+
