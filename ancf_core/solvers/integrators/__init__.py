@@ -1,0 +1,25 @@
+"""Time integrators behind ``AbstractIntegrator`` (see ``base.py`` for the contract)."""
+
+from ancf_core.solvers.integrators.base import (
+    AbstractIntegrator,
+    IntegratorState,
+    StepStatus,
+    WorkCounters,
+)
+from ancf_core.solvers.integrators.explicit_rk import ExplicitRungeKutta
+from ancf_core.solvers.integrators.generalized_alpha import GeneralizedAlpha, NewtonOptions
+from ancf_core.solvers.integrators.step_control import StepControlOptions
+from ancf_core.solvers.integrators.sundials import Sundials, build_flow_map
+
+__all__ = [
+    "AbstractIntegrator",
+    "ExplicitRungeKutta",
+    "GeneralizedAlpha",
+    "IntegratorState",
+    "NewtonOptions",
+    "StepControlOptions",
+    "StepStatus",
+    "Sundials",
+    "WorkCounters",
+    "build_flow_map",
+]

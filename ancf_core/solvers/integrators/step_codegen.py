@@ -1,0 +1,282 @@
+"""Symbolic, code-generable generalized-alpha step functions (docs/CONTRACTS.md).
+
+This module owns the CasADi version of one generalized-alpha step (the same scheme as
+``generalized_alpha.py``, Arnold-Bruls form) built from a symbolic force
+'f'(q, v, t, p, u), packaged as the three Functions of the step-function contract::
+
+    init  : [u (nu), p (np), t (1)]               -> [x0 (nx)]
+    step  : [x (nx), u (nu), p (np), t (1), h (1)] -> [x_next (nx), y (ny), res_norm (1)]
+    output: [x (nx), u (nu), p (np), t (1)]        -> [y (ny)]
+
+with x = [q, v, a, abar] (nx = 4 n). The Newton iteration inside ``step`` runs a fixed
+number of iterations, either unrolled full Newton with ``casadi.solve(J, r, 'qr')`` or
+CasADi's ``rootfinder`` plugin 'fast_newton'; both generate plain C. Neither reports
+failure, so ``res_norm`` = ||M a_{n+1} - f||_inf at the returned iterate [N] is an output
+the caller must check. Inputs u (drive signals) enter only through the user's force
+function (u -> prescribed motion -> coupling forces), so this module stays generic.
+
+It does not own C compilation, FMI wrapping or metadata tables (``fmu``), nor the
+Python integrator.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import casadi as ca
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from ancf_core.solvers.integrators.generalized_alpha import GeneralizedAlpha
+
+__all__ = ["StepFunctions", "build_multistep_function", "build_step_functions"]
+
+
+@dataclass(frozen=True)
+class StepFunctions:
+    """The generated step Functions and their dimensions.
+
+    Attributes
+    ----------
+    init, step, output : casadi.Function -- see the module docstring
+    n_dof, n_u, n_p, n_y : int -- sizes of q, u, p, y
+    rho_inf : float -- generalized-alpha spectral radius [1]
+    solver : {'newton', 'fast_newton'} -- Newton variant inside ``step``
+    newton_iterations : int -- fixed iteration count inside ``step``
+    """
+
+    init: ca.Function
+    step: ca.Function
+    output: ca.Function
+    n_dof: int
+    n_u: int
+    n_p: int
+    n_y: int
+    rho_inf: float
+    solver: str
+    newton_iterations: int
+
+    @property
+    def n_x(self) -> int:
+        return 4 * self.n_dof
+
+    def split_state(self, x: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
+        """Return {'q', 'v', 'a', 'abar'} views of a numeric state x (4 n,)."""
+        x = np.asarray(x, dtype=float).ravel()
+        if x.size != self.n_x:
+            raise ValueError(f"x has size {x.size}, expected n_x = {self.n_x}")
+        n = self.n_dof
+        return {k: x[i * n : (i + 1) * n] for i, k in enumerate(("q", "v", "a", "abar"))}
+
+
+def _with_inputs(force_fn: ca.Function, n_u: int) -> ca.Function:
+    """Return force_fn as 'f'(q, v, t, p, u); a 4-input force gets an empty u."""
+    if force_fn.n_in() == 5:
+        if force_fn.size1_in(4) * force_fn.size2_in(4) != n_u:
+            raise ValueError(
+                f"n_u={n_u} does not match force_fn input 4 of size {force_fn.size_in(4)}"
+            )
+        return force_fn
+    if force_fn.n_in() == 4:
+        if n_u != 0:
+            raise ValueError(f"n_u={n_u}: a 4-input force_fn (q, v, t, p) takes no inputs u")
+        q = ca.MX.sym("q", force_fn.sparsity_in(0))
+        v = ca.MX.sym("v", force_fn.sparsity_in(1))
+        t = ca.MX.sym("t")
+        p = ca.MX.sym("p", force_fn.sparsity_in(3))
+        u = ca.MX.sym("u", 0)
+        return ca.Function(
+            "f", [q, v, t, p, u], [force_fn(q, v, t, p)], ["q", "v", "t", "p", "u"], ["f"]
+        )
+    raise ValueError(
+        f"force_fn has {force_fn.n_in()} inputs; expected (q, v, t, p) or (q, v, t, p, u)"
+    )
+
+
+def build_step_functions(
+    force_fn: ca.Function,
+    M: sp.spmatrix | NDArray[np.float64],
+    n_u: int,
+    *,
+    q0: NDArray[np.float64] | None = None,
+    v0: NDArray[np.float64] | None = None,
+    initial_state_fn: ca.Function | None = None,
+    output_fn: ca.Function | None = None,
+    rho_inf: float = 1.0,
+    newton_iterations: int = 6,
+    solver: Literal["newton", "fast_newton"] = "newton",
+) -> StepFunctions:
+    """Build the generalized-alpha step Functions of the step-function contract.
+
+    Parameters
+    ----------
+    force_fn : casadi.Function -- 'f'(q (n), v (n), t (1), p (n_p), u (n_u)) -> f (n);
+        a system's 4-input ``force_function`` is accepted when n_u == 0
+    M : (n, n) sparse or ndarray -- constant mass matrix
+    n_u : int -- number of drive inputs u
+    q0, v0 : (n,) ndarray | None -- constant initial state (when no initial_state_fn)
+    initial_state_fn : casadi.Function | None -- [u, p, t] -> [q0, v0]
+    output_fn : casadi.Function | None -- [q, v, a, t, p, u] -> [y]; None: y = q
+    rho_inf : float -- spectral radius at infinity in [0, 1] [1]
+    newton_iterations : int -- fixed Newton iterations per step (>= 1); the predictor is
+        a_{n+1} = a_n, so a linear system needs 1 and a mildly nonlinear one 3-6
+    solver : {'newton', 'fast_newton'} -- unrolled full Newton with
+        ``casadi.solve(J, r, 'qr')``, or ``casadi.rootfinder(..., 'fast_newton', ...)``
+
+    Returns
+    -------
+    StepFunctions
+
+    Raises
+    ------
+    ValueError
+        On inconsistent sizes or invalid options.
+
+    Examples
+    --------
+    >>> import casadi as ca
+    >>> q, v, t, p = ca.SX.sym("q"), ca.SX.sym("v"), ca.SX.sym("t"), ca.SX.sym("p", 0)
+    >>> f = ca.Function("f", [q, v, t, p], [-q])
+    >>> fns = build_step_functions(f, [[1.0]], 0, q0=[1.0], v0=[0.0])
+    >>> x0 = fns.init([], [], 0.0)
+    >>> x1, y, res = fns.step(x0, [], [], 0.0, 0.1)
+    >>> float(res) < 1e-12
+    True
+    """
+    method = GeneralizedAlpha(rho_inf=rho_inf)  # validates rho_inf
+    if not isinstance(n_u, (int, np.integer)) or n_u < 0:
+        raise ValueError(f"n_u={n_u!r} must be an int >= 0")
+    if not isinstance(newton_iterations, (int, np.integer)) or newton_iterations < 1:
+        raise ValueError(f"newton_iterations={newton_iterations!r} must be an int >= 1")
+    if solver not in ("newton", "fast_newton"):
+        raise ValueError(f"solver={solver!r} must be 'newton' or 'fast_newton'")
+    f5 = _with_inputs(force_fn, int(n_u))
+    n = int(f5.size1_in(0))
+    n_p = int(f5.size1_in(3) * f5.size2_in(3))
+    M_dm = ca.DM(sp.csc_matrix(M)) if sp.issparse(M) else ca.DM(np.asarray(M, dtype=float))
+    if M_dm.shape != (n, n):
+        raise ValueError(f"M has shape {M_dm.shape}, expected ({n}, {n}) from force_fn")
+
+    u = ca.MX.sym("u", n_u)
+    p = ca.MX.sym("p", n_p)
+    t = ca.MX.sym("t")
+    h = ca.MX.sym("h")
+    x = ca.MX.sym("x", 4 * n)
+    q, v, a, abar = ca.vertsplit(x, [0, n, 2 * n, 3 * n, 4 * n])
+
+    # initial state
+    if initial_state_fn is not None:
+        q_init, v_init = initial_state_fn(u, p, t)
+    else:
+        if q0 is None or v0 is None:
+            raise ValueError("give q0 and v0, or initial_state_fn")
+        q0 = np.asarray(q0, dtype=float).ravel()
+        v0 = np.asarray(v0, dtype=float).ravel()
+        if q0.shape != (n,) or v0.shape != (n,):
+            raise ValueError(f"q0, v0 shapes {q0.shape}, {v0.shape} must be ({n},)")
+        q_init, v_init = ca.MX(ca.DM(q0)), ca.MX(ca.DM(v0))
+    a_init = ca.solve(M_dm, f5(q_init, v_init, t, p, u), "qr")
+    init_fn = ca.Function(
+        "init", [u, p, t], [ca.vertcat(q_init, v_init, a_init, a_init)],
+        ["u", "p", "t"], ["x0"],
+    )
+
+    # outputs
+    if output_fn is None:
+        qs, vs, as_ = ca.MX.sym("q", n), ca.MX.sym("v", n), ca.MX.sym("a", n)
+        ts, ps, us = ca.MX.sym("t"), ca.MX.sym("p", n_p), ca.MX.sym("u", n_u)
+        output_fn = ca.Function("y", [qs, vs, as_, ts, ps, us], [qs])
+    if output_fn.n_in() != 6:
+        raise ValueError(
+            f"output_fn has {output_fn.n_in()} inputs; expected (q, v, a, t, p, u)"
+        )
+    n_y = int(output_fn.size1_out(0) * output_fn.size2_out(0))
+    out_fn = ca.Function(
+        "output", [x, u, p, t], [output_fn(q, v, a, t, p, u)], ["x", "u", "p", "t"], ["y"]
+    )
+
+    # one step, [AB07] eqs. (8)-(10), equation of motion at t + h
+    am, af, beta, gamma = method.alpha_m, method.alpha_f, method.beta, method.gamma
+    a1 = ca.MX.sym("a1", n)
+    abar1 = ((1 - af) * a1 + af * a - am * abar) / (1 - am)
+    q1 = q + h * v + h**2 * ((0.5 - beta) * abar + beta * abar1)
+    v1 = v + h * ((1 - gamma) * abar + gamma * abar1)
+    update = ca.Function("ga_update", [a1, x, h], [q1, v1, abar1])
+    r = ca.mtimes(M_dm, a1) - f5(q1, v1, t + h, p, u)
+    residual = ca.Function("ga_residual", [a1, x, u, p, t, h], [r])
+    if solver == "newton":
+        res_jac = ca.Function(
+            "ga_residual_jac", [a1, x, u, p, t, h], [r, ca.jacobian(r, a1)]
+        )
+        ak = a  # predictor a_{n+1} = a_n, as in the Python integrator
+        for _ in range(int(newton_iterations)):
+            rk, Jk = res_jac(ak, x, u, p, t, h)
+            ak = ak - ca.solve(Jk, rk, "qr")
+    else:
+        root = ca.rootfinder(
+            "ga_newton",
+            "fast_newton",
+            residual,
+            # abstol 0: always run max_iter iterations (a fixed, failure-free count)
+            {"max_iter": int(newton_iterations), "abstol": 0.0, "abstolStep": 0.0,
+             "error_on_fail": False},
+        )
+        ak = root(a, x, u, p, t, h)
+    res_norm = ca.norm_inf(residual(ak, x, u, p, t, h))
+    q_next, v_next, abar_next = update(ak, x, h)
+    x_next = ca.vertcat(q_next, v_next, ak, abar_next)
+    y_next = output_fn(q_next, v_next, ak, t + h, p, u)
+    step_fn = ca.Function(
+        "step", [x, u, p, t, h], [x_next, y_next, res_norm],
+        ["x", "u", "p", "t", "h"], ["x_next", "y", "res_norm"],
+    )
+    return StepFunctions(
+        init=init_fn,
+        step=step_fn,
+        output=out_fn,
+        n_dof=n,
+        n_u=int(n_u),
+        n_p=n_p,
+        n_y=n_y,
+        rho_inf=float(rho_inf),
+        solver=solver,
+        newton_iterations=int(newton_iterations),
+    )
+
+
+def build_multistep_function(fns: StepFunctions, n_steps: int) -> ca.Function:
+    """Return 'multistep': [x, u, p, t, h] -> [x_N (nx), Y (ny, N), res_max (1)].
+
+    ``n_steps`` equal steps of size h from t with constant u (``Function.mapaccum``), so a
+    caller crosses the Python/C boundary once per N steps; Y holds y after each step and
+    res_max the largest Newton residual norm among them.
+
+    Raises
+    ------
+    ValueError
+        If n_steps < 1.
+    """
+    if not isinstance(n_steps, (int, np.integer)) or n_steps < 1:
+        raise ValueError(f"n_steps={n_steps!r} must be an int >= 1")
+    nx = fns.n_x
+    xt = ca.MX.sym("xt", nx + 1)
+    u = ca.MX.sym("u", fns.n_u)
+    p = ca.MX.sym("p", fns.n_p)
+    h = ca.MX.sym("h")
+    x_next, y, res = fns.step(xt[:nx], u, p, xt[nx], h)
+    one = ca.Function("one_step", [xt, u, p, h], [ca.vertcat(x_next, xt[nx] + h), y, res])
+    acc = one.mapaccum("steps", int(n_steps))
+    x = ca.MX.sym("x", nx)
+    t = ca.MX.sym("t")
+    XT, Y, R = acc(
+        ca.vertcat(x, t),
+        ca.repmat(u, 1, n_steps),
+        ca.repmat(p, 1, n_steps),
+        ca.repmat(h, 1, n_steps),
+    )
+    return ca.Function(
+        "multistep", [x, u, p, t, h], [XT[:nx, -1], Y, ca.mmax(R)],
+        ["x", "u", "p", "t", "h"], ["x_N", "Y", "res_max"],
+    )

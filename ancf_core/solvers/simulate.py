@@ -1,0 +1,278 @@
+"""The time-integration driver: ``iter_steps`` yields steps, ``simulate`` collects them.
+
+This module owns the loop over steps of any ``AbstractIntegrator``, the choice of which
+steps are recorded, run statistics and the status of a run. It turns a failed step (a
+``StepStatus`` value) into an exception (``NewtonDidNotConverge``, ``StepSizeCollapsed``,
+...) in ``iter_steps``; ``simulate`` catches it, and KeyboardInterrupt, and returns the
+trajectory computed so far with ``status`` 'failed' or 'interrupted'. It does not build
+xarray Datasets or write files (the scene/CLI layer does, from ``Trajectory.attrs()``).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import asdict, dataclass
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ancf_core.solvers.errors import IntegratorError, error_from_status
+from ancf_core.solvers.integrators.base import AbstractIntegrator, WorkCounters
+from ancf_core.solvers.protocol import MechanicalSystem, check_system
+
+__all__ = ["RunStats", "StepRecord", "Trajectory", "iter_steps", "simulate"]
+
+logger = logging.getLogger(__name__)
+
+Status = Literal["completed", "failed", "interrupted"]
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """One recorded point of a run.
+
+    Attributes
+    ----------
+    t : float -- time [s]
+    q, v, a : (n,) ndarray -- coordinates, rates, accelerations (copies)
+    counters : WorkCounters -- cumulative work up to this point
+    """
+
+    t: float
+    q: NDArray[np.float64]
+    v: NDArray[np.float64]
+    a: NDArray[np.float64]
+    counters: WorkCounters
+
+
+@dataclass(frozen=True)
+class RunStats:
+    """Statistics of a run: work counters plus wall and CPU time [s]."""
+
+    steps: int
+    rejected_steps: int
+    newton_iterations: int
+    rhs_evaluations: int
+    jacobian_evaluations: int
+    factorizations: int
+    wall_time: float
+    cpu_time: float
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Result of ``simulate``: recorded states, statistics and status.
+
+    Attributes
+    ----------
+    t : (N,) ndarray -- recorded times [s], first the initial time
+    q, v, a : (N, n) ndarray -- coordinates, rates and accelerations at ``t``
+    stats : RunStats
+    status : {'completed', 'failed', 'interrupted'}
+    message : str -- empty when completed; the failure (naming its time) otherwise
+    integrator : dict -- integrator name and options (``AbstractIntegrator.describe``)
+    """
+
+    t: NDArray[np.float64]
+    q: NDArray[np.float64]
+    v: NDArray[np.float64]
+    a: NDArray[np.float64]
+    stats: RunStats
+    status: Status
+    message: str
+    integrator: dict[str, Any]
+
+    def attrs(self) -> dict[str, Any]:
+        """Return status, message, statistics and integrator options as flat attrs."""
+        out: dict[str, Any] = {"status": self.status, "message": self.message}
+        out.update(asdict(self.stats))
+        out.update(self.integrator)
+        return out
+
+
+def _output_grid(
+    t0: float, t_end: float, output_times: NDArray[np.float64] | None
+) -> NDArray[np.float64] | None:
+    if output_times is None:
+        return None
+    grid = np.asarray(output_times, dtype=float).ravel()
+    if grid.size == 0 or not np.all(np.isfinite(grid)):
+        raise ValueError(f"output_times={output_times!r} must be a non-empty finite array")
+    if np.any(np.diff(grid) <= 0):
+        raise ValueError("output_times must be strictly increasing")
+    if grid[0] < t0 or grid[-1] > t_end * (1 + 1e-12) + 1e-300:
+        raise ValueError(
+            f"output_times span [{grid[0]!r}, {grid[-1]!r}] lies outside "
+            f"[t0={t0!r}, t_end={t_end!r}]"
+        )
+    return grid
+
+
+def iter_steps(
+    system: MechanicalSystem,
+    integrator: AbstractIntegrator,
+    t_end: float,
+    *,
+    t0: float = 0.0,
+    initial_state: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+    dt: float | None = None,
+    rtol: float | None = None,
+    output_times: NDArray[np.float64] | None = None,
+) -> Iterator[StepRecord]:
+    """Yield the recorded points of a run, the initial state first.
+
+    Without ``output_times`` every accepted step is yielded; with them, steps are
+    shortened to land on each output time and only those points are yielded (the initial
+    state is yielded too when ``output_times[0] == t0``, always otherwise).
+
+    Parameters
+    ----------
+    system : MechanicalSystem
+    integrator : AbstractIntegrator
+    t_end : float -- final time [s]
+    t0 : float -- initial time [s]
+    initial_state : (q0, v0) | None -- start here instead of ``system.initial_state()``
+    dt : float | None -- fixed step [s] (without rtol) or initial/output step [s]
+    rtol : float | None -- relative tolerance; turns on error control
+    output_times : (m,) ndarray | None -- increasing times in [t0, t_end] [s]
+
+    Raises
+    ------
+    NewtonDidNotConverge, StepSizeCollapsed, SolutionBlewUp, SundialsFailure
+        When a step fails, after every point before it has been yielded.
+    ValueError, TypeError
+        On invalid arguments.
+    """
+    check_system(system)
+    if not isinstance(integrator, AbstractIntegrator):
+        raise TypeError(f"integrator={integrator!r} is not an AbstractIntegrator")
+    t0 = float(t0)
+    t_end = float(t_end)
+    if not (np.isfinite(t_end) and t_end > t0):
+        raise ValueError(f"t_end={t_end!r} must be finite and greater than t0={t0!r}")
+    grid = _output_grid(t0, t_end, output_times)
+    q0, v0 = system.initial_state() if initial_state is None else initial_state
+    q0 = np.asarray(q0, dtype=float)
+    v0 = np.asarray(v0, dtype=float)
+    if q0.shape != (system.n_dof,) or v0.shape != (system.n_dof,):
+        raise ValueError(
+            f"initial_state shapes {q0.shape}, {v0.shape} do not match n_dof={system.n_dof}"
+        )
+    state = integrator.init(
+        system, t0, q0, v0, t_end=t_end, dt=dt, rtol=rtol, output_times=grid
+    )
+
+    def record() -> StepRecord:
+        return StepRecord(
+            state.t, state.q.copy(), state.v.copy(), state.a.copy(),
+            state.counters.snapshot(),
+        )
+
+    yield record()
+    if grid is None:
+        while state.t < t_end:
+            status = integrator.step(state, t_end)
+            if not status.ok:
+                assert status.failure is not None
+                raise error_from_status(status.failure, status.message, status.t)
+            yield record()
+        return
+    for t_out in grid:
+        if t_out <= t0:
+            continue
+        while state.t < t_out:
+            status = integrator.step(state, float(t_out))
+            if not status.ok:
+                assert status.failure is not None
+                raise error_from_status(status.failure, status.message, status.t)
+        yield record()
+
+
+def simulate(
+    system: MechanicalSystem,
+    integrator: AbstractIntegrator,
+    t_end: float,
+    *,
+    dt: float | None = None,
+    rtol: float | None = None,
+    output_times: NDArray[np.float64] | None = None,
+    t0: float = 0.0,
+    initial_state: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+    callback: Callable[[StepRecord], bool | None] | None = None,
+    progress: Callable[[float, float], None] | None = None,
+) -> Trajectory:
+    """Integrate ``system`` from t0 to t_end and return what was computed.
+
+    A failed step or Ctrl-C does not raise: the trajectory up to the last recorded point
+    is returned with ``status`` 'failed' (``message`` names the time and cause) or
+    'interrupted'.
+
+    Parameters
+    ----------
+    system, integrator, t_end, dt, rtol, output_times, t0, initial_state
+        As in ``iter_steps``.
+    callback : callable | None -- called with every ``StepRecord``; returning True stops
+        the run (status 'interrupted', message 'stopped by callback')
+    progress : callable | None -- ``progress(t, t_end)`` after every recorded point (the
+        CLI wires a tqdm bar here)
+
+    Returns
+    -------
+    Trajectory
+
+    Examples
+    --------
+    See ``tests/ancf_core/test_integrators.py`` for toy systems; a scene's model is used
+    as ``simulate(model, GeneralizedAlpha(rho_inf=0.8), 1.0, dt=1e-3)``.
+    """
+    records: list[StepRecord] = []
+    status: Status = "completed"
+    message = ""
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    try:
+        for rec in iter_steps(
+            system,
+            integrator,
+            t_end,
+            t0=t0,
+            initial_state=initial_state,
+            dt=dt,
+            rtol=rtol,
+            output_times=output_times,
+        ):
+            records.append(rec)
+            if progress is not None:
+                progress(rec.t, float(t_end))
+            if callback is not None and callback(rec):
+                status, message = "interrupted", f"stopped by callback at t = {rec.t:.10g} s"
+                break
+    except IntegratorError as exc:
+        status, message = "failed", str(exc)
+        logger.warning("simulation failed: %s", exc)
+    except KeyboardInterrupt:
+        t_last = records[-1].t if records else float("nan")
+        status, message = "interrupted", f"interrupted by user after t = {t_last:.10g} s"
+        logger.warning("simulation interrupted at t = %g s", t_last)
+    wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
+    n = system.n_dof
+    counters = records[-1].counters if records else WorkCounters()
+    stats = RunStats(**asdict(counters), wall_time=wall, cpu_time=cpu)
+
+    def stack(name: str) -> NDArray[np.float64]:
+        if not records:
+            return np.zeros((0, n))
+        return np.array([getattr(r, name) for r in records])
+
+    return Trajectory(
+        t=np.array([r.t for r in records]),
+        q=stack("q"),
+        v=stack("v"),
+        a=stack("a"),
+        stats=stats,
+        status=status,
+        message=message,
+        integrator=integrator.describe(),
+    )
