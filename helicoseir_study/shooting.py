@@ -1,8 +1,9 @@
-"""Shooting: periodic (or relative-equilibrium) solutions as zeros of Phi_T(x0; param) - x0.
+"""Shooting: periodic solutions (or relative equilibria) as zeros of Phi_T(x0) - x0.
 
-Owns the turning of a flow map into a `ContinuationProblem` (single and multiple shooting,
-phase conditions, Floquet stability) and a CasADi/SUNDIALS flow-map builder. Knows nothing
-about chains: the caller supplies the flow map (or the ODE right-hand side and period).
+Owns the turning of a flow map into a `ContinuationProblem` (single and multiple
+shooting, phase conditions, Floquet stability) and a CasADi/SUNDIALS flow-map builder.
+Knows nothing about chains: the caller supplies the flow map (or the ODE right-hand side
+and period).
 
 Unknowns u = (x_0, ..., x_{m-1}, sigma_1, ..., sigma_k) for m segments and k phase
 conditions; residual
@@ -12,14 +13,14 @@ conditions; residual
     P_i = c_i . (x_0 - xref_i)
 
 where Phi_j is the flow over one segment (T / m for an autonomous system) and g_i the
-generator of a continuous symmetry (the rotation about an axis, or the vector field itself
-for a time shift). The phase conditions pin the orbit on its group orbit; the unfolding
-unknowns sigma_i make the system square and vanish at a solution, as in BifurcationKit's
-periodic-orbit problems and in the "unfolding parameter" approach to equivariant
-continuation (Doedel et al., AUTO manual; Govaerts 2000, Numerical Bifurcation Analysis of
-Equilibria, ch. 6). The Jacobian is block-cyclic: diagonal blocks the segment monodromies
-M_j, -I on the cyclic super-diagonal. Floquet multipliers are the eigenvalues of
-M_{m-1} ... M_0 (Seydel 2010, sec. 7.3).
+generator of a continuous symmetry (the rotation about an axis, or the vector field
+itself for a time shift). The phase conditions pin the orbit on its group orbit; the
+unfolding unknowns sigma_i make the system square and vanish at a solution, as in
+BifurcationKit's periodic-orbit problems and in the "unfolding parameter" approach to
+equivariant continuation (Doedel et al., AUTO manual; Govaerts 2000, Numerical
+Bifurcation Analysis of Equilibria, ch. 6). The Jacobian is block-cyclic: diagonal
+blocks the segment monodromies M_j, -I on the cyclic super-diagonal. Floquet multipliers
+are the eigenvalues of M_{m-1} ... M_0 (Seydel 2010, sec. 7.3).
 """
 
 from __future__ import annotations
@@ -40,8 +41,11 @@ FloatArray = NDArray[np.float64]
 class FlowResult(NamedTuple):
     """Flow map value and sensitivities at (x0, param).
 
-    state : (n,) -- Phi(x0; param); monodromy : (n, n) -- dPhi/dx0; dparam : (n,) --
-    dPhi/dparam (including the dependence of the duration on param).
+    Attributes
+    ----------
+    state : (n,) ndarray -- Phi(x0; param)
+    monodromy : (n, n) ndarray -- dPhi/dx0
+    dparam : (n,) ndarray -- dPhi/dparam, including the duration's dependence on param
     """
 
     state: FloatArray
@@ -54,7 +58,7 @@ FlowMap = Callable[[FloatArray, float], FlowResult | tuple[Any, Any, Any]]
 
 @dataclass(frozen=True)
 class PhaseCondition:
-    """The linear phase condition normal . (x0 - reference) = 0 with its symmetry generator.
+    """The phase condition normal . (x0 - reference) = 0 and its symmetry generator.
 
     Parameters
     ----------
@@ -62,8 +66,8 @@ class PhaseCondition:
     reference : (n,) array_like -- xref
     generator : (n,) array_like, (n, n) array_like or callable (x0, param) -> (n,)
         A constant vector g, a matrix G with g = G x0 (e.g. an infinitesimal rotation),
-        or a callable (its derivatives, multiplied by sigma = 0 at a solution, are left out
-        of the Jacobian: Newton stays convergent but only superlinearly).
+        or a callable (its derivatives, multiplied by sigma = 0 at a solution, are left
+        out of the Jacobian: Newton stays convergent but only superlinearly).
     """
 
     normal: Any
@@ -73,7 +77,9 @@ class PhaseCondition:
     def __post_init__(self) -> None:
         c = np.asarray(self.normal, dtype=float)
         if c.ndim != 1 or not np.any(c):
-            raise ValueError(f"PhaseCondition.normal must be a nonzero 1-D array, got {c!r}")
+            raise ValueError(
+                f"PhaseCondition.normal must be a nonzero 1-D array, got {c!r}"
+            )
         r = np.asarray(self.reference, dtype=float)
         if r.shape != c.shape:
             raise ValueError(
@@ -149,10 +155,14 @@ class ShootingProblem:
             )
         for pc in phase_conditions:
             if not isinstance(pc, PhaseCondition) or np.size(pc.normal) != n_state:
-                raise ValueError(f"phase condition {pc!r} is not a PhaseCondition of size {n_state}")
+                raise ValueError(
+                    f"phase condition {pc!r} is not a PhaseCondition of size {n_state}"
+                )
         n_trivial = len(phase_conditions) if n_trivial is None else n_trivial
         if not 0 <= n_trivial <= n_state:
-            raise ValueError(f"n_trivial={n_trivial!r} must be in [0, n_state={n_state}]")
+            raise ValueError(
+                f"n_trivial={n_trivial!r} must be in [0, n_state={n_state}]"
+            )
         if not multiplier_tol > 0:
             raise ValueError(f"multiplier_tol={multiplier_tol!r} must be > 0")
         self.flows = flows
@@ -166,7 +176,7 @@ class ShootingProblem:
         self._cache_key: tuple[bytes, float] | None = None
         self._cache_value: list[FlowResult] = []
 
-    # --- unknowns -----------------------------------------------------------------------
+    # --- unknowns ---
     def segment_states(self, u: FloatArray) -> FloatArray:
         """(m, n) segment start states of the unknown vector u."""
         return np.asarray(u[: self.n_segments * self.n_state]).reshape(
@@ -199,14 +209,16 @@ class ShootingProblem:
                 results.append(
                     FlowResult(
                         np.asarray(state, dtype=float).ravel(),
-                        np.asarray(mono, dtype=float).reshape(self.n_state, self.n_state),
+                        np.asarray(mono, dtype=float).reshape(
+                            self.n_state, self.n_state
+                        ),
                         np.asarray(dpar, dtype=float).ravel(),
                     )
                 )
             self._cache_key, self._cache_value = key, results
         return self._cache_value
 
-    # --- ContinuationProblem -------------------------------------------------------------
+    # --- ContinuationProblem ---
     def residual(self, u: FloatArray, param: float) -> FloatArray:
         flows = self._flows(u, param)
         xs = self.segment_states(u)
@@ -234,7 +246,9 @@ class ShootingProblem:
         for j in range(m):
             nxt = (j + 1) % m
             minus_eye = -sp.identity(n, format="csc")
-            blocks[j][nxt] = minus_eye if blocks[j][nxt] is None else blocks[j][nxt] + minus_eye
+            blocks[j][nxt] = (
+                minus_eye if blocks[j][nxt] is None else blocks[j][nxt] + minus_eye
+            )
         if k:
             gen_cols = np.zeros((n, k))
             for i, (s, pc) in enumerate(zip(sigma, self.phase_conditions, strict=True)):
@@ -243,7 +257,9 @@ class ShootingProblem:
                 if gjac is not None and s != 0:
                     blocks[m - 1][0] = blocks[m - 1][0] + s * sp.csc_matrix(gjac)
             blocks[m - 1][m] = sp.csc_matrix(gen_cols)
-            normals = [np.asarray(pc.normal, dtype=float) for pc in self.phase_conditions]
+            normals = [
+                np.asarray(pc.normal, dtype=float) for pc in self.phase_conditions
+            ]
             blocks[m][0] = sp.csc_matrix(np.array(normals))
             blocks[m][m] = sp.csc_matrix((k, k))
         jac = sp.bmat(blocks, format="csc")
@@ -259,12 +275,16 @@ class ShootingProblem:
         return float(np.dot(a, b))
 
     def record(self, u: FloatArray, param: float) -> dict[str, float]:
-        out = {} if self.record_fn is None else dict(self.record_fn(self.segment_states(u)[0], param))
+        out = (
+            {}
+            if self.record_fn is None
+            else dict(self.record_fn(self.segment_states(u)[0], param))
+        )
         for i, s in enumerate(self.shifts(u)):
             out[f"shift_{i}"] = float(s)
         return out
 
-    # --- stability -----------------------------------------------------------------------
+    # --- stability ---
     def monodromy(self, u: FloatArray, param: float) -> FloatArray:
         """(n, n) monodromy over the whole period, M_{m-1} ... M_0."""
         total = np.eye(self.n_state)
@@ -272,7 +292,9 @@ class ShootingProblem:
             total = f.monodromy @ total
         return total
 
-    def stability(self, u: FloatArray, param: float) -> tuple[int, NDArray[np.complex128]]:
+    def stability(
+        self, u: FloatArray, param: float
+    ) -> tuple[int, NDArray[np.complex128]]:
         """Return (n_unstable, Floquet multipliers sorted by decreasing modulus).
 
         The `n_trivial` multipliers closest to 1 are excluded from the count.
@@ -295,11 +317,11 @@ def forward_sensitivities(
     """Return (xf, dxf) of a CasADi integrator with forward seeds, in batches.
 
     CasADi issue 4383 (casadi/casadi#4383, reproduced here with CasADi 3.8.2): CVODES
-    returns wrong joint sensitivities when three or more forward directions are requested
-    at once, while one or two at a time are right. With `max_directions=2` every call to
-    ``integrator.forward(k)`` has k <= 2; the price is one integration of the nominal
-    trajectory per batch. `None` requests all directions at once (only after checking
-    against finite differences for the system at hand).
+    returns wrong joint sensitivities when three or more forward directions are
+    requested at once, while one or two at a time are right. With `max_directions=2`
+    every call to ``integrator.forward(k)`` has k <= 2; the price is one integration of
+    the nominal trajectory per batch. `None` requests all directions at once (only after
+    checking against finite differences for the system at hand).
 
     Parameters
     ----------
@@ -312,17 +334,24 @@ def forward_sensitivities(
     -------
     xf : (n_out,) ndarray; dxf : (n_out, k) ndarray -- d xf along each direction
     """
-    if max_directions is not None and (not isinstance(max_directions, int) or max_directions < 1):
-        raise ValueError(f"max_directions={max_directions!r} must be an integer >= 1 or None")
+    if max_directions is not None and (
+        not isinstance(max_directions, int) or max_directions < 1
+    ):
+        raise ValueError(
+            f"max_directions={max_directions!r} must be an integer >= 1 or None"
+        )
     seeds_x0 = np.atleast_2d(np.asarray(seeds_x0, dtype=float))
     seeds_param = np.atleast_2d(np.asarray(seeds_param, dtype=float))
     k = seeds_x0.shape[1]
     if seeds_param.shape[1] != k:
-        raise ValueError(f"seeds_param has {seeds_param.shape[1]} directions, seeds_x0 {k}")
+        raise ValueError(
+            f"seeds_param has {seeds_param.shape[1]} directions, seeds_x0 {k}"
+        )
     nominal = integrator(x0=x0, p=param)["xf"]
     if nominal.size2() != 1:
         raise ValueError(
-            f"integrator output xf has {nominal.size2()} time points; give it one final time"
+            f"integrator output xf has {nominal.size2()} time points; "
+            "give it one final time"
         )
     batch = k if max_directions is None else max_directions
     columns = []
@@ -331,7 +360,11 @@ def forward_sensitivities(
         width = cols.stop - cols.start
         fwd = integrator.forward(width)
         out = fwd(
-            x0=x0, p=param, out_xf=nominal, fwd_x0=seeds_x0[:, cols], fwd_p=seeds_param[:, cols]
+            x0=x0,
+            p=param,
+            out_xf=nominal,
+            fwd_x0=seeds_x0[:, cols],
+            fwd_p=seeds_param[:, cols],
         )["fwd_xf"]
         columns.append(np.asarray(out, dtype=float).reshape(-1, width))
     return np.asarray(nominal, dtype=float).ravel(), np.hstack(columns)
@@ -340,8 +373,8 @@ def forward_sensitivities(
 class CasadiFlowMap:
     """Flow map of x' = f(x, param) over T(param) / n_segments, with sensitivities.
 
-    The ODE is integrated on the scaled time tau in [0, 1], x' = (T(param) / m) f(x, param),
-    so dPhi/dparam includes the dependence of the duration on param.
+    The ODE is integrated on the scaled time tau in [0, 1], x' = (T(param) / m) f(x,
+    param), so dPhi/dparam includes the dependence of the duration on param.
 
     Parameters
     ----------
@@ -349,8 +382,9 @@ class CasadiFlowMap:
     period : float, casadi.Function of param, or callable on a casadi MX scalar -> T [s]
     n_segments : int -- m; each call integrates over T / m
     plugin : {'cvodes', 'idas'}
-    integrator_options : dict -- passed to ``casadi.integrator`` (defaults: abstol, reltol
-        1e-12, which keeps the monodromy accurate to about 1e-9 for unit-size states)
+    integrator_options : dict
+        Passed to ``casadi.integrator``; defaults abstol = reltol = 1e-12, which keeps
+        the monodromy accurate to about 1e-9 for unit-size states.
     max_directions : int or None -- forward directions per sensitivity call (issue 4383)
     """
 
@@ -382,13 +416,19 @@ class CasadiFlowMap:
         if isinstance(period, ca.Function) or callable(period):
             duration = period(p)
         else:
-            if not (isinstance(period, int | float) and period > 0 and math.isfinite(period)):
-                raise ValueError(f"period={period!r} must be a positive number or a callable")
+            if not (
+                isinstance(period, int | float) and period > 0 and math.isfinite(period)
+            ):
+                raise ValueError(
+                    f"period={period!r} must be a positive number or a callable"
+                )
             duration = float(period)
         ode = duration / n_segments * rhs(x, p)
         opts = {"abstol": 1e-12, "reltol": 1e-12}
         opts.update(integrator_options or {})
-        self.integrator = ca.integrator("flow", plugin, {"x": x, "p": p, "ode": ode}, 0.0, 1.0, opts)
+        self.integrator = ca.integrator(
+            "flow", plugin, {"x": x, "p": p, "ode": ode}, 0.0, 1.0, opts
+        )
         self.n_state = n
         self.max_directions = max_directions
 
@@ -400,6 +440,11 @@ class CasadiFlowMap:
         seeds_x = np.hstack([np.eye(n), np.zeros((n, 1))])
         seeds_p = np.hstack([np.zeros((1, n)), np.ones((1, 1))])
         xf, sens = forward_sensitivities(
-            self.integrator, x0, np.array([float(param)]), seeds_x, seeds_p, self.max_directions
+            self.integrator,
+            x0,
+            np.array([float(param)]),
+            seeds_x,
+            seeds_p,
+            self.max_directions,
         )
         return FlowResult(xf, sens[:, :n], sens[:, n])

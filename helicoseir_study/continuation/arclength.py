@@ -2,15 +2,16 @@
 
 Owns the pseudo-arclength step: from a point y0 = (u0, param0) with unit tangent t0 the
 predictor is y0 + ds t0 and the corrector solves F(y) = 0 together with
-<t0, y - y0> = ds in the metric inner(du, du) + param_weight dparam^2. The new tangent is
-the solution of [[J, F_p], [t0]] t = [0, 1], so <t0, t> > 0: orientation is kept through
-folds. Step-size control and detection live in `branch.py` and `detection.py`.
+<t0, y - y0> = ds in the metric inner(du, du) + param_weight dparam^2. The new tangent
+is the solution of [[J, F_p], [t0]] t = [0, 1], so <t0, t> > 0: orientation is kept
+through folds. Step-size control and detection live in `branch.py` and `detection.py`.
 
 References
 ----------
-H. B. Keller (1977), Numerical solution of bifurcation and nonlinear eigenvalue problems.
-E. L. Allgower and K. Georg (2003), Introduction to Numerical Continuation Methods, SIAM,
-ch. 2 (tangent orientation) and ch. 8 (det of the bordered Jacobian at bifurcations).
+- H. B. Keller (1977), Numerical solution of bifurcation and nonlinear eigenvalue
+  problems, in Applications of Bifurcation Theory, Academic Press.
+- E. L. Allgower and K. Georg (2003), Introduction to Numerical Continuation Methods,
+  SIAM, ch. 2 (tangent orientation) and ch. 8 (det of the bordered Jacobian).
 """
 
 from __future__ import annotations
@@ -63,7 +64,9 @@ class PseudoArclength:
         """Correct the start guess (at fixed param, or orthogonally to `tangent`)."""
         n = u0.size
         if tangent is None:
-            corr = correct(problem, u0, param0, np.zeros(n), 1.0, param0, options.newton)
+            corr = correct(
+                problem, u0, param0, np.zeros(n), 1.0, param0, options.newton
+            )
             return make_state(problem, corr, None, self.param_weight, options.direction)
         row_u = riesz_row(problem, tangent[:-1])
         row_p = self.param_weight * tangent[-1]
@@ -93,7 +96,9 @@ class PseudoArclength:
         )
         return make_state(problem, corr, t, self.param_weight)
 
-    def collapse_error(self, state: PointState, ds: float, cause: str) -> ContinuationError:
+    def collapse_error(
+        self, state: PointState, ds: float, cause: str
+    ) -> ContinuationError:
         return StepSizeCollapsed(
             f"step size {ds:.3e} fell below ds_min at param={state.param:.6g}: {cause}"
         )

@@ -1,4 +1,4 @@
-"""Branch driver: `iter_branch` yields `BranchPoint`s, `continuation` collects a `Branch`.
+"""Branch driver: `iter_branch` yields `BranchPoint`s; `continuation` collects them.
 
 Owns step-size control (grow after easy steps, shrink after failed corrections, stop at
 ``ds_min``), parameter and norm bounds, the stability hook and the typing of points; the
@@ -53,10 +53,10 @@ class BranchPoint:
     ----------
     u : (n,) ndarray -- solution
     param : float
-    tangent : (n + 1,) ndarray -- unit tangent in the algorithm's metric, last entry dparam
-    ds : float -- step that led here (0 for the start point; distance s for special points)
+    tangent : (n + 1,) ndarray -- unit tangent in the algorithm's metric; last: dparam
+    ds : float -- step that led here (0 at the start; distance s for special points)
     newton_iterations : int
-    record : dict[str, float] -- the problem's `record(u, param)`, empty without the hook
+    record : dict[str, float] -- the problem's `record(u, param)` ({} without it)
     n_unstable : int or None -- from the problem's stability hook, None without it
     eigenvalues : ndarray or None -- eigenvalues or multipliers from the stability hook
     point_type : {'regular', 'fold', 'branch_point', 'stability_change', 'endpoint'}
@@ -103,12 +103,16 @@ class Branch:
     @property
     def n_unstable(self) -> np.ndarray:
         """(n_points,) unstable counts, -1 where unknown."""
-        return np.array([-1 if p.n_unstable is None else p.n_unstable for p in self.points])
+        return np.array(
+            [-1 if p.n_unstable is None else p.n_unstable for p in self.points]
+        )
 
     def special_points(self, point_type: str | None = None) -> list[BranchPoint]:
-        """Return the points of `point_type` (default: every non-regular, non-end point)."""
+        """Return the points of `point_type` (default: all but regular and ends)."""
         if point_type is None:
-            return [p for p in self.points if p.point_type not in ("regular", "endpoint")]
+            return [
+                p for p in self.points if p.point_type not in ("regular", "endpoint")
+            ]
         return [p for p in self.points if p.point_type == point_type]
 
     def recorded(self, key: str) -> FloatArray:
@@ -130,7 +134,9 @@ def resolve_algorithm(algorithm: Algorithm | str | None) -> Algorithm:
     )
 
 
-def _stability(problem: ContinuationProblem, state: PointState) -> tuple[int | None, object]:
+def _stability(
+    problem: ContinuationProblem, state: PointState
+) -> tuple[int | None, object]:
     hook = getattr(problem, "stability", None)
     if hook is None:
         return None, None
@@ -150,7 +156,9 @@ def _point(
 ) -> BranchPoint:
     hook = getattr(problem, "record", None)
     record = dict(hook(state.u, state.param)) if hook is not None else {}
-    n_unstable, values = stability if stability is not None else _stability(problem, state)
+    n_unstable, values = (
+        stability if stability is not None else _stability(problem, state)
+    )
     return BranchPoint(
         u=state.u.copy(),
         param=state.param,
@@ -176,7 +184,7 @@ def _validate_start(
         tangent = np.asarray(tangent, dtype=float)
         if tangent.shape != (u.size + 1,) or not np.any(tangent):
             raise ValueError(
-                f"tangent must be a nonzero ({u.size + 1},) array (u part, then param), "
+                f"tangent must be a nonzero ({u.size + 1},) array (u, then param), "
                 f"got shape {tangent.shape}"
             )
     return u, float(param0), tangent
@@ -200,7 +208,11 @@ def _crossing(
     except NewtonDidNotConverge:
         return None
     return make_state(
-        problem, corr, start.tangent, algorithm.param_weight, 1.0,
+        problem,
+        corr,
+        start.tangent,
+        algorithm.param_weight,
+        1.0,
         bordered_test=isinstance(algorithm, PseudoArclength),
     )
 
@@ -239,8 +251,8 @@ def iter_branch(
     Raises
     ------
     NewtonDidNotConverge, StepSizeCollapsed, FoldReached
-        After the points computed so far have been yielded; `continuation` turns them (and
-        any exception from the problem) into the Branch status.
+        After the points computed so far have been yielded; `continuation` turns them
+        (and any exception from the problem) into the Branch status.
     """
     validate_problem(problem)
     algo = resolve_algorithm(algorithm)
@@ -268,9 +280,8 @@ def iter_branch(
                 new = algo.correct_at(problem, state, ds, opts)
                 cos = metric_dot(problem, state.tangent, new.tangent, algo.param_weight)
                 if cos < cos_min and ds * opts.shrink_factor >= opts.ds_min:
-                    raise NewtonDidNotConverge(
-                        f"tangent turned by {math.degrees(math.acos(max(cos, -1))):.1f} deg"
-                    )
+                    angle = math.degrees(math.acos(max(cos, -1.0)))
+                    raise NewtonDidNotConverge(f"tangent turned by {angle:.1f} deg")
                 break
             except NewtonDidNotConverge as exc:
                 ds *= opts.shrink_factor
@@ -292,17 +303,23 @@ def iter_branch(
             algo, problem, state, new, ds, opts, count, stab[0], new_stab[0]
         )
         for sp in specials:
-            if bound is None or (min(state.param, bound) <= sp.state.param <= max(
-                state.param, bound
-            )):
+            if bound is None or (
+                min(state.param, bound) <= sp.state.param <= max(state.param, bound)
+            ):
                 yield _point(problem, sp.state, sp.s, sp.point_type)  # type: ignore[arg-type]
         u_norm = math.sqrt(max(problem.inner(end.u, end.u), 0.0))
         if bound is not None:
             yield _point(problem, end, ds, "endpoint", new_stab)
-            return "completed", f"param left [{opts.param_min}, {opts.param_max}] at {bound}"
+            return (
+                "completed",
+                f"param left [{opts.param_min}, {opts.param_max}] at {bound}",
+            )
         if u_norm > opts.u_norm_max:
             yield _point(problem, end, ds, "endpoint", new_stab)
-            return "u_norm_bound", f"|u| = {u_norm:.4g} > u_norm_max = {opts.u_norm_max}"
+            return (
+                "u_norm_bound",
+                f"|u| = {u_norm:.4g} > u_norm_max = {opts.u_norm_max}",
+            )
         last = step == opts.max_steps
         yield _point(problem, end, ds, "endpoint" if last else "regular", new_stab)
         if new.iterations <= opts.easy_iterations:
@@ -349,7 +366,9 @@ def continuation(
         if not points.points:
             raise
         points.status, points.message = "error", f"{type(exc).__name__}: {exc}"
-    except Exception as exc:  # the problem's own failure: keep the points, say what it was
+    except Exception as exc:  # the problem's own failure: keep points, say what it was
         points.status, points.message = "error", f"{type(exc).__name__}: {exc}"
-    logger.info("branch ended: %s (%s), %d points", points.status, points.message, len(points))
+    logger.info(
+        "branch ended: %s (%s), %d points", points.status, points.message, len(points)
+    )
     return points

@@ -5,9 +5,9 @@ Every corrector of the engine solves the square system
     F(u, param) = 0,    row_u . u + row_p * param = c
 
 (a linear constraint: the pseudo-arclength hyperplane, or param = const for natural
-continuation) by Newton on the bordered matrix [[J, F_p], [row_u, row_p]]. The sign of its
-determinant is the branch-point test function. Dense and scipy-sparse Jacobians are both
-handled; nothing here knows the problem's meaning.
+continuation) by Newton on the bordered matrix [[J, F_p], [row_u, row_p]]. The sign of
+its determinant is the branch-point test function. Dense and scipy-sparse Jacobians are
+both handled; nothing here knows the problem's meaning.
 """
 
 from __future__ import annotations
@@ -60,7 +60,7 @@ def bordered_matrix(
 
 
 def solve(matrix: JacobianLike, rhs: FloatArray) -> FloatArray:
-    """Solve matrix x = rhs; raise NewtonDidNotConverge on a singular or non-finite result."""
+    """Solve matrix x = rhs; raise NewtonDidNotConverge if singular or non-finite."""
     try:
         if sp.issparse(matrix):
             x = spla.splu(sp.csc_matrix(matrix)).solve(rhs)
@@ -91,7 +91,7 @@ def _permutation_sign(perm: np.ndarray) -> int:
 
 
 def signed_log_det(matrix: JacobianLike) -> tuple[float, float]:
-    """Return (sign, log|det|) of a dense or sparse square matrix (sign 0 if singular)."""
+    """Return (sign, log|det|) of a dense or sparse square matrix (sign 0: singular)."""
     if sp.issparse(matrix):
         try:
             lu = spla.splu(sp.csc_matrix(matrix))
@@ -131,7 +131,7 @@ def null_vector(matrix: JacobianLike) -> FloatArray:
 
 @dataclass(frozen=True)
 class Correction:
-    """A converged point with the Jacobian data at it (reused for tangents and tests)."""
+    """A converged point with the Jacobian data at it (reused for tangent and tests)."""
 
     u: FloatArray
     param: float
@@ -175,7 +175,10 @@ def correct(
             jac = problem.jacobian(u, param)
             dparam = np.asarray(problem.dresidual_dparam(u, param), dtype=float)
             return Correction(u, param, iteration, jac, dparam)
-        if iteration == options.max_iter or norm > options.divergence_factor * first_norm:
+        if (
+            iteration == options.max_iter
+            or norm > options.divergence_factor * first_norm
+        ):
             break
         jac = problem.jacobian(u, param)
         dparam = np.asarray(problem.dresidual_dparam(u, param), dtype=float)
@@ -192,10 +195,11 @@ def correct(
 
 @dataclass(frozen=True)
 class PointState:
-    """A corrected point, its unit tangent (last entry: param) and its test-function data.
+    """A corrected point, its unit tangent (last entry: param) and test-function data.
 
-    `row_u` is the Riesz row of the tangent's u part (inner(t_u, .)); `det_sign`, `det_log`
-    describe the bordered matrix [[J, F_p], [row_u, weight t_p]] built with this tangent.
+    `row_u` is the Riesz row of the tangent's u part (inner(t_u, .)); `det_sign`,
+    `det_log` describe the bordered matrix [[J, F_p], [row_u, weight t_p]] built with
+    this tangent.
     """
 
     u: FloatArray
@@ -227,10 +231,11 @@ def make_state(
     """Compute the unit tangent at a corrected point and the branch-point test data.
 
     The tangent solves [[J, F_p], [r]] t = [0, 1] with r the metric row of `reference`
-    (orientation kept: the new tangent has positive metric product with the reference), or
-    r = (0, 1) when `reference` is None (tangent with increasing param, times `sign`).
-    With `bordered_test` the determinant is of the matrix bordered by the new tangent's own
-    row (pseudo-arclength test function); otherwise of [[J, F_p], [0, 1]], i.e. det J.
+    (orientation kept: the new tangent has positive metric product with the reference),
+    or r = (0, 1) when `reference` is None (tangent with increasing param, times
+    `sign`). With `bordered_test` the determinant is of the matrix bordered by the new
+    tangent's own row (pseudo-arclength test function); otherwise of [[J, F_p], [0, 1]],
+    i.e. det J.
     """
     n = corr.u.size
     if reference is None:
@@ -244,25 +249,34 @@ def make_state(
     except NewtonDidNotConverge as exc:
         # Exactly at a branch point (a trial point of the locator can land on it) the
         # tangent is not unique; keep the reference direction (natural continuation: the
-        # parameter axis). The test determinant is then 0, which the locator takes as the
-        # root. Only a pseudo-arclength start without a tangent has no fallback.
+        # parameter axis). The test determinant is then 0, which the locator takes as
+        # the root. Only a pseudo-arclength start without a tangent has no fallback.
         if reference is not None:
             tangent = np.asarray(reference, dtype=float)
         elif not bordered_test:
             tangent = rhs.copy()
         else:
             raise NewtonDidNotConverge(
-                f"no tangent at param={corr.param:.6g}: the bordered Jacobian is singular "
+                f"no tangent at param={corr.param:.6g}: bordered Jacobian singular "
                 "(start point at a fold or branch point? pass a tangent)"
             ) from exc
     tangent = sign * tangent / np.sqrt(metric_dot(problem, tangent, tangent, weight))
     own_row = riesz_row(problem, tangent[:-1])
     if bordered_test:
-        test_matrix = bordered_matrix(corr.jac, corr.dparam, own_row, weight * tangent[-1])
+        test_matrix = bordered_matrix(
+            corr.jac, corr.dparam, own_row, weight * tangent[-1]
+        )
     else:
         test_matrix = bordered_matrix(corr.jac, corr.dparam, np.zeros(n), 1.0)
     det_sign, det_log = signed_log_det(test_matrix)
     return PointState(
-        corr.u, corr.param, tangent, corr.iterations, corr.jac, corr.dparam, own_row,
-        det_sign, det_log,
+        corr.u,
+        corr.param,
+        tangent,
+        corr.iterations,
+        corr.jac,
+        corr.dparam,
+        own_row,
+        det_sign,
+        det_log,
     )

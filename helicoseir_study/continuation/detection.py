@@ -2,16 +2,17 @@
 
 Test functions, evaluated at every corrected point:
 
-- fold: the parameter component of the unit tangent changes sign (pseudo-arclength only);
-- branch point: the sign of det [[J, F_p], [t^T W, w t_p]] changes (the bordered matrix is
-  nonsingular at a simple fold and singular at a simple branch point; Allgower and Georg
-  2003, Thm. 8.1.14); for natural continuation det J;
-- stability change: the problem's n_unstable changes with neither of the above in the step
+- fold: the parameter component of the unit tangent changes sign (arclength only);
+- branch point: the sign of det [[J, F_p], [t^T W, w t_p]] changes (the bordered
+  matrix is nonsingular at a simple fold and singular at a simple branch point;
+  Allgower and Georg 2003, Thm. 8.1.14); for natural continuation det J;
+- stability change: the problem's n_unstable changes, neither of the above in the step
   (a Hopf point of an equilibrium, a Neimark-Sacker or flip point of a periodic orbit).
 
 Sign changes are located with Brent's method on the step's own parametrization s in
-[0, ds] (each trial point is a corrected point at distance s), count changes by bisection,
-both to an s-interval of ``options.locate_tol``. This module does not decide step sizes.
+[0, ds] (each trial point is a corrected point at distance s), count changes by
+bisection, both to an s-interval of ``options.locate_tol``. This module does not decide
+step sizes.
 """
 
 from __future__ import annotations
@@ -25,7 +26,10 @@ import scipy.optimize as so
 
 from helicoseir_study.continuation.corrector import PointState
 from helicoseir_study.continuation.options import ContinuationOptions
-from helicoseir_study.continuation.protocol import ContinuationError, ContinuationProblem
+from helicoseir_study.continuation.protocol import (
+    ContinuationError,
+    ContinuationProblem,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -46,7 +50,9 @@ def _fold_value(state: PointState, ref: PointState) -> float:
 def _branch_value(state: PointState, ref: PointState) -> float:
     # The determinant itself can over/underflow for large n; scaled by the step start's
     # magnitude it is a continuous, O(1) function of s that Brent's method handles well.
-    return float(state.det_sign * np.exp(np.clip(state.det_log - ref.det_log, -700, 700)))
+    return float(
+        state.det_sign * np.exp(np.clip(state.det_log - ref.det_log, -700, 700))
+    )
 
 
 def _locate_sign_change(
@@ -100,8 +106,8 @@ def locate_special_points(
 ) -> list[SpecialPoint]:
     """Locate the folds, branch points and stability changes between `start` and `end`.
 
-    `end` is the corrected point at distance `ds` from `start`; `count` returns a state's
-    n_unstable (None without a stability hook). Returns them sorted by s.
+    `end` is the corrected point at distance `ds` from `start`; `count` returns a
+    state's n_unstable (None without a stability hook). Returns them sorted by s.
     """
 
     def correct_at(s: float) -> PointState:
@@ -118,9 +124,13 @@ def locate_special_points(
         if v0 * v1 >= 0:
             continue
         try:
-            state = _locate_sign_change(correct_at, value, start, end, ds, options.locate_tol)
+            state = _locate_sign_change(
+                correct_at, value, start, end, ds, options.locate_tol
+            )
         except (ContinuationError, ValueError, RuntimeError) as exc:
-            logger.warning("could not locate %s near param=%g: %s", point_type, end.param, exc)
+            logger.warning(
+                "could not locate %s near param=%g: %s", point_type, end.param, exc
+            )
             continue
         s = _distance(problem, algorithm, start, state)
         found.append(SpecialPoint(s, point_type, state))
@@ -137,16 +147,23 @@ def locate_special_points(
             )
             found.append(
                 SpecialPoint(
-                    _distance(problem, algorithm, start, state), "stability_change", state
+                    _distance(problem, algorithm, start, state),
+                    "stability_change",
+                    state,
                 )
             )
         except ContinuationError as exc:
-            logger.warning("could not locate stability change near %g: %s", end.param, exc)
+            logger.warning(
+                "could not locate stability change near %g: %s", end.param, exc
+            )
     return sorted(found, key=lambda sp: sp.s)
 
 
 def _distance(
-    problem: ContinuationProblem, algorithm: object, start: PointState, state: PointState
+    problem: ContinuationProblem,
+    algorithm: object,
+    start: PointState,
+    state: PointState,
 ) -> float:
     if getattr(algorithm, "detects_folds", False):
         w = algorithm.param_weight  # type: ignore[attr-defined]

@@ -22,9 +22,10 @@ from helicoseir_study.continuation.protocol import (
 )
 
 # The tangent (du/dparam, 1) / norm has a parameter component below this near a fold:
-# |du/dparam| > 10 in the Euclidean metric. Near a quadratic fold |du/dparam| ~ d^(-1/2) at
-# a parameter distance d, so after the step collapsed to ds_min = 1e-8 this is far exceeded;
-# a collapse with a larger component is reported as a plain step-size collapse.
+# |du/dparam| > 10 in the Euclidean metric. Near a quadratic fold |du/dparam| ~ d^(-1/2)
+# at a parameter distance d, so after the step collapsed to ds_min = 1e-8 this is far
+# exceeded; a collapse with a larger component is reported as a plain step-size
+# collapse.
 _FOLD_TANGENT_THRESHOLD = 0.1
 
 
@@ -44,11 +45,13 @@ class Natural:
         tangent: FloatArray | None,
         options: ContinuationOptions,
     ) -> PointState:
-        """Correct u0 at fixed param0; the sense is `options.direction` or sign(tangent_p)."""
+        """Correct u0 at fixed param0; sense: `options.direction` or sign(tangent_p)."""
         sign = float(options.direction)
         if tangent is not None:
             if tangent[-1] == 0:
-                raise ValueError("natural continuation needs a tangent with param part != 0")
+                raise ValueError(
+                    "natural continuation needs a tangent with param part != 0"
+                )
             sign = float(np.sign(tangent[-1]))
         corr = correct(
             problem, u0, param0, np.zeros(u0.size), 1.0, param0, options.newton
@@ -72,7 +75,9 @@ class Natural:
         )
         return make_state(problem, corr, None, 1.0, sign, bordered_test=False)
 
-    def collapse_error(self, state: PointState, ds: float, cause: str) -> ContinuationError:
+    def collapse_error(
+        self, state: PointState, ds: float, cause: str
+    ) -> ContinuationError:
         tp = abs(float(state.tangent[-1]))
         if tp < _FOLD_TANGENT_THRESHOLD:
             slope = np.sqrt(max(1.0 - tp**2, 0.0)) / max(tp, 1e-300)

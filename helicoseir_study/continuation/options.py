@@ -1,7 +1,7 @@
 """Options of the continuation engine: frozen dataclasses validated on construction.
 
-Owns the numbers that steer Newton and the step-size control; not the algorithms themselves
-(`natural.py`, `arclength.py`).
+Owns the numbers that steer Newton and the step-size control; not the algorithms
+themselves (`natural.py`, `arclength.py`).
 """
 
 from __future__ import annotations
@@ -22,8 +22,9 @@ class NewtonOptions:
     Parameters
     ----------
     tol : float
-        Converged when the infinity norm of the residual is at most `tol` [residual units].
-        The default 1e-10 suits residuals of order one; scale it with the problem.
+        Converged when the infinity norm of the residual is at most `tol` [residual
+        units]. The default 1e-10 suits residuals of order one; scale it with the
+        problem.
     max_iter : int
         Newton iterations before the corrector gives up.
     divergence_factor : float
@@ -58,8 +59,8 @@ class ContinuationOptions:
     ----------
     ds, ds_min, ds_max : float
         Initial, smallest and largest step: arclength in the metric
-        inner(du, du) + param_weight dparam^2 for `PseudoArclength`, parameter increment for
-        `Natural`. A branch ends with status ``step_size_collapsed`` below `ds_min`.
+        inner(du, du) + param_weight dparam^2 for `PseudoArclength`, parameter increment
+        for `Natural`. A branch ends with status ``step_size_collapsed`` below `ds_min`.
     max_steps : int
         Continuation steps after the start point.
     param_min, param_max : float
@@ -67,15 +68,17 @@ class ContinuationOptions:
     direction : {1, -1}
         Initial sense of the parameter when no start tangent is given.
     grow_factor, shrink_factor : float
-        ds is multiplied by `grow_factor` after a step that took at most `easy_iterations`
-        Newton iterations, by `shrink_factor` after a failed correction.
+        ds is multiplied by `grow_factor` after a step that took at most
+        `easy_iterations` Newton iterations, by `shrink_factor` after a failed
+        correction.
     easy_iterations : int
     max_tangent_angle : float
-        A step whose tangent turns by more than this [rad] is retried with a smaller step
-        (guards against jumping between branches); accepted anyway at ``ds_min``.
+        A step whose tangent turns by more than this [rad] is retried with a smaller
+        step (guards against jumping between branches); accepted anyway at ``ds_min``.
     detect_folds, detect_branch_points, detect_stability_changes : bool
     locate_tol : float
-        Special points are located to this arclength (or parameter, for `Natural`) interval.
+        Special points are located to this arclength (or parameter, for `Natural`)
+        interval.
     u_norm_max : float
         The branch ends (status ``u_norm_bound``) when sqrt(inner(u, u)) exceeds it.
     newton : NewtonOptions
@@ -101,7 +104,12 @@ class ContinuationOptions:
 
     def __post_init__(self) -> None:
         _check("ds_min", self.ds_min, self.ds_min > 0, "ds_min > 0")
-        _check("ds_max", self.ds_max, self.ds_max >= self.ds_min, f">= ds_min={self.ds_min}")
+        _check(
+            "ds_max",
+            self.ds_max,
+            self.ds_max >= self.ds_min,
+            f">= ds_min={self.ds_min}",
+        )
         _check(
             "ds",
             self.ds,
@@ -124,7 +132,9 @@ class ContinuationOptions:
         )
         _check("direction", self.direction, self.direction in (1, -1), "1 or -1")
         _check("grow_factor", self.grow_factor, self.grow_factor >= 1, ">= 1")
-        _check("shrink_factor", self.shrink_factor, 0 < self.shrink_factor < 1, "in (0, 1)")
+        _check(
+            "shrink_factor", self.shrink_factor, 0 < self.shrink_factor < 1, "in (0, 1)"
+        )
         _check(
             "easy_iterations",
             self.easy_iterations,

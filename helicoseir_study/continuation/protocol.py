@@ -1,8 +1,8 @@
 """The problem protocol of the continuation engine, its errors, and a callable adapter.
 
-Owns what a continuation problem must provide (`ContinuationProblem`) and the exceptions the
-drivers raise. Knows nothing about chains, ANCF or shooting; `helicoseir_study.shooting` and
-the chain problem implement the protocol.
+Owns what a continuation problem must provide (`ContinuationProblem`) and the exceptions
+the drivers raise. Knows nothing about chains, ANCF or shooting;
+`helicoseir_study.shooting` and the chain problem implement the protocol.
 """
 
 from __future__ import annotations
@@ -28,8 +28,8 @@ class ContinuationProblem(Protocol):
     residual(u, param) -> (n,) ndarray
     jacobian(u, param) -> (n, n) dense ndarray or scipy sparse matrix, dF/du
     dresidual_dparam(u, param) -> (n,) ndarray, dF/dparam
-    inner(a, b) -> float, a symmetric positive definite bilinear form on R^n (the arclength
-    metric; `numpy.dot` is the usual choice)
+    inner(a, b) -> float, a symmetric positive definite bilinear form on R^n (the
+    arclength metric; `numpy.dot` is the usual choice)
 
     Optional methods (looked up with ``getattr``; absent means "not provided")
     ---------------------------------------------------------------------------
@@ -38,9 +38,9 @@ class ContinuationProblem(Protocol):
     stability(u, param) -> tuple[int, ndarray]
         (number of unstable eigenvalues or multipliers, the eigenvalues or multipliers).
 
-    The engine evaluates residual, jacobian and dresidual_dparam at the same (u, param) in
-    that order, so an implementation whose three share one expensive evaluation (a flow map)
-    may cache the last point.
+    The engine evaluates residual, jacobian and dresidual_dparam at the same (u, param)
+    in that order, so an implementation whose three share one expensive evaluation (a
+    flow map) may cache the last point.
     """
 
     def residual(self, u: FloatArray, param: float) -> FloatArray: ...
@@ -53,13 +53,13 @@ class ContinuationProblem(Protocol):
 
 
 class ContinuationError(RuntimeError):
-    """Base of the errors that end a branch; `status` is the Branch status it maps to."""
+    """Base of the errors that end a branch; `status` is the Branch status."""
 
     status = "error"
 
 
 class NewtonDidNotConverge(ContinuationError):
-    """Newton's method did not reach the residual tolerance (or met a singular system)."""
+    """Newton did not reach the residual tolerance (or met a singular system)."""
 
     status = "newton_failed"
 
@@ -71,7 +71,7 @@ class StepSizeCollapsed(ContinuationError):
 
 
 class FoldReached(StepSizeCollapsed):
-    """Natural-parameter continuation cannot pass a fold (du/dparam grows without bound)."""
+    """Natural-parameter continuation cannot pass a fold (du/dparam unbounded)."""
 
     status = "fold"
 
@@ -135,7 +135,7 @@ class CallableProblem:
 
 
 def validate_problem(problem: object) -> None:
-    """Raise TypeError unless `problem` has the required `ContinuationProblem` methods."""
+    """Raise TypeError unless `problem` has the `ContinuationProblem` methods."""
     missing = [
         name
         for name in ("residual", "jacobian", "dresidual_dparam", "inner")
@@ -143,5 +143,6 @@ def validate_problem(problem: object) -> None:
     ]
     if missing:
         raise TypeError(
-            f"problem {type(problem).__name__} lacks ContinuationProblem methods {missing}"
+            f"problem {type(problem).__name__} lacks ContinuationProblem methods "
+            f"{missing}"
         )

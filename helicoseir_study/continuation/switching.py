@@ -1,12 +1,13 @@
 """Branch switching at a simple branch point, and continuation in both directions.
 
 At a simple branch point y* the map (u, param) -> F has a two-dimensional kernel of
-[J, F_p]: the tangent t* of the branch being followed and a second vector phi, found as the
-null vector of the bordered matrix [[J, F_p], [t*^T W, w t*_p]] (singular there, so phi is
-W-orthogonal to t*). The bifurcating branch crosses the hyperplane <phi, y - y*> = eps
-transversally while the current branch only touches it to second order, so correcting
-y* + eps phi on that hyperplane lands on the new branch (the "perturb along the kernel and
-correct" approach; Allgower and Georg 2003, sec. 8.2; Seydel 2010, sec. 5.6.2).
+[J, F_p]: the tangent t* of the branch being followed and a second vector phi, found as
+the null vector of the bordered matrix [[J, F_p], [t*^T W, w t*_p]] (singular there, so
+phi is W-orthogonal to t*). The bifurcating branch crosses the hyperplane <phi, y - y*>
+= eps transversally while the current branch only touches it to second order, so
+correcting y* + eps phi on that hyperplane lands on the new branch (the "perturb along
+the kernel and correct" approach; Allgower and Georg 2003, sec. 8.2; Seydel 2010, sec.
+5.6.2).
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ from helicoseir_study.continuation.protocol import ContinuationProblem, FloatArr
 def bifurcating_direction(
     problem: ContinuationProblem, point: BranchPoint, param_weight: float = 1.0
 ) -> FloatArray:
-    """Return the unit kernel direction phi (u part, then param) orthogonal to the tangent.
+    """Return the unit kernel direction phi (u, then param) orthogonal to the tangent.
 
     Parameters
     ----------
@@ -47,7 +48,9 @@ def bifurcating_direction(
     t = point.tangent
     jac = problem.jacobian(point.u, point.param)
     dparam = np.asarray(problem.dresidual_dparam(point.u, point.param), dtype=float)
-    matrix = bordered_matrix(jac, dparam, riesz_row(problem, t[:-1]), param_weight * t[-1])
+    matrix = bordered_matrix(
+        jac, dparam, riesz_row(problem, t[:-1]), param_weight * t[-1]
+    )
     phi = null_vector(matrix)
     # Remove any tangent component left by the branch point's location tolerance.
     phi = phi - metric_dot(problem, phi, t, param_weight) * t
@@ -102,9 +105,12 @@ def switch_branch(
     state = make_state(problem, corr, phi, param_weight)
     offset = np.append(corr.u - point.u, corr.param - point.param)
     along_old = metric_dot(problem, offset, point.tangent, param_weight)
-    if abs(along_old) > 0.99 * np.sqrt(metric_dot(problem, offset, offset, param_weight)):
+    if abs(along_old) > 0.99 * np.sqrt(
+        metric_dot(problem, offset, offset, param_weight)
+    ):
         raise ValueError(
-            f"branch switching at param={point.param:.6g} returned to the original branch"
+            f"branch switching at param={point.param:.6g} fell back onto the "
+            "original branch"
         )
     return state.u, state.param, state.tangent
 
@@ -125,7 +131,12 @@ def continuation_from_branch_point(
     algo = resolve_algorithm(algorithm)
     weight = algo.param_weight if isinstance(algo, PseudoArclength) else 1.0
     u, param, tangent = switch_branch(
-        problem, point, options, direction=direction, amplitude=amplitude, param_weight=weight
+        problem,
+        point,
+        options,
+        direction=direction,
+        amplitude=amplitude,
+        param_weight=weight,
     )
     return continuation(problem, algo, options, u0=u, param0=param, tangent=tangent)
 
@@ -139,7 +150,7 @@ def continuation_both_directions(
     param0: float,
     tangent: FloatArray | None = None,
 ) -> tuple[Branch, Branch]:
-    """Continue from (u0, param0) along +tangent and -tangent; return (forward, backward).
+    """Continue from (u0, param0) along +tangent and -tangent: (forward, backward).
 
     Without a tangent, forward is increasing param times `options.direction`.
     """
@@ -150,7 +161,9 @@ def continuation_both_directions(
             return forward, forward
         tangent = forward.points[0].tangent
     else:
-        forward = continuation(problem, algorithm, opts, u0=u0, param0=param0, tangent=tangent)
+        forward = continuation(
+            problem, algorithm, opts, u0=u0, param0=param0, tangent=tangent
+        )
     backward = continuation(
         problem, algorithm, opts, u0=u0, param0=param0, tangent=-np.asarray(tangent)
     )

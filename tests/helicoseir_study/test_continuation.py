@@ -59,14 +59,21 @@ def scalar_problem(f, fx, fp, stability=False, sparse=False):
     )
 
 
-FOLD = scalar_problem(lambda x, p: p + x - x**3 / 3, lambda x, p: 1 - x**2, lambda x, p: 1.0)
+FOLD = scalar_problem(
+    lambda x, p: p + x - x**3 / 3, lambda x, p: 1 - x**2, lambda x, p: 1.0
+)
 
 
 def test_fold_of_cubic_located_and_passed():
     """param + x - x^3/3 = 0: param = x^3/3 - x, dparam/dx = x^2 - 1 = 0 at x = -1
-    (param = 2/3) and x = 1 (param = -2/3). Start on x = -2 (param = -8/3 + 2 = -2/3)."""
+    (param = 2/3) and x = 1 (param = -2/3). Start on x = -2 (param = -8/3 + 2 =
+    -2/3)."""
     branch = continuation(
-        FOLD, PseudoArclength(), options(param_min=-1.0, param_max=1.0), u0=[-2.1], param0=-2 / 3
+        FOLD,
+        PseudoArclength(),
+        options(param_min=-1.0, param_max=1.0),
+        u0=[-2.1],
+        param0=-2 / 3,
     )
     assert branch.status == "completed", branch.message
     folds = branch.special_points("fold")
@@ -89,31 +96,46 @@ def test_fold_of_cubic_located_and_passed():
 
 
 def test_fold_of_x3_minus_x_plus_lambda_with_sparse_jacobian():
-    """x^3 - x + lambda = 0: 3x^2 = 1 at x = +-1/sqrt(3), lambda = x - x^3 = +-2/(3 sqrt 3)."""
+    """x^3 - x + lambda = 0: 3x^2 = 1 at x = +-1/sqrt(3), lambda = x - x^3 = +-2/(3 sqrt
+    3)."""
     prob = scalar_problem(
-        lambda x, p: x**3 - x + p, lambda x, p: 3 * x**2 - 1, lambda x, p: 1.0, sparse=True
+        lambda x, p: x**3 - x + p,
+        lambda x, p: 3 * x**2 - 1,
+        lambda x, p: 1.0,
+        sparse=True,
     )
     branch = continuation(
-        prob, "arclength", options(param_min=-2.0, param_max=2.0), u0=[1.5], param0=-1.875
+        prob,
+        "arclength",
+        options(param_min=-2.0, param_max=2.0),
+        u0=[1.5],
+        param0=-1.875,
     )
     assert branch.status == "completed", branch.message
     folds = branch.special_points("fold")
     xs = sorted(p.u[0] for p in folds)
-    np.testing.assert_allclose(xs, [-1 / math.sqrt(3), 1 / math.sqrt(3)], rtol=0, atol=1e-8)
+    np.testing.assert_allclose(
+        xs, [-1 / math.sqrt(3), 1 / math.sqrt(3)], rtol=0, atol=1e-8
+    )
     for p in folds:
         np.testing.assert_allclose(p.param, p.u[0] - p.u[0] ** 3, rtol=0, atol=1e-12)
     np.testing.assert_allclose(
-        sorted(p.param for p in folds), [-2 / (3 * math.sqrt(3)), 2 / (3 * math.sqrt(3))],
-        rtol=0, atol=1e-12,
+        sorted(p.param for p in folds),
+        [-2 / (3 * math.sqrt(3)), 2 / (3 * math.sqrt(3))],
+        rtol=0,
+        atol=1e-12,
     )
 
 
 def test_natural_continuation_stops_at_the_fold():
     """Natural continuation from x = -2 in increasing param cannot pass param = 2/3."""
-    branch = continuation(FOLD, Natural(), options(param_max=1.0), u0=[-2.0], param0=-2 / 3)
+    branch = continuation(
+        FOLD, Natural(), options(param_max=1.0), u0=[-2.0], param0=-2 / 3
+    )
     assert branch.status == "fold"
     assert "fold" in branch.message
-    # It gets up to the fold: the step collapsed (ds_min = 1e-9) just before param = 2/3.
+    # It gets up to the fold: the step collapsed (ds_min = 1e-9) just before param =
+    # 2/3.
     assert 2 / 3 - 1e-6 < branch.params[-1] <= 2 / 3 + 1e-12
     # Points before the fold are on the exact branch (x in [-2, -1]).
     xs = branch.states[:, 0]
@@ -122,14 +144,19 @@ def test_natural_continuation_stops_at_the_fold():
 
 
 PITCHFORK = scalar_problem(
-    lambda x, l: x * (l - x**2), lambda x, l: l - 3 * x**2, lambda x, l: x, stability=True
+    lambda x, lam: x * (lam - x**2),
+    lambda x, lam: lam - 3 * x**2,
+    lambda x, lam: x,
+    stability=True,
 )
 
 
 def test_pitchfork_branch_point_and_switching():
-    """x (lambda - x^2) = 0: trivial branch x = 0, f_x = lambda changes sign at lambda = 0;
-    bifurcating branch lambda = x^2, where f_x = -2 lambda < 0 (stable)."""
-    trivial = continuation(PITCHFORK, "arclength", options(param_max=1.0), u0=[0.0], param0=-1.0)
+    """x (lambda - x^2) = 0: trivial branch x = 0, f_x = lambda changes sign at lambda =
+    0; bifurcating branch lambda = x^2, where f_x = -2 lambda < 0 (stable)."""
+    trivial = continuation(
+        PITCHFORK, "arclength", options(param_max=1.0), u0=[0.0], param0=-1.0
+    )
     assert trivial.status == "completed"
     (bp,) = trivial.special_points("branch_point")
     np.testing.assert_allclose(bp.param, 0.0, rtol=0, atol=LOCATE)
@@ -151,10 +178,14 @@ def test_pitchfork_branch_point_and_switching():
 
 
 def test_transcritical_exchange_of_stability():
-    """x (lambda - x) = 0: branches x = 0 and x = lambda cross at lambda = 0; on x = lambda
-    f_x = lambda - 2x = -lambda, so it is unstable for lambda < 0 and stable for lambda > 0."""
+    """x (lambda - x) = 0: branches x = 0 and x = lambda cross at lambda = 0; on x =
+    lambda f_x = lambda - 2x = -lambda, so it is unstable for lambda < 0 and stable for
+    lambda > 0."""
     prob = scalar_problem(
-        lambda x, l: x * (l - x), lambda x, l: l - 2 * x, lambda x, l: x, stability=True
+        lambda x, lam: x * (lam - x),
+        lambda x, lam: lam - 2 * x,
+        lambda x, lam: x,
+        stability=True,
     )
     opts = options(param_min=-1.0, param_max=1.0)
     trivial = continuation(prob, "arclength", opts, u0=[0.0], param0=-1.0)
@@ -162,7 +193,9 @@ def test_transcritical_exchange_of_stability():
     np.testing.assert_allclose(bp.param, 0.0, rtol=0, atol=LOCATE)
     ends = []
     for direction in (1, -1):
-        new = continuation_from_branch_point(prob, bp, "arclength", opts, direction=direction)
+        new = continuation_from_branch_point(
+            prob, bp, "arclength", opts, direction=direction
+        )
         assert new.status == "completed", new.message
         np.testing.assert_allclose(new.states[:, 0], new.params, rtol=0, atol=1e-12)
         for p in new:
@@ -172,24 +205,25 @@ def test_transcritical_exchange_of_stability():
 
 
 def test_two_dimensional_pitchfork_null_vector_path():
-    """F(u) = Q G(Q^T u), G(v) = (v1 (lambda - v1^2), v2 + v1^2), Q a rotation by 0.4 rad,
-    with the weighted metric a . diag(1, 4) b. Trivial branch u = 0; at lambda = 0 the kernel
-    of [J, F_p] adds Q e1 (in u; 0 in lambda); bifurcating branch v1^2 = lambda, v2 = -lambda.
+    """F(u) = Q G(Q^T u), G(v) = (v1 (lambda - v1^2), v2 + v1^2), Q a rotation by 0.4
+    rad, with the weighted metric a . diag(1, 4) b. Trivial branch u = 0; at lambda = 0
+    the kernel of [J, F_p] adds Q e1 (in u; 0 in lambda); bifurcating branch v1^2 =
+    lambda, v2 = -lambda.
     """
     th = 0.4
     q = np.array([[math.cos(th), -math.sin(th)], [math.sin(th), math.cos(th)]])
     w = np.diag([1.0, 4.0])
 
     class Rotated:
-        def residual(self, u, l):
+        def residual(self, u, lam):
             v = q.T @ u
-            return q @ np.array([v[0] * (l - v[0] ** 2), v[1] + v[0] ** 2])
+            return q @ np.array([v[0] * (lam - v[0] ** 2), v[1] + v[0] ** 2])
 
-        def jacobian(self, u, l):
+        def jacobian(self, u, lam):
             v = q.T @ u
-            return q @ np.array([[l - 3 * v[0] ** 2, 0.0], [2 * v[0], 1.0]]) @ q.T
+            return q @ np.array([[lam - 3 * v[0] ** 2, 0.0], [2 * v[0], 1.0]]) @ q.T
 
-        def dresidual_dparam(self, u, l):
+        def dresidual_dparam(self, u, lam):
             v = q.T @ u
             return q @ np.array([v[0], 0.0])
 
@@ -197,7 +231,9 @@ def test_two_dimensional_pitchfork_null_vector_path():
             return float(a @ w @ b)
 
     prob = Rotated()
-    trivial = continuation(prob, "arclength", options(param_max=1.0), u0=[0.0, 0.0], param0=-1.0)
+    trivial = continuation(
+        prob, "arclength", options(param_max=1.0), u0=[0.0, 0.0], param0=-1.0
+    )
     (bp,) = trivial.special_points("branch_point")
     np.testing.assert_allclose(bp.param, 0.0, rtol=0, atol=LOCATE)
     phi = bifurcating_direction(prob, bp)
@@ -206,7 +242,9 @@ def test_two_dimensional_pitchfork_null_vector_path():
     np.testing.assert_allclose(cos, 1.0, rtol=0, atol=1e-9)
     u, lam, tangent = switch_branch(prob, bp, options(), amplitude=0.05)
     assert lam > 0
-    new = continuation(prob, "arclength", options(param_max=1.0), u0=u, param0=lam, tangent=tangent)
+    new = continuation(
+        prob, "arclength", options(param_max=1.0), u0=u, param0=lam, tangent=tangent
+    )
     assert new.status == "completed", new.message
     v = new.states @ q  # rows: (Q^T u)^T
     np.testing.assert_allclose(v[:, 0] ** 2, new.params, rtol=0, atol=1e-12)
@@ -214,8 +252,8 @@ def test_two_dimensional_pitchfork_null_vector_path():
 
 
 def test_hopf_of_equilibrium_is_a_stability_change():
-    """u' = [[mu, -1], [1, mu]] u: eigenvalues mu +- i cross the imaginary axis at mu = 0,
-    det J = mu^2 + 1 > 0 (no branch point, no fold): n_unstable 0 -> 2 at mu = 0."""
+    """u' = [[mu, -1], [1, mu]] u: eigenvalues mu +- i cross the imaginary axis at mu =
+    0, det J = mu^2 + 1 > 0 (no branch point, no fold): n_unstable 0 -> 2 at mu = 0."""
 
     def jac(u, m):
         return np.array([[m, -1.0], [1.0, m]])
@@ -224,11 +262,16 @@ def test_hopf_of_equilibrium_is_a_stability_change():
         ev = np.linalg.eigvals(jac(u, m))
         return int(np.sum(ev.real > 0)), ev
 
-    prob = CallableProblem(lambda u, m: jac(u, m) @ u, jac, lambda u, m: u.copy(), stability_fn=stab)
-    branch = continuation(prob, "arclength", options(param_max=1.0), u0=[0.0, 0.0], param0=-1.0)
+    prob = CallableProblem(
+        lambda u, m: jac(u, m) @ u, jac, lambda u, m: u.copy(), stability_fn=stab
+    )
+    branch = continuation(
+        prob, "arclength", options(param_max=1.0), u0=[0.0, 0.0], param0=-1.0
+    )
     assert [p.point_type for p in branch.special_points()] == ["stability_change"]
     (hopf,) = branch.special_points()
-    # Located by bisection to locate_tol in arclength = parameter on this straight branch.
+    # Located by bisection to locate_tol in arclength = parameter on this straight
+    # branch.
     np.testing.assert_allclose(hopf.param, 0.0, rtol=0, atol=LOCATE)
     assert hopf.n_unstable == 2 and branch[0].n_unstable == 0
 
@@ -249,7 +292,9 @@ def test_problem_raising_midway_keeps_points():
         def inner(self, a, b):
             return float(a @ b)
 
-    branch = continuation(Breaks(), "arclength", options(param_max=2.0), u0=[0.0], param0=0.0)
+    branch = continuation(
+        Breaks(), "arclength", options(param_max=2.0), u0=[0.0], param0=0.0
+    )
     assert branch.status == "error"
     assert "RuntimeError" in branch.message and "blew up" in branch.message
     assert len(branch) > 3 and np.all(branch.params <= 0.5)
@@ -258,14 +303,16 @@ def test_problem_raising_midway_keeps_points():
     # The bare iterator yields the same points, then raises the problem's own exception.
     seen = []
     with pytest.raises(RuntimeError, match="blew up"):
-        for p in iter_branch(Breaks(), "arclength", options(param_max=2.0), u0=[0.0], param0=0.0):
+        for p in iter_branch(
+            Breaks(), "arclength", options(param_max=2.0), u0=[0.0], param0=0.0
+        ):
             seen.append(p.param)
     np.testing.assert_allclose(seen, branch.params, rtol=0, atol=0)
 
 
 def test_step_size_collapse_and_growth():
-    """u = p with NaN residuals beyond p = 0.3: steps grow to ds_max while Newton converges
-    in one iteration, then halve until ds_min, and the status says so."""
+    """u = p with NaN residuals beyond p = 0.3: steps grow to ds_max while Newton
+    converges in one iteration, then halve until ds_min, and the status says so."""
     prob = CallableProblem(
         lambda u, p: u - p if p <= 0.3 else np.full(1, np.nan),
         lambda u, p: np.eye(1),
@@ -277,23 +324,32 @@ def test_step_size_collapse_and_growth():
     ds = [p.ds for p in branch.points[1:]]
     assert ds[0] == pytest.approx(0.01, rel=1e-15)
     assert max(ds) == pytest.approx(0.04, rel=1e-15)
-    # Collapse within ds_min of p = 0.3 in arclength (the branch has slope 1: factor sqrt 2).
+    # Collapse within ds_min of p = 0.3 in arclength (the branch has slope 1: factor
+    # sqrt 2).
     assert 0.3 - 2 * math.sqrt(2) * 1e-6 <= branch.params[-1] <= 0.3
 
 
 def test_max_steps_both_directions_and_newton_failure_at_start():
-    line = CallableProblem(lambda u, p: u - 2 * p, lambda u, p: np.eye(1), lambda u, p: -2 * np.ones(1))
-    branch = continuation(line, "natural", options(ds=0.1, ds_max=0.1, max_steps=4), u0=[0.0], param0=0.0)
+    line = CallableProblem(
+        lambda u, p: u - 2 * p, lambda u, p: np.eye(1), lambda u, p: -2 * np.ones(1)
+    )
+    branch = continuation(
+        line, "natural", options(ds=0.1, ds_max=0.1, max_steps=4), u0=[0.0], param0=0.0
+    )
     assert branch.status == "max_steps" and len(branch) == 5
     assert branch[-1].point_type == "endpoint"
-    np.testing.assert_allclose(branch.params, [0.0, 0.1, 0.2, 0.3, 0.4], rtol=0, atol=1e-14)
+    np.testing.assert_allclose(
+        branch.params, [0.0, 0.1, 0.2, 0.3, 0.4], rtol=0, atol=1e-14
+    )
     fwd, bwd = continuation_both_directions(
         line, "arclength", options(param_min=-1.0, param_max=1.0), u0=[0.3], param0=0.0
     )
     assert fwd.params[-1] == pytest.approx(1.0, abs=1e-14)
     assert bwd.params[-1] == pytest.approx(-1.0, abs=1e-14)
     np.testing.assert_allclose(bwd.states[:, 0], 2 * bwd.params, rtol=0, atol=1e-13)
-    nowhere = CallableProblem(lambda u, p: u**2 + 1, lambda u, p: np.diag(2 * u), lambda u, p: np.zeros(1))
+    nowhere = CallableProblem(
+        lambda u, p: u**2 + 1, lambda u, p: np.diag(2 * u), lambda u, p: np.zeros(1)
+    )
     failed = continuation(nowhere, "arclength", options(), u0=[1.0], param0=0.0)
     assert failed.status == "newton_failed" and len(failed) == 0
     with pytest.raises(NewtonDidNotConverge):
@@ -334,9 +390,11 @@ def test_input_validation():
 
 
 def test_natural_continuation_detects_pitchfork_by_det_j():
-    """On x = 0, det J = lambda changes sign at lambda = 0 (natural continuation passes a
-    branch point, unlike a fold); located to locate_tol in the parameter."""
-    branch = continuation(PITCHFORK, Natural(), options(param_max=1.0), u0=[0.0], param0=-1.0)
+    """On x = 0, det J = lambda changes sign at lambda = 0 (natural continuation passes
+    a branch point, unlike a fold); located to locate_tol in the parameter."""
+    branch = continuation(
+        PITCHFORK, Natural(), options(param_max=1.0), u0=[0.0], param0=-1.0
+    )
     assert branch.status == "completed"
     (bp,) = branch.special_points("branch_point")
     np.testing.assert_allclose(bp.param, 0.0, rtol=0, atol=LOCATE)

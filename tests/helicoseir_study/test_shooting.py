@@ -1,9 +1,9 @@
 """Shooting on flows with closed-form monodromies and periodic orbits.
 
 References: the flow of x' = A x is expm(A t) (computed with scipy.linalg.expm, an
-independent Pade implementation), so dPhi/dT = A expm(A T) x0 and the Floquet multipliers
-are exp(lambda_i(A) T). The Hopf normal form r' = r (mu - s r^2), theta' = 1 has the
-periodic orbit r = sqrt(s mu) of period 2 pi; linearizing in r gives d(dr)/dt =
+independent Pade implementation), so dPhi/dT = A expm(A T) x0 and the Floquet
+multipliers are exp(lambda_i(A) T). The Hopf normal form r' = r (mu - s r^2), theta' = 1
+has the periodic orbit r = sqrt(s mu) of period 2 pi; linearizing in r gives d(dr)/dt =
 (mu - 3 s r^2) dr = -2 mu dr, so its multipliers are 1 (phase) and exp(-2 mu T).
 """
 
@@ -14,7 +14,11 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 
-from helicoseir_study.continuation import ContinuationOptions, NewtonOptions, continuation
+from helicoseir_study.continuation import (
+    ContinuationOptions,
+    NewtonOptions,
+    continuation,
+)
 from helicoseir_study.shooting import (
     CasadiFlowMap,
     PhaseCondition,
@@ -23,11 +27,16 @@ from helicoseir_study.shooting import (
 )
 
 A = np.array(
-    [[0.0, 1.0, 0.0, 0.0], [-4.0, -0.2, 1.0, 0.0], [0.0, 0.0, -0.5, 2.0], [0.3, 0.0, -2.0, -0.1]]
+    [
+        [0.0, 1.0, 0.0, 0.0],
+        [-4.0, -0.2, 1.0, 0.0],
+        [0.0, 0.0, -0.5, 2.0],
+        [0.3, 0.0, -2.0, -0.1],
+    ]
 )
 X0 = np.array([1.0, 0.5, -0.3, 0.2])
-# Integrator tolerances 1e-12 (CasadiFlowMap default): monodromy and sensitivities of the
-# O(1) flow are then accurate to ~1e-9, hence atol 1e-8 against expm.
+# Integrator tolerances 1e-12 (CasadiFlowMap default): monodromy and sensitivities of
+# the O(1) flow are then accurate to ~1e-9, hence atol 1e-8 against expm.
 ATOL_FLOW = 1e-8
 
 
@@ -57,7 +66,10 @@ def test_casadi_monodromy_matches_central_differences_nonlinear():
     x0, mu, h = np.array([0.3, 0.1]), 0.2, 1e-5
     _, mono, dpar = flow(x0, mu)
     fd = np.column_stack(
-        [(flow(x0 + h * e, mu)[0] - flow(x0 - h * e, mu)[0]) / (2 * h) for e in np.eye(2)]
+        [
+            (flow(x0 + h * e, mu)[0] - flow(x0 - h * e, mu)[0]) / (2 * h)
+            for e in np.eye(2)
+        ]
     )
     fd_p = (flow(x0, mu + h)[0] - flow(x0, mu - h)[0]) / (2 * h)
     np.testing.assert_allclose(mono, fd, rtol=0, atol=1e-6)
@@ -65,14 +77,16 @@ def test_casadi_monodromy_matches_central_differences_nonlinear():
 
 
 def test_batched_forward_sensitivities_on_issue_4383_reproduction():
-    """The issue's ODE x' = a (1 - t) + b t + c t, x(0) = 0, gives x(1) = (a + b + c) / 2,
-    so every sensitivity is exactly 1/2 (CasADi's joint jacobian returns 0.768, 0.232, 0.232
-    with CasADi 3.8.2); batches of <= 2 forward directions are right."""
+    """The issue's ODE x' = a (1 - t) + b t + c t, x(0) = 0, gives x(1) = (a + b + c) /
+    2, so every sensitivity is exactly 1/2 (CasADi's joint jacobian returns 0.768,
+    0.232, 0.232 with CasADi 3.8.2); batches of <= 2 forward directions are right."""
     t = ca.SX.sym("t")
     x = ca.SX.sym("x")
     p = ca.SX.sym("p", 3)
     ode = {"t": t, "x": x, "p": p, "ode": p[0] * (1 - t) + p[1] * t + p[2] * t}
-    integ = ca.integrator("F", "cvodes", ode, 0.0, 1.0, {"abstol": 1e-12, "reltol": 1e-12})
+    integ = ca.integrator(
+        "F", "cvodes", ode, 0.0, 1.0, {"abstol": 1e-12, "reltol": 1e-12}
+    )
     xf, sens = forward_sensitivities(
         integ, np.zeros(1), np.ones(3), np.zeros((1, 3)), np.eye(3), max_directions=2
     )
@@ -92,28 +106,44 @@ def analytic_linear_flow(m):
 
 def test_multiple_shooting_jacobian_and_floquet_multipliers():
     """Block-cyclic Jacobian against central differences of the residual (the flow is
-    linear, so differences with h = 1e-3 are exact up to round-off ~1e-13); the monodromy
-    product over 3 segments is expm(A T) and its eigenvalues exp(lambda_i(A) T)."""
+    linear, so differences with h = 1e-3 are exact up to round-off ~1e-13); the
+    monodromy product over 3 segments is expm(A T) and its eigenvalues exp(lambda_i(A)
+    T)."""
     m, period = 3, 1.3
-    gen = np.array([[0.0, -1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], [0, 0, 0, 0], [0, 0, 0, 0]])
-    pc = PhaseCondition(normal=[0.0, 1.0, 0.0, 0.0], reference=np.zeros(4), generator=gen)
-    prob = ShootingProblem(analytic_linear_flow(m), 4, n_segments=m, phase_conditions=[pc])
+    gen = np.array(
+        [[0.0, -1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], [0, 0, 0, 0], [0, 0, 0, 0]]
+    )
+    pc = PhaseCondition(
+        normal=[0.0, 1.0, 0.0, 0.0], reference=np.zeros(4), generator=gen
+    )
+    prob = ShootingProblem(
+        analytic_linear_flow(m), 4, n_segments=m, phase_conditions=[pc]
+    )
     u = prob.initial_unknowns(X0, period)
     u[-1] = 0.05  # a nonzero unfolding unknown exercises the sigma * G term
     jac = prob.jacobian(u, period).toarray()
     h = 1e-3
     fd = np.column_stack(
-        [(prob.residual(u + h * e, period) - prob.residual(u - h * e, period)) / (2 * h)
-         for e in np.eye(u.size)]
+        [
+            (prob.residual(u + h * e, period) - prob.residual(u - h * e, period))
+            / (2 * h)
+            for e in np.eye(u.size)
+        ]
     )
     np.testing.assert_allclose(jac, fd, rtol=0, atol=1e-10)
     fd_p = (prob.residual(u, period + h) - prob.residual(u, period - h)) / (2 * h)
     # The flow is not linear in the period: h^2 / 6 |A^3| ~ 1e-6.
-    np.testing.assert_allclose(prob.dresidual_dparam(u, period), fd_p, rtol=0, atol=1e-5)
-    np.testing.assert_allclose(prob.monodromy(u, period), sla.expm(A * period), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        prob.dresidual_dparam(u, period), fd_p, rtol=0, atol=1e-5
+    )
+    np.testing.assert_allclose(
+        prob.monodromy(u, period), sla.expm(A * period), rtol=0, atol=1e-12
+    )
     n_unstable, mult = prob.stability(u, period)
     ref = np.exp(np.linalg.eigvals(A) * period)
-    np.testing.assert_allclose(np.sort_complex(mult), np.sort_complex(ref), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        np.sort_complex(mult), np.sort_complex(ref), rtol=0, atol=1e-12
+    )
     # One trivial multiplier excluded (the one nearest 1); all others inside the unit
     # circle since every eigenvalue of A has a negative real part.
     assert np.all(np.linalg.eigvals(A).real < 0) and n_unstable == 0
@@ -123,7 +153,9 @@ def hopf_rhs(s):
     x = ca.SX.sym("x", 2)
     mu = ca.SX.sym("mu")
     r2 = x[0] ** 2 + x[1] ** 2
-    xdot = ca.vertcat(mu * x[0] - x[1] - s * x[0] * r2, x[0] + mu * x[1] - s * x[1] * r2)
+    xdot = ca.vertcat(
+        mu * x[0] - x[1] - s * x[0] * r2, x[0] + mu * x[1] - s * x[1] * r2
+    )
     return ca.Function("hopf", [x, mu], [xdot])
 
 
@@ -134,7 +166,10 @@ def hopf_problem(s, m):
     flow = CasadiFlowMap(hopf_rhs(s), 2 * math.pi, n_segments=m)
     pc = PhaseCondition(normal=[0.0, 1.0], reference=[0.0, 0.0], generator=ROTATION)
     return ShootingProblem(
-        flow, 2, n_segments=m, phase_conditions=[pc],
+        flow,
+        2,
+        n_segments=m,
+        phase_conditions=[pc],
         record=lambda x0, mu: {"radius": float(np.hypot(*x0))},
     )
 
@@ -145,18 +180,26 @@ def test_hopf_normal_form_periodic_orbit_branch(m):
     prob = hopf_problem(1.0, m)
     u0 = prob.initial_unknowns(np.array([math.sqrt(0.2) + 0.02, 0.0]), 0.2)
     opts = ContinuationOptions(
-        ds=0.05, ds_max=0.2, param_min=0.1, param_max=1.0, newton=NewtonOptions(tol=1e-10)
+        ds=0.05,
+        ds_max=0.2,
+        param_min=0.1,
+        param_max=1.0,
+        newton=NewtonOptions(tol=1e-10),
     )
     branch = continuation(prob, "arclength", opts, u0=u0, param0=0.2)
     assert branch.status == "completed", branch.message
     assert branch.params[-1] == pytest.approx(1.0, abs=1e-12)
     # Newton tol 1e-10 and integration tol 1e-12: radius to ~1e-9.
-    np.testing.assert_allclose(branch.recorded("radius"), np.sqrt(branch.params), rtol=0, atol=1e-8)
+    np.testing.assert_allclose(
+        branch.recorded("radius"), np.sqrt(branch.params), rtol=0, atol=1e-8
+    )
     np.testing.assert_allclose(branch.recorded("shift_0"), 0.0, rtol=0, atol=1e-8)
     for point in branch:
         mult = np.sort(np.abs(point.eigenvalues))
         np.testing.assert_allclose(mult[1], 1.0, rtol=0, atol=1e-8)  # phase multiplier
-        np.testing.assert_allclose(mult[0], math.exp(-4 * math.pi * point.param), rtol=1e-6, atol=0)
+        np.testing.assert_allclose(
+            mult[0], math.exp(-4 * math.pi * point.param), rtol=1e-6, atol=0
+        )
         assert point.n_unstable == 0
     assert not branch.special_points()
 
@@ -166,13 +209,20 @@ def test_subcritical_orbit_is_unstable():
     prob = hopf_problem(-1.0, 1)
     mu = -0.05
     u0 = prob.initial_unknowns(np.array([math.sqrt(-mu) * 1.05, 0.0]), mu)
-    opts = ContinuationOptions(ds=0.01, ds_max=0.02, max_steps=2, newton=NewtonOptions(tol=1e-10))
+    opts = ContinuationOptions(
+        ds=0.01, ds_max=0.02, max_steps=2, newton=NewtonOptions(tol=1e-10)
+    )
     branch = continuation(prob, "natural", opts, u0=u0, param0=mu)
     start = branch[0]
-    np.testing.assert_allclose(start.record["radius"], math.sqrt(-mu), rtol=0, atol=1e-8)
+    np.testing.assert_allclose(
+        start.record["radius"], math.sqrt(-mu), rtol=0, atol=1e-8
+    )
     assert start.n_unstable == 1
     np.testing.assert_allclose(
-        np.max(np.abs(start.eigenvalues)), math.exp(-4 * math.pi * mu), rtol=1e-6, atol=0
+        np.max(np.abs(start.eigenvalues)),
+        math.exp(-4 * math.pi * mu),
+        rtol=1e-6,
+        atol=0,
     )
 
 
