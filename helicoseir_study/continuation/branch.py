@@ -107,6 +107,21 @@ class Branch:
             [-1 if p.n_unstable is None else p.n_unstable for p in self.points]
         )
 
+    @property
+    def point_types(self) -> list[str]:
+        """Point type of every point, in order."""
+        return [p.point_type for p in self.points]
+
+    def eigenvalue_table(self) -> np.ndarray:
+        """(n_points, n_max) complex eigenvalues or multipliers, NaN where absent."""
+        width = max((np.size(p.eigenvalues) for p in self.points), default=0)
+        table = np.full((len(self.points), width), np.nan, dtype=complex)
+        for i, p in enumerate(self.points):
+            if p.eigenvalues is not None:
+                values = np.ravel(p.eigenvalues)
+                table[i, : values.size] = values
+        return table
+
     def special_points(self, point_type: str | None = None) -> list[BranchPoint]:
         """Return the points of `point_type` (default: all but regular and ends)."""
         if point_type is None:

@@ -65,6 +65,7 @@ def switch_branch(
     direction: int = 1,
     amplitude: float | None = None,
     param_weight: float = 1.0,
+    kernel_vector: FloatArray | None = None,
 ) -> tuple[FloatArray, float, FloatArray]:
     """Return (u, param, tangent) of a point on the branch bifurcating at `point`.
 
@@ -74,6 +75,11 @@ def switch_branch(
     options : ContinuationOptions -- Newton settings; `amplitude` defaults to its `ds`
     direction : {1, -1} -- which half of the bifurcating branch (sign of phi)
     amplitude : float -- distance eps along phi [arclength metric]
+    param_weight : float -- the arclength metric's parameter weight [1]
+    kernel_vector : (n + 1,) ndarray, optional
+        The direction phi (u part, then param) to switch along, instead of the computed
+        null vector; needed where the kernel has more than one extra dimension (e.g. a
+        symmetry makes the branch point multiple) and the caller knows the branch.
 
     Raises
     ------
@@ -89,7 +95,17 @@ def switch_branch(
     eps = opts.ds if amplitude is None else float(amplitude)
     if not eps > 0:
         raise ValueError(f"amplitude={amplitude!r} must be > 0")
-    phi = direction * bifurcating_direction(problem, point, param_weight)
+    if kernel_vector is None:
+        phi = bifurcating_direction(problem, point, param_weight)
+    else:
+        phi = np.asarray(kernel_vector, dtype=float)
+        if phi.shape != (point.u.size + 1,) or not np.any(phi):
+            raise ValueError(
+                f"kernel_vector must be a nonzero ({point.u.size + 1},) array, "
+                f"got shape {phi.shape}"
+            )
+        phi = phi / np.sqrt(metric_dot(problem, phi, phi, param_weight))
+    phi = direction * phi
     row_u = riesz_row(problem, phi[:-1])
     row_p = param_weight * phi[-1]
     value = float(row_u @ point.u + row_p * point.param + eps)
@@ -123,6 +139,7 @@ def continuation_from_branch_point(
     *,
     direction: int = 1,
     amplitude: float | None = None,
+    kernel_vector: FloatArray | None = None,
 ) -> Branch:
     """Switch onto the bifurcating branch at `point` and continue it (one half).
 
@@ -137,6 +154,7 @@ def continuation_from_branch_point(
         direction=direction,
         amplitude=amplitude,
         param_weight=weight,
+        kernel_vector=kernel_vector,
     )
     return continuation(problem, algo, options, u0=u, param0=param, tangent=tangent)
 

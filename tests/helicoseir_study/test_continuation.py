@@ -204,7 +204,8 @@ def test_transcritical_exchange_of_stability():
     np.testing.assert_allclose(sorted(ends), [-1.0, 1.0], rtol=0, atol=1e-14)
 
 
-def test_two_dimensional_pitchfork_null_vector_path():
+@pytest.mark.parametrize("sparse", [False, True])
+def test_two_dimensional_pitchfork_null_vector_path(sparse):
     """F(u) = Q G(Q^T u), G(v) = (v1 (lambda - v1^2), v2 + v1^2), Q a rotation by 0.4
     rad, with the weighted metric a . diag(1, 4) b. Trivial branch u = 0; at lambda = 0
     the kernel of [J, F_p] adds Q e1 (in u; 0 in lambda); bifurcating branch v1^2 =
@@ -221,7 +222,9 @@ def test_two_dimensional_pitchfork_null_vector_path():
 
         def jacobian(self, u, lam):
             v = q.T @ u
-            return q @ np.array([[lam - 3 * v[0] ** 2, 0.0], [2 * v[0], 1.0]]) @ q.T
+            jac = q @ np.array([[lam - 3 * v[0] ** 2, 0.0], [2 * v[0], 1.0]]) @ q.T
+            # sparse: exercises the splu determinant sign and inverse-iteration kernel
+            return sp.csc_matrix(jac) if sparse else jac
 
         def dresidual_dparam(self, u, lam):
             v = q.T @ u
@@ -398,3 +401,33 @@ def test_natural_continuation_detects_pitchfork_by_det_j():
     assert branch.status == "completed"
     (bp,) = branch.special_points("branch_point")
     np.testing.assert_allclose(bp.param, 0.0, rtol=0, atol=LOCATE)
+
+
+def test_branch_tables_norm_bound_and_explicit_kernel_vector():
+    """Pitchfork again: switching along the known kernel (1, 0) (x, then lambda) gives
+    the branch lambda = x^2; |u| = |x| > 0.5 ends it at the first point beyond 0.5."""
+    trivial = continuation(
+        PITCHFORK, "arclength", options(param_max=1.0), u0=[0.0], param0=-1.0
+    )
+    assert (
+        trivial.point_types[0] == "endpoint" and "branch_point" in trivial.point_types
+    )
+    table = trivial.eigenvalue_table()
+    assert table.shape == (len(trivial), 1)
+    # eigenvalue of x' = x (lambda - x^2) on x = 0 is lambda itself
+    np.testing.assert_allclose(table[:, 0].real, trivial.params, rtol=0, atol=1e-12)
+    (bp,) = trivial.special_points("branch_point")
+    new = continuation_from_branch_point(
+        PITCHFORK,
+        bp,
+        "arclength",
+        options(param_max=1.0, u_norm_max=0.5),
+        kernel_vector=np.array([2.0, 0.0]),
+        direction=-1,
+    )
+    assert new.status == "u_norm_bound", new.message
+    x = new.states[:, 0]
+    assert np.all(x < 0) and abs(x[-1]) > 0.5 and np.all(np.abs(x[:-1]) <= 0.5)
+    np.testing.assert_allclose(new.params, x**2, rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="kernel_vector"):
+        switch_branch(PITCHFORK, bp, options(), kernel_vector=np.zeros(2))

@@ -241,3 +241,25 @@ def test_shooting_validation():
         CasadiFlowMap(linear_rhs(), 1.0, max_directions=0)
     with pytest.raises(ValueError, match="period"):
         CasadiFlowMap(linear_rhs(), -1.0)
+
+
+def test_time_shift_generator_callable():
+    """Phase condition with the vector field itself as generator (time shift), given as
+    a callable: Newton (derivative of sigma g left out, sigma -> 0) still converges onto
+    the orbit r = sqrt(mu) at mu = 0.3 (s = 1), with sigma = 0 at the solution."""
+    rhs = hopf_rhs(1.0)
+    flow = CasadiFlowMap(rhs, 2 * math.pi)
+    pc = PhaseCondition(
+        normal=[0.0, 1.0],
+        reference=[0.0, 0.0],
+        generator=lambda x0, mu: np.asarray(rhs(x0, mu)).ravel(),
+    )
+    prob = ShootingProblem(flow, 2, phase_conditions=[pc])
+    mu = 0.3
+    u0 = prob.initial_unknowns(np.array([math.sqrt(mu) * 0.9, 0.0]), mu)
+    opts = ContinuationOptions(
+        max_steps=1, newton=NewtonOptions(tol=1e-10, max_iter=20)
+    )
+    start = continuation(prob, "natural", opts, u0=u0, param0=mu)[0]
+    np.testing.assert_allclose(start.u[:2], [math.sqrt(mu), 0.0], rtol=0, atol=1e-8)
+    np.testing.assert_allclose(start.u[2], 0.0, rtol=0, atol=1e-8)
