@@ -386,6 +386,14 @@ class CasadiFlowMap:
         Passed to ``casadi.integrator``; defaults abstol = reltol = 1e-12, which keeps
         the monodromy accurate to about 1e-9 for unit-size states.
     max_directions : int or None -- forward directions per sensitivity call (issue 4383)
+
+    Examples
+    --------
+    >>> x, p = ca.SX.sym("x"), ca.SX.sym("p")
+    >>> flow = CasadiFlowMap(ca.Function("f", [x, p], [-p * x]), 1.0)
+    >>> state, mono, dpar = flow(np.array([1.0]), 2.0)
+    >>> bool(abs(mono[0, 0] - np.exp(-2.0)) < 1e-9)
+    True
     """
 
     def __init__(

@@ -268,6 +268,16 @@ def iter_branch(
     NewtonDidNotConverge, StepSizeCollapsed, FoldReached
         After the points computed so far have been yielded; `continuation` turns them
         (and any exception from the problem) into the Branch status.
+
+    Examples
+    --------
+    >>> from helicoseir_study.continuation import CallableProblem, ContinuationOptions
+    >>> line = CallableProblem(lambda u, p: u - 2 * p, lambda u, p: np.eye(1),
+    ...                        lambda u, p: -2 * np.ones(1))
+    >>> pts = iter_branch(line, "natural", ContinuationOptions(ds=0.1, max_steps=2),
+    ...                   u0=[0.0], param0=0.0)
+    >>> [(round(p.param, 12), p.point_type) for p in pts]
+    [(0.0, 'endpoint'), (0.1, 'regular'), (0.2, 'endpoint')]
     """
     validate_problem(problem)
     algo = resolve_algorithm(algorithm)

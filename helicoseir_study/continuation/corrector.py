@@ -170,8 +170,10 @@ def correct(
         if first_norm is None:
             first_norm = max(norm, options.tol)
         constraint = float(row_u @ u + row_p * param - value)
-        scale = 1.0 + abs(value)
-        if norm <= options.tol and abs(constraint) <= 1e-12 * scale:
+        # The constraint is linear, so after one Newton step only round-off in its
+        # evaluation is left: relative to the magnitude of the terms summed.
+        scale = 1.0 + abs(value) + float(np.abs(row_u) @ np.abs(u)) + abs(row_p * param)
+        if norm <= options.tol and abs(constraint) <= 1e-10 * scale:
             jac = problem.jacobian(u, param)
             dparam = np.asarray(problem.dresidual_dparam(u, param), dtype=float)
             return Correction(u, param, iteration, jac, dparam)

@@ -144,6 +144,18 @@ def continuation_from_branch_point(
     """Switch onto the bifurcating branch at `point` and continue it (one half).
 
     The returned branch starts at the switched point, not at the branch point itself.
+
+    Examples
+    --------
+    >>> from helicoseir_study.continuation import CallableProblem, continuation
+    >>> pf = CallableProblem(lambda x, l: x * (l - x**2),
+    ...                      lambda x, l: np.diag(l - 3 * x**2), lambda x, l: x)
+    >>> opts = ContinuationOptions(ds=0.05, param_max=1.0)
+    >>> trivial = continuation(pf, "arclength", opts, u0=[0.0], param0=-1.0)
+    >>> bp = trivial.special_points("branch_point")[0]
+    >>> new = continuation_from_branch_point(pf, bp, "arclength", opts)
+    >>> new.status, round(abs(new[-1].u[0]), 10)
+    ('completed', 1.0)
     """
     algo = resolve_algorithm(algorithm)
     weight = algo.param_weight if isinstance(algo, PseudoArclength) else 1.0

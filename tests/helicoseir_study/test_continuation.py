@@ -431,3 +431,17 @@ def test_branch_tables_norm_bound_and_explicit_kernel_vector():
     np.testing.assert_allclose(new.params, x**2, rtol=0, atol=1e-12)
     with pytest.raises(ValueError, match="kernel_vector"):
         switch_branch(PITCHFORK, bp, options(), kernel_vector=np.zeros(2))
+
+
+def test_docstring_examples_run():
+    """The public docstring examples are executed (they assert closed-form values)."""
+    import doctest
+
+    import helicoseir_study.continuation.branch as branch_module
+    import helicoseir_study.continuation.protocol as protocol_module
+    import helicoseir_study.continuation.switching as switching_module
+    import helicoseir_study.shooting as shooting_module
+
+    for module in (branch_module, protocol_module, switching_module, shooting_module):
+        result = doctest.testmod(module)
+        assert result.failed == 0 and result.attempted > 0, module.__name__
