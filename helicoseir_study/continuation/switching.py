@@ -154,7 +154,7 @@ def continuation_from_branch_point(
     >>> trivial = continuation(pf, "arclength", opts, u0=[0.0], param0=-1.0)
     >>> bp = trivial.special_points("branch_point")[0]
     >>> new = continuation_from_branch_point(pf, bp, "arclength", opts)
-    >>> new.status, round(abs(new[-1].u[0]), 10)
+    >>> new.status, round(float(abs(new[-1].u[0])), 10)
     ('completed', 1.0)
     """
     algo = resolve_algorithm(algorithm)
