@@ -445,3 +445,59 @@ def test_docstring_examples_run():
     for module in (branch_module, protocol_module, switching_module, shooting_module):
         result = doctest.testmod(module)
         assert result.failed == 0 and result.attempted > 0, module.__name__
+
+
+def test_discrete_elastica_branch_points_and_buckled_branch():
+    """u'' + lambda sin u = 0, u(0) = u(1) = 0, central differences on N interior nodes.
+    On u = 0, J = D2 + lambda I is singular at the eigenvalues of -D2,
+    lambda_k = (4 / h^2) sin^2(k pi h / 2), with kernel sin(k pi x_i) (the discrete sine
+    transform, exact for the tridiagonal matrix). The stability of u_t = F(u) counts the
+    positive eigenvalues lambda - lambda_j of J: one more after each branch point."""
+    n = 30
+    h = 1.0 / (n + 1)
+    xs = h * np.arange(1, n + 1)
+    d2 = sp.diags([np.ones(n - 1), -2 * np.ones(n), np.ones(n - 1)], [-1, 0, 1]) / h**2
+    d2 = sp.csc_matrix(d2)
+
+    def stab(u, lam):
+        ev = np.linalg.eigvalsh((d2 + lam * sp.diags(np.cos(u))).toarray())
+        return int(np.sum(ev > 0)), ev
+
+    prob = CallableProblem(
+        lambda u, lam: d2 @ u + lam * np.sin(u),
+        lambda u, lam: sp.csc_matrix(d2 + lam * sp.diags(np.cos(u))),
+        lambda u, lam: np.sin(u),
+        stability_fn=stab,
+    )
+    exact = 4 / h**2 * np.sin(np.arange(1, 3) * np.pi * h / 2) ** 2  # 9.86..., 39.3...
+    opts = options(ds=0.5, ds_max=4.0, param_max=45.0)
+    trivial = continuation(prob, "arclength", opts, u0=np.zeros(n), param0=1.0)
+    assert trivial.status == "completed", trivial.message
+    bps = trivial.special_points("branch_point")
+    np.testing.assert_allclose([p.param for p in bps], exact, rtol=0, atol=LOCATE)
+    counts = trivial.n_unstable
+    params = trivial.params
+    assert set(counts[params < exact[0] - 1e-6]) == {0}
+    assert set(counts[(params > exact[0] + 1e-6) & (params < exact[1] - 1e-6)]) == {1}
+    phi = bifurcating_direction(prob, bps[0])
+    mode = np.append(np.sin(np.pi * xs), 0.0)
+    cos = abs(phi @ mode) / (np.linalg.norm(phi) * np.linalg.norm(mode))
+    np.testing.assert_allclose(cos, 1.0, rtol=0, atol=1e-9)
+    # Residual entries are sums of terms ~ |u| / h^2 ~ 1e3: round-off ~1e-13, so the
+    # Newton tolerance is 1e-10 here (relative 1e-13).
+    buckled = continuation_from_branch_point(
+        prob,
+        bps[0],
+        "arclength",
+        options(ds=0.1, ds_max=1.0, param_max=15.0, newton=NewtonOptions(tol=1e-10)),
+    )
+    assert buckled.status == "completed", buckled.message
+    # Supercritical: lambda grows with amplitude; one-signed shape; stable (no positive
+    # eigenvalue) as the first buckled elastica is.
+    assert np.all(np.diff(buckled.params) > 0)
+    shapes = buckled.states
+    assert np.all(np.abs(np.sign(shapes[-1]).sum()) == n)
+    assert set(buckled.n_unstable) == {0}
+    for point in buckled:
+        res = d2 @ point.u + point.param * np.sin(point.u)
+        assert np.max(np.abs(res)) <= 1e-10
