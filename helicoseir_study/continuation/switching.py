@@ -39,6 +39,8 @@ def bifurcating_direction(
 ) -> FloatArray:
     """Return the unit kernel direction phi (u, then param) orthogonal to the tangent.
 
+    Its largest-magnitude entry is positive.
+
     Parameters
     ----------
     problem : ContinuationProblem
@@ -54,6 +56,9 @@ def bifurcating_direction(
     phi = null_vector(matrix)
     # Remove any tangent component left by the branch point's location tolerance.
     phi = phi - metric_dot(problem, phi, t, param_weight) * t
+    # A deterministic sign: the largest-magnitude entry is positive, so `direction=1`
+    # in `switch_branch` is reproducible.
+    phi = phi * np.sign(phi[np.argmax(np.abs(phi))])
     return phi / np.sqrt(metric_dot(problem, phi, phi, param_weight))
 
 

@@ -481,7 +481,8 @@ def test_discrete_elastica_branch_points_and_buckled_branch():
     assert set(counts[(params > exact[0] + 1e-6) & (params < exact[1] - 1e-6)]) == {1}
     phi = bifurcating_direction(prob, bps[0])
     mode = np.append(np.sin(np.pi * xs), 0.0)
-    cos = abs(phi @ mode) / (np.linalg.norm(phi) * np.linalg.norm(mode))
+    # sign convention: largest entry positive, here the middle of the positive hump
+    cos = (phi @ mode) / (np.linalg.norm(phi) * np.linalg.norm(mode))
     np.testing.assert_allclose(cos, 1.0, rtol=0, atol=1e-9)
     # Residual entries are sums of terms ~ |u| / h^2 ~ 1e3: round-off ~1e-13, so the
     # Newton tolerance is 1e-10 here (relative 1e-13).
@@ -495,8 +496,7 @@ def test_discrete_elastica_branch_points_and_buckled_branch():
     # Supercritical: lambda grows with amplitude; one-signed shape; stable (no positive
     # eigenvalue) as the first buckled elastica is.
     assert np.all(np.diff(buckled.params) > 0)
-    shapes = buckled.states
-    assert np.all(np.abs(np.sign(shapes[-1]).sum()) == n)
+    assert np.all(buckled.states[-1] > 0)  # direction=1 follows +phi: positive hump
     assert set(buckled.n_unstable) == {0}
     for point in buckled:
         res = d2 @ point.u + point.param * np.sin(point.u)
