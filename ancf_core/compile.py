@@ -85,11 +85,16 @@ def compile_function(
         src = cache / f"{name}_{digest}.c"
         src.write_bytes(source)
         tmp_lib = lib.with_suffix(f".{os.getpid()}.tmp")
-        proc = subprocess.run(
-            [cc, *CFLAGS, str(src), "-o", str(tmp_lib), "-lm"],
-            capture_output=True,
-            text=True,
-        )
+        try:
+            proc = subprocess.run(
+                [cc, *CFLAGS, str(src), "-o", str(tmp_lib), "-lm"],
+                capture_output=True,
+                text=True,
+            )
+        except OSError as exc:
+            log.warning("%s: cannot run C compiler %s (%s); using CasADi's evaluator",
+                        name, cc, exc)
+            return fn
         if proc.returncode != 0:
             log.warning("%s: C compilation failed (%s); using CasADi's evaluator",
                         name, proc.stderr.strip()[:300])

@@ -81,7 +81,7 @@ def write_netcdf(ds: xr.Dataset, path: str | Path) -> Path:
         raise ValueError(f"output file {str(path)!r}: expected a .nc file name")
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".part")
-    ds.to_netcdf(tmp, engine="h5netcdf", invalid_netcdf=True)
+    ds.to_netcdf(tmp, engine="h5netcdf")
     tmp.replace(path)
     return path
 

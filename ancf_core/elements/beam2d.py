@@ -43,9 +43,13 @@ class Beam2D(AbstractElement):
     curvature : {"gerstmayr", "exact"}
         Bending strain measure.
     n_gauss_axial, n_gauss_bending : int
-        Gauss points per element.  The energy integrands are rational in x; with these
-        defaults, raising either order changes Q by round-off only for elements of a mesh
-        fine enough to be accurate (see tests/ancf_core/test_elements.py).
+        Gauss points per element.  The energy integrands are rational in x; with the
+        default 5 points (exact for degree 9, as Exudyn's ANCFCable2D), raising either
+        order changes Q by round-off only for elements of a mesh fine enough to be
+        accurate (tests/ancf_core/test_elements.py).  ``n_gauss_axial=2`` is selective
+        reduced integration: free of membrane locking for slender beams, but with a
+        zero-energy axial mode (uniform slope stretch, nodes fixed) wherever a slope is
+        not held, so use it only for clamped beams.
 
     References
     ----------

@@ -29,7 +29,14 @@ PARAMETERS = (
               choices=("gerstmayr", "exact")),
     Parameter("axial", "norm", "", "axial strain measure", kind="str",
               choices=("norm", "green")),
+    Parameter("axial_quadrature", "reduced", "", "axial-energy Gauss rule: reduced = 2 "
+              "points, free of membrane locking (safe with the clamped end); full = 5 "
+              "points, converged quadrature as Exudyn's ANCFCable2D", kind="str",
+              choices=("reduced", "full")),
 )
+
+#: Gauss points of the axial energy per ``axial_quadrature`` choice.
+AXIAL_GAUSS = {"reduced": 2, "full": 5}
 
 OUTPUTS = (
     Output("tip_u", "m", "horizontal tip displacement toward the clamp"),
@@ -50,10 +57,20 @@ def cantilever(
     gravity: float,
     curvature: str = "gerstmayr",
     axial: str = "norm",
+    axial_quadrature: str = "reduced",
     compiled: bool = True,
 ) -> SceneModel:
-    """Build the clamped planar cantilever (parameters in SI, see ``PARAMETERS``)."""
-    element = Beam2D(axial=axial, curvature=curvature)
+    """Build the clamped planar cantilever (parameters in SI, see ``PARAMETERS``).
+
+    With ``axial_quadrature="reduced"`` the axial energy is sampled at 2 Gauss points
+    (selective reduced integration): with EA L^2 / EI = 1e7 the fully integrated element
+    locks in membrane mode and needs twice the elements for the same tip accuracy
+    (k = 10: 6.6e-5 relative at 32 elements full, 1e-6 reduced).  The reduced rule has
+    one zero-energy axial mode per unsupported slope, which the clamp removes; models
+    with free or pinned ends (chains) use the full rule.
+    """
+    element = Beam2D(axial=axial, curvature=curvature,
+                     n_gauss_axial=AXIAL_GAUSS[axial_quadrature])
     mesh = line_mesh(element, [Segment(length, n_elements, {"EA": EA, "EI": EI}, mu)])
     forces = [NodalForce(n_elements, (0.0, -tip_force))]
     if distributed_load != 0.0:
@@ -86,6 +103,7 @@ def cantilever(
         model, outputs, OUTPUTS,
         params=dict(length=length, EI=EI, EA=EA, mu=mu, n_elements=n_elements,
                     tip_force=tip_force, distributed_load=distributed_load,
-                    gravity=gravity, curvature=curvature, axial=axial),
+                    gravity=gravity, curvature=curvature, axial=axial,
+                    axial_quadrature=axial_quadrature),
         info={"n_dof": model.n_dof, "element": element.name},
     )

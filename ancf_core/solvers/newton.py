@@ -23,13 +23,16 @@ class NewtonOptions:
     rtol : float -- residual tolerance relative to ``scale`` (default 1e-10: the residual
         is then at the level of the forces' round-off for well-scaled problems)
     atol : float -- absolute residual tolerance [residual units]
-    step_tol : float -- converged when the increment's norm is below step_tol * (1 + |u|)
+    step_tol : float -- also converged when the increment's norm is below
+        step_tol * (1 + |u|): the residual of stiff problems (EA / EI ~ 1e9) has a
+        round-off floor of about eps * |K| |u| far above rtol * |F|, while the increment
+        still shows quadratic convergence
     max_iter : int
     """
 
     rtol: float = 1e-10
     atol: float = 1e-12
-    step_tol: float = 1e-12
+    step_tol: float = 1e-11
     max_iter: int = 30
 
     def __post_init__(self) -> None:
@@ -90,7 +93,7 @@ def solve_newton(
         u = u + du
         r = residual(u)
         rn = float(np.linalg.norm(r))
-        if np.linalg.norm(du) <= options.step_tol * (1 + np.linalg.norm(u)) and rn <= 1e3 * tol:
+        if np.linalg.norm(du) <= options.step_tol * (1 + np.linalg.norm(u)) and np.isfinite(rn):
             return NewtonResult(u, True, it, rn, "increment below tolerance")
     converged = rn <= tol
     return NewtonResult(u, converged, options.max_iter, rn,

@@ -1,0 +1,8 @@
+"""Shared test set-up: make the independent reference solutions importable, Agg backend."""
+
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+sys.path.insert(0, str(Path(__file__).parent))
