@@ -126,17 +126,21 @@ class TangentAssembler:
         if key != self._key:
             self._build_pattern(K, C)
             self._key = key
-        data = np.zeros(self._indices.size)
+        data = self._S.data  # overwritten in place: splu copies what it factorizes
+        data[:] = 0.0
         data[self._map_m] += c_a * self._M.data
         data[self._map_c] += c_v * C.data
         data[self._map_k] += K.data
-        return sp.csc_matrix((data, self._indices, self._indptr), shape=self._M.shape)
+        return self._S
 
     def _build_pattern(self, K: sp.csc_matrix, C: sp.csc_matrix) -> None:
         mats = [self._M, C, K]
         ones = [sp.csc_matrix((np.ones(m.nnz), m.indices, m.indptr), shape=m.shape) for m in mats]
         pattern = _canonical(ones[0] + ones[1] + ones[2])
-        self._indptr, self._indices = pattern.indptr.copy(), pattern.indices.copy()
+        self._S = sp.csc_matrix(
+            (np.zeros(pattern.nnz), pattern.indices.copy(), pattern.indptr.copy()),
+            shape=pattern.shape,
+        )
         n_rows = pattern.shape[0]
         p_keys = _keys(pattern, n_rows)
         self._map_m, self._map_c, self._map_k = (
