@@ -18,6 +18,7 @@ from helicoseir_study.continuation import (
     ContinuationOptions,
     NewtonOptions,
     continuation,
+    continuation_from_branch_point,
 )
 from helicoseir_study.shooting import (
     CasadiFlowMap,
@@ -263,3 +264,43 @@ def test_time_shift_generator_callable():
     start = continuation(prob, "natural", opts, u0=u0, param0=mu)[0]
     np.testing.assert_allclose(start.u[:2], [math.sqrt(mu), 0.0], rtol=0, atol=1e-8)
     np.testing.assert_allclose(start.u[2], 0.0, rtol=0, atol=1e-8)
+
+
+def test_rotating_pendulum_pitchfork_through_shooting():
+    """Pendulum on a vertical axis spinning at omega, in the rotating frame (g / L = 1),
+    with damping c: theta'' = sin(theta) (omega^2 cos(theta) - 1) - c theta'. Equilibria
+    are fixed points of the flow over any T (here T = 1): theta = 0, and
+    cos(theta) = 1 / omega^2 born at omega = 1 in a pitchfork (J = [[0, 1],
+    [omega^2 - 1, -c]] singular there). theta = 0 loses stability at omega = 1 (one real
+    eigenvalue, one multiplier > 1); the bent branch is stable: its eigenvalues solve
+    s^2 + c s + omega^2 sin^2(theta) = 0, Re s < 0."""
+    c = 0.5
+    x = ca.SX.sym("x", 2)
+    omega = ca.SX.sym("omega")
+    rhs = ca.Function(
+        "pendulum",
+        [x, omega],
+        [ca.vertcat(x[1], ca.sin(x[0]) * (omega**2 * ca.cos(x[0]) - 1) - c * x[1])],
+    )
+    prob = ShootingProblem(CasadiFlowMap(rhs, 1.0), 2)
+    opts = ContinuationOptions(
+        ds=0.1, ds_max=0.2, param_max=1.5, newton=NewtonOptions(tol=1e-11)
+    )
+    straight = continuation(prob, "arclength", opts, u0=np.zeros(2), param0=0.5)
+    assert straight.status == "completed", straight.message
+    (bp,) = straight.special_points("branch_point")
+    # located to locate_tol = 1e-10 in arclength; the flow's error moves the singular
+    # point by ~ the integration tolerance 1e-12
+    np.testing.assert_allclose(bp.param, 1.0, rtol=0, atol=1e-8)
+    below = [p.n_unstable for p in straight if p.param < 1 - 1e-6]
+    above = [p.n_unstable for p in straight if p.param > 1 + 1e-6]
+    assert set(below) == {0} and set(above) == {1}
+    bent = continuation_from_branch_point(prob, bp, "arclength", opts)
+    assert bent.status == "completed", bent.message
+    theta = bent.states[:, 0]
+    # Newton tol 1e-11 on the shooting residual: theta to ~1e-9 (cos theta flat near 0)
+    np.testing.assert_allclose(
+        np.cos(theta[1:]), 1 / bent.params[1:] ** 2, rtol=0, atol=1e-9
+    )
+    np.testing.assert_allclose(bent.states[:, 1], 0.0, rtol=0, atol=1e-9)
+    assert set(bent.n_unstable) == {0}
