@@ -141,6 +141,14 @@ class AbstractElement(ABC):
         """Return the indices of the (first) slope coordinates within a node's coordinates."""
         return np.arange(self.dim, 2 * self.dim)
 
+    def clamped_dofs(self) -> NDArray[np.int64]:
+        """Return the indices a clamp holds within a node's coordinates.
+
+        Default: position and slope(s); elements with rotational coordinates (a twist
+        angle) add them.
+        """
+        return np.concatenate([self.position_dofs(), self.slope_dofs()])
+
     # ---------------------------------------------------------------- generated
     @functools.cached_property
     def kernels(self) -> ElementKernels:

@@ -29,7 +29,8 @@ class NodeConstraint:
     Parameters
     ----------
     node : int -- node index
-    kind : {"clamped", "pinned", "dofs"} -- clamped holds position and slope(s); pinned
+    kind : {"clamped", "pinned", "dofs"} -- clamped holds ``element.clamped_dofs()``
+        (position and slope(s), plus rotational coordinates if any); pinned
         holds position; "dofs" holds the local coordinate indices given in ``dofs``
     dofs : tuple of int -- local indices within the node (kind "dofs" only)
     motion : callable t -> sequence, optional -- prescribed displacement of the held
@@ -54,7 +55,7 @@ class NodeConstraint:
         """Return the held coordinates' indices within the node."""
         el = mesh.element
         if self.kind == "clamped":
-            return np.concatenate([el.position_dofs(), el.slope_dofs()])
+            return el.clamped_dofs()
         if self.kind == "pinned":
             return el.position_dofs()
         d = np.asarray(self.dofs, dtype=np.int64)
