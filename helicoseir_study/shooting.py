@@ -316,12 +316,15 @@ def forward_sensitivities(
 ) -> tuple[FloatArray, FloatArray]:
     """Return (xf, dxf) of a CasADi integrator with forward seeds, in batches.
 
-    CasADi issue 4383 (casadi/casadi#4383, reproduced here with CasADi 3.8.2): CVODES
-    returns wrong joint sensitivities when three or more forward directions are
-    requested at once, while one or two at a time are right. With `max_directions=2`
-    every call to ``integrator.forward(k)`` has k <= 2; the price is one integration of
-    the nominal trajectory per batch. `None` requests all directions at once (only after
-    checking against finite differences for the system at hand).
+    CasADi issue 4383 (casadi/casadi#4383) reports wrong CVODES Jacobians when three or
+    more forward directions are requested jointly. With CasADi 3.8.2 its reproduction
+    (x' = a (1 - t) + b t + c t) still gives 0.768, 0.232, 0.232 instead of 0.5 each
+    through ``casadi.jacobian`` of the integrator call, while explicit forward seeds
+    here give 0.5 (tested, also with all three seeds at once). Since the trigger is not
+    understood, the default `max_directions=2` keeps every ``integrator.forward(k)``
+    call at k <= 2, at the price of one nominal integration per batch (measured: about
+    1.5x the time of one joint call for 40 states). `None` requests all directions at
+    once: use it only after checking against finite differences for the system at hand.
 
     Parameters
     ----------
