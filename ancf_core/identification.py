@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import least_squares
+from scipy.stats import f as f_distribution
 
 from ancf_core.model.damping import rayleigh_coefficients
 
@@ -54,11 +55,16 @@ MIN_SAMPLES = 50
 _TIME_JITTER = 0.01
 # Pencil parameter (Hankel width) cap: N/3 is the noise-optimal choice (Hua and Sarkar 1990);
 # the cap bounds the cost of the (L+1)^2 eigenproblem for long records.
-_MAX_PENCIL_WIDTH = 800
+_MAX_PENCIL_WIDTH = 400
 # A pole pair with fewer damped cycles than this over the record is treated as drift.
 _MIN_TREND_CYCLES = 0.5
-# A pole whose amplitude grows by more than this factor (log) over the record is unstable.
+# Raise the drift degree when the residual's higher-degree polynomial part has a smaller
+# F-test p-value: 1e-3 makes a needless raise rare, and a needless raise costs little.
+_DRIFT_P_VALUE = 1e-3
+# A pole whose amplitude grows by more than this factor (log) over the record is unstable;
+# one growing by more than the second is not even screened (its column would be huge).
 _MAX_LOG_GROWTH = 0.05
+_MAX_SCREEN_GROWTH = 5.0
 
 METHOD = (
     "matrix pencil (total least squares) initial poles; joint nonlinear least squares "
@@ -73,7 +79,10 @@ class IdentificationOptions:
 
     Parameters
     ----------
-    drift_degree : int -- degree of the polynomial drift fitted jointly (0: offset only) [1]
+    drift_degree : int -- least degree of the polynomial drift fitted jointly (0: offset
+        only); raised up to max_drift_degree while the residual shows a significant
+        higher-degree part (F-test) or a slow pole needs it [1]
+    max_drift_degree : int -- highest drift degree [1]
     pencil_order : int or None -- matrix-pencil model order (number of poles); None uses
         2 n_modes + 10 so that spare poles absorb noise [1]
     min_cycles : float -- fewest damped cycles of the lowest mode the record must hold [1]
@@ -85,6 +94,7 @@ class IdentificationOptions:
     """
 
     drift_degree: int = 1
+    max_drift_degree: int = 3
     pencil_order: int | None = None
     min_cycles: float = 3.0
     max_frequency_fraction: float = 0.4
@@ -94,6 +104,13 @@ class IdentificationOptions:
     def __post_init__(self) -> None:
         if not isinstance(self.drift_degree, int) or not 0 <= self.drift_degree <= 5:
             raise ValueError(f"drift_degree must be an int in [0, 5], got {self.drift_degree!r}")
+        if not isinstance(self.max_drift_degree, int) or not (
+            self.drift_degree <= self.max_drift_degree <= 5
+        ):
+            raise ValueError(
+                f"max_drift_degree must be an int in [drift_degree={self.drift_degree}, 5], "
+                f"got {self.max_drift_degree!r}"
+            )
         if self.pencil_order is not None and (
             not isinstance(self.pencil_order, int) or self.pencil_order < 2
         ):
@@ -444,7 +461,11 @@ def identify_modes(
     if scale == 0.0:
         raise ValueError("y is constant: no motion to identify")
     yn = (y - np.mean(y)) / scale
-    detrended = yn - np.polyval(np.polyfit(tau / duration, yn, degree), tau / duration)
+    u = tau / duration
+    # The pencil sees the record minus the highest allowed drift polynomial: this removes a
+    # curved drift that would otherwise show up as a slow spurious pole; it barely touches an
+    # oscillation of >= min_cycles cycles, and the joint fits below re-estimate everything.
+    detrended = yn - np.polyval(np.polyfit(u, yn, opts.max_drift_degree), u)
     notes: list[str] = []
 
     s = np.log(_pencil_poles(detrended, order).astype(np.complex128)) * fs
@@ -452,33 +473,42 @@ def identify_modes(
     zeta = -s.real / np.abs(s)
     keep = (s.imag > 0.0) & (cycles >= _MIN_TREND_CYCLES)
     keep &= (s.imag < np.pi * fs * (1.0 - 1e-9)) & (zeta <= opts.max_damping_ratio)
-    unstable = keep & (s.real * duration > _MAX_LOG_GROWTH)
-    if unstable.any():
-        notes.append(f"discarded {int(unstable.sum())} unstable (growing) pencil poles")
-    keep &= ~unstable
-    candidates, wald, _ = _significant_poles(
-        tau, yn, s[keep], degree, duration, opts.min_significance
-    )
-    order_f = np.argsort(candidates.imag)
-    candidates, wald = candidates[order_f], wald[order_f]
+    # Strongly growing poles are noise; mildly growing ones take part in the screening, since
+    # a mode seen over too few cycles often looks like one, but are never returned.
+    keep &= s.real * duration < _MAX_SCREEN_GROWTH
+    # A significant slow pole (< min_cycles) is either a curved drift, absorbed by a higher
+    # drift degree, or a mode the record is too short for.
+    for degree in range(opts.drift_degree, opts.max_drift_degree + 1):
+        candidates, _, _ = _significant_poles(
+            tau, yn, s[keep], degree, duration, opts.min_significance
+        )
+        candidates = candidates[np.argsort(candidates.imag)]
+        growing = candidates.real * duration > _MAX_LOG_GROWTH
+        f_d = candidates.imag / (2.0 * np.pi)
+        short = f_d * duration < opts.min_cycles
+        if not short.any():
+            break
     notes.append(
         f"pencil order {order}: {int(keep.sum())} candidate oscillatory poles, "
         f"{candidates.size} significant (Wald statistic >= {opts.min_significance})"
     )
-    if candidates.size == 0:
-        raise ValueError(
-            f"no significant oscillation found (0 of {n_modes} requested modes): the record is "
-            "too noisy, too coarse, or the modes are not excited"
-        )
-    f_d = candidates.imag / (2.0 * np.pi)
-    short = f_d * duration < opts.min_cycles
     if short.any():
         k = int(np.argmax(short))
         raise ValueError(
             f"record too short: an oscillation at {f_d[k]:.4g} Hz completes only "
             f"{f_d[k] * duration:.2f} cycles in the {duration:.4g} s record, at least "
             f"{opts.min_cycles:g} cycles of the lowest mode are needed to separate it from the "
-            f"offset and drift (or the drift is not a degree-{degree} polynomial)"
+            f"offset and drift (a drift polynomial of degree <= {opts.max_drift_degree} "
+            "does not absorb it)"
+        )
+    if growing.any():
+        notes.append(f"discarded {int(growing.sum())} significant unstable (growing) poles")
+        candidates = candidates[~growing]
+        f_d = f_d[~growing]
+    if candidates.size == 0:
+        raise ValueError(
+            f"no significant oscillation found (0 of {n_modes} requested modes): the record is "
+            "too noisy, too coarse, or the modes are not excited"
         )
     if candidates.size < n_modes:
         raise ValueError(
@@ -495,7 +525,22 @@ def identify_modes(
             f"{fs / 2:.4g} Hz); sample faster"
         )
 
-    params, cov, rss, status = _refine(tau, yn, candidates, degree, duration, fs)
+    x0 = _initial_parameters(tau, yn, candidates, degree, duration)
+    while True:
+        params, cov, rss, status = _refine(tau, yn, x0, candidates.size, degree, fs)
+        if degree == opts.max_drift_degree:
+            break
+        p_value = _drift_lack_of_fit(yn - _modes_and_jacobian(params, tau, u, candidates.size,
+                                                              degree)[0], u, degree,
+                                     opts.max_drift_degree, params.size)
+        if p_value >= _DRIFT_P_VALUE:
+            break
+        notes.append(
+            f"drift degree raised to {degree + 1}: the residual has a significant "
+            f"higher-degree polynomial part (F-test p = {p_value:.2g})"
+        )
+        x0 = np.append(params, 0.0)
+        degree += 1
     if status <= 0:
         notes.append("nonlinear least squares stopped at its evaluation limit")
     rank = np.argsort(params[0 : 4 * candidates.size : 4])
@@ -548,35 +593,62 @@ def _frozen(a: NDArray[np.float64]) -> NDArray[np.float64]:
     return out
 
 
-def _refine(
+def _initial_parameters(
     tau: NDArray[np.float64],
     y: NDArray[np.float64],
     poles: NDArray[np.complex128],
     degree: int,
     duration: float,
-    fs: float,
-) -> tuple[NDArray[np.float64], NDArray[np.float64], float, int]:
-    """Jointly refine modes and trend; return params, covariance, residual sum, status.
-
-    params holds (f [Hz], zeta, A, phi) per pole, then the coefficients of (tau/duration)^j,
-    in the units of y; phases are wrapped to (-pi, pi] with A >= 0.
-    """
+) -> NDArray[np.float64]:
+    """Return (f, zeta, A, phi) per pole and trend coefficients from a linear fit."""
     x = _linear_design(tau, poles, degree, duration)
     coef, *_ = np.linalg.lstsq(x, y, rcond=None)
     m = poles.size
     x0 = np.empty(4 * m + degree + 1)
-    x0[0:4 * m:4] = np.abs(poles) / (2.0 * np.pi)
-    # The bounds keep sqrt(1 - zeta^2) real; the screening has already limited zeta.
-    x0[1:4 * m:4] = np.clip(-poles.real / np.abs(poles), -0.45, 0.9)
-    b, c = coef[0:2 * m:2], coef[1:2 * m:2]
-    x0[2:4 * m:4] = np.hypot(b, c)
-    x0[3:4 * m:4] = np.arctan2(-c, b)
-    x0[4 * m:] = coef[2 * m:]
+    x0[0 : 4 * m : 4] = np.abs(poles) / (2.0 * np.pi)
+    # Inside the bounds of _refine; the screening has already limited zeta.
+    x0[1 : 4 * m : 4] = np.clip(-poles.real / np.abs(poles), -0.45, 0.9)
+    b, c = coef[0 : 2 * m : 2], coef[1 : 2 * m : 2]
+    x0[2 : 4 * m : 4] = np.hypot(b, c)
+    x0[3 : 4 * m : 4] = np.arctan2(-c, b)
+    x0[4 * m :] = coef[2 * m :]
+    return x0
+
+
+def _drift_lack_of_fit(
+    resid: NDArray[np.float64], u: NDArray[np.float64], degree: int, max_degree: int, p: int
+) -> float:
+    """Return the F-test p-value of powers degree+1..max_degree of u in the residual."""
+    x = np.column_stack([u**j for j in range(max_degree + 1)])
+    coef, *_ = np.linalg.lstsq(x, resid, rcond=None)
+    rss0 = float(resid @ resid)
+    r1 = resid - x @ coef
+    rss1 = float(r1 @ r1)
+    q = max_degree - degree
+    dof = resid.size - p - q
+    if rss1 <= 0.0 or dof <= 0:
+        return 1.0
+    return float(f_distribution.sf((rss0 - rss1) / q / (rss1 / dof), q, dof))
+
+
+def _refine(
+    tau: NDArray[np.float64],
+    y: NDArray[np.float64],
+    x0: NDArray[np.float64],
+    m: int,
+    degree: int,
+    fs: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], float, int]:
+    """Jointly refine m modes and the trend from x0; return params, covariance, RSS, status.
+
+    params holds (f [Hz], zeta, A, phi) per mode, then the coefficients of (tau/duration)^j,
+    in the units of y; phases are wrapped to (-pi, pi] with A >= 0.
+    """
     lower = np.full(x0.size, -np.inf)
     upper = np.full(x0.size, np.inf)
     lower[0:4 * m:4], upper[0:4 * m:4] = 0.0, fs / 2.0
     lower[1:4 * m:4], upper[1:4 * m:4] = -0.5, 0.95
-    u = tau / duration
+    u = tau / tau[-1]
 
     def residual(p: NDArray[np.float64]) -> NDArray[np.float64]:
         return _modes_and_jacobian(p, tau, u, m, degree)[0] - y
