@@ -77,7 +77,8 @@ def test_casadi_monodromy_matches_central_differences_nonlinear():
     np.testing.assert_allclose(dpar, fd_p, rtol=0, atol=1e-6)
 
 
-def test_batched_forward_sensitivities_on_issue_4383_reproduction():
+@pytest.mark.parametrize("max_directions", [1, 2, None])
+def test_batched_forward_sensitivities_on_issue_4383_reproduction(max_directions):
     """The issue's ODE x' = a (1 - t) + b t + c t, x(0) = 0, gives x(1) = (a + b + c) /
     2, so every sensitivity is exactly 1/2 (CasADi's joint jacobian returns 0.768,
     0.232, 0.232 with CasADi 3.8.2); batches of <= 2 forward directions are right."""
@@ -89,7 +90,12 @@ def test_batched_forward_sensitivities_on_issue_4383_reproduction():
         "F", "cvodes", ode, 0.0, 1.0, {"abstol": 1e-12, "reltol": 1e-12}
     )
     xf, sens = forward_sensitivities(
-        integ, np.zeros(1), np.ones(3), np.zeros((1, 3)), np.eye(3), max_directions=2
+        integ,
+        np.zeros(1),
+        np.ones(3),
+        np.zeros((1, 3)),
+        np.eye(3),
+        max_directions=max_directions,
     )
     np.testing.assert_allclose(xf, [1.5], rtol=0, atol=1e-10)
     np.testing.assert_allclose(sens, [[0.5, 0.5, 0.5]], rtol=0, atol=1e-10)
