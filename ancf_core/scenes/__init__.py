@@ -7,14 +7,29 @@ self-registration (STYLE.md).  Use :func:`get_scene` to look one up with a clear
 from __future__ import annotations
 
 from ancf_core.scenes import cantilever as _cantilever
+from ancf_core.scenes import pendulum as _pendulum
+from ancf_core.scenes import cantilever3d as _cantilever3d
 from ancf_core.scenes.spec import Output, Parameter, SceneModel, SceneSpec
 
 SCENES: dict[str, SceneSpec] = {
+    "pendulum": SceneSpec(
+        "pendulum",
+        "flexible pendulum of Berzeri and Shabana (2000), pinned, released horizontally",
+        _pendulum.PARAMETERS,
+        _pendulum.pendulum,
+        analyses=("simulate", "static", "modes"),
+    ),
     "cantilever": SceneSpec(
         "cantilever",
         "clamped planar 2D ANCF beam under tip force, distributed load and gravity",
         _cantilever.PARAMETERS,
         _cantilever.cantilever,
+    ),
+    "cantilever3d": SceneSpec(
+        "cantilever3d",
+        "clamped spatial cantilever of 3D cables or thin beams, loaded in a plane",
+        _cantilever3d.PARAMETERS,
+        _cantilever3d.cantilever3d,
     ),
 }
 
