@@ -45,6 +45,7 @@ def simulate_in_process(
     max_step: float | None = None,
     newton_tolerance: float | None = None,
     max_substep_halvings: int | None = None,
+    parameter_changes: Mapping[int, Mapping[str, float]] | None = None,
 ) -> xr.Dataset:
     """Run a step model over a communication grid with zero-order-held inputs.
 
@@ -60,6 +61,9 @@ def simulate_in_process(
         Parameter values by name (others at their start values).
     max_step, newton_tolerance, max_substep_halvings : optional
         The FMU's wrapper parameters (defaults from the step model).
+    parameter_changes : mapping of int to mapping, optional
+        ``{k: {name: value}}``: tunable parameters set before communication step k (as an
+        importer's fmi2SetReal between doSteps).
 
     Returns
     -------
@@ -96,10 +100,19 @@ def simulate_in_process(
             raise ValueError("inputs must be finite")
     p = np.asarray(step_model.start_parameters(), dtype=float)
     names = [q.name for q in step_model.parameters]
-    for key, value in (parameters or {}).items():
-        if key not in names:
-            raise ValueError(f"unknown parameter {key!r} (parameters: {names})")
-        p[names.index(key)] = float(value)
+
+    def apply(p_old: NDArray[np.float64], changes: Mapping[str, float], tunable_only: bool) -> NDArray[np.float64]:
+        p_new = p_old.copy()
+        for key, value in changes.items():
+            if key not in names:
+                raise ValueError(f"unknown parameter {key!r} (parameters: {names})")
+            if tunable_only and not step_model.parameters[names.index(key)].tunable:
+                raise ValueError(f"parameter {key!r} is fixed and cannot change during the run")
+            p_new[names.index(key)] = float(value)
+        return p_new
+
+    p = apply(p, parameters or {}, tunable_only=False)
+    changes_at = dict(parameter_changes or {})
     h_max = step_model.max_step if max_step is None else float(max_step)
     tol = step_model.newton_tolerance if newton_tolerance is None else float(newton_tolerance)
     halvings = step_model.max_substep_halvings if max_substep_halvings is None else int(max_substep_halvings)
@@ -130,6 +143,8 @@ def simulate_in_process(
 
     for k in range(n - 1):
         u = u_all[k]
+        if k in changes_at:
+            p = apply(p, changes_at[k], tunable_only=True)
         up = np.concatenate([u, p])
         if not np.array_equal(up, last_up):
             if step_model.reinit_fn is not None:

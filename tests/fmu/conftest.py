@@ -88,7 +88,7 @@ class SlaveFactory:
         slave.instantiate(callbacks=self.callbacks, loggingOn=True)
         self.slaves.append(slave)
         if initialize:
-            slave.setupExperiment(startTime=0.0)
+            slave.setupExperiment(startTime=0.0, stopTime=10.0)
             slave.enterInitializationMode()
             for key, value in (start_values or {}).items():
                 slave.setReal([self.vr[key]], [value])
