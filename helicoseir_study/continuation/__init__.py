@@ -13,6 +13,7 @@ from helicoseir_study.continuation.branch import (
     continuation,
     iter_branch,
 )
+from helicoseir_study.continuation.corrector import solve_at
 from helicoseir_study.continuation.natural import Natural
 from helicoseir_study.continuation.options import ContinuationOptions, NewtonOptions
 from helicoseir_study.continuation.protocol import (
@@ -48,5 +49,6 @@ __all__ = [
     "continuation_both_directions",
     "continuation_from_branch_point",
     "iter_branch",
+    "solve_at",
     "switch_branch",
 ]

@@ -282,3 +282,37 @@ def make_state(
         det_sign,
         det_log,
     )
+
+
+def solve_at(
+    problem: ContinuationProblem,
+    u0: FloatArray,
+    param: float,
+    options: NewtonOptions | None = None,
+) -> tuple[FloatArray, int]:
+    """Solve F(u, param) = 0 at fixed `param` by Newton from `u0`: (u, iterations).
+
+    Raises
+    ------
+    ValueError
+        If `u0` is not a finite 1-D array or `param` is not finite.
+    NewtonDidNotConverge
+        As `correct`.
+
+    Examples
+    --------
+    >>> from helicoseir_study.continuation import CallableProblem
+    >>> sq = CallableProblem(lambda u, p: u**2 - p, lambda u, p: np.diag(2 * u),
+    ...                      lambda u, p: -np.ones(1))
+    >>> u, _ = solve_at(sq, np.array([1.0]), 2.0)
+    >>> bool(abs(u[0] - np.sqrt(2.0)) < 1e-9)  # residual tol 1e-10
+    True
+    """
+    u = np.atleast_1d(np.asarray(u0, dtype=float))
+    if u.ndim != 1 or not np.all(np.isfinite(u)):
+        raise ValueError(f"u0 must be a finite 1-D array, got shape {u.shape}")
+    if not np.isfinite(param):
+        raise ValueError(f"param={param!r} must be finite")
+    opts = options if options is not None else NewtonOptions()
+    corr = correct(problem, u, float(param), np.zeros(u.size), 1.0, float(param), opts)
+    return corr.u, corr.iterations

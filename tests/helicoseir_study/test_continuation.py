@@ -438,11 +438,19 @@ def test_docstring_examples_run():
     import doctest
 
     import helicoseir_study.continuation.branch as branch_module
+    import helicoseir_study.continuation.corrector as corrector_module
     import helicoseir_study.continuation.protocol as protocol_module
     import helicoseir_study.continuation.switching as switching_module
     import helicoseir_study.shooting as shooting_module
 
-    for module in (branch_module, protocol_module, switching_module, shooting_module):
+    modules = (
+        branch_module,
+        corrector_module,
+        protocol_module,
+        switching_module,
+        shooting_module,
+    )
+    for module in modules:
         result = doctest.testmod(module)
         assert result.failed == 0 and result.attempted > 0, module.__name__
 
