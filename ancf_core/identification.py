@@ -1,20 +1,22 @@
 """Modal identification of free-decay records: frequencies, damping ratios, stiffness.
 
-This module owns reading a measured free-decay record (CSV), estimating the lowest modes'
-natural frequencies and damping ratios with standard uncertainties, turning the two lowest
-into Rayleigh coefficients (paper eq. 4), and scaling a model's Young's modulus so that its
-first frequency matches. It does not compute model frequencies (``ancf_core.solvers.modal``
-and the scenes do), does not assemble damping matrices (``ancf_core.model``), and does not
-parse the command line (``ancf_core.identify_cli``).
+This module owns reading a measured free-decay record (CSV), estimating the lowest
+modes' natural frequencies and damping ratios with standard uncertainties, turning the
+two lowest into Rayleigh coefficients (paper eq. 4), and scaling a model's Young's
+modulus so that its first frequency matches. It does not compute model frequencies
+(``ancf_core.solvers.modal`` and the scenes do), does not assemble damping matrices
+(``ancf_core.model``), and does not parse the command line (``ancf_core.identify_cli``).
 
-Method: a matrix pencil (Hua and Sarkar 1990, total-least-squares form) on the record minus a
-least-squares polynomial trend gives candidate poles; unstable, over-damped, Nyquist-band and
-sub-cycle poles are discarded and the rest are kept only if their amplitude is statistically
-significant in a joint linear least-squares fit with the offset and drift. The kept modes,
-offset and drift are then refined jointly by nonlinear least squares
-(``scipy.optimize.least_squares``) over damped sinusoids; standard uncertainties come from the
-Jacobian at the optimum, covariance = s^2 (J^T J)^-1 with s^2 the residual variance. They assume
-white, uncorrelated measurement noise.
+Method: a matrix pencil (Hua and Sarkar 1990, total-least-squares form) on the record
+minus a least-squares cubic gives candidate poles; strongly growing, over-damped,
+Nyquist-band and sub-half-cycle poles are discarded and the rest are kept only if their
+amplitudes are statistically significant (Wald test) in a joint linear least-squares fit
+with the offset and drift. The kept modes, offset and polynomial drift are then refined
+jointly by nonlinear least squares (``scipy.optimize.least_squares``) over damped
+sinusoids; the drift degree is raised while an F-test finds a significant higher-degree
+polynomial in the residual. Standard uncertainties come from the Jacobian at the
+optimum, covariance = s^2 (J^T J)^-1 with s^2 the residual variance; they assume white,
+uncorrelated measurement noise.
 """
 
 from __future__ import annotations
@@ -48,27 +50,29 @@ __all__ = [
 logger = logging.getLogger(__name__)
 
 MIN_SAMPLES = 50
-"""Fewest samples accepted: the pencil needs a Hankel matrix several times its model order."""
+"""Fewest samples accepted: the pencil needs a Hankel matrix several times its order."""
 
-# A sample time may deviate from the uniform grid by this fraction of the step: covers times
-# rounded in a CSV (1e-4 s at 30 frames per second is 0.3 %) but not a dropped frame (100 %).
+# A sample time may deviate from the uniform grid by this fraction of the step: covers
+# times rounded in a CSV (1e-4 s at 30 frames per second is 0.3 %) but not a dropped
+# frame (100 %).
 _TIME_JITTER = 0.01
-# Pencil parameter (Hankel width) cap: N/3 is the noise-optimal choice (Hua and Sarkar 1990);
-# the cap bounds the cost of the (L+1)^2 eigenproblem for long records.
+# Pencil parameter (Hankel width) cap: N/3 is the noise-optimal choice (Hua and Sarkar
+# 1990); the cap bounds the cost of the (L+1)^2 eigenproblem for long records.
 _MAX_PENCIL_WIDTH = 400
 # A pole pair with fewer damped cycles than this over the record is treated as drift.
 _MIN_TREND_CYCLES = 0.5
 # Raise the drift degree when the residual's higher-degree polynomial part has a smaller
 # F-test p-value: 1e-3 makes a needless raise rare, and a needless raise costs little.
 _DRIFT_P_VALUE = 1e-3
-# A pole whose amplitude grows by more than this factor (log) over the record is unstable;
-# one growing by more than the second is not even screened (its column would be huge).
+# A pole whose amplitude grows by more than this factor (log) over the record is
+# unstable; one growing by more than the second is not even screened (huge column).
 _MAX_LOG_GROWTH = 0.05
 _MAX_SCREEN_GROWTH = 5.0
 
 METHOD = (
     "matrix pencil (total least squares) initial poles; joint nonlinear least squares "
-    "(scipy.optimize.least_squares, trf) of damped sinusoids plus offset and polynomial drift; "
+    "(scipy.optimize.least_squares, trf) of damped sinusoids plus offset and "
+    "polynomial drift; "
     "covariance s^2 (J^T J)^-1"
 )
 
@@ -85,11 +89,11 @@ class IdentificationOptions:
     max_drift_degree : int -- highest drift degree [1]
     pencil_order : int or None -- matrix-pencil model order (number of poles); None uses
         2 n_modes + 10 so that spare poles absorb noise [1]
-    min_cycles : float -- fewest damped cycles of the lowest mode the record must hold [1]
-    max_frequency_fraction : float -- highest returned damped frequency as a fraction of the
-        sampling rate, below the Nyquist limit 0.5 [1]
-    min_significance : float -- least Wald statistic sqrt(b^T C^-1 b) of a mode's cosine and
-        sine amplitudes for it to count as physical; pure noise gives about 1-3 [1]
+    min_cycles : float -- fewest damped cycles of the lowest mode in the record [1]
+    max_frequency_fraction : float -- highest returned damped frequency as a fraction of
+        the sampling rate, below the Nyquist limit 0.5 [1]
+    min_significance : float -- least Wald statistic sqrt(b^T C^-1 b) of a mode's cosine
+        and sine amplitudes for it to count as physical; pure noise gives about 1-3 [1]
     max_damping_ratio : float -- poles more damped than this are discarded as noise [1]
     """
 
@@ -103,26 +107,36 @@ class IdentificationOptions:
 
     def __post_init__(self) -> None:
         if not isinstance(self.drift_degree, int) or not 0 <= self.drift_degree <= 5:
-            raise ValueError(f"drift_degree must be an int in [0, 5], got {self.drift_degree!r}")
+            raise ValueError(
+                f"drift_degree must be an int in [0, 5], got {self.drift_degree!r}"
+            )
         if not isinstance(self.max_drift_degree, int) or not (
             self.drift_degree <= self.max_drift_degree <= 5
         ):
             raise ValueError(
-                f"max_drift_degree must be an int in [drift_degree={self.drift_degree}, 5], "
+                "max_drift_degree must be an int in "
+                f"[drift_degree={self.drift_degree}, 5], "
                 f"got {self.max_drift_degree!r}"
             )
         if self.pencil_order is not None and (
             not isinstance(self.pencil_order, int) or self.pencil_order < 2
         ):
-            raise ValueError(f"pencil_order must be None or an int >= 2, got {self.pencil_order!r}")
+            raise ValueError(
+                f"pencil_order must be None or an int >= 2, got {self.pencil_order!r}"
+            )
         if not 1.0 <= self.min_cycles <= 1000.0:
-            raise ValueError(f"min_cycles must be in [1, 1000], got {self.min_cycles!r}")
+            raise ValueError(
+                f"min_cycles must be in [1, 1000], got {self.min_cycles!r}"
+            )
         if not 0.0 < self.max_frequency_fraction <= 0.5:
             raise ValueError(
-                f"max_frequency_fraction must be in (0, 0.5], got {self.max_frequency_fraction!r}"
+                "max_frequency_fraction must be in (0, 0.5], got "
+                f"{self.max_frequency_fraction!r}"
             )
         if not self.min_significance > 0.0:
-            raise ValueError(f"min_significance must be > 0, got {self.min_significance!r}")
+            raise ValueError(
+                f"min_significance must be > 0, got {self.min_significance!r}"
+            )
         if not 0.0 < self.max_damping_ratio < 1.0:
             raise ValueError(
                 f"max_damping_ratio must be in (0, 1), got {self.max_damping_ratio!r}"
@@ -133,9 +147,9 @@ class IdentificationOptions:
 class ModalFit:
     """Identified modes of a free-decay record, lowest natural frequency first.
 
-    Each mode is y_k(t) = A exp(-zeta omega tau) cos(omega sqrt(1 - zeta^2) tau + phi) with
-    omega = 2 pi f the undamped natural angular frequency and tau = t - t[0]; the record is the
-    sum of the modes plus trend(tau) = sum_j trend[j] tau^j plus noise.
+    Each mode is y_k(t) = A exp(-zeta omega tau) cos(omega sqrt(1 - zeta^2) tau + phi)
+    with omega = 2 pi f the undamped natural angular frequency and tau = t - t[0]; the
+    record is the sum of the modes plus trend(tau) = sum_j trend[j] tau^j plus noise.
 
     Attributes
     ----------
@@ -143,15 +157,17 @@ class ModalFit:
     damping_ratio : (n,) ndarray -- modal damping ratio zeta [1]
     amplitude : (n,) ndarray -- amplitude A at tau = 0 [units of the record, m]
     phase : (n,) ndarray -- phase phi at tau = 0, in (-pi, pi] [rad]
-    frequency_std, damping_ratio_std, amplitude_std, phase_std : (n,) ndarray -- standard
-        uncertainties from the Jacobian [Hz], [1], [m], [rad]
-    covariance : (2n, 2n) ndarray -- covariance of (f_1..f_n, zeta_1..zeta_n) [Hz^2, Hz, 1]
+    frequency_std, damping_ratio_std, amplitude_std, phase_std : (n,) ndarray --
+        standard uncertainties from the Jacobian [Hz], [1], [m], [rad]
+    covariance : (2n, 2n) ndarray -- covariance of (f_1..f_n, zeta_1..zeta_n)
+        [Hz^2, Hz, 1]
     trend : (d+1,) ndarray -- offset and drift coefficients of tau^j [m s-j]
     residual_rms : float -- root mean square of the fit residual [m]
     sample_rate : float -- sampling rate of the record [Hz]
     duration : float -- record duration t[-1] - t[0] [s]
     n_samples : int -- number of samples [1]
-    n_fitted_modes : int -- modes in the nonlinear fit (returned plus higher significant) [1]
+    n_fitted_modes : int -- modes in the nonlinear fit (returned plus higher
+        significant) [1]
     method : str -- the estimator, in words
     notes : tuple of str -- what was discarded or is doubtful
     """
@@ -185,11 +201,13 @@ class ModalFit:
         return self.frequency * np.sqrt(1.0 - self.damping_ratio**2)
 
 
-def read_decay_record(path: str | Path) -> tuple[NDArray[np.float64], dict[str, NDArray]]:
+def read_decay_record(
+    path: str | Path,
+) -> tuple[NDArray[np.float64], dict[str, NDArray]]:
     """Read a free-decay record: a ``time`` column [s] and displacement columns [m].
 
-    The file is comma-separated with one header row naming the columns; blank lines and lines
-    starting with ``#`` are skipped. Every other layout is refused.
+    The file is comma-separated with one header row naming the columns; blank lines and
+    lines starting with ``#`` are skipped. Every other layout is refused.
 
     Parameters
     ----------
@@ -198,16 +216,16 @@ def read_decay_record(path: str | Path) -> tuple[NDArray[np.float64], dict[str, 
     Returns
     -------
     time : (N,) ndarray -- sample times, strictly increasing and uniform [s]
-    displacements : dict of str to (N,) ndarray -- one entry per displacement column, in file
-        order [m]
+    displacements : dict of str to (N,) ndarray -- one entry per displacement column, in
+        file order [m]
 
     Raises
     ------
     ValueError
         If the file is missing or empty, has no ``time`` column or no other column, has
-        duplicate or empty names, ragged rows, a non-numeric or non-finite value, fewer than
-        ``MIN_SAMPLES`` rows, or times that are not strictly increasing and uniform (each
-        within 1 % of the step from a uniform grid).
+        duplicate or empty names, ragged rows, a non-numeric or non-finite value, fewer
+        than ``MIN_SAMPLES`` rows, or times that are not strictly increasing and uniform
+        (each within 1 % of the step from a uniform grid).
 
     Examples
     --------
@@ -234,34 +252,44 @@ def read_decay_record(path: str | Path) -> tuple[NDArray[np.float64], dict[str, 
     header = [c.strip() for c in rows[0][1]]
     if "time" not in header:
         raise ValueError(
-            f"record {str(p)!r} has no 'time' column (header: {header!r}); expected 'time' in s "
+            f"record {str(p)!r} has no 'time' column (header: {header!r}); expected "
+            "'time' in s "
             "and one or more displacement columns in m"
         )
     if any(not c for c in header):
-        raise ValueError(f"record {str(p)!r} has an empty column name in header {header!r}")
+        raise ValueError(
+            f"record {str(p)!r} has an empty column name in header {header!r}"
+        )
     if len(set(header)) != len(header):
-        raise ValueError(f"record {str(p)!r} has duplicate column names in header {header!r}")
+        raise ValueError(
+            f"record {str(p)!r} has duplicate column names in header {header!r}"
+        )
     if len(header) < 2:
-        raise ValueError(f"record {str(p)!r} has only a 'time' column, no displacement column")
+        raise ValueError(
+            f"record {str(p)!r} has only a 'time' column, no displacement column"
+        )
     data = np.empty((len(rows) - 1, len(header)))
     for k, (line, row) in enumerate(rows[1:]):
         if len(row) != len(header):
             raise ValueError(
-                f"record {str(p)!r} line {line} has {len(row)} fields, header has {len(header)}"
+                f"record {str(p)!r} line {line} has {len(row)} fields, header has "
+                f"{len(header)}"
             )
         for j, cell in enumerate(row):
             try:
                 data[k, j] = float(cell)
             except ValueError:
                 raise ValueError(
-                    f"record {str(p)!r} line {line} column {header[j]!r}: non-numeric value "
+                    f"record {str(p)!r} line {line} column {header[j]!r}: non-numeric "
+                    "value "
                     f"{cell.strip()!r}"
                 ) from None
     bad = ~np.isfinite(data)
     if bad.any():
         k, j = np.argwhere(bad)[0]
         raise ValueError(
-            f"record {str(p)!r} line {rows[k + 1][0]} column {header[j]!r}: non-finite value "
+            f"record {str(p)!r} line {rows[k + 1][0]} column {header[j]!r}: non-finite "
+            "value "
             f"{data[k, j]!r} ({int(bad.sum())} non-finite values in total)"
         )
     if data.shape[0] < MIN_SAMPLES:
@@ -282,7 +310,8 @@ def _sample_step(t: NDArray[np.float64], what: str = "t") -> float:
     if np.any(dt <= 0.0):
         i = int(np.argmax(dt <= 0.0))
         raise ValueError(
-            f"{what} is not strictly increasing: sample {i + 1} is {t[i + 1]!r} after {t[i]!r}"
+            f"{what} is not strictly increasing: sample {i + 1} is {t[i + 1]!r} after "
+            f"{t[i]!r}"
         )
     index = np.arange(t.size, dtype=np.float64)
     h, t0 = np.polyfit(index, t, 1)
@@ -302,9 +331,9 @@ def _pencil_poles(y: NDArray[np.float64], order: int) -> NDArray[np.complex128]:
     n = y.size
     width = min(n // 3, _MAX_PENCIL_WIDTH)
     hankel = np.lib.stride_tricks.sliding_window_view(y, width + 1)
-    # Right singular vectors from the Gram matrix: same subspace as the SVD of the Hankel
-    # matrix at a fraction of the cost; squaring the condition number is harmless because
-    # only the dominant `order` vectors, well above round-off, are used.
+    # Right singular vectors from the Gram matrix: same subspace as the SVD of the
+    # Hankel matrix at a fraction of the cost; squaring the condition number is harmless
+    # because only the dominant `order` vectors, well above round-off, are used.
     _, vectors = np.linalg.eigh(hankel.T @ hankel)
     signal = vectors[:, ::-1][:, :order]
     shift, *_ = np.linalg.lstsq(signal[:-1], signal[1:], rcond=None)
@@ -331,7 +360,7 @@ def _significant_poles(
     duration: float,
     threshold: float,
 ) -> tuple[NDArray[np.complex128], NDArray[np.float64], NDArray[np.float64]]:
-    """Drop the least significant pole until all pass; return poles, Wald statistics, coefs."""
+    """Drop the least significant pole until all pass; return poles, Wald, coefs."""
     s = np.asarray(s)
     while True:
         x = _linear_design(tau, s, degree, duration)
@@ -357,8 +386,11 @@ def _modes_and_jacobian(
     n_modes: int,
     degree: int,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Evaluate the model and its Jacobian; params = (f, zeta, A, phi) per mode, then the
-    coefficients of u^j, u = tau / duration (scaled so that the columns are comparable)."""
+    """Evaluate the model and its Jacobian.
+
+    params = (f, zeta, A, phi) per mode, then the coefficients of u^j with
+    u = tau / duration (scaled so that the Jacobian's columns are comparable).
+    """
     model = np.zeros_like(tau)
     jac = np.empty((tau.size, params.size))
     for k in range(n_modes):
@@ -389,16 +421,17 @@ def identify_modes(
     """Identify the lowest modes of a free-decay record with standard uncertainties.
 
     Matrix pencil on the polynomially detrended record for candidate poles, statistical
-    screening, then joint nonlinear least squares of the damped sinusoids, offset and drift
-    (see the module docstring). The n_modes lowest significant modes are returned; higher
-    significant modes are fitted too, so that they do not bias the lower ones.
+    screening, then joint nonlinear least squares of the damped sinusoids, offset and
+    drift (see the module docstring). The n_modes lowest significant modes are returned;
+    higher significant modes are fitted too, so that they do not bias the lower ones.
 
     Refusal rules: the record is too short if a significant oscillation below the lowest
-    returned mode, or that mode itself, completes fewer than ``options.min_cycles`` damped
-    cycles over the record (it cannot be separated from offset and drift); too coarse if a
-    returned mode's damped frequency is at or above ``options.max_frequency_fraction`` times
-    the sampling rate, or fewer than n_modes significant modes are found. A mode aliased from
-    above the Nyquist frequency cannot be recognized from the samples alone.
+    returned mode, or that mode itself, completes fewer than ``options.min_cycles``
+    damped cycles over the record (it cannot be separated from offset and drift); too
+    coarse if a returned mode's damped frequency is at or above
+    ``options.max_frequency_fraction`` times the sampling rate, or fewer than n_modes
+    significant modes are found. A mode aliased from above the Nyquist frequency cannot
+    be recognized from the samples alone.
 
     Parameters
     ----------
@@ -434,13 +467,19 @@ def identify_modes(
     opts = IdentificationOptions() if options is None else options
     if not isinstance(opts, IdentificationOptions):
         raise ValueError(f"options must be an IdentificationOptions, got {options!r}")
-    if isinstance(n_modes, bool) or not isinstance(n_modes, int | np.integer) or n_modes < 1:
+    if (
+        isinstance(n_modes, bool)
+        or not isinstance(n_modes, int | np.integer)
+        or n_modes < 1
+    ):
         raise ValueError(f"n_modes must be an int >= 1, got {n_modes!r}")
     n_modes = int(n_modes)
     t = np.asarray(t, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)
     if t.ndim != 1 or y.ndim != 1 or t.shape != y.shape:
-        raise ValueError(f"t and y must be 1-D of equal length, got shapes {t.shape}, {y.shape}")
+        raise ValueError(
+            f"t and y must be 1-D of equal length, got shapes {t.shape}, {y.shape}"
+        )
     if t.size < MIN_SAMPLES:
         raise ValueError(f"record has {t.size} samples, fewer than {MIN_SAMPLES}")
     if not (np.all(np.isfinite(t)) and np.all(np.isfinite(y))):
@@ -455,16 +494,18 @@ def identify_modes(
     width = min(n // 3, _MAX_PENCIL_WIDTH)
     if order > width:
         raise ValueError(
-            f"pencil_order {order} exceeds the pencil width {width} a {n}-sample record allows"
+            f"pencil_order {order} exceeds the pencil width {width} a {n}-sample "
+            "record allows"
         )
     scale = float(np.std(y))
     if scale == 0.0:
         raise ValueError("y is constant: no motion to identify")
     yn = (y - np.mean(y)) / scale
     u = tau / duration
-    # The pencil sees the record minus the highest allowed drift polynomial: this removes a
-    # curved drift that would otherwise show up as a slow spurious pole; it barely touches an
-    # oscillation of >= min_cycles cycles, and the joint fits below re-estimate everything.
+    # The pencil sees the record minus the highest allowed drift polynomial: this
+    # removes a curved drift that would otherwise show up as a slow spurious pole; it
+    # barely touches an oscillation of >= min_cycles cycles, and the joint fits below
+    # re-estimate everything.
     detrended = yn - np.polyval(np.polyfit(u, yn, opts.max_drift_degree), u)
     notes: list[str] = []
 
@@ -473,11 +514,12 @@ def identify_modes(
     zeta = -s.real / np.abs(s)
     keep = (s.imag > 0.0) & (cycles >= _MIN_TREND_CYCLES)
     keep &= (s.imag < np.pi * fs * (1.0 - 1e-9)) & (zeta <= opts.max_damping_ratio)
-    # Strongly growing poles are noise; mildly growing ones take part in the screening, since
-    # a mode seen over too few cycles often looks like one, but are never returned.
+    # Strongly growing poles are noise; mildly growing ones take part in the screening,
+    # since a mode seen over too few cycles often looks like one, but are never
+    # returned.
     keep &= s.real * duration < _MAX_SCREEN_GROWTH
-    # A significant slow pole (< min_cycles) is either a curved drift, absorbed by a higher
-    # drift degree, or a mode the record is too short for.
+    # A significant slow pole (< min_cycles) is either a curved drift, absorbed by a
+    # higher drift degree, or a mode the record is too short for.
     for degree in range(opts.drift_degree, opts.max_drift_degree + 1):
         candidates, _, _ = _significant_poles(
             tau, yn, s[keep], degree, duration, opts.min_significance
@@ -497,23 +539,30 @@ def identify_modes(
         raise ValueError(
             f"record too short: an oscillation at {f_d[k]:.4g} Hz completes only "
             f"{f_d[k] * duration:.2f} cycles in the {duration:.4g} s record, at least "
-            f"{opts.min_cycles:g} cycles of the lowest mode are needed to separate it from the "
-            f"offset and drift (a drift polynomial of degree <= {opts.max_drift_degree} "
+            f"{opts.min_cycles:g} cycles of the lowest mode are needed to separate it "
+            "from the "
+            "offset and drift (a drift polynomial of degree <= "
+            f"{opts.max_drift_degree} "
             "does not absorb it)"
         )
     if growing.any():
-        notes.append(f"discarded {int(growing.sum())} significant unstable (growing) poles")
+        notes.append(
+            f"discarded {int(growing.sum())} significant unstable (growing) poles"
+        )
         candidates = candidates[~growing]
         f_d = f_d[~growing]
     if candidates.size == 0:
         raise ValueError(
-            f"no significant oscillation found (0 of {n_modes} requested modes): the record is "
+            f"no significant oscillation found (0 of {n_modes} requested modes): the "
+            "record is "
             "too noisy, too coarse, or the modes are not excited"
         )
     if candidates.size < n_modes:
         raise ValueError(
-            f"only {candidates.size} significant mode(s) found (at {np.round(f_d, 4).tolist()} "
-            f"Hz), {n_modes} requested: the record is too coarse (sampling rate {fs:.4g} Hz), "
+            f"only {candidates.size} significant mode(s) found (at "
+            f"{np.round(f_d, 4).tolist()} "
+            f"Hz), {n_modes} requested: the record is too coarse (sampling rate "
+            f"{fs:.4g} Hz), "
             "too noisy, or the higher modes are not excited"
         )
     too_fast = f_d[:n_modes] >= opts.max_frequency_fraction * fs
@@ -530,9 +579,13 @@ def identify_modes(
         params, cov, rss, status = _refine(tau, yn, x0, candidates.size, degree, fs)
         if degree == opts.max_drift_degree:
             break
-        p_value = _drift_lack_of_fit(yn - _modes_and_jacobian(params, tau, u, candidates.size,
-                                                              degree)[0], u, degree,
-                                     opts.max_drift_degree, params.size)
+        p_value = _drift_lack_of_fit(
+            yn - _modes_and_jacobian(params, tau, u, candidates.size, degree)[0],
+            u,
+            degree,
+            opts.max_drift_degree,
+            params.size,
+        )
         if p_value >= _DRIFT_P_VALUE:
             break
         notes.append(
@@ -553,15 +606,20 @@ def identify_modes(
         k = int(np.argmax(f_damped >= opts.max_frequency_fraction * fs))
         raise ValueError(
             f"record too coarse: mode {k + 1} at {f_damped[k]:.4g} Hz is at or above "
-            f"{opts.max_frequency_fraction:g} x the sampling rate {fs:.4g} Hz; sample faster"
+            f"{opts.max_frequency_fraction:g} x the sampling rate {fs:.4g} Hz; sample "
+            "faster"
         )
     if np.any(damping < 0.0):
-        notes.append("a fitted damping ratio is negative: the record grows or is undamped")
+        notes.append(
+            "a fitted damping ratio is negative: the record grows or is undamped"
+        )
     amp_rel = params[idx_a] / np.maximum(std[idx_a], np.finfo(float).tiny)
     if np.any(amp_rel < 3.0):
         notes.append("a returned mode's amplitude is below 3 standard uncertainties")
     if np.any(np.diff(frequency) < 3.0 * np.hypot(std[idx_f][1:], std[idx_f][:-1])):
-        notes.append("two returned modes are within 3 standard uncertainties in frequency")
+        notes.append(
+            "two returned modes are within 3 standard uncertainties in frequency"
+        )
     pair = np.concatenate([idx_f, idx_z])
     n_trend = 4 * candidates.size
     trend = params[n_trend:] * scale / duration ** np.arange(degree + 1)
@@ -616,7 +674,11 @@ def _initial_parameters(
 
 
 def _drift_lack_of_fit(
-    resid: NDArray[np.float64], u: NDArray[np.float64], degree: int, max_degree: int, p: int
+    resid: NDArray[np.float64],
+    u: NDArray[np.float64],
+    degree: int,
+    max_degree: int,
+    p: int,
 ) -> float:
     """Return the F-test p-value of powers degree+1..max_degree of u in the residual."""
     x = np.column_stack([u**j for j in range(max_degree + 1)])
@@ -639,15 +701,16 @@ def _refine(
     degree: int,
     fs: float,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], float, int]:
-    """Jointly refine m modes and the trend from x0; return params, covariance, RSS, status.
+    """Jointly refine m modes and the trend from x0; return params, covariance, RSS,
+    status.
 
-    params holds (f [Hz], zeta, A, phi) per mode, then the coefficients of (tau/duration)^j,
-    in the units of y; phases are wrapped to (-pi, pi] with A >= 0.
+    params holds (f [Hz], zeta, A, phi) per mode, then the coefficients of
+    (tau/duration)^j, in the units of y; phases are wrapped to (-pi, pi] with A >= 0.
     """
     lower = np.full(x0.size, -np.inf)
     upper = np.full(x0.size, np.inf)
-    lower[0:4 * m:4], upper[0:4 * m:4] = 0.0, fs / 2.0
-    lower[1:4 * m:4], upper[1:4 * m:4] = -0.5, 0.95
+    lower[0 : 4 * m : 4], upper[0 : 4 * m : 4] = 0.0, fs / 2.0
+    lower[1 : 4 * m : 4], upper[1 : 4 * m : 4] = -0.5, 0.95
     u = tau / tau[-1]
 
     def residual(p: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -657,8 +720,16 @@ def _refine(
         return _modes_and_jacobian(p, tau, u, m, degree)[1]
 
     sol = least_squares(
-        residual, x0, jac=jacobian, bounds=(lower, upper), method="trf",
-        x_scale="jac", ftol=1e-12, xtol=1e-12, gtol=1e-12, max_nfev=200,
+        residual,
+        x0,
+        jac=jacobian,
+        bounds=(lower, upper),
+        method="trf",
+        x_scale="jac",
+        ftol=1e-12,
+        xtol=1e-12,
+        gtol=1e-12,
+        max_nfev=200,
     )
     p = sol.x.copy()
     _, jac = _modes_and_jacobian(p, tau, u, m, degree)
@@ -668,10 +739,10 @@ def _refine(
     _, sv, vt = np.linalg.svd(jac, full_matrices=False)
     keep = sv > sv[0] * 1e-12
     cov = (vt[keep].T / sv[keep] ** 2) @ vt[keep] * (rss / dof)
-    flip = p[2:4 * m:4] < 0.0
-    p[2:4 * m:4] = np.abs(p[2:4 * m:4])
-    p[3:4 * m:4] += np.where(flip, np.pi, 0.0)
-    p[3:4 * m:4] = np.pi - np.mod(np.pi - p[3:4 * m:4], 2.0 * np.pi)
+    flip = p[2 : 4 * m : 4] < 0.0
+    p[2 : 4 * m : 4] = np.abs(p[2 : 4 * m : 4])
+    p[3 : 4 * m : 4] += np.where(flip, np.pi, 0.0)
+    p[3 : 4 * m : 4] = np.pi - np.mod(np.pi - p[3 : 4 * m : 4], 2.0 * np.pi)
     return p, cov, rss, int(sol.status)
 
 
@@ -709,15 +780,17 @@ def rayleigh_from_fit(fit: ModalFit) -> tuple[float, float]:
     if fit.n_modes < 2:
         raise ValueError(f"Rayleigh damping needs two modes, fit has {fit.n_modes}")
     omega = 2.0 * np.pi * fit.frequency[:2]
-    return rayleigh_coefficients(omega[0], omega[1], fit.damping_ratio[0], fit.damping_ratio[1])
+    return rayleigh_coefficients(
+        omega[0], omega[1], fit.damping_ratio[0], fit.damping_ratio[1]
+    )
 
 
 def rayleigh_std_from_fit(fit: ModalFit) -> tuple[float, float]:
     """Return standard uncertainties of Rayleigh alpha [s-1] and beta [s] from the fit.
 
-    First-order propagation of the covariance of (f_1, f_2, zeta_1, zeta_2) through eq. 4,
-    alpha and beta being linear in the damping ratios: (alpha, beta) = A(omega) zeta with
-    A = [[1/(2 omega_1), omega_1/2], [1/(2 omega_2), omega_2/2]]^-1.
+    First-order propagation of the covariance of (f_1, f_2, zeta_1, zeta_2) through eq.
+    4, alpha and beta being linear in the damping ratios: (alpha, beta) = A(omega) zeta
+    with A = [[1/(2 omega_1), omega_1/2], [1/(2 omega_2), omega_2/2]]^-1.
 
     Parameters
     ----------
@@ -772,14 +845,21 @@ def rayleigh_std_from_fit(fit: ModalFit) -> tuple[float, float]:
     # d omega / d f = 2 pi for the frequency entries.
     to_f = np.array([2.0 * np.pi, 2.0 * np.pi, 1.0, 1.0])
     da, db = da * to_f, db * to_f
-    return float(math.sqrt(max(da @ cov @ da, 0.0))), float(math.sqrt(max(db @ cov @ db, 0.0)))
+    return float(math.sqrt(max(da @ cov @ da, 0.0))), float(
+        math.sqrt(max(db @ cov @ db, 0.0))
+    )
 
 
-def fit_youngs_modulus(f_measured: float, f_model: float, E_model: float) -> float:  # noqa: N803
+def fit_youngs_modulus(
+    f_measured: float,
+    f_model: float,
+    E_model: float,  # noqa: N803
+) -> float:
     """Return the Young's modulus that moves a model's frequency to the measured one.
 
-    In a linear modal analysis about an unstressed state K is proportional to E and M does not
-    depend on it, so omega^2 = eig(K, M) scales with E: E = E_model (f_measured / f_model)^2.
+    In a linear modal analysis about an unstressed state K is proportional to E and M
+    does not depend on it, so omega^2 = eig(K, M) scales with E: E = E_model (f_measured
+    / f_model)^2.
 
     Parameters
     ----------
@@ -801,8 +881,16 @@ def fit_youngs_modulus(f_measured: float, f_model: float, E_model: float) -> flo
     >>> fit_youngs_modulus(2.0, 1.0, 1.0e11)
     400000000000.0
     """
-    for name, value in (("f_measured", f_measured), ("f_model", f_model), ("E_model", E_model)):
-        if not (isinstance(value, int | float | np.floating) and math.isfinite(value) and value > 0):
+    for name, value in (
+        ("f_measured", f_measured),
+        ("f_model", f_model),
+        ("E_model", E_model),
+    ):
+        if not (
+            isinstance(value, int | float | np.floating)
+            and math.isfinite(value)
+            and value > 0
+        ):
             raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
     return float(E_model) * (float(f_measured) / float(f_model)) ** 2
 
@@ -817,8 +905,9 @@ def match_youngs_modulus(
 ) -> tuple[float, float]:
     """Iterate E <- E (f_measured / f_model(E))^2 until the model's frequency matches.
 
-    One step is exact when K is proportional to E (:func:`fit_youngs_modulus`); the iteration
-    also converges when a prestress (gravity sag) makes the frequency depend on E otherwise.
+    One step is exact when K is proportional to E (:func:`fit_youngs_modulus`); the
+    iteration also converges when a prestress (gravity sag) makes the frequency depend
+    on E otherwise.
 
     Parameters
     ----------
@@ -855,11 +944,14 @@ def match_youngs_modulus(
     for _ in range(max_iter):
         f_model = float(first_frequency(E))
         if not (math.isfinite(f_model) and f_model > 0):
-            raise ValueError(f"model first frequency at E={E!r} Pa is {f_model!r}, not > 0")
+            raise ValueError(
+                f"model first frequency at E={E!r} Pa is {f_model!r}, not > 0"
+            )
         if abs(f_model - f_measured) <= rtol * f_measured:
             return E, f_model
         E = fit_youngs_modulus(f_measured, f_model, E)
     raise ValueError(
-        f"Young's modulus did not converge in {max_iter} model evaluations: last E={E!r} Pa "
+        f"Young's modulus did not converge in {max_iter} model evaluations: last "
+        f"E={E!r} Pa "
         f"gives f={f_model!r} Hz, measured {f_measured!r} Hz"
     )

@@ -1,10 +1,12 @@
-"""The ``ancf identify`` subcommand: modal identification of a measured free-decay record.
+"""The ``ancf identify`` subcommand: modal identification of a measured free-decay
+record.
 
-This module owns the subcommand's arguments, its result (a dict for JSON, an xarray Dataset
-for ``-o``) and its error reporting. The estimator lives in ``ancf_core.identification``; the
-model frequency for the Young's modulus fit comes from ``ancf_core.scenes.first_frequency``,
-looked up only when ``--scene`` is given. The main parser (``ancf_core/cli.py``) calls
-:func:`add_identify_parser` and dispatches to ``args.func(args)``, which returns the exit code.
+This module owns the subcommand's arguments, its result (a dict for JSON, an xarray
+Dataset for ``-o``) and its error reporting. The estimator lives in
+``ancf_core.identification``; the model frequency for the Young's modulus fit comes from
+``ancf_core.scenes.first_frequency``, looked up only when ``--scene`` is given. The main
+parser (``ancf_core/cli.py``) calls :func:`add_identify_parser` and dispatches to
+``args.func(args)``, which returns the exit code.
 """
 
 from __future__ import annotations
@@ -33,12 +35,18 @@ from ancf_core.identification import (
 )
 from ancf_core.results import write_netcdf
 
-__all__ = ["add_identify_parser", "identify_cli", "identify_record", "modal_fit_dataset"]
+__all__ = [
+    "add_identify_parser",
+    "identify_cli",
+    "identify_record",
+    "modal_fit_dataset",
+]
 
 logger = logging.getLogger(__name__)
 
 EXIT_USAGE = 2
-"""Exit code of a refused input (bad record, record too short or coarse, unknown scene)."""
+"""Exit code of a refused input (bad record, record too short or coarse, unknown
+scene)."""
 
 NOMINAL_E = 2.06e11
 """Nominal Young's modulus of spring steel [Pa], the default start of the scene fit."""
@@ -53,7 +61,8 @@ def add_identify_parser(subparsers: Any) -> argparse.ArgumentParser:
 
     Returns
     -------
-    argparse.ArgumentParser -- the subcommand parser; ``args.func(args)`` returns the exit code
+    argparse.ArgumentParser -- the subcommand parser; ``args.func(args)`` returns the
+    exit code
 
     Examples
     --------
@@ -65,11 +74,14 @@ def add_identify_parser(subparsers: Any) -> argparse.ArgumentParser:
     """
     p = subparsers.add_parser(
         "identify",
-        help="identify modal frequencies [Hz], damping ratios [1] and Rayleigh alpha, beta",
+        help="modal frequencies [Hz], damping ratios, Rayleigh alpha [1/s], beta [s]",
         description=(
-            "Identify the lowest modes of a free-decay record (matrix pencil, refined by "
-            "nonlinear least squares with offset and drift), the Rayleigh coefficients of "
-            "the two lowest (paper eq. 4) and, with --scene, the Young's modulus [Pa] that "
+            "Identify the lowest modes of a free-decay record (matrix pencil, refined "
+            "by "
+            "nonlinear least squares with offset and drift), the Rayleigh coefficients "
+            "of "
+            "the two lowest (paper eq. 4) and, with --scene, the Young's modulus [Pa] "
+            "that "
             "makes the scene's first frequency match."
         ),
     )
@@ -77,20 +89,24 @@ def add_identify_parser(subparsers: Any) -> argparse.ArgumentParser:
         "measurement",
         help="CSV record: a 'time' column [s] and one or more displacement columns [m]",
     )
-    p.add_argument("--modes", type=int, default=2, help="number of lowest modes (default 2)")
     p.add_argument(
-        "--column", default=None, help="displacement column to fit (default: the first one)"
+        "--modes", type=int, default=2, help="number of lowest modes (default 2)"
+    )
+    p.add_argument(
+        "--column",
+        default=None,
+        help="displacement column to fit (default: the first one)",
     )
     p.add_argument(
         "--drift-degree",
         type=int,
         default=1,
-        help="degree of the polynomial drift fitted with the modes (default 1: offset + slope)",
+        help="least degree of the polynomial drift fitted with the modes (default 1)",
     )
     p.add_argument(
         "--scene",
         default=None,
-        help="scene whose Young's modulus is fitted to the first frequency (e.g. stepped_beam)",
+        help="scene whose Young's modulus [Pa] is fitted to the first frequency",
     )
     p.add_argument(
         "--E-start",
@@ -99,18 +115,24 @@ def add_identify_parser(subparsers: Any) -> argparse.ArgumentParser:
         default=NOMINAL_E,
         help=f"Young's modulus [Pa] the scene fit starts from (default {NOMINAL_E:g})",
     )
-    p.add_argument("-o", "--output", default=None, help="write the fit as netCDF (dim 'mode')")
-    p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
+    p.add_argument(
+        "-o", "--output", default=None, help="write the fit as netCDF (dim 'mode')"
+    )
+    p.add_argument(
+        "--json", action="store_true", help="print the result as JSON on stdout"
+    )
     p.set_defaults(func=identify_cli)
     return p
 
 
 def identify_cli(args: argparse.Namespace) -> int:
-    """Run ``ancf identify`` from parsed arguments; print the result; return the exit code.
+    """Run ``ancf identify`` from parsed arguments; print the result; return the exit
+    code.
 
     Parameters
     ----------
-    args : argparse.Namespace -- as produced by the parser of :func:`add_identify_parser`
+    args : argparse.Namespace -- as produced by the parser of
+        :func:`add_identify_parser`
 
     Returns
     -------
@@ -153,28 +175,32 @@ def identify_record(
 
     Parameters
     ----------
-    path : str or Path -- CSV record (see :func:`ancf_core.identification.read_decay_record`)
+    path : str or Path -- CSV record (see
+        :func:`ancf_core.identification.read_decay_record`)
     n_modes : int -- number of lowest modes, >= 2 for Rayleigh coefficients [1]
     column : str or None -- displacement column; None takes the first
     drift_degree : int -- degree of the jointly fitted polynomial drift [1]
-    scene : str or None -- scene name for ``ancf_core.scenes.first_frequency(scene, E=...)``
+    scene : str or None -- scene name for ``ancf_core.scenes.first_frequency(scene,
+        E=...)``
     E_start : float -- Young's modulus the scene fit starts from [Pa]
 
     Returns
     -------
-    result : dict -- JSON-ready: ``frequency`` [Hz] and ``damping_ratio`` [1] (lists, lowest
-        first), ``alpha`` [s-1], ``beta`` [s], ``E`` [Pa] with a scene, ``*_std`` standard
-        uncertainties, and details
+    result : dict -- JSON-ready: ``frequency`` [Hz] and ``damping_ratio`` [1] (lists,
+        lowest first), ``alpha`` [s-1], ``beta`` [s], ``E`` [Pa] with a scene, ``*_std``
+        standard uncertainties, and details
     fit : ModalFit
 
     Raises
     ------
     ValueError
-        If the record is refused, the column is unknown, n_modes < 2, or the scene is not
-        available.
+        If the record is refused, the column is unknown, n_modes < 2, or the scene is
+        not available.
     """
     if isinstance(n_modes, bool) or not isinstance(n_modes, int) or n_modes < 2:
-        raise ValueError(f"--modes must be an int >= 2 (Rayleigh needs two), got {n_modes!r}")
+        raise ValueError(
+            f"--modes must be an int >= 2 (Rayleigh needs two), got {n_modes!r}"
+        )
     time, displacements = read_decay_record(path)
     if column is None:
         column = next(iter(displacements))
@@ -182,7 +208,8 @@ def identify_record(
             logger.info("several displacement columns; fitting the first, %r", column)
     elif column not in displacements:
         raise ValueError(
-            f"column {column!r} not in record {str(path)!r} (has {list(displacements)!r})"
+            f"column {column!r} not in record {str(path)!r} (has "
+            f"{list(displacements)!r})"
         )
     options = IdentificationOptions(drift_degree=drift_degree)
     fit = identify_modes(time, displacements[column], n_modes=n_modes, options=options)
@@ -212,7 +239,9 @@ def identify_record(
     }
     if scene is not None:
         frequency_of_E = _scene_first_frequency(scene)
-        E, f_model = match_youngs_modulus(float(fit.frequency[0]), frequency_of_E, E_start)
+        E, f_model = match_youngs_modulus(
+            float(fit.frequency[0]), frequency_of_E, E_start
+        )
         result["scene"] = scene
         result["E"] = E
         # E is proportional to f1^2 when the model is exact: relative std doubles.
@@ -222,7 +251,8 @@ def identify_record(
 
 
 def _scene_first_frequency(scene: str) -> Callable[[float], float]:
-    """Return E -> the scene's first natural frequency [Hz], or explain why there is none."""
+    """Return E -> the scene's first natural frequency [Hz], or explain why there is
+    none."""
     try:
         from ancf_core import scenes
     except ImportError as exc:
@@ -260,23 +290,43 @@ def modal_fit_dataset(fit: ModalFit, result: dict[str, Any]) -> xr.Dataset:
         "frequency": (fit.frequency, "Hz", "undamped natural frequency"),
         "frequency_std": (fit.frequency_std, "Hz", "standard uncertainty of frequency"),
         "damping_ratio": (fit.damping_ratio, "1", "modal damping ratio"),
-        "damping_ratio_std": (fit.damping_ratio_std, "1", "standard uncertainty of damping"),
+        "damping_ratio_std": (
+            fit.damping_ratio_std,
+            "1",
+            "standard uncertainty of damping",
+        ),
         "amplitude": (fit.amplitude, "m", "modal amplitude at the first sample"),
         "amplitude_std": (fit.amplitude_std, "m", "standard uncertainty of amplitude"),
         "phase": (fit.phase, "rad", "modal phase at the first sample"),
         "phase_std": (fit.phase_std, "rad", "standard uncertainty of phase"),
     }
     scalars = {
-        "alpha": (result["alpha"], "s-1", "Rayleigh mass-proportional coefficient (eq. 4)"),
+        "alpha": (
+            result["alpha"],
+            "s-1",
+            "Rayleigh mass-proportional coefficient (eq. 4)",
+        ),
         "alpha_std": (result["alpha_std"], "s-1", "standard uncertainty of alpha"),
-        "beta": (result["beta"], "s", "Rayleigh stiffness-proportional coefficient (eq. 4)"),
+        "beta": (
+            result["beta"],
+            "s",
+            "Rayleigh stiffness-proportional coefficient (eq. 4)",
+        ),
         "beta_std": (result["beta_std"], "s", "standard uncertainty of beta"),
         "offset": (float(fit.trend[0]), "m", "record offset at the first sample"),
         "residual_rms": (fit.residual_rms, "m", "root mean square of the fit residual"),
     }
     if "E" in result:
-        scalars["E"] = (result["E"], "Pa", "Young's modulus matching the first frequency")
-        scalars["E_std"] = (result["E_std"], "Pa", "standard uncertainty of E (model exact)")
+        scalars["E"] = (
+            result["E"],
+            "Pa",
+            "Young's modulus matching the first frequency",
+        )
+        scalars["E_std"] = (
+            result["E_std"],
+            "Pa",
+            "standard uncertainty of E (model exact)",
+        )
     data_vars = {
         name: xr.Variable(mode, np.asarray(v), {"units": u, "long_name": ln})
         for name, (v, u, ln) in per_mode.items()
@@ -303,7 +353,8 @@ def modal_fit_dataset(fit: ModalFit, result: dict[str, Any]) -> xr.Dataset:
         "n_samples": fit.n_samples,
         "n_fitted_modes": fit.n_fitted_modes,
         "trend_coefficients": np.asarray(fit.trend),
-        "trend_coefficients_units": "m s-j for power j = 0, 1, ... of time since first sample",
+        "trend_coefficients_units": "m s-j for power j = 0, 1, ... of time since first "
+        "sample",
         "package_version": __version__,
         "status": "ok",
     }
@@ -329,5 +380,7 @@ def _summary(result: dict[str, Any]) -> str:
     lines.append(f"alpha = {result['alpha']:.6g} +/- {result['alpha_std']:.2g} 1/s")
     lines.append(f"beta = {result['beta']:.6g} +/- {result['beta_std']:.2g} s")
     if "E" in result and math.isfinite(result["E"]):
-        lines.append(f"E = {result['E']:.6g} +/- {result['E_std']:.2g} Pa ({result['scene']})")
+        lines.append(
+            f"E = {result['E']:.6g} +/- {result['E_std']:.2g} Pa ({result['scene']})"
+        )
     return "\n".join(lines)

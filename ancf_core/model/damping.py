@@ -1,10 +1,10 @@
 """Damping models for the equations of motion M q'' + D q' + Q(q, t) = F(t).
 
-This module owns the Rayleigh (mass- and stiffness-proportional) damping relations of the
-paper's eq. 3-4: the coefficients alpha, beta from two target modal damping ratios, and the
-modal damping ratio those coefficients give at any angular frequency. It does not assemble
-D (that is ``model.py``'s job) and does not identify damping ratios from measurements (that is
-``ancf_core.identification``).
+This module owns the Rayleigh (mass- and stiffness-proportional) damping relations of
+the paper's eq. 3-4: the coefficients alpha, beta from two target modal damping ratios,
+and the modal damping ratio those coefficients give at any angular frequency. It does
+not assemble D (that is ``model.py``'s job) and does not identify damping ratios from
+measurements (that is ``ancf_core.identification``).
 """
 
 from __future__ import annotations
@@ -53,8 +53,8 @@ def rayleigh_coefficients(
 
     References
     ----------
-    Yoo, Dmitrochenko, Park, Moon, "Physical experiments and computer simulations for large
-    deformation problems", eq. 3 (D = alpha M + beta C) and eq. 4 (alpha, beta).
+    Yoo, Dmitrochenko, Park, Moon, "Physical experiments and computer simulations for
+    large deformation problems", eq. 3 (D = alpha M + beta C) and eq. 4 (alpha, beta).
 
     Examples
     --------
@@ -70,7 +70,8 @@ def rayleigh_coefficients(
         raise ValueError(f"omega1 must be > 0 rad/s, got {w1!r}")
     if w2 <= w1:
         raise ValueError(
-            f"omega2 must be > omega1 (two distinct modes), got omega1={w1!r}, omega2={w2!r}"
+            f"omega2 must be > omega1 (two distinct modes), got omega1={w1!r}, "
+            f"omega2={w2!r}"
         )
     if z1 < 0.0:
         raise ValueError(f"zeta1 must be >= 0, got {z1!r}")

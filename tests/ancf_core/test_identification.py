@@ -2,9 +2,10 @@
 (ancf_core.model.damping) and the ``ancf identify`` subcommand (ancf_core.identify_cli).
 
 References: synthetic free-decay records generated here with known modal parameters
-(seeded ``np.random.default_rng``), the Rayleigh relation zeta = alpha/(2 omega) + beta omega/2
-(paper eq. 3 with the modal equation), the complex eigenvalues of a small damped system, and
-the Euler-Bernoulli cantilever frequency f_1 = (1.8751^2 / (2 pi L^2)) sqrt(E I / (rho A)).
+(seeded ``np.random.default_rng``), the Rayleigh relation zeta = alpha/(2 omega) + beta
+omega/2 (paper eq. 3 with the modal equation), the complex eigenvalues of a small damped
+system, and the Euler-Bernoulli cantilever frequency f_1 = (1.8751^2 / (2 pi L^2))
+sqrt(E I / (rho A)).
 """
 
 from __future__ import annotations
@@ -60,12 +61,15 @@ def synthesize(
     curvature: float = 0.0,
 ):
     """Return (t, y): damped modes x'' + 2 zeta omega x' + omega^2 x = 0 plus trend and
-    white noise of standard deviation ``noise`` times the initial amplitude sum(amplitude)."""
+    white noise of standard deviation ``noise`` times the initial amplitude, the sum of
+    the modal amplitudes."""
     t = np.arange(int(round(duration * fs))) / fs
     y = offset + drift * t + curvature * (t / duration) ** 2
     for f, z, a, p in zip(frequency, zeta, amplitude, phase, strict=True):
         omega = 2.0 * np.pi * f
-        y = y + a * np.exp(-z * omega * t) * np.cos(omega * math.sqrt(1.0 - z**2) * t + p)
+        y = y + a * np.exp(-z * omega * t) * np.cos(
+            omega * math.sqrt(1.0 - z**2) * t + p
+        )
     return t, y + rng.normal(0.0, noise * float(np.sum(amplitude)), t.size)
 
 
@@ -90,31 +94,43 @@ def test_rayleigh_reproduces_targets(seed):
     alpha, beta = rayleigh_coefficients(w1, w2, z1, z2)
     # Closed form: the modal relation of eq. 3 gives back the two targets.
     np.testing.assert_allclose(
-        modal_damping_ratio(np.array([w1, w2]), alpha, beta), [z1, z2], rtol=1e-12, atol=0.0
+        modal_damping_ratio(np.array([w1, w2]), alpha, beta),
+        [z1, z2],
+        rtol=1e-12,
+        atol=0.0,
     )
     # Independent: the 2x2 linear system zeta_i = alpha/(2 w_i) + beta w_i/2.
     a = np.array([[1.0 / (2.0 * w1), w1 / 2.0], [1.0 / (2.0 * w2), w2 / 2.0]])
-    np.testing.assert_allclose([alpha, beta], np.linalg.solve(a, [z1, z2]), rtol=1e-10, atol=0.0)
+    np.testing.assert_allclose(
+        [alpha, beta], np.linalg.solve(a, [z1, z2]), rtol=1e-10, atol=0.0
+    )
 
 
 def test_rayleigh_damped_eigenvalues():
-    # A 3-DOF spring-mass chain with D = alpha M + beta K: the complex eigenvalues lambda of
-    # the first-order form give zeta = -Re(lambda)/|lambda| for every mode, exactly the
-    # Rayleigh relation; the two lowest are the targets.
+    # A 3-DOF spring-mass chain with D = alpha M + beta K: the complex eigenvalues
+    # lambda of the first-order form give zeta = -Re(lambda)/|lambda| for every mode,
+    # exactly the Rayleigh relation; the two lowest are the targets.
     m = np.diag([1.0, 2.0, 1.5])
     k = 1.0e4 * np.array([[2.0, -1.0, 0.0], [-1.0, 2.0, -1.0], [0.0, -1.0, 1.0]])
     omega = np.sqrt(scipy.linalg.eigh(k, m, eigvals_only=True))
     alpha, beta = rayleigh_coefficients(omega[0], omega[1], 0.02, 0.01)
     d = alpha * m + beta * k
     n = m.shape[0]
-    a = np.block([[np.zeros((n, n)), np.eye(n)], [-np.linalg.solve(m, k), -np.linalg.solve(m, d)]])
+    a = np.block(
+        [
+            [np.zeros((n, n)), np.eye(n)],
+            [-np.linalg.solve(m, k), -np.linalg.solve(m, d)],
+        ]
+    )
     lam = np.linalg.eigvals(a)
     lam = np.sort_complex(lam[lam.imag > 0])
     lam = lam[np.argsort(np.abs(lam))]
     zeta = -lam.real / np.abs(lam)
     # Eigenvalues of a 6x6 non-symmetric matrix: accurate to ~1e-13 relative.
     np.testing.assert_allclose(zeta[:2], [0.02, 0.01], rtol=1e-10, atol=0.0)
-    np.testing.assert_allclose(zeta[2], modal_damping_ratio(omega[2], alpha, beta), rtol=1e-10)
+    np.testing.assert_allclose(
+        zeta[2], modal_damping_ratio(omega[2], alpha, beta), rtol=1e-10
+    )
     np.testing.assert_allclose(np.abs(lam), omega, rtol=1e-10)
 
 
@@ -144,8 +160,21 @@ def test_modal_damping_ratio_rejects():
 def _fit_with(frequency, zeta, covariance) -> ModalFit:
     z = np.zeros(2)
     return ModalFit(
-        np.asarray(frequency), np.asarray(zeta), z, z, z, z, z, z,
-        np.asarray(covariance), z, 0.0, FS, DURATION, 4000, 2,
+        np.asarray(frequency),
+        np.asarray(zeta),
+        z,
+        z,
+        z,
+        z,
+        z,
+        z,
+        np.asarray(covariance),
+        z,
+        0.0,
+        FS,
+        DURATION,
+        4000,
+        2,
     )
 
 
@@ -160,7 +189,9 @@ def test_rayleigh_std_against_central_differences():
     x0 = np.concatenate([f, z])
 
     def coefficients(x):
-        return np.array(rayleigh_coefficients(2 * np.pi * x[0], 2 * np.pi * x[1], x[2], x[3]))
+        return np.array(
+            rayleigh_coefficients(2 * np.pi * x[0], 2 * np.pi * x[1], x[2], x[3])
+        )
 
     jac = np.empty((2, 4))
     for i in range(4):
@@ -169,8 +200,11 @@ def test_rayleigh_std_against_central_differences():
         e[i] = step
         jac[:, i] = (coefficients(x0 + e) - coefficients(x0 - e)) / (2 * step)
     expected = np.sqrt(np.diag(jac @ cov @ jac.T))
-    # Central differences with a 1e-6 relative step: truncation ~1e-12, round-off ~1e-10.
-    np.testing.assert_allclose(rayleigh_std_from_fit(_fit_with(f, z, cov)), expected, rtol=1e-6)
+    # Central differences with a 1e-6 relative step: truncation ~1e-12, round-off
+    # ~1e-10.
+    np.testing.assert_allclose(
+        rayleigh_std_from_fit(_fit_with(f, z, cov)), expected, rtol=1e-6
+    )
     np.testing.assert_allclose(
         rayleigh_from_fit(_fit_with(f, z, cov)), coefficients(x0), rtol=1e-14, atol=0.0
     )
@@ -180,9 +214,10 @@ def test_rayleigh_std_against_central_differences():
 
 
 def assert_trend(fit, t, expected):
-    # The fitted offset + drift polynomial, evaluated over the record, against the truth.
-    # Its standard uncertainty is ~ sigma sqrt((d + 1) / N) <= 2.6e-4 m * 0.03 = 8e-6 m at
-    # 1 % noise; 6e-5 m allows for its correlation with the slowly decaying first mode.
+    # The fitted offset + drift polynomial, evaluated over the record, against the
+    # truth. Its standard uncertainty is ~ sigma sqrt((d + 1) / N) <= 2.6e-4 m * 0.03 =
+    # 8e-6 m at 1 % noise; 6e-5 m allows for its correlation with the slowly decaying
+    # first mode.
     fitted = np.polynomial.polynomial.polyval(t - t[0], fit.trend)
     np.testing.assert_allclose(fitted, expected, rtol=0.0, atol=6e-5)
 
@@ -190,16 +225,16 @@ def assert_trend(fit, t, expected):
 @pytest.mark.parametrize("noise", [0.001, 0.01])
 @pytest.mark.parametrize("ratio", [3.0, 5.0, 6.3])
 def test_identify_recovers_truth(ratio, noise):
-    # Issue 7: frequencies within 0.1 %, damping ratios within 5 % at 1 % noise, modes 3 or
-    # more apart (6.3: the stepped beam's ratio is about 6), offset and drift added.
+    # Issue 7: frequencies within 0.1 %, damping ratios within 5 % at 1 % noise, modes 3
+    # or more apart (6.3: the stepped beam's ratio is about 6), offset and drift added.
     rng = np.random.default_rng(int(ratio * 10 + noise * 1000))
     f = np.array([F1, F1 * ratio])
     t, y = synthesize(rng, f, noise=noise)
     fit = identify_modes(t, y, n_modes=2)
     np.testing.assert_allclose(fit.frequency, f, rtol=1e-3, atol=0.0)
     np.testing.assert_allclose(fit.damping_ratio, ZETA, rtol=0.05, atol=0.0)
-    # The stated uncertainties are honest: truth within 5 standard uncertainties (a 5-sigma
-    # miss has probability 6e-7 per number if the covariance is right).
+    # The stated uncertainties are honest: truth within 5 standard uncertainties (a
+    # 5-sigma miss has probability 6e-7 per number if the covariance is right).
     assert np.all(np.abs(fit.frequency - f) < 5 * fit.frequency_std)
     assert np.all(np.abs(fit.damping_ratio - ZETA) < 5 * fit.damping_ratio_std)
     assert np.all(np.abs(fit.amplitude - AMPLITUDE) < 5 * fit.amplitude_std)
@@ -210,8 +245,9 @@ def test_identify_recovers_truth(ratio, noise):
 
 
 def test_identify_separates_close_modes():
-    # Two lightly damped modes only 15 % apart (about 3 frequency resolutions 1/T apart):
-    # the pencil plus least squares resolves them; same accuracy targets as above.
+    # Two lightly damped modes only 15 % apart (about 3 frequency resolutions 1/T
+    # apart): the pencil plus least squares resolves them; same accuracy targets as
+    # above.
     rng = np.random.default_rng(11)
     f = np.array([F1, 1.15 * F1])
     t, y = synthesize(rng, f, amplitude=(0.02, 0.01))
@@ -225,7 +261,9 @@ def test_identify_returns_lowest_modes_and_fits_higher():
     # fitted too (so that it does not bias them).
     rng = np.random.default_rng(12)
     f = np.array([F1, 5 * F1, 14 * F1])
-    t, y = synthesize(rng, f, (0.01, 0.005, 0.004), (0.02, 0.006, 0.004), (0.3, -1.0, 2.0))
+    t, y = synthesize(
+        rng, f, (0.01, 0.005, 0.004), (0.02, 0.006, 0.004), (0.3, -1.0, 2.0)
+    )
     fit = identify_modes(t, y, n_modes=2)
     np.testing.assert_allclose(fit.frequency, f[:2], rtol=1e-3, atol=0.0)
     np.testing.assert_allclose(fit.damping_ratio, ZETA, rtol=0.05, atol=0.0)
@@ -234,8 +272,9 @@ def test_identify_returns_lowest_modes_and_fits_higher():
 
 @pytest.mark.parametrize("curvature", [2e-3, 2e-2])
 def test_identify_curved_drift(curvature):
-    # A curved drift (2 and 20 mm over the record, 8 and 80 noise std) is not linear: the
-    # F-test on the residual raises the drift degree to 2 and the modes stay as accurate.
+    # A curved drift (2 and 20 mm over the record, 8 and 80 noise std) is not linear:
+    # the F-test on the residual raises the drift degree to 2 and the modes stay as
+    # accurate.
     rng = np.random.default_rng(13)
     f = np.array([F1, 5 * F1])
     t, y = synthesize(rng, f, curvature=curvature)
@@ -256,8 +295,8 @@ def test_identify_refuses_too_short(duration):
 
 
 def test_identify_accepts_just_long_enough():
-    # 1.3 s = 3.25 cycles of the first mode: accepted; accuracy is lower than for 8 s, so
-    # only the frequency (0.1 %) is asserted.
+    # 1.3 s = 3.25 cycles of the first mode: accepted; accuracy is lower than for 8 s,
+    # so only the frequency (0.1 %) is asserted.
     rng = np.random.default_rng(15)
     t, y = synthesize(rng, [F1, 5 * F1], duration=1.3, noise=0.001)
     fit = identify_modes(t, y, n_modes=2)
@@ -268,7 +307,11 @@ def test_identify_accepts_just_long_enough():
     ("fs", "n_modes", "match"),
     [
         (36.0, 2, "too coarse"),  # 15 Hz / 36 Hz = 0.42 fs, above the 0.4 fs rule
-        (30.0, 2, "only 1 significant mode"),  # 15 Hz exactly at Nyquist: not identifiable
+        (
+            30.0,
+            2,
+            "only 1 significant mode",
+        ),  # 15 Hz exactly at Nyquist: not identifiable
         (FS, 3, "only 2 significant mode"),  # a third mode requested that is not there
     ],
 )
@@ -321,8 +364,9 @@ def test_options_validate(kwargs, name):
 
 def test_rayleigh_round_trip():
     # Modes damped by known Rayleigh coefficients (zeta_i from eq. 3's modal relation);
-    # identification then eq. 4 gives alpha, beta back within 5 standard uncertainties and
-    # within 5 % (alpha, beta are linear in the damping ratios, identified within ~1 %).
+    # identification then eq. 4 gives alpha, beta back within 5 standard uncertainties
+    # and within 5 % (alpha, beta are linear in the damping ratios, identified within ~1
+    # %).
     alpha, beta = 0.3, 1.2e-4
     f = np.array([F1, 6 * F1])
     zeta = modal_damping_ratio(2 * np.pi * f, alpha, beta)
@@ -358,16 +402,21 @@ def test_uncertainty_calibrated():
 
 
 def cantilever_frequency(E, L=0.4, d=0.6e-3, rho=7850.0):
-    """Euler-Bernoulli clamped-free first frequency [Hz] of a round rod, beta_1 L = 1.8751."""
+    """Euler-Bernoulli clamped-free first frequency [Hz] of a round rod, beta_1 L =
+    1.8751."""
     area = np.pi * d**2 / 4
     inertia = np.pi * d**4 / 64
-    return 1.875104068711961**2 / (2 * np.pi * L**2) * np.sqrt(E * inertia / (rho * area))
+    return (
+        1.875104068711961**2 / (2 * np.pi * L**2) * np.sqrt(E * inertia / (rho * area))
+    )
 
 
 def test_fit_youngs_modulus_cantilever():
     # f_1 is proportional to sqrt(E) (closed form above): one step recovers E exactly.
     e_true, e_model = 1.93e11, 2.06e11
-    e = fit_youngs_modulus(cantilever_frequency(e_true), cantilever_frequency(e_model), e_model)
+    e = fit_youngs_modulus(
+        cantilever_frequency(e_true), cantilever_frequency(e_model), e_model
+    )
     assert e == pytest.approx(e_true, rel=1e-12, abs=0.0)
 
 
@@ -376,14 +425,20 @@ def test_match_youngs_modulus_prestressed():
     # iteration converges to rtol 1e-10 in frequency, i.e. 2e-10 relative in E (times
     # f^2 / (a E*) = 1.25 here).
     a, b, f = 3.0e-11, 1.5, 3.0
-    e, f_model = match_youngs_modulus(f, lambda E: math.sqrt(a * E + b), 2.06e11, rtol=1e-10)
+    e, f_model = match_youngs_modulus(
+        f, lambda E: math.sqrt(a * E + b), 2.06e11, rtol=1e-10
+    )
     assert e == pytest.approx((f**2 - b) / a, rel=1e-9, abs=0.0)
     assert f_model == pytest.approx(f, rel=1e-10, abs=0.0)
 
 
 @pytest.mark.parametrize(
     ("args", "name"),
-    [((0.0, 1.0, 1.0), "f_measured"), ((1.0, -1.0, 1.0), "f_model"), ((1.0, 1.0, np.nan), "E_model")],
+    [
+        ((0.0, 1.0, 1.0), "f_measured"),
+        ((1.0, -1.0, 1.0), "f_model"),
+        ((1.0, 1.0, np.nan), "E_model"),
+    ],
 )
 def test_fit_youngs_modulus_rejects(args, name):
     with pytest.raises(ValueError, match=name):
@@ -404,7 +459,9 @@ def good_rows(n=200, fs=100.0):
 
 
 def test_read_decay_record(tmp_path):
-    path = write_csv(tmp_path / "r.csv", "# camera track\ntime, tip_y ,tip_x", good_rows())
+    path = write_csv(
+        tmp_path / "r.csv", "# camera track\ntime, tip_y ,tip_x", good_rows()
+    )
     t, disp = read_decay_record(path)
     assert list(disp) == ["tip_y", "tip_x"]
     np.testing.assert_allclose(t, np.arange(200) / 100.0, rtol=0.0, atol=1e-12)
@@ -416,14 +473,32 @@ def _bad_layouts():
     yield "no_time", "t,tip_y,tip_x", rows, "no 'time' column"
     yield "only_time", "time", [r[:1] for r in rows], "no displacement column"
     yield "duplicate", "time,tip_y,tip_y", rows, "duplicate"
-    yield "text", "time,tip_y,tip_x", rows[:10] + [(rows[10][0], "abc", "0")] + rows[11:], (
-        "line 12 column 'tip_y': non-numeric"
+    yield (
+        "text",
+        "time,tip_y,tip_x",
+        rows[:10] + [(rows[10][0], "abc", "0")] + rows[11:],
+        ("line 12 column 'tip_y': non-numeric"),
     )
-    yield "nan", "time,tip_y,tip_x", rows[:5] + [(rows[5][0], "nan", "0")] + rows[6:], "non-finite"
+    yield (
+        "nan",
+        "time,tip_y,tip_x",
+        rows[:5] + [(rows[5][0], "nan", "0")] + rows[6:],
+        "non-finite",
+    )
     yield "ragged", "time,tip_y,tip_x", rows[:3] + [rows[3][:2]] + rows[4:], "2 fields"
     yield "short", "time,tip_y,tip_x", rows[: MIN_SAMPLES - 1], "fewer than"
-    yield "unsorted", "time,tip_y,tip_x", [rows[1], rows[0]] + rows[2:], "strictly increasing"
-    yield "dropped_frame", "time,tip_y,tip_x", rows[:50] + rows[51:], "not uniformly sampled"
+    yield (
+        "unsorted",
+        "time,tip_y,tip_x",
+        [rows[1], rows[0]] + rows[2:],
+        "strictly increasing",
+    )
+    yield (
+        "dropped_frame",
+        "time,tip_y,tip_x",
+        rows[:50] + rows[51:],
+        "not uniformly sampled",
+    )
 
 
 @pytest.mark.parametrize(("case", "header", "rows", "match"), list(_bad_layouts()))
@@ -466,12 +541,16 @@ def test_cli_json(record, capsys):
     code, out, err = run_cli(["identify", str(path), "--json"], capsys)
     assert code == 0, err
     result = json.loads(out)
-    assert {"frequency", "damping_ratio", "alpha", "beta", "frequency_std"} <= set(result)
+    assert {"frequency", "damping_ratio", "alpha", "beta", "frequency_std"} <= set(
+        result
+    )
     np.testing.assert_allclose(result["frequency"], f, rtol=1e-3, atol=0.0)
     np.testing.assert_allclose(result["damping_ratio"], ZETA, rtol=0.05, atol=0.0)
-    # alpha, beta are eq. 4 of the printed frequencies and ratios (the JSON is consistent).
+    # alpha, beta are eq. 4 of the printed frequencies and ratios (the JSON is
+    # consistent).
     expected = rayleigh_coefficients(
-        2 * np.pi * result["frequency"][0], 2 * np.pi * result["frequency"][1],
+        2 * np.pi * result["frequency"][0],
+        2 * np.pi * result["frequency"][1],
         *result["damping_ratio"][:2],
     )
     np.testing.assert_allclose([result["alpha"], result["beta"]], expected, rtol=1e-12)
@@ -487,13 +566,16 @@ def test_cli_bad_record_one_line_exit_2(tmp_path, capsys):
 
 def test_cli_scene_not_available(record, capsys, monkeypatch):
     monkeypatch.delattr(ancf_core.scenes, "first_frequency", raising=False)
-    code, _, err = run_cli(["identify", str(record[0]), "--scene", "stepped_beam"], capsys)
+    code, _, err = run_cli(
+        ["identify", str(record[0]), "--scene", "stepped_beam"], capsys
+    )
     assert code == 2 and "scene 'stepped_beam' not available yet" in err
 
 
 def test_cli_scene_youngs_modulus(record, capsys, monkeypatch):
-    # A stand-in scene whose first frequency is the Euler-Bernoulli cantilever's with the
-    # length chosen so that E = 1.9e11 Pa gives the record's 2.5 Hz: E must come back.
+    # A stand-in scene whose first frequency is the Euler-Bernoulli cantilever's with
+    # the length chosen so that E = 1.9e11 Pa gives the record's 2.5 Hz: E must come
+    # back.
     length = math.sqrt(cantilever_frequency(1.9e11, L=1.0) / F1)
     calls = []
 
@@ -501,7 +583,9 @@ def test_cli_scene_youngs_modulus(record, capsys, monkeypatch):
         calls.append(scene)
         return cantilever_frequency(E, L=length)
 
-    monkeypatch.setattr(ancf_core.scenes, "first_frequency", first_frequency, raising=False)
+    monkeypatch.setattr(
+        ancf_core.scenes, "first_frequency", first_frequency, raising=False
+    )
     code, out, err = run_cli(
         ["identify", str(record[0]), "--scene", "stepped_beam", "--json"], capsys
     )
@@ -525,8 +609,12 @@ def test_dataset_schema(record, tmp_path):
     assert ds.sizes == {"mode": 2}
     for name, var in {**ds.data_vars, **ds.coords}.items():
         assert "units" in var.attrs and "long_name" in var.attrs, name
-    assert ds["frequency"].attrs["units"] == "Hz" and ds["alpha"].attrs["units"] == "s-1"
-    np.testing.assert_allclose(ds["frequency"].values, result["frequency"], rtol=0, atol=0)
+    assert (
+        ds["frequency"].attrs["units"] == "Hz" and ds["alpha"].attrs["units"] == "s-1"
+    )
+    np.testing.assert_allclose(
+        ds["frequency"].values, result["frequency"], rtol=0, atol=0
+    )
     # Serializable as netCDF (scipy's netCDF3 writer: this environment lacks h5py).
     out = tmp_path / "fit.nc"
     ds.to_netcdf(out, engine="scipy")
