@@ -1,9 +1,11 @@
-"""Check an FMU: fmpy validation, own structural checks, a driven simulation, a comparison.
+"""Check an FMU: fmpy validation, own checks, a driven simulation, a comparison.
 
-This module owns `check_fmu`, the function behind ``ancf fmu check``: the problems fmpy's
+This module owns `check_fmu`, the function behind ``ancf fmu check``: the problems
+fmpy's
 validator finds, what this project additionally requires of its FMUs (a linux64 binary,
 listed sources present, state handling declared), a simulation with fmpy under a driving
-input and, given a reference, the largest relative difference of the outputs. It does not
+input and, given a reference, the largest relative difference of the outputs. It does
+not
 build FMUs.
 """
 
@@ -22,17 +24,30 @@ from numpy.typing import NDArray
 
 from fmu.step_model import StepModel
 
-__all__ = ["check_fmu", "default_input", "simulate_fmu_driven", "max_relative_difference"]
+__all__ = [
+    "check_fmu",
+    "default_input",
+    "simulate_fmu_driven",
+    "max_relative_difference",
+]
 
-Reference = StepModel | xr.Dataset | Callable[[NDArray[np.float64], NDArray[np.float64]], Mapping[str, Any]]
+Reference = (
+    StepModel
+    | xr.Dataset
+    | Callable[[NDArray[np.float64], NDArray[np.float64]], Mapping[str, Any]]
+)
 
 
 def default_input(
-    times: NDArray[np.float64], starts: list[float], mins: list[float | None], maxs: list[float | None]
+    times: NDArray[np.float64],
+    starts: list[float],
+    mins: list[float | None],
+    maxs: list[float | None],
 ) -> NDArray[np.float64]:
-    """Return the default driving input: a sine about each start value, within its range.
+    """Return the default driving input: a sine about each start value, in range.
 
-    u_i(t) = start_i + A_i sin(2 pi t / T), A_i = 0.1 max(|start_i|, 1), T = half the run,
+    u_i(t) = start_i + A_i sin(2 pi t / T), A_i = 0.1 max(|start_i|, 1), T = half the
+    run,
     clipped to [min_i, max_i].
 
     Returns
@@ -44,7 +59,9 @@ def default_input(
     cols = []
     for s, lo, hi in zip(starts, mins, maxs, strict=True):
         col = s + 0.1 * max(abs(s), 1.0) * np.sin(2.0 * np.pi * (t - t[0]) / period)
-        cols.append(np.clip(col, -np.inf if lo is None else lo, np.inf if hi is None else hi))
+        cols.append(
+            np.clip(col, -np.inf if lo is None else lo, np.inf if hi is None else hi)
+        )
     return np.stack(cols, axis=1) if cols else np.zeros((t.size, 0))
 
 
@@ -87,7 +104,9 @@ def simulate_fmu_driven(
         )
     signal = None
     if ins:
-        signal = np.zeros(t.size, dtype=[("time", float)] + [(v.name, float) for v in ins])
+        signal = np.zeros(
+            t.size, dtype=[("time", float)] + [(v.name, float) for v in ins]
+        )
         signal["time"] = t
         for i, v in enumerate(ins):
             signal[v.name] = inputs[:, i]
@@ -105,12 +124,15 @@ def simulate_fmu_driven(
 
 
 def max_relative_difference(
-    result: Mapping[str, NDArray[np.float64]] | np.ndarray, reference: Mapping[str, Any], names: list[str]
+    result: Mapping[str, NDArray[np.float64]] | np.ndarray,
+    reference: Mapping[str, Any],
+    names: list[str],
 ) -> float:
     """Return max over outputs of max_t |y - y_ref| / max_t |y_ref|.
 
     Each output is scaled by its own largest magnitude (a pointwise relative difference
-    explodes at zero crossings); an output whose reference is identically zero is compared
+    explodes at zero crossings); an output whose reference is identically zero is
+    compared
     absolutely.
     """
     worst = 0.0
@@ -137,7 +159,11 @@ def _structural_problems(path: Path) -> list[str]:
     cs = md.coSimulation
     if cs is None:
         return problems + ["the FMU has no CoSimulation interface"]
-    for flag in ("canGetAndSetFMUstate", "canSerializeFMUstate", "canHandleVariableCommunicationStepSize"):
+    for flag in (
+        "canGetAndSetFMUstate",
+        "canSerializeFMUstate",
+        "canHandleVariableCommunicationStepSize",
+    ):
         if not getattr(cs, flag):
             problems.append(f"CoSimulation does not declare {flag}=true")
     with zipfile.ZipFile(path) as zf:
@@ -177,7 +203,8 @@ def check_fmu(
         The ``.fmu``.
     reference : StepModel, xarray.Dataset or callable, optional
         What the outputs must match: a StepModel (run in process with
-        `fmu.reference.simulate_in_process` on the same grid and input), a Dataset with a
+        `fmu.reference.simulate_in_process` on the same grid and input), a Dataset with
+        a
         ``time`` coordinate equal to the grid and one variable per output, or a callable
         ``(times, inputs) -> mapping of output name to (n,) array``.
     stop_time, step : float, optional
@@ -233,7 +260,9 @@ def check_fmu(
             [None if v.min is None else float(v.min) for v in ins],
             [None if v.max is None else float(v.max) for v in ins],
         )
-    report.update(stop_time=float(times[-1]), step=h, n_steps=n_steps, outputs=out_names)
+    report.update(
+        stop_time=float(times[-1]), step=h, n_steps=n_steps, outputs=out_names
+    )
     try:
         result, _ = simulate_fmu_driven(fmu_path, times, inputs, parameters=parameters)
     except Exception as exc:
@@ -242,7 +271,9 @@ def check_fmu(
         return report
     report["final_time"] = float(result["time"][-1])
     if not math.isclose(report["final_time"], times[-1], rel_tol=1e-9, abs_tol=1e-12):
-        problems.append(f"the simulation stopped at t = {report['final_time']} before {times[-1]}")
+        problems.append(
+            f"the simulation stopped at t = {report['final_time']} before {times[-1]}"
+        )
     for name in out_names:
         if not np.all(np.isfinite(result[name])):
             problems.append(f"output {name} is not finite")
@@ -250,19 +281,26 @@ def check_fmu(
         if isinstance(reference, StepModel):
             from fmu.reference import simulate_in_process
 
-            ref: Mapping[str, Any] = simulate_in_process(reference, times, inputs, parameters=parameters)
+            ref: Mapping[str, Any] = simulate_in_process(
+                reference, times, inputs, parameters=parameters
+            )
         elif isinstance(reference, xr.Dataset):
             ref = reference
         elif callable(reference):
             ref = reference(times, inputs)
         else:
-            raise ValueError(f"reference must be a StepModel, Dataset or callable, got {type(reference).__name__}")
+            raise ValueError(
+                "reference must be a StepModel, Dataset or callable, "
+                f"got {type(reference).__name__}"
+            )
         missing = [n for n in out_names if n not in ref]
         if missing:
             problems.append(f"the reference lacks outputs {missing}")
         elif len(result) != len(times):
             problems.append(f"fmpy returned {len(result)} rows, expected {len(times)}")
         else:
-            report["max_relative_difference"] = max_relative_difference(result, ref, out_names)
+            report["max_relative_difference"] = max_relative_difference(
+                result, ref, out_names
+            )
     report["verdict"] = "ok" if not problems else "failed"
     return report

@@ -1,8 +1,11 @@
-"""``ancf fmu build`` and ``ancf fmu check``: thin argparse layer over `build_fmu`, `check_fmu`.
+"""``ancf fmu build`` and ``ancf fmu check``: argparse over `build_fmu`, `check_fmu`.
 
-The main ``ancf`` entry point (ancf_core/cli.py) calls `add_fmu_parser` on its subparsers;
-each command is dispatched through ``set_defaults(func=...)`` to a callable taking the parsed
-arguments and returning the exit code: 0 success, 1 check found problems, 2 error (one line
+The main ``ancf`` entry point (ancf_core/cli.py) calls `add_fmu_parser` on its
+subparsers;
+each command is dispatched through ``set_defaults(func=...)`` to a callable taking the
+parsed
+arguments and returning the exit code: 0 success, 1 check found problems, 2 error (one
+line
 on stderr). ``python -m fmu.cli ...`` runs the same without the main entry point.
 """
 
@@ -26,7 +29,9 @@ def _parse_assignments(items: Sequence[str] | None, flag: str) -> dict[str, floa
         try:
             value = float(text)
         except ValueError:
-            raise ValueError(f"{flag} {item!r}: value {text!r} is not a number") from None
+            raise ValueError(
+                f"{flag} {item!r}: value {text!r} is not a number"
+            ) from None
         if not math.isfinite(value):
             raise ValueError(f"{flag} {item!r}: value must be finite")
         values[name.strip()] = value
@@ -61,22 +66,43 @@ def _check(args: argparse.Namespace) -> int:
         parameters = _parse_assignments(args.param, "--param")
         reference = None
         if args.scene is not None:
-            reference = step_model_for_scene(args.scene, _parse_assignments(args.set, "--set"))
+            reference = step_model_for_scene(
+                args.scene, _parse_assignments(args.set, "--set")
+            )
         elif args.set:
-            raise ValueError("--set needs --scene (the build options of the reference scene)")
+            raise ValueError(
+                "--set needs --scene (the build options of the reference scene)"
+            )
         report = check_fmu(
-            args.fmu, reference, stop_time=args.stop_time, step=args.step, parameters=parameters
+            args.fmu,
+            reference,
+            stop_time=args.stop_time,
+            step=args.step,
+            parameters=parameters,
         )
     except (ValueError, RuntimeError, OSError) as exc:
         return _error(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
     if args.json:
-        print(json.dumps({"problems": report["problems"], "max_relative_difference": report["max_relative_difference"], "verdict": report["verdict"]}))
+        print(
+            json.dumps(
+                {
+                    "problems": report["problems"],
+                    "max_relative_difference": report["max_relative_difference"],
+                    "verdict": report["verdict"],
+                }
+            )
+        )
     else:
         for problem in report["problems"]:
             print(f"problem: {problem}")
         diff = report["max_relative_difference"]
-        diff_text = "no reference" if diff is None else f"max relative difference {diff:.3g}"
-        print(f"{args.fmu}: {report['verdict']} ({len(report['problems'])} problems, {diff_text})")
+        diff_text = (
+            "no reference" if diff is None else f"max relative difference {diff:.3g}"
+        )
+        print(
+            f"{args.fmu}: {report['verdict']} "
+            f"({len(report['problems'])} problems, {diff_text})"
+        )
     return 0 if report["verdict"] == "ok" else 1
 
 
@@ -93,26 +119,54 @@ def add_fmu_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
     argparse.ArgumentParser
         The ``fmu`` parser.
     """
-    fmu_parser = subparsers.add_parser("fmu", help="FMI 2.0 co-simulation FMUs of the scenes")
+    fmu_parser = subparsers.add_parser(
+        "fmu", help="FMI 2.0 co-simulation FMUs of the scenes"
+    )
     sub = fmu_parser.add_subparsers(dest="fmu_command", metavar="{build,check}")
-    fmu_parser.set_defaults(func=lambda args: _error("fmu needs a subcommand: build or check"))
+    fmu_parser.set_defaults(
+        func=lambda args: _error("fmu needs a subcommand: build or check")
+    )
 
-    build = sub.add_parser("build", help="build SCENE as an FMU (linux64 binary plus sources)")
+    build = sub.add_parser(
+        "build", help="build SCENE as an FMU (linux64 binary plus sources)"
+    )
     build.add_argument("scene", metavar="SCENE", help="scene name (e.g. oscillator)")
-    build.add_argument("--set", action="append", metavar="NAME=VALUE",
-                       help="build-time scene option, SI units (repeatable)")
-    build.add_argument("-o", "--output", metavar="FILE.fmu", help="output file (default SCENE.fmu)")
+    build.add_argument(
+        "--set",
+        action="append",
+        metavar="NAME=VALUE",
+        help="build-time scene option, SI units (repeatable)",
+    )
+    build.add_argument(
+        "-o", "--output", metavar="FILE.fmu", help="output file (default SCENE.fmu)"
+    )
     build.set_defaults(func=_build)
 
     check = sub.add_parser("check", help="validate and simulate an FMU with fmpy")
     check.add_argument("fmu", metavar="FILE.fmu")
-    check.add_argument("--json", action="store_true", help="print problems and max_relative_difference as JSON")
-    check.add_argument("--scene", metavar="SCENE", help="compare with the in-process run of this scene")
-    check.add_argument("--set", action="append", metavar="NAME=VALUE",
-                       help="build-time option of the reference scene (repeatable)")
-    check.add_argument("--param", action="append", metavar="NAME=VALUE",
-                       help="FMU parameter value, SI units (repeatable)")
-    check.add_argument("--stop-time", type=float, metavar="S", help="simulated time [s]")
+    check.add_argument(
+        "--json",
+        action="store_true",
+        help="print problems and max_relative_difference as JSON",
+    )
+    check.add_argument(
+        "--scene", metavar="SCENE", help="compare with the in-process run of this scene"
+    )
+    check.add_argument(
+        "--set",
+        action="append",
+        metavar="NAME=VALUE",
+        help="build-time option of the reference scene (repeatable)",
+    )
+    check.add_argument(
+        "--param",
+        action="append",
+        metavar="NAME=VALUE",
+        help="FMU parameter value, SI units (repeatable)",
+    )
+    check.add_argument(
+        "--stop-time", type=float, metavar="S", help="simulated time [s]"
+    )
     check.add_argument("--step", type=float, metavar="S", help="communication step [s]")
     check.set_defaults(func=_check)
     return fmu_parser

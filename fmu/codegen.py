@@ -1,10 +1,12 @@
 """C sources of an FMU: CasADi-generated step functions plus the FMI 2.0 wrapper.
 
 This module owns turning a `StepModel` into the C files under an FMU's ``sources/``: one
-CasADi `CodeGenerator` file with ``<model>_init``, ``<model>_step``, ``<model>_output`` (and
+CasADi `CodeGenerator` file with ``<model>_init``, ``<model>_step``, ``<model>_output``
+(and
 ``<model>_reinit``), the configuration header of the generic wrapper written from the
 variable table of `fmu.model_description`, a copy of the wrapper template
-(``fmu/templates/fmi2_wrapper.c``) and the FMI 2.0 headers shipped with fmpy. It checks the
+(``fmu/templates/fmi2_wrapper.c``) and the FMI 2.0 headers shipped with fmpy. It checks
+the
 generated code by compiling it right away, because CasADi writes unsupported parts as
 ``#error`` lines instead of raising. It does not link or package (see `fmu.package`).
 """
@@ -22,10 +24,22 @@ from string import Template
 
 import casadi as ca
 
-from fmu.model_description import LOG_CATEGORIES, guid_from_content, model_description_xml, variable_table
+from fmu.model_description import (
+    LOG_CATEGORIES,
+    guid_from_content,
+    model_description_xml,
+    variable_table,
+)
 from fmu.step_model import StepModel
 
-__all__ = ["CodegenError", "GeneratedSources", "generate_sources", "fmi_header_directory", "WRAPPER_FILE", "CONFIG_FILE"]
+__all__ = [
+    "CodegenError",
+    "GeneratedSources",
+    "generate_sources",
+    "fmi_header_directory",
+    "WRAPPER_FILE",
+    "CONFIG_FILE",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -83,8 +97,10 @@ def fmi_header_directory() -> Path:
 
 
 def _renamed(fn: ca.Function, name: str) -> ca.Function:
-    # The generated C symbol is the Function's name: prefix it with the model identifier so
-    # that several FMUs in one process (and fmpy compile, which hides no symbols) never clash.
+    # The generated C symbol is the Function's name: prefix it with the model identifier
+    # so
+    # that several FMUs in one process (and fmpy compile, which hides no symbols) never
+    # clash.
     ins = fn.sx_in() if fn.is_a("SXFunction") else fn.mx_in()
     return ca.Function(name, ins, fn.call(ins), fn.name_in(), fn.name_out())
 
@@ -120,13 +136,25 @@ def _config_header(step_model: StepModel, guid: str, casadi_file: str) -> str:
         rows = [v for v in table if v.role == role]
         # A role without rows (nu == 0) starts where the next one would: any index works
         # because the wrapper reads 0 values from it.
-        return rows[0].value_reference if rows else next(
-            v.value_reference for v in table if v.role == "parameter" or v.role == "max_step"
+        return (
+            rows[0].value_reference
+            if rows
+            else next(
+                v.value_reference
+                for v in table
+                if v.role == "parameter" or v.role == "max_step"
+            )
         )
 
     prefix = step_model.name
-    protos = ["#ifndef casadi_real", "#define casadi_real double", "#endif",
-              "#ifndef casadi_int", "#define casadi_int long long int", "#endif"]
+    protos = [
+        "#ifndef casadi_real",
+        "#define casadi_real double",
+        "#endif",
+        "#ifndef casadi_int",
+        "#define casadi_int long long int",
+        "#endif",
+    ]
     for role in ROLES:
         if role == "reinit" and step_model.reinit_fn is None:
             continue
@@ -135,7 +163,10 @@ def _config_header(step_model: StepModel, guid: str, casadi_file: str) -> str:
             f"int {sym}(const casadi_real** arg, casadi_real** res, casadi_int* iw, "
             "casadi_real* w, int mem);"
         )
-        protos.append(f"int {sym}_work(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz_iw, casadi_int* sz_w);")
+        protos.append(
+            f"int {sym}_work(casadi_int* sz_arg, casadi_int* sz_res, "
+            "casadi_int* sz_iw, casadi_int* sz_w);"
+        )
         protos.append(f"#define MODEL_{role.upper()} {sym}")
         protos.append(f"#define MODEL_{role.upper()}_WORK {sym}_work")
     values = {
@@ -172,11 +203,16 @@ def _compile_check(directory: Path, c_file: str, compiler: str) -> None:
     cmd = [compiler, "-fsyntax-only", "-std=c99", "-I.", c_file]
     proc = subprocess.run(cmd, cwd=directory, capture_output=True, text=True)
     if proc.returncode != 0:
-        first = next((ln for ln in proc.stderr.splitlines() if "error" in ln), proc.stderr.strip())
+        first = next(
+            (ln for ln in proc.stderr.splitlines() if "error" in ln),
+            proc.stderr.strip(),
+        )
         raise CodegenError(f"generated C {c_file} does not compile: {first}")
 
 
-def generate_sources(step_model: StepModel, directory: str | os.PathLike[str], *, compiler: str = "gcc") -> GeneratedSources:
+def generate_sources(
+    step_model: StepModel, directory: str | os.PathLike[str], *, compiler: str = "gcc"
+) -> GeneratedSources:
     """Write the C sources of the FMU of a step model and check that they compile.
 
     Parameters
@@ -201,7 +237,9 @@ def generate_sources(step_model: StepModel, directory: str | os.PathLike[str], *
         If the compiler or fmpy's FMI headers are missing.
     """
     if not isinstance(step_model, StepModel):
-        raise ValueError(f"step_model must be a StepModel, got {type(step_model).__name__}")
+        raise ValueError(
+            f"step_model must be a StepModel, got {type(step_model).__name__}"
+        )
     if shutil.which(compiler) is None:
         raise FileNotFoundError(f"C compiler {compiler!r} not found on PATH")
     out = Path(directory)
@@ -210,14 +248,22 @@ def generate_sources(step_model: StepModel, directory: str | os.PathLike[str], *
     casadi_file = f"{prefix}_casadi.c"
 
     # CasADi writes into the current directory (the name is a file name, not a path).
-    cg = ca.CodeGenerator(casadi_file, {"with_header": False, "casadi_int": "long long int", "casadi_real": "double"})
+    cg = ca.CodeGenerator(
+        casadi_file,
+        {"with_header": False, "casadi_int": "long long int", "casadi_real": "double"},
+    )
     for role, fn in step_model.functions().items():
         cg.add(_renamed(fn, f"{prefix}_{role}"))
     code = cg.dump()
-    error_lines = [ln.strip() for ln in code.splitlines() if ln.lstrip().startswith("#error")]
+    error_lines = [
+        ln.strip() for ln in code.splitlines() if ln.lstrip().startswith("#error")
+    ]
     if error_lines:
-        raise CodegenError(f"CasADi could not generate C for {prefix!r}: {error_lines[0]}")
-    # Unique prefix for CasADi's internal (non-static) helpers, see CASADI_PREFIX in the file.
+        raise CodegenError(
+            f"CasADi could not generate C for {prefix!r}: {error_lines[0]}"
+        )
+    # Unique prefix for CasADi's internal (non-static) helpers, see CASADI_PREFIX in the
+    # file.
     code = (
         f"/* ancfkit: prefix CasADi's internal symbols with {prefix}_cg_ */\n"
         "#define CASADI_CODEGEN_PREFIX\n"
@@ -229,13 +275,16 @@ def generate_sources(step_model: StepModel, directory: str | os.PathLike[str], *
     wrapper = (TEMPLATE_DIR / WRAPPER_FILE).read_text()
     headers = fmi_header_directory()
     header_text = b"".join((headers / h).read_bytes() for h in FMI_HEADERS)
-    # GUID: hash of everything that defines the binary's behaviour and the XML without GUID.
+    # GUID: hash of everything that defines the binary's behaviour and the XML without
+    # GUID.
     content = b"\0".join(
         [
             code.encode(),
             wrapper.encode(),
             _config_header(step_model, "{}", casadi_file).encode(),
-            model_description_xml(step_model, "{}", (WRAPPER_FILE, casadi_file)).encode(),
+            model_description_xml(
+                step_model, "{}", (WRAPPER_FILE, casadi_file)
+            ).encode(),
             header_text,
         ]
     )
@@ -247,8 +296,13 @@ def generate_sources(step_model: StepModel, directory: str | os.PathLike[str], *
     _compile_check(out, WRAPPER_FILE, compiler)
     c_files = (WRAPPER_FILE, casadi_file)
     xml = model_description_xml(step_model, guid, c_files)
-    logger.info("generated %s sources in %s (guid %s, sha256 %s)", prefix, out, guid,
-                hashlib.sha256(content).hexdigest()[:12])
+    logger.info(
+        "generated %s sources in %s (guid %s, sha256 %s)",
+        prefix,
+        out,
+        guid,
+        hashlib.sha256(content).hexdigest()[:12],
+    )
     return GeneratedSources(
         directory=out,
         c_files=c_files,

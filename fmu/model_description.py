@@ -1,14 +1,17 @@
 """The FMU's variable table and its modelDescription.xml (FMI 2.0 Co-Simulation).
 
 This module owns the single source of value references: `variable_table` lays out every
-scalar variable of an FMU built from a `StepModel`, and both the XML (`model_description_xml`)
-and the C wrapper's configuration (`fmu.codegen`) are written from that one table. It does
+scalar variable of an FMU built from a `StepModel`, and both the XML
+(`model_description_xml`)
+and the C wrapper's configuration (`fmu.codegen`) are written from that one table. It
+does
 not generate C or package files.
 
 Layout of the value references (Real and Integer share one numbering, no reuse)::
 
     Real    0 .. nu-1                  inputs u           causality input, continuous
-    Real    nu .. nu+np-1              parameters p       parameter, tunable | fixed, exact
+    Real    nu .. nu+np-1              parameters p       parameter, tunable | fixed,
+    exact
     Real    nu+np                      max_step           parameter, tunable, exact  [s]
     Real    nu+np+1                    newton_tolerance   parameter, tunable, exact
     Real    nu+np+2 .. nu+np+2+ny-1    outputs y          output, continuous, calculated
@@ -16,8 +19,10 @@ Layout of the value references (Real and Integer share one numbering, no reuse):
 
 References
 ----------
-FMI 2.0.4 standard, sections 2.2.1 (fmiModelDescription), 2.2.7 (ScalarVariable, Table of
-causality/variability/initial combinations), 2.2.8 (ModelStructure), 4.3.1 (CoSimulation).
+FMI 2.0.4 standard, sections 2.2.1 (fmiModelDescription), 2.2.7 (ScalarVariable, Table
+of
+causality/variability/initial combinations), 2.2.8 (ModelStructure), 4.3.1
+(CoSimulation).
 """
 
 from __future__ import annotations
@@ -30,11 +35,18 @@ from xml.sax.saxutils import quoteattr
 
 from fmu.step_model import StepModel
 
-__all__ = ["ScalarVariable", "variable_table", "model_description_xml", "guid_from_content", "LOG_CATEGORIES"]
+__all__ = [
+    "ScalarVariable",
+    "variable_table",
+    "model_description_xml",
+    "guid_from_content",
+    "LOG_CATEGORIES",
+]
 
 GENERATION_TOOL = "ancfkit fmu 0.1.0"
 
-# Log categories the wrapper uses (declared in LogCategories, accepted by fmi2SetDebugLogging).
+# Log categories the wrapper uses (declared in LogCategories, accepted by
+# fmi2SetDebugLogging).
 LOG_CATEGORIES = (
     ("logStatusWarning", "Warnings"),
     ("logStatusDiscard", "doStep gave up: fmi2Discard"),
@@ -42,7 +54,14 @@ LOG_CATEGORIES = (
     ("logSubsteps", "Failed substeps that were retried with half the step"),
 )
 
-Role = Literal["input", "parameter", "max_step", "newton_tolerance", "output", "max_substep_halvings"]
+Role = Literal[
+    "input",
+    "parameter",
+    "max_step",
+    "newton_tolerance",
+    "output",
+    "max_substep_halvings",
+]
 # Smallest legal max_step [s]: 1 ns, the resolution of libcosim's clock.
 MIN_MAX_STEP = 1e-9
 # Smallest legal newton_tolerance: positive and above the double underflow range.
@@ -96,42 +115,106 @@ def variable_table(step_model: StepModel) -> tuple[ScalarVariable, ...]:
     ['force', 'mass']
     """
     if not isinstance(step_model, StepModel):
-        raise ValueError(f"step_model must be a StepModel, got {type(step_model).__name__}")
+        raise ValueError(
+            f"step_model must be a StepModel, got {type(step_model).__name__}"
+        )
     rows: list[ScalarVariable] = []
 
     def add(**kw: object) -> None:
         rows.append(ScalarVariable(value_reference=len(rows), **kw))  # type: ignore[arg-type]
 
     for i, q in enumerate(step_model.inputs):
-        add(name=q.name, type="Real", causality="input", variability="continuous", initial=None,
-            start=q.start, unit=_unit(q.unit), description=q.description, min=q.min, max=q.max,
-            role="input", index=i)
+        add(
+            name=q.name,
+            type="Real",
+            causality="input",
+            variability="continuous",
+            initial=None,
+            start=q.start,
+            unit=_unit(q.unit),
+            description=q.description,
+            min=q.min,
+            max=q.max,
+            role="input",
+            index=i,
+        )
     for i, q in enumerate(step_model.parameters):
-        add(name=q.name, type="Real", causality="parameter",
-            variability="tunable" if q.tunable else "fixed", initial="exact", start=q.start,
-            unit=_unit(q.unit), description=q.description, min=q.min, max=q.max,
-            role="parameter", index=i)
-    add(name="max_step", type="Real", causality="parameter", variability="tunable",
-        initial="exact", start=step_model.max_step, unit="s",
-        description="largest internal substep of one doStep", min=MIN_MAX_STEP, max=None,
-        role="max_step", index=0)
-    add(name="newton_tolerance", type="Real", causality="parameter", variability="tunable",
-        initial="exact", start=step_model.newton_tolerance, unit="",
+        add(
+            name=q.name,
+            type="Real",
+            causality="parameter",
+            variability="tunable" if q.tunable else "fixed",
+            initial="exact",
+            start=q.start,
+            unit=_unit(q.unit),
+            description=q.description,
+            min=q.min,
+            max=q.max,
+            role="parameter",
+            index=i,
+        )
+    add(
+        name="max_step",
+        type="Real",
+        causality="parameter",
+        variability="tunable",
+        initial="exact",
+        start=step_model.max_step,
+        unit="s",
+        description="largest internal substep of one doStep",
+        min=MIN_MAX_STEP,
+        max=None,
+        role="max_step",
+        index=0,
+    )
+    add(
+        name="newton_tolerance",
+        type="Real",
+        causality="parameter",
+        variability="tunable",
+        initial="exact",
+        start=step_model.newton_tolerance,
+        unit="",
         description="largest accepted Newton residual norm of a substep",
-        min=MIN_NEWTON_TOLERANCE, max=None, role="newton_tolerance", index=0)
+        min=MIN_NEWTON_TOLERANCE,
+        max=None,
+        role="newton_tolerance",
+        index=0,
+    )
     for i, q in enumerate(step_model.outputs):
-        add(name=q.name, type="Real", causality="output", variability="continuous",
-            initial="calculated", start=None, unit=_unit(q.unit), description=q.description,
-            min=q.min, max=q.max, role="output", index=i)
-    add(name="max_substep_halvings", type="Integer", causality="parameter",
-        variability="tunable", initial="exact", start=step_model.max_substep_halvings, unit="",
+        add(
+            name=q.name,
+            type="Real",
+            causality="output",
+            variability="continuous",
+            initial="calculated",
+            start=None,
+            unit=_unit(q.unit),
+            description=q.description,
+            min=q.min,
+            max=q.max,
+            role="output",
+            index=i,
+        )
+    add(
+        name="max_substep_halvings",
+        type="Integer",
+        causality="parameter",
+        variability="tunable",
+        initial="exact",
+        start=step_model.max_substep_halvings,
+        unit="",
         description="how often a failed substep may be halved before fmi2Discard",
-        min=0, max=30, role="max_substep_halvings", index=0)
+        min=0,
+        max=30,
+        role="max_substep_halvings",
+        index=0,
+    )
     return tuple(rows)
 
 
 def guid_from_content(content: bytes) -> str:
-    """Return a GUID string derived from a content hash (identical content, identical GUID).
+    """Return a GUID derived from a content hash (identical content, identical GUID).
 
     Examples
     --------
@@ -145,7 +228,8 @@ def guid_from_content(content: bytes) -> str:
 
 
 def _num(value: float | int) -> str:
-    # repr gives the shortest string that round-trips; valid xs:double / xs:int lexically.
+    # repr gives the shortest string that round-trips; valid xs:double / xs:int
+    # lexically.
     return repr(int(value)) if isinstance(value, int) else repr(float(value))
 
 
@@ -172,11 +256,19 @@ def model_description_xml(
     ValueError
         If guid is empty or a source file name is not a plain relative name.
     """
-    if not isinstance(guid, str) or not guid or any(ch in guid for ch in "<>&\""):
+    if not isinstance(guid, str) or not guid or any(ch in guid for ch in '<>&"'):
         raise ValueError(f"guid {guid!r} is not a plain non-empty string")
     for f in source_files:
-        if not isinstance(f, str) or not f or "\\" in f or f.startswith("/") or ".." in f:
-            raise ValueError(f"source file name {f!r} is not a relative name under sources/")
+        if (
+            not isinstance(f, str)
+            or not f
+            or "\\" in f
+            or f.startswith("/")
+            or ".." in f
+        ):
+            raise ValueError(
+                f"source file name {f!r} is not a relative name under sources/"
+            )
     table = variable_table(step_model)
     ident = step_model.name
     lines = [
@@ -214,7 +306,8 @@ def model_description_xml(
         lines.append("  </UnitDefinitions>")
     lines.append("  <LogCategories>")
     lines += [
-        f"    <Category name={quoteattr(n)} description={quoteattr(d)}/>" for n, d in LOG_CATEGORIES
+        f"    <Category name={quoteattr(n)} description={quoteattr(d)}/>"
+        for n, d in LOG_CATEGORIES
     ]
     lines.append("  </LogCategories>")
     step = step_model.communication_step or step_model.max_step

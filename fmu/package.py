@@ -30,17 +30,25 @@ __all__ = ["build_fmu", "compile_binary", "COMPILE_FLAGS"]
 
 logger = logging.getLogger(__name__)
 
-# -fvisibility=hidden: only the fmi2* functions (FMI2_Export in fmi2Functions.h) are exported.
+# -fvisibility=hidden: only the fmi2* functions (FMI2_Export in fmi2Functions.h) are
+# exported.
 # -DCASADI_SYMBOL_EXPORT=: CasADi's entry points stay hidden as well.
 # -ffp-contract=off: no fused multiply-add, so results do not depend on -march.
 COMPILE_FLAGS = (
-    "-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-std=c99", "-ffp-contract=off",
+    "-O2",
+    "-shared",
+    "-fPIC",
+    "-fvisibility=hidden",
+    "-std=c99",
+    "-ffp-contract=off",
     "-DCASADI_SYMBOL_EXPORT=",
 )
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 
-def compile_binary(sources: GeneratedSources, output: Path, *, compiler: str = "gcc") -> Path:
+def compile_binary(
+    sources: GeneratedSources, output: Path, *, compiler: str = "gcc"
+) -> Path:
     """Compile the generated sources into a shared library.
 
     Parameters
@@ -62,10 +70,14 @@ def compile_binary(sources: GeneratedSources, output: Path, *, compiler: str = "
         If compilation fails (first error line in the message).
     """
     cmd = [compiler, *COMPILE_FLAGS, "-I.", *sources.c_files, "-o", str(output), "-lm"]
-    # Relative file names, run inside the sources directory: no build path in the binary.
+    # Relative file names, run inside the sources directory: no build path in the
+    # binary.
     proc = subprocess.run(cmd, cwd=sources.directory, capture_output=True, text=True)
     if proc.returncode != 0:
-        first = next((ln for ln in proc.stderr.splitlines() if "error" in ln), proc.stderr.strip())
+        first = next(
+            (ln for ln in proc.stderr.splitlines() if "error" in ln),
+            proc.stderr.strip(),
+        )
         raise RuntimeError(f"compiling the FMU binary failed: {first}")
     return output
 
@@ -117,7 +129,9 @@ def build_fmu(
     'osc.fmu'
     """
     if not isinstance(step_model, StepModel):
-        raise ValueError(f"step_model must be a StepModel, got {type(step_model).__name__}")
+        raise ValueError(
+            f"step_model must be a StepModel, got {type(step_model).__name__}"
+        )
     target = Path(path)
     if target.suffix != ".fmu":
         raise ValueError(f"FMU path {str(path)!r} must end in .fmu")
@@ -131,7 +145,10 @@ def build_fmu(
             ("modelDescription.xml", sources.model_description.encode("utf-8"), 0o644),
             (f"binaries/linux64/{step_model.name}.so", library.read_bytes(), 0o755),
         ]
-        files += [(f"sources/{f}", (src_dir / f).read_bytes(), 0o644) for f in sources.all_files]
+        files += [
+            (f"sources/{f}", (src_dir / f).read_bytes(), 0o644)
+            for f in sources.all_files
+        ]
         partial = target.with_name(target.name + ".part")
         _write_zip(partial, files)
         shutil.move(partial, target)

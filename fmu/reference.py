@@ -1,9 +1,12 @@
-"""In-process run of a `StepModel`, the reference an FMU of the same model must reproduce.
+"""In-process run of a `StepModel`: the reference its FMU must reproduce.
 
 This module owns the Python twin of the wrapper's doStep algorithm (fmu/templates/
-fmi2_wrapper.c): the same substep count ceil(H / max_step - 1e-9), the same substep times,
-the same acceptance test (finite values, res_norm <= newton_tolerance), the same halving of
-failed substeps and the same reinit after a change of the inputs or parameters, evaluated
+fmi2_wrapper.c): the same substep count ceil(H / max_step - 1e-9), the same substep
+times,
+the same acceptance test (finite values, res_norm <= newton_tolerance), the same halving
+of
+failed substeps and the same reinit after a change of the inputs or parameters,
+evaluated
 with CasADi's own virtual machine instead of the generated C. It does not build FMUs.
 """
 
@@ -30,8 +33,12 @@ def substep_count(communication_step: float, max_step: float) -> int:
     (10, 11)
     """
     if not (communication_step > 0 and max_step > 0):
-        raise ValueError(f"communication_step={communication_step} and max_step={max_step} must be > 0")
-    # -1e-9: a communication step that is a multiple of max_step up to round-off must not
+        raise ValueError(
+            f"communication_step={communication_step} and max_step={max_step} "
+            "must be > 0"
+        )
+    # -1e-9: a communication step that is a multiple of max_step up to round-off must
+    # not
     # get an extra substep (same expression as in the C wrapper).
     return max(1, int(math.ceil(communication_step / max_step - 1e-9)))
 
@@ -55,21 +62,24 @@ def simulate_in_process(
     times : (n,) array_like
         Communication points [s], strictly increasing, n >= 1.
     inputs : (n, nu) array_like, optional
-        Input values; row k is held over [times[k], times[k+1]] (row 0 is also the value in
+        Input values; row k is held over [times[k], times[k+1]] (row 0 is also the value
+        in
         initialization). Default: the start values.
     parameters : mapping, optional
         Parameter values by name (others at their start values).
     max_step, newton_tolerance, max_substep_halvings : optional
         The FMU's wrapper parameters (defaults from the step model).
     parameter_changes : mapping of int to mapping, optional
-        ``{k: {name: value}}``: tunable parameters set before communication step k (as an
+        ``{k: {name: value}}``: tunable parameters set before communication step k (as
+        an
         importer's fmi2SetReal between doSteps).
 
     Returns
     -------
     xarray.Dataset
         One variable per output on dim ``time`` (units in attrs); attrs ``status``
-        ('ok' or 'discard: ...'), ``last_successful_time`` and ``substeps``. After a failure
+        ('ok' or 'discard: ...'), ``last_successful_time`` and ``substeps``. After a
+        failure
         the remaining rows are NaN.
 
     Raises
@@ -85,37 +95,56 @@ def simulate_in_process(
     0.1
     """
     if not isinstance(step_model, StepModel):
-        raise ValueError(f"step_model must be a StepModel, got {type(step_model).__name__}")
+        raise ValueError(
+            f"step_model must be a StepModel, got {type(step_model).__name__}"
+        )
     t_grid = np.asarray(times, dtype=float)
     if t_grid.ndim != 1 or t_grid.size < 1 or not np.all(np.isfinite(t_grid)):
-        raise ValueError(f"times must be a finite 1-D array with >= 1 entry, got shape {t_grid.shape}")
+        raise ValueError(
+            "times must be a finite 1-D array with >= 1 entry, "
+            f"got shape {t_grid.shape}"
+        )
     if np.any(np.diff(t_grid) <= 0):
         raise ValueError("times must be strictly increasing")
     n, nu = t_grid.size, step_model.nu
     if inputs is None:
         u_all = np.tile(np.asarray(step_model.start_inputs(), dtype=float), (n, 1))
     else:
-        u_all = np.asarray(inputs, dtype=float).reshape(n, nu) if nu else np.zeros((n, 0))
+        u_all = (
+            np.asarray(inputs, dtype=float).reshape(n, nu) if nu else np.zeros((n, 0))
+        )
         if not np.all(np.isfinite(u_all)):
             raise ValueError("inputs must be finite")
     p = np.asarray(step_model.start_parameters(), dtype=float)
     names = [q.name for q in step_model.parameters]
 
-    def apply(p_old: NDArray[np.float64], changes: Mapping[str, float], tunable_only: bool) -> NDArray[np.float64]:
+    def apply(
+        p_old: NDArray[np.float64], changes: Mapping[str, float], tunable_only: bool
+    ) -> NDArray[np.float64]:
         p_new = p_old.copy()
         for key, value in changes.items():
             if key not in names:
                 raise ValueError(f"unknown parameter {key!r} (parameters: {names})")
             if tunable_only and not step_model.parameters[names.index(key)].tunable:
-                raise ValueError(f"parameter {key!r} is fixed and cannot change during the run")
+                raise ValueError(
+                    f"parameter {key!r} is fixed and cannot change during the run"
+                )
             p_new[names.index(key)] = float(value)
         return p_new
 
     p = apply(p, parameters or {}, tunable_only=False)
     changes_at = dict(parameter_changes or {})
     h_max = step_model.max_step if max_step is None else float(max_step)
-    tol = step_model.newton_tolerance if newton_tolerance is None else float(newton_tolerance)
-    halvings = step_model.max_substep_halvings if max_substep_halvings is None else int(max_substep_halvings)
+    tol = (
+        step_model.newton_tolerance
+        if newton_tolerance is None
+        else float(newton_tolerance)
+    )
+    halvings = (
+        step_model.max_substep_halvings
+        if max_substep_halvings is None
+        else int(max_substep_halvings)
+    )
 
     y = np.full((n, step_model.ny), np.nan)
     x = np.asarray(step_model.init_fn(u_all[0], p, t_grid[0])).ravel()
@@ -126,7 +155,12 @@ def simulate_in_process(
     def try_step(x0: NDArray[np.float64], u: NDArray[np.float64], t: float, h: float):
         xn, yn, res = step_model.step_fn(x0, u, p, t, h)
         xn, yn, res = np.asarray(xn).ravel(), np.asarray(yn).ravel(), float(res)
-        ok = bool(np.all(np.isfinite(xn)) and np.all(np.isfinite(yn)) and math.isfinite(res) and res <= tol)
+        ok = bool(
+            np.all(np.isfinite(xn))
+            and np.all(np.isfinite(yn))
+            and math.isfinite(res)
+            and res <= tol
+        )
         return ok, xn, yn, res
 
     def advance(x0, u, t, h, depth):  # -> (ok, x, y, t_reached, n_steps, message)
@@ -134,7 +168,14 @@ def simulate_in_process(
         if ok:
             return True, xn, yn, t + h, 1, ""
         if depth >= halvings:
-            return False, x0, None, t, 0, f"substep at t={t!r} h={h!r} failed (res_norm={res})"
+            return (
+                False,
+                x0,
+                None,
+                t,
+                0,
+                f"substep at t={t!r} h={h!r} failed (res_norm={res})",
+            )
         ok1, x1, y1, t1, n1, m1 = advance(x0, u, t, 0.5 * h, depth + 1)
         if not ok1:
             return False, x1, y1, t1, n1, m1
@@ -169,12 +210,18 @@ def simulate_in_process(
         t_reached = float(t_grid[k + 1])
 
     data = {
-        q.name: ("time", y[:, i], {"units": q.unit, "long_name": q.description or q.name})
+        q.name: (
+            "time",
+            y[:, i],
+            {"units": q.unit, "long_name": q.description or q.name},
+        )
         for i, q in enumerate(step_model.outputs)
     }
     return xr.Dataset(
         data,
-        coords={"time": ("time", t_grid, {"units": "s", "long_name": "communication point"})},
+        coords={
+            "time": ("time", t_grid, {"units": "s", "long_name": "communication point"})
+        },
         attrs={
             "status": status,
             "last_successful_time": t_reached,
@@ -184,4 +231,3 @@ def simulate_in_process(
             "newton_tolerance": tol,
         },
     )
-

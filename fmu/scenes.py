@@ -2,7 +2,8 @@
 
 This module owns the one explicit table of FMU-capable scenes and the toy scene
 ``oscillator`` that the FMU machinery is built and tested against. The ANCF scenes
-(helicoseir, stepped_beam, rotating_strip) join the table once ancf_core exposes their step
+(helicoseir, stepped_beam, rotating_strip) join the table once ancf_core exposes their
+step
 functions; until then they answer with a clear error. It does not build ANCF models.
 """
 
@@ -15,7 +16,12 @@ import casadi as ca
 
 from fmu.step_model import Quantity, StepModel
 
-__all__ = ["step_model_for_scene", "scene_names", "oscillator_step_model", "generalized_alpha_coefficients"]
+__all__ = [
+    "step_model_for_scene",
+    "scene_names",
+    "oscillator_step_model",
+    "generalized_alpha_coefficients",
+]
 
 
 def generalized_alpha_coefficients(rho_inf: ca.SX | float) -> dict[str, ca.SX | float]:
@@ -34,7 +40,8 @@ def generalized_alpha_coefficients(rho_inf: ca.SX | float) -> dict[str, ca.SX | 
     References
     ----------
     J. Chung, G. M. Hulbert, J. Appl. Mech. 60 (1993) 371, eqs. (25), (17), (20);
-    M. Arnold, O. Bruels, Multibody Syst. Dyn. 18 (2007) 185 (the a / abar form used here).
+    M. Arnold, O. Bruels, Multibody Syst. Dyn. 18 (2007) 185 (the a / abar form used
+    here).
     """
     alpha_m = (2.0 * rho_inf - 1.0) / (rho_inf + 1.0)
     alpha_f = rho_inf / (rho_inf + 1.0)
@@ -43,8 +50,10 @@ def generalized_alpha_coefficients(rho_inf: ca.SX | float) -> dict[str, ca.SX | 
     return {"alpha_m": alpha_m, "alpha_f": alpha_f, "gamma": gamma, "beta": beta}
 
 
-def oscillator_step_model(*, newton_iterations: int = 20, max_step: float = 1e-3) -> StepModel:
-    """Build the toy FMU scene: a force-driven Duffing oscillator, generalized-alpha step.
+def oscillator_step_model(
+    *, newton_iterations: int = 20, max_step: float = 1e-3
+) -> StepModel:
+    """Build the toy FMU scene: a force-driven Duffing oscillator, generalized-alpha.
 
     m q'' + c q' + k q + k3 q^3 = F(t), with the drive force F as the FMU input and the
     spring force k q + k3 q^3 (the reaction the support feels) among the outputs. For
@@ -81,20 +90,38 @@ def oscillator_step_model(*, newton_iterations: int = 20, max_step: float = 1e-3
     >>> (sm.nx, sm.nu, sm.np, sm.ny)
     (4, 1, 7, 4)
     """
-    if isinstance(newton_iterations, bool) or not isinstance(newton_iterations, int) or not 1 <= newton_iterations <= 1000:
-        raise ValueError(f"newton_iterations={newton_iterations!r} must be an int in [1, 1000]")
-    if not (isinstance(max_step, int | float) and math.isfinite(max_step) and max_step > 0):
+    if (
+        isinstance(newton_iterations, bool)
+        or not isinstance(newton_iterations, int)
+        or not 1 <= newton_iterations <= 1000
+    ):
+        raise ValueError(
+            f"newton_iterations={newton_iterations!r} must be an int in [1, 1000]"
+        )
+    if not (
+        isinstance(max_step, int | float) and math.isfinite(max_step) and max_step > 0
+    ):
         raise ValueError(f"max_step={max_step!r} must be finite and > 0")
 
     inputs = (Quantity("force", "N", "drive force on the mass", 0.0),)
     parameters = (
         Quantity("mass", "kg", "mass", 1.0, min=1e-12),
         Quantity("damping", "N.s/m", "viscous damping coefficient", 0.1, min=0.0),
-        Quantity("stiffness", "N/m", "linear spring stiffness", 4.0 * math.pi**2, min=0.0),
+        Quantity(
+            "stiffness", "N/m", "linear spring stiffness", 4.0 * math.pi**2, min=0.0
+        ),
         Quantity("cubic_stiffness", "N/m3", "cubic (Duffing) spring stiffness", 0.0),
         Quantity("q0", "m", "initial position", 0.1, tunable=False),
         Quantity("v0", "m/s", "initial velocity", 0.0, tunable=False),
-        Quantity("rho_inf", "1", "generalized-alpha spectral radius at infinity", 0.9, min=0.0, max=1.0, tunable=False),
+        Quantity(
+            "rho_inf",
+            "1",
+            "generalized-alpha spectral radius at infinity",
+            0.9,
+            min=0.0,
+            max=1.0,
+            tunable=False,
+        ),
     )
     outputs = (
         Quantity("position", "m", "position of the mass"),
@@ -122,7 +149,9 @@ def oscillator_step_model(*, newton_iterations: int = 20, max_step: float = 1e-3
     a_new = ca.SX.sym("a_new")
 
     def update(a1: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
-        abar1 = ((1.0 - co["alpha_f"]) * a1 + co["alpha_f"] * a - co["alpha_m"] * abar) / (1.0 - co["alpha_m"])
+        abar1 = (
+            (1.0 - co["alpha_f"]) * a1 + co["alpha_f"] * a - co["alpha_m"] * abar
+        ) / (1.0 - co["alpha_m"])
         q1 = q + h * v + h**2 * ((0.5 - co["beta"]) * abar + co["beta"] * abar1)
         v1 = v + h * ((1.0 - co["gamma"]) * abar + co["gamma"] * abar1)
         return q1, v1, abar1
@@ -137,7 +166,12 @@ def oscillator_step_model(*, newton_iterations: int = 20, max_step: float = 1e-3
         residual_fn,
         # abstol: stop once the residual is at round-off of the forces involved;
         # error_on_fail False: the C code never raises, the VM must behave the same.
-        {"max_iter": newton_iterations, "abstol": 1e-13, "abstolStep": 0.0, "error_on_fail": False},
+        {
+            "max_iter": newton_iterations,
+            "abstol": 1e-13,
+            "abstolStep": 0.0,
+            "error_on_fail": False,
+        },
     )
     # The step graph is MX: a rootfinder is an MX-level call node (SX cannot embed it).
     xm, um, pm = ca.MX.sym("x", 4), ca.MX.sym("u", 1), ca.MX.sym("p", len(parameters))
@@ -155,14 +189,27 @@ def oscillator_step_model(*, newton_iterations: int = 20, max_step: float = 1e-3
     outputs_fn = ca.Function("outputs_of", [x, p], [outputs_of(x)])
 
     a0 = acceleration(q0, v0, force)
-    init_fn = ca.Function("init", [u, p, t], [ca.vertcat(q0, v0, a0, a0)], ["u", "p", "t"], ["x0"])
-    step_fn = ca.Function(
-        "step", [xm, um, pm, tm, hm], [x_next, outputs_fn(x_next, pm), res_norm],
-        ["x", "u", "p", "t", "h"], ["x_next", "y", "res_norm"],
+    init_fn = ca.Function(
+        "init", [u, p, t], [ca.vertcat(q0, v0, a0, a0)], ["u", "p", "t"], ["x0"]
     )
-    output_fn = ca.Function("output", [x, u, p, t], [outputs_of(x)], ["x", "u", "p", "t"], ["y"])
+    step_fn = ca.Function(
+        "step",
+        [xm, um, pm, tm, hm],
+        [x_next, outputs_fn(x_next, pm), res_norm],
+        ["x", "u", "p", "t", "h"],
+        ["x_next", "y", "res_norm"],
+    )
+    output_fn = ca.Function(
+        "output", [x, u, p, t], [outputs_of(x)], ["x", "u", "p", "t"], ["y"]
+    )
     a_cons = acceleration(q, v, force)
-    reinit_fn = ca.Function("reinit", [x, u, p, t], [ca.vertcat(q, v, a_cons, a_cons)], ["x", "u", "p", "t"], ["x_new"])
+    reinit_fn = ca.Function(
+        "reinit",
+        [x, u, p, t],
+        [ca.vertcat(q, v, a_cons, a_cons)],
+        ["x", "u", "p", "t"],
+        ["x_new"],
+    )
     return StepModel(
         name="oscillator",
         init_fn=init_fn,
@@ -173,10 +220,11 @@ def oscillator_step_model(*, newton_iterations: int = 20, max_step: float = 1e-3
         parameters=parameters,
         outputs=outputs,
         max_step=max_step,
-        # The residual is a force [N]; 1e-9 N is far above round-off for forces O(1..100) N
+        # The residual is a force [N]; 1e-9 N is far above round-off for forces
+        # O(1..100) N
         # and far below anything the toy's outputs resolve.
         newton_tolerance=1e-9,
-        description="Force-driven Duffing oscillator, generalized-alpha (ancfkit toy scene)",
+        description="Force-driven Duffing oscillator, generalized-alpha (toy scene)",
         stop_time=10.0,
         communication_step=1e-2,
         build_options=(("newton_iterations", newton_iterations),),
@@ -187,12 +235,17 @@ def _build_oscillator(params: Mapping[str, float]) -> StepModel:
     allowed = {"newton_iterations", "max_step"}
     unknown = sorted(set(params) - allowed)
     if unknown:
-        raise ValueError(f"scene 'oscillator' has no build option {unknown[0]!r} (allowed: {sorted(allowed)})")
+        raise ValueError(
+            f"scene 'oscillator' has no build option {unknown[0]!r} "
+            f"(allowed: {sorted(allowed)})"
+        )
     kwargs: dict[str, float | int] = {}
     if "newton_iterations" in params:
         n = float(params["newton_iterations"])
         if not n.is_integer():
-            raise ValueError(f"newton_iterations={params['newton_iterations']!r} must be an integer")
+            raise ValueError(
+                f"newton_iterations={params['newton_iterations']!r} must be an integer"
+            )
         kwargs["newton_iterations"] = int(n)
     if "max_step" in params:
         kwargs["max_step"] = float(params["max_step"])
@@ -200,7 +253,9 @@ def _build_oscillator(params: Mapping[str, float]) -> StepModel:
 
 
 # The one explicit table (STYLE.md: no self-registration). ANCF scenes are added here.
-_SCENES: dict[str, Callable[[Mapping[str, float]], StepModel]] = {"oscillator": _build_oscillator}
+_SCENES: dict[str, Callable[[Mapping[str, float]], StepModel]] = {
+    "oscillator": _build_oscillator
+}
 _SCENES_WITHOUT_FMU = ("helicoseir", "stepped_beam", "rotating_strip")
 
 
@@ -209,7 +264,9 @@ def scene_names() -> list[str]:
     return sorted(_SCENES)
 
 
-def step_model_for_scene(name: str, params: Mapping[str, float] | None = None) -> StepModel:
+def step_model_for_scene(
+    name: str, params: Mapping[str, float] | None = None
+) -> StepModel:
     """Return the `StepModel` of a named scene with build-time parameters.
 
     Parameters
@@ -237,6 +294,11 @@ def step_model_for_scene(name: str, params: Mapping[str, float] | None = None) -
         raise ValueError(f"scene name must be a str, got {name!r}")
     if name not in _SCENES:
         if name in _SCENES_WITHOUT_FMU:
-            raise ValueError(f"scene {name!r} has no FMU yet (FMU scenes: {', '.join(scene_names())})")
-        raise ValueError(f"unknown scene {name!r} (FMU scenes: {', '.join(scene_names())})")
+            raise ValueError(
+                f"scene {name!r} has no FMU yet "
+                f"(FMU scenes: {', '.join(scene_names())})"
+            )
+        raise ValueError(
+            f"unknown scene {name!r} (FMU scenes: {', '.join(scene_names())})"
+        )
     return _SCENES[name](dict(params or {}))

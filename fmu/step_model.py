@@ -1,23 +1,30 @@
 """The `StepModel`: the code-generable time step of a scene plus its variable metadata.
 
 This module owns the data handed from a scene author to the FMU machinery: the CasADi
-step functions of docs/CONTRACTS.md ("Step function") and the names, units, start values and
-ranges of their inputs ``u``, parameters ``p`` and outputs ``y``. It validates them once, so
-that `model_description`, `codegen` and `package` can trust them. It does not build models,
+step functions of docs/CONTRACTS.md ("Step function") and the names, units, start values
+and
+ranges of their inputs ``u``, parameters ``p`` and outputs ``y``. It validates them
+once, so
+that `model_description`, `codegen` and `package` can trust them. It does not build
+models,
 generate code or know anything about FMI beyond which names are legal there.
 
 Contract (all CasADi Functions dense column vectors, doubles)::
 
     init  : [u (nu), p (np), t (1)]               -> [x0 (nx)]
-    step  : [x (nx), u (nu), p (np), t (1), h (1)] -> [x_next (nx), y (ny), res_norm (1)]
+    step  : [x (nx), u (nu), p (np), t (1), h (1)] -> [x_next (nx), y (ny), res_norm
+    (1)]
     output: [x (nx), u (nu), p (np), t (1)]        -> [y (ny)]
     reinit: [x (nx), u (nu), p (np), t (1)]        -> [x (nx)]     (optional)
 
-``step`` advances the opaque state ``x`` from ``t`` to ``t + h`` with ``u`` and ``p`` held
-constant, returns the outputs at the new state (``y == output(x_next, u, p, t + h)``) and
+``step`` advances the opaque state ``x`` from ``t`` to ``t + h`` with ``u`` and ``p``
+held
+constant, returns the outputs at the new state (``y == output(x_next, u, p, t + h)``)
+and
 the final Newton residual norm, which the caller compares with ``newton_tolerance``.
 ``reinit`` makes a state consistent again after ``u`` or ``p`` changed (for
-generalized-alpha: new accelerations from the equations of motion at the unchanged q, v);
+generalized-alpha: new accelerations from the equations of motion at the unchanged q,
+v);
 the FMU applies it at the start of a communication step whenever an input or a tunable
 parameter differs (bitwise) from the value used in the previous communication step.
 """
@@ -35,11 +42,16 @@ __all__ = ["Quantity", "StepModel", "RESERVED_NAMES"]
 # Names the FMU adds itself (real parameters of the wrapper; see model_description.py).
 RESERVED_NAMES = frozenset({"max_step", "newton_tolerance", "max_substep_halvings"})
 
-# A conservative subset of the FMI 2.0 "structured" naming convention: dotted identifiers,
-# optionally with array indices. Quoted names are legal in FMI but awkward in C and CLIs.
-_NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*(\[[0-9]+\])?(\.[A-Za-z_][A-Za-z0-9_]*(\[[0-9]+\])?)*$")
+# A conservative subset of the FMI 2.0 "structured" naming convention: dotted
+# identifiers,
+# optionally with array indices. Quoted names are legal in FMI but awkward in C and
+# CLIs.
+_NAME_RE = re.compile(
+    r"^[A-Za-z_][A-Za-z0-9_]*(\[[0-9]+\])?(\.[A-Za-z_][A-Za-z0-9_]*(\[[0-9]+\])?)*$"
+)
 _IDENT_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
-# Unit strings as written in UnitDefinitions: UDUNITS-like ASCII ("m", "N.m", "rad/s", "m s-2").
+# Unit strings as written in UnitDefinitions: UDUNITS-like ASCII ("m", "N.m", "rad/s",
+# "m s-2").
 _UNIT_RE = re.compile(r"^[A-Za-z0-9_.\-/ ^*]*$")
 
 
@@ -86,13 +98,24 @@ class Quantity:
                 "(letters, digits, '_', dotted, optional [index])"
             )
         if not isinstance(self.unit, str) or not _UNIT_RE.match(self.unit):
-            raise ValueError(f"Quantity {self.name!r}: unit {self.unit!r} is not a plain ASCII unit")
-        if '"' in self.description or "<" in self.description or "&" in self.description:
-            # Escaped correctly by the XML writer, but they would also land in C strings.
-            raise ValueError(f"Quantity {self.name!r}: description must not contain '\"', '<', '&'")
+            raise ValueError(
+                f"Quantity {self.name!r}: unit {self.unit!r} is not a plain ASCII unit"
+            )
+        if (
+            '"' in self.description
+            or "<" in self.description
+            or "&" in self.description
+        ):
+            # Escaped correctly by the XML writer, but they would also land in C
+            # strings.
+            raise ValueError(
+                f"Quantity {self.name!r}: description must not contain '\"', '<', '&'"
+            )
         start = float(self.start)
         if not math.isfinite(start):
-            raise ValueError(f"Quantity {self.name!r}: start={self.start!r} is not finite")
+            raise ValueError(
+                f"Quantity {self.name!r}: start={self.start!r} is not finite"
+            )
         object.__setattr__(self, "start", start)
         for bound in ("min", "max"):
             value = getattr(self, bound)
@@ -107,13 +130,20 @@ class Quantity:
     def check_start_in_range(self) -> None:
         """Raise ValueError if the start value lies outside [min, max]."""
         if self.min is not None and self.start < self.min:
-            raise ValueError(f"Quantity {self.name!r}: start={self.start} < min={self.min}")
+            raise ValueError(
+                f"Quantity {self.name!r}: start={self.start} < min={self.min}"
+            )
         if self.max is not None and self.start > self.max:
-            raise ValueError(f"Quantity {self.name!r}: start={self.start} > max={self.max}")
+            raise ValueError(
+                f"Quantity {self.name!r}: start={self.start} > max={self.max}"
+            )
 
 
 def _check_function(
-    fn: object, label: str, in_sizes: list[tuple[str, int]], out_sizes: list[tuple[str, int]]
+    fn: object,
+    label: str,
+    in_sizes: list[tuple[str, int]],
+    out_sizes: list[tuple[str, int]],
 ) -> None:
     if not isinstance(fn, ca.Function):
         raise ValueError(f"{label} must be a casadi.Function, got {type(fn).__name__}")
@@ -121,15 +151,21 @@ def _check_function(
         raise ValueError(
             f"{label} has {fn.n_in()} inputs and {fn.n_out()} outputs, "
             f"expected {len(in_sizes)} and {len(out_sizes)} "
-            f"([{', '.join(n for n, _ in in_sizes)}] -> [{', '.join(n for n, _ in out_sizes)}])"
+            f"([{', '.join(n for n, _ in in_sizes)}] -> "
+            f"[{', '.join(n for n, _ in out_sizes)}])"
         )
     for kind, sizes in (("input", in_sizes), ("output", out_sizes)):
         for i, (name, n) in enumerate(sizes):
             sp = fn.sparsity_in(i) if kind == "input" else fn.sparsity_out(i)
             if sp.size2() != 1 and not (n == 0 and sp.numel() == 0):
-                raise ValueError(f"{label} {kind} {i} ({name}) must be a column, got {sp.size1()}x{sp.size2()}")
+                raise ValueError(
+                    f"{label} {kind} {i} ({name}) must be a column, "
+                    f"got {sp.size1()}x{sp.size2()}"
+                )
             if sp.size1() != n:
-                raise ValueError(f"{label} {kind} {i} ({name}) has size {sp.size1()}, expected {n}")
+                raise ValueError(
+                    f"{label} {kind} {i} ({name}) has size {sp.size1()}, expected {n}"
+                )
 
 
 @dataclass(frozen=True)
@@ -188,13 +224,21 @@ class StepModel:
     build_options: tuple[tuple[str, float], ...] = field(default=())
 
     def __post_init__(self) -> None:
-        if not isinstance(self.name, str) or not _IDENT_RE.match(self.name) or len(self.name) > 64:
-            raise ValueError(f"StepModel name {self.name!r} is not a C identifier (<= 64 chars)")
+        if (
+            not isinstance(self.name, str)
+            or not _IDENT_RE.match(self.name)
+            or len(self.name) > 64
+        ):
+            raise ValueError(
+                f"StepModel name {self.name!r} is not a C identifier (<= 64 chars)"
+            )
         for label in ("inputs", "parameters", "outputs"):
             value = tuple(getattr(self, label))
             for q in value:
                 if not isinstance(q, Quantity):
-                    raise ValueError(f"StepModel {label} must hold Quantity objects, got {q!r}")
+                    raise ValueError(
+                        f"StepModel {label} must hold Quantity objects, got {q!r}"
+                    )
             object.__setattr__(self, label, value)
         if len(self.outputs) == 0:
             raise ValueError("StepModel outputs must not be empty")
@@ -210,9 +254,13 @@ class StepModel:
             q.check_start_in_range()
 
         if not isinstance(self.init_fn, ca.Function):
-            raise ValueError(f"init_fn must be a casadi.Function, got {type(self.init_fn).__name__}")
+            raise ValueError(
+                f"init_fn must be a casadi.Function, got {type(self.init_fn).__name__}"
+            )
         if self.init_fn.n_out() != 1:
-            raise ValueError(f"init_fn has {self.init_fn.n_out()} outputs, expected 1 (x0)")
+            raise ValueError(
+                f"init_fn has {self.init_fn.n_out()} outputs, expected 1 (x0)"
+            )
         nx = self.init_fn.sparsity_out(0).size1()
         if nx < 1:
             raise ValueError(f"init_fn returns a state of size {nx}, expected >= 1")
@@ -220,23 +268,32 @@ class StepModel:
         u, p, x, y = ("u", nu), ("p", np_), ("x", nx), ("y", ny)
         t, h = ("t", 1), ("h", 1)
         _check_function(self.init_fn, "init_fn", [u, p, t], [x])
-        _check_function(self.step_fn, "step_fn", [x, u, p, t, h], [x, y, ("res_norm", 1)])
+        _check_function(
+            self.step_fn, "step_fn", [x, u, p, t, h], [x, y, ("res_norm", 1)]
+        )
         _check_function(self.output_fn, "output_fn", [x, u, p, t], [y])
         if self.reinit_fn is not None:
             _check_function(self.reinit_fn, "reinit_fn", [x, u, p, t], [x])
         for fn in self.functions().values():
             if fn.has_free():
-                raise ValueError(f"Function {fn.name()!r} has free variables {fn.get_free()}")
+                raise ValueError(
+                    f"Function {fn.name()!r} has free variables {fn.get_free()}"
+                )
 
         for label in ("max_step", "newton_tolerance", "stop_time"):
             value = float(getattr(self, label))
             if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"StepModel {label}={getattr(self, label)!r} must be finite and > 0")
+                raise ValueError(
+                    f"StepModel {label}={getattr(self, label)!r} must be finite and > 0"
+                )
             object.__setattr__(self, label, value)
         if self.communication_step is not None:
             value = float(self.communication_step)
             if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"StepModel communication_step={self.communication_step!r} must be > 0")
+                raise ValueError(
+                    f"StepModel communication_step={self.communication_step!r} "
+                    "must be > 0"
+                )
             object.__setattr__(self, "communication_step", value)
         if (
             isinstance(self.max_substep_halvings, bool)
@@ -244,10 +301,13 @@ class StepModel:
             or not 0 <= self.max_substep_halvings <= 30
         ):
             raise ValueError(
-                f"StepModel max_substep_halvings={self.max_substep_halvings!r} must be an int in [0, 30]"
+                f"StepModel max_substep_halvings={self.max_substep_halvings!r} "
+                "must be an int in [0, 30]"
             )
         object.__setattr__(
-            self, "build_options", tuple((str(k), float(v)) for k, v in self.build_options)
+            self,
+            "build_options",
+            tuple((str(k), float(v)) for k, v in self.build_options),
         )
 
     @property
@@ -271,7 +331,7 @@ class StepModel:
         return len(self.outputs)
 
     def functions(self) -> dict[str, ca.Function]:
-        """Return the step functions by role ('init', 'step', 'output', optional 'reinit')."""
+        """Return the step functions by role: init, step, output, optional reinit."""
         fns = {"init": self.init_fn, "step": self.step_fn, "output": self.output_fn}
         if self.reinit_fn is not None:
             fns["reinit"] = self.reinit_fn

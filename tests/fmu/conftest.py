@@ -1,4 +1,4 @@
-"""Shared fixtures of the FMU tests: the toy step models, their FMUs and a low-level slave.
+"""Fixtures of the FMU tests: the toy step models, their FMUs, a low-level slave.
 
 The FMUs are built once per session (about 1 s each) into a pytest temporary directory.
 """
@@ -25,9 +25,11 @@ from fmu.package import build_fmu
 from fmu.scenes import oscillator_step_model
 from fmu.step_model import StepModel
 
-# Newton iterations of the "weak Newton" toy: with 2 iterations, cubic_stiffness 1e7 N/m3 and
+# Newton iterations of the "weak Newton" toy: with 2 iterations, cubic_stiffness 1e7
+# N/m3 and
 # q0 = 0.5 m a substep of 1 ms misses the tolerance but halved substeps succeed, and
-# cubic_stiffness 1e9 N/m3 fails persistently (found by the in-process reference, which the
+# cubic_stiffness 1e9 N/m3 fails persistently (found by the in-process reference, which
+# the
 # tests compare the FMU with).
 WEAK_NEWTON_ITERATIONS = 2
 
@@ -59,7 +61,7 @@ def weak_newton_fmu(weak_newton_model: StepModel, fmu_dir: Path) -> Path:
 
 @dataclass
 class SlaveFactory:
-    """Instantiate FMU2Slaves of one extracted FMU with a logger that records messages."""
+    """Instantiate FMU2Slaves of one extracted FMU; a logger records messages."""
 
     unzip_dir: str
     model_description: object
@@ -67,17 +69,29 @@ class SlaveFactory:
     slaves: list[FMU2Slave] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        def log(env: object, name: bytes, status: int, category: bytes, message: bytes) -> None:
-            self.messages.append((name.decode(), status, category.decode(), message.decode()))
+        def log(
+            env: object, name: bytes, status: int, category: bytes, message: bytes
+        ) -> None:
+            self.messages.append(
+                (name.decode(), status, category.decode(), message.decode())
+            )
 
         self._logger = fmi2CallbackLoggerTYPE(log)  # keep the ctypes callback alive
         self.callbacks = fmi2CallbackFunctions()
         self.callbacks.logger = self._logger
         self.callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self.callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        self.vr = {v.name: v.valueReference for v in self.model_description.modelVariables}
+        self.vr = {
+            v.name: v.valueReference for v in self.model_description.modelVariables
+        }
 
-    def new(self, name: str = "instance", *, initialize: bool = True, start_values: dict[str, float] | None = None) -> FMU2Slave:
+    def new(
+        self,
+        name: str = "instance",
+        *,
+        initialize: bool = True,
+        start_values: dict[str, float] | None = None,
+    ) -> FMU2Slave:
         md = self.model_description
         slave = FMU2Slave(
             guid=md.guid,
@@ -131,7 +145,7 @@ def weak_slaves(weak_newton_fmu: Path, tmp_path: Path) -> Iterator[SlaveFactory]
 
 @pytest.fixture
 def status_of() -> Callable[..., int]:
-    """Call a low-level fmi2 function of a slave and return its status instead of raising."""
+    """Call a low-level fmi2 function and return its status instead of raising."""
     from fmpy.fmi1 import FMICallException
 
     def call(fn: Callable[..., int], *args: object) -> int:

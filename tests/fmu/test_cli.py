@@ -1,4 +1,4 @@
-"""``fmu build`` / ``fmu check`` through argparse, as the main ``ancf`` parser will call them."""
+"""``fmu build`` / ``fmu check`` through argparse, as the ``ancf`` parser calls them."""
 
 from __future__ import annotations
 
@@ -19,19 +19,51 @@ def _run(argv: list[str]) -> int:
     return int(args.func(args))
 
 
-def test_build_and_check_round_trip(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_build_and_check_round_trip(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out = tmp_path / "osc.fmu"
-    assert _run(["fmu", "build", "oscillator", "--set", "newton_iterations=8", "-o", str(out)]) == 0
+    assert (
+        _run(
+            [
+                "fmu",
+                "build",
+                "oscillator",
+                "--set",
+                "newton_iterations=8",
+                "-o",
+                str(out),
+            ]
+        )
+        == 0
+    )
     assert fmpy.validation.validate_fmu(str(out)) == []
     capsys.readouterr()
-    code = _run(["fmu", "check", str(out), "--json", "--scene", "oscillator", "--set", "newton_iterations=8", "--stop-time", "0.5"])
+    code = _run(
+        [
+            "fmu",
+            "check",
+            str(out),
+            "--json",
+            "--scene",
+            "oscillator",
+            "--set",
+            "newton_iterations=8",
+            "--stop-time",
+            "0.5",
+        ]
+    )
     report = json.loads(capsys.readouterr().out)
     assert code == 0
     assert report["problems"] == [] and report["verdict"] == "ok"
-    assert report["max_relative_difference"] <= 1e-8  # generated C vs CasADi VM: round-off
+    assert (
+        report["max_relative_difference"] <= 1e-8
+    )  # generated C vs CasADi VM: round-off
 
 
-def test_check_without_reference_prints_a_verdict(oscillator_fmu: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_check_without_reference_prints_a_verdict(
+    oscillator_fmu: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     assert main(["check", str(oscillator_fmu), "--stop-time", "0.2"]) == 0
     assert "ok (0 problems, no reference)" in capsys.readouterr().out
 
@@ -41,14 +73,21 @@ def test_check_without_reference_prints_a_verdict(oscillator_fmu: Path, capsys: 
     [
         (["fmu", "build", "helicoseir"], "scene 'helicoseir' has no FMU yet"),
         (["fmu", "build", "oscillator", "--set", "stiffness"], "expected NAME=VALUE"),
-        (["fmu", "build", "oscillator", "--set", "newton_iterations=many"], "'many' is not a number"),
+        (
+            ["fmu", "build", "oscillator", "--set", "newton_iterations=many"],
+            "'many' is not a number",
+        ),
         (["fmu", "check", "missing.fmu"], "does not exist"),
         (["fmu", "check", "missing.fmu", "--set", "a=1"], "--set needs --scene"),
         (["fmu"], "fmu needs a subcommand"),
     ],
 )
 def test_errors_are_one_line_on_stderr_with_exit_code_2(
-    argv: list[str], fragment: str, capsys: pytest.CaptureFixture[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    argv: list[str],
+    fragment: str,
+    capsys: pytest.CaptureFixture[str],
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     monkeypatch.chdir(tmp_path)
     assert _run(argv) == 2

@@ -1,4 +1,4 @@
-"""modelDescription.xml: fmpy's validator, the FMI_NOTES rules, the value-reference table."""
+"""modelDescription.xml: fmpy's validator, FMI_NOTES rules, the value references."""
 
 from __future__ import annotations
 
@@ -10,7 +10,11 @@ import fmpy
 import fmpy.validation
 import pytest
 
-from fmu.model_description import guid_from_content, model_description_xml, variable_table
+from fmu.model_description import (
+    guid_from_content,
+    model_description_xml,
+    variable_table,
+)
 from fmu.step_model import StepModel
 
 
@@ -23,16 +27,18 @@ def test_fmpy_validator_finds_no_problem(oscillator_fmu: Path) -> None:
     assert fmpy.validation.validate_fmu(str(oscillator_fmu)) == []
 
 
-def test_variables_follow_the_step_model(oscillator_fmu: Path, oscillator_model: StepModel) -> None:
+def test_variables_follow_the_step_model(
+    oscillator_fmu: Path, oscillator_model: StepModel
+) -> None:
     md = fmpy.read_model_description(str(oscillator_fmu))
     by_causality: dict[str, list[str]] = {}
     for v in md.modelVariables:
         by_causality.setdefault(v.causality, []).append(v.name)
     assert by_causality["input"] == [q.name for q in oscillator_model.inputs]
     assert by_causality["output"] == [q.name for q in oscillator_model.outputs]
-    assert by_causality["parameter"] == [q.name for q in oscillator_model.parameters] + [
-        "max_step", "newton_tolerance", "max_substep_halvings"
-    ]
+    assert by_causality["parameter"] == [
+        q.name for q in oscillator_model.parameters
+    ] + ["max_step", "newton_tolerance", "max_substep_halvings"]
     variability = {v.name: v.variability for v in md.modelVariables}
     for q in oscillator_model.parameters:
         assert variability[q.name] == ("tunable" if q.tunable else "fixed")
@@ -62,8 +68,13 @@ def test_fmi_notes_rules_hold(oscillator_fmu: Path) -> None:
             assert initial is None  # initial is not allowed on inputs
         if typ.get("unit") is not None:
             assert typ.get("unit") in units
-    listed = [int(u.get("index")) for u in root.findall("ModelStructure/Outputs/Unknown")]
-    initial_unknowns = [int(u.get("index")) for u in root.findall("ModelStructure/InitialUnknowns/Unknown")]
+    listed = [
+        int(u.get("index")) for u in root.findall("ModelStructure/Outputs/Unknown")
+    ]
+    initial_unknowns = [
+        int(u.get("index"))
+        for u in root.findall("ModelStructure/InitialUnknowns/Unknown")
+    ]
     assert listed == outputs and initial_unknowns == outputs
     assert root.get("generationDateAndTime") is None  # deterministic
 
@@ -74,16 +85,29 @@ def test_source_files_are_listed_and_present(oscillator_fmu: Path) -> None:
     with zipfile.ZipFile(oscillator_fmu) as zf:
         names = set(zf.namelist())
     assert listed == ["fmi2_wrapper.c", "oscillator_casadi.c"]
-    for f in [*listed, "model_config.h", "fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"]:
+    for f in [
+        *listed,
+        "model_config.h",
+        "fmi2Functions.h",
+        "fmi2FunctionTypes.h",
+        "fmi2TypesPlatform.h",
+    ]:
         assert f"sources/{f}" in names
 
 
-def test_value_reference_layout_is_documented_order(oscillator_model: StepModel) -> None:
+def test_value_reference_layout_is_documented_order(
+    oscillator_model: StepModel,
+) -> None:
     table = variable_table(oscillator_model)
     nu, np_, ny = oscillator_model.nu, oscillator_model.np, oscillator_model.ny
     assert [v.value_reference for v in table] == list(range(nu + np_ + 2 + ny + 1))
-    assert table[nu + np_].name == "max_step" and table[nu + np_ + 1].name == "newton_tolerance"
-    assert [v.name for v in table[nu + np_ + 2 : nu + np_ + 2 + ny]] == [q.name for q in oscillator_model.outputs]
+    assert (
+        table[nu + np_].name == "max_step"
+        and table[nu + np_ + 1].name == "newton_tolerance"
+    )
+    assert [v.name for v in table[nu + np_ + 2 : nu + np_ + 2 + ny]] == [
+        q.name for q in oscillator_model.outputs
+    ]
     assert table[-1].type == "Integer"
 
 

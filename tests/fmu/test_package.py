@@ -1,4 +1,4 @@
-"""Packaging: deterministic bytes, layout, hidden symbols, loud failure on #error lines."""
+"""Packaging: deterministic bytes, layout, hidden symbols, loud #error failures."""
 
 from __future__ import annotations
 
@@ -19,19 +19,46 @@ from fmu.step_model import Quantity, StepModel
 # Every function of fmi2FunctionTypes.h that a co-simulation FMU exports ("common" and
 # "co-simulation" sections of the FMI 2.0 standard, 2.1.7 and 4.2).
 FMI2_CS_FUNCTIONS = {
-    "fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2SetDebugLogging", "fmi2Instantiate",
-    "fmi2FreeInstance", "fmi2SetupExperiment", "fmi2EnterInitializationMode",
-    "fmi2ExitInitializationMode", "fmi2Terminate", "fmi2Reset", "fmi2GetReal", "fmi2GetInteger",
-    "fmi2GetBoolean", "fmi2GetString", "fmi2SetReal", "fmi2SetInteger", "fmi2SetBoolean",
-    "fmi2SetString", "fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate",
-    "fmi2SerializedFMUstateSize", "fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate",
-    "fmi2GetDirectionalDerivative", "fmi2SetRealInputDerivatives", "fmi2GetRealOutputDerivatives",
-    "fmi2DoStep", "fmi2CancelStep", "fmi2GetStatus", "fmi2GetRealStatus", "fmi2GetIntegerStatus",
-    "fmi2GetBooleanStatus", "fmi2GetStringStatus",
+    "fmi2GetTypesPlatform",
+    "fmi2GetVersion",
+    "fmi2SetDebugLogging",
+    "fmi2Instantiate",
+    "fmi2FreeInstance",
+    "fmi2SetupExperiment",
+    "fmi2EnterInitializationMode",
+    "fmi2ExitInitializationMode",
+    "fmi2Terminate",
+    "fmi2Reset",
+    "fmi2GetReal",
+    "fmi2GetInteger",
+    "fmi2GetBoolean",
+    "fmi2GetString",
+    "fmi2SetReal",
+    "fmi2SetInteger",
+    "fmi2SetBoolean",
+    "fmi2SetString",
+    "fmi2GetFMUstate",
+    "fmi2SetFMUstate",
+    "fmi2FreeFMUstate",
+    "fmi2SerializedFMUstateSize",
+    "fmi2SerializeFMUstate",
+    "fmi2DeSerializeFMUstate",
+    "fmi2GetDirectionalDerivative",
+    "fmi2SetRealInputDerivatives",
+    "fmi2GetRealOutputDerivatives",
+    "fmi2DoStep",
+    "fmi2CancelStep",
+    "fmi2GetStatus",
+    "fmi2GetRealStatus",
+    "fmi2GetIntegerStatus",
+    "fmi2GetBooleanStatus",
+    "fmi2GetStringStatus",
 }
 
 
-def test_identical_input_gives_identical_bytes(oscillator_model: StepModel, oscillator_fmu: Path, tmp_path: Path) -> None:
+def test_identical_input_gives_identical_bytes(
+    oscillator_model: StepModel, oscillator_fmu: Path, tmp_path: Path
+) -> None:
     again = build_fmu(oscillator_model, tmp_path / "elsewhere" / "oscillator.fmu")
     assert again.read_bytes() == oscillator_fmu.read_bytes()
 
@@ -52,13 +79,21 @@ def test_only_fmi2_functions_are_exported(oscillator_fmu: Path, tmp_path: Path) 
     with zipfile.ZipFile(oscillator_fmu) as zf:
         so = tmp_path / "oscillator.so"
         so.write_bytes(zf.read("binaries/linux64/oscillator.so"))
-    out = subprocess.run(["nm", "-D", "--defined-only", str(so)], capture_output=True, text=True, check=True).stdout
-    exported = {ln.split()[-1] for ln in out.splitlines() if re.search(r" [TDBRW] ", ln)}
+    out = subprocess.run(
+        ["nm", "-D", "--defined-only", str(so)],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    exported = {
+        ln.split()[-1] for ln in out.splitlines() if re.search(r" [TDBRW] ", ln)
+    }
     assert exported == FMI2_CS_FUNCTIONS
 
 
 def test_casadi_error_lines_fail_loudly(tmp_path: Path) -> None:
-    # csparse has no code generation: CasADi writes "#error" into the C file instead of raising.
+    # csparse has no code generation: CasADi writes "#error" into the C file instead of
+    # raising.
     x, u, p, t, h = (ca.MX.sym(n) for n in ("x", "u", "p", "t", "h"))
     A = ca.vertcat(ca.horzcat(1 + p, 0.1), ca.horzcat(0.1, 2.0))
     z = ca.solve(A, ca.vertcat(x, u), "csparse")[0]
@@ -77,7 +112,9 @@ def test_casadi_error_lines_fail_loudly(tmp_path: Path) -> None:
         generate_sources(sm, tmp_path)
 
 
-def test_build_rejects_bad_arguments(oscillator_model: StepModel, tmp_path: Path) -> None:
+def test_build_rejects_bad_arguments(
+    oscillator_model: StepModel, tmp_path: Path
+) -> None:
     with pytest.raises(ValueError, match="must end in .fmu"):
         build_fmu(oscillator_model, tmp_path / "x.zip")
     with pytest.raises(ValueError, match="step_model must be a StepModel"):
@@ -85,11 +122,15 @@ def test_build_rejects_bad_arguments(oscillator_model: StepModel, tmp_path: Path
 
 
 @pytest.mark.slow
-def test_fmpy_compile_rebuilds_from_sources(oscillator_fmu: Path, tmp_path: Path) -> None:
+def test_fmpy_compile_rebuilds_from_sources(
+    oscillator_fmu: Path, tmp_path: Path
+) -> None:
     # The source FMU promise: an importer rebuilds the binary from <SourceFiles> alone.
     from fmpy.build import build_platform_binary
 
-    unzipped = Path(fmpy.extract(str(oscillator_fmu), unzipdir=str(tmp_path / "unzipped")))
+    unzipped = Path(
+        fmpy.extract(str(oscillator_fmu), unzipdir=str(tmp_path / "unzipped"))
+    )
     (unzipped / "binaries" / "linux64" / "oscillator.so").unlink()
     (tmp_path / "build").mkdir()
     build_platform_binary(unzipped, build_dir=tmp_path / "build")

@@ -11,7 +11,9 @@ from fmu.scenes import oscillator_step_model, scene_names, step_model_for_scene
 from fmu.step_model import Quantity, StepModel
 
 
-def _toy_functions(nx: int = 2, nu: int = 1, np_: int = 1, ny: int = 1) -> dict[str, ca.Function]:
+def _toy_functions(
+    nx: int = 2, nu: int = 1, np_: int = 1, ny: int = 1
+) -> dict[str, ca.Function]:
     x, u, p = ca.SX.sym("x", nx), ca.SX.sym("u", nu), ca.SX.sym("p", np_)
     t, h = ca.SX.sym("t"), ca.SX.sym("h")
     y = ca.vertcat(*[x[0]] * ny)
@@ -49,7 +51,10 @@ def test_valid_toy_model_has_the_declared_sizes() -> None:
         ({"max_step": 0.0}, "max_step=0.0"),
         ({"newton_tolerance": float("nan")}, "newton_tolerance=nan"),
         ({"max_substep_halvings": 31}, "max_substep_halvings=31"),
-        ({"outputs": (Quantity("y", "m"), Quantity("y2", "m"))}, "output 1 (y) has size 1, expected 2"),
+        (
+            {"outputs": (Quantity("y", "m"), Quantity("y2", "m"))},
+            "output 1 (y) has size 1, expected 2",
+        ),
         ({"inputs": ()}, "input 0 (u) has size 1, expected 0"),
         ({"parameters": (Quantity("u", "N"),)}, "'u' is used twice"),
         ({"parameters": (Quantity("max_step", "s"),)}, "'max_step' is reserved"),
@@ -58,8 +63,13 @@ def test_valid_toy_model_has_the_declared_sizes() -> None:
         ({"parameters": (Quantity("k", start=5.0, max=1.0),)}, "start=5.0 > max=1.0"),
     ],
 )
-def test_invalid_step_models_raise_naming_the_value(overrides: dict[str, object], fragment: str) -> None:
-    with pytest.raises(ValueError, match=fragment.replace("(", r"\(").replace(")", r"\)").replace(".", r"\.")):
+def test_invalid_step_models_raise_naming_the_value(
+    overrides: dict[str, object], fragment: str
+) -> None:
+    with pytest.raises(
+        ValueError,
+        match=fragment.replace("(", r"\(").replace(")", r"\)").replace(".", r"\."),
+    ):
         _model(**overrides)
 
 
@@ -74,7 +84,10 @@ def test_invalid_step_models_raise_naming_the_value(overrides: dict[str, object]
     ],
 )
 def test_invalid_quantities_raise(kwargs: dict[str, object], fragment: str) -> None:
-    with pytest.raises(ValueError, match=fragment.replace("(", r"\(").replace(")", r"\)").replace(".", r"\.")):
+    with pytest.raises(
+        ValueError,
+        match=fragment.replace("(", r"\(").replace(")", r"\)").replace(".", r"\."),
+    ):
         Quantity(**kwargs)  # type: ignore[arg-type]
 
 
@@ -89,7 +102,9 @@ def test_step_model_is_frozen() -> None:
 
 def test_scene_table_knows_the_oscillator_and_explains_the_others() -> None:
     assert scene_names() == ["oscillator"]
-    assert step_model_for_scene("oscillator", {"newton_iterations": 3}).build_options == (("newton_iterations", 3.0),)
+    assert step_model_for_scene(
+        "oscillator", {"newton_iterations": 3}
+    ).build_options == (("newton_iterations", 3.0),)
     with pytest.raises(ValueError, match="scene 'helicoseir' has no FMU yet"):
         step_model_for_scene("helicoseir")
     with pytest.raises(ValueError, match="unknown scene 'nope'"):
