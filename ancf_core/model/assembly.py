@@ -78,7 +78,7 @@ class Assembler:
         k = el.kernels
         tag = f"{el.cache_tag()}_x{n_el}"
         maps = {
-            "energy": k.energy.map(f"U_map_{tag}", "serial", n_el, [1], []),
+            "energy": k.energy.map(f"U_map_{tag}", "serial", n_el, [], [0]),  # summed
             "force": k.force.map(f"Q_map_{tag}", "serial", n_el, [], []),
             "tangent": k.tangent.map(f"K_map_{tag}", "serial", n_el, [], []),
         }

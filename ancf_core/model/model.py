@@ -273,6 +273,31 @@ class Model:
             "potential": -float(self.F_const @ (qf - self.q_ref)),
         }
 
+    def constraint_forces(
+        self,
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        a: NDArray[np.float64],
+        t: float,
+    ) -> NDArray[np.float64]:
+        """Return the generalized forces the supports exert on the held coordinates.
+
+        From the full equations M a + D v + Q(q) = F + F_extra on the fixed rows, the
+        support force is R = M a + D v + Q - F - F_extra there (e.g. the pin reaction
+        of a pendulum, the drive torque of a shaft) [N, N m].
+        """
+        qf = self.expand(q, t)
+        vf = self.expand_velocity(v, t)
+        af = np.empty(self.elim.n)
+        af[self.elim.free] = a
+        af[self.elim.fixed] = self.elim.prescribed(t)[2]
+        R = self.M_full @ af + self.elastic_force(qf) - self.F_const
+        if self.D_full is not None:
+            R = R + self.D_full @ vf
+        for ef in self.extra_forces:
+            R = R - ef.force(qf, vf, t)
+        return R[self.elim.fixed]
+
     # ------------------------------------------------------------------ static
     def static_residual(
         self, q: NDArray[np.float64], load_factor: float = 1.0

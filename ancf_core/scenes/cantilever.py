@@ -33,6 +33,9 @@ PARAMETERS = (
               "points, free of membrane locking (safe with the clamped end); full = 5 "
               "points, converged quadrature as Exudyn's ANCFCable2D", kind="str",
               choices=("reduced", "full")),
+    Parameter("initial_mode", 0, "1", "simulate: start from this clamped-free mode shape "
+              "(0: from rest in the reference state)", kind="int", bound="nonnegative"),
+    Parameter("initial_amplitude", 0.0, "m", "simulate: tip deflection of the initial mode"),
 )
 
 #: Gauss points of the axial energy per ``axial_quadrature`` choice.
@@ -58,6 +61,8 @@ def cantilever(
     curvature: str = "gerstmayr",
     axial: str = "norm",
     axial_quadrature: str = "reduced",
+    initial_mode: int = 0,
+    initial_amplitude: float = 0.0,
     compiled: bool = True,
 ) -> SceneModel:
     """Build the clamped planar cantilever (parameters in SI, see ``PARAMETERS``).
@@ -99,11 +104,25 @@ def cantilever(
             "tip_angle": float(np.arctan2(-dy, dx)),
         }
 
+    initial_state = None
+    if initial_mode > 0:
+        from ancf_core.solvers.modal import solve_modes
+
+        if initial_mode > model.n_dof:
+            raise ValueError(f"initial_mode={initial_mode} exceeds the {model.n_dof} modes")
+        phi = solve_modes(model, count=initial_mode).shapes[:, initial_mode - 1]
+        full = np.zeros(model.elim.n)
+        full[model.elim.free] = phi
+        phi = phi * (-initial_amplitude / full[tip[1]])  # tip_w is downward positive
+        initial_state = (model.initial_state()[0] + phi, np.zeros(model.n_dof))
+
     return SceneModel(
         model, outputs, OUTPUTS,
         params=dict(length=length, EI=EI, EA=EA, mu=mu, n_elements=n_elements,
                     tip_force=tip_force, distributed_load=distributed_load,
                     gravity=gravity, curvature=curvature, axial=axial,
-                    axial_quadrature=axial_quadrature),
+                    axial_quadrature=axial_quadrature, initial_mode=initial_mode,
+                    initial_amplitude=initial_amplitude),
         info={"n_dof": model.n_dof, "element": element.name},
+        t_end=1.0, dt=1e-3, initial_state=initial_state,
     )

@@ -93,6 +93,12 @@ class SceneModel:
     output_table : tuple of Output -- names, units, long names, in order
     params : dict -- the validated SI parameters
     info : dict -- scene facts worth recording (DOF counts, modelling choices)
+    dynamic_outputs : callable (q_full, v_full, a_full, t) -> dict, optional -- outputs
+        that need rates or accelerations (reaction forces, drive torques)
+    dynamic_output_table : tuple of Output -- their names, units, long names
+    t_end, dt : float, optional -- the scene's default simulated time and step [s]
+    integrator : str -- the scene's default integrator name (``ancf simulate``)
+    initial_state : (q0, v0), optional -- start of a simulation (default: model's)
     """
 
     model: Any
@@ -100,6 +106,12 @@ class SceneModel:
     output_table: tuple[Output, ...]
     params: dict[str, Any]
     info: dict[str, Any] = field(default_factory=dict)
+    dynamic_outputs: Callable[..., dict[str, float]] | None = None
+    dynamic_output_table: tuple[Output, ...] = ()
+    t_end: float | None = None
+    dt: float | None = None
+    integrator: str = "generalized_alpha"
+    initial_state: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,81 @@
+"""Time integration of scenes against independent references.
+
+References: small-amplitude free vibration oscillates at the first clamped-free natural
+frequency (beta_1 L = 1.8751, and the modal solver); undamped generalized-alpha with
+rho_inf = 1 conserves the energy of a conservative system up to O(h^2); the Dataset carries
+units and statistics (schema).
+"""
+
+import numpy as np
+import pytest
+from reference_solutions import BETA_L_CLAMPED_FREE
+
+from ancf_core.analysis import modal_analysis
+from ancf_core.results import check_units
+from ancf_core.simulation import simulate_scene
+
+
+def zero_crossing_period(t, y):
+    s = np.sign(y)
+    idx = np.where(s[:-1] * s[1:] < 0)[0]
+    tc = t[idx] - y[idx] * (t[idx + 1] - t[idx]) / (y[idx + 1] - y[idx])
+    return 2 * np.mean(np.diff(tc))
+
+
+def test_small_free_vibration_matches_first_modal_frequency():
+    """Released from a 1 mm first-mode shape, the tip oscillates at f1 within 0.1%.
+
+    Generalized-alpha (rho_inf = 1) with 200 steps per period has a period error of about
+    (omega h)^2 / 12 = 8e-5.
+    """
+    params = {"n_elements": 8, "initial_mode": 1, "initial_amplitude": 1e-3}
+    f1 = float(modal_analysis("cantilever", {"n_elements": 8}, count=1).frequency[0])
+    np.testing.assert_allclose(f1, BETA_L_CLAMPED_FREE[0] ** 2 / (2 * np.pi), rtol=1e-5)
+    T = 1 / f1
+    ds = simulate_scene("cantilever", params, rho_inf=1.0, dt=T / 200, t_end=3 * T)
+    period = zero_crossing_period(ds.time.values, ds.tip_w.values)
+    np.testing.assert_allclose(1 / period, f1, rtol=1e-3)
+
+
+def test_pendulum_energy_drift_shrinks_as_h_squared():
+    """Undamped, unforced: |E(t) - E(0)| over 0.2 s falls by ~4x per halving of h."""
+    drift = []
+    hs = [2e-3, 1e-3, 5e-4]
+    for h in hs:
+        ds = simulate_scene("pendulum", {"n_elements": 3}, rho_inf=1.0, dt=h, t_end=0.2)
+        E = ds.total_energy.values
+        scale = float(np.max(np.abs(ds.kinetic_energy.values)))
+        drift.append(np.max(np.abs(E - E[0])) / scale)
+    slope = np.polyfit(np.log(hs), np.log(drift), 1)[0]
+    assert 1.7 < slope < 2.4, (slope, drift)
+    assert drift[-1] < 1e-4
+
+
+def test_simulation_dataset_schema_and_stats():
+    ds = simulate_scene("pendulum", {"n_elements": 2}, dt=1e-2, t_end=0.05)
+    assert check_units(ds) == []
+    assert ds.position.dims == ("time", "node", "component")
+    for key in ("steps", "newton_iterations", "wall_time", "cpu_time", "status"):
+        assert key in ds.attrs
+    assert ds.attrs["status"] == "completed"
+    np.testing.assert_allclose(ds.time.values[-1], 0.05, rtol=1e-12)
+
+
+def test_failed_run_keeps_partial_result():
+    """An explicit method far beyond its stability limit blows up; the run says when and
+    keeps the steps before the failure."""
+    ds = simulate_scene("pendulum", {"n_elements": 8}, integrator="rk4", dt=5e-3, t_end=1.0)
+    assert ds.attrs["status"] == "failed"
+    assert "t =" in ds.attrs["message"]
+    assert 1 < ds.time.size < 201
+
+
+@pytest.mark.parametrize("kw, needle", [
+    ({"integrator": "euler"}, "euler"),
+    ({"dt": -1.0}, "dt"),
+    ({"t_end": float("nan")}, "t_end"),
+    ({"rho_inf": 1.5}, "rho_inf"),
+])
+def test_bad_simulation_arguments(kw, needle):
+    with pytest.raises(ValueError, match=needle):
+        simulate_scene("pendulum", {"n_elements": 2}, **kw)
