@@ -24,6 +24,7 @@ SCENES: dict[str, SceneSpec] = {
         "clamped planar 2D ANCF beam under tip force, distributed load and gravity",
         _cantilever.PARAMETERS,
         _cantilever.cantilever,
+        analyses=("static", "modes", "simulate"),
     ),
     "cantilever3d": SceneSpec(
         "cantilever3d",
