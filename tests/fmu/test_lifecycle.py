@@ -446,3 +446,46 @@ def test_fmpy_simulate_stops_at_the_last_successful_time(
     assert result["time"][-1] == pytest.approx(
         ref.attrs["last_successful_time"], rel=1e-12
     )
+
+
+def test_null_component_is_answered_with_error(slaves) -> None:
+    fmu = slaves.new(initialize=False)
+    assert status(fmu.fmi2DoStep, None, 0.0, H, 1) == ERROR
+    assert status(fmu.fmi2EnterInitializationMode, None) == ERROR
+    assert status(fmu.fmi2Reset, None) == ERROR
+    fmu.fmi2FreeInstance(None)  # a no-op, not a crash
+
+
+def test_a_state_of_another_model_is_refused(slaves, weak_slaves) -> None:
+    other = weak_slaves.new()
+    blob = other.serializeFMUstate(other.getFMUstate())
+    fmu = slaves.new()
+    assert status(fmu.deSerializeFMUstate, blob) == ERROR
+    assert any("not an FMU state of this model" in m for m in slaves.errors())
+
+
+def test_restoring_a_state_after_discard_lets_the_run_continue(
+    weak_slaves, weak_newton_model: StepModel
+) -> None:
+    # The importer's way out of fmi2Discard: roll back, retry with a smaller max_step.
+    params = {"cubic_stiffness": 1e7, "q0": 0.5}
+    fmu = weak_slaves.new(start_values=params)
+    fmu.setInteger([weak_slaves.vr["max_substep_halvings"]], [0])
+    saved = fmu.getFMUstate()
+    assert status(fmu.fmi2DoStep, fmu.component, 0.0, H, 1) == DISCARD
+    fmu.setFMUstate(saved)
+    assert fmu.getBooleanStatus(fmi2Terminated) is False
+    fmu.setReal([weak_slaves.vr["max_step"]], [H / 128])
+    fmu.doStep(currentCommunicationPoint=0.0, communicationStepSize=H)
+    ref = simulate_in_process(
+        weak_newton_model,
+        np.array([0.0, H]),
+        parameters=params,
+        max_step=H / 128,
+        max_substep_halvings=0,
+    )
+    assert ref.attrs["status"] == "ok"
+    assert weak_slaves.get(fmu, ["position"])[0] == pytest.approx(
+        float(ref["position"][-1]), rel=1e-12
+    )
+    fmu.freeFMUstate(saved)
