@@ -29,6 +29,7 @@ from ancf_core.solvers.errors import (
 from ancf_core.solvers.integrators import (
     ExplicitRungeKutta,
     GeneralizedAlpha,
+    GeneratedGeneralizedAlpha,
     NewtonOptions,
     StepControlOptions,
     Sundials,
@@ -343,6 +344,7 @@ FIXED_STEP_CASES = [
     (GeneralizedAlpha(rho_inf=0.5), 0.02),
     (GeneralizedAlpha(rho_inf=0.0), 0.02),
     (GeneralizedAlpha(rho_inf=0.8, newton=NewtonOptions(modified=True)), 0.02),
+    (GeneratedGeneralizedAlpha(rho_inf=0.7, compile=False), 0.02),
     (ExplicitRungeKutta(method="rk4"), 0.04),
     # measured local slopes 5.18, 5.11, 5.06, 4.82 (round-off ~1e-13 at the finest) at
     # t = 4 s; at t = 1 s the coarse steps are still pre-asymptotic (5.4)
@@ -716,3 +718,41 @@ def test_build_step_functions_validates():
         )
     with pytest.raises(ValueError, match="q0"):
         build_step_functions(chain.force_function(), chain.mass_matrix(), 0)
+
+
+def test_generated_integrator_compiled_equals_python(tmp_path):
+    chain = DuffingChain()
+    tight = NewtonOptions(increment_rtol=1e-14, increment_atol=1e-15)
+    ref = simulate(chain, GeneralizedAlpha(rho_inf=0.9, newton=tight), 1.0, dt=0.01)
+    gen = GeneratedGeneralizedAlpha(
+        rho_inf=0.9, newton_iterations=6, steps_per_call=10, cache_dir=str(tmp_path)
+    )
+    traj = simulate(chain, gen, 1.0, dt=0.01, output_times=np.linspace(0.1, 1.0, 10))
+    assert traj.status == "completed" and traj.stats.steps == 100
+    # the same scheme and Newton root: agreement to round-off accumulated over 100 steps
+    np.testing.assert_allclose(traj.q, ref.q[::10], rtol=0, atol=1e-11)
+    assert any(tmp_path.iterdir())  # compiled library cached where asked
+
+
+def test_generated_integrator_reports_unconverged_residual():
+    chain = DuffingChain(amplitude=1.0)
+    gen = GeneratedGeneralizedAlpha(newton_iterations=1, compile=False)
+    traj = simulate(chain, gen, 1.0, dt=0.1)
+    assert traj.status == "failed"
+    assert "Newton did not converge at t <= 0.1 s" in traj.message
+    assert traj.t.size == 1  # only the initial state
+
+
+def test_generated_reinit_restores_equation_of_motion():
+    chain = DuffingChain()
+    n = chain.n_dof
+    fns = build_step_functions(
+        chain.force_function_with_input(), chain.mass_matrix(), 1, q0=chain.q0, v0=chain.v0
+    )
+    p = chain.parameter_vector()
+    x = np.array(fns.init([0.0], p, 0.0)).ravel()
+    x = np.array(fns.reinit(x, [5.0], p, 0.0)).ravel()  # u changed from 0 to 5 N
+    f = chain.force(chain.q0, chain.v0, 0.0)
+    f[-1] += 5.0  # cos(3 t) = 1 at t = 0
+    a = f / chain.m
+    np.testing.assert_allclose(x, np.concatenate([chain.q0, chain.v0, a, a]), rtol=1e-13, atol=1e-13)

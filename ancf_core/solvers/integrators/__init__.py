@@ -8,6 +8,7 @@ from ancf_core.solvers.integrators.base import (
 )
 from ancf_core.solvers.integrators.explicit_rk import ExplicitRungeKutta
 from ancf_core.solvers.integrators.generalized_alpha import GeneralizedAlpha, NewtonOptions
+from ancf_core.solvers.integrators.generated_step import GeneratedGeneralizedAlpha
 from ancf_core.solvers.integrators.step_control import StepControlOptions
 from ancf_core.solvers.integrators.sundials import Sundials, build_flow_map
 
@@ -15,6 +16,7 @@ __all__ = [
     "AbstractIntegrator",
     "ExplicitRungeKutta",
     "GeneralizedAlpha",
+    "GeneratedGeneralizedAlpha",
     "IntegratorState",
     "NewtonOptions",
     "StepControlOptions",

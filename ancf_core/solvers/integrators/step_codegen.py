@@ -7,8 +7,11 @@ This module owns the CasADi version of one generalized-alpha step (the same sche
     init  : [u (nu), p (np), t (1)]               -> [x0 (nx)]
     step  : [x (nx), u (nu), p (np), t (1), h (1)] -> [x_next (nx), y (ny), res_norm (1)]
     output: [x (nx), u (nu), p (np), t (1)]        -> [y (ny)]
+    reinit: [x (nx), u (nu), p (np), t (1)]        -> [x (nx)]
 
-with x = [q, v, a, abar] (nx = 4 n). The Newton iteration inside ``step`` runs a fixed
+(``reinit``, optional in the contract, makes x consistent after u or p changed: the
+accelerations a = abar = M^-1 f(q, v, t, p, u) at unchanged q, v, a restart of the
+alpha recursion) with x = [q, v, a, abar] (nx = 4 n). The Newton iteration inside ``step`` runs a fixed
 number of iterations, either unrolled full Newton with ``casadi.solve(J, r, 'qr')`` or
 CasADi's ``rootfinder`` plugin 'fast_newton'; both generate plain C. Neither reports
 failure, so ``res_norm`` = ||M a_{n+1} - f||_inf at the returned iterate [N] is an output
@@ -40,7 +43,7 @@ class StepFunctions:
 
     Attributes
     ----------
-    init, step, output : casadi.Function -- see the module docstring
+    init, step, output, reinit : casadi.Function -- see the module docstring
     n_dof, n_u, n_p, n_y : int -- sizes of q, u, p, y
     rho_inf : float -- generalized-alpha spectral radius [1]
     solver : {'newton', 'fast_newton'} -- Newton variant inside ``step``
@@ -50,6 +53,7 @@ class StepFunctions:
     init: ca.Function
     step: ca.Function
     output: ca.Function
+    reinit: ca.Function
     n_dof: int
     n_u: int
     n_p: int
@@ -183,6 +187,11 @@ def build_step_functions(
         ["u", "p", "t"], ["x0"],
     )
 
+    a_re = ca.solve(M_dm, f5(q, v, t, p, u), "qr")
+    reinit_fn = ca.Function(
+        "reinit", [x, u, p, t], [ca.vertcat(q, v, a_re, a_re)], ["x", "u", "p", "t"], ["x_reinit"]
+    )
+
     # outputs
     if output_fn is None:
         qs, vs, as_ = ca.MX.sym("q", n), ca.MX.sym("v", n), ca.MX.sym("a", n)
@@ -236,6 +245,7 @@ def build_step_functions(
         init=init_fn,
         step=step_fn,
         output=out_fn,
+        reinit=reinit_fn,
         n_dof=n,
         n_u=int(n_u),
         n_p=n_p,
