@@ -498,7 +498,8 @@ def identify_modes(
             "record allows"
         )
     scale = float(np.std(y))
-    if scale == 0.0:
+    # Constant up to round-off: the rounding pattern is not noise and can look periodic.
+    if np.ptp(y) <= 1e-12 * float(np.max(np.abs(y))) or scale == 0.0:
         raise ValueError("y is constant: no motion to identify")
     yn = (y - np.mean(y)) / scale
     u = tau / duration

@@ -620,3 +620,39 @@ def test_dataset_schema(record, tmp_path):
     ds.to_netcdf(out, engine="scipy")
     with xr.open_dataset(out, engine="scipy") as back:
         xr.testing.assert_allclose(back, ds, rtol=1e-12, atol=0)
+
+
+def test_cli_output_file(record, tmp_path, capsys, monkeypatch):
+    # -o hands the Dataset to the package's netCDF writer; the writer is replaced by
+    # scipy's netCDF3 one because this environment lacks h5py (h5netcdf's backend).
+    def write_netcdf(ds, path):
+        ds.to_netcdf(path, engine="scipy")
+
+    monkeypatch.setattr("ancf_core.identify_cli.write_netcdf", write_netcdf)
+    out = tmp_path / "fit.nc"
+    code, stdout, err = run_cli(
+        ["identify", str(record[0]), "-o", str(out), "--json"], capsys
+    )
+    assert code == 0, err
+    result = json.loads(stdout)
+    with xr.open_dataset(out, engine="scipy") as ds:
+        np.testing.assert_allclose(ds["frequency"], result["frequency"], rtol=1e-15)
+        np.testing.assert_allclose(float(ds["beta"]), result["beta"], rtol=1e-15)
+        assert ds["damping_ratio"].attrs["units"] == "1"
+
+
+def test_cli_column_choice(tmp_path, capsys):
+    # Two displacement columns: --column picks the oscillating one; a constant column
+    # is refused (nothing to identify); an unknown column name is refused by name.
+    t, y = synthesize(np.random.default_rng(20), [F1, 6 * F1])
+    rows = [(f"{ti:.4f}", "1.0e-3", f"{yi:.7e}") for ti, yi in zip(t, y, strict=True)]
+    path = write_csv(tmp_path / "two.csv", "time,tip_x,tip_y", rows)
+    code, out, err = run_cli(
+        ["identify", str(path), "--column", "tip_y", "--json"], capsys
+    )
+    assert code == 0, err
+    np.testing.assert_allclose(json.loads(out)["frequency"], [F1, 6 * F1], rtol=1e-3)
+    code, _, err = run_cli(["identify", str(path), "--json"], capsys)
+    assert code == 2 and "constant" in err
+    code, _, err = run_cli(["identify", str(path), "--column", "tip_z"], capsys)
+    assert code == 2 and "'tip_z' not in record" in err
