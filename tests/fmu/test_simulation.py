@@ -218,3 +218,38 @@ def test_check_fmu_sees_a_wrong_reference(
     )
     report = check_fmu(oscillator_fmu, stiffer, stop_time=1.0, step=H)
     assert report["max_relative_difference"] > 1e-3
+
+
+def test_a_model_without_inputs_and_parameters(tmp_path: Path) -> None:
+    # x' = -x with the implicit midpoint rule: x_{n+1} = x_n (1 - h/2) / (1 + h/2)
+    # = x_n e^{-h} (1 - h^3/12 + O(h^4)), so x(t) = e^{-t} (1 - t h^2 / 12 + O(h^3)).
+    import casadi as ca
+    import fmpy
+    import fmpy.validation
+
+    from fmu.package import build_fmu
+    from fmu.step_model import Quantity
+
+    x, u, p = ca.SX.sym("x"), ca.SX.sym("u", 0), ca.SX.sym("p", 0)
+    t, h = ca.SX.sym("t"), ca.SX.sym("h")
+    x_next = x * (1 - h / 2) / (1 + h / 2)
+    decay = StepModel(
+        name="decay",
+        init_fn=ca.Function("init", [u, p, t], [1.0 + 0 * t]),
+        step_fn=ca.Function("step", [x, u, p, t, h], [x_next, x_next, 0 * h]),
+        output_fn=ca.Function("output", [x, u, p, t], [x]),
+        inputs=(),
+        parameters=(),
+        outputs=(Quantity("x", "1"),),
+        max_step=0.01,
+        newton_tolerance=1e-12,
+    )
+    path = build_fmu(decay, tmp_path / "decay.fmu")
+    assert fmpy.validation.validate_fmu(str(path)) == []
+    result = fmpy.simulate_fmu(str(path), stop_time=1.0, output_interval=0.1)
+    t_out = result["time"]
+    predicted_error = -np.exp(-t_out) * t_out * 0.01**2 / 12
+    # O(h^3) = 1e-6 relative to the h^2 term: 1 % is far above it.
+    np.testing.assert_allclose(
+        result["x"] - np.exp(-t_out), predicted_error, rtol=1e-2, atol=1e-15
+    )
