@@ -5,10 +5,10 @@ The semi-discrete equations of motion have a constant mass matrix,
 
     M a = f(q, v, t),
 
-q the free coordinates (fixed and prescribed coordinates already eliminated),
-v = dq/dt, a = dv/dt; f holds every generalized force except the inertia of the free
-coordinates (applied loads, gravity, minus elastic and damping forces, minus the coupling
-M_fp a_p(t) to prescribed coordinates).
+q the free coordinates (fixed and prescribed coordinates already eliminated), v = dq/dt,
+a = dv/dt; f holds every generalized force except the inertia of the free coordinates
+(applied loads, gravity, minus elastic and damping forces, minus the coupling M_fp
+a_p(t) to prescribed coordinates).
 """
 
 from __future__ import annotations
@@ -43,7 +43,9 @@ class MechanicalSystem(Protocol):
         """Return the constant, symmetric positive definite mass matrix (n, n)."""
         ...
 
-    def force(self, q: NDArray[np.float64], v: NDArray[np.float64], t: float) -> NDArray[np.float64]:
+    def force(
+        self, q: NDArray[np.float64], v: NDArray[np.float64], t: float
+    ) -> NDArray[np.float64]:
         """Return f(q, v, t), shape (n,)."""
         ...
 
@@ -109,12 +111,16 @@ def check_system(system: object) -> MechanicalSystem:
         raise ValueError(f"system.n_dof={n!r} must be a positive integer")
     M = system.mass_matrix()
     if M.shape != (n, n):
-        raise ValueError(f"system.mass_matrix() has shape {M.shape}, expected ({n}, {n})")
+        raise ValueError(
+            f"system.mass_matrix() has shape {M.shape}, expected ({n}, {n})"
+        )
     q0, v0 = system.initial_state()
     for name, x in (("q0", q0), ("v0", v0)):
         x = np.asarray(x)
         if x.shape != (n,):
-            raise ValueError(f"initial state {name} has shape {x.shape}, expected ({n},)")
+            raise ValueError(
+                f"initial state {name} has shape {x.shape}, expected ({n},)"
+            )
         if not np.all(np.isfinite(x)):
             raise ValueError(f"initial state {name} contains non-finite values")
     return system

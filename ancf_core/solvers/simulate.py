@@ -2,7 +2,8 @@
 
 This module owns the loop over steps of any ``AbstractIntegrator``, the choice of which
 steps are recorded, run statistics and the status of a run. It turns a failed step (a
-``StepStatus`` value) into an exception (``NewtonDidNotConverge``, ``StepSizeCollapsed``,
+``StepStatus`` value) into an exception (``NewtonDidNotConverge``,
+``StepSizeCollapsed``,
 ...) in ``iter_steps``; ``simulate`` catches it, and KeyboardInterrupt, and returns the
 trajectory computed so far with ``status`` 'failed' or 'interrupted'. It does not build
 xarray Datasets or write files (the scene/CLI layer does, from ``Trajectory.attrs()``).
@@ -100,7 +101,9 @@ def _output_grid(
         return None
     grid = np.asarray(output_times, dtype=float).ravel()
     if grid.size == 0 or not np.all(np.isfinite(grid)):
-        raise ValueError(f"output_times={output_times!r} must be a non-empty finite array")
+        raise ValueError(
+            f"output_times={output_times!r} must be a non-empty finite array"
+        )
     if np.any(np.diff(grid) <= 0):
         raise ValueError("output_times must be strictly increasing")
     if grid[0] < t0 or grid[-1] > t_end * (1 + 1e-12) + 1e-300:
@@ -159,7 +162,8 @@ def iter_steps(
     v0 = np.asarray(v0, dtype=float)
     if q0.shape != (system.n_dof,) or v0.shape != (system.n_dof,):
         raise ValueError(
-            f"initial_state shapes {q0.shape}, {v0.shape} do not match n_dof={system.n_dof}"
+            f"initial_state shapes {q0.shape}, {v0.shape} do not match "
+            f"n_dof={system.n_dof}"
         )
     state = integrator.init(
         system, t0, q0, v0, t_end=t_end, dt=dt, rtol=rtol, output_times=grid
@@ -167,7 +171,10 @@ def iter_steps(
 
     def record() -> StepRecord:
         return StepRecord(
-            state.t, state.q.copy(), state.v.copy(), state.a.copy(),
+            state.t,
+            state.q.copy(),
+            state.v.copy(),
+            state.a.copy(),
             state.counters.snapshot(),
         )
 
@@ -247,14 +254,20 @@ def simulate(
             if progress is not None:
                 progress(rec.t, float(t_end))
             if callback is not None and callback(rec):
-                status, message = "interrupted", f"stopped by callback at t = {rec.t:.10g} s"
+                status, message = (
+                    "interrupted",
+                    f"stopped by callback at t = {rec.t:.10g} s",
+                )
                 break
     except IntegratorError as exc:
         status, message = "failed", str(exc)
         logger.warning("simulation failed: %s", exc)
     except KeyboardInterrupt:
         t_last = records[-1].t if records else float("nan")
-        status, message = "interrupted", f"interrupted by user after t = {t_last:.10g} s"
+        status, message = (
+            "interrupted",
+            f"interrupted by user after t = {t_last:.10g} s",
+        )
         logger.warning("simulation interrupted at t = %g s", t_last)
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     n = system.n_dof

@@ -8,8 +8,10 @@ References used below:
   omega h -> infinity;
 - Hairer, Wanner, Solving ODEs II, Sec. IV.2: RK4's stability interval on the imaginary
   axis is |lambda h| <= 2 sqrt(2) (|R(iy)|^2 = 1 - y^6/72 + y^8/576);
-- energy of a conservative system is a first integral; the trapezoidal rule (rho_inf = 1)
-  is conjugate to the symplectic midpoint rule, so its energy error stays bounded, O(h^2)
+- energy of a conservative system is a first integral; the trapezoidal rule (rho_inf =
+1)
+  is conjugate to the symplectic midpoint rule, so its energy error stays bounded,
+  O(h^2)
   (Hairer, Lubich, Wanner, Geometric Numerical Integration, Thm. VI.8.5 and Sec. IX.8).
 """
 
@@ -38,9 +40,11 @@ from ancf_core.solvers.protocol import MechanicalSystem
 from ancf_core.solvers.simulate import iter_steps, simulate
 
 
-# ---------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------
+# -
 # Toy systems implementing the full MechanicalSystem protocol
-# ---------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------
+# -
 class LinearSystem:
     """M q'' + C q' + K q = F0 cos(Omega t); p = (Omega,)."""
 
@@ -88,7 +92,10 @@ class LinearSystem:
         n = self.n_dof
         Minv = np.linalg.inv(self.M.toarray())
         A = np.block(
-            [[np.zeros((n, n)), np.eye(n)], [-Minv @ self.K.toarray(), -Minv @ self.C.toarray()]]
+            [
+                [np.zeros((n, n)), np.eye(n)],
+                [-Minv @ self.K.toarray(), -Minv @ self.C.toarray()],
+            ]
         )
         B = np.concatenate([np.zeros(n), Minv @ self.F0])
         X = np.linalg.solve(1j * self.Omega * np.eye(2 * n) - A, B)
@@ -171,7 +178,6 @@ class DuffingChain:
         return self.q0.copy(), self.v0.copy()
 
     def _symbolic(self, q, p):
-        n = self.n_dof
         d = ca.vertcat(q[0], q[1:] - q[:-1])
         s = p[0] * d + p[1] * d**3
         return -s + ca.vertcat(s[1:], 0)
@@ -180,7 +186,9 @@ class DuffingChain:
         n = self.n_dof
         q, v = ca.SX.sym("q", n), ca.SX.sym("v", n)
         t, p = ca.SX.sym("t"), ca.SX.sym("p", 2)
-        return ca.Function("f", [q, v, t, p], [self._symbolic(q, p)], ["q", "v", "t", "p"], ["f"])
+        return ca.Function(
+            "f", [q, v, t, p], [self._symbolic(q, p)], ["q", "v", "t", "p"], ["f"]
+        )
 
     def force_function_with_input(self):
         """'f'(q, v, t, p, u): u (1) is a force on the last mass."""
@@ -223,14 +231,19 @@ def test_toy_systems_satisfy_protocol():
     for system in (two_dof_system(), DuffingChain()):
         assert isinstance(system, MechanicalSystem)
         q, v = rng.normal(size=system.n_dof), rng.normal(size=system.n_dof)
-        f_sym = np.array(system.force_function()(q, v, 0.7, system.parameter_vector())).ravel()
-        np.testing.assert_allclose(system.force(q, v, 0.7), f_sym, rtol=1e-13, atol=1e-13)
+        f_sym = np.array(
+            system.force_function()(q, v, 0.7, system.parameter_vector())
+        ).ravel()
+        np.testing.assert_allclose(
+            system.force(q, v, 0.7), f_sym, rtol=1e-13, atol=1e-13
+        )
         # K = -df/dq against central differences (step 1e-6: error O(1e-12 k3))
         K, _ = system.force_jacobians(q, v, 0.7)
         eps = 1e-6
         K_fd = np.column_stack(
             [
-                -(system.force(q + eps * e, v, 0.7) - system.force(q - eps * e, v, 0.7)) / (2 * eps)
+                -(system.force(q + eps * e, v, 0.7) - system.force(q - eps * e, v, 0.7))
+                / (2 * eps)
                 for e in np.eye(system.n_dof)
             ]
         )
@@ -238,7 +251,7 @@ def test_toy_systems_satisfy_protocol():
 
 
 class Pendulum:
-    """Mathematical pendulum in its minimal coordinate theta: m L^2 theta'' = -m g L sin."""
+    """Mathematical pendulum in its minimal coordinate: m L^2 theta'' = -m g L sin."""
 
     n_dof = 1
 
@@ -280,9 +293,11 @@ def fitted_slope(h, err):
     return float(np.polyfit(np.log(h), np.log(err), 1)[0])
 
 
-# ---------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------
+# -
 # Parameters and validation
-# ---------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------
+# -
 @pytest.mark.parametrize(
     "rho, expected",
     [
@@ -332,9 +347,11 @@ def test_driver_validates_requests():
         simulate(object(), GeneralizedAlpha(), 1.0, dt=0.1)
 
 
-# ---------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------
+# -
 # Orders on the forced, damped 2-DOF linear system (closed form)
-# ---------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------
+# -
 T_ORDER = 1.0
 FIXED_STEP_CASES = [
     # (integrator, coarsest h): h small enough to be asymptotic (omega_max h <= 0.12,
@@ -353,7 +370,9 @@ FIXED_STEP_CASES = [
 
 
 @pytest.mark.parametrize(
-    "integrator, h0", FIXED_STEP_CASES, ids=lambda c: repr(c)[:60] if not isinstance(c, float) else ""
+    "integrator, h0",
+    FIXED_STEP_CASES,
+    ids=lambda c: repr(c)[:60] if not isinstance(c, float) else "",
 )
 def test_fixed_step_order(integrator, h0):
     system = two_dof_system()
@@ -364,7 +383,11 @@ def test_fixed_step_order(integrator, h0):
     for h in hs:
         traj = simulate(system, integrator, t_end, dt=h, output_times=[t_end])
         assert traj.status == "completed", traj.message
-        errs.append(np.max(np.abs(np.concatenate([traj.q[-1] - q_ref[0], traj.v[-1] - v_ref[0]]))))
+        errs.append(
+            np.max(
+                np.abs(np.concatenate([traj.q[-1] - q_ref[0], traj.v[-1] - v_ref[0]]))
+            )
+        )
     assert min(errs) > 1e-12  # above the round-off floor of the closed form
     slope = fitted_slope(hs, errs)
     assert abs(slope - integrator.order) <= 0.2, (slope, errs)
@@ -383,16 +406,21 @@ ADAPTIVE_CASES = [
 
 
 @pytest.mark.parametrize(
-    "integrator, rtols, k, fit_order", ADAPTIVE_CASES, ids=["ga", "dopri5", "idas", "cvodes"]
+    "integrator, rtols, k, fit_order",
+    ADAPTIVE_CASES,
+    ids=["ga", "dopri5", "idas", "cvodes"],
 )
 def test_adaptive_error_control(integrator, rtols, k, fit_order):
     # With error control the error at t_end falls as (mean step)^order, mean step
-    # T / steps; and a local error estimate O(h^k) kept at rtol gives mean step ~ rtol^(1/k)
+    # T / steps; and a local error estimate O(h^k) kept at rtol gives mean step ~
+    # rtol^(1/k)
     system = two_dof_system()
     q_ref, _ = system.exact([T_ORDER])
     h_mean, errs = [], []
     for rtol in rtols:
-        traj = simulate(system, integrator, T_ORDER, rtol=float(rtol), output_times=[T_ORDER])
+        traj = simulate(
+            system, integrator, T_ORDER, rtol=float(rtol), output_times=[T_ORDER]
+        )
         assert traj.status == "completed", traj.message
         h_mean.append(T_ORDER / traj.stats.steps)
         errs.append(np.max(np.abs(traj.q[-1] - q_ref[0])))
@@ -411,12 +439,15 @@ def test_adaptive_error_control(integrator, rtols, k, fit_order):
 def test_sundials_against_closed_form(method):
     system = two_dof_system()
     times = np.linspace(0.0, 4.0, 41)
-    traj = simulate(system, Sundials(method=method, atol=1e-12), 4.0, rtol=1e-10, output_times=times)
+    traj = simulate(
+        system, Sundials(method=method, atol=1e-12), 4.0, rtol=1e-10, output_times=times
+    )
     assert traj.status == "completed", traj.message
     np.testing.assert_allclose(traj.t, times, rtol=0, atol=1e-14)
     q_ref, v_ref = system.exact(times)
     # rtol 1e-10 per step; the global error over ~4 periods of the fast mode measured
-    # 5e-9 (idas) and 2e-8 (cvodes): 1e-7 leaves margin for BDF's tolerance proportionality
+    # 5e-9 (idas) and 2e-8 (cvodes): 1e-7 leaves margin for BDF's tolerance
+    # proportionality
     np.testing.assert_allclose(traj.q, q_ref, rtol=0, atol=1e-7)
     np.testing.assert_allclose(traj.v, v_ref, rtol=0, atol=1e-6)
     # a is consistent with the equation of motion M a = f(q, v, t) at every output
@@ -426,9 +457,11 @@ def test_sundials_against_closed_form(method):
     assert traj.stats.steps > 0 and traj.stats.rhs_evaluations > traj.stats.steps
 
 
-# ---------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------
+# -
 # Energy, dissipation, stability
-# ---------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------
+# -
 def test_trapezoidal_energy_error_bounded_and_second_order():
     pendulum = Pendulum(theta0=2.0)  # large amplitude: strongly nonlinear
     q0, v0 = pendulum.initial_state()
@@ -440,11 +473,17 @@ def test_trapezoidal_energy_error_bounded_and_second_order():
     for h in hs:
         traj = simulate(pendulum, GeneralizedAlpha(rho_inf=1.0), t_end, dt=h)
         assert traj.status == "completed"
-        dE = np.abs([total_energy(pendulum, q, v) - E0 for q, v in zip(traj.q, traj.v)])
+        dE = np.abs(
+            [
+                total_energy(pendulum, q, v) - E0
+                for q, v in zip(traj.q, traj.v, strict=True)
+            ]
+        )
         dE /= abs(E0)
         quarter = len(dE) // 4
         # bounded: no secular drift, the last quarter is no worse than the first
-        # (a drifting method would grow linearly, 4x over the run); factor 1.5 allows for
+        # (a drifting method would grow linearly, 4x over the run); factor 1.5 allows
+        # for
         # the phase of the oscillating error at the window ends
         assert dE[-quarter:].max() <= 1.5 * dE[:quarter].max()
         max_err.append(dE.max())
@@ -459,7 +498,10 @@ def test_duffing_chain_energy_error_shrinks_as_h_squared():
     max_err = []
     for h in hs:
         traj = simulate(chain, GeneralizedAlpha(rho_inf=1.0), 2.0, dt=h)
-        dE = [abs(total_energy(chain, q, v) - E0) / E0 for q, v in zip(traj.q, traj.v)]
+        dE = [
+            abs(total_energy(chain, q, v) - E0) / E0
+            for q, v in zip(traj.q, traj.v, strict=True)
+        ]
         max_err.append(max(dE))
     assert abs(fitted_slope(hs, max_err) - 2.0) <= 0.2, max_err
 
@@ -467,7 +509,8 @@ def test_duffing_chain_energy_error_shrinks_as_h_squared():
 def amplification_matrix(integrator, system, h, n_state):
     """One-step map of a 1-DOF linear system, column j = step from the j-th unit state.
 
-    State scaled to (q, h v, h^2 abar) for generalized-alpha (a = -omega^2 q is implied),
+    State scaled to (q, h v, h^2 abar) for generalized-alpha (a = -omega^2 q is
+    implied),
     (q, h v) for RK; the scaling is a similarity and leaves the spectrum unchanged.
     """
     A = np.zeros((n_state, n_state))
@@ -493,7 +536,8 @@ def test_spectral_radius_at_infinity_equals_rho_inf(rho):
 
 
 def test_generalized_alpha_low_frequency_nearly_undamped():
-    # second-order accuracy: at omega h = 0.01 the principal roots have |z| = 1 - O((omega h)^4)
+    # second-order accuracy: at omega h = 0.01 the principal roots have |z| = 1 -
+    # O((omega h)^4)
     # [CH93, Fig. 1]; rho_inf = 0 is the most dissipative case
     A = amplification_matrix(GeneralizedAlpha(rho_inf=0.0), oscillator(1.0), 0.01, 3)
     assert abs(max(abs(np.linalg.eigvals(A))) - 1.0) <= 1e-6
@@ -531,9 +575,11 @@ def test_explicit_blowup_is_reported_with_time_and_partial_result():
     assert ok.status == "completed"
 
 
-# ---------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------
+# -
 # Failures keep the result so far and name the time
-# ---------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------
+# -
 def test_failed_newton_names_time_and_keeps_partial_result():
     system = FailingSystem(t_fail=0.505)  # between steps, away from round-off in t
     h = 0.01
@@ -575,21 +621,33 @@ def test_interrupt_keeps_partial_result():
     traj = simulate(system, GeneralizedAlpha(), 1.0, dt=0.01, callback=interrupt)
     assert traj.status == "interrupted" and "interrupted" in traj.message
     np.testing.assert_allclose(traj.t[-1], 0.3, rtol=1e-9)
-    stopped = simulate(system, GeneralizedAlpha(), 1.0, dt=0.01, callback=lambda r: r.t >= 0.2)
-    assert stopped.status == "interrupted" and stopped.t[-1] == pytest.approx(0.2, rel=1e-9)
+    stopped = simulate(
+        system, GeneralizedAlpha(), 1.0, dt=0.01, callback=lambda r: r.t >= 0.2
+    )
+    assert stopped.status == "interrupted" and stopped.t[-1] == pytest.approx(
+        0.2, rel=1e-9
+    )
 
 
 def test_progress_hook_and_attrs():
     seen = []
     traj = simulate(
-        two_dof_system(), GeneralizedAlpha(rho_inf=0.6), 1.0, dt=0.1,
+        two_dof_system(),
+        GeneralizedAlpha(rho_inf=0.6),
+        1.0,
+        dt=0.1,
         progress=lambda t, t_end: seen.append((t, t_end)),
     )
     assert [s[1] for s in seen] == [1.0] * 11
-    assert np.all(np.diff([s[0] for s in seen]) > 0) and seen[-1][0] == pytest.approx(1.0)
+    assert np.all(np.diff([s[0] for s in seen]) > 0) and seen[-1][0] == pytest.approx(
+        1.0
+    )
     attrs = traj.attrs()
     assert attrs["status"] == "completed" and attrs["steps"] == 10
-    assert attrs["integrator"] == "generalized_alpha" and attrs["integrator_rho_inf"] == 0.6
+    assert (
+        attrs["integrator"] == "generalized_alpha"
+        and attrs["integrator_rho_inf"] == 0.6
+    )
     assert all(isinstance(v, (int, float, str)) for v in attrs.values())
     assert traj.stats.cpu_time >= 0 and traj.stats.wall_time > 0
 
@@ -598,7 +656,10 @@ def test_modified_newton_matches_full_newton_with_fewer_factorizations():
     chain = DuffingChain()
     full = simulate(chain, GeneralizedAlpha(rho_inf=0.8), 2.0, dt=0.01)
     modified = simulate(
-        chain, GeneralizedAlpha(rho_inf=0.8, newton=NewtonOptions(modified=True)), 2.0, dt=0.01
+        chain,
+        GeneralizedAlpha(rho_inf=0.8, newton=NewtonOptions(modified=True)),
+        2.0,
+        dt=0.01,
     )
     # both converge to the Newton tolerance 1e-10 (relative increment); the difference
     # propagates through 200 steps of a stable system
@@ -606,9 +667,11 @@ def test_modified_newton_matches_full_newton_with_fewer_factorizations():
     assert modified.stats.factorizations < 0.5 * full.stats.factorizations
 
 
-# ---------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------
+# -
 # Code-generable step functions (CONTRACTS.md step-function contract)
-# ---------------------------------------------------------------------------------------
+# --------------------------------------------------------------------------------------
+# -
 from ancf_core.solvers.integrators.step_codegen import (  # noqa: E402
     build_multistep_function,
     build_step_functions,
@@ -633,20 +696,34 @@ def test_generated_step_equals_python_step(solver, rho):
     chain = DuffingChain(amplitude=0.4)
     n = chain.n_dof
     fns = build_step_functions(
-        chain.force_function(), chain.mass_matrix(), 0,
-        q0=chain.q0, v0=chain.v0, rho_inf=rho, newton_iterations=8, solver=solver,
+        chain.force_function(),
+        chain.mass_matrix(),
+        0,
+        q0=chain.q0,
+        v0=chain.v0,
+        rho_inf=rho,
+        newton_iterations=8,
+        solver=solver,
     )
     p = chain.parameter_vector()
     x0 = np.array(fns.init([], p, 0.0)).ravel()
-    a0 = np.linalg.solve(chain.mass_matrix().toarray(), chain.force(chain.q0, chain.v0, 0.0))
-    np.testing.assert_allclose(x0, np.concatenate([chain.q0, chain.v0, a0, a0]), rtol=1e-14, atol=1e-14)
+    a0 = np.linalg.solve(
+        chain.mass_matrix().toarray(), chain.force(chain.q0, chain.v0, 0.0)
+    )
+    np.testing.assert_allclose(
+        x0, np.concatenate([chain.q0, chain.v0, a0, a0]), rtol=1e-14, atol=1e-14
+    )
     rng = np.random.default_rng(4)
     x = x0 + 0.05 * rng.normal(size=4 * n)  # a state off the trajectory, abar != a
     h = 0.05
     x1, y, res = fns.step(x, [], p, 0.3, h)
     x1 = np.array(x1).ravel()
-    np.testing.assert_allclose(x1, python_step(chain, rho, x, 0.3, h), rtol=1e-10, atol=1e-10)
-    np.testing.assert_allclose(np.array(y).ravel(), x1[:n], rtol=0, atol=0)  # default y = q
+    np.testing.assert_allclose(
+        x1, python_step(chain, rho, x, 0.3, h), rtol=1e-10, atol=1e-10
+    )
+    np.testing.assert_allclose(
+        np.array(y).ravel(), x1[:n], rtol=0, atol=0
+    )  # default y = q
     assert float(res) < 1e-9  # converged: |M a - f| at round-off of forces ~ 10 N
 
 
@@ -654,8 +731,13 @@ def test_generated_step_with_inputs_and_multistep():
     chain = DuffingChain()
     n = chain.n_dof
     fns = build_step_functions(
-        chain.force_function_with_input(), chain.mass_matrix(), 1,
-        q0=chain.q0, v0=chain.v0, rho_inf=0.8, newton_iterations=6,
+        chain.force_function_with_input(),
+        chain.mass_matrix(),
+        1,
+        q0=chain.q0,
+        v0=chain.v0,
+        rho_inf=0.8,
+        newton_iterations=6,
     )
     assert (fns.n_x, fns.n_u, fns.n_p, fns.n_y) == (4 * n, 1, 2, n)
     p, u, h = chain.parameter_vector(), np.array([2.0]), 0.01
@@ -673,10 +755,16 @@ def test_generated_step_with_inputs_and_multistep():
     xN, Y, res_max = multi(x0, u, p, 0.0, h)
     traj = simulate(
         driven,
-        GeneralizedAlpha(rho_inf=0.8, newton=NewtonOptions(increment_rtol=1e-14, increment_atol=1e-15)),
-        20 * h, dt=h,
+        GeneralizedAlpha(
+            rho_inf=0.8,
+            newton=NewtonOptions(increment_rtol=1e-14, increment_atol=1e-15),
+        ),
+        20 * h,
+        dt=h,
     )
-    np.testing.assert_allclose(np.array(xN).ravel()[:n], traj.q[-1], rtol=1e-10, atol=1e-10)
+    np.testing.assert_allclose(
+        np.array(xN).ravel()[:n], traj.q[-1], rtol=1e-10, atol=1e-10
+    )
     np.testing.assert_allclose(np.array(Y).T, traj.q[1:], rtol=1e-10, atol=1e-10)
     assert float(res_max) < 1e-9
 
@@ -685,8 +773,13 @@ def test_generated_step_compiles_to_c(tmp_path):
     # the contract's point: the step is plain C (qr linsol, no Python callbacks)
     chain = DuffingChain(n=3)
     fns = build_step_functions(
-        chain.force_function(), chain.mass_matrix(), 0, q0=chain.q0[:3], v0=chain.v0[:3],
-        rho_inf=0.9, newton_iterations=5,
+        chain.force_function(),
+        chain.mass_matrix(),
+        0,
+        q0=chain.q0[:3],
+        v0=chain.v0[:3],
+        rho_inf=0.9,
+        newton_iterations=5,
     )
     gen = ca.CodeGenerator("ga_step.c", {"with_header": False})
     gen.add(fns.step)
@@ -695,25 +788,44 @@ def test_generated_step_compiles_to_c(tmp_path):
 
     lib = tmp_path / "ga_step.so"
     subprocess.run(
-        ["gcc", "-shared", "-fPIC", "-O1", "-o", str(lib), str(tmp_path / "ga_step.c"), "-lm"],
+        [
+            "gcc",
+            "-shared",
+            "-fPIC",
+            "-O1",
+            "-o",
+            str(lib),
+            str(tmp_path / "ga_step.c"),
+            "-lm",
+        ],
         check=True,
     )
     compiled = ca.external("step", str(lib))
     x0 = np.array(fns.init([], chain.parameter_vector(), 0.0)).ravel()
     out_c = compiled(x0, [], chain.parameter_vector(), 0.1, 0.02)
     out_py = fns.step(x0, [], chain.parameter_vector(), 0.1, 0.02)
-    np.testing.assert_allclose(np.array(out_c[0]), np.array(out_py[0]), rtol=1e-13, atol=1e-14)
+    np.testing.assert_allclose(
+        np.array(out_c[0]), np.array(out_py[0]), rtol=1e-13, atol=1e-14
+    )
 
 
 def test_build_step_functions_validates():
     chain = DuffingChain()
     with pytest.raises(ValueError, match="n_u"):
-        build_step_functions(chain.force_function(), chain.mass_matrix(), 2, q0=chain.q0, v0=chain.v0)
+        build_step_functions(
+            chain.force_function(), chain.mass_matrix(), 2, q0=chain.q0, v0=chain.v0
+        )
     with pytest.raises(ValueError, match="M has shape"):
-        build_step_functions(chain.force_function(), np.eye(3), 0, q0=chain.q0, v0=chain.v0)
+        build_step_functions(
+            chain.force_function(), np.eye(3), 0, q0=chain.q0, v0=chain.v0
+        )
     with pytest.raises(ValueError, match="newton_iterations"):
         build_step_functions(
-            chain.force_function(), chain.mass_matrix(), 0, q0=chain.q0, v0=chain.v0,
+            chain.force_function(),
+            chain.mass_matrix(),
+            0,
+            q0=chain.q0,
+            v0=chain.v0,
             newton_iterations=0,
         )
     with pytest.raises(ValueError, match="q0"):
@@ -745,9 +857,12 @@ def test_generated_integrator_reports_unconverged_residual():
 
 def test_generated_reinit_restores_equation_of_motion():
     chain = DuffingChain()
-    n = chain.n_dof
     fns = build_step_functions(
-        chain.force_function_with_input(), chain.mass_matrix(), 1, q0=chain.q0, v0=chain.v0
+        chain.force_function_with_input(),
+        chain.mass_matrix(),
+        1,
+        q0=chain.q0,
+        v0=chain.v0,
     )
     p = chain.parameter_vector()
     x = np.array(fns.init([0.0], p, 0.0)).ravel()
@@ -755,4 +870,6 @@ def test_generated_reinit_restores_equation_of_motion():
     f = chain.force(chain.q0, chain.v0, 0.0)
     f[-1] += 5.0  # cos(3 t) = 1 at t = 0
     a = f / chain.m
-    np.testing.assert_allclose(x, np.concatenate([chain.q0, chain.v0, a, a]), rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(
+        x, np.concatenate([chain.q0, chain.v0, a, a]), rtol=1e-13, atol=1e-13
+    )

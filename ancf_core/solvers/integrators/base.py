@@ -9,13 +9,13 @@ cached factorization of the constant mass matrix. It implements no method; those
 
 Contract
 --------
-``state = integrator.init(system, t0, q0, v0, t_end=..., dt=..., rtol=..., output_times=...)``
+``state = integrator.init(system, t0, q0, v0, *, t_end, dt, rtol, output_times)``
 prepares an explicit state (time, coordinates and whatever the method carries).
 ``status = integrator.step(state, t_stop)`` advances ``state`` by one accepted step that
 ends at or before ``t_stop`` (a step is shortened to land exactly on ``t_stop``); on
 failure ``state`` is left untouched and ``status.ok`` is False with a message that names
-the time. ``dt`` alone means fixed steps of that size; ``rtol`` means error control (``dt``
-is then the initial step, estimated when None).
+the time. ``dt`` alone means fixed steps of that size; ``rtol`` means error control
+(``dt`` is then the initial step, estimated when None).
 """
 
 from __future__ import annotations
@@ -195,19 +195,27 @@ class AbstractIntegrator(ABC):
     ) -> bool:
         """Validate dt/rtol/t_end for this integrator; return True for adaptive."""
         if not np.isfinite(t0) or not np.isfinite(t_end) or t_end <= t0:
-            raise ValueError(f"t_end={t_end!r} must be finite and greater than t0={t0!r}")
+            raise ValueError(
+                f"t_end={t_end!r} must be finite and greater than t0={t0!r}"
+            )
         if dt is not None and not (np.isfinite(dt) and dt > 0):
             raise ValueError(f"dt={dt!r} must be a positive finite step size [s]")
         if rtol is not None and not (np.isfinite(rtol) and 0 < rtol < 1):
             raise ValueError(f"rtol={rtol!r} must lie in (0, 1)")
         adaptive = rtol is not None
         if adaptive and not self.supports_adaptive:
-            raise ValueError(f"rtol={rtol!r}: integrator {self.name!r} has no error control")
+            raise ValueError(
+                f"rtol={rtol!r}: integrator {self.name!r} has no error control"
+            )
         if not adaptive:
             if not self.supports_fixed_step:
-                raise ValueError(f"rtol=None: integrator {self.name!r} needs a tolerance")
+                raise ValueError(
+                    f"rtol=None: integrator {self.name!r} needs a tolerance"
+                )
             if dt is None:
-                raise ValueError("dt=None and rtol=None: give a fixed step dt or a tolerance rtol")
+                raise ValueError(
+                    "dt=None and rtol=None: give a fixed step dt or a tolerance rtol"
+                )
         return adaptive
 
 

@@ -2,10 +2,10 @@
 
 This module owns explicit Runge-Kutta methods given as Butcher tableaux (data): the
 classical RK4 (fixed step) and Dormand-Prince 5(4) (fixed step or error-controlled). The
-first-order form is y = (q, v), y' = (v, M^-1 f(q, v, t)) with a sparse LU of the constant
-M computed once. The methods are here for comparison with the implicit ones and to show
-where an explicit method fails: its step is bounded by the highest frequency of the mesh
-(RK4 on an undamped oscillator: omega h <= 2 sqrt(2)).
+first-order form is y = (q, v), y' = (v, M^-1 f(q, v, t)) with a sparse LU of the
+constant M computed once. The methods are here for comparison with the implicit ones and
+to show where an explicit method fails: its step is bounded by the highest frequency of
+the mesh (RK4 on an undamped oscillator: omega h <= 2 sqrt(2)).
 
 References
 ----------
@@ -38,7 +38,12 @@ from ancf_core.solvers.integrators.step_control import (
 )
 from ancf_core.solvers.protocol import MechanicalSystem
 
-__all__ = ["TABLEAUX", "ButcherTableau", "ExplicitRungeKutta", "ExplicitRungeKuttaState"]
+__all__ = [
+    "TABLEAUX",
+    "ButcherTableau",
+    "ExplicitRungeKutta",
+    "ExplicitRungeKuttaState",
+]
 
 
 @dataclass(frozen=True)
@@ -74,7 +79,15 @@ _RK4 = ButcherTableau(
 )
 
 _DP_B = (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84, 0.0)
-_DP_BHAT = (5179 / 57600, 0.0, 7571 / 16695, 393 / 640, -92097 / 339200, 187 / 2100, 1 / 40)
+_DP_BHAT = (
+    5179 / 57600,
+    0.0,
+    7571 / 16695,
+    393 / 640,
+    -92097 / 339200,
+    187 / 2100,
+    1 / 40,
+)
 _DOPRI5 = ButcherTableau(
     c=(0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0),
     A=(
@@ -134,11 +147,15 @@ class ExplicitRungeKutta(AbstractIntegrator):
 
     def __post_init__(self) -> None:
         if self.method not in TABLEAUX:
-            raise ValueError(f"method={self.method!r} must be one of {sorted(TABLEAUX)}")
+            raise ValueError(
+                f"method={self.method!r} must be one of {sorted(TABLEAUX)}"
+            )
         if not isinstance(self.control, StepControlOptions):
             raise TypeError(f"control={self.control!r} must be a StepControlOptions")
         if not (np.isfinite(self.blowup_factor) and self.blowup_factor > 1):
-            raise ValueError(f"blowup_factor={self.blowup_factor!r} must be finite and > 1")
+            raise ValueError(
+                f"blowup_factor={self.blowup_factor!r} must be finite and > 1"
+            )
 
     @property
     def tableau(self) -> ButcherTableau:
@@ -164,7 +181,8 @@ class ExplicitRungeKutta(AbstractIntegrator):
         adaptive = self._check_step_request(dt, rtol, t0, t_end)
         if adaptive and self.tableau.b_error is None:
             raise ValueError(
-                f"rtol={rtol!r}: method={self.method!r} has no embedded error estimate; "
+                f"rtol={rtol!r}: method={self.method!r} has no embedded error "
+                "estimate; "
                 "use method='dopri5' or a fixed step dt"
             )
         mass = MassSolver(system.mass_matrix())
@@ -226,7 +244,11 @@ class ExplicitRungeKutta(AbstractIntegrator):
             k = [state.dy]
             for i in range(1, len(tab.c)):
                 yi = state.y + h * sum(
-                    (aij * kj for aij, kj in zip(tab.A[i], k, strict=False) if aij != 0.0),
+                    (
+                        aij * kj
+                        for aij, kj in zip(tab.A[i], k, strict=False)
+                        if aij != 0.0
+                    ),
                     start=np.zeros_like(state.y),
                 )
                 k.append(self._rhs(state, state.t + tab.c[i] * h, yi))
@@ -238,7 +260,11 @@ class ExplicitRungeKutta(AbstractIntegrator):
             if state.adaptive:
                 assert tab.b_error is not None
                 e = h * sum(
-                    (ej * kj for ej, kj in zip(tab.b_error, k, strict=True) if ej != 0.0),
+                    (
+                        ej * kj
+                        for ej, kj in zip(tab.b_error, k, strict=True)
+                        if ej != 0.0
+                    ),
                     start=np.zeros_like(state.y),
                 )
                 err = error_norm(e, state.y, y1, state.rtol, state.atol)
@@ -270,7 +296,8 @@ class ExplicitRungeKutta(AbstractIntegrator):
                     "blowup",
                     t1,
                     f"solution blew up at t = {t1:.10g} s (h = {h:.3g} s): "
-                    f"||y||_inf = {y_norm:.3g} exceeds {state.y_bound:.3g}; the step is "
+                    f"||y||_inf = {y_norm:.3g} exceeds {state.y_bound:.3g}; "
+                    "the step is "
                     "probably beyond the explicit stability limit",
                 )
             dy1 = k[-1] if tab.fsal else self._rhs(state, t1, y1)

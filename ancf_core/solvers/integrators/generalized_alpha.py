@@ -23,7 +23,8 @@ References
    (1993) 371-375, eqs. (17), (25): alpha_m = (2 rho - 1)/(rho + 1),
    alpha_f = rho/(rho + 1), gamma = 1/2 - alpha_m + alpha_f,
    beta = (1 - alpha_m + alpha_f)^2 / 4.
-.. [AB07] M. Arnold, O. Bruls, Convergence of the generalized-alpha scheme for constrained
+.. [AB07] M. Arnold, O. Bruls, Convergence of the generalized-alpha scheme for
+constrained
    mechanical systems, Multibody Syst. Dyn. 18 (2007) 185-202, eqs. (8)-(10).
 .. [ZX91] O. C. Zienkiewicz, Y. M. Xie, A simple error estimator and adaptive time
    stepping procedure for dynamic analysis, Earthq. Eng. Struct. Dyn. 20 (1991) 871-887.
@@ -93,7 +94,9 @@ class NewtonOptions:
 
     def __post_init__(self) -> None:
         if not isinstance(self.max_iterations, int) or self.max_iterations < 1:
-            raise ValueError(f"max_iterations={self.max_iterations!r} must be an int >= 1")
+            raise ValueError(
+                f"max_iterations={self.max_iterations!r} must be an int >= 1"
+            )
         for name in ("increment_rtol", "increment_atol", "residual_rtol"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
@@ -107,10 +110,11 @@ class NewtonOptions:
 class TangentAssembler:
     """Assemble S = c_a M + c_v C + K fast when K and C keep their sparsity pattern.
 
-    The union pattern of M, C and K is built once (without numerical cancellation) with
-    the positions of each matrix's entries in it; later calls with the same patterns only
-    scatter the data arrays, avoiding scipy's general sparse addition (which dominates the
-    cost of a step for small and medium n). A changed pattern falls back to scipy.
+    The union pattern of M, C and K is built once (without numerical cancellation)
+    with the positions of each matrix's entries in it; later calls with the same
+    patterns only scatter the data arrays, avoiding scipy's general sparse addition
+    (which dominates the cost of a step for small and medium n). A changed pattern
+    falls back to scipy.
     """
 
     def __init__(self, M: sp.csc_matrix) -> None:
@@ -122,7 +126,12 @@ class TangentAssembler:
     ) -> sp.csc_matrix:
         """Return S = c_a M + c_v C + K as a CSC matrix."""
         K, C = _canonical(K), _canonical(C)
-        key = (K.indptr.tobytes(), K.indices.tobytes(), C.indptr.tobytes(), C.indices.tobytes())
+        key = (
+            K.indptr.tobytes(),
+            K.indices.tobytes(),
+            C.indptr.tobytes(),
+            C.indices.tobytes(),
+        )
         if key != self._key:
             self._build_pattern(K, C)
             self._key = key
@@ -135,7 +144,10 @@ class TangentAssembler:
 
     def _build_pattern(self, K: sp.csc_matrix, C: sp.csc_matrix) -> None:
         mats = [self._M, C, K]
-        ones = [sp.csc_matrix((np.ones(m.nnz), m.indices, m.indptr), shape=m.shape) for m in mats]
+        ones = [
+            sp.csc_matrix((np.ones(m.nnz), m.indices, m.indptr), shape=m.shape)
+            for m in mats
+        ]
         pattern = _canonical(ones[0] + ones[1] + ones[2])
         self._S = sp.csc_matrix(
             (np.zeros(pattern.nnz), pattern.indices.copy(), pattern.indptr.copy()),
@@ -283,7 +295,9 @@ class GeneralizedAlpha(AbstractIntegrator):
 
             def rhs(t: float, y: NDArray[np.float64]) -> NDArray[np.float64]:
                 state.counters.rhs_evaluations += 1
-                return np.concatenate([y[n:], mass.solve(system.force(y[:n], y[n:], t))])
+                return np.concatenate(
+                    [y[n:], mass.solve(system.force(y[:n], y[n:], t))]
+                )
 
             y0 = np.concatenate([q, v])
             state.h = initial_step_size(
@@ -316,7 +330,8 @@ class GeneralizedAlpha(AbstractIntegrator):
                     return StepStatus.failed(
                         "step_size",
                         state.t,
-                        f"step size collapsed at t = {state.t:.10g} s: h = {state.h:.3g} s "
+                        f"step size collapsed at t = {state.t:.10g} s: "
+                        f"h = {state.h:.3g} s "
                         f"(h_min = {ctrl.h_min:.3g} s) after {rejections} rejections; "
                         f"last: {outcome}",
                     )
@@ -351,9 +366,7 @@ class GeneralizedAlpha(AbstractIntegrator):
             state.counters.steps += 1
             return StepStatus.accepted(state.t)
 
-    def _solve_step(
-        self, state: GeneralizedAlphaState, h: float
-    ) -> _Solution | str:
+    def _solve_step(self, state: GeneralizedAlphaState, h: float) -> _Solution | str:
         """Solve one step of size h by Newton; return (q1, v1, a1) or a failure message.
 
         Modified Newton that failed on a tangent from an earlier step retries once with
@@ -405,7 +418,9 @@ class GeneralizedAlpha(AbstractIntegrator):
                     f"non-finite residual at iteration {k}"
                 )
             if k == 0:
-                r_scale = max(float(np.max(np.abs(f))), float(np.max(np.abs(M @ state.a))))
+                r_scale = max(
+                    float(np.max(np.abs(f))), float(np.max(np.abs(M @ state.a)))
+                )
             q_norm = float(np.max(np.abs(q1)))
             if inc_ok and (
                 res <= opts.residual_rtol * r_scale or inc <= 10.0 * _EPS * q_norm
@@ -451,7 +466,8 @@ class GeneralizedAlpha(AbstractIntegrator):
             if fresh and k >= 3 and theta > 2.0 and inc > 1e3 * opts.increment_atol:
                 return fail(
                     f"Newton did not converge at t = {t1:.10g} s (h = {h:.3g} s): "
-                    f"diverging, increment {inc:.3g} grew by {theta:.3g} at iteration {k}"
+                    f"diverging, increment {inc:.3g} grew by {theta:.3g} "
+                    f"at iteration {k}"
                 )
         return fail(
             f"Newton did not converge at t = {t1:.10g} s (h = {h:.3g} s) in "

@@ -5,9 +5,9 @@ of the Python Newton loop of ``generalized_alpha.py``: the whole step (predictor
 fixed number of Newton iterations with a sparse QR solve, update) is one Function call,
 compiled to C and cached by ``ancf_core.compile.compile_function`` when a compiler is
 present, and ``steps_per_call`` steps are taken per call (``Function.mapaccum``), as
-DESIGN.md (Performance) asks. Fixed step only; a step whose final residual
-||M a - f||_inf exceeds the tolerance fails (``NewtonDidNotConverge``), because generated
-code cannot report non-convergence itself. It does not own code generation or the cache.
+DESIGN.md (Performance) asks. Fixed step only; a step whose final residual ||M a -
+f||_inf exceeds the tolerance fails (``NewtonDidNotConverge``), because generated code
+cannot report non-convergence itself. It does not own code generation or the cache.
 """
 
 from __future__ import annotations
@@ -51,7 +51,7 @@ class GeneratedStepState(IntegratorState):
 
 @dataclass(frozen=True)
 class GeneratedGeneralizedAlpha(AbstractIntegrator):
-    """Fixed-step generalized-alpha ([CH93], [AB07] form) in one generated Function per call.
+    """Fixed-step generalized-alpha ([CH93], [AB07]), one generated Function per call.
 
     Parameters
     ----------
@@ -83,10 +83,16 @@ class GeneratedGeneralizedAlpha(AbstractIntegrator):
 
     def __post_init__(self) -> None:
         GeneralizedAlpha(rho_inf=self.rho_inf)  # validates rho_inf
-        if not (isinstance(self.newton_iterations, int) and self.newton_iterations >= 1):
-            raise ValueError(f"newton_iterations={self.newton_iterations!r} must be an int >= 1")
+        if not (
+            isinstance(self.newton_iterations, int) and self.newton_iterations >= 1
+        ):
+            raise ValueError(
+                f"newton_iterations={self.newton_iterations!r} must be an int >= 1"
+            )
         if not (isinstance(self.steps_per_call, int) and self.steps_per_call >= 1):
-            raise ValueError(f"steps_per_call={self.steps_per_call!r} must be an int >= 1")
+            raise ValueError(
+                f"steps_per_call={self.steps_per_call!r} must be an int >= 1"
+            )
         for name in ("residual_rtol", "residual_atol"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
@@ -189,7 +195,11 @@ class GeneratedGeneralizedAlpha(AbstractIntegrator):
             )
         state.force_scale = scale
         state.x = x1
-        state.q, state.v, state.a = x1[:n].copy(), x1[n : 2 * n].copy(), x1[2 * n : 3 * n].copy()
+        state.q, state.v, state.a = (
+            x1[:n].copy(),
+            x1[n : 2 * n].copy(),
+            x1[2 * n : 3 * n].copy(),
+        )
         state.t = t1
         c = state.counters
         c.steps += n_steps

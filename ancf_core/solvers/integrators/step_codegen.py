@@ -5,18 +5,20 @@ This module owns the CasADi version of one generalized-alpha step (the same sche
 'f'(q, v, t, p, u), packaged as the three Functions of the step-function contract::
 
     init  : [u (nu), p (np), t (1)]               -> [x0 (nx)]
-    step  : [x (nx), u (nu), p (np), t (1), h (1)] -> [x_next (nx), y (ny), res_norm (1)]
+    step  : [x (nx), u (nu), p (np), t (1), h (1)]
+            -> [x_next (nx), y (ny), res_norm (1)]
     output: [x (nx), u (nu), p (np), t (1)]        -> [y (ny)]
     reinit: [x (nx), u (nu), p (np), t (1)]        -> [x (nx)]
 
 (``reinit``, optional in the contract, makes x consistent after u or p changed: the
-accelerations a = abar = M^-1 f(q, v, t, p, u) at unchanged q, v, a restart of the
-alpha recursion) with x = [q, v, a, abar] (nx = 4 n). The Newton iteration inside ``step`` runs a fixed
-number of iterations, either unrolled full Newton with ``casadi.solve(J, r, 'qr')`` or
-CasADi's ``rootfinder`` plugin 'fast_newton'; both generate plain C. Neither reports
-failure, so ``res_norm`` = ||M a_{n+1} - f||_inf at the returned iterate [N] is an output
-the caller must check. Inputs u (drive signals) enter only through the user's force
-function (u -> prescribed motion -> coupling forces), so this module stays generic.
+accelerations a = abar = M^-1 f(q, v, t, p, u) at unchanged q, v, a restart of the alpha
+recursion) with x = [q, v, a, abar] (nx = 4 n). The Newton iteration inside ``step``
+runs a fixed number of iterations, either unrolled full Newton with ``casadi.solve(J, r,
+'qr')`` or CasADi's ``rootfinder`` plugin 'fast_newton'; both generate plain C. Neither
+reports failure, so ``res_norm`` = ||M a_{n+1} - f||_inf at the returned iterate [N] is
+an output the caller must check. Inputs u (drive signals) enter only through the user's
+force function (u -> prescribed motion -> coupling forces), so this module stays
+generic.
 
 It does not own C compilation, FMI wrapping or metadata tables (``fmu``), nor the
 Python integrator.
@@ -72,7 +74,9 @@ class StepFunctions:
         if x.size != self.n_x:
             raise ValueError(f"x has size {x.size}, expected n_x = {self.n_x}")
         n = self.n_dof
-        return {k: x[i * n : (i + 1) * n] for i, k in enumerate(("q", "v", "a", "abar"))}
+        return {
+            k: x[i * n : (i + 1) * n] for i, k in enumerate(("q", "v", "a", "abar"))
+        }
 
 
 def _with_inputs(force_fn: ca.Function, n_u: int) -> ca.Function:
@@ -80,22 +84,30 @@ def _with_inputs(force_fn: ca.Function, n_u: int) -> ca.Function:
     if force_fn.n_in() == 5:
         if force_fn.size1_in(4) * force_fn.size2_in(4) != n_u:
             raise ValueError(
-                f"n_u={n_u} does not match force_fn input 4 of size {force_fn.size_in(4)}"
+                f"n_u={n_u} does not match force_fn input 4 of size "
+                f"{force_fn.size_in(4)}"
             )
         return force_fn
     if force_fn.n_in() == 4:
         if n_u != 0:
-            raise ValueError(f"n_u={n_u}: a 4-input force_fn (q, v, t, p) takes no inputs u")
+            raise ValueError(
+                f"n_u={n_u}: a 4-input force_fn (q, v, t, p) takes no inputs u"
+            )
         q = ca.MX.sym("q", force_fn.sparsity_in(0))
         v = ca.MX.sym("v", force_fn.sparsity_in(1))
         t = ca.MX.sym("t")
         p = ca.MX.sym("p", force_fn.sparsity_in(3))
         u = ca.MX.sym("u", 0)
         return ca.Function(
-            "f", [q, v, t, p, u], [force_fn(q, v, t, p)], ["q", "v", "t", "p", "u"], ["f"]
+            "f",
+            [q, v, t, p, u],
+            [force_fn(q, v, t, p)],
+            ["q", "v", "t", "p", "u"],
+            ["f"],
         )
     raise ValueError(
-        f"force_fn has {force_fn.n_in()} inputs; expected (q, v, t, p) or (q, v, t, p, u)"
+        f"force_fn has {force_fn.n_in()} inputs; "
+        "expected (q, v, t, p) or (q, v, t, p, u)"
     )
 
 
@@ -159,7 +171,9 @@ def build_step_functions(
     f5 = _with_inputs(force_fn, int(n_u))
     n = int(f5.size1_in(0))
     n_p = int(f5.size1_in(3) * f5.size2_in(3))
-    M_dm = ca.DM(sp.csc_matrix(M)) if sp.issparse(M) else ca.DM(np.asarray(M, dtype=float))
+    M_dm = (
+        ca.DM(sp.csc_matrix(M)) if sp.issparse(M) else ca.DM(np.asarray(M, dtype=float))
+    )
     if M_dm.shape != (n, n):
         raise ValueError(f"M has shape {M_dm.shape}, expected ({n}, {n}) from force_fn")
 
@@ -183,13 +197,20 @@ def build_step_functions(
         q_init, v_init = ca.MX(ca.DM(q0)), ca.MX(ca.DM(v0))
     a_init = ca.solve(M_dm, f5(q_init, v_init, t, p, u), "qr")
     init_fn = ca.Function(
-        "init", [u, p, t], [ca.vertcat(q_init, v_init, a_init, a_init)],
-        ["u", "p", "t"], ["x0"],
+        "init",
+        [u, p, t],
+        [ca.vertcat(q_init, v_init, a_init, a_init)],
+        ["u", "p", "t"],
+        ["x0"],
     )
 
     a_re = ca.solve(M_dm, f5(q, v, t, p, u), "qr")
     reinit_fn = ca.Function(
-        "reinit", [x, u, p, t], [ca.vertcat(q, v, a_re, a_re)], ["x", "u", "p", "t"], ["x_reinit"]
+        "reinit",
+        [x, u, p, t],
+        [ca.vertcat(q, v, a_re, a_re)],
+        ["x", "u", "p", "t"],
+        ["x_reinit"],
     )
 
     # outputs
@@ -203,7 +224,11 @@ def build_step_functions(
         )
     n_y = int(output_fn.size1_out(0) * output_fn.size2_out(0))
     out_fn = ca.Function(
-        "output", [x, u, p, t], [output_fn(q, v, a, t, p, u)], ["x", "u", "p", "t"], ["y"]
+        "output",
+        [x, u, p, t],
+        [output_fn(q, v, a, t, p, u)],
+        ["x", "u", "p", "t"],
+        ["y"],
     )
 
     # one step, [AB07] eqs. (8)-(10), equation of motion at t + h
@@ -229,8 +254,12 @@ def build_step_functions(
             "fast_newton",
             residual,
             # abstol 0: always run max_iter iterations (a fixed, failure-free count)
-            {"max_iter": int(newton_iterations), "abstol": 0.0, "abstolStep": 0.0,
-             "error_on_fail": False},
+            {
+                "max_iter": int(newton_iterations),
+                "abstol": 0.0,
+                "abstolStep": 0.0,
+                "error_on_fail": False,
+            },
         )
         ak = root(a, x, u, p, t, h)
     res_norm = ca.norm_inf(residual(ak, x, u, p, t, h))
@@ -238,8 +267,11 @@ def build_step_functions(
     x_next = ca.vertcat(q_next, v_next, ak, abar_next)
     y_next = output_fn(q_next, v_next, ak, t + h, p, u)
     step_fn = ca.Function(
-        "step", [x, u, p, t, h], [x_next, y_next, res_norm],
-        ["x", "u", "p", "t", "h"], ["x_next", "y", "res_norm"],
+        "step",
+        [x, u, p, t, h],
+        [x_next, y_next, res_norm],
+        ["x", "u", "p", "t", "h"],
+        ["x_next", "y", "res_norm"],
     )
     return StepFunctions(
         init=init_fn,
@@ -259,7 +291,8 @@ def build_step_functions(
 def build_multistep_function(fns: StepFunctions, n_steps: int) -> ca.Function:
     """Return 'multistep': [x, u, p, t, h] -> [x_N (nx), Y (ny, N), res_max (1)].
 
-    ``n_steps`` equal steps of size h from t with constant u (``Function.mapaccum``), so a
+    ``n_steps`` equal steps of size h from t with constant u (``Function.mapaccum``), so
+    a
     caller crosses the Python/C boundary once per N steps; Y holds y after each step and
     res_max the largest Newton residual norm among them.
 
@@ -276,7 +309,9 @@ def build_multistep_function(fns: StepFunctions, n_steps: int) -> ca.Function:
     p = ca.MX.sym("p", fns.n_p)
     h = ca.MX.sym("h")
     x_next, y, res = fns.step(xt[:nx], u, p, xt[nx], h)
-    one = ca.Function("one_step", [xt, u, p, h], [ca.vertcat(x_next, xt[nx] + h), y, res])
+    one = ca.Function(
+        "one_step", [xt, u, p, h], [ca.vertcat(x_next, xt[nx] + h), y, res]
+    )
     acc = one.mapaccum("steps", int(n_steps))
     x = ca.MX.sym("x", nx)
     t = ca.MX.sym("t")
@@ -287,6 +322,9 @@ def build_multistep_function(fns: StepFunctions, n_steps: int) -> ca.Function:
         ca.repmat(h, 1, n_steps),
     )
     return ca.Function(
-        "multistep", [x, u, p, t, h], [XT[:nx, -1], Y, ca.mmax(R)],
-        ["x", "u", "p", "t", "h"], ["x_N", "Y", "res_max"],
+        "multistep",
+        [x, u, p, t, h],
+        [XT[:nx, -1], Y, ca.mmax(R)],
+        ["x", "u", "p", "t", "h"],
+        ["x_N", "Y", "res_max"],
     )

@@ -1,4 +1,4 @@
-"""BDF integration with error control through CasADi's SUNDIALS interfaces (IDAS, CVODES).
+"""BDF integration with error control through CasADi's SUNDIALS (IDAS, CVODES).
 
 This module owns the translation of a ``MechanicalSystem``'s symbolic force into a
 SUNDIALS problem and the chunked calls that keep a long run interruptible:
@@ -49,7 +49,8 @@ _GRID_DIGITS = 12
 
 @dataclass
 class SundialsState(IntegratorState):
-    """State of a SUNDIALS run: output grid, buffered chunk results, built integrators."""
+    """State of a SUNDIALS run: output grid, buffered chunk results, built
+    integrators."""
 
     grid: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     grid_index: int = 0
@@ -87,7 +88,8 @@ class Sundials(AbstractIntegrator):
     Notes
     -----
     ``order`` is ``max_order``: BDF adapts its order, so the error is controlled through
-    rtol rather than a step size, and the verified property is tolerance proportionality.
+    rtol rather than a step size, and the verified property is tolerance
+    proportionality.
     Work counters come from ``Function.stats()`` (nsteps, nfevals, nniters, netfails,
     nncfails, nlinsetups).
     """
@@ -112,7 +114,12 @@ class Sundials(AbstractIntegrator):
             raise ValueError(f"atol={self.atol!r} must be positive and finite, or None")
         if not (isinstance(self.max_order, int) and 1 <= self.max_order <= 5):
             raise ValueError(f"max_order={self.max_order!r} must be an int in 1..5")
-        for name in ("max_num_steps", "chunk_size", "default_outputs", "cvodes_max_dof"):
+        for name in (
+            "max_num_steps",
+            "chunk_size",
+            "default_outputs",
+            "cvodes_max_dof",
+        ):
             value = getattr(self, name)
             if not (isinstance(value, int) and value >= 1):
                 raise ValueError(f"{name}={value!r} must be an int >= 1")
@@ -179,7 +186,7 @@ class Sundials(AbstractIntegrator):
         return state
 
     def step(self, state: IntegratorState, t_stop: float) -> StepStatus:
-        """Return the next output point (at most ``t_stop``), integrating a chunk if needed."""
+        """Return the next output point (<= ``t_stop``); integrate a chunk if needed."""
         assert isinstance(state, SundialsState)
         if state.buffer and state.buffer[0][0] > t_stop * (1 + 1e-12) + 1e-300:
             # the caller asks for a time off the grid: drop the look-ahead
@@ -195,7 +202,9 @@ class Sundials(AbstractIntegrator):
         state.t = t1
         return StepStatus.accepted(t1)
 
-    def _integrate_chunk(self, state: SundialsState, t_stop: float) -> StepStatus | None:
+    def _integrate_chunk(
+        self, state: SundialsState, t_stop: float
+    ) -> StepStatus | None:
         start = state.grid_index
         stop = min(start + self.chunk_size, state.grid.size)
         times = state.grid[start:stop]
@@ -217,14 +226,17 @@ class Sundials(AbstractIntegrator):
             t_prev, x_prev, z_prev = state.t, x0, state.a
             for t_next in times:
                 try:
-                    x_i, z_i = self._call(state, t_prev, np.array([t_next]), x_prev, z_prev)
+                    x_i, z_i = self._call(
+                        state, t_prev, np.array([t_next]), x_prev, z_prev
+                    )
                 except RuntimeError as exc_i:
                     if state.buffer:
                         break  # report the failure when the buffer is drained
                     return StepStatus.failed(
                         "solver",
                         t_prev,
-                        f"SUNDIALS {self.method} failed between t = {t_prev:.10g} s and "
+                        f"SUNDIALS {self.method} failed between "
+                        f"t = {t_prev:.10g} s and "
                         f"t = {t_next:.10g} s: {_last_line(exc_i)}",
                     )
                 state.buffer.append((float(t_next), x_i[:, 0], z_i[:, 0]))
@@ -289,13 +301,17 @@ class Sundials(AbstractIntegrator):
         if self.method == "idas" and self.suppress_algebraic:
             opts["suppress_algebraic"] = True
         dae, _ = _dae(system, mass, self.method)
-        return ca.integrator("bdf", self.method, dae, 0.0, [float(r) for r in rel], opts)
+        return ca.integrator(
+            "bdf", self.method, dae, 0.0, [float(r) for r in rel], opts
+        )
 
     @staticmethod
     def _add_stats(state: SundialsState, stats: dict[str, Any]) -> None:
         c = state.counters
         c.steps += int(stats.get("nsteps", 0))
-        c.rejected_steps += int(stats.get("netfails", 0)) + int(stats.get("nncfails", 0))
+        c.rejected_steps += int(stats.get("netfails", 0)) + int(
+            stats.get("nncfails", 0)
+        )
         c.newton_iterations += int(stats.get("nniters", 0))
         c.rhs_evaluations += int(stats.get("nfevals", 0))
         c.jacobian_evaluations += int(stats.get("n_call_jacF", 0))
@@ -305,7 +321,7 @@ class Sundials(AbstractIntegrator):
 def _dae(
     system: MechanicalSystem, mass: MassSolver, method: str
 ) -> tuple[dict[str, ca.MX], int]:
-    """Return the CasADi DAE dict with p_aug = (p, t_offset) and time tau = t - t_offset."""
+    """Return the CasADi DAE with p_aug = (p, t_offset) and time tau = t - t_offset."""
     n = system.n_dof
     force_fn = system.force_function()
     n_p = int(force_fn.size1_in(3))
