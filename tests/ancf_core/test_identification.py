@@ -244,6 +244,18 @@ def test_identify_recovers_truth(ratio, noise):
     assert fit.n_modes == 2 and "matrix pencil" in fit.method
 
 
+def test_identify_time_origin_invariant():
+    # The model is written in tau = t - t[0]: a record whose clock starts at 1000 s
+    # identifies the same modes (up to the round-off of t at 1000 s, ~1e-13 s).
+    rng = np.random.default_rng(21)
+    t, y = synthesize(rng, [F1, 5 * F1])
+    fit0 = identify_modes(t, y, n_modes=2)
+    fit1 = identify_modes(t + 1000.0, y, n_modes=2)
+    np.testing.assert_allclose(fit1.frequency, fit0.frequency, rtol=1e-9, atol=0.0)
+    np.testing.assert_allclose(fit1.damping_ratio, fit0.damping_ratio, rtol=1e-6)
+    np.testing.assert_allclose(fit1.amplitude, fit0.amplitude, rtol=1e-6)
+
+
 def test_identify_separates_close_modes():
     # Two lightly damped modes only 15 % apart (about 3 frequency resolutions 1/T
     # apart): the pencil plus least squares resolves them; same accuracy targets as
