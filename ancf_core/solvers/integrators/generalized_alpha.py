@@ -65,8 +65,10 @@ _Solution = tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]
 class NewtonOptions:
     """Options of the Newton iteration of an implicit step.
 
-    Convergence needs both tests: the last increment
-    ||dq||_inf <= increment_atol + increment_rtol ||q||_inf, and the residual
+    Convergence needs both tests: the error left after the last increment,
+    estimated as theta / (1 - theta) ||dq||_inf with theta the observed contraction rate
+    (||dq||_inf itself at the first iteration), <= increment_atol + increment_rtol
+    ||q||_inf; and the residual
     ||M a - f||_inf <= residual_rtol max(||f_pred||_inf, ||M a_n||_inf) (forces at the
     predictor set the scale); the residual test is waived once the increment is at
     round-off (10 eps ||q||), where no iteration can reduce it further.
@@ -454,8 +456,12 @@ class GeneralizedAlpha(AbstractIntegrator):
                     f"Newton did not converge at t = {t1:.10g} s (h = {h:.3g} s): "
                     f"non-finite increment at iteration {k}"
                 )
-            inc_ok = inc <= opts.increment_atol + opts.increment_rtol * q_norm
             theta = inc / inc_prev if np.isfinite(inc_prev) and inc_prev > 0 else 0.0
+            # error left after this increment: theta / (1 - theta) ||dq|| for an
+            # iteration contracting at rate theta (Hairer & Wanner II, eq. IV.8.10);
+            # the increment itself before a rate is known
+            err_est = inc * theta / (1.0 - theta) if 0.0 < theta < 1.0 else inc
+            inc_ok = err_est <= opts.increment_atol + opts.increment_rtol * q_norm
             if opts.modified:
                 if theta > opts.contraction_limit and not fresh:
                     state.lu = None  # stale tangent: refresh at the next iteration
