@@ -70,10 +70,10 @@ _MAX_LOG_GROWTH = 0.05
 _MAX_SCREEN_GROWTH = 5.0
 
 METHOD = (
-    "matrix pencil (total least squares) initial poles; joint nonlinear least squares "
-    "(scipy.optimize.least_squares, trf) of damped sinusoids plus offset and "
-    "polynomial drift; "
-    "covariance s^2 (J^T J)^-1"
+    "matrix pencil (total least squares) initial poles, Wald-test screening; joint "
+    "nonlinear least squares (scipy.optimize.least_squares, trf) of damped sinusoids "
+    "plus offset and polynomial drift (degree raised by F-test); covariance "
+    "s^2 (J^T J)^-1"
 )
 
 
@@ -288,9 +288,8 @@ def read_decay_record(
     if bad.any():
         k, j = np.argwhere(bad)[0]
         raise ValueError(
-            f"record {str(p)!r} line {rows[k + 1][0]} column {header[j]!r}: non-finite "
-            "value "
-            f"{data[k, j]!r} ({int(bad.sum())} non-finite values in total)"
+            f"record {str(p)!r} line {rows[k + 1][0]} column {header[j]!r}: "
+            f"non-finite value {data[k, j]!r} ({int(bad.sum())} non-finite in total)"
         )
     if data.shape[0] < MIN_SAMPLES:
         raise ValueError(
@@ -541,10 +540,8 @@ def identify_modes(
             f"record too short: an oscillation at {f_d[k]:.4g} Hz completes only "
             f"{f_d[k] * duration:.2f} cycles in the {duration:.4g} s record, at least "
             f"{opts.min_cycles:g} cycles of the lowest mode are needed to separate it "
-            "from the "
-            "offset and drift (a drift polynomial of degree <= "
-            f"{opts.max_drift_degree} "
-            "does not absorb it)"
+            "from the offset and drift (a drift polynomial of degree <= "
+            f"{opts.max_drift_degree} does not absorb it)"
         )
     if growing.any():
         notes.append(
@@ -555,16 +552,14 @@ def identify_modes(
     if candidates.size == 0:
         raise ValueError(
             f"no significant oscillation found (0 of {n_modes} requested modes): the "
-            "record is "
-            "too noisy, too coarse, or the modes are not excited"
+            "record is too noisy, too coarse, or the modes are not excited"
         )
     if candidates.size < n_modes:
         raise ValueError(
             f"only {candidates.size} significant mode(s) found (at "
-            f"{np.round(f_d, 4).tolist()} "
-            f"Hz), {n_modes} requested: the record is too coarse (sampling rate "
-            f"{fs:.4g} Hz), "
-            "too noisy, or the higher modes are not excited"
+            f"{np.round(f_d, 4).tolist()} Hz), {n_modes} requested: the record is too "
+            f"coarse (sampling rate {fs:.4g} Hz), too noisy, or the higher modes are "
+            "not excited"
         )
     too_fast = f_d[:n_modes] >= opts.max_frequency_fraction * fs
     if too_fast.any():

@@ -45,8 +45,7 @@ __all__ = [
 logger = logging.getLogger(__name__)
 
 EXIT_USAGE = 2
-"""Exit code of a refused input (bad record, record too short or coarse, unknown
-scene)."""
+"""Exit code of a refused input (bad record, too short or coarse, unknown scene)."""
 
 NOMINAL_E = 2.06e11
 """Nominal Young's modulus of spring steel [Pa], the default start of the scene fit."""
@@ -77,12 +76,9 @@ def add_identify_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="modal frequencies [Hz], damping ratios, Rayleigh alpha [1/s], beta [s]",
         description=(
             "Identify the lowest modes of a free-decay record (matrix pencil, refined "
-            "by "
-            "nonlinear least squares with offset and drift), the Rayleigh coefficients "
-            "of "
-            "the two lowest (paper eq. 4) and, with --scene, the Young's modulus [Pa] "
-            "that "
-            "makes the scene's first frequency match."
+            "by nonlinear least squares with offset and drift), the Rayleigh "
+            "coefficients of the two lowest (paper eq. 4) and, with --scene, the "
+            "Young's modulus [Pa] that makes the scene's first frequency match."
         ),
     )
     p.add_argument(
@@ -251,8 +247,7 @@ def identify_record(
 
 
 def _scene_first_frequency(scene: str) -> Callable[[float], float]:
-    """Return E -> the scene's first natural frequency [Hz], or explain why there is
-    none."""
+    """Return E -> the scene's first natural frequency [Hz]; say why if none."""
     try:
         from ancf_core import scenes
     except ImportError as exc:
@@ -353,8 +348,7 @@ def modal_fit_dataset(fit: ModalFit, result: dict[str, Any]) -> xr.Dataset:
         "n_samples": fit.n_samples,
         "n_fitted_modes": fit.n_fitted_modes,
         "trend_coefficients": np.asarray(fit.trend),
-        "trend_coefficients_units": "m s-j for power j = 0, 1, ... of time since first "
-        "sample",
+        "trend_coefficients_units": "m s-j, power j = 0, 1, ... of time since t[0]",
         "package_version": __version__,
         "status": "ok",
     }
