@@ -122,8 +122,7 @@ def add_identify_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def identify_cli(args: argparse.Namespace) -> int:
-    """Run ``ancf identify`` from parsed arguments; print the result; return the exit
-    code.
+    """Run ``ancf identify`` from parsed arguments, print the result, return the code.
 
     Parameters
     ----------
@@ -197,6 +196,8 @@ def identify_record(
         raise ValueError(
             f"--modes must be an int >= 2 (Rayleigh needs two), got {n_modes!r}"
         )
+    # Resolved first so that a missing scene is reported before a long identification.
+    frequency_of_E = None if scene is None else _scene_first_frequency(scene)
     time, displacements = read_decay_record(path)
     if column is None:
         column = next(iter(displacements))
@@ -233,8 +234,7 @@ def identify_record(
         "method": fit.method,
         "notes": list(fit.notes),
     }
-    if scene is not None:
-        frequency_of_E = _scene_first_frequency(scene)
+    if frequency_of_E is not None:
         E, f_model = match_youngs_modulus(
             float(fit.frequency[0]), frequency_of_E, E_start
         )
