@@ -170,6 +170,33 @@ class AbstractElement(ABC):
         """Return a short identifier of the element type and its options (C-safe)."""
         return self.name
 
+    def strain_terms(self, e: ca.SX, params: ca.SX) -> list[tuple[ca.SX, ca.SX]]:
+        """Return the strains at the quadrature points as (strain, coefficient) pairs.
+
+        The strain energy is U = 1/2 sum c |strain|^2 (strain a scalar or a vector,
+        c = stiffness x Gauss weight x length).  Used for strain-rate (Kelvin-Voigt)
+        damping, whose dissipation 1/2 eta sum c |d strain/dt|^2 vanishes for rigid
+        motions.  Elements that support it override this.
+        """
+        raise NotImplementedError(f"element {self.name} does not expose its strains")
+
+    @functools.cached_property
+    def viscous_kernel(self) -> ca.Function:
+        """Generate D_e(e, params) = sum c J^T J, J = d strain / de (Kelvin-Voigt)."""
+        e = ca.SX.sym("e", self.n_dof)
+        params = ca.SX.sym("params", self.n_params)
+        D = ca.SX.zeros(self.n_dof, self.n_dof)
+        for strain, c in self.strain_terms(e, params):
+            J = ca.jacobian(strain, e)
+            D += c * ca.mtimes(J.T, J)
+        return ca.Function(f"Dv_{self.cache_tag()}", [e, params], [D], ["e", "params"],
+                           ["D"])
+
+    def vector_components(self) -> NDArray[np.int64]:
+        """Return, per nodal coordinate, its Cartesian component (or -1 for scalars
+        such as a twist angle); default layout (r, r') of ``dim`` components each."""
+        return np.tile(np.arange(self.dim), self.n_node_dof // self.dim)
+
     def position(
         self, x: float, e: NDArray[np.float64], l: float
     ) -> NDArray[np.float64]:

@@ -90,15 +90,15 @@ class Beam2D(AbstractElement):
         s = scaled_hermite(x, l, order)
         return sum(s[k] * e[2 * k : 2 * k + 2] for k in range(4))
 
-    def strain_energy(self, e: ca.SX, params: ca.SX) -> ca.SX:
+    def strain_terms(self, e: ca.SX, params: ca.SX) -> list[tuple[ca.SX, ca.SX]]:
         l, EA, EI = params[0], params[1], params[2]
-        U = 0
+        terms = []
         xs, ws = GaussRule(self.n_gauss_axial).points_weights
         for x, w in zip(xs, ws, strict=True):
             d1 = self._derivative(e, x, l, 1)
             n2 = ca.dot(d1, d1)
             eps = ca.sqrt(n2) - 1 if self.axial == "norm" else 0.5 * (n2 - 1)
-            U += 0.5 * EA * eps**2 * w * l
+            terms.append((eps, EA * w * l))
         xs, ws = GaussRule(self.n_gauss_bending).points_weights
         for x, w in zip(xs, ws, strict=True):
             d1 = self._derivative(e, x, l, 1)
@@ -106,8 +106,11 @@ class Beam2D(AbstractElement):
             cross = d1[0] * d2[1] - d1[1] * d2[0]
             n2 = ca.dot(d1, d1)
             kappa = cross / n2 if self.curvature == "gerstmayr" else cross / n2**1.5
-            U += 0.5 * EI * kappa**2 * w * l
-        return U
+            terms.append((kappa, EI * w * l))
+        return terms
+
+    def strain_energy(self, e: ca.SX, params: ca.SX) -> ca.SX:
+        return sum(0.5 * c * strain**2 for strain, c in self.strain_terms(e, params))
 
     # ----------------------------------------------------------------- numeric
     def shape_matrix(self, x: float, l: float) -> NDArray[np.float64]:

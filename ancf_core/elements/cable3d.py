@@ -168,6 +168,24 @@ class Cable3D(AbstractElement):
             U += 0.5 * EI * bending_strain_squared(d1, d2, self.curvature) * w * l
         return U
 
+    def strain_terms(self, e: ca.SX, params: ca.SX) -> list[tuple[ca.SX, ca.SX]]:
+        """Axial strains and curvature vectors (r' x r'') / |r'|^(2 or 3) at the Gauss
+        points, consistent with ``strain_energy`` (Kelvin-Voigt damping)."""
+        l, EA, EI = params[0], params[1], params[2]
+        n = self.n_node_dof
+        terms = []
+        xs, ws = GaussRule(self.n_gauss_axial).points_weights
+        for x, w in zip(xs, ws, strict=True):
+            terms.append((axial_strain(centerline(e, x, l, 1, n), self.axial), EA * w * l))
+        xs, ws = GaussRule(self.n_gauss_bending).points_weights
+        for x, w in zip(xs, ws, strict=True):
+            d1 = centerline(e, x, l, 1, n)
+            d2 = centerline(e, x, l, 2, n)
+            n2 = ca.dot(d1, d1)
+            k = ca.cross(d1, d2) / (n2 if self.curvature == "gerstmayr" else n2**1.5)
+            terms.append((k, EI * w * l))
+        return terms
+
     # ----------------------------------------------------------------- numeric
     def shape_matrix(self, x: float, l: float) -> NDArray[np.float64]:
         s = scaled_hermite(x, l, 0)

@@ -71,10 +71,14 @@ class RayleighDamping:
     beta: float = 0.0
 
     def __post_init__(self) -> None:
+        # alpha may be negative: eq. 4 gives alpha < 0 when zeta2 / zeta1 > omega2 / omega1
+        # (measured damping that grows faster than linearly with frequency).
         for name in ("alpha", "beta"):
             v = getattr(self, name)
-            if not (np.isfinite(v) and v >= 0):
-                raise ValueError(f"RayleighDamping: {name} must be finite and >= 0, got {v!r}")
+            if not np.isfinite(v):
+                raise ValueError(f"RayleighDamping: {name} must be finite, got {v!r}")
+        if self.beta < 0:
+            raise ValueError(f"RayleighDamping: beta must be >= 0, got {self.beta!r}")
 
 
 class Model:
@@ -128,7 +132,7 @@ class Model:
         self._pattern = self.assembler.pattern(self.elim.free_index, free.size)
         self.damping = damping
         self.D_full = None
-        if damping is not None and (damping.alpha > 0 or damping.beta > 0):
+        if damping is not None and (damping.alpha != 0 or damping.beta > 0):
             K0 = self.tangent_full(self.q_ref)
             self.D_full = (damping.alpha * self.M_full + damping.beta * K0).tocsc()
             self.D = self.D_full[free][:, free].tocsc()
@@ -154,6 +158,15 @@ class Model:
         full = np.empty(self.elim.n)
         full[self.elim.free] = q
         full[self.elim.fixed] = self.elim.prescribed(t)[0]
+        return full
+
+    def expand_displacement(self, dq: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Return the full-coordinate displacement of free-coordinate displacement dq.
+
+        Held coordinates do not move (a mode shape, a Newton correction).
+        """
+        full = np.zeros(self.elim.n)
+        full[self.elim.free] = np.asarray(dq, dtype=float)
         return full
 
     def expand_velocity(self, v: NDArray[np.float64], t: float = 0.0) -> NDArray[np.float64]:
@@ -260,6 +273,28 @@ class Model:
             F = F - ca.mtimes(ca.DM(self.M_full), ca.mtimes(Bp, ad))
         f = ca.mtimes(Bf.T, F)
         return ca.Function("f", [q, v, t, p], [f], ["q", "v", "t", "p"], ["f"])
+
+    def angular_momentum(
+        self, q_full: NDArray[np.float64], v_full: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """Return the angular momentum about the origin, int mu r x r' dp [kg m2 s-1].
+
+        With M = M_s (x) I (the mass matrix couples only equal Cartesian components),
+        L_k = eps_kab q_a^T M_s v_b, q_a the nodal-vector coordinates of component a
+        (2D: L_z only).
+        """
+        comp = np.tile(self.element.vector_components(), self.mesh.n_nodes)
+        idx = [np.flatnonzero(comp == c) for c in range(self.element.dim)]
+        # scalar mass matrix of the shape functions: M_full couples equal components only
+        Ms = self.M_full[idx[0]][:, idx[0]]
+
+        def cross_ab(a: int, b: int) -> float:
+            return float(q_full[idx[a]] @ (Ms @ v_full[idx[b]]))
+
+        if self.element.dim == 2:
+            return np.array([cross_ab(0, 1) - cross_ab(1, 0)])
+        return np.array([cross_ab(1, 2) - cross_ab(2, 1), cross_ab(2, 0) - cross_ab(0, 2),
+                         cross_ab(0, 1) - cross_ab(1, 0)])
 
     def energies(
         self, q: NDArray[np.float64], v: NDArray[np.float64], t: float
