@@ -256,7 +256,17 @@ def _build_oscillator(params: Mapping[str, float]) -> StepModel:
 _SCENES: dict[str, Callable[[Mapping[str, float]], StepModel]] = {
     "oscillator": _build_oscillator
 }
+# Scenes of the issue that are planned as FMUs; any ancf_core scene also counts as known.
 _SCENES_WITHOUT_FMU = ("helicoseir", "stepped_beam", "rotating_strip")
+
+
+def _known_scene_names() -> set[str]:
+    names = set(_SCENES_WITHOUT_FMU)
+    try:  # lazily: fmu -> ancf_core is the allowed direction, but keep fmu usable alone
+        from ancf_core.scenes import SCENES
+    except ImportError:
+        return names
+    return names | set(SCENES)
 
 
 def scene_names() -> list[str]:
@@ -293,7 +303,7 @@ def step_model_for_scene(
     if not isinstance(name, str):
         raise ValueError(f"scene name must be a str, got {name!r}")
     if name not in _SCENES:
-        if name in _SCENES_WITHOUT_FMU:
+        if name in _known_scene_names():
             raise ValueError(
                 f"scene {name!r} has no FMU yet "
                 f"(FMU scenes: {', '.join(scene_names())})"
