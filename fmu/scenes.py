@@ -256,7 +256,7 @@ def _build_oscillator(params: Mapping[str, float]) -> StepModel:
 _SCENES: dict[str, Callable[[Mapping[str, float]], StepModel]] = {
     "oscillator": _build_oscillator
 }
-# Scenes of the issue that are planned as FMUs; any ancf_core scene also counts as known.
+# Scenes of the issue planned as FMUs; every ancf_core scene also counts as known.
 _SCENES_WITHOUT_FMU = ("helicoseir", "stepped_beam", "rotating_strip")
 
 
