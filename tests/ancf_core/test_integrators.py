@@ -873,3 +873,73 @@ def test_generated_reinit_restores_equation_of_motion():
     np.testing.assert_allclose(
         x, np.concatenate([chain.q0, chain.v0, a, a]), rtol=1e-13, atol=1e-13
     )
+
+
+@pytest.mark.parametrize("method", ["cvodes", "idas"])
+def test_flow_map_sensitivity_is_matrix_exponential(method):
+    from ancf_core.solvers.integrators import build_flow_map
+
+    # autonomous damped 2-DOF system: Phi_T(x0) = expm(A T) x0, d Phi / d x0 = expm(A T)
+    base = two_dof_system()
+    system = LinearSystem(base.M, base.C, base.K, [0.0, 0.0], 0.0, base.q0, base.v0)
+    T = 1.3
+    flow = build_flow_map(system, T, rtol=1e-10, atol=1e-12, method=method)
+    n = system.n_dof
+    Minv = np.linalg.inv(system.M.toarray())
+    A = np.block(
+        [
+            [np.zeros((n, n)), np.eye(n)],
+            [-Minv @ system.K.toarray(), -Minv @ system.C.toarray()],
+        ]
+    )
+    x0 = np.concatenate([system.q0, system.v0])
+    p = system.parameter_vector()
+    xT = np.array(flow(x0, p, 0.0)).ravel()
+    np.testing.assert_allclose(xT, sla.expm(A * T) @ x0, rtol=0, atol=1e-8)
+    jac = ca.Function(
+        "J", [flow.mx_in(0)], [ca.jacobian(flow(flow.mx_in(0), p, 0.0), flow.mx_in(0))]
+    )
+    # sensitivities are integrated with the same tolerances: 1e-7 absolute
+    np.testing.assert_allclose(np.array(jac(x0)), sla.expm(A * T), rtol=0, atol=1e-7)
+
+
+class BlowUp:
+    """q'' = q^2, q0 = 1, v0 = sqrt(2/3); q = 6 / (sqrt(6) - t)^2, singular at 2.45."""
+
+    n_dof = 1
+
+    def mass_matrix(self):
+        return sp.csc_matrix([[1.0]])
+
+    def force(self, q, v, t):
+        return q**2
+
+    def force_jacobians(self, q, v, t):
+        return sp.csc_matrix([[-2.0 * q[0]]]), sp.csc_matrix((1, 1))
+
+    def initial_state(self):
+        return np.array([1.0]), np.array([np.sqrt(2.0 / 3.0)])
+
+    def force_function(self):
+        q, v, t, p = ca.SX.sym("q"), ca.SX.sym("v"), ca.SX.sym("t"), ca.SX.sym("p", 0)
+        return ca.Function("f", [q, v, t, p], [q**2])
+
+    def parameter_vector(self):
+        return np.zeros(0)
+
+
+@pytest.mark.parametrize("method", ["cvodes", "idas"])
+def test_sundials_failure_keeps_outputs_before_it(method):
+    system = BlowUp()
+    integ = Sundials(method=method, chunk_size=10, max_num_steps=2000)
+    times = np.linspace(0.0, 4.0, 81)
+    traj = simulate(system, integ, 4.0, rtol=1e-8, output_times=times)
+    assert traj.status == "failed"
+    assert f"SUNDIALS {method} failed between t = 2.4 s and t = 2.45 s" in traj.message
+    # every output before the singularity at sqrt(6) = 2.449 s is kept (t <= 2.4 s)
+    np.testing.assert_allclose(traj.t, times[:49], rtol=0, atol=1e-14)
+    q_exact = 6.0 / (np.sqrt(6.0) - traj.t) ** 2
+    # rtol 1e-8 per step, but the problem is unstable, perturbations grow like
+    # (sqrt(6) - t)^-3: measured 1e-4 relative at t = 2.4 s, 1e-5 up to t = 2 s
+    np.testing.assert_allclose(traj.q[:, 0], q_exact, rtol=1e-3)
+    np.testing.assert_allclose(traj.q[:41, 0], q_exact[:41], rtol=5e-5)
