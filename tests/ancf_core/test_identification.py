@@ -318,13 +318,12 @@ def test_identify_accepts_just_long_enough():
 @pytest.mark.parametrize(
     ("fs", "n_modes", "match"),
     [
-        (36.0, 2, "too coarse"),  # 15 Hz / 36 Hz = 0.42 fs, above the 0.4 fs rule
-        (
-            30.0,
-            2,
-            "only 1 significant mode",
-        ),  # 15 Hz exactly at Nyquist: not identifiable
-        (FS, 3, "only 2 significant mode"),  # a third mode requested that is not there
+        # 15 Hz / 36 Hz = 0.42 fs, above the 0.4 fs rule
+        (36.0, 2, "too coarse"),
+        # 15 Hz exactly at the Nyquist frequency: not identifiable
+        (30.0, 2, "only 1 significant mode"),
+        # a third mode requested that is not in the record
+        (FS, 3, "only 2 significant mode"),
     ],
 )
 def test_identify_refuses_too_coarse(fs, n_modes, match):
