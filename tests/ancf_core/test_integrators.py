@@ -943,3 +943,28 @@ def test_sundials_failure_keeps_outputs_before_it(method):
     # (sqrt(6) - t)^-3: measured 1e-4 relative at t = 2.4 s, 1e-5 up to t = 2 s
     np.testing.assert_allclose(traj.q[:, 0], q_exact, rtol=1e-3)
     np.testing.assert_allclose(traj.q[:41, 0], q_exact[:41], rtol=5e-5)
+
+
+@pytest.mark.parametrize("rho", [1.0, 0.5, 0.0])
+def test_local_error_estimate_matches_true_local_error(rho):
+    # the estimate c h^2 (a1 - a0), c = 1/12 + (alpha_f - alpha_m)^2 / 4, is the leading
+    # local displacement error when abar_0 = a(t0 + (alpha_m - alpha_f) h), the value
+    # abar tracks in steady state [AB07]; reference: q = cos t of q'' = -q
+    ga = GeneralizedAlpha(rho_inf=rho)
+    t0, h = 0.7, 1e-3
+    shift = ga.alpha_m - ga.alpha_f
+    state = ga.init(
+        oscillator(1.0),
+        t0,
+        np.array([np.cos(t0)]),
+        np.array([-np.sin(t0)]),
+        t_end=t0 + 1.0,
+        dt=h,
+    )
+    state.abar = np.array([-np.cos(t0 + shift * h)])
+    a0 = state.a.copy()
+    assert ga.step(state, t0 + 1.0).ok
+    true_error = state.q[0] - np.cos(t0 + h)
+    estimate = ga.error_constant * h**2 * (state.a[0] - a0[0])
+    # next-order terms are O(h) relative: measured 6e-4 at h = 1e-3
+    np.testing.assert_allclose(estimate, true_error, rtol=2e-3)
