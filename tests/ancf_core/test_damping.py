@@ -86,7 +86,7 @@ def test_kelvin_voigt_damps_vibration_at_eta_omega_over_2():
     w1 = modes.omega[0]
     q0 = model.initial_state()[0] + 1e-4 * modes.shapes[:, 0]
     T = 2 * np.pi / w1
-    traj = simulate(model, GeneralizedAlpha(rho_inf=1.0), 4 * T, dt=T / 400,
+    traj = simulate(model, GeneralizedAlpha(rho_inf=1.0), 4 * T, dt=T / 200,
                     initial_state=(q0, np.zeros(model.n_dof)))
     tip = traj.q[:, -3]  # y of the tip node
     peaks = [abs(tip[i]) for i in range(1, len(tip) - 1)
