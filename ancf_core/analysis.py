@@ -86,13 +86,13 @@ def modal_analysis(
     if about == "static":
         q_full = solve_static(model).q_full
     res = solve_modes(model, q_full, count=count)
-    n_nodes = model.mesh.n_nodes
-    dim = model.element.dim
+    pos = model.node_positions(q_full)
+    n_nodes, dim = pos.shape
     shapes = np.zeros((count, n_nodes, dim))
     for k in range(count):
-        full = np.zeros(model.elim.n)
-        full[model.elim.free] = res.shapes[:, k]
-        shapes[k] = model.node_positions(full)
+        # node positions are affine in the full coordinates (for the hybrid beam too)
+        dq = model.expand_displacement(res.shapes[:, k])
+        shapes[k] = model.node_positions(q_full + dq) - pos
     coords = node_coords(n_nodes, dim)
     coords["mode"] = xr.Variable("mode", np.arange(1, count + 1),
                                  {"units": "1", "long_name": "mode number"})
@@ -104,7 +104,7 @@ def modal_analysis(
         "mode_shape": xr.Variable(("mode", "node", "component"), shapes,
                                   {"units": "1", "long_name": "mass-normalized mode shape, "
                                    "nodal position part"}),
-        "position": positions_variable(model.node_positions(q_full)),
+        "position": positions_variable(pos),
     }
     attrs = base_attrs("modes", scene, sm.params,
                        {"linearized_about": about, "n_dof": model.n_dof, **sm.info})
