@@ -7,11 +7,20 @@ self-registration (STYLE.md).  Use :func:`get_scene` to look one up with a clear
 from __future__ import annotations
 
 from ancf_core.scenes import cantilever as _cantilever
+from ancf_core.scenes import helicoseir as _helicoseir
 from ancf_core.scenes import pendulum as _pendulum
 from ancf_core.scenes import cantilever3d as _cantilever3d
+from ancf_core.scenes import stepped_beam as _stepped_beam
 from ancf_core.scenes.spec import Output, Parameter, SceneModel, SceneSpec
 
 SCENES: dict[str, SceneSpec] = {
+    "helicoseir": SceneSpec(
+        "helicoseir",
+        "heavy chain of 3D cables hanging from a shaft, spun up (or planar, rotating frame)",
+        _helicoseir.PARAMETERS,
+        _helicoseir.helicoseir,
+        analyses=("simulate", "static", "modes"),
+    ),
     "pendulum": SceneSpec(
         "pendulum",
         "flexible pendulum of Berzeri and Shabana (2000), pinned, released horizontally",
@@ -31,6 +40,13 @@ SCENES: dict[str, SceneSpec] = {
         "clamped spatial cantilever of 3D cables or thin beams, loaded in a plane",
         _cantilever3d.PARAMETERS,
         _cantilever3d.cantilever3d,
+    ),
+    "stepped_beam": SceneSpec(
+        "stepped_beam",
+        "the paper's stepped steel cantilever (200 mm x 1.4 mm + 400 mm x 0.6 mm), "
+        "ANCF or hybrid modal+ANCF, clamp with optional prescribed base motion",
+        _stepped_beam.PARAMETERS,
+        _stepped_beam.stepped_beam,
     ),
 }
 

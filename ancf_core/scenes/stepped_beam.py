@@ -1,0 +1,148 @@
+"""The paper's stepped cantilever: a stiff steel rod carrying a thin steel wire.
+
+Paper, section 2 and figure 2: the stiff part is 200 mm long with 1.4 mm diameter, the
+thin part 400 mm with 0.6 mm diameter, spring steel.  The clamp is at the origin, the beam
+along +x, gravity along -y.  Two models (parameter ``model``):
+
+* ``"ancf"``: both parts planar ANCF beams (two segments of one line mesh);
+* ``"hybrid"``: the stiff part in ``n_modes`` clamped-free modal coordinates (plus, with
+  ``modal_basis="augmented"``, the default, the two static shapes of a joint force and
+  moment), the thin part ANCF, tied at the joint
+  (:class:`~ancf_core.model.hybrid.HybridBeam`), as in the paper.
+
+The clamp can carry a prescribed translation ``base_motion`` (keyword option, not a scene
+parameter): a callable t -> (b_x, b_y) [m] written with CasADi-compatible operations, e.g.
+``lambda t: (0, 0.01 * casadi.sin(2 * pi * 2 * t))``.  In the ANCF model it becomes the
+clamped node's ``NodeConstraint.motion`` (slopes held), in the hybrid the base of the
+modal frame.  Outputs: ``tip_x``, ``tip_y``, the tip position [m].
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from ancf_core.elements.beam2d import Beam2D
+from ancf_core.model.constraints import NodeConstraint
+from ancf_core.model.hybrid import HybridBeam, ModalSegment
+from ancf_core.model.loads import NodalForce
+from ancf_core.model.mesh import Segment, line_mesh
+from ancf_core.model.model import Model
+from ancf_core.scenes.spec import Output, Parameter, SceneModel
+
+PARAMETERS = (
+    Parameter("model", "hybrid", "", "stiff part in modal coordinates or ANCF", kind="str",
+              choices=("ancf", "hybrid")),
+    Parameter("E", 2.06e11, "Pa", "Young's modulus (spring steel)", bound="positive"),
+    Parameter("density", 7850.0, "kg m-3", "mass density", bound="positive"),
+    Parameter("length_stiff", 0.2, "m", "stiff part length", bound="positive"),
+    Parameter("diameter_stiff", 1.4e-3, "m", "stiff part diameter", bound="positive"),
+    Parameter("length_thin", 0.4, "m", "thin part length", bound="positive"),
+    Parameter("diameter_thin", 0.6e-3, "m", "thin part diameter", bound="positive"),
+    Parameter("n_elements_stiff", 2, "1", "ANCF elements on the stiff part (model=ancf)",
+              kind="int", bound="positive"),
+    Parameter("n_elements_thin", 6, "1", "ANCF elements on the thin part", kind="int",
+              bound="positive"),
+    Parameter("n_modes", 2, "1", "clamped-free modes of the stiff part (model=hybrid)",
+              kind="int", bound="positive"),
+    Parameter("modal_basis", "augmented", "", "hybrid stiff-part basis: clamped_free "
+              "modes only, or augmented with the 2 static joint force/moment shapes",
+              kind="str", choices=("clamped_free", "augmented")),
+    Parameter("gravity", 9.81, "m s-2", "gravitational acceleration, along -y",
+              bound="nonnegative"),
+    Parameter("tip_force", 0.0, "N", "tip force along -y"),
+)
+
+OUTPUTS = (
+    Output("tip_x", "m", "tip position, x"),
+    Output("tip_y", "m", "tip position, y (gravity along -y)"),
+)
+
+
+def _round_section(E: float, rho: float, d: float) -> dict[str, float]:
+    A = np.pi * d**2 / 4
+    return {"EA": E * A, "EI": E * np.pi * d**4 / 64, "mu": rho * A}
+
+
+def stepped_beam(
+    *,
+    model: str,
+    E: float,
+    density: float,
+    length_stiff: float,
+    diameter_stiff: float,
+    length_thin: float,
+    diameter_thin: float,
+    n_elements_stiff: int,
+    n_elements_thin: int,
+    n_modes: int,
+    gravity: float,
+    tip_force: float,
+    modal_basis: str = "augmented",
+    base_motion: Callable[[object], Sequence[object]] | None = None,
+    compiled: bool = True,
+) -> SceneModel:
+    """Build the stepped cantilever (parameters in SI, see ``PARAMETERS``).
+
+    Raises
+    ------
+    ValueError -- unknown model; n_modes outside 1..8 (hybrid)
+
+    Examples
+    --------
+    >>> from ancf_core.scenes import get_scene
+    >>> sm = get_scene("stepped_beam").make({"model": "hybrid"}, compiled=False)
+    >>> sm.info["n_dof"]
+    27
+    """
+    stiff = _round_section(E, density, diameter_stiff)
+    thin = _round_section(E, density, diameter_thin)
+    element = Beam2D()
+    thin_seg = Segment(length_thin, n_elements_thin, {"EA": thin["EA"], "EI": thin["EI"]},
+                       thin["mu"])
+    g = (0.0, -gravity)
+    if model == "ancf":
+        mesh = line_mesh(element, [
+            Segment(length_stiff, n_elements_stiff, {"EA": stiff["EA"], "EI": stiff["EI"]},
+                    stiff["mu"]),
+            thin_seg,
+        ])
+        tip_node = mesh.n_nodes - 1
+        motion = None
+        if base_motion is not None:
+            def motion(t):
+                bx, by = base_motion(t)
+                return (bx, by, 0.0, 0.0)
+        system = Model(mesh, constraints=[NodeConstraint(0, "clamped", motion=motion)],
+                       forces=[NodalForce(tip_node, (0.0, -tip_force))], gravity=g,
+                       compiled=compiled)
+        tip = mesh.node_dofs(tip_node)[:2]
+    elif model == "hybrid":
+        if modal_basis not in ("clamped_free", "augmented"):
+            raise ValueError(f"stepped_beam: modal_basis must be 'clamped_free' or "
+                             f"'augmented', got {modal_basis!r}")
+        mesh = line_mesh(element, [thin_seg], origin=(length_stiff, 0.0))
+        tip_node = mesh.n_nodes - 1
+        system = HybridBeam(
+            ModalSegment(length_stiff, stiff["EI"], stiff["mu"], n_modes,
+                         static_modes=modal_basis == "augmented"), mesh,
+            forces=[NodalForce(tip_node, (0.0, -tip_force))], gravity=g,
+            base_motion=base_motion, compiled=compiled)
+        tip = 2 + system.n_modes + mesh.node_dofs(tip_node)[:2]
+    else:
+        raise ValueError(f"stepped_beam: model must be 'ancf' or 'hybrid', got {model!r}")
+
+    def outputs(q_full: np.ndarray) -> dict[str, float]:
+        return {"tip_x": float(q_full[tip[0]]), "tip_y": float(q_full[tip[1]])}
+
+    return SceneModel(
+        system, outputs, OUTPUTS,
+        params=dict(model=model, E=E, density=density, length_stiff=length_stiff,
+                    diameter_stiff=diameter_stiff, length_thin=length_thin,
+                    diameter_thin=diameter_thin, n_elements_stiff=n_elements_stiff,
+                    n_elements_thin=n_elements_thin, n_modes=n_modes,
+                    modal_basis=modal_basis, gravity=gravity, tip_force=tip_force),
+        info={"n_dof": system.n_dof, "element": element.name, "model": model,
+              "base_motion": int(base_motion is not None)},
+    )
