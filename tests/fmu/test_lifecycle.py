@@ -489,3 +489,32 @@ def test_restoring_a_state_after_discard_lets_the_run_continue(
         float(ref["position"][-1]), rel=1e-12
     )
     fmu.freeFMUstate(saved)
+
+
+def test_instances_in_parallel_threads_match_serial_runs(slaves) -> None:
+    # ctypes releases the GIL during each fmi2 call, so the two threads really run the C
+    # code at the same time: shared mutable state in the wrapper or the generated code
+    # would show up as a difference from the serial runs.
+    import threading
+
+    def go(fmu, out: list[np.ndarray]) -> None:
+        out.append(run(slaves, fmu, 0.0, 200))
+
+    params = [{"stiffness": 10.0}, {"stiffness": 40.0, "q0": 0.2}]
+    serial = [
+        run(slaves, slaves.new(f"s{i}", start_values=p), 0.0, 200)
+        for i, p in enumerate(params)
+    ]
+    results: list[list[np.ndarray]] = [[], []]
+    threads = [
+        threading.Thread(
+            target=go, args=(slaves.new(f"t{i}", start_values=p), results[i])
+        )
+        for i, p in enumerate(params)
+    ]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    for i in range(2):
+        np.testing.assert_array_equal(results[i][0], serial[i])

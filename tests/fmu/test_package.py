@@ -138,3 +138,17 @@ def test_fmpy_compile_rebuilds_from_sources(
     b = fmpy.simulate_fmu(str(unzipped), stop_time=1.0)
     # Same C, possibly other optimization flags than ours: agreement to round-off.
     np.testing.assert_allclose(b["position"], a["position"], rtol=1e-12, atol=1e-15)
+
+
+def test_platform_and_version_strings(oscillator_fmu: Path, tmp_path: Path) -> None:
+    import ctypes
+
+    with zipfile.ZipFile(oscillator_fmu) as zf:
+        so = tmp_path / "oscillator.so"
+        so.write_bytes(zf.read("binaries/linux64/oscillator.so"))
+    lib = ctypes.CDLL(
+        str(so)
+    )  # also proves every undefined symbol resolves (libm linked)
+    lib.fmi2GetTypesPlatform.restype = ctypes.c_char_p
+    lib.fmi2GetVersion.restype = ctypes.c_char_p
+    assert lib.fmi2GetTypesPlatform() == b"default" and lib.fmi2GetVersion() == b"2.0"
