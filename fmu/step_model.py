@@ -199,6 +199,9 @@ class StepModel:
     max_substep_halvings : int
         Default number of times a failed substep may be halved before doStep gives up
         with fmi2Discard (an FMU integer parameter).
+    build_options : tuple of (str, float)
+        The build-time options the scene was made with (mesh size, Newton iterations):
+        metadata only, recorded so that a reference can be rebuilt the same way.
 
     Raises
     ------
