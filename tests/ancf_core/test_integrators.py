@@ -968,3 +968,31 @@ def test_local_error_estimate_matches_true_local_error(rho):
     estimate = ga.error_constant * h**2 * (state.a[0] - a0[0])
     # next-order terms are O(h) relative: measured 6e-4 at h = 1e-3
     np.testing.assert_allclose(estimate, true_error, rtol=2e-3)
+
+
+@pytest.mark.slow
+def test_generalized_alpha_order_on_flexible_pendulum_scene():
+    # integration check on a real ANCF model (Berzeri-Shabana pendulum, 4 elements,
+    # 0.5 s): reference IDAS at rtol 1e-11; depends on the scene API, hence slow
+    from ancf_core.scenes import get_scene
+
+    model = get_scene("pendulum").make({"n_elements": 4}).model
+    t_end = 0.5
+    ref = simulate(
+        model,
+        Sundials(method="idas", atol=1e-11),
+        t_end,
+        rtol=1e-11,
+        output_times=[t_end],
+    )
+    assert ref.status == "completed"
+    hs = 2e-3 * 0.5 ** np.arange(5)
+    errs = []
+    for h in hs:
+        traj = simulate(
+            model, GeneralizedAlpha(rho_inf=0.9), t_end, dt=h, output_times=[t_end]
+        )
+        assert traj.status == "completed", traj.message
+        errs.append(np.max(np.abs(traj.q[-1] - ref.q[-1])))
+    # errors 3e-3 .. 1e-5 m, far above the reference's ~1e-9
+    assert abs(fitted_slope(hs, errs) - 2.0) <= 0.2, errs
