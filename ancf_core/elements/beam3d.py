@@ -120,6 +120,10 @@ class Beam3D(AbstractElement):
         """Return (r, t, 0): a straight node without twist."""
         return np.concatenate([np.asarray(r, float), np.asarray(t, float), [0.0]])
 
+    def vector_components(self) -> NDArray[np.int64]:
+        """Return (x, y, z) for r and r', -1 for the scalar twist angle."""
+        return np.array([0, 1, 2, 0, 1, 2, -1])
+
     def clamped_dofs(self) -> NDArray[np.int64]:
         """Return position, slope and twist: a clamp also holds the section's rotation."""
         return np.arange(7)

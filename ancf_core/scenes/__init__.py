@@ -9,11 +9,21 @@ from __future__ import annotations
 from ancf_core.scenes import cantilever as _cantilever
 from ancf_core.scenes import helicoseir as _helicoseir
 from ancf_core.scenes import pendulum as _pendulum
+from ancf_core.scenes import rotating_strip as _rotating_strip
 from ancf_core.scenes import cantilever3d as _cantilever3d
+from ancf_core.scenes import plate as _plate
+from ancf_core.scenes import plate_strip as _plate_strip
 from ancf_core.scenes import stepped_beam as _stepped_beam
 from ancf_core.scenes.spec import Output, Parameter, SceneModel, SceneSpec
 
 SCENES: dict[str, SceneSpec] = {
+    "rotating_strip": SceneSpec(
+        "rotating_strip",
+        "paper strip (0.7 m x 15 mm x 0.1 mm) on a hub spun up to 5 rpm, thin 3D beams",
+        _rotating_strip.PARAMETERS,
+        _rotating_strip.rotating_strip,
+        analyses=("simulate", "static", "modes"),
+    ),
     "helicoseir": SceneSpec(
         "helicoseir",
         "heavy chain of 3D cables hanging from a shaft, spun up (or planar, rotating frame)",
@@ -47,6 +57,18 @@ SCENES: dict[str, SceneSpec] = {
         "ANCF or hybrid modal+ANCF, clamp with optional prescribed base motion",
         _stepped_beam.PARAMETERS,
         _stepped_beam.stepped_beam,
+    ),
+    "plate_strip": SceneSpec(
+        "plate_strip",
+        "cantilevered Kirchhoff ANCF plate strip under an end shear force (Sze et al. 2004)",
+        _plate_strip.PARAMETERS,
+        _plate_strip.plate_strip,
+    ),
+    "plate": SceneSpec(
+        "plate",
+        "cantilevered rectangular Kirchhoff ANCF plate with a point mass on the free edge",
+        _plate.PARAMETERS,
+        _plate.plate,
     ),
 }
 

@@ -1,0 +1,167 @@
+"""The helicoseir scene: a heavy chain hanging from a shaft on the vertical axis, spun up.
+
+``model="3d"``: spatial ANCF cables in the inertial frame.  The shaft transmits torque
+through the attachment: the top node is pinned to a point at radius ``attachment_radius``
+from the axis that turns with the shaft angle theta(t) (a crank).  A chain pinned *on* the
+axis, or driven only through its top slope, receives torque only through its tiny bending
+stiffness and lags the shaft indefinitely; at radius a the horizontal pull of the
+attachment gives a torque a x F, of order a mu g L, enough to bring the chain to the whirl
+after a slow spin-up.  ``drive="free"`` pins the top on the axis with no drive (the free
+helicoseir: angular momentum about the axis is conserved).
+
+``model="2d"``: the planar chain in the rotating vertical plane (rotating frame, centrifugal
+force only), for planar shapes; the top is pinned at (attachment_radius, 0).
+
+Outputs: free-end position ``free_end_x``, ``free_end_y``, ``free_end_z`` [m] and radius;
+dynamic outputs: the force of the attachment on the chain ``top_force_x/y/z`` [N] and the
+shaft torque about the axis ``shaft_torque`` [N m] (3d).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from ancf_core.elements.beam2d import Beam2D
+from ancf_core.elements.cable3d import Cable3D
+from ancf_core.model.constraints import NodeConstraint
+from ancf_core.model.kelvin_voigt import KelvinVoigtDamping
+from ancf_core.model.mesh import Segment, line_mesh
+from ancf_core.model.model import Model
+from ancf_core.model.rotating_frame import RotatingFrameForces, smooth_spin_up
+from ancf_core.scenes.spec import Output, Parameter, SceneModel
+
+PARAMETERS = (
+    Parameter("length", 1.0, "m", "chain length", bound="positive"),
+    Parameter("mu", 1.0, "kg m-1", "mass per length", bound="positive"),
+    Parameter("EA", 1e4, "N", "axial stiffness", bound="positive"),
+    Parameter("EI", 1e-3, "N m2", "bending stiffness", bound="positive"),
+    Parameter("n_elements", 12, "1", "number of elements", kind="int", bound="positive"),
+    Parameter("gravity", 9.81, "m s-2", "gravitational acceleration (along -z)",
+              bound="nonnegative"),
+    Parameter("omega", 4.7, "rad s-1", "final shaft speed (1.5 sqrt(g/L) for defaults)"),
+    Parameter("spin_up_time", 30.0, "s", "duration of the smooth spin-up from rest",
+              bound="nonnegative"),
+    Parameter("attachment_radius", 0.01, "m", "radius of the crank the chain hangs from",
+              bound="nonnegative"),
+    Parameter("eta", 0.02, "s", "Kelvin-Voigt retardation time (strain-rate damping)",
+              bound="nonnegative"),
+    Parameter("model", "3d", "", "3d: inertial frame; 2d: planar, rotating frame",
+              kind="str", choices=("3d", "2d")),
+    Parameter("drive", "attachment", "", "attachment: driven crank; free: pinned on the "
+              "axis, undriven", kind="str", choices=("attachment", "free")),
+    Parameter("initial_angle", 0.0, "rad", "initial inclination of the straight chain"),
+    Parameter("initial_spin", 0.0, "rad s-1", "initial rigid spin about the axis"),
+    Parameter("t_end", 50.0, "s", "default simulated time", bound="positive"),
+)
+
+OUTPUTS = (
+    Output("free_end_x", "m", "free end position x"),
+    Output("free_end_y", "m", "free end position y"),
+    Output("free_end_z", "m", "free end position z (vertical, up)"),
+    Output("free_end_radius", "m", "distance of the free end from the axis"),
+)
+DYNAMIC_OUTPUTS_3D = (
+    Output("top_force_x", "N", "force of the attachment on the chain, x"),
+    Output("top_force_y", "N", "force of the attachment on the chain, y"),
+    Output("top_force_z", "N", "force of the attachment on the chain, z"),
+    Output("shaft_torque", "N m", "torque the shaft delivers to the chain about the axis"),
+    Output("angular_momentum_z", "kg m2 s-1", "angular momentum of the chain about the axis"),
+)
+
+
+def helicoseir(
+    *,
+    length: float,
+    mu: float,
+    EA: float,
+    EI: float,
+    n_elements: int,
+    gravity: float,
+    omega: float,
+    spin_up_time: float,
+    attachment_radius: float,
+    eta: float,
+    model: str,
+    drive: str,
+    initial_angle: float,
+    initial_spin: float,
+    t_end: float,
+    compiled: bool = True,
+) -> SceneModel:
+    """Build the helicoseir scene (see module docstring)."""
+    params = dict(length=length, mu=mu, EA=EA, EI=EI, n_elements=n_elements,
+                  gravity=gravity, omega=omega, spin_up_time=spin_up_time,
+                  attachment_radius=attachment_radius, eta=eta, model=model, drive=drive,
+                  initial_angle=initial_angle, initial_spin=initial_spin, t_end=t_end)
+    omega_fn, theta_fn = smooth_spin_up(omega, spin_up_time)
+    a = 0.0 if drive == "free" else attachment_radius
+    segment = [Segment(length, n_elements, {"EA": EA, "EI": EI}, mu)]
+    c, s = np.cos(initial_angle), np.sin(initial_angle)
+    if model == "3d":
+        element = Cable3D()
+        mesh = line_mesh(element, segment, origin=(a, 0.0, 0.0), direction=(s, 0.0, -c))
+        if drive == "free":
+            top = NodeConstraint(0, "pinned")
+        else:
+            top = NodeConstraint(0, "pinned", motion=lambda t: (
+                a * ca.cos(theta_fn(t)) - a, a * ca.sin(theta_fn(t)), 0 * t))
+        extra = [KelvinVoigtDamping(mesh, eta, compiled)] if eta > 0 else []
+        m = Model(mesh, [top], gravity=(0.0, 0.0, -gravity), extra_forces=extra,
+                  compiled=compiled)
+        dyn_table = DYNAMIC_OUTPUTS_3D
+    else:
+        element = Beam2D()
+        mesh = line_mesh(element, segment, origin=(a, 0.0), direction=(s, -c))
+        m0 = Model(mesh, [NodeConstraint(0, "pinned")], gravity=(0.0, -gravity),
+                   compiled=compiled)
+        extra = [RotatingFrameForces(mesh, m0.M_full, omega_fn, axis=1)]
+        if eta > 0:
+            extra.append(KelvinVoigtDamping(mesh, eta, compiled))
+        m = Model(mesh, [NodeConstraint(0, "pinned")], gravity=(0.0, -gravity),
+                  extra_forces=extra, compiled=compiled)
+        dyn_table = ()
+    end = mesh.node_dofs(n_elements)
+    dim = element.dim
+
+    def outputs(q_full: np.ndarray) -> dict[str, float]:
+        r = q_full[end[:dim]]
+        if dim == 2:  # rotating plane: x radial, y vertical
+            return {"free_end_x": float(r[0]), "free_end_y": 0.0, "free_end_z": float(r[1]),
+                    "free_end_radius": float(abs(r[0]))}
+        return {"free_end_x": float(r[0]), "free_end_y": float(r[1]),
+                "free_end_z": float(r[2]), "free_end_radius": float(np.hypot(r[0], r[1]))}
+
+    def dynamic_outputs(q, v, acc, t) -> dict[str, float]:
+        F = m.constraint_forces(q, v, acc, t)  # on the pinned position (x, y, z)
+        r_top = m.expand(q, t)[:3]
+        L = m.angular_momentum(m.expand(q, t), m.expand_velocity(v, t))
+        return {"top_force_x": float(F[0]), "top_force_y": float(F[1]),
+                "top_force_z": float(F[2]),
+                "shaft_torque": float(r_top[0] * F[1] - r_top[1] * F[0]),
+                "angular_momentum_z": float(L[2])}
+
+    initial_state = None
+    if initial_spin != 0.0:
+        q0, v0 = m.initial_state()
+        full = m.q_ref.copy()
+        comp = np.tile(element.vector_components(), mesh.n_nodes)
+        vf = np.zeros_like(full)
+        if dim == 3:
+            ix, iy = comp == 0, comp == 1
+            vf[ix] = -initial_spin * full[iy]
+            vf[iy] = initial_spin * full[ix]
+        initial_state = (q0, vf[m.elim.free])
+
+    return SceneModel(
+        m, outputs, OUTPUTS, params=params,
+        info={"n_dof": m.n_dof, "element": element.name,
+              "drive_note": "top pinned to a crank of radius attachment_radius turning "
+                            "with the shaft" if drive == "attachment" and dim == 3 else
+                            "top pinned, undriven" if dim == 3 else
+                            "planar chain in the rotating frame"},
+        dynamic_outputs=dynamic_outputs if dim == 3 else None,
+        dynamic_output_table=dyn_table, t_end=t_end, dt=5e-3,
+        initial_state=initial_state,
+    )
+
