@@ -128,8 +128,8 @@ def iter_steps(
     """Yield the recorded points of a run, the initial state first.
 
     Without ``output_times`` every accepted step is yielded; with them, steps are
-    shortened to land on each output time and only those points are yielded (the initial
-    state is yielded too when ``output_times[0] == t0``, always otherwise).
+    shortened to land on each output time and only those points are yielded, and the run
+    ends at the last output time. The initial state is always yielded first.
 
     Parameters
     ----------

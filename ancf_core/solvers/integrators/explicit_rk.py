@@ -239,7 +239,7 @@ class ExplicitRungeKutta(AbstractIntegrator):
             remaining = t_stop - state.t
             h = state.h
             clipped = False
-            if h >= remaining * (1.0 - 1e-9):
+            if remaining <= h * (1.0 + 1e-9):
                 h, clipped = remaining, True
             k = [state.dy]
             for i in range(1, len(tab.c)):

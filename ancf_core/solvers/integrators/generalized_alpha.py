@@ -318,7 +318,7 @@ class GeneralizedAlpha(AbstractIntegrator):
             remaining = t_stop - state.t
             h = state.h
             clipped = False
-            if h >= remaining * (1.0 - 1e-9):
+            if remaining <= h * (1.0 + 1e-9):
                 # land on t_stop; also absorbs a round-off sliver left by t += h
                 h, clipped = remaining, True
             outcome = self._solve_step(state, h)

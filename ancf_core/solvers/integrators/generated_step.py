@@ -173,7 +173,7 @@ class GeneratedGeneralizedAlpha(AbstractIntegrator):
             x1, _, res = state.multi(state.x, empty, state.p, state.t, h)
             n_steps, t1 = self.steps_per_call, state.t + self.steps_per_call * h
         else:
-            if h >= remaining * (1.0 - 1e-9):
+            if remaining <= h * (1.0 + 1e-9):
                 h = remaining
             x1, _, res = state.single(state.x, empty, state.p, state.t, h)
             n_steps, t1 = 1, state.t + h
