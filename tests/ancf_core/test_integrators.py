@@ -438,9 +438,15 @@ def test_adaptive_error_control(integrator, rtols, k, fit_order):
 @pytest.mark.parametrize("method", ["idas", "cvodes"])
 def test_sundials_against_closed_form(method):
     system = two_dof_system()
-    times = np.linspace(0.0, 4.0, 41)
+    times = np.linspace(
+        0.0, 4.0, 41
+    )  # 5 chunks of 8: time offsets t0 > 0 are exercised
     traj = simulate(
-        system, Sundials(method=method, atol=1e-12), 4.0, rtol=1e-10, output_times=times
+        system,
+        Sundials(method=method, atol=1e-12, chunk_size=8),
+        4.0,
+        rtol=1e-10,
+        output_times=times,
     )
     assert traj.status == "completed", traj.message
     np.testing.assert_allclose(traj.t, times, rtol=0, atol=1e-14)
