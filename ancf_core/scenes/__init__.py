@@ -73,6 +73,21 @@ SCENES: dict[str, SceneSpec] = {
 }
 
 
+def first_frequency(scene: str, *, E: float, about: str = "static", **params) -> float:
+    """Return the lowest natural frequency [Hz] of ``scene`` with Young's modulus ``E``.
+
+    Linearized about the static equilibrium under the scene's own loads (gravity sag), as
+    a free-decay measurement sees the structure; ``about="reference"`` linearizes about
+    the undeformed state.  Used by ``ancf identify --scene`` to fit E.
+    """
+    from ancf_core.analysis import modal_analysis
+
+    spec = get_scene(scene)
+    spec.parameter("E")  # the scene must have a Young's modulus to fit
+    ds = modal_analysis(scene, {**params, "E": E}, count=1, about=about)
+    return float(ds.frequency.values[0])
+
+
 def get_scene(name: str) -> SceneSpec:
     """Return the scene called ``name``; ValueError lists the known scenes otherwise."""
     if name not in SCENES:
@@ -80,4 +95,5 @@ def get_scene(name: str) -> SceneSpec:
     return SCENES[name]
 
 
-__all__ = ["SCENES", "Output", "Parameter", "SceneModel", "SceneSpec", "get_scene"]
+__all__ = ["SCENES", "Output", "Parameter", "SceneModel", "SceneSpec", "first_frequency",
+           "get_scene"]
