@@ -1,0 +1,226 @@
+"""The helicoseir study's Dataset: one builder, one writer, units on everything.
+
+Dims: ``branch`` (0 the straight chain, then one per followed mode), ``point`` (along a
+branch, NaN / -1 padded past ``n_points``), ``node``, ``component`` (radial, vertical in
+the rotating plane) and ``eigen`` (stored eigenvalues or multipliers).  This module
+owns the layout; it computes no physics.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+from helicoseir_study.continuation import Branch
+
+POINT_TYPES = ("regular", "endpoint", "branch_point", "fold", "stability_change")
+N_EIGEN = 8
+SCALARS = {
+    "free_end_radius": ("m", "distance of the free end from the rotation axis"),
+    "max_radius": ("m", "largest distance of a node from the rotation axis"),
+    "free_end_depth": ("m", "depth of the free end below the top"),
+    "top_tension": ("N", "magnitude of the force of the chain on the top joint"),
+}
+
+
+@dataclass(frozen=True)
+class StudyBranch:
+    """A followed branch: its mode (0 straight chain, n born at omega_n) and points."""
+
+    mode: int
+    branch: Branch
+    message: str = ""
+
+
+def _attr_value(v: Any) -> Any:
+    if isinstance(v, bool):
+        return int(v)
+    if v is None:
+        return "none"
+    if isinstance(v, tuple | list):
+        return np.asarray(v)
+    return v
+
+
+def build_dataset(
+    chain: Any,
+    results: list[tuple[StudyBranch, np.ndarray | None, list[dict] | None]],
+    bifurcation_omega: np.ndarray,
+    params: Any,
+    options: Any,
+    stats: dict[str, float],
+) -> xr.Dataset:
+    """Build the study Dataset.
+
+    Parameters
+    ----------
+    chain : ChainModel -- the model of the continuation (node positions, arclength)
+    results : list of (StudyBranch, (n_points, n_full) full coordinates or None,
+        3D stability dicts per point or None)
+    bifurcation_omega : (k,) located branch points of the straight chain [rad s-1]
+    params : ChainParameters; options : StudyOptions
+    stats : wall times [s]
+    """
+    from helicoseir_study.chain import kolodner_omegas
+
+    n_branch = len(results)
+    n_point = max([len(sb.branch) for sb, _, _ in results] + [1])
+    n_node = chain.n_nodes
+    shape = (n_branch, n_point)
+    f = {k: np.full(shape, np.nan) for k in ("omega", *SCALARS)}
+    crossings = np.full(shape, -1, dtype=np.int64)
+    stable = np.full(shape, -1, dtype=np.int8)
+    n_unstable = np.full(shape, -1, dtype=np.int64)
+    ptype = np.full(shape, -1, dtype=np.int8)
+    newton = np.full(shape, -1, dtype=np.int64)
+    eig = np.full((n_branch, n_point, N_EIGEN), np.nan, dtype=complex)
+    pos = np.full((n_branch, n_point, n_node, 2), np.nan)
+    with_3d = any(s3 is not None for _, _, s3 in results)
+    stable3 = np.full(shape, -1, dtype=np.int8)
+    n_unst3 = np.full(shape, -1, dtype=np.int64)
+    n_neg3 = np.full(shape, -1, dtype=np.int64)
+    eig3 = np.full((n_branch, n_point, N_EIGEN), np.nan, dtype=complex)
+    n_points = np.zeros(n_branch, dtype=np.int64)
+    modes = np.zeros(n_branch, dtype=np.int64)
+    status = []
+    for b, (sb, q_full, stab3) in enumerate(results):
+        modes[b] = sb.mode
+        status.append(sb.branch.status)
+        n_points[b] = len(sb.branch)
+        for i, p in enumerate(sb.branch):
+            f["omega"][b, i] = p.param
+            for k in SCALARS:
+                f[k][b, i] = p.record.get(k, np.nan)
+            crossings[b, i] = int(p.record.get("n_axis_crossings", -1))
+            if p.n_unstable is not None:
+                n_unstable[b, i] = p.n_unstable
+                stable[b, i] = int(p.n_unstable == 0)
+            ptype[b, i] = POINT_TYPES.index(p.point_type)
+            newton[b, i] = p.newton_iterations
+            if p.eigenvalues is not None:
+                ev = np.ravel(p.eigenvalues)[:N_EIGEN]
+                eig[b, i, : ev.size] = ev
+            if q_full is not None:
+                r = chain.model.node_positions(q_full[i])
+                if r.shape[1] == 3:
+                    r = r[:, [0, 2]]
+                pos[b, i] = r
+            if stab3 is not None:
+                s3 = stab3[i]
+                n_unst3[b, i] = s3["n_unstable"]
+                n_neg3[b, i] = s3["n_negative"]
+                stable3[b, i] = int(s3["n_unstable"] == 0)
+                ev = np.ravel(s3["eigenvalues"])[:N_EIGEN]
+                eig3[b, i, : ev.size] = ev
+    bp = ("branch", "point")
+    shooting = getattr(options, "method", "direct") == "shooting"
+    eig_name = ("Floquet multipliers of the rotating-frame shooting map (largest modulus)"
+                if shooting else
+                "in-plane linearized eigenvalues s = sqrt(-k), k of (K_eff, M) lowest")
+    eig_units = "1" if shooting else "rad s-1"
+    data = {
+        "omega": (bp, f["omega"], {"units": "rad s-1", "long_name": "angular speed"}),
+        "omega_scaled": (bp, f["omega"] / params.omega_scale,
+                         {"units": "1", "long_name": "omega / sqrt(g / L)"}),
+        **{k: (bp, f[k], {"units": u, "long_name": ln}) for k, (u, ln) in SCALARS.items()},
+        "n_axis_crossings": (bp, crossings, {
+            "units": "1", "long_name": "sign changes of the radial coordinate along the chain", "comment": "-1 where absent"}),
+        "stable": (bp, stable, {
+            "units": "1", "long_name": "stable against in-plane perturbations (1) or not (0)",
+            "flag_values": np.array([0, 1], dtype=np.int8), "flag_meanings": "unstable stable", "comment": "-1 where absent"}),
+        "n_unstable": (bp, n_unstable, {
+            "units": "1", "long_name": "number of unstable in-plane eigenvalues or multipliers", "comment": "-1 where absent"}),
+        "point_type": (bp, ptype, {
+            "units": "1", "long_name": "kind of branch point",
+            "flag_values": np.arange(len(POINT_TYPES), dtype=np.int8),
+            "flag_meanings": " ".join(POINT_TYPES), "comment": "-1 where absent"}),
+        "newton_iterations": (bp, newton, {
+            "units": "1", "long_name": "Newton iterations of the corrector", "comment": "-1 where absent"}),
+        "eigenvalue_real": (("branch", "point", "eigen"), eig.real,
+                            {"units": eig_units, "long_name": f"real part of the {eig_name}"}),
+        "eigenvalue_imag": (("branch", "point", "eigen"), eig.imag,
+                            {"units": eig_units, "long_name": f"imaginary part of the {eig_name}"}),
+        "position": (("branch", "point", "node", "component"), pos, {
+            "units": "m", "long_name": "node positions in the rotating plane (top at 0)"}),
+        "n_points": ("branch", n_points, {"units": "1", "long_name": "points on the branch"}),
+        "status": ("branch", np.array(status, dtype=object).astype(str), {
+            "long_name": "how the branch ended (continuation status)"}),
+    }
+    if with_3d:
+        data.update({
+            "stable_3d": (bp, stable3, {
+                "units": "1", "long_name": "stable against all 3D motion, undamped "
+                "(gyroscopic eigenproblem of the 3D cable model)",
+                "flag_values": np.array([0, 1], dtype=np.int8),
+                "flag_meanings": "unstable stable", "comment": "-1 where absent"}),
+            "n_unstable_3d": (bp, n_unst3, {
+                "units": "1", "long_name": "eigenvalues with positive real part (3D, "
+                "Coriolis included, symmetry zeros removed)", "comment": "-1 where absent"}),
+            "n_negative_3d": (bp, n_neg3, {
+                "units": "1", "long_name": "negative eigenvalues of the 3D effective "
+                "stiffness K - omega^2 M P (unstable with rotating damping)", "comment": "-1 where absent"}),
+            "eigenvalue_3d_real": (("branch", "point", "eigen"), eig3.real, {
+                "units": "rad s-1", "long_name": "real part of the 3D gyroscopic eigenvalues"}),
+            "eigenvalue_3d_imag": (("branch", "point", "eigen"), eig3.imag, {
+                "units": "rad s-1", "long_name": "imaginary part of the 3D gyroscopic eigenvalues"}),
+        })
+    coords = {
+        "branch": ("branch", np.arange(n_branch), {"units": "1", "long_name": "branch index"}),
+        "mode": ("branch", modes, {"units": "1", "long_name":
+                 "0: straight chain; n: branch born at omega_n"}),
+        "point": ("point", np.arange(n_point), {"units": "1", "long_name": "point along the branch"}),
+        "node": ("node", np.arange(n_node), {"units": "1", "long_name": "node index"}),
+        "arclength": ("node", chain.arclength, {"units": "m", "long_name":
+                      "reference arclength from the top"}),
+        "component": ("component", np.array(["radial", "vertical"]), {
+            "long_name": "component in the rotating plane (vertical up)"}),
+        "eigen": ("eigen", np.arange(N_EIGEN), {"units": "1", "long_name": "eigenvalue index"}),
+    }
+    attrs: dict[str, Any] = {}
+    for fld in dataclasses.fields(params):
+        attrs[f"chain_{fld.name}"] = _attr_value(getattr(params, fld.name))
+    for fld in dataclasses.fields(options):
+        if fld.name == "extra":
+            continue
+        attrs[f"study_{fld.name}"] = _attr_value(getattr(options, fld.name))
+    kol = kolodner_omegas(params, max(len(bifurcation_omega), 3))
+    attrs.update(
+        title="rotating chain (helicoseir): branches of quasi-equilibria",
+        bifurcation_omega=np.asarray(bifurcation_omega, dtype=float),
+        bifurcation_omega_units="rad s-1",
+        kolodner_omega=kol,
+        omega_scale=params.omega_scale,
+        omega_scale_units="rad s-1",
+        status="completed" if all(s == "completed" for s in status) else "partial: "
+        + ", ".join(f"mode {m}: {s}" for m, s in zip(modes, status, strict=True)),
+        **{k: float(v) for k, v in stats.items()},
+        package="ancfkit",
+    )
+    try:
+        from importlib.metadata import version
+
+        attrs["package_version"] = version("ancfkit")
+    except Exception:  # not installed: metadata is optional
+        attrs["package_version"] = "unknown"
+    ds = xr.Dataset(
+        {k: (v[0], v[1], v[2]) for k, v in data.items()},
+        coords={k: (v[0], v[1], v[2]) for k, v in coords.items()},
+        attrs=attrs,
+    )
+    if math.isnan(attrs.get("wall_time", 0.0)):
+        raise ValueError("build_dataset: wall_time is NaN")
+    return ds
+
+
+def write_dataset(ds: xr.Dataset, path: str | Path) -> Path:
+    """Write the Dataset as netCDF (h5netcdf engine); return the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    ds.to_netcdf(path, engine="h5netcdf")
+    return path
