@@ -134,7 +134,11 @@ class MassSolver:
     """
 
     def __init__(self, M: sp.spmatrix) -> None:
-        M = sp.csc_matrix(M, dtype=float)
+        M = sp.csc_matrix(M, dtype=float, copy=True)
+        # canonical CSC (sorted, no duplicates): CasADi aborts the process on
+        # unsorted row indices when the matrix is converted to a DM
+        M.sum_duplicates()
+        M.sort_indices()
         if M.shape[0] != M.shape[1]:
             raise ValueError(f"mass matrix shape {M.shape} is not square")
         try:

@@ -171,9 +171,13 @@ def build_step_functions(
     f5 = _with_inputs(force_fn, int(n_u))
     n = int(f5.size1_in(0))
     n_p = int(f5.size1_in(3) * f5.size2_in(3))
-    M_dm = (
-        ca.DM(sp.csc_matrix(M)) if sp.issparse(M) else ca.DM(np.asarray(M, dtype=float))
-    )
+    if sp.issparse(M):
+        M_csc = sp.csc_matrix(M, dtype=float, copy=True)
+        M_csc.sum_duplicates()  # canonical CSC: CasADi aborts on unsorted indices
+        M_csc.sort_indices()
+        M_dm = ca.DM(M_csc)
+    else:
+        M_dm = ca.DM(np.asarray(M, dtype=float))
     if M_dm.shape != (n, n):
         raise ValueError(f"M has shape {M_dm.shape}, expected ({n}, {n}) from force_fn")
 
