@@ -1,0 +1,175 @@
+"""The Kirchhoff ANCF plate element with 48 coordinates (bicubic Hermite, paper section 3).
+
+A rectangular element of reference size a x b (material coordinates p1 in [0, a], p2 in
+[0, b], x1 = p1 / a, x2 = p2 / b) with four nodes, counterclockwise (0, 0), (a, 0),
+(a, b), (0, b), each carrying r, r_1 = dr/dp1, r_2 = dr/dp2 and r_12 = d2r/dp1dp2 (12
+coordinates).  The position field is the tensor product of the beam's cubic Hermite
+functions (paper eq. 5: a p1-beam whose nodal vectors are p2-beams), so that r, r_1 and
+r_2 are continuous across element edges (C1 in the reference configuration).
+
+Strain energy of a thin plate of thickness h, Young's modulus E, Poisson's ratio nu:
+
+    U = 1/2 int C [e11^2 + e22^2 + 2 nu e11 e22 + 2 (1 - nu) e12^2] dA        (membrane)
+      + 1/2 int D [k11^2 + k22^2 + 2 nu k11 k22 + 2 (1 - nu) k12^2] dA        (bending)
+
+with C = E h / (1 - nu^2), D = E h^3 / (12 (1 - nu^2)), Green strains
+e_ij = (r_i . r_j - delta_ij) / 2 and curvatures k_ij = r_ij . n, n = r_1 x r_2 / |r_1 x
+r_2| (second derivatives against the unit normal; exact for rigid motions: r_ij = 0 and
+e_ij = 0, so U = 0).  Mass per reference area rho h (``density`` of the mesh); M and the
+generalized gravity are constant.
+
+This module owns the element data and energy; structured meshes are in
+:mod:`ancf_core.model.plate_mesh`.
+
+References
+----------
+Yoo, Dmitrochenko, Park, Moon, section 3, eq. 5 (bicubic position field, 48 DOF).
+Dmitrochenko, Pogorelov, Multibody Syst. Dyn. 10 (2003) 17-43 (ANCF plate elements).
+Timoshenko, Woinowsky-Krieger, Theory of Plates and Shells, ch. 1-4 (Kirchhoff energy).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from ancf_core.elements.base import AbstractElement, GaussRule
+from ancf_core.elements.hermite import hermite
+
+#: Node corners (x1, x2) in element order, counterclockwise.
+CORNERS = ((0, 0), (1, 0), (1, 1), (0, 1))
+
+
+def _hermite_pair(x, corner: int, derivative: int) -> tuple[object, object]:
+    """Return (value function, slope function) of the unscaled 1D Hermite basis at the
+    end ``corner`` (0 or 1), or their ``derivative``-th x-derivatives."""
+    h = hermite(x, derivative)
+    return (h[0], h[1]) if corner == 0 else (h[2], h[3])
+
+
+def plate_basis(x1, x2, a, b, d1: int = 0, d2: int = 0) -> list[object]:
+    """Return the 16 scalar shape functions (4 per node: r, r_1, r_2, r_12 coefficients)
+    differentiated d1 times in p1 and d2 times in p2 [1, m, m, m2 before differentiation].
+    """
+    out = []
+    for c1, c2 in CORNERS:
+        v1, s1 = _hermite_pair(x1, c1, d1)
+        v2, s2 = _hermite_pair(x2, c2, d2)
+        f1 = a ** (-d1)
+        f2 = b ** (-d2)
+        out += [v1 * v2 * f1 * f2, a * s1 * v2 * f1 * f2, v1 * b * s2 * f1 * f2,
+                a * s1 * b * s2 * f1 * f2]
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class KirchhoffPlate(AbstractElement):
+    """Bicubic ANCF Kirchhoff plate (48 DOF), parameters (a, b, E, nu, h).
+
+    Parameters
+    ----------
+    n_gauss : int -- Gauss points per direction for both energies.  The membrane
+        integrand is a polynomial of degree 12 per direction (7 points integrate it
+        exactly); the bending one is rational through the unit normal.  The default 5
+        changes Q by round-off only at moderate element deformation (the strains and
+        curvatures a mesh fine enough to be accurate has per element), see
+        tests/ancf_core/test_plate.py.
+
+    Examples
+    --------
+    >>> KirchhoffPlate().n_dof
+    48
+    """
+
+    n_gauss: int = 5
+
+    name = "plate"
+    dim = 3
+    n_nodes = 4
+    node_dof_names = ("rx", "ry", "rz", "r1x", "r1y", "r1z", "r2x", "r2y", "r2z",
+                      "r12x", "r12y", "r12z")
+    param_names = ("a", "b", "E", "nu", "h")
+
+    def __post_init__(self) -> None:
+        GaussRule(self.n_gauss)
+
+    def cache_tag(self) -> str:
+        return f"plate_{self.n_gauss}"
+
+    def node_on_plane(self, r: NDArray[np.float64], t1: NDArray[np.float64],
+                      t2: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Return one node's coordinates at r on a flat plate with unit axes t1, t2."""
+        return np.concatenate([r, t1, t2, np.zeros(3)]).astype(float)
+
+    def slope_dofs(self) -> NDArray[np.int64]:
+        """Return the indices of r_1 and r_2 (the first derivatives)."""
+        return np.arange(3, 9)
+
+    def clamped_dofs(self) -> NDArray[np.int64]:
+        """Return all 12: a clamped node holds r, r_1, r_2 and the twist r_12."""
+        return np.arange(12)
+
+    # ---------------------------------------------------------------- symbolic
+    @staticmethod
+    def _field(e: ca.SX, basis: list[object]) -> ca.SX:
+        return sum(basis[k] * e[3 * k : 3 * k + 3] for k in range(16))
+
+    def strain_energy(self, e: ca.SX, params: ca.SX) -> ca.SX:
+        a, b, E, nu, h = (params[i] for i in range(5))
+        C = E * h / (1 - nu**2)
+        D = E * h**3 / (12 * (1 - nu**2))
+        xs, ws = GaussRule(self.n_gauss).points_weights
+        U = 0
+        for x1, w1 in zip(xs, ws, strict=True):
+            for x2, w2 in zip(xs, ws, strict=True):
+                r1 = self._field(e, plate_basis(x1, x2, a, b, 1, 0))
+                r2 = self._field(e, plate_basis(x1, x2, a, b, 0, 1))
+                r11 = self._field(e, plate_basis(x1, x2, a, b, 2, 0))
+                r22 = self._field(e, plate_basis(x1, x2, a, b, 0, 2))
+                r12 = self._field(e, plate_basis(x1, x2, a, b, 1, 1))
+                e11 = 0.5 * (ca.dot(r1, r1) - 1)
+                e22 = 0.5 * (ca.dot(r2, r2) - 1)
+                e12 = 0.5 * ca.dot(r1, r2)
+                nrm = ca.cross(r1, r2)
+                n = nrm / ca.sqrt(ca.dot(nrm, nrm))
+                k11, k22, k12 = ca.dot(r11, n), ca.dot(r22, n), ca.dot(r12, n)
+                membrane = e11**2 + e22**2 + 2 * nu * e11 * e22 + 2 * (1 - nu) * e12**2
+                bending = k11**2 + k22**2 + 2 * nu * k11 * k22 + 2 * (1 - nu) * k12**2
+                U += 0.5 * (C * membrane + D * bending) * w1 * w2 * a * b
+        return U
+
+    # ----------------------------------------------------------------- numeric
+    def shape_matrix(self, x: tuple[float, float], l: tuple[float, float]
+                     ) -> NDArray[np.float64]:
+        """Return S (3, 48) at x = (x1, x2) for sizes l = (a, b): r = S e."""
+        s = plate_basis(x[0], x[1], l[0], l[1])
+        return np.hstack([sk * np.eye(3) for sk in s])
+
+    def _area_rule(self, n: int):
+        xs, ws = GaussRule(n).points_weights
+        return [((x1, x2), w1 * w2) for x1, w1 in zip(xs, ws, strict=True)
+                for x2, w2 in zip(xs, ws, strict=True)]
+
+    def mass_matrix(
+        self, params: NDArray[np.float64], density: float
+    ) -> NDArray[np.float64]:
+        """Return rho h int S^T S dA; S is bicubic, so 4 x 4 Gauss points are exact."""
+        a, b = float(params[0]), float(params[1])
+        M = sum(w * self.shape_matrix(x, (a, b)).T @ self.shape_matrix(x, (a, b))
+                for x, w in self._area_rule(4))
+        return density * a * b * M
+
+    def gravity_force(
+        self, params: NDArray[np.float64], density: float, g: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """Return rho h int S^T g dA (2 x 2 Gauss points are exact for bicubic S)."""
+        a, b = float(params[0]), float(params[1])
+        S = sum(w * self.shape_matrix(x, (a, b)) for x, w in self._area_rule(2))
+        return density * a * b * S.T @ np.asarray(g, dtype=float)
+
+    def position(self, x, e, l) -> NDArray[np.float64]:
+        """Return r at x = (x1, x2) for element sizes l = (a, b) [m]."""
+        return self.shape_matrix(x, l) @ np.asarray(e, dtype=float)
