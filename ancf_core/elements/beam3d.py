@@ -104,7 +104,9 @@ class Beam3D(AbstractElement):
         t0 = _unit(self.t0, "t0")
         n0 = _unit(self.n0, "n0")
         if abs(t0 @ n0) > 1e-12:
-            raise ValueError(f"Beam3D: n0 {self.n0!r} must be orthogonal to t0 {self.t0!r}")
+            raise ValueError(
+                f"Beam3D: n0 {self.n0!r} must be orthogonal to t0 {self.t0!r}"
+            )
         GaussRule(self.n_gauss)
         GaussRule(self.n_gauss_axial)
 

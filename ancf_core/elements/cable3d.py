@@ -68,7 +68,8 @@ def line_mass_matrix(
     """
     xs, ws = GaussRule(n_gauss).points_weights
     M = sum(
-        w * shape_matrix(x, l).T @ shape_matrix(x, l) for x, w in zip(xs, ws, strict=True)
+        w * shape_matrix(x, l).T @ shape_matrix(x, l)
+        for x, w in zip(xs, ws, strict=True)
     )
     return density * l * M
 
@@ -138,7 +139,9 @@ class Cable3D(AbstractElement):
 
     def __post_init__(self) -> None:
         if self.axial not in ("norm", "green"):
-            raise ValueError(f"Cable3D: axial must be 'norm' or 'green', got {self.axial!r}")
+            raise ValueError(
+                f"Cable3D: axial must be 'norm' or 'green', got {self.axial!r}"
+            )
         if self.curvature not in ("gerstmayr", "exact"):
             raise ValueError(
                 f"Cable3D: curvature must be 'gerstmayr' or 'exact', got {self.curvature!r}"
@@ -176,7 +179,9 @@ class Cable3D(AbstractElement):
         terms = []
         xs, ws = GaussRule(self.n_gauss_axial).points_weights
         for x, w in zip(xs, ws, strict=True):
-            terms.append((axial_strain(centerline(e, x, l, 1, n), self.axial), EA * w * l))
+            terms.append(
+                (axial_strain(centerline(e, x, l, 1, n), self.axial), EA * w * l)
+            )
         xs, ws = GaussRule(self.n_gauss_bending).points_weights
         for x, w in zip(xs, ws, strict=True):
             d1 = centerline(e, x, l, 1, n)

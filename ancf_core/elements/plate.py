@@ -60,8 +60,12 @@ def plate_basis(x1, x2, a, b, d1: int = 0, d2: int = 0) -> list[object]:
         v2, s2 = _hermite_pair(x2, c2, d2)
         f1 = a ** (-d1)
         f2 = b ** (-d2)
-        out += [v1 * v2 * f1 * f2, a * s1 * v2 * f1 * f2, v1 * b * s2 * f1 * f2,
-                a * s1 * b * s2 * f1 * f2]
+        out += [
+            v1 * v2 * f1 * f2,
+            a * s1 * v2 * f1 * f2,
+            v1 * b * s2 * f1 * f2,
+            a * s1 * b * s2 * f1 * f2,
+        ]
     return out
 
 
@@ -89,8 +93,20 @@ class KirchhoffPlate(AbstractElement):
     name = "plate"
     dim = 3
     n_nodes = 4
-    node_dof_names = ("rx", "ry", "rz", "r1x", "r1y", "r1z", "r2x", "r2y", "r2z",
-                      "r12x", "r12y", "r12z")
+    node_dof_names = (
+        "rx",
+        "ry",
+        "rz",
+        "r1x",
+        "r1y",
+        "r1z",
+        "r2x",
+        "r2y",
+        "r2z",
+        "r12x",
+        "r12y",
+        "r12z",
+    )
     param_names = ("a", "b", "E", "nu", "h")
 
     def __post_init__(self) -> None:
@@ -99,8 +115,9 @@ class KirchhoffPlate(AbstractElement):
     def cache_tag(self) -> str:
         return f"plate_{self.n_gauss}"
 
-    def node_on_plane(self, r: NDArray[np.float64], t1: NDArray[np.float64],
-                      t2: NDArray[np.float64]) -> NDArray[np.float64]:
+    def node_on_plane(
+        self, r: NDArray[np.float64], t1: NDArray[np.float64], t2: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
         """Return one node's coordinates at r on a flat plate with unit axes t1, t2."""
         return np.concatenate([r, t1, t2, np.zeros(3)]).astype(float)
 
@@ -142,24 +159,30 @@ class KirchhoffPlate(AbstractElement):
         return U
 
     # ----------------------------------------------------------------- numeric
-    def shape_matrix(self, x: tuple[float, float], l: tuple[float, float]
-                     ) -> NDArray[np.float64]:
+    def shape_matrix(
+        self, x: tuple[float, float], l: tuple[float, float]
+    ) -> NDArray[np.float64]:
         """Return S (3, 48) at x = (x1, x2) for sizes l = (a, b): r = S e."""
         s = plate_basis(x[0], x[1], l[0], l[1])
         return np.hstack([sk * np.eye(3) for sk in s])
 
     def _area_rule(self, n: int):
         xs, ws = GaussRule(n).points_weights
-        return [((x1, x2), w1 * w2) for x1, w1 in zip(xs, ws, strict=True)
-                for x2, w2 in zip(xs, ws, strict=True)]
+        return [
+            ((x1, x2), w1 * w2)
+            for x1, w1 in zip(xs, ws, strict=True)
+            for x2, w2 in zip(xs, ws, strict=True)
+        ]
 
     def mass_matrix(
         self, params: NDArray[np.float64], density: float
     ) -> NDArray[np.float64]:
         """Return rho h int S^T S dA; S is bicubic, so 4 x 4 Gauss points are exact."""
         a, b = float(params[0]), float(params[1])
-        M = sum(w * self.shape_matrix(x, (a, b)).T @ self.shape_matrix(x, (a, b))
-                for x, w in self._area_rule(4))
+        M = sum(
+            w * self.shape_matrix(x, (a, b)).T @ self.shape_matrix(x, (a, b))
+            for x, w in self._area_rule(4)
+        )
         return density * a * b * M
 
     def gravity_force(

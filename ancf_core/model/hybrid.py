@@ -28,15 +28,15 @@ expressed in a translating frame) and out-of-plane motion.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
 import functools
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
+import scipy.linalg as la
 import scipy.sparse as sp
 from numpy.typing import NDArray
-import scipy.linalg as la
 from scipy import optimize
 
 from ancf_core.model.loads import NodalForce
@@ -55,10 +55,14 @@ def clamped_free_roots(n: int) -> NDArray[np.float64]:
     ((k - 1/2) pi - 1, (k - 1/2) pi + 1).
     """
     f = lambda x: np.cos(x) + 1.0 / np.cosh(x)  # noqa: E731
-    return np.array([
-        optimize.brentq(f, (k - 0.5) * np.pi - 1.0, (k - 0.5) * np.pi + 1.0, xtol=1e-15)
-        for k in range(1, n + 1)
-    ])
+    return np.array(
+        [
+            optimize.brentq(
+                f, (k - 0.5) * np.pi - 1.0, (k - 0.5) * np.pi + 1.0, xtol=1e-15
+            )
+            for k in range(1, n + 1)
+        ]
+    )
 
 
 @dataclass(frozen=True)
@@ -98,8 +102,14 @@ class ModalSegment:
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"ModalSegment: {name} must be positive, got {v!r}")
         n = self.n_modes
-        if isinstance(n, bool) or not isinstance(n, int | np.integer) or not 1 <= n <= 8:
-            raise ValueError(f"ModalSegment: n_modes must be an integer in 1..8, got {n!r}")
+        if (
+            isinstance(n, bool)
+            or not isinstance(n, int | np.integer)
+            or not 1 <= n <= 8
+        ):
+            raise ValueError(
+                f"ModalSegment: n_modes must be an integer in 1..8, got {n!r}"
+            )
 
     @property
     def n_coordinates(self) -> int:
@@ -117,7 +127,9 @@ class ModalSegment:
         p = np.atleast_1d(np.asarray(p, dtype=float))
         bl = clamped_free_roots(self.n_modes)
         b = bl / self.length
-        one_minus_sigma = (np.sin(bl) - np.cos(bl) - np.exp(-bl)) / (np.sinh(bl) + np.sin(bl))
+        one_minus_sigma = (np.sin(bl) - np.cos(bl) - np.exp(-bl)) / (
+            np.sinh(bl) + np.sin(bl)
+        )
         sigma = 1.0 - one_minus_sigma
         x = np.outer(p, b)
         ep, em = np.exp(x), np.exp(-x)  # e^(bx) <= e^(bL) ~ 1e11 for k <= 8
@@ -133,15 +145,21 @@ class ModalSegment:
         ][derivative]
         return b**derivative * (hyper + trig)
 
-    def _raw_shapes(self, p: NDArray[np.float64], derivative: int) -> NDArray[np.float64]:
+    def _raw_shapes(
+        self, p: NDArray[np.float64], derivative: int
+    ) -> NDArray[np.float64]:
         phi = self.clamped_free_shapes(p, derivative)
         if not self.static_modes:
             return phi
         x = np.atleast_1d(np.asarray(p, dtype=float)) / self.length
         L = self.length
         # tip-force shape (3x^2 - x^3) / 2 and tip-moment shape x^2, unit at the tip
-        force = [(3 * x**2 - x**3) / 2, (3 * x - 1.5 * x**2) / L, (3 - 3 * x) / L**2,
-                 -3 / L**3 + 0 * x][derivative]
+        force = [
+            (3 * x**2 - x**3) / 2,
+            (3 * x - 1.5 * x**2) / L,
+            (3 - 3 * x) / L**2,
+            -3 / L**3 + 0 * x,
+        ][derivative]
         moment = [x**2, 2 * x / L, 2 / L**2 + 0 * x, 0 * x][derivative]
         return np.column_stack([phi, force, moment])
 
@@ -152,14 +170,18 @@ class ModalSegment:
         lam, V = la.eigh(Kr, Mr)
         return V * np.sqrt(self.density * self.length)
 
-    def shapes(self, p: NDArray[np.float64], derivative: int = 0) -> NDArray[np.float64]:
+    def shapes(
+        self, p: NDArray[np.float64], derivative: int = 0
+    ) -> NDArray[np.float64]:
         """Return d^j phi_k / dp^j at positions p [m], shape (len(p), n_coordinates).
 
         Without static shapes these are the clamped-free modes (int phi^2 dp = L); with
         them, the Ritz vectors of the augmented basis, mass-normalized the same way.
         """
         if derivative not in (0, 1, 2, 3):
-            raise ValueError(f"ModalSegment.shapes: derivative must be 0..3, got {derivative!r}")
+            raise ValueError(
+                f"ModalSegment.shapes: derivative must be 0..3, got {derivative!r}"
+            )
         raw = self._raw_shapes(p, derivative)
         return raw if not self.static_modes else raw @ self._ritz
 
@@ -174,7 +196,9 @@ class ModalSegment:
         s = self.density * w @ phi
         return M, K, s
 
-    def matrices(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    def matrices(
+        self,
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """Return (M, K, s): modal mass mu int phi phi^T, stiffness EI int phi'' phi''^T
         and base coupling mu int phi dp, by Gauss quadrature."""
         V = self._ritz if self.static_modes else np.eye(self.n_modes)
@@ -219,16 +243,23 @@ class HybridBeam:
         cache_dir=None,
     ) -> None:
         if not isinstance(modal, ModalSegment):
-            raise TypeError(f"HybridBeam: modal must be a ModalSegment, got {type(modal)}")
-        if not isinstance(mesh, Mesh) or mesh.element.dim != 2 or mesh.element.n_node_dof != 4:
+            raise TypeError(
+                f"HybridBeam: modal must be a ModalSegment, got {type(modal)}"
+            )
+        if (
+            not isinstance(mesh, Mesh)
+            or mesh.element.dim != 2
+            or mesh.element.n_node_dof != 4
+        ):
             raise ValueError("HybridBeam: mesh must be a planar (r, r') line mesh")
         joint = mesh.nodes[0]
         if not np.allclose(joint[2:], [1.0, 0.0], rtol=0, atol=1e-12):
             raise ValueError(f"HybridBeam: mesh must start along +x, slope {joint[2:]}")
         self.modal = modal
         self.mesh = mesh
-        self.inner = Model(mesh, forces=forces, gravity=gravity, compiled=compiled,
-                           cache_dir=cache_dir)
+        self.inner = Model(
+            mesh, forces=forces, gravity=gravity, compiled=compiled, cache_dir=cache_dir
+        )
         self.assembler = self.inner.assembler
         self.gravity = self.inner.gravity
         self.base_origin = joint[:2] - np.array([modal.length, 0.0])
@@ -251,13 +282,16 @@ class HybridBeam:
         self.K_eta = K_eta
         Mm = self.inner.M_full
         T, Tb = self.T, self.Tb
-        pad = sp.block_diag([sp.csc_matrix(M_eta), sp.csc_matrix((mesh_free.size,) * 2)])
+        pad = sp.block_diag(
+            [sp.csc_matrix(M_eta), sp.csc_matrix((mesh_free.size,) * 2)]
+        )
         self.M = (pad + T.T @ Mm @ T).tocsc()
         E = np.zeros((self.n_dof, 2))
         E[:m, 1] = s
         self.M_zb = (sp.csc_matrix(E) + T.T @ Mm @ Tb).tocsc()
-        self.M_bb = (modal.density * modal.length * sp.identity(2)
-                     + Tb.T @ Mm @ Tb).tocsc()
+        self.M_bb = (
+            modal.density * modal.length * sp.identity(2) + Tb.T @ Mm @ Tb
+        ).tocsc()
         Fz = T.T @ self.inner.F_const
         Fz[:m] += s * self.gravity[1]
         self.F_const = Fz
@@ -265,20 +299,29 @@ class HybridBeam:
         t = ca.SX.sym("t")
         d = ca.SX.zeros(2) if base_motion is None else ca.vertcat(*base_motion(t))
         if d.numel() != 2:
-            raise ValueError(f"HybridBeam: base_motion must give 2 values, got {d.numel()}")
+            raise ValueError(
+                f"HybridBeam: base_motion must give 2 values, got {d.numel()}"
+            )
         v = ca.jacobian(d, t)
-        self.base_fn = ca.Function("base", [t], [d, v, ca.jacobian(v, t)],
-                                   ["t"], ["d", "v", "a"])
+        self.base_fn = ca.Function(
+            "base", [t], [d, v, ca.jacobian(v, t)], ["t"], ["d", "v", "a"]
+        )
         self.has_motion = base_motion is not None
-        self.z_ref = np.concatenate([np.zeros(m), mesh.reference_coordinates()[mesh_free]])
+        self.z_ref = np.concatenate(
+            [np.zeros(m), mesh.reference_coordinates()[mesh_free]]
+        )
         self.mesh_free = mesh_free
         self.q_ref = self.expand(self.z_ref, 0.0)
         self.damping = damping
         self.D = None
         if damping is not None and (damping.alpha > 0 or damping.beta > 0):
             K0m = self.inner.tangent_full(self.inner.q_ref)
-            self.D = (damping.alpha * self.M + damping.beta * self.stiffness(self.q_ref)).tocsc()
-            self.D_zb = (damping.alpha * self.M_zb + damping.beta * T.T @ K0m @ Tb).tocsc()
+            self.D = (
+                damping.alpha * self.M + damping.beta * self.stiffness(self.q_ref)
+            ).tocsc()
+            self.D_zb = (
+                damping.alpha * self.M_zb + damping.beta * T.T @ K0m @ Tb
+            ).tocsc()
 
     # ------------------------------------------------------------ coordinates
     @property
@@ -298,7 +341,9 @@ class HybridBeam:
         """Return the full coordinates x = (b, eta, q_mesh) at time t."""
         z = np.asarray(z, dtype=float)
         if z.shape != (self.n_dof,):
-            raise ValueError(f"expand: q must have shape ({self.n_dof},), got {z.shape}")
+            raise ValueError(
+                f"expand: q must have shape ({self.n_dof},), got {z.shape}"
+            )
         b = self.base(t)[0]
         return np.concatenate([b, z[: self.n_modes], self.mesh_coordinates(z, b)])
 
@@ -315,7 +360,9 @@ class HybridBeam:
         _, eta, qm = self._split(x)
         return np.concatenate([eta, qm[self.mesh_free]])
 
-    def node_positions(self, x: NDArray[np.float64], n_stiff: int = 4) -> NDArray[np.float64]:
+    def node_positions(
+        self, x: NDArray[np.float64], n_stiff: int = 4
+    ) -> NDArray[np.float64]:
         """Return positions [m] of n_stiff points on the stiff segment, then the mesh nodes."""
         b, eta, qm = self._split(np.asarray(x, dtype=float))
         p = self.modal.length * np.arange(n_stiff) / n_stiff
@@ -334,8 +381,9 @@ class HybridBeam:
         """Return d^2U/dz^2 at full coordinates x."""
         qm = self._split(x)[2]
         K = self.T.T @ self.inner.tangent_full(qm) @ self.T
-        pad = sp.block_diag([sp.csc_matrix(self.K_eta),
-                             sp.csc_matrix((self.n_dof - self.n_modes,) * 2)])
+        pad = sp.block_diag(
+            [sp.csc_matrix(self.K_eta), sp.csc_matrix((self.n_dof - self.n_modes,) * 2)]
+        )
         return (K + pad).tocsc()
 
     def strain_energy(self, x: NDArray[np.float64]) -> float:
@@ -396,8 +444,11 @@ class HybridBeam:
         x = self.expand(q, t)
         _, bv, _ = self.base(t)
         v = np.asarray(v, dtype=float)
-        kinetic = (0.5 * float(v @ (self.M @ v)) + float(v @ (self.M_zb @ bv))
-                   + 0.5 * float(bv @ (self.M_bb @ bv)))
+        kinetic = (
+            0.5 * float(v @ (self.M @ v))
+            + float(v @ (self.M_zb @ bv))
+            + 0.5 * float(bv @ (self.M_bb @ bv))
+        )
         return {
             "kinetic": kinetic,
             "strain": self.strain_energy(x),

@@ -47,17 +47,24 @@ class PlateProperties:
         if not (np.isfinite(self.E) and self.E > 0):
             raise ValueError(f"PlateProperties: E must be positive, got {self.E!r}")
         if not (np.isfinite(self.nu) and 0 <= self.nu < 0.5):
-            raise ValueError(f"PlateProperties: nu must be in [0, 0.5), got {self.nu!r}")
+            raise ValueError(
+                f"PlateProperties: nu must be in [0, 0.5), got {self.nu!r}"
+            )
         if not (np.isfinite(self.thickness) and self.thickness > 0):
             raise ValueError(
-                f"PlateProperties: thickness must be positive, got {self.thickness!r}")
+                f"PlateProperties: thickness must be positive, got {self.thickness!r}"
+            )
         if not (np.isfinite(self.density) and self.density >= 0):
-            raise ValueError(f"PlateProperties: density must be >= 0, got {self.density!r}")
+            raise ValueError(
+                f"PlateProperties: density must be >= 0, got {self.density!r}"
+            )
 
 
 def _count(name: str, n: object) -> int:
     if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
-        raise ValueError(f"rectangular_mesh: {name} must be a positive integer, got {n!r}")
+        raise ValueError(
+            f"rectangular_mesh: {name} must be a positive integer, got {n!r}"
+        )
     return int(n)
 
 
@@ -95,17 +102,22 @@ def rectangular_mesh(
             raise ValueError(f"rectangular_mesh: {name} must be positive, got {v!r}")
     nx, ny = _count("n_length", n_length), _count("n_width", n_width)
     if not isinstance(properties, PlateProperties):
-        raise TypeError(f"rectangular_mesh: properties must be PlateProperties, "
-                        f"got {type(properties)}")
+        raise TypeError(
+            f"rectangular_mesh: properties must be PlateProperties, "
+            f"got {type(properties)}"
+        )
     el = DEFAULT_PLATE if element is None else element
     o = np.asarray(origin, dtype=float)
     if o.shape != (3,):
-        raise ValueError(f"rectangular_mesh: origin must have 3 components, got {origin!r}")
+        raise ValueError(
+            f"rectangular_mesh: origin must have 3 components, got {origin!r}"
+        )
     xs = np.linspace(0.0, length, nx + 1)
     ys = np.linspace(0.0, width, ny + 1)
     t1, t2 = np.eye(3)[0], np.eye(3)[1]
-    nodes = np.array([el.node_on_plane(o + np.array([x, y, 0.0]), t1, t2)
-                      for y in ys for x in xs])
+    nodes = np.array(
+        [el.node_on_plane(o + np.array([x, y, 0.0]), t1, t2) for y in ys for x in xs]
+    )
     conn = []
     for j in range(ny):
         for i in range(nx):
@@ -134,7 +146,9 @@ def edge_nodes(mesh: Mesh, edge: Edge) -> NDArray[np.int64]:
     grid = np.arange(mesh.n_nodes).reshape(ny + 1, nx + 1)
     table = {"x0": grid[:, 0], "x1": grid[:, -1], "y0": grid[0, :], "y1": grid[-1, :]}
     if edge not in table:
-        raise ValueError(f"edge_nodes: edge must be one of {', '.join(table)}, got {edge!r}")
+        raise ValueError(
+            f"edge_nodes: edge must be one of {', '.join(table)}, got {edge!r}"
+        )
     return table[edge].copy()
 
 
@@ -153,8 +167,13 @@ def edge_weights(mesh: Mesh, edge: Edge) -> NDArray[np.float64]:
     xs, ws = np.polynomial.legendre.leggauss(2)
     for k in range(nodes.size - 1):
         h = s[k + 1] - s[k]
-        hv = [sum(wi * 0.5 * hermite(0.5 * (xi + 1))[j] for xi, wi in zip(xs, ws,
-              strict=True)) for j in range(4)]
+        hv = [
+            sum(
+                wi * 0.5 * hermite(0.5 * (xi + 1))[j]
+                for xi, wi in zip(xs, ws, strict=True)
+            )
+            for j in range(4)
+        ]
         w[k] += h * np.array([hv[0], h * hv[1]])
         w[k + 1] += h * np.array([hv[2], h * hv[3]])
     return w

@@ -27,31 +27,71 @@ from ancf_core.model.model import Model
 from ancf_core.scenes.spec import Output, Parameter, SceneModel
 
 PARAMETERS = (
-    Parameter("element", "cable", "", "3D element family", kind="str",
-              choices=("cable", "beam3d")),
+    Parameter(
+        "element",
+        "cable",
+        "",
+        "3D element family",
+        kind="str",
+        choices=("cable", "beam3d"),
+    ),
     # The planar cantilever's parameters (ancf_core.scenes.cantilever), same names.
     Parameter("length", 1.0, "m", "beam length", bound="positive"),
-    Parameter("EI", 1.0, "N m2", "bending stiffness for deflection along y",
-              bound="positive"),
+    Parameter(
+        "EI", 1.0, "N m2", "bending stiffness for deflection along y", bound="positive"
+    ),
     Parameter("EA", 1e7, "N", "axial stiffness", bound="positive"),
     Parameter("mu", 1.0, "kg m-1", "mass per length", bound="positive"),
     Parameter("n_elements", 8, "1", "number of elements", kind="int", bound="positive"),
     Parameter("tip_force", 0.0, "N", "tip force along the load direction"),
-    Parameter("distributed_load", 0.0, "N m-1", "uniform load per length, load direction"),
+    Parameter(
+        "distributed_load", 0.0, "N m-1", "uniform load per length, load direction"
+    ),
     Parameter("gravity", 0.0, "m s-2", "gravitational acceleration, load direction"),
-    Parameter("curvature", "gerstmayr", "", "bending strain measure (beam3d: gerstmayr)",
-              kind="str", choices=("gerstmayr", "exact")),
-    Parameter("axial", "norm", "", "axial strain measure (beam3d: norm)", kind="str",
-              choices=("norm", "green")),
-    Parameter("axial_quadrature", "reduced", "", "axial-energy Gauss rule: reduced = 2 "
-              "points (no membrane locking; the clamp removes its zero-energy mode), "
-              "full = 5", kind="str", choices=("reduced", "full")),
-    Parameter("EI_out", 1.0, "N m2", "bending stiffness for deflection along z (beam3d)",
-              bound="positive"),
+    Parameter(
+        "curvature",
+        "gerstmayr",
+        "",
+        "bending strain measure (beam3d: gerstmayr)",
+        kind="str",
+        choices=("gerstmayr", "exact"),
+    ),
+    Parameter(
+        "axial",
+        "norm",
+        "",
+        "axial strain measure (beam3d: norm)",
+        kind="str",
+        choices=("norm", "green"),
+    ),
+    Parameter(
+        "axial_quadrature",
+        "reduced",
+        "",
+        "axial-energy Gauss rule: reduced = 2 "
+        "points (no membrane locking; the clamp removes its zero-energy mode), "
+        "full = 5",
+        kind="str",
+        choices=("reduced", "full"),
+    ),
+    Parameter(
+        "EI_out",
+        1.0,
+        "N m2",
+        "bending stiffness for deflection along z (beam3d)",
+        bound="positive",
+    ),
     Parameter("GJ", 1.0, "N m2", "torsional stiffness (beam3d)", bound="positive"),
-    Parameter("rhoIp", 1e-4, "kg m", "polar mass moment of inertia per length (beam3d)",
-              bound="positive"),
-    Parameter("load_angle", 0.0, "rad", "angle of the load direction from -y toward -z"),
+    Parameter(
+        "rhoIp",
+        1e-4,
+        "kg m",
+        "polar mass moment of inertia per length (beam3d)",
+        bound="positive",
+    ),
+    Parameter(
+        "load_angle", 0.0, "rad", "angle of the load direction from -y toward -z"
+    ),
 )
 
 #: Gauss points of the axial energy per ``axial_quadrature`` choice (as the planar scene).
@@ -101,8 +141,10 @@ def cantilever3d(
     12
     """
     if axial_quadrature not in AXIAL_GAUSS:
-        raise ValueError(f"cantilever3d: axial_quadrature must be 'reduced' or 'full', "
-                         f"got {axial_quadrature!r}")
+        raise ValueError(
+            f"cantilever3d: axial_quadrature must be 'reduced' or 'full', "
+            f"got {axial_quadrature!r}"
+        )
     n_ax = AXIAL_GAUSS[axial_quadrature]
     if element == "cable":
         el = Cable3D(axial=axial, curvature=curvature, n_gauss_axial=n_ax)
@@ -116,7 +158,9 @@ def cantilever3d(
         el = Beam3D(n_gauss_axial=n_ax)
         props = {"EA": EA, "EI2": EI_out, "EI3": EI, "GJ": GJ, "rhoIp": rhoIp}
     else:
-        raise ValueError(f"cantilever3d: element must be 'cable' or 'beam3d', got {element!r}")
+        raise ValueError(
+            f"cantilever3d: element must be 'cable' or 'beam3d', got {element!r}"
+        )
     mesh = line_mesh(el, [Segment(length, n_elements, props, mu)])
     f_dir = np.array([0.0, -np.cos(load_angle), -np.sin(load_angle)])
     n_dir = np.array([0.0, np.sin(load_angle), -np.cos(load_angle)])
@@ -149,12 +193,26 @@ def cantilever3d(
         }
 
     return SceneModel(
-        model, outputs, OUTPUTS,
-        params=dict(element=element, length=length, EI=EI, EA=EA, mu=mu,
-                    n_elements=n_elements, tip_force=tip_force,
-                    distributed_load=distributed_load, gravity=gravity,
-                    curvature=curvature, axial=axial,
-                    axial_quadrature=axial_quadrature, EI_out=EI_out, GJ=GJ,
-                    rhoIp=rhoIp, load_angle=load_angle),
+        model,
+        outputs,
+        OUTPUTS,
+        params=dict(
+            element=element,
+            length=length,
+            EI=EI,
+            EA=EA,
+            mu=mu,
+            n_elements=n_elements,
+            tip_force=tip_force,
+            distributed_load=distributed_load,
+            gravity=gravity,
+            curvature=curvature,
+            axial=axial,
+            axial_quadrature=axial_quadrature,
+            EI_out=EI_out,
+            GJ=GJ,
+            rhoIp=rhoIp,
+            load_angle=load_angle,
+        ),
         info={"n_dof": model.n_dof, "element": el.name},
     )

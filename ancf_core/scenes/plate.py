@@ -20,16 +20,40 @@ PARAMETERS = (
     Parameter("E", 2.06e11, "Pa", "Young's modulus", bound="positive"),
     Parameter("nu", 0.3, "1", "Poisson's ratio, in [0, 0.5)", bound="nonnegative"),
     Parameter("density", 7850.0, "kg m-3", "mass density", bound="nonnegative"),
-    Parameter("tip_mass", 0.26, "kg", "point mass on the free edge", bound="nonnegative"),
-    Parameter("tip_mass_position", 0.102, "m", "y of the point mass on the free edge "
-              "(a node)", bound="nonnegative"),
+    Parameter(
+        "tip_mass", 0.26, "kg", "point mass on the free edge", bound="nonnegative"
+    ),
+    Parameter(
+        "tip_mass_position",
+        0.102,
+        "m",
+        "y of the point mass on the free edge (a node)",
+        bound="nonnegative",
+    ),
     Parameter("tip_force", 0.0, "N", "total shear force on the free edge, along -z"),
-    Parameter("gravity", 0.0, "m s-2", "gravitational acceleration along -z",
-              bound="nonnegative"),
-    Parameter("n_elements_length", 4, "1", "elements along the length", kind="int",
-              bound="positive"),
-    Parameter("n_elements_width", 2, "1", "elements across the width", kind="int",
-              bound="positive"),
+    Parameter(
+        "gravity",
+        0.0,
+        "m s-2",
+        "gravitational acceleration along -z",
+        bound="nonnegative",
+    ),
+    Parameter(
+        "n_elements_length",
+        4,
+        "1",
+        "elements along the length",
+        kind="int",
+        bound="positive",
+    ),
+    Parameter(
+        "n_elements_width",
+        2,
+        "1",
+        "elements across the width",
+        kind="int",
+        bound="positive",
+    ),
 )
 
 
@@ -57,11 +81,31 @@ def plate(
     """
     masses = ((tip_mass_position, tip_mass),) if tip_mass > 0 else ()
     model, outputs, info = cantilever_plate(
-        length=length, width=width, thickness=thickness, E=E, nu=nu, tip_force=tip_force,
-        n_elements_length=n_elements_length, n_elements_width=n_elements_width,
-        density=density, point_masses=masses, gravity=gravity, compiled=compiled)
-    params = dict(length=length, width=width, thickness=thickness, E=E, nu=nu,
-                  density=density, tip_mass=tip_mass, tip_mass_position=tip_mass_position,
-                  tip_force=tip_force, gravity=gravity, n_elements_length=n_elements_length,
-                  n_elements_width=n_elements_width)
+        length=length,
+        width=width,
+        thickness=thickness,
+        E=E,
+        nu=nu,
+        tip_force=tip_force,
+        n_elements_length=n_elements_length,
+        n_elements_width=n_elements_width,
+        density=density,
+        point_masses=masses,
+        gravity=gravity,
+        compiled=compiled,
+    )
+    params = dict(
+        length=length,
+        width=width,
+        thickness=thickness,
+        E=E,
+        nu=nu,
+        density=density,
+        tip_mass=tip_mass,
+        tip_mass_position=tip_mass_position,
+        tip_force=tip_force,
+        gravity=gravity,
+        n_elements_length=n_elements_length,
+        n_elements_width=n_elements_width,
+    )
     return SceneModel(model, outputs, OUTPUTS, params=params, info=info)

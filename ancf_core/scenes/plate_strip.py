@@ -32,10 +32,22 @@ PARAMETERS = (
     Parameter("E", 1.2e6, "Pa", "Young's modulus", bound="positive"),
     Parameter("nu", 0.0, "1", "Poisson's ratio, in [0, 0.5)", bound="nonnegative"),
     Parameter("tip_force", 0.0, "N", "total shear force on the free edge, along -z"),
-    Parameter("n_elements_length", 8, "1", "elements along the length", kind="int",
-              bound="positive"),
-    Parameter("n_elements_width", 1, "1", "elements across the width", kind="int",
-              bound="positive"),
+    Parameter(
+        "n_elements_length",
+        8,
+        "1",
+        "elements along the length",
+        kind="int",
+        bound="positive",
+    ),
+    Parameter(
+        "n_elements_width",
+        1,
+        "1",
+        "elements across the width",
+        kind="int",
+        bound="positive",
+    ),
 )
 
 OUTPUTS = (
@@ -83,8 +95,13 @@ def cantilever_plate(
     forces = []
     for k, node in enumerate(tip_nodes):
         line = -tip_force / width  # line load along z [N m-1]
-        forces.append(NodalForce(int(node), (w[k, 0] * line, w[k, 1] * line),
-                                 dofs=(int(pos[2]), int(along[2]))))
+        forces.append(
+            NodalForce(
+                int(node),
+                (w[k, 0] * line, w[k, 1] * line),
+                dofs=(int(pos[2]), int(along[2])),
+            )
+        )
     masses = []
     ys = mesh.nodes[tip_nodes, 1]
     for y, mass in point_masses:
@@ -92,10 +109,17 @@ def cantilever_plate(
         if hit.size != 1:
             raise ValueError(
                 f"tip_mass_position={y!r} m is not a free-edge node (nodes at y = "
-                f"{', '.join(f'{v:.6g}' for v in ys)} m)")
+                f"{', '.join(f'{v:.6g}' for v in ys)} m)"
+            )
         masses.append(PointMass(int(tip_nodes[hit[0]]), mass))
-    model = Model(mesh, constraints=clamp, forces=forces, point_masses=masses,
-                  gravity=(0.0, 0.0, -gravity), compiled=compiled)
+    model = Model(
+        mesh,
+        constraints=clamp,
+        forces=forces,
+        point_masses=masses,
+        gravity=(0.0, 0.0, -gravity),
+        compiled=compiled,
+    )
     k_node = mesh.element.n_node_dof
 
     def outputs(q_full: np.ndarray) -> dict[str, float]:
@@ -103,8 +127,11 @@ def cantilever_plate(
         mean = (w[:, :1] * q[:, pos] + w[:, 1:] * q[:, along]).sum(axis=0) / width
         return {"tip_u": float(length - mean[0]), "tip_w": float(-mean[2])}
 
-    info = {"n_dof": model.n_dof, "element": mesh.element.name,
-            "n_elements": mesh.n_elements}
+    info = {
+        "n_dof": model.n_dof,
+        "element": mesh.element.name,
+        "n_elements": mesh.n_elements,
+    }
     return model, outputs, info
 
 
@@ -131,10 +158,24 @@ def plate_strip(
     48
     """
     model, outputs, info = cantilever_plate(
-        length=length, width=width, thickness=thickness, E=E, nu=nu, tip_force=tip_force,
-        n_elements_length=n_elements_length, n_elements_width=n_elements_width,
-        compiled=compiled)
-    params = dict(length=length, width=width, thickness=thickness, E=E, nu=nu,
-                  tip_force=tip_force, n_elements_length=n_elements_length,
-                  n_elements_width=n_elements_width)
+        length=length,
+        width=width,
+        thickness=thickness,
+        E=E,
+        nu=nu,
+        tip_force=tip_force,
+        n_elements_length=n_elements_length,
+        n_elements_width=n_elements_width,
+        compiled=compiled,
+    )
+    params = dict(
+        length=length,
+        width=width,
+        thickness=thickness,
+        E=E,
+        nu=nu,
+        tip_force=tip_force,
+        n_elements_length=n_elements_length,
+        n_elements_width=n_elements_width,
+    )
     return SceneModel(model, outputs, OUTPUTS, params=params, info=info)

@@ -32,25 +32,60 @@ from ancf_core.model.model import Model
 from ancf_core.scenes.spec import Output, Parameter, SceneModel
 
 PARAMETERS = (
-    Parameter("model", "hybrid", "", "stiff part in modal coordinates or ANCF", kind="str",
-              choices=("ancf", "hybrid")),
+    Parameter(
+        "model",
+        "hybrid",
+        "",
+        "stiff part in modal coordinates or ANCF",
+        kind="str",
+        choices=("ancf", "hybrid"),
+    ),
     Parameter("E", 2.06e11, "Pa", "Young's modulus (spring steel)", bound="positive"),
     Parameter("density", 7850.0, "kg m-3", "mass density", bound="positive"),
     Parameter("length_stiff", 0.2, "m", "stiff part length", bound="positive"),
     Parameter("diameter_stiff", 1.4e-3, "m", "stiff part diameter", bound="positive"),
     Parameter("length_thin", 0.4, "m", "thin part length", bound="positive"),
     Parameter("diameter_thin", 0.6e-3, "m", "thin part diameter", bound="positive"),
-    Parameter("n_elements_stiff", 2, "1", "ANCF elements on the stiff part (model=ancf)",
-              kind="int", bound="positive"),
-    Parameter("n_elements_thin", 6, "1", "ANCF elements on the thin part", kind="int",
-              bound="positive"),
-    Parameter("n_modes", 2, "1", "clamped-free modes of the stiff part (model=hybrid)",
-              kind="int", bound="positive"),
-    Parameter("modal_basis", "augmented", "", "hybrid stiff-part basis: clamped_free "
-              "modes only, or augmented with the 2 static joint force/moment shapes",
-              kind="str", choices=("clamped_free", "augmented")),
-    Parameter("gravity", 9.81, "m s-2", "gravitational acceleration, along -y",
-              bound="nonnegative"),
+    Parameter(
+        "n_elements_stiff",
+        2,
+        "1",
+        "ANCF elements on the stiff part (model=ancf)",
+        kind="int",
+        bound="positive",
+    ),
+    Parameter(
+        "n_elements_thin",
+        6,
+        "1",
+        "ANCF elements on the thin part",
+        kind="int",
+        bound="positive",
+    ),
+    Parameter(
+        "n_modes",
+        2,
+        "1",
+        "clamped-free modes of the stiff part (model=hybrid)",
+        kind="int",
+        bound="positive",
+    ),
+    Parameter(
+        "modal_basis",
+        "augmented",
+        "",
+        "hybrid stiff-part basis: clamped_free "
+        "modes only, or augmented with the 2 static joint force/moment shapes",
+        kind="str",
+        choices=("clamped_free", "augmented"),
+    ),
+    Parameter(
+        "gravity",
+        9.81,
+        "m s-2",
+        "gravitational acceleration, along -y",
+        bound="nonnegative",
+    ),
     Parameter("tip_force", 0.0, "N", "tip force along -y"),
 )
 
@@ -99,50 +134,93 @@ def stepped_beam(
     stiff = _round_section(E, density, diameter_stiff)
     thin = _round_section(E, density, diameter_thin)
     element = Beam2D()
-    thin_seg = Segment(length_thin, n_elements_thin, {"EA": thin["EA"], "EI": thin["EI"]},
-                       thin["mu"])
+    thin_seg = Segment(
+        length_thin, n_elements_thin, {"EA": thin["EA"], "EI": thin["EI"]}, thin["mu"]
+    )
     g = (0.0, -gravity)
     if model == "ancf":
-        mesh = line_mesh(element, [
-            Segment(length_stiff, n_elements_stiff, {"EA": stiff["EA"], "EI": stiff["EI"]},
-                    stiff["mu"]),
-            thin_seg,
-        ])
+        mesh = line_mesh(
+            element,
+            [
+                Segment(
+                    length_stiff,
+                    n_elements_stiff,
+                    {"EA": stiff["EA"], "EI": stiff["EI"]},
+                    stiff["mu"],
+                ),
+                thin_seg,
+            ],
+        )
         tip_node = mesh.n_nodes - 1
         motion = None
         if base_motion is not None:
+
             def motion(t):
                 bx, by = base_motion(t)
                 return (bx, by, 0.0, 0.0)
-        system = Model(mesh, constraints=[NodeConstraint(0, "clamped", motion=motion)],
-                       forces=[NodalForce(tip_node, (0.0, -tip_force))], gravity=g,
-                       compiled=compiled)
+
+        system = Model(
+            mesh,
+            constraints=[NodeConstraint(0, "clamped", motion=motion)],
+            forces=[NodalForce(tip_node, (0.0, -tip_force))],
+            gravity=g,
+            compiled=compiled,
+        )
         tip = mesh.node_dofs(tip_node)[:2]
     elif model == "hybrid":
         if modal_basis not in ("clamped_free", "augmented"):
-            raise ValueError(f"stepped_beam: modal_basis must be 'clamped_free' or "
-                             f"'augmented', got {modal_basis!r}")
+            raise ValueError(
+                f"stepped_beam: modal_basis must be 'clamped_free' or "
+                f"'augmented', got {modal_basis!r}"
+            )
         mesh = line_mesh(element, [thin_seg], origin=(length_stiff, 0.0))
         tip_node = mesh.n_nodes - 1
         system = HybridBeam(
-            ModalSegment(length_stiff, stiff["EI"], stiff["mu"], n_modes,
-                         static_modes=modal_basis == "augmented"), mesh,
-            forces=[NodalForce(tip_node, (0.0, -tip_force))], gravity=g,
-            base_motion=base_motion, compiled=compiled)
+            ModalSegment(
+                length_stiff,
+                stiff["EI"],
+                stiff["mu"],
+                n_modes,
+                static_modes=modal_basis == "augmented",
+            ),
+            mesh,
+            forces=[NodalForce(tip_node, (0.0, -tip_force))],
+            gravity=g,
+            base_motion=base_motion,
+            compiled=compiled,
+        )
         tip = 2 + system.n_modes + mesh.node_dofs(tip_node)[:2]
     else:
-        raise ValueError(f"stepped_beam: model must be 'ancf' or 'hybrid', got {model!r}")
+        raise ValueError(
+            f"stepped_beam: model must be 'ancf' or 'hybrid', got {model!r}"
+        )
 
     def outputs(q_full: np.ndarray) -> dict[str, float]:
         return {"tip_x": float(q_full[tip[0]]), "tip_y": float(q_full[tip[1]])}
 
     return SceneModel(
-        system, outputs, OUTPUTS,
-        params=dict(model=model, E=E, density=density, length_stiff=length_stiff,
-                    diameter_stiff=diameter_stiff, length_thin=length_thin,
-                    diameter_thin=diameter_thin, n_elements_stiff=n_elements_stiff,
-                    n_elements_thin=n_elements_thin, n_modes=n_modes,
-                    modal_basis=modal_basis, gravity=gravity, tip_force=tip_force),
-        info={"n_dof": system.n_dof, "element": element.name, "model": model,
-              "base_motion": int(base_motion is not None)},
+        system,
+        outputs,
+        OUTPUTS,
+        params=dict(
+            model=model,
+            E=E,
+            density=density,
+            length_stiff=length_stiff,
+            diameter_stiff=diameter_stiff,
+            length_thin=length_thin,
+            diameter_thin=diameter_thin,
+            n_elements_stiff=n_elements_stiff,
+            n_elements_thin=n_elements_thin,
+            n_modes=n_modes,
+            modal_basis=modal_basis,
+            gravity=gravity,
+            tip_force=tip_force,
+        ),
+        info={
+            "n_dof": system.n_dof,
+            "element": element.name,
+            "model": model,
+            "base_motion": int(base_motion is not None),
+        },
     )

@@ -24,18 +24,26 @@ MU = 2.5  # mass per length [kg m-1]
 # (element, parameter row in param_names order)
 ELEMENTS = [
     pytest.param(Cable3D(), np.array([L_EL, 1e4, 2.0]), id="cable3d"),
-    pytest.param(Cable3D(axial="green", curvature="exact"), np.array([L_EL, 1e4, 2.0]),
-                 id="cable3d-green-exact"),
+    pytest.param(
+        Cable3D(axial="green", curvature="exact"),
+        np.array([L_EL, 1e4, 2.0]),
+        id="cable3d-green-exact",
+    ),
     pytest.param(Beam3D(), np.array([L_EL, 1e4, 2.0, 0.5, 0.7, 1e-3]), id="beam3d"),
-    pytest.param(Beam3D(t0=(0.0, 0.0, 1.0), n0=(1.0, 0.0, 0.0)),
-                 np.array([L_EL, 1e4, 2.0, 0.5, 0.7, 1e-3]), id="beam3d-z"),
+    pytest.param(
+        Beam3D(t0=(0.0, 0.0, 1.0), n0=(1.0, 0.0, 0.0)),
+        np.array([L_EL, 1e4, 2.0, 0.5, 0.7, 1e-3]),
+        id="beam3d-z",
+    ),
 ]
 
 
 def straight_element(el, direction=(1.0, 0.0, 0.0)):
     """Return coordinates of a straight, unstretched element along ``direction``."""
     d = np.asarray(direction, float) / np.linalg.norm(direction)
-    return np.concatenate([el.node_on_line(np.zeros(3), d), el.node_on_line(L_EL * d, d)])
+    return np.concatenate(
+        [el.node_on_line(np.zeros(3), d), el.node_on_line(L_EL * d, d)]
+    )
 
 
 def reference_direction(el):
@@ -76,9 +84,12 @@ def test_hermite_nodality_and_partition_of_unity(el, p):
         np.testing.assert_allclose(S, expected, rtol=0, atol=1e-14)
     for x in np.linspace(0, 1, 7):
         S = el.shape_matrix(x, L_EL)
-        cols = np.concatenate([position_coefficient_columns(el, n, "r") for n in (0, 1)])
-        np.testing.assert_allclose(S[:, cols[:3]] + S[:, cols[3:]], np.eye(3),
-                                   rtol=0, atol=1e-14)
+        cols = np.concatenate(
+            [position_coefficient_columns(el, n, "r") for n in (0, 1)]
+        )
+        np.testing.assert_allclose(
+            S[:, cols[:3]] + S[:, cols[3:]], np.eye(3), rtol=0, atol=1e-14
+        )
 
 
 @pytest.mark.parametrize(("el", "p"), ELEMENTS)
@@ -87,7 +98,9 @@ def test_rigid_motion_gives_zero_energy_and_force(el, p):
     rng = np.random.default_rng(1)
     k = el.kernels
     e = straight_element(el, reference_direction(el))
-    scale = float(np.max(np.abs(np.asarray(k.tangent(e, p)))))  # stiffness scale [N m-1]
+    scale = float(
+        np.max(np.abs(np.asarray(k.tangent(e, p))))
+    )  # stiffness scale [N m-1]
     for _ in range(3):
         R = Rotation.from_rotvec(2.5 * rng.standard_normal(3) / np.sqrt(3)).as_matrix()
         if reference_direction(el) @ R @ reference_direction(el) < -0.9:
@@ -96,8 +109,9 @@ def test_rigid_motion_gives_zero_energy_and_force(el, p):
         if el.n_node_dof == 7:  # rigid twist of the whole beam
             e2[[6, 13]] = rng.uniform(-np.pi, np.pi)
         assert abs(float(k.energy(e2, p))) <= 1e-12 * scale * L_EL**2
-        np.testing.assert_allclose(np.asarray(k.force(e2, p)).ravel(), 0.0, rtol=0,
-                                   atol=1e-11 * scale * L_EL)
+        np.testing.assert_allclose(
+            np.asarray(k.force(e2, p)).ravel(), 0.0, rtol=0, atol=1e-11 * scale * L_EL
+        )
 
 
 @pytest.mark.parametrize(("el", "p"), ELEMENTS)
@@ -130,7 +144,9 @@ def test_higher_gauss_order_changes_force_at_round_off(el, p):
     # stretches little, so 5 points are converged.  State: slopes rotated by 3 deg and
     # small random nodal offsets.
     rng = np.random.default_rng(2)
-    e = straight_element(el, reference_direction(el)) + 1e-3 * rng.standard_normal(el.n_dof)
+    e = straight_element(el, reference_direction(el)) + 1e-3 * rng.standard_normal(
+        el.n_dof
+    )
     Q5 = np.asarray(el.kernels.force(e, p)).ravel()
     Q9 = np.asarray(with_gauss(el, 9).kernels.force(e, p)).ravel()
     # 1e-9 relative: quadrature error at this deformation is ~1e-12; 1e-9 leaves room
@@ -154,8 +170,10 @@ def test_generated_derivatives_against_central_differences(el, p):
             d = np.zeros(el.n_dof)
             d[i] = h
             Qfd[i] = (float(k.energy(e + d, p)) - float(k.energy(e - d, p))) / (2 * h)
-            Kfd[:, i] = (np.asarray(k.force(e + d, p)).ravel()
-                         - np.asarray(k.force(e - d, p)).ravel()) / (2 * h)
+            Kfd[:, i] = (
+                np.asarray(k.force(e + d, p)).ravel()
+                - np.asarray(k.force(e - d, p)).ravel()
+            ) / (2 * h)
         # 1e-6 of the largest entry: truncation h^2 |d3Q| and cancellation 1e-16 |Q| / h.
         np.testing.assert_allclose(Q, Qfd, rtol=0, atol=1e-6 * np.abs(Q).max())
         np.testing.assert_allclose(K, Kfd, rtol=0, atol=1e-6 * np.abs(K).max())
@@ -175,8 +193,11 @@ def planar_to_spatial(el, e2d):
     ("el", "p", "planar"),
     [
         (Cable3D(), [L_EL, 1e4, 2.0], Beam2D()),
-        (Cable3D(axial="green", curvature="exact"), [L_EL, 1e4, 2.0],
-         Beam2D(axial="green", curvature="exact")),
+        (
+            Cable3D(axial="green", curvature="exact"),
+            [L_EL, 1e4, 2.0],
+            Beam2D(axial="green", curvature="exact"),
+        ),
         # thin beam: planar bending in the x-y plane is bending about d3 (EI3 = 2)
         (Beam3D(), [L_EL, 1e4, 0.3, 2.0, 0.7, 1e-3], Beam2D()),
     ],
@@ -191,8 +212,11 @@ def test_planar_states_reproduce_the_planar_beam(el, p, planar):
     for _ in range(3):
         e2d = np.array([0, 0, 1, 0, L_EL, 0, 1, 0]) + 0.2 * rng.standard_normal(8)
         e = planar_to_spatial(el, e2d)
-        np.testing.assert_allclose(float(el.kernels.energy(e, p)),
-                                   float(planar.kernels.energy(e2d, p2)), rtol=1e-12)
+        np.testing.assert_allclose(
+            float(el.kernels.energy(e, p)),
+            float(planar.kernels.energy(e2d, p2)),
+            rtol=1e-12,
+        )
         Q = np.asarray(el.kernels.force(e, p)).ravel()
         Q2 = np.asarray(planar.kernels.force(e2d, p2)).ravel()
         k = el.n_node_dof
@@ -211,7 +235,9 @@ def test_round_thin_beam_bending_equals_cable():
         e14 = np.insert(e, [6, 12], rng.uniform(-3, 3, 2))
         np.testing.assert_allclose(
             float(beam.kernels.energy(e14, [L_EL, 1e4, 2.0, 2.0, 0.0, 1e-3])),
-            float(cable.kernels.energy(e, [L_EL, 1e4, 2.0])), rtol=1e-12)
+            float(cable.kernels.energy(e, [L_EL, 1e4, 2.0])),
+            rtol=1e-12,
+        )
 
 
 def test_quarter_twist_swaps_bending_stiffnesses():
@@ -226,7 +252,9 @@ def test_quarter_twist_swaps_bending_stiffnesses():
         et[[6, 13]] = np.pi / 2
         np.testing.assert_allclose(
             float(beam.kernels.energy(et, [L_EL, 1e4, 2.0, 0.5, 0.7, 1e-3])),
-            float(beam.kernels.energy(e, [L_EL, 1e4, 0.5, 2.0, 0.7, 1e-3])), rtol=1e-12)
+            float(beam.kernels.energy(e, [L_EL, 1e4, 0.5, 2.0, 0.7, 1e-3])),
+            rtol=1e-12,
+        )
 
 
 def test_twist_energy_of_uniform_torsion():
@@ -234,18 +262,24 @@ def test_twist_energy_of_uniform_torsion():
     beam = Beam3D()
     e = straight_element(beam)
     e[13] = 0.3
-    np.testing.assert_allclose(float(beam.kernels.energy(e, [L_EL, 1e4, 2, 0.5, 0.7, 1])),
-                               0.7 * 0.3**2 / (2 * L_EL), rtol=1e-13)
+    np.testing.assert_allclose(
+        float(beam.kernels.energy(e, [L_EL, 1e4, 2, 0.5, 0.7, 1])),
+        0.7 * 0.3**2 / (2 * L_EL),
+        rtol=1e-13,
+    )
 
 
-@pytest.mark.parametrize("bad", [
-    lambda: Cable3D(axial="log"),
-    lambda: Cable3D(curvature="frenet"),
-    lambda: Cable3D(n_gauss_axial=0),
-    lambda: Beam3D(t0=(0.0, 0.0, 0.0)),
-    lambda: Beam3D(n0=(1.0, 0.0, 0.0)),
-    lambda: Beam3D(n_gauss=0),
-])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        lambda: Cable3D(axial="log"),
+        lambda: Cable3D(curvature="frenet"),
+        lambda: Cable3D(n_gauss_axial=0),
+        lambda: Beam3D(t0=(0.0, 0.0, 0.0)),
+        lambda: Beam3D(n0=(1.0, 0.0, 0.0)),
+        lambda: Beam3D(n_gauss=0),
+    ],
+)
 def test_bad_element_options_raise(bad):
     with pytest.raises(ValueError):
         bad()

@@ -45,12 +45,14 @@ def krylov_transfer(beta: float, length: float, EI: float) -> np.ndarray:
     U = (np.cosh(z) - np.cos(z)) / 2
     V = (np.sinh(z) - np.sin(z)) / 2
     b = beta
-    A = np.array([  # on [w, w', w'', w''']
-        [S, T / b, U / b**2, V / b**3],
-        [b * V, S, T / b, U / b**2],
-        [b**2 * U, b * V, S, T / b],
-        [b**3 * T, b**2 * U, b * V, S],
-    ])
+    A = np.array(
+        [  # on [w, w', w'', w''']
+            [S, T / b, U / b**2, V / b**3],
+            [b * V, S, T / b, U / b**2],
+            [b**2 * U, b * V, S, T / b],
+            [b**3 * T, b**2 * U, b * V, S],
+        ]
+    )
     scale = np.diag([1.0, 1.0, EI, EI])
     return scale @ A @ np.linalg.inv(scale)
 
@@ -61,15 +63,18 @@ def exact_stepped_frequencies(n: int = 3) -> np.ndarray:
     (EI1, mu1), (EI2, mu2) = section(D1), section(D2)
 
     def det(omega):
-        P = (krylov_transfer((mu2 * omega**2 / EI2) ** 0.25, L2, EI2)
-             @ krylov_transfer((mu1 * omega**2 / EI1) ** 0.25, L1, EI1))
+        P = krylov_transfer((mu2 * omega**2 / EI2) ** 0.25, L2, EI2) @ krylov_transfer(
+            (mu1 * omega**2 / EI1) ** 0.25, L1, EI1
+        )
         # clamp: w = w' = 0 at x = 0, free: EI w'' = EI w''' = 0 at the tip
         return np.linalg.det(P[2:, 2:])
 
     grid = 2 * np.pi * np.linspace(0.1, 80.0, 4000)
     vals = np.array([det(w) for w in grid])
-    roots = [optimize.brentq(det, grid[i], grid[i + 1], xtol=1e-13, rtol=1e-15)
-             for i in np.nonzero(np.sign(vals[:-1]) != np.sign(vals[1:]))[0]]
+    roots = [
+        optimize.brentq(det, grid[i], grid[i + 1], xtol=1e-13, rtol=1e-15)
+        for i in np.nonzero(np.sign(vals[:-1]) != np.sign(vals[1:]))[0]
+    ]
     return np.array(roots[:n]) / (2 * np.pi)
 
 
@@ -92,19 +97,32 @@ def test_transfer_matrix_reproduces_uniform_cantilever():
 # ANCF 1 + 4 elements, 20 DOF (0.40%); hybrid with 1 clamped-free mode + 2 static joint
 # shapes + 3 ANCF elements, 16 DOF (0.36%); hybrid with clamped-free modes only, 3 modes +
 # 5 elements, 24 DOF (0.44%: the clamped-free basis converges slowly, ~n^-3).
-@pytest.mark.parametrize(("values", "n_dof"), [
-    ({"model": "ancf", "n_elements_stiff": 1, "n_elements_thin": 4}, 20),
-    ({"model": "hybrid", "n_modes": 1, "n_elements_thin": 3}, 16),
-    ({"model": "hybrid", "n_modes": 3, "n_elements_thin": 5,
-      "modal_basis": "clamped_free"}, 24),
-], ids=["ancf", "hybrid-augmented", "hybrid-clamped-free"])
+@pytest.mark.parametrize(
+    ("values", "n_dof"),
+    [
+        ({"model": "ancf", "n_elements_stiff": 1, "n_elements_thin": 4}, 20),
+        ({"model": "hybrid", "n_modes": 1, "n_elements_thin": 3}, 16),
+        (
+            {
+                "model": "hybrid",
+                "n_modes": 3,
+                "n_elements_thin": 5,
+                "modal_basis": "clamped_free",
+            },
+            24,
+        ),
+    ],
+    ids=["ancf", "hybrid-augmented", "hybrid-clamped-free"],
+)
 def test_stepped_beam_frequencies_against_transfer_matrix(values, n_dof):
     # Source: exact_stepped_frequencies (transfer matrix, above).  Tolerance 0.5%: the
     # issue's accuracy target, met by the smallest models; what remains is the
     # discretization error of the cubic elements and the modal truncation.
     ds = modal_analysis("stepped_beam", values, count=3, compiled=False)
     assert int(ds.attrs["n_dof"]) == n_dof
-    np.testing.assert_allclose(ds.frequency.values, exact_stepped_frequencies(), rtol=5e-3)
+    np.testing.assert_allclose(
+        ds.frequency.values, exact_stepped_frequencies(), rtol=5e-3
+    )
 
 
 def test_refined_models_converge_to_transfer_matrix():
@@ -112,17 +130,23 @@ def test_refined_models_converge_to_transfer_matrix():
     # augmented hybrid with 3 modes + 16 elements are within 3e-5 (measured 2.4e-5 and
     # 6e-6 at mode 3), so rtol 5e-5 checks the convergence, not just the 0.5% target.
     exact = exact_stepped_frequencies()
-    for values in ({"model": "ancf", "n_elements_stiff": 4, "n_elements_thin": 16},
-                   {"model": "hybrid", "n_modes": 3, "n_elements_thin": 16}):
+    for values in (
+        {"model": "ancf", "n_elements_stiff": 4, "n_elements_thin": 16},
+        {"model": "hybrid", "n_modes": 3, "n_elements_thin": 16},
+    ):
         ds = modal_analysis("stepped_beam", values, count=3, compiled=False)
         np.testing.assert_allclose(ds.frequency.values, exact, rtol=5e-5)
 
 
-@pytest.mark.parametrize(("values", "rtol"), [
-    ({"model": "ancf"}, 1e-7),
-    ({"model": "hybrid", "n_modes": 1}, 1e-7),
-    ({"model": "hybrid", "n_modes": 4, "modal_basis": "clamped_free"}, 1e-2),
-], ids=["ancf", "hybrid-augmented", "hybrid-clamped-free"])
+@pytest.mark.parametrize(
+    ("values", "rtol"),
+    [
+        ({"model": "ancf"}, 1e-7),
+        ({"model": "hybrid", "n_modes": 1}, 1e-7),
+        ({"model": "hybrid", "n_modes": 4, "modal_basis": "clamped_free"}, 1e-2),
+    ],
+    ids=["ancf", "hybrid-augmented", "hybrid-clamped-free"],
+)
 def test_small_tip_load_deflection_of_stepped_cantilever(values, rtol):
     # Source: moment-area method for a stepped cantilever under a tip load P:
     # w = P [L2^3 / (3 EI2) + (L1^3 / 3 + L1^2 L2 + L1 L2^2) / EI1].  P = 1e-6 N keeps
@@ -134,23 +158,35 @@ def test_small_tip_load_deflection_of_stepped_cantilever(values, rtol):
     (EI1, _), (EI2, _) = section(D1), section(D2)
     P = 1e-6
     exact = P * (L2**3 / (3 * EI2) + (L1**3 / 3 + L1**2 * L2 + L1 * L2**2) / EI1)
-    ds = static_analysis("stepped_beam", {
-        **values, "gravity": 0.0, "tip_force": P, "n_elements_stiff": 2,
-        "n_elements_thin": 4}, compiled=False)
+    ds = static_analysis(
+        "stepped_beam",
+        {
+            **values,
+            "gravity": 0.0,
+            "tip_force": P,
+            "n_elements_stiff": 2,
+            "n_elements_thin": 4,
+        },
+        compiled=False,
+    )
     np.testing.assert_allclose(-float(ds.tip_y), exact, rtol=rtol)
 
 
 def test_modal_segment_orthonormality_and_frequencies():
     # Source: clamped-free modes are M- and K-orthogonal, int phi^2 = L, and
     # omega_n = (beta_n L)^2 sqrt(EI / (mu L^4)) (REFERENCES.md table).
-    np.testing.assert_allclose(clamped_free_roots(5), [1.8751040687, 4.6940911330,
-                               7.8547574382, 10.9955407349, 14.1371683910], rtol=1e-10)
+    np.testing.assert_allclose(
+        clamped_free_roots(5),
+        [1.8751040687, 4.6940911330, 7.8547574382, 10.9955407349, 14.1371683910],
+        rtol=1e-10,
+    )
     seg = ModalSegment(0.3, 2.0, 0.5, 6)
     M, K, _ = seg.matrices()
     np.testing.assert_allclose(M, 0.5 * 0.3 * np.eye(6), rtol=0, atol=1e-12 * 0.15)
     omega2 = clamped_free_roots(6) ** 4 * 2.0 / (0.5 * 0.3**4)
-    np.testing.assert_allclose(K, np.diag(omega2 * 0.15), rtol=0,
-                               atol=1e-11 * omega2.max() * 0.15)
+    np.testing.assert_allclose(
+        K, np.diag(omega2 * 0.15), rtol=0, atol=1e-11 * omega2.max() * 0.15
+    )
 
 
 @pytest.mark.parametrize("model", ["ancf", "hybrid"])
@@ -166,8 +202,11 @@ def test_accelerated_base_equals_larger_gravity(model):
     common = {"model": model, "n_elements_thin": 4, "n_modes": 3}
     ref = spec.make({**common, "gravity": g + a}, compiled=False)
     q_s = solve_static(ref.model).q
-    moving = spec.make({**common, "gravity": g}, compiled=False,
-                       base_motion=lambda tt: (0.0, 0.5 * a * tt**2))
+    moving = spec.make(
+        {**common, "gravity": g},
+        compiled=False,
+        base_motion=lambda tt: (0.0, 0.5 * a * tt**2),
+    )
     sysm = moving.model
     # free coordinates that are nodal y positions (global mesh index % 4 == 1)
     if model == "ancf":
@@ -177,20 +216,31 @@ def test_accelerated_base_equals_larger_gravity(model):
     q = q_s + 0.5 * a * t**2 * y_free
     v = a * t * y_free
     f = sysm.force(q, v, t)
-    np.testing.assert_allclose(sysm.mass_matrix() @ (a * y_free), f, rtol=0,
-                               atol=1e-7 * np.abs(sysm.mass_matrix() @ (a * y_free)).max())
+    np.testing.assert_allclose(
+        sysm.mass_matrix() @ (a * y_free),
+        f,
+        rtol=0,
+        atol=1e-7 * np.abs(sysm.mass_matrix() @ (a * y_free)).max(),
+    )
     # and the CasADi force function agrees (MechanicalSystem contract)
     fn = sysm.force_function()
-    np.testing.assert_allclose(np.asarray(fn(q, v, t, sysm.parameter_vector())).ravel(), f,
-                               rtol=0, atol=1e-12 * np.abs(f).max())
+    np.testing.assert_allclose(
+        np.asarray(fn(q, v, t, sysm.parameter_vector())).ravel(),
+        f,
+        rtol=0,
+        atol=1e-12 * np.abs(f).max(),
+    )
 
 
-@pytest.mark.parametrize("values", [
-    {"model": "modal"},
-    {"model": "hybrid", "n_modes": 9},
-    {"n_elements_thin": 0},
-    {"E": -1.0},
-])
+@pytest.mark.parametrize(
+    "values",
+    [
+        {"model": "modal"},
+        {"model": "hybrid", "n_modes": 9},
+        {"n_elements_thin": 0},
+        {"E": -1.0},
+    ],
+)
 def test_bad_input_raises(values):
     with pytest.raises(ValueError):
         get_scene("stepped_beam").make(values, compiled=False)
@@ -199,11 +249,19 @@ def test_bad_input_raises(values):
 def test_hybrid_is_a_mechanical_system_with_consistent_jacobians():
     # Source: MechanicalSystem contract (docs/CONTRACTS.md) and central differences of
     # f (error O(h^2) ~ 1e-8 of |K| with h = 1e-7 m on a 1e-3 m state perturbation).
-    base = get_scene("stepped_beam").make({"model": "hybrid", "n_elements_thin": 3},
-                                          compiled=False).model
-    sysm = HybridBeam(base.modal, base.mesh, gravity=(0.0, -9.81),
-                      base_motion=lambda t: (1e-4 * t**2, 1e-3 * ca.sin(5 * t)),
-                      damping=RayleighDamping(0.1, 1e-4), compiled=False)
+    base = (
+        get_scene("stepped_beam")
+        .make({"model": "hybrid", "n_elements_thin": 3}, compiled=False)
+        .model
+    )
+    sysm = HybridBeam(
+        base.modal,
+        base.mesh,
+        gravity=(0.0, -9.81),
+        base_motion=lambda t: (1e-4 * t**2, 1e-3 * ca.sin(5 * t)),
+        damping=RayleighDamping(0.1, 1e-4),
+        compiled=False,
+    )
     check_system(sysm)
     rng = np.random.default_rng(7)
     q = sysm.initial_state()[0] + 1e-3 * rng.standard_normal(sysm.n_dof)
@@ -211,17 +269,31 @@ def test_hybrid_is_a_mechanical_system_with_consistent_jacobians():
     t = 0.3
     f = sysm.force(q, v, t)
     fn = sysm.force_function()
-    np.testing.assert_allclose(np.asarray(fn(q, v, t, sysm.parameter_vector())).ravel(), f,
-                               rtol=0, atol=1e-12 * np.abs(f).max())
+    np.testing.assert_allclose(
+        np.asarray(fn(q, v, t, sysm.parameter_vector())).ravel(),
+        f,
+        rtol=0,
+        atol=1e-12 * np.abs(f).max(),
+    )
     K, C = sysm.force_jacobians(q, v, t)
     h = 1e-7
-    Kfd = np.column_stack([(sysm.force(q - h * e, v, t) - sysm.force(q + h * e, v, t))
-                           / (2 * h) for e in np.eye(sysm.n_dof)])
-    Cfd = np.column_stack([(sysm.force(q, v - h * e, t) - sysm.force(q, v + h * e, t))
-                           / (2 * h) for e in np.eye(sysm.n_dof)])
+    Kfd = np.column_stack(
+        [
+            (sysm.force(q - h * e, v, t) - sysm.force(q + h * e, v, t)) / (2 * h)
+            for e in np.eye(sysm.n_dof)
+        ]
+    )
+    Cfd = np.column_stack(
+        [
+            (sysm.force(q, v - h * e, t) - sysm.force(q, v + h * e, t)) / (2 * h)
+            for e in np.eye(sysm.n_dof)
+        ]
+    )
     Kd = K.toarray()
     np.testing.assert_allclose(Kd, Kfd, rtol=0, atol=1e-6 * np.abs(Kd).max())
-    np.testing.assert_allclose(C.toarray(), Cfd, rtol=0, atol=1e-6 * np.abs(Kd).max() * 1e-4)
+    np.testing.assert_allclose(
+        C.toarray(), Cfd, rtol=0, atol=1e-6 * np.abs(Kd).max() * 1e-4
+    )
     M = sysm.mass_matrix().toarray()
     np.testing.assert_allclose(M, M.T, rtol=0, atol=1e-15 * np.abs(M).max())
     assert np.linalg.eigvalsh(M).min() > 0
@@ -234,11 +306,21 @@ def test_hybrid_and_ancf_agree_on_the_large_gravity_sag():
     # kinematics neglects the stiff part's foreshortening int w'^2 / 2 dp ~ 1.3e-5 m,
     # which shifts tip_x by that much; tip_y agrees to the discretization (~1e-6 m) with
     # converged meshes (ANCF 4 + 16, hybrid 2 modes + 16).
-    a = static_analysis("stepped_beam", {"model": "ancf", "n_elements_stiff": 4,
-                                         "n_elements_thin": 16}, compiled=False)
-    b = static_analysis("stepped_beam", {"model": "hybrid", "n_modes": 2,
-                                         "n_elements_thin": 16}, compiled=False)
+    a = static_analysis(
+        "stepped_beam",
+        {"model": "ancf", "n_elements_stiff": 4, "n_elements_thin": 16},
+        compiled=False,
+    )
+    b = static_analysis(
+        "stepped_beam",
+        {"model": "hybrid", "n_modes": 2, "n_elements_thin": 16},
+        compiled=False,
+    )
     assert float(a.tip_y) < -0.05  # a large deflection indeed
-    np.testing.assert_allclose([float(b.tip_x), float(b.tip_y)],
-                               [float(a.tip_x), float(a.tip_y)], rtol=0, atol=3e-5)
+    np.testing.assert_allclose(
+        [float(b.tip_x), float(b.tip_y)],
+        [float(a.tip_x), float(a.tip_y)],
+        rtol=0,
+        atol=3e-5,
+    )
     np.testing.assert_allclose(float(b.tip_y), float(a.tip_y), rtol=0, atol=5e-6)

@@ -17,9 +17,8 @@ import numpy as np
 import pytest
 import scipy.linalg as la
 from numpy.polynomial import Legendre, Polynomial
-from scipy.spatial.transform import Rotation
-
 from reference_solutions import elastica_tip as elastica  # elliptic integrals, SciPy
+from scipy.spatial.transform import Rotation
 
 from ancf_core.analysis import modal_analysis, static_analysis
 from ancf_core.elements.plate import KirchhoffPlate
@@ -76,8 +75,9 @@ def test_rigid_motion_gives_zero_energy_and_force():
         R = Rotation.from_rotvec(rng.standard_normal(3)).as_matrix()
         e2 = affine(e, R, rng.standard_normal(3))
         assert abs(float(k.energy(e2, PARAMS))) <= 1e-12 * scale * A * B
-        np.testing.assert_allclose(np.asarray(k.force(e2, PARAMS)).ravel(), 0.0, rtol=0,
-                                   atol=1e-11 * scale * A)
+        np.testing.assert_allclose(
+            np.asarray(k.force(e2, PARAMS)).ravel(), 0.0, rtol=0, atol=1e-11 * scale * A
+        )
 
 
 def test_mass_matrix_symmetric_positive_definite_with_total_mass():
@@ -89,14 +89,18 @@ def test_mass_matrix_symmetric_positive_definite_with_total_mass():
     for u in np.eye(3):
         T = np.tile(np.r_[u, np.zeros(9)], 4)
         np.testing.assert_allclose(T @ M @ T, RHO_H * A * B, rtol=1e-13)
-        np.testing.assert_allclose(T @ el.gravity_force(PARAMS, RHO_H, 9.81 * u),
-                                   RHO_H * A * B * 9.81, rtol=1e-13)
+        np.testing.assert_allclose(
+            T @ el.gravity_force(PARAMS, RHO_H, 9.81 * u),
+            RHO_H * A * B * 9.81,
+            rtol=1e-13,
+        )
 
 
 def moderately_deformed(rng):
     """An element bent by ~1 degree and strained by ~1e-3 (a fine mesh's element)."""
     return flat_element() + 2e-3 * rng.standard_normal(48) * np.tile(
-        np.r_[A * np.ones(3), np.ones(9)], 4)
+        np.r_[A * np.ones(3), np.ones(9)], 4
+    )
 
 
 def test_higher_gauss_order_changes_force_at_round_off():
@@ -120,11 +124,22 @@ def test_generated_derivatives_against_central_differences():
     K = np.asarray(k.tangent(e, PARAMS))
     h = 1e-6
     I = np.eye(48) * h
-    Qfd = np.array([(float(k.energy(e + d, PARAMS)) - float(k.energy(e - d, PARAMS)))
-                    / (2 * h) for d in I])
-    Kfd = np.column_stack([(np.asarray(k.force(e + d, PARAMS)).ravel()
-                            - np.asarray(k.force(e - d, PARAMS)).ravel()) / (2 * h)
-                           for d in I])
+    Qfd = np.array(
+        [
+            (float(k.energy(e + d, PARAMS)) - float(k.energy(e - d, PARAMS))) / (2 * h)
+            for d in I
+        ]
+    )
+    Kfd = np.column_stack(
+        [
+            (
+                np.asarray(k.force(e + d, PARAMS)).ravel()
+                - np.asarray(k.force(e - d, PARAMS)).ravel()
+            )
+            / (2 * h)
+            for d in I
+        ]
+    )
     # 1e-6 of the largest entry: truncation and cancellation 1e-16 |U| / h.
     np.testing.assert_allclose(Q, Qfd, rtol=0, atol=1e-6 * np.abs(Q).max())
     np.testing.assert_allclose(K, Kfd, rtol=0, atol=1e-6 * np.abs(K).max())
@@ -149,12 +164,23 @@ def test_membrane_patch_test():
     q = q.ravel()
     G = 0.5 * (F.T @ F - np.eye(3))
     C = E * h / (1 - nu**2)
-    U = 0.5 * C * (G[0, 0] ** 2 + G[1, 1] ** 2 + 2 * nu * G[0, 0] * G[1, 1]
-                   + 2 * (1 - nu) * G[0, 1] ** 2) * L * W
+    U = (
+        0.5
+        * C
+        * (
+            G[0, 0] ** 2
+            + G[1, 1] ** 2
+            + 2 * nu * G[0, 0] * G[1, 1]
+            + 2 * (1 - nu) * G[0, 1] ** 2
+        )
+        * L
+        * W
+    )
     np.testing.assert_allclose(model.strain_energy(q), U, rtol=1e-12)
     Qn = model.elastic_force(q).reshape(-1, 12)
-    boundary = np.unique(np.concatenate([edge_nodes(mesh, s) for s in ("x0", "x1", "y0",
-                                                                         "y1")]))
+    boundary = np.unique(
+        np.concatenate([edge_nodes(mesh, s) for s in ("x0", "x1", "y0", "y1")])
+    )
     interior = np.setdiff1d(np.arange(mesh.n_nodes), boundary)
     assert interior.size == 2
     np.testing.assert_allclose(Qn[interior], 0.0, rtol=0, atol=1e-10 * np.abs(Qn).max())
@@ -166,8 +192,9 @@ def test_edge_weights_integrate_cubics_exactly():
     mesh = rectangular_mesh(1.0, 0.9, 1, 3, PlateProperties(1e6, 0.0, 0.01))
     w = edge_weights(mesh, "x1")
     y = mesh.nodes[edge_nodes(mesh, "x1"), 1]
-    np.testing.assert_allclose(w[:, 0] @ y**3 + w[:, 1] @ (3 * y**2), 0.9**4 / 4,
-                               rtol=1e-14)
+    np.testing.assert_allclose(
+        w[:, 0] @ y**3 + w[:, 1] @ (3 * y**2), 0.9**4 / 4, rtol=1e-14
+    )
 
 
 def test_strip_small_deflection_equals_beam_theory():
@@ -176,8 +203,9 @@ def test_strip_small_deflection_equals_beam_theory():
     # solution exactly.  P L^2 / EI = 1e-6: geometric nonlinearity ~1e-12; rtol 1e-6 is
     # the Newton tolerance relative to this small load.
     P = 1e-4
-    ds = static_analysis("plate_strip", {"tip_force": P, "n_elements_length": 2},
-                         compiled=False)
+    ds = static_analysis(
+        "plate_strip", {"tip_force": P, "n_elements_length": 2}, compiled=False
+    )
     EI = 1.2e6 * 1.0 * 0.1**3 / 12
     np.testing.assert_allclose(float(ds.tip_w), P * 10.0**3 / (3 * EI), rtol=1e-6)
 
@@ -186,11 +214,13 @@ def test_strip_large_deflection_against_elastica():
     # Source: inextensible elastica at k = P L^2 / EI = 4 (W/L = 0.6700, U/L = 0.3289;
     # Sze et al.'s shell-element table gives 6.698, 3.286).  Mesh 8 x 1 elements (192
     # free DOF): 0.1% from the elastica; the issue's target is 1%.
-    ds = static_analysis("plate_strip", {"tip_force": 4.0, "n_elements_length": 8},
-                         compiled=False)
+    ds = static_analysis(
+        "plate_strip", {"tip_force": 4.0, "n_elements_length": 8}, compiled=False
+    )
     u, w, _ = elastica(4.0)
-    np.testing.assert_allclose([float(ds.tip_u), float(ds.tip_w)], [10 * u, 10 * w],
-                               rtol=1e-2)
+    np.testing.assert_allclose(
+        [float(ds.tip_u), float(ds.tip_w)], [10 * u, 10 * w], rtol=1e-2
+    )
     np.testing.assert_allclose(float(ds.tip_w), 10 * w, rtol=2e-3)
 
 
@@ -198,11 +228,15 @@ def test_strip_large_deflection_against_elastica():
 def test_strip_large_deflection_converged():
     # Source: elastica as above; 16 x 2 elements converge to 2e-4 relative (the membrane
     # strain P / (E b h) ~ 3e-5 and discretization make the rest).
-    ds = static_analysis("plate_strip", {"tip_force": 4.0, "n_elements_length": 16,
-                                         "n_elements_width": 2}, compiled=False)
+    ds = static_analysis(
+        "plate_strip",
+        {"tip_force": 4.0, "n_elements_length": 16, "n_elements_width": 2},
+        compiled=False,
+    )
     u, w, _ = elastica(4.0)
-    np.testing.assert_allclose([float(ds.tip_u), float(ds.tip_w)], [10 * u, 10 * w],
-                               rtol=5e-4)
+    np.testing.assert_allclose(
+        [float(ds.tip_u), float(ds.tip_w)], [10 * u, 10 * w], rtol=5e-4
+    )
 
 
 @functools.cache
@@ -217,14 +251,18 @@ def ritz_square_cantilever(n: int = 12, nu: float = 0.3) -> np.ndarray:
     w = 0.5 * wg
     U, V = [], []
     for i in range(n):
-        u = Legendre.basis(i, domain=[0, 1]).convert(kind=Polynomial) * Polynomial([0, 0, 1])
+        u = Legendre.basis(i, domain=[0, 1]).convert(kind=Polynomial) * Polynomial(
+            [0, 0, 1]
+        )
         v = Legendre.basis(i, domain=[0, 1]).convert(kind=Polynomial)
         U.append([u(x), u.deriv(1)(x), u.deriv(2)(x)])
         V.append([v(x), v.deriv(1)(x), v.deriv(2)(x)])
     U, V = np.array(U), np.array(V)
 
     def field(du, dv):
-        return np.einsum("ip,jq->ijpq", U[:, du], V[:, dv]).reshape(n * n, x.size, x.size)
+        return np.einsum("ip,jq->ijpq", U[:, du], V[:, dv]).reshape(
+            n * n, x.size, x.size
+        )
 
     Wq = np.outer(w, w)
 
@@ -232,17 +270,33 @@ def ritz_square_cantilever(n: int = 12, nu: float = 0.3) -> np.ndarray:
         return np.einsum("apq,bpq,pq->ab", f, g, Wq)
 
     wxx, wyy, wxy, w0 = field(2, 0), field(0, 2), field(1, 1), field(0, 0)
-    K = (inner(wxx, wxx) + inner(wyy, wyy) + nu * (inner(wxx, wyy) + inner(wyy, wxx))
-         + 2 * (1 - nu) * inner(wxy, wxy))
+    K = (
+        inner(wxx, wxx)
+        + inner(wyy, wyy)
+        + nu * (inner(wxx, wyy) + inner(wyy, wxx))
+        + 2 * (1 - nu) * inner(wxy, wxy)
+    )
     return np.sqrt(la.eigh(K, inner(w0, w0), eigvals_only=True, subset_by_index=[0, 4]))
 
 
 def square_plate_lambda(n):
     E, h, rho, nu = 1e9, 0.01, 1000.0, 0.3
-    ds = modal_analysis("plate", {"length": 1.0, "width": 1.0, "thickness": h, "E": E,
-                                  "nu": nu, "density": rho, "tip_mass": 0.0,
-                                  "n_elements_length": n, "n_elements_width": n},
-                        count=5, compiled=False)
+    ds = modal_analysis(
+        "plate",
+        {
+            "length": 1.0,
+            "width": 1.0,
+            "thickness": h,
+            "E": E,
+            "nu": nu,
+            "density": rho,
+            "tip_mass": 0.0,
+            "n_elements_length": n,
+            "n_elements_width": n,
+        },
+        count=5,
+        compiled=False,
+    )
     D = E * h**3 / (12 * (1 - nu**2))
     return 2 * np.pi * ds.frequency.values * np.sqrt(rho * h / D)
 
@@ -259,8 +313,9 @@ def test_cantilevered_square_plate_frequencies():
     # 1e-4).  3 x 3 plate elements: discretization error 0.20% at mode 1 and 0.24% at
     # mode 2 (converging from above; modes 3-5 need finer meshes, see the slow test),
     # so rtol 4e-3 on the first two.
-    np.testing.assert_allclose(square_plate_lambda(3)[:2], ritz_square_cantilever()[:2],
-                               rtol=4e-3)
+    np.testing.assert_allclose(
+        square_plate_lambda(3)[:2], ritz_square_cantilever()[:2], rtol=4e-3
+    )
 
 
 @pytest.mark.slow
@@ -269,8 +324,9 @@ def test_cantilevered_square_plate_frequencies_converged():
     # convergence to about h^2 (mode 1: 0.43%, 0.11%, 0.05% at 2, 4, 6 elements per
     # side; the Ritz reference converges slowly for the same reason, ~1e-4): 6 x 6
     # elements are within 1e-3 on all five modes (measured 8.5e-4 at mode 5).
-    np.testing.assert_allclose(square_plate_lambda(6), ritz_square_cantilever(),
-                               rtol=1e-3)
+    np.testing.assert_allclose(
+        square_plate_lambda(6), ritz_square_cantilever(), rtol=1e-3
+    )
 
 
 def test_plate_scene_total_mass_includes_the_weight():
@@ -283,12 +339,15 @@ def test_plate_scene_total_mass_includes_the_weight():
     np.testing.assert_allclose(mass, 7850 * 4e-4 * 0.4 * 0.204 + 0.26, rtol=1e-12)
 
 
-@pytest.mark.parametrize(("scene", "values"), [
-    ("plate", {"tip_mass_position": 0.05}),
-    ("plate", {"nu": 0.5}),
-    ("plate_strip", {"n_elements_width": 0}),
-    ("plate_strip", {"thickness": -0.1}),
-])
+@pytest.mark.parametrize(
+    ("scene", "values"),
+    [
+        ("plate", {"tip_mass_position": 0.05}),
+        ("plate", {"nu": 0.5}),
+        ("plate_strip", {"n_elements_width": 0}),
+        ("plate_strip", {"thickness": -0.1}),
+    ],
+)
 def test_bad_input_raises(scene, values):
     with pytest.raises(ValueError):
         get_scene(scene).make(values, compiled=False)

@@ -17,7 +17,9 @@ from scipy import integrate, optimize
 from ancf_core.analysis import modal_analysis, static_analysis
 from ancf_core.scenes import get_scene
 
-BETA_L = np.array([1.8751040687, 4.6940911330, 7.8547574382, 10.9955407349])  # REFERENCES.md
+BETA_L = np.array(
+    [1.8751040687, 4.6940911330, 7.8547574382, 10.9955407349]
+)  # REFERENCES.md
 
 
 @functools.cache
@@ -32,7 +34,11 @@ def elastica(k: float) -> tuple[float, float, float]:
     def run(c):
         sol = integrate.solve_ivp(
             lambda s, y: [y[1], -k * np.cos(y[0]), np.cos(y[0]), np.sin(y[0])],
-            (0.0, 1.0), [0.0, c, 0.0, 0.0], rtol=1e-12, atol=1e-13)
+            (0.0, 1.0),
+            [0.0, c, 0.0, 0.0],
+            rtol=1e-12,
+            atol=1e-13,
+        )
         return sol.y[:, -1]
 
     c = optimize.brentq(lambda c: run(c)[1], 0.0, k, xtol=1e-14)
@@ -57,7 +63,9 @@ def test_cable_cantilever_reproduces_planar_cantilever():
     # to the Newton tolerance (~1e-10 relative on the residual).
     common = {"tip_force": 10.0, "n_elements": 6}
     ref = outputs(static_analysis("cantilever", common, compiled=False))
-    got = static_analysis("cantilever3d", {**common, "element": "cable"}, compiled=False)
+    got = static_analysis(
+        "cantilever3d", {**common, "element": "cable"}, compiled=False
+    )
     np.testing.assert_allclose(outputs(got), ref, rtol=1e-8)
     assert abs(float(got.tip_v)) < 1e-12
 
@@ -67,27 +75,50 @@ def test_round_section_any_load_direction_gives_planar_elastica(element):
     # Source: elastica (above), k = 10.  A round section (EI_out = EI) is isotropic, so a
     # tip force in any direction bends the beam in the plane of the force.  16 elements:
     # discretization error ~1e-5 of L; EA L^2 / EI = 1e7 adds ~1e-6; so atol 5e-5 [L].
-    ds = static_analysis("cantilever3d", {
-        "element": element, "tip_force": 10.0, "n_elements": 16, "EI_out": 1.0,
-        "load_angle": 0.9, "GJ": 0.8}, compiled=False)
+    ds = static_analysis(
+        "cantilever3d",
+        {
+            "element": element,
+            "tip_force": 10.0,
+            "n_elements": 16,
+            "EI_out": 1.0,
+            "load_angle": 0.9,
+            "GJ": 0.8,
+        },
+        compiled=False,
+    )
     np.testing.assert_allclose(outputs(ds), elastica(10.0), rtol=0, atol=5e-5)
     assert abs(float(ds.tip_v)) < 1e-10
 
 
-@pytest.mark.parametrize(("load_angle", "EI", "EI_out", "force"), [
-    (0.0, 22500.0, 1.0, 22500.0 * 3.0),  # stiff plane, k = 3 with EI
-    (np.pi / 2, 22500.0, 1.0, 3.0),  # weak plane, k = 3 with EI_out
-])
+@pytest.mark.parametrize(
+    ("load_angle", "EI", "EI_out", "force"),
+    [
+        (0.0, 22500.0, 1.0, 22500.0 * 3.0),  # stiff plane, k = 3 with EI
+        (np.pi / 2, 22500.0, 1.0, 3.0),  # weak plane, k = 3 with EI_out
+    ],
+)
 def test_flat_section_principal_axis_loads_give_the_elastica_of_that_axis(
-        load_angle, EI, EI_out, force):
+    load_angle, EI, EI_out, force
+):
     # Source: elastica with k = P L^2 / EI_axis = 3 for the loaded principal axis (the
     # strip of DESIGN.md: EI / EI_out = 22500).  The load is in a symmetry plane, so the
     # symmetric solution is followed exactly (tip_v = 0).  EA = 1e11 keeps the axial
     # strain P / EA below 1e-6 for the stiff-plane load; atol as above.
-    ds = static_analysis("cantilever3d", {
-        "element": "beam3d", "tip_force": force, "n_elements": 16, "EI": EI,
-        "EI_out": EI_out, "EA": 1e11, "GJ": 1e3, "load_angle": load_angle},
-        compiled=False)
+    ds = static_analysis(
+        "cantilever3d",
+        {
+            "element": "beam3d",
+            "tip_force": force,
+            "n_elements": 16,
+            "EI": EI,
+            "EI_out": EI_out,
+            "EA": 1e11,
+            "GJ": 1e3,
+            "load_angle": load_angle,
+        },
+        compiled=False,
+    )
     np.testing.assert_allclose(outputs(ds), elastica(3.0), rtol=0, atol=5e-5)
     assert abs(float(ds.tip_v)) < 1e-9
 
@@ -98,22 +129,42 @@ def test_bending_frequencies_about_both_axes():
     # frequencies); 16 cubic elements leave an O(h^4) discretization error of 1.5e-4 at
     # the fourth in-plane mode, hence rtol 2e-4.  (b) the planar cantilever scene on the same
     # mesh, which the in-plane modes must equal to solver round-off.
-    ds = modal_analysis("cantilever3d", {"element": "beam3d", "n_elements": 16,
-                                         "EI_out": 4.0, "GJ": 1e4, "rhoIp": 1e-6},
-                        count=6, compiled=False)
+    ds = modal_analysis(
+        "cantilever3d",
+        {
+            "element": "beam3d",
+            "n_elements": 16,
+            "EI_out": 4.0,
+            "GJ": 1e4,
+            "rhoIp": 1e-6,
+        },
+        count=6,
+        compiled=False,
+    )
     f0 = BETA_L**2 / (2 * np.pi)
     expected = np.sort(np.concatenate([f0, 2 * f0[:3]]))[:6]
     np.testing.assert_allclose(ds.frequency.values, expected, rtol=2e-4)
-    planar = modal_analysis("cantilever", {"n_elements": 16}, count=4,
-                            compiled=False).frequency.values
+    planar = modal_analysis(
+        "cantilever", {"n_elements": 16}, count=4, compiled=False
+    ).frequency.values
     both = np.sort(np.concatenate([planar, 2 * planar[:3]]))[:6]
     np.testing.assert_allclose(ds.frequency.values, both, rtol=1e-9)
 
 
 def torsion_frequencies(n_elements: int) -> np.ndarray:
-    ds = modal_analysis("cantilever3d", {
-        "element": "beam3d", "n_elements": n_elements, "EI": 1e3, "EI_out": 1e3,
-        "GJ": 1.0, "rhoIp": 1e-2}, count=2, compiled=False)
+    ds = modal_analysis(
+        "cantilever3d",
+        {
+            "element": "beam3d",
+            "n_elements": n_elements,
+            "EI": 1e3,
+            "EI_out": 1e3,
+            "GJ": 1.0,
+            "rhoIp": 1e-2,
+        },
+        count=2,
+        compiled=False,
+    )
     return 2 * np.pi * ds.frequency.values
 
 
@@ -131,12 +182,15 @@ def test_torsional_frequencies_of_clamped_free_shaft_and_their_convergence_order
     np.testing.assert_allclose(torsion_frequencies(32), exact, rtol=1.2e-3)
 
 
-@pytest.mark.parametrize("values", [
-    {"element": "rod"},
-    {"element": "beam3d", "curvature": "exact"},
-    {"EI_out": -1.0},
-    {"axial_quadrature": "none"},
-])
+@pytest.mark.parametrize(
+    "values",
+    [
+        {"element": "rod"},
+        {"element": "beam3d", "curvature": "exact"},
+        {"EI_out": -1.0},
+        {"axial_quadrature": "none"},
+    ],
+)
 def test_bad_input_raises(values):
     with pytest.raises(ValueError):
         get_scene("cantilever3d").make(values, compiled=False)
