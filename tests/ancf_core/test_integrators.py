@@ -1002,3 +1002,31 @@ def test_generalized_alpha_order_on_flexible_pendulum_scene():
         errs.append(np.max(np.abs(traj.q[-1] - ref.q[-1])))
     # errors 3e-3 .. 1e-5 m, far above the reference's ~1e-9
     assert abs(fitted_slope(hs, errs) - 2.0) <= 0.2, errs
+
+
+def test_generated_step_with_explicit_tangent_equals_ad_tangent():
+    # the iteration matrix from (K, C) must give the same Newton iterates as AD of r
+    chain = DuffingChain(amplitude=0.4)
+    n = chain.n_dof
+    f = chain.force_function()
+    q, v = ca.SX.sym("q", n), ca.SX.sym("v", n)
+    t, p = ca.SX.sym("t"), ca.SX.sym("p", 2)
+    fx = f(q, v, t, p)
+    tangent = ca.Function(
+        "tangent", [q, v, t, p], [-ca.jacobian(fx, q), -ca.jacobian(fx, v)]
+    )
+    common = dict(q0=chain.q0, v0=chain.v0, rho_inf=0.7, newton_iterations=3)
+    ad = build_step_functions(f, chain.mass_matrix(), 0, **common)
+    explicit = build_step_functions(
+        f, chain.mass_matrix(), 0, tangent_fn=tangent, **common
+    )
+    pv = chain.parameter_vector()
+    x0 = ad.init([], pv, 0.0)
+    out_ad = ad.step(x0, [], pv, 0.2, 0.05)
+    out_explicit = explicit.step(x0, [], pv, 0.2, 0.05)
+    # after 3 iterations the iterates are not converged, so this compares the matrices
+    np.testing.assert_allclose(
+        np.array(out_explicit[0]), np.array(out_ad[0]), rtol=1e-13, atol=1e-13
+    )
+    with pytest.raises(ValueError, match="tangent_fn"):
+        build_step_functions(f, chain.mass_matrix(), 0, tangent_fn=f, **common)

@@ -111,6 +111,33 @@ def _with_inputs(force_fn: ca.Function, n_u: int) -> ca.Function:
     )
 
 
+def _tangent_with_inputs(tangent_fn: ca.Function, n_u: int, n: int) -> ca.Function:
+    """Return tangent_fn as 'tangent'(q, v, t, p, u) -> (K, C), validating shapes."""
+    if tangent_fn.n_out() != 2:
+        raise ValueError(
+            f"tangent_fn has {tangent_fn.n_out()} outputs; expected (K, C)"
+        )
+    for i in range(2):
+        if tangent_fn.size_out(i) != (n, n):
+            raise ValueError(
+                f"tangent_fn output {i} has shape {tangent_fn.size_out(i)}, "
+                f"expected ({n}, {n})"
+            )
+    if tangent_fn.n_in() == 5:
+        return tangent_fn
+    if tangent_fn.n_in() == 4 and n_u == 0:
+        q = ca.MX.sym("q", n)
+        v = ca.MX.sym("v", n)
+        t = ca.MX.sym("t")
+        p = ca.MX.sym("p", tangent_fn.sparsity_in(3))
+        u = ca.MX.sym("u", 0)
+        return ca.Function("tangent", [q, v, t, p, u], list(tangent_fn(q, v, t, p)))
+    raise ValueError(
+        f"tangent_fn has {tangent_fn.n_in()} inputs; expected (q, v, t, p, u), or "
+        "(q, v, t, p) when n_u == 0"
+    )
+
+
 def build_step_functions(
     force_fn: ca.Function,
     M: sp.spmatrix | NDArray[np.float64],
@@ -123,6 +150,7 @@ def build_step_functions(
     rho_inf: float = 1.0,
     newton_iterations: int = 6,
     solver: Literal["newton", "fast_newton"] = "newton",
+    tangent_fn: ca.Function | None = None,
 ) -> StepFunctions:
     """Build the generalized-alpha step Functions of the step-function contract.
 
@@ -140,6 +168,13 @@ def build_step_functions(
         a_{n+1} = a_n, so a linear system needs 1 and a mildly nonlinear one 3-6
     solver : {'newton', 'fast_newton'} -- unrolled full Newton with
         ``casadi.solve(J, r, 'qr')``, or ``casadi.rootfinder(..., 'fast_newton', ...)``
+    tangent_fn : casadi.Function | None -- 'tangent'(q, v, t, p, u) -> (K, C) with
+        K = -df/dq, C = -df/dv (n, n); solver='newton' then forms the iteration matrix
+        J = M + s (h^2 beta K + h gamma C), s = (1 - alpha_f) / (1 - alpha_m), instead
+        of differentiating force_fn's graph. Worth it when that graph is costly to
+        differentiate (measured: 51 ms for the helicoseir model's force graph in
+        CasADi's VM, 2.4 ms for its element tangents). A 4-input (q, v, t, p) Function
+        is accepted when n_u == 0
 
     Returns
     -------
@@ -245,9 +280,15 @@ def build_step_functions(
     r = ca.mtimes(M_dm, a1) - f5(q1, v1, t + h, p, u)
     residual = ca.Function("ga_residual", [a1, x, u, p, t, h], [r])
     if solver == "newton":
-        res_jac = ca.Function(
-            "ga_residual_jac", [a1, x, u, p, t, h], [r, ca.jacobian(r, a1)]
-        )
+        if tangent_fn is None:
+            J = ca.jacobian(r, a1)
+        else:
+            K, C = _tangent_with_inputs(tangent_fn, int(n_u), n)(q1, v1, t + h, p, u)
+            scale = (1 - af) / (
+                1 - am
+            )  # da1 -> dq1 = h^2 beta scale, dv1 = h gamma scale
+            J = M_dm + h**2 * beta * scale * K + h * gamma * scale * C
+        res_jac = ca.Function("ga_residual_jac", [a1, x, u, p, t, h], [r, J])
         ak = a  # predictor a_{n+1} = a_n, as in the Python integrator
         for _ in range(int(newton_iterations)):
             rk, Jk = res_jac(ak, x, u, p, t, h)
