@@ -66,6 +66,10 @@ class GeneratedGeneralizedAlpha(AbstractIntegrator):
         one point per call
     compile : bool -- compile to C (cached; falls back to CasADi's evaluator without a
         compiler)
+
+    A system that also has ``tangent_function()`` -> 'tangent'(q, v, t, p) -> (K, C)
+    (K = -df/dq, C = -df/dv) gets its iteration matrix from it instead of from AD of
+    ``force_function``'s graph.
     cache_dir : str | None -- directory of compiled libraries; None: the user cache of
         ``ancf_core.compile.default_cache_dir``
     """
@@ -119,6 +123,9 @@ class GeneratedGeneralizedAlpha(AbstractIntegrator):
         assert dt is not None
         q = np.array(q0, dtype=float)
         v = np.array(v0, dtype=float)
+        # optional extension of the protocol: a symbolic tangent avoids AD of the force
+        # graph inside the generated Newton iteration (see build_step_functions)
+        tangent = getattr(system, "tangent_function", None)
         fns = build_step_functions(
             system.force_function(),
             system.mass_matrix(),
@@ -127,6 +134,7 @@ class GeneratedGeneralizedAlpha(AbstractIntegrator):
             v0=v,
             rho_inf=self.rho_inf,
             newton_iterations=self.newton_iterations,
+            tangent_fn=tangent() if callable(tangent) else None,
         )
         single, multi = fns.step, None
         if self.steps_per_call > 1:
