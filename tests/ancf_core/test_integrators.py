@@ -1030,3 +1030,25 @@ def test_generated_step_with_explicit_tangent_equals_ad_tangent():
     )
     with pytest.raises(ValueError, match="tangent_fn"):
         build_step_functions(f, chain.mass_matrix(), 0, tangent_fn=f, **common)
+
+
+def test_generated_integrator_uses_optional_tangent_function():
+    class ChainWithTangent(DuffingChain):
+        calls = 0
+
+        def tangent_function(self):
+            type(self).calls += 1
+            n = self.n_dof
+            q, v = ca.SX.sym("q", n), ca.SX.sym("v", n)
+            t, p = ca.SX.sym("t"), ca.SX.sym("p", 2)
+            f = self._symbolic(q, p)
+            return ca.Function(
+                "tangent", [q, v, t, p], [-ca.jacobian(f, q), ca.SX(n, n)]
+            )
+
+    gen = GeneratedGeneralizedAlpha(rho_inf=0.8, newton_iterations=5, compile=False)
+    plain = simulate(DuffingChain(), gen, 0.5, dt=0.01)
+    with_tangent = simulate(ChainWithTangent(), gen, 0.5, dt=0.01)
+    assert ChainWithTangent.calls == 1
+    # same Newton root to round-off after 5 iterations
+    np.testing.assert_allclose(with_tangent.q, plain.q, rtol=0, atol=1e-12)
