@@ -1,0 +1,327 @@
+"""The sweepable studies: one explicit table from study name to its parameters and run.
+
+A study is a public function returning an xarray Dataset, seen by the sweep engine
+(:mod:`ancf_core.sweep`) through a :class:`SweepStudy`: the table of its parameters (name,
+unit, long name, kind) and a ``run(values) -> Dataset`` that receives only the values the
+user gave (``--set`` plus one grid point), so each study keeps its own defaults.  Values
+are converted to their kind at sweep entry but checked for range only by the study itself,
+inside the task: an impossible value (a negative EI) is a failed grid point, not a refused
+sweep.
+
+Studies of the other packages (the helicoseir continuation, FMU runs) are imported lazily
+inside their run and parameter functions, the same sanctioned upward reference as the
+``ancf`` entry point's lazy ``cli`` imports (STYLE.md section 1); importing this module
+imports neither package.  This module owns the table and the adapters; it does not
+schedule, store or combine anything.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import xarray as xr
+
+Kind = Literal["float", "int", "str", "bool", "path"]
+
+_TRUE = ("1", "true", "yes", "on")
+_FALSE = ("0", "false", "no", "off")
+
+
+@dataclass(frozen=True)
+class SweepParameter:
+    """One parameter of a sweepable study.
+
+    Parameters
+    ----------
+    name : str
+    unit : str -- UDUNITS ("m", "N m2", "1"; "" for strings)
+    long_name : str
+    kind : {"float", "int", "str", "bool", "path"} -- only "float" and "int" can be swept
+    default : any -- what the study uses when the parameter is not given (informative)
+    """
+
+    name: str
+    unit: str
+    long_name: str
+    kind: Kind = "float"
+    default: Any = None
+
+    @property
+    def numeric(self) -> bool:
+        """Whether the parameter can be a grid axis."""
+        return self.kind in ("float", "int")
+
+    def convert(self, value: Any) -> Any:
+        """Return ``value`` as this parameter's kind; ValueError names the parameter.
+
+        Only the type is checked here; ranges are the study's business (in the task).
+        """
+        if self.kind in ("str", "path"):
+            text = str(value).strip()
+            if not text:
+                raise ValueError(f"parameter {self.name}: empty value")
+            return str(Path(text).resolve()) if self.kind == "path" else text
+        if self.kind == "bool":
+            if isinstance(value, bool | np.bool_):
+                return bool(value)
+            text = str(value).strip().lower()
+            if text in _TRUE:
+                return True
+            if text in _FALSE:
+                return False
+            raise ValueError(f"parameter {self.name}={value!r}: expected true or false")
+        if isinstance(value, bool | np.bool_):
+            raise ValueError(f"parameter {self.name}={value!r}: expected a number")
+        try:
+            x = float(value)
+        except (TypeError, ValueError):
+            raise ValueError(f"parameter {self.name}={value!r}: expected a number") from None
+        if not math.isfinite(x):
+            raise ValueError(f"parameter {self.name}={value!r}: must be finite")
+        if self.kind == "int":
+            if x != int(x):
+                raise ValueError(f"parameter {self.name}={value!r}: expected an integer")
+            return int(x)
+        return x
+
+
+@dataclass(frozen=True)
+class SweepStudy:
+    """A study the sweep engine can run at each grid point.
+
+    Parameters
+    ----------
+    name : str
+    description : str
+    parameters : callable (given values) -> tuple of SweepParameter -- the table may
+        depend on a given value (the scene of ``simulate``, the file of ``fmu``)
+    run : callable (values) -> xarray.Dataset -- one grid point; ``values`` holds only
+        the given parameters, converted; attrs["status"] other than "completed" marks
+        a partial result
+    positional : str, optional -- the parameter a positional CLI argument sets
+    """
+
+    name: str
+    description: str
+    parameters: Callable[[Mapping[str, Any]], tuple[SweepParameter, ...]]
+    run: Callable[[Mapping[str, Any]], xr.Dataset]
+    positional: str | None = None
+
+    def parameter_table(self, given: Mapping[str, Any]) -> dict[str, SweepParameter]:
+        """Return name -> parameter for the values ``given`` (raw or converted)."""
+        return {p.name: p for p in self.parameters(given)}
+
+
+# --- simulate: a scene simulation (ancf_core.simulation.simulate_scene) -------------
+
+_SIMULATE_OPTIONS = (
+    SweepParameter("scene", "", "scene name (ancf scenes)", "str"),
+    SweepParameter("integrator", "", "integrator name", "str"),
+    SweepParameter("dt", "s", "time step", "float"),
+    SweepParameter("rtol", "1", "relative tolerance of error-controlled steps", "float"),
+    SweepParameter("t_end", "s", "simulated time", "float"),
+    SweepParameter("rho_inf", "1", "spectral radius of generalized-alpha", "float", 0.8),
+    SweepParameter("n_output", "1", "uniform output intervals", "int"),
+)
+_SCENE_KINDS: dict[str, Kind] = {"float": "float", "int": "int", "str": "str"}
+
+
+def _simulate_parameters(given: Mapping[str, Any]) -> tuple[SweepParameter, ...]:
+    from ancf_core.scenes import get_scene
+
+    scene = given.get("scene")
+    if scene is None:
+        raise ValueError("study simulate needs a scene: --set scene=NAME (ancf scenes)")
+    spec = get_scene(str(scene))
+    if "simulate" not in spec.analyses:
+        raise ValueError(f"scene {scene!r} cannot be simulated")
+    own = tuple(
+        SweepParameter(p.name, p.unit, p.description, _SCENE_KINDS[p.kind], p.default)
+        for p in spec.parameters
+    )
+    return _SIMULATE_OPTIONS + own
+
+
+def _run_simulate(values: Mapping[str, Any]) -> xr.Dataset:
+    from ancf_core.simulation import simulate_scene
+
+    options = {p.name for p in _SIMULATE_OPTIONS} - {"scene"}
+    kwargs = {k: v for k, v in values.items() if k in options}
+    params = {k: v for k, v in values.items() if k not in options and k != "scene"}
+    return simulate_scene(str(values["scene"]), params, **kwargs)
+
+
+# --- helicoseir: the rotating-chain continuation (helicoseir_study.study) ------------
+
+_HELICOSEIR_PARAMETERS = (
+    SweepParameter("length", "m", "chain length L", "float", 1.0),
+    SweepParameter("mu", "kg m-1", "mass per length", "float", 1.0),
+    SweepParameter("EA", "N", "axial stiffness (default 1e4 mu g L)", "float"),
+    SweepParameter("EI", "N m2", "bending stiffness (default 1e-4 mu g L^3)", "float"),
+    SweepParameter("n_elements", "1", "ANCF elements along the chain", "int", 20),
+    SweepParameter("gravity", "m s-2", "gravitational acceleration", "float", 9.81),
+    SweepParameter("model", "", "continuation model: 2d or 3d", "str", "2d"),
+    SweepParameter("top", "", "top joint: pinned or clamped", "str", "pinned"),
+    SweepParameter("branches", "1", "follow the branches born at omega_1..omega_n; 0: "
+                   "locate the branch points of the straight chain only", "int", 3),
+    SweepParameter("method", "", "direct or shooting", "str", "direct"),
+    SweepParameter("omega_max", "rad s-1", "end of every branch (default 5 sqrt(g/L))",
+                   "float"),
+    SweepParameter("omega_start", "rad s-1", "start on the straight chain", "float"),
+    SweepParameter("stability_3d", "1", "3D (Coriolis) stability of every point", "bool",
+                   True),
+)
+_CHAIN_NAMES = ("length", "mu", "EA", "EI", "n_elements", "gravity", "model", "top")
+
+
+def _helicoseir_parameters(given: Mapping[str, Any]) -> tuple[SweepParameter, ...]:
+    return _HELICOSEIR_PARAMETERS
+
+
+def _bifurcation_variables(found: np.ndarray, kolodner: np.ndarray) -> dict[str, Any]:
+    """Return the branch points and Kolodner's values on dim ``bifurcation``."""
+    n = max(found.size, kolodner.size)
+    padded = np.full(n, np.nan)
+    padded[: found.size] = found
+    coord = {"bifurcation": ("bifurcation", np.arange(1, n + 1),
+                             {"units": "1", "long_name": "index n of omega_n"})}
+    data = {
+        "bifurcation_omega": ("bifurcation", padded, {
+            "units": "rad s-1",
+            "long_name": "branch points omega_n of the straight chain (NaN: not found)"}),
+        "kolodner_omega": ("bifurcation", kolodner[:n], {
+            "units": "rad s-1",
+            "long_name": "Kolodner's string values (j0_n / 2) sqrt(g / L)"}),
+    }
+    return {"coords": coord, "data_vars": data}
+
+
+def _run_helicoseir(values: Mapping[str, Any]) -> xr.Dataset:
+    try:
+        from helicoseir_study.chain import ChainParameters, kolodner_omegas
+        from helicoseir_study.study import StudyOptions, located_bifurcations, run_study
+    except ImportError as exc:
+        raise ValueError(
+            f"study helicoseir is not available: the continuation study cannot be "
+            f"imported ({exc})") from None
+
+    chain = ChainParameters.from_mapping(
+        {k: v for k, v in values.items() if k in _CHAIN_NAMES})
+    branches = int(values.get("branches", 3))
+    if branches < 0:
+        raise ValueError(f"branches={branches}: must be >= 0")
+    method = str(values.get("method", "direct"))
+    omega_max = values.get("omega_max")
+    omega_start = values.get("omega_start")
+    if branches == 0:
+        found = located_bifurcations(
+            chain, omega_max if omega_max is not None else 5.0 * chain.omega_scale,
+            method=method, omega_start=omega_start)  # type: ignore[arg-type]
+        kol = kolodner_omegas(chain, max(found.size, 3))
+        ds = xr.Dataset(**_bifurcation_variables(np.asarray(found, dtype=float), kol))
+        ds.attrs.update(status="completed", omega_scale=chain.omega_scale)
+        return ds
+    options = StudyOptions(
+        modes=tuple(range(1, branches + 1)), method=method,  # type: ignore[arg-type]
+        omega_max=omega_max, omega_start=omega_start,
+        stability_3d=bool(values.get("stability_3d", True)))
+    ds = run_study(chain, options)
+    found = np.atleast_1d(np.asarray(ds.attrs["bifurcation_omega"], dtype=float))
+    kol = np.atleast_1d(np.asarray(ds.attrs["kolodner_omega"], dtype=float))
+    # The sweep's own `status` is per grid point; the study's is per branch.
+    ds = ds.rename({"status": "branch_status"})
+    return ds.merge(xr.Dataset(**_bifurcation_variables(found, kol)))
+
+
+# --- fmu: an FMU run with fmpy (fmu.check.simulate_fmu_driven) -----------------------
+
+_FMU_OPTIONS = (
+    SweepParameter("fmu", "", "path of a built .fmu", "path"),
+    SweepParameter("stop_time", "s", "end of the run (default: DefaultExperiment)",
+                   "float"),
+    SweepParameter("step", "s", "communication step (default: DefaultExperiment)",
+                   "float"),
+)
+
+
+def _fmu_description(path: str) -> Any:
+    import fmpy
+
+    if not Path(path).is_file():
+        raise ValueError(f"FMU {path!r} does not exist")
+    return fmpy.read_model_description(path)
+
+
+def _fmu_parameters(given: Mapping[str, Any]) -> tuple[SweepParameter, ...]:
+    path = given.get("fmu")
+    if path is None:
+        raise ValueError("study fmu needs an FMU: --set fmu=PATH.fmu")
+    md = _fmu_description(str(Path(str(path)).resolve()))
+    own = tuple(
+        SweepParameter(v.name, v.unit or (v.declaredType.unit if v.declaredType else "")
+                       or "1", v.description or v.name,
+                       "int" if v.type == "Integer" else "float",
+                       None if v.start is None else float(v.start))
+        for v in md.modelVariables
+        if v.causality == "parameter" and v.type in ("Real", "Integer")
+    )
+    return _FMU_OPTIONS + own
+
+
+def _run_fmu(values: Mapping[str, Any]) -> xr.Dataset:
+    from fmu.check import simulate_fmu_driven
+
+    path = str(values["fmu"])
+    md = _fmu_description(path)
+    exp = md.defaultExperiment
+    t_end = values.get("stop_time") or (
+        float(exp.stopTime) if exp and exp.stopTime else 1.0)
+    h = values.get("step") or (
+        float(exp.stepSize) if exp and exp.stepSize else t_end / 100)
+    if not (t_end > 0 and h > 0):
+        raise ValueError(f"stop_time={t_end!r} and step={h!r} must be > 0")
+    times = np.arange(max(1, int(round(t_end / h))) + 1) * h
+    start = {k: v for k, v in values.items() if k not in ("fmu", "stop_time", "step")}
+    result, md = simulate_fmu_driven(path, times, parameters=start)
+    outputs = [v for v in md.modelVariables if v.causality in ("output", "input")]
+    data = {
+        v.name: ("time", np.asarray(result[v.name], dtype=float), {
+            "units": v.unit or (v.declaredType.unit if v.declaredType else "") or "1",
+            "long_name": v.description or v.name})
+        for v in outputs if v.name in result.dtype.names
+    }
+    final = float(result["time"][-1])
+    ds = xr.Dataset(data, coords={"time": ("time", np.asarray(result["time"], dtype=float),
+                                           {"units": "s", "long_name": "time"})})
+    complete = math.isclose(final, times[-1], rel_tol=1e-9, abs_tol=1e-12)
+    ds.attrs.update(
+        fmu=path, model_name=md.modelName, guid=md.guid,
+        status="completed" if complete else f"partial: stopped at t = {final} s")
+    return ds
+
+
+#: The sweepable studies (STYLE.md: one explicit table, no self-registration).
+STUDIES: dict[str, SweepStudy] = {
+    "helicoseir": SweepStudy(
+        "helicoseir",
+        "rotating-chain continuation: branch points omega_n and branches",
+        _helicoseir_parameters, _run_helicoseir),
+    "simulate": SweepStudy(
+        "simulate", "time integration of a scene (ancf simulate)",
+        _simulate_parameters, _run_simulate, positional="scene"),
+    "fmu": SweepStudy(
+        "fmu", "run of a built FMU with fmpy under the default driving input",
+        _fmu_parameters, _run_fmu, positional="fmu"),
+}
+
+
+def get_study(name: str) -> SweepStudy:
+    """Return the study called ``name``; ValueError lists the known ones otherwise."""
+    if name not in STUDIES:
+        raise ValueError(f"unknown study {name!r} (known: {', '.join(STUDIES)})")
+    return STUDIES[name]
