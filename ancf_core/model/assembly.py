@@ -19,6 +19,18 @@ from ancf_core.compile import compile_function
 from ancf_core.model.mesh import Mesh
 
 
+def to_dm(matrix) -> ca.DM:
+    """Return a CasADi DM of a SciPy sparse matrix in canonical form.
+
+    CasADi aborts the whole process (not a Python exception) on a CSC matrix with
+    unsorted row indices, as products of sparse matrices produce; sort them first.
+    """
+    m = sp.csc_matrix(matrix, copy=True)
+    m.sum_duplicates()
+    m.sort_indices()
+    return ca.DM(m)
+
+
 @dataclass(frozen=True)
 class SparsePattern:
     """Scatter plan of element matrices into a CSC matrix of a given index subset.
@@ -138,5 +150,5 @@ class Assembler:
         Qe = self.mesh.element.kernels.force.map(n_el, "serial")(E, params)
         rows = self.elem_dofs.ravel()
         cols = np.arange(rows.size)
-        A = ca.DM(sp.csc_matrix((np.ones(rows.size), (rows, cols)), shape=(self.n, rows.size)))
+        A = to_dm(sp.csc_matrix((np.ones(rows.size), (rows, cols)), shape=(self.n, rows.size)))
         return ca.mtimes(A, ca.vec(Qe))

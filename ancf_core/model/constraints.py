@@ -130,9 +130,9 @@ class Elimination:
 
     def prescribed(self, t: float) -> tuple[NDArray[np.float64], ...]:
         """Return (position, velocity, acceleration) of the fixed coordinates at t."""
-        if self.fixed.size == 0:
-            z = np.zeros(0)
-            return z, z, z
+        if self.fixed.size == 0 or not self.has_motion:
+            z = np.zeros(self.fixed.size)
+            return self.fixed_reference, z, z  # no CasADi call in the hot path
         d, v, a = self.prescribed_fn(t)
         return (
             self.fixed_reference + np.asarray(d).ravel(),

@@ -20,7 +20,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from ancf_core.compile import compile_function
-from ancf_core.model.assembly import SparsePattern
+from ancf_core.model.assembly import SparsePattern, to_dm
 from ancf_core.model.mesh import Mesh
 
 
@@ -79,6 +79,6 @@ class KelvinVoigtDamping:
         fe = ca.Function("Fv", [e, ve, p], [-ca.mtimes(el.viscous_kernel(e, p), ve)])
         Fe = fe.map(n_el, "serial")(E, Ve, ca.DM(self._params))
         rows = dofs.ravel()
-        A = ca.DM(sp.csc_matrix((np.ones(rows.size), (rows, np.arange(rows.size))),
+        A = to_dm(sp.csc_matrix((np.ones(rows.size), (rows, np.arange(rows.size))),
                                 shape=(self.mesh.n_coordinates, rows.size)))
         return self.eta * ca.mtimes(A, ca.vec(Fe))

@@ -21,7 +21,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from ancf_core.model.assembly import Assembler
+from ancf_core.model.assembly import Assembler, to_dm
 from ancf_core.model.constraints import Elimination, NodeConstraint
 from ancf_core.model.loads import (
     NodalForce,
@@ -257,8 +257,8 @@ class Model:
         t = ca.MX.sym("t")
         p = ca.MX.sym("p", self.params.size)
         d, vd, ad = self.elim.prescribed_fn(t)
-        Bf = ca.DM(sp.csc_matrix((np.ones(nf), (free, np.arange(nf))), shape=(n, nf)))
-        Bp = ca.DM(sp.csc_matrix((np.ones(fixed.size), (fixed, np.arange(fixed.size))),
+        Bf = to_dm(sp.csc_matrix((np.ones(nf), (free, np.arange(nf))), shape=(n, nf)))
+        Bp = to_dm(sp.csc_matrix((np.ones(fixed.size), (fixed, np.arange(fixed.size))),
                                  shape=(n, fixed.size)))
         qp = ca.DM(self.elim.fixed_reference) + d if fixed.size else ca.DM.zeros(0)
         qf = ca.mtimes(Bf, q) + (ca.mtimes(Bp, qp) if fixed.size else 0)
@@ -268,9 +268,9 @@ class Model:
         for ef in self.extra_forces:
             F = F + ef.symbolic(qf, vf, t)
         if self.D_full is not None:
-            F = F - ca.mtimes(ca.DM(self.D_full), vf)
+            F = F - ca.mtimes(to_dm(self.D_full), vf)
         if self.elim.has_motion:
-            F = F - ca.mtimes(ca.DM(self.M_full), ca.mtimes(Bp, ad))
+            F = F - ca.mtimes(to_dm(self.M_full), ca.mtimes(Bp, ad))
         f = ca.mtimes(Bf.T, F)
         return ca.Function("f", [q, v, t, p], [f], ["q", "v", "t", "p"], ["f"])
 

@@ -27,6 +27,7 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
+from ancf_core.model.assembly import to_dm
 from ancf_core.model.mesh import Mesh
 
 
@@ -89,7 +90,7 @@ class RotatingFrameForces:
 
     def symbolic(self, q: ca.MX, v: ca.MX, t: ca.MX) -> ca.MX:
         w, dw = self._omega_fn(t)
-        MP, MJ = ca.DM(self._MP), ca.DM(self._MJ)
+        MP, MJ = to_dm(self._MP), to_dm(self._MJ)
         return w * w * ca.mtimes(MP, q) - 2 * w * ca.mtimes(MJ, v) - dw * ca.mtimes(MJ, q)
 
 

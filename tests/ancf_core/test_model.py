@@ -52,3 +52,16 @@ def test_static_reaction_balances_the_load():
     R = m.constraint_forces(res.q, z, z, 0.0)  # fixed: x0, y0, x0', y0'
     np.testing.assert_allclose(R[1], P + mu * g * L, rtol=1e-9)
     np.testing.assert_allclose(R[0], 0.0, atol=1e-7)
+
+
+def test_force_function_of_rotating_frame_scene():
+    """The rotating strip's symbolic force (centrifugal, Coriolis, Euler, Rayleigh) equals
+    the numeric one; it used to abort CasADi on unsorted sparse indices."""
+    sm = build_scene("rotating_strip", {"n_elements": 3}, "simulate")
+    m = sm.model
+    rng = np.random.default_rng(4)
+    q = m.initial_state()[0] + 1e-3 * rng.normal(size=m.n_dof)
+    v = 1e-2 * rng.normal(size=m.n_dof)
+    f_sym = np.asarray(m.force_function()(q, v, 0.7, m.parameter_vector())).ravel()
+    f_num = m.force(q, v, 0.7)
+    np.testing.assert_allclose(f_sym, f_num, rtol=1e-10, atol=1e-12 * abs(f_num).max())

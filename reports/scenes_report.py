@@ -1,0 +1,93 @@
+"""The paper's scenes as pictures: deformed-shape snapshots and tip histories.
+
+Runs ``simulate_scene`` for each scene (quick: coarser and shorter), writes the Datasets to
+``scenes/<scene>.nc`` and draws, per scene, snapshots of the deformed shape over time (3D
+for the chain, the plate and the strip) and the tip history, as the paper's Figures 3, 5
+and 7.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from _common import parse_args, plt, save_figure, write_sidecar
+
+from ancf_core.results import write_netcdf
+from ancf_core.simulation import simulate_scene
+
+#: scene -> (params, simulate kwargs, quick params, quick kwargs, outputs to plot, text)
+RUNS = {
+    "pendulum": (
+        {"n_elements": 8}, {"t_end": 1.0, "dt": 1e-3},
+        {"n_elements": 4}, {"t_end": 0.5, "dt": 2e-3},
+        ("tip_x", "tip_y"),
+        "Flexible pendulum of Berzeri and Shabana (2000): the very soft beam (E = 0.7 MPa) "
+        "released from the horizontal stretches and whips as it swings through the "
+        "vertical; generalized-alpha (rho_inf = 0.8).",
+    ),
+    "helicoseir": (
+        {"n_elements": 12, "spin_up_time": 20.0, "omega": 4.7}, {"t_end": 30.0, "dt": 5e-3},
+        {"n_elements": 6, "spin_up_time": 3.0, "omega": 4.7}, {"t_end": 4.0, "dt": 1e-2},
+        ("free_end_x", "free_end_y", "free_end_radius"),
+        "Helicoseir: the chain driven from rest through a crank of radius 1 cm, spun up to "
+        "omega = 1.5 sqrt(g/L); it leaves the straight hanging state past the first "
+        "critical speed and settles into the first-mode whirl.",
+    ),
+    "rotating_strip": (
+        {"n_elements": 16}, {"t_end": 6.0, "dt": 2e-3},
+        {"n_elements": 6}, {"t_end": 1.0, "dt": 5e-3},
+        ("tip_x", "tip_y", "tip_z", "tip_twist"),
+        "Rotating paper strip (paper, section 5): 0.7 m x 15 mm x 0.1 mm, clamped "
+        "edgewise to a hub spun up to 5 rpm; gravity makes the edgewise strip tip over "
+        "sideways and twist (the two bending stiffnesses differ by 22500), the spin "
+        "bends it back in the hub frame.",
+    ),
+}
+
+
+def snapshots(ax, pos, n=8):
+    idx = np.linspace(0, pos.shape[0] - 1, n).astype(int)
+    cmap = plt.get_cmap("viridis")
+    for k, i in enumerate(idx):
+        p = pos[i]
+        c = cmap(k / max(n - 1, 1))
+        if p.shape[1] == 3:
+            ax.plot(p[:, 0], p[:, 1], p[:, 2], "-o", ms=2, color=c)
+        else:
+            ax.plot(p[:, 0], p[:, 1], "-o", ms=2, color=c)
+
+
+def main():
+    args = parse_args(__doc__)
+    out = args.out
+    entries = []
+    for scene, (params, kw, qparams, qkw, outs, text) in RUNS.items():
+        p, k = (qparams, qkw) if args.quick else (params, kw)
+        ds = simulate_scene(scene, p, **k)
+        write_netcdf(ds, out / "scenes" / f"{scene}.nc")
+        pos = ds.position.values
+        fig = plt.figure(figsize=(10, 4))
+        if pos.shape[2] == 3:
+            ax = fig.add_subplot(1, 2, 1, projection="3d")
+            ax.set_zlabel("z [m]")
+        else:
+            ax = fig.add_subplot(1, 2, 1)
+            ax.set_aspect("equal")
+        snapshots(ax, pos)
+        ax.set_xlabel("x [m]")
+        ax.set_ylabel("y [m]")
+        ax.set_title(f"{scene}: shapes at 8 instants (dark: early)")
+        ax2 = fig.add_subplot(1, 2, 2)
+        for name in outs:
+            ax2.plot(ds.time, ds[name], label=f"{name} [{ds[name].attrs['units']}]")
+        ax2.set_xlabel("time [s]")
+        ax2.legend(fontsize=7)
+        ax2.set_title(f"status {ds.attrs['status']}, {ds.attrs['steps']} steps, "
+                      f"CPU {ds.attrs['cpu_time']:.1f} s")
+        f = save_figure(fig, out / "scenes" / f"{scene}.png")
+        entries.append({"file": str(f.relative_to(out)), "title": f"Scene: {scene}",
+                        "paragraph": text + f" Data: scenes/{scene}.nc."})
+    write_sidecar(out, "scenes_report", entries, order=20)
+
+
+if __name__ == "__main__":
+    main()
