@@ -245,10 +245,22 @@ def rotating_frame_matrices(model: Model) -> tuple[sp.csc_matrix, sp.csc_matrix]
         skew = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
         node_E = sp.block_diag([skew, skew], format="csc")
         E = sp.block_diag([node_E] * n_nodes, format="csc")
-        coriolis = (2.0 * model.M_full @ E).tocsc()
+        coriolis = 2.0 * model.M_full @ E
     else:
         coriolis = sp.csc_matrix(model.M_full.shape)
-    return (model.M_full @ P).tocsc(), coriolis
+    return _canonical(model.M_full @ P), _canonical(coriolis)
+
+
+def _canonical(A: sp.spmatrix) -> sp.csc_matrix:
+    """Return A as CSC with sorted, unique indices and no stored zeros.
+
+    casadi.DM aborts the interpreter on CSC input with unsorted indices.
+    """
+    A = sp.csc_matrix(A, copy=True)
+    A.sum_duplicates()
+    A.eliminate_zeros()
+    A.sort_indices()
+    return A
 
 
 class ChainModel:

@@ -99,7 +99,7 @@ def plot_shapes(ds: xr.Dataset, path: str | Path, per_branch: int = 6) -> Path:
     L = float(ds.attrs["chain_length"])
     scale = float(ds.attrs["omega_scale"])
     fig = Figure(figsize=(3.0 * len(modes), 4.2))
-    axes = fig.subplots(1, len(modes), squeeze=False, sharey=True)[0]
+    axes = fig.subplots(1, len(modes), squeeze=False, sharex=True, sharey=True)[0]
     for ax, mode in zip(axes, modes, strict=True):
         sub = ds.isel(branch=int(np.flatnonzero(ds["mode"].values == mode)[0]))
         n = int(sub["n_points"])
@@ -114,6 +114,7 @@ def plot_shapes(ds: xr.Dataset, path: str | Path, per_branch: int = 6) -> Path:
                     label=f"{float(sub['omega'].values[i]) / scale:.2f}")
         ax.axvline(0, color="k", lw=0.6)
         ax.set_aspect("equal")
+        ax.set_xlim(-0.6, 1.05)
         ax.set_title(f"branch {mode}", fontsize=10)
         ax.set_xlabel("radial / L")
         ax.legend(title=r"$\omega/\sqrt{g/L}$", fontsize=7, title_fontsize=7)

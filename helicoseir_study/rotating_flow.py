@@ -89,6 +89,7 @@ class BackwardEulerFlow:
         h, M = self.h, self.M
         q1 = q0 + h * v0
         scale = 1.0 + float(np.linalg.norm(q0)) + h * float(np.linalg.norm(v0))
+        previous = np.inf
         for _ in range(self.max_iter):
             v1 = (q1 - q0) / h
             G = M @ (q1 - q0 - h * v0) - h * h * self.force(q1, v1, param)
@@ -97,14 +98,18 @@ class BackwardEulerFlow:
             dq = lu.solve(-G)
             q1 = q1 + dq
             # Increment test: the residual's round-off floor is eps |K| h^2 |q|, far
-            # above eps |G| for stiff chains, while the increment converges quadratically.
-            if float(np.linalg.norm(dq)) <= 1e-13 * scale:
+            # above eps |G| for stiff chains, while the increment converges
+            # quadratically down to its own floor (eps cond(A) |q|, up to ~1e-11 |q|
+            # with EA / EI = 1e8): stop there when it no longer halves.
+            size = float(np.linalg.norm(dq))
+            if size <= 1e-12 * scale or (size <= 1e-9 * scale and size > 0.5 * previous):
                 v1 = (q1 - q0) / h
                 K, C = self.jacobians(q1, v1, param)
                 lu = spla.splu(sp.csc_matrix(M + h * h * K + h * C))
                 return q1, v1, lu, sp.csc_matrix(C)
             if not np.all(np.isfinite(q1)):
                 break
+            previous = size
         raise FlowDidNotConverge(
             f"backward Euler step did not converge at param={param:.6g}"
         )

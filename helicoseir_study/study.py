@@ -170,6 +170,94 @@ def _problem(chain: ChainModel, options: StudyOptions) -> tuple[Any, Callable]:
     return _ScaledProblem(shooting, params.length, chain.n_nodes), lambda u: u[:n]
 
 
+def newton_tolerance(params: ChainParameters, options: StudyOptions) -> float:
+    """Return the residual tolerance [N]: newton_tol mu g L above the round-off floor.
+
+    (For shooting the residual is a state difference: 0.1 newton_tol L [m, m s-1].)
+
+    The elastic forces carry a round-off of about eps EA per coordinate (EA up to 1e7
+    times the weight for the inextensible limit), so 100 eps EA is added to the
+    tolerance relative to the weight.
+    """
+    weight = params.mu * params.gravity * params.length
+    if options.method == "shooting":
+        # The shooting residual Phi_T(x0) - x0 is in m and m/s, about h^2 / mu l times
+        # the force residual: a tenth of newton_tol L puts it below the direct one.
+        return 0.1 * options.newton_tol * params.length
+    return options.newton_tol * weight + 100.0 * np.finfo(float).eps * params.EA
+
+
+@dataclass
+class _Setup:
+    chain: ChainModel
+    problem: Any
+    to_q: Callable[[np.ndarray], np.ndarray]
+    algo: PseudoArclength
+    cont: ContinuationOptions
+    omega_start: float
+    omega_max: float
+
+
+def _setup(params: ChainParameters, options: StudyOptions) -> _Setup:
+    scale = params.omega_scale
+    omega_max = options.omega_max or 5.0 * scale
+    omega_start = options.omega_start or 0.2 * scale
+    if omega_start >= omega_max:
+        raise ValueError(
+            f"run_study: omega_start={omega_start!r} must be below omega_max={omega_max!r}"
+        )
+    chain = ChainModel(params, planar=params.model == "3d")
+    problem, to_q = _problem(chain, options)
+    cont = ContinuationOptions(
+        ds=min(0.05, options.ds_max),
+        ds_min=1e-6,
+        ds_max=options.ds_max,
+        max_steps=2000,
+        param_min=0.5 * omega_start,
+        param_max=omega_max,
+        # Branch points are located to 1e-9 in the dimensionless arclength, i.e. to
+        # ~1e-9 sqrt(g / L) in omega on the straight chain.
+        locate_tol=1e-9,
+        newton=NewtonOptions(tol=newton_tolerance(params, options), max_iter=12),
+    )
+    algo = PseudoArclength(param_weight=1.0 / scale**2)
+    return _Setup(chain, problem, to_q, algo, cont, omega_start, omega_max)
+
+
+def _follow_straight(setup: _Setup, method: Method,
+                     progress: ProgressCallback | None) -> Branch:
+    u0 = setup.chain.straight_state()
+    if method == "shooting":
+        u0 = np.concatenate([u0, np.zeros(setup.chain.n_dof)])
+    return _collect(
+        iter_branch(setup.problem, setup.algo, setup.cont, u0=u0,
+                    param0=setup.omega_start),
+        "straight chain", progress,
+    )
+
+
+def _follow_mode(setup: _Setup, bp: BranchPoint, mode: int,
+                 progress: ProgressCallback | None) -> StudyBranch:
+    try:
+        u, param, tangent = switch_branch(
+            setup.problem, bp, setup.cont, amplitude=0.02,
+            param_weight=setup.algo.param_weight,
+        )
+    except (ContinuationError, ValueError) as exc:
+        msg = f"switching at omega_{mode}={bp.param:.6g} failed: {exc}"
+        return StudyBranch(mode, Branch(status="switch_failed", message=msg), msg)
+    # The pitchfork is supercritical in omega (Kolodner: the n-th shape exists for
+    # omega > omega_n), so follow the half with increasing omega.
+    if tangent[-1] < 0:
+        tangent = -tangent
+    branch = _collect(
+        iter_branch(setup.problem, setup.algo, setup.cont, u0=u, param0=param,
+                    tangent=tangent),
+        f"branch {mode}", progress,
+    )
+    return StudyBranch(mode, branch, "")
+
+
 def run_study(
     params: ChainParameters | None = None,
     options: StudyOptions | None = None,
@@ -202,75 +290,29 @@ def run_study(
     if not isinstance(options, StudyOptions):
         raise TypeError(f"run_study: options must be StudyOptions, got {options!r}")
     t0 = time.perf_counter()
-    scale = params.omega_scale
-    omega_max = options.omega_max or 5.0 * scale
-    omega_start = options.omega_start or 0.2 * scale
-    if omega_start >= omega_max:
-        raise ValueError(
-            f"run_study: omega_start={omega_start!r} must be below omega_max={omega_max!r}"
-        )
-    chain = ChainModel(params, planar=params.model == "3d")
-    problem, to_q = _problem(chain, options)
-    algo = PseudoArclength(param_weight=1.0 / scale**2)
-    weight = params.mu * params.gravity * params.length
-    cont = ContinuationOptions(
-        ds=min(0.05, options.ds_max),
-        ds_min=1e-6,
-        ds_max=options.ds_max,
-        max_steps=2000,
-        param_min=0.5 * omega_start,
-        param_max=omega_max,
-        # Branch points of the straight chain are about 1.5 sqrt(g / L) apart; a step
-        # below that keeps one sign change per step.
-        locate_tol=1e-9,
-        newton=NewtonOptions(tol=options.newton_tol * weight, max_iter=12),
-    )
-    u0 = chain.straight_state()
-    if options.method == "shooting":
-        u0 = np.concatenate([u0, np.zeros(chain.n_dof)])
-    trivial = _collect(
-        iter_branch(problem, algo, cont, u0=u0, param0=omega_start),
-        "straight chain", progress,
-    )
+    setup = _setup(params, options)
+    chain = setup.chain
+    trivial = _follow_straight(setup, options.method, progress)
     branch_points = trivial.special_points("branch_point")
     bif = np.array([p.param for p in branch_points])
     branches = [StudyBranch(0, trivial, "")]
     for mode in options.modes:
         if mode > len(branch_points):
             msg = (f"mode {mode}: only {len(branch_points)} branch points below "
-                   f"omega_max={omega_max:.6g} rad/s")
+                   f"omega_max={setup.omega_max:.6g} rad/s")
             logger.warning(msg)
-            branches.append(StudyBranch(mode, Branch(status="not_found", message=msg), msg))
+            branches.append(
+                StudyBranch(mode, Branch(status="not_found", message=msg), msg))
             continue
-        bp = branch_points[mode - 1]
-        label = f"branch {mode}"
-        try:
-            u, param, tangent = switch_branch(
-                problem, bp, cont, amplitude=0.02, param_weight=algo.param_weight
-            )
-        except (ContinuationError, ValueError) as exc:
-            msg = f"switching at omega_{mode}={bp.param:.6g} failed: {exc}"
-            branches.append(StudyBranch(mode, Branch(status="switch_failed", message=msg), msg))
-            continue
-        # The pitchfork is supercritical in omega (Kolodner: the n-th shape exists
-        # for omega > omega_n), so follow the half with increasing omega.
-        if tangent[-1] < 0:
-            tangent = -tangent
-        branch = _collect(
-            iter_branch(problem, algo, cont, u0=u, param0=param, tangent=tangent),
-            label, progress,
-        )
-        branches.append(StudyBranch(mode, branch, ""))
+        branches.append(_follow_mode(setup, branch_points[mode - 1], mode, progress))
     stats: dict[str, Any] = {"wall_time_continuation": time.perf_counter() - t0}
     chain3d = None
     if options.stability_3d:
         t1 = time.perf_counter()
-        chain3d = chain if params.model == "3d" and not chain.planar else ChainModel(
-            params.with_model("3d"))
+        chain3d = ChainModel(params.with_model("3d"))
     results = []
     for sb in branches:
-        q_free = [to_q(p.u) for p in sb.branch]
-        q_full = [chain.model.expand(q) for q in q_free]
+        q_full = [chain.model.expand(setup.to_q(p.u)) for p in sb.branch]
         stab3 = None
         if chain3d is not None:
             stab3 = []
@@ -278,6 +320,8 @@ def run_study(
                 q3 = chain.embed_3d(q) if chain.dim == 2 else q
                 stab3.append(gyroscopic_stability(
                     chain3d, q3[chain3d.model.elim.free], p.param))
+                if progress is not None:
+                    progress(f"3D stability, mode {sb.mode}", p)
         results.append((sb, np.array(q_full) if q_full else None, stab3))
     if chain3d is not None:
         stats["wall_time_stability_3d"] = time.perf_counter() - t1
@@ -294,26 +338,77 @@ def located_bifurcations(
     """Return the branch points of the straight chain below omega_max [rad s-1].
 
     Follows only the straight chain (no switching), with the study's continuation.
+
+    Examples
+    --------
+    >>> w = located_bifurcations(ChainParameters(n_elements=4), omega_max=5.0)
+    >>> round(float(w[0]), 1)
+    3.8
     """
     options = StudyOptions(modes=(1,), method=method, omega_max=omega_max,
                            omega_start=omega_start, stability_3d=False)
-    chain = ChainModel(params, planar=params.model == "3d")
-    problem, _ = _problem(chain, options)
-    scale = params.omega_scale
-    algo = PseudoArclength(param_weight=1.0 / scale**2)
-    start = omega_start or 0.2 * scale
-    cont = ContinuationOptions(
-        ds=0.05, ds_min=1e-6, ds_max=options.ds_max, max_steps=2000,
-        param_min=0.5 * start, param_max=omega_max, locate_tol=1e-10,
-        newton=NewtonOptions(tol=options.newton_tol * params.mu * params.gravity
-                             * params.length, max_iter=12),
-    )
-    u0 = chain.straight_state()
-    if method == "shooting":
-        u0 = np.concatenate([u0, np.zeros(chain.n_dof)])
-    trivial = _collect(iter_branch(problem, algo, cont, u0=u0, param0=start),
-                       "straight chain", None)
+    setup = _setup(params, options)
+    trivial = _follow_straight(setup, method, None)
     return np.array([p.param for p in trivial.special_points("branch_point")])
+
+
+def quasi_equilibria_at(
+    params: ChainParameters,
+    mode: int,
+    omegas: Sequence[float],
+    options: StudyOptions | None = None,
+) -> list[dict[str, Any]]:
+    """Follow branch ``mode`` and return its quasi-equilibria at the given omegas.
+
+    Each omega [rad s-1] must lie on the followed part of the branch; the point is
+    corrected by Newton at that fixed omega from the interpolation of its two
+    neighbours on the branch.  Returns, per omega, the observables of
+    :meth:`ChainModel.observables` plus ``omega``, ``q`` (free coordinates) and
+    ``positions`` ((n_nodes, dim) [m]).
+    """
+    from ancf_core.solvers.newton import NewtonOptions as CoreNewtonOptions
+    from ancf_core.solvers.newton import solve_newton
+
+    omegas = np.atleast_1d(np.asarray(omegas, dtype=float))
+    if isinstance(mode, bool) or not isinstance(mode, int) or mode < 1:
+        raise ValueError(f"quasi_equilibria_at: mode must be an integer >= 1, got {mode!r}")
+    base = StudyOptions() if options is None else options
+    options = StudyOptions(modes=(mode,), method=base.method,
+                           omega_max=1.02 * float(omegas.max()),
+                           omega_start=base.omega_start, stability_3d=False,
+                           ds_max=base.ds_max, shooting_period=base.shooting_period,
+                           shooting_steps=base.shooting_steps,
+                           newton_tol=base.newton_tol)
+    setup = _setup(params, options)
+    trivial = _follow_straight(setup, options.method, None)
+    bps = trivial.special_points("branch_point")
+    if mode > len(bps):
+        raise ValueError(f"quasi_equilibria_at: no branch point {mode} below "
+                         f"{setup.omega_max:.6g} rad/s")
+    sb = _follow_mode(setup, bps[mode - 1], mode, None)
+    w = sb.branch.params
+    states = sb.branch.states
+    tol = newton_tolerance(params, options)
+    out = []
+    for omega in omegas:
+        inside = np.flatnonzero((w[:-1] - omega) * (w[1:] - omega) <= 0)
+        if inside.size == 0:
+            raise ValueError(f"quasi_equilibria_at: omega={omega!r} is not on branch "
+                             f"{mode} (followed over [{w.min():.6g}, {w.max():.6g}])")
+        i = int(inside[0])
+        frac = (omega - w[i]) / (w[i + 1] - w[i]) if w[i + 1] != w[i] else 0.0
+        guess = states[i] + frac * (states[i + 1] - states[i])
+        res = solve_newton(lambda u, om=omega: setup.problem.residual(u, om),
+                           lambda u, om=omega: setup.problem.jacobian(u, om), guess,
+                           CoreNewtonOptions(rtol=0.0, atol=tol, max_iter=30))
+        if not res.converged:
+            raise RuntimeError(f"quasi_equilibria_at: Newton failed at omega={omega:.6g}: "
+                               f"{res.message}")
+        q = setup.to_q(res.u)
+        entry: dict[str, Any] = dict(setup.chain.observables(q, float(omega)))
+        entry.update(omega=float(omega), q=q, positions=setup.chain.node_positions(q))
+        out.append(entry)
+    return out
 
 
 def study_summary(ds: xr.Dataset) -> dict[str, Any]:
