@@ -73,12 +73,14 @@ SCENES: dict[str, SceneSpec] = {
 }
 
 
-def first_frequency(scene: str, *, E: float, about: str = "static", **params) -> float:
+def first_frequency(scene: str, *, E: float, about: str = "reference", **params) -> float:
     """Return the lowest natural frequency [Hz] of ``scene`` with Young's modulus ``E``.
 
-    Linearized about the static equilibrium under the scene's own loads (gravity sag), as
-    a free-decay measurement sees the structure; ``about="reference"`` linearizes about
-    the undeformed state.  Used by ``ancf identify --scene`` to fit E.
+    Linearized about the undeformed state by default; ``about="static"`` linearizes about
+    the static equilibrium under the scene's loads (gravity sag).  For the shared stepped
+    beam record the reference linearization reproduces the second measured frequency
+    too (13.3799 vs 13.3801 Hz with E fitted on the first), the sagged one does not, so
+    the reference is the default.  Used by ``ancf identify --scene`` to fit E.
     """
     from ancf_core.analysis import modal_analysis
 
