@@ -1,0 +1,100 @@
+"""Stiffness and damping from the stepped beam's free-decay record (paper, section 2).
+
+Identifies the two lowest modes of ``shared/data/stepped_beam_decay.csv`` (matrix pencil
+refined by nonlinear least squares, ``ancf_core.identification``), derives Rayleigh alpha
+and beta by the paper's eq. 4 and fits Young's modulus so that the stepped_beam model's
+first frequency matches; the second model frequency at that modulus is the check.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+from _common import HERE, parse_args, plt, save_figure, write_sidecar
+
+from ancf_core.analysis import modal_analysis
+from ancf_core.identification import (
+    identify_modes,
+    match_youngs_modulus,
+    rayleigh_from_fit,
+    read_decay_record,
+)
+from ancf_core.scenes import first_frequency
+
+RECORD = HERE.parent.parent / "shared" / "data" / "stepped_beam_decay.csv"
+
+
+def fitted_signal(fit, tau):
+    y = np.zeros_like(tau)
+    for A, ph, f, z in zip(fit.amplitude, fit.phase, fit.frequency, fit.damping_ratio,
+                           strict=True):
+        w = 2 * np.pi * f
+        y += A * np.exp(-z * w * tau) * np.cos(w * np.sqrt(1 - z * z) * tau + ph)
+    y += sum(c * tau**j for j, c in enumerate(fit.trend))
+    return y
+
+
+def main():
+    args = parse_args(__doc__)
+    out = args.out / "identification"
+    out.mkdir(parents=True, exist_ok=True)
+    record = Path(RECORD)
+    if not record.exists():
+        record = Path.cwd() / "shared" / "data" / "stepped_beam_decay.csv"
+    t, cols = read_decay_record(record)
+    name, y = next(iter(cols.items()))
+    fit = identify_modes(t, y, n_modes=2)
+    alpha, beta = rayleigh_from_fit(fit)
+    result = {"frequency": fit.frequency.tolist(), "frequency_std": fit.frequency_std.tolist(),
+              "damping_ratio": fit.damping_ratio.tolist(),
+              "damping_ratio_std": fit.damping_ratio_std.tolist(),
+              "alpha": alpha, "beta": beta, "residual_rms": fit.residual_rms}
+    for about in ("reference", "static"):
+        E, f1 = match_youngs_modulus(
+            float(fit.frequency[0]),
+            lambda E, a=about: first_frequency("stepped_beam", E=E, about=a), 2.06e11)
+        f2 = float(modal_analysis("stepped_beam", {"E": E}, count=2,
+                                  about=about).frequency[1])
+        result[f"E_{about}"] = E
+        result[f"model_f2_{about}"] = f2
+    (out / "identification.json").write_text(json.dumps(result, indent=1) + "\n")
+
+    tau = t - t[0]
+    yf = fitted_signal(fit, tau)
+    fig, axs = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
+    axs[0].plot(t, 1e3 * y, ".", ms=1.5, color="0.6", label="record (camera track)")
+    axs[0].plot(t, 1e3 * yf, "-", lw=0.8, color="C0", label="2-mode fit + offset + drift")
+    axs[0].set_ylabel(f"{name} [mm]")
+    axs[0].legend(fontsize=7)
+    axs[0].set_title(
+        f"f = {fit.frequency[0]:.4f}, {fit.frequency[1]:.3f} Hz; zeta = "
+        f"{fit.damping_ratio[0]:.4f}, {fit.damping_ratio[1]:.4f}; alpha = {alpha:.4f} 1/s,"
+        f" beta = {beta:.3e} s")
+    axs[1].plot(t, 1e3 * (y - yf), ".", ms=1.5, color="C3")
+    axs[1].set_ylabel("residual [mm]")
+    axs[1].set_xlabel("time [s]")
+    f = save_figure(fig, out / "decay_fit.png")
+    paragraph = (
+        "Free decay of the stepped beam's tip (synthetic camera record, 500 frames/s, "
+        "0.1 mm noise, offset and drift). Two modes identified by a matrix pencil refined "
+        f"by nonlinear least squares: f1 = {fit.frequency[0]:.5f} +- "
+        f"{fit.frequency_std[0]:.1e} Hz, zeta1 = {fit.damping_ratio[0]:.5f}; f2 = "
+        f"{fit.frequency[1]:.4f} Hz, zeta2 = {fit.damping_ratio[1]:.5f}; Rayleigh "
+        f"(eq. 4) alpha = {alpha:.4f} 1/s, beta = {beta:.3e} s. Young's modulus matching "
+        f"f1: {result['E_reference']:.4g} Pa (linearized about the straight beam; the "
+        f"model's f2 is then {result['model_f2_reference']:.4f} Hz vs "
+        f"{fit.frequency[1]:.4f} measured) or {result['E_static']:.4g} Pa about the "
+        f"gravity-sagged state (f2 {result['model_f2_static']:.4f} Hz). The white "
+        "residual at the noise level says the two-mode model explains the record."
+    )
+    write_sidecar(args.out, "identification_report",
+                  [{"file": str(f.relative_to(args.out)), "title":
+                    "Identified stiffness and damping (stepped beam)", "paragraph": paragraph}],
+                  order=40)
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()
