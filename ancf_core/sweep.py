@@ -13,10 +13,10 @@ The store is a directory:
 - ``manifest.json`` -- the sweep's arguments (study, grid with units, fixed values) and
   their content key; a rerun with the same arguments resumes, different ones are refused;
 - ``tasks/task_NNNNNN.nc`` -- one netCDF file per finished point (flat index NNNNNN),
-  written by the client the moment the task's result arrives (``.part`` then atomic
-  rename), holding the study's Dataset and attrs ``sweep_status`` ("completed",
-  "partial", "failed"), ``sweep_message``, ``sweep_wall_time`` [s]; a failed point is a
-  file without data;
+  written the moment the task finishes (``.part`` then atomic rename) by the worker
+  when it sees the store, else by the client when the result arrives; it holds the
+  study's Dataset and attrs ``sweep_status`` ("completed", "partial", "failed"),
+  ``sweep_message``, ``sweep_wall_time`` [s]; a failed point is a file without data;
 - ``sweep.nc`` -- the combined Dataset, rewritten at the end of every run.
 
 An interrupted sweep keeps every written point; a rerun computes only the points without
@@ -119,7 +119,8 @@ class TaskRecord:
     status : {"completed", "partial", "failed"}
     message : str -- the error (failed) or the study's status (partial)
     wall_time : float -- [s] spent in the study
-    dataset : xarray.Dataset or None -- the study's result (None when failed)
+    dataset : xarray.Dataset or None -- the study's result (None when failed or stored)
+    stored : bool -- the worker has written the point's file
     """
 
     index: int
@@ -127,6 +128,7 @@ class TaskRecord:
     message: str
     wall_time: float
     dataset: xr.Dataset | None = None
+    stored: bool = False
 
 
 @dataclass(frozen=True)
@@ -254,21 +256,37 @@ def make_spec(
 
 # --- tasks and store -------------------------------------------------------------------
 
-def run_task(study: str, values: Mapping[str, Any], index: int) -> TaskRecord:
+def run_task(
+    study: str, values: Mapping[str, Any], index: int, store: str | None = None,
+    key: str | None = None,
+) -> TaskRecord:
     """Run one grid point; a failure is returned as a record, never raised.
 
-    This is the function each Dask task calls, on a worker or in process.
+    This is the function each Dask task calls, on a worker or in process.  With
+    ``store`` and ``key``, a worker that sees that store (same file system, same sweep
+    key) writes the point's file itself, in parallel with the others, and returns the
+    record without its Dataset (``stored``); otherwise the client writes it.
     """
     t0 = time.perf_counter()
     try:
         ds = get_study(study).run(dict(values))
     except Exception as exc:  # any study error is the point's outcome, the sweep goes on
         message = " ".join(f"{type(exc).__name__}: {exc}".split())
-        return TaskRecord(index, "failed", message, time.perf_counter() - t0)
-    status = str(ds.attrs.get("status", "completed"))
-    if status == "completed":
-        return TaskRecord(index, "completed", "", time.perf_counter() - t0, ds)
-    return TaskRecord(index, "partial", status, time.perf_counter() - t0, ds)
+        record = TaskRecord(index, "failed", message, time.perf_counter() - t0)
+    else:
+        status = str(ds.attrs.get("status", "completed"))
+        record = TaskRecord(index, "completed" if status == "completed" else "partial",
+                            "" if status == "completed" else status,
+                            time.perf_counter() - t0, ds)
+    if store is not None and key is not None:
+        try:
+            st = SweepStore.open(store)
+        except (OSError, ValueError):  # not visible from this worker: the client writes
+            return record
+        if st.key == key:
+            st.write(record)
+            record.dataset, record.stored = None, True
+    return record
 
 
 class SweepStore:
@@ -319,11 +337,18 @@ class SweepStore:
 
     def write(self, record: TaskRecord) -> Path:
         """Write one point's file (atomically)."""
+        import dask
+
         ds = record.dataset.copy() if record.dataset is not None else xr.Dataset()
         ds.attrs.update(sweep_key=self.key, sweep_index=record.index,
                         sweep_status=record.status, sweep_message=record.message,
                         sweep_wall_time=record.wall_time)
-        return write_netcdf(ds, self.task_path(record.index))
+        # Inside a worker or next to a Client, xarray would guard the write with a
+        # distributed Lock (a scheduler round trip per file, errors at shutdown).  Each
+        # file has exactly one writer, so the local lock of the synchronous scheduler
+        # is the right one.
+        with dask.config.set(scheduler="synchronous"):
+            return write_netcdf(ds, self.task_path(record.index))
 
     def read(self, index: int) -> TaskRecord | None:
         """Return the record of point ``index``, or None when it has no (readable) file."""
@@ -569,7 +594,8 @@ def run_sweep(
         nonlocal done, computed, failed
         if retry_failed and existing[rec.index] is not None:
             failed -= 1
-        st.write(rec)
+        if not rec.stored:
+            st.write(rec)
         done, computed = done + 1, computed + 1
         failed += rec.status == "failed"
         if rec.status == "failed":
@@ -593,7 +619,8 @@ def run_sweep(
             if progress is not None:
                 progress(SweepProgress(done, spec.n_points, 0, failed, dashboard))
             futures = {
-                client.submit(run_task, study, values[i], i, pure=False,
+                client.submit(run_task, study, values[i], i, str(st.path.resolve()), st.key,
+                              pure=False,
                               key=f"ancf-sweep-{st.key[:12]}-{i}"): i for i in todo}
             try:
                 for fut in as_completed(futures):

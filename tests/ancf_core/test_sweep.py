@@ -150,17 +150,19 @@ def test_interrupted_sweep_resumes_missing_points_only(tmp_path, on_cluster):
     with pytest.raises(StopSweep):
         run_sweep("simulate", GRID, store, FIXED, workers=2, progress=stop_after_two)
     files = sorted((store / "tasks").glob("task_*.nc"))
-    assert len(files) == 2
+    # Two points were stored when the sweep was cancelled; a task already running on
+    # the other worker may still have finished and stored its point (never half a file).
+    assert 2 <= len(files) < 6
     stamps = {f.name: f.stat().st_mtime_ns for f in files}
     partial = open_sweep(store)
-    assert int((partial.status == "missing").sum()) == 4
+    assert int((partial.status == "missing").sum()) == 6 - len(files)
 
     # The rerun is in process (the scheduler is no part of a sweep's identity): the
     # cluster-versus-in-process equality is the test above; this saves a cluster start.
     computed = []
     ds = run_sweep("simulate", GRID, store, FIXED, scheduler=IN_PROCESS,
                    progress=lambda e: e.last is not None and computed.append(e.last.index))
-    assert ds.attrs["n_computed"] == 4 and len(computed) == 4
+    assert ds.attrs["n_computed"] == 6 - len(files) == len(computed)
     assert {f"task_{i:06d}.nc" for i in computed}.isdisjoint(stamps)
     assert {f.name: f.stat().st_mtime_ns for f in files} == stamps  # not rewritten
     xr.testing.assert_equal(ds, on_cluster)
