@@ -1,18 +1,18 @@
-"""The rotating chain (helicoseir) on ancf_core: parameters, rotating-frame model, problems.
+"""The rotating chain (helicoseir) on ancf_core: parameters, model, problems.
 
 A heavy chain of length L hangs from a point on the vertical axis and turns about it at
 angular speed omega.  In the frame rotating with the chain, a quasi-equilibrium is a
-static equilibrium under gravity, elastic forces and the centrifugal force; small motions
-about it also feel the Coriolis force.  With the ANCF's constant mass matrix M and the
-position field r = S(p) q (S = shape functions times the identity), both inertial forces
-of the rotating frame are *linear* in the coordinates:
+static equilibrium under gravity, elastic forces and the centrifugal force; small
+motions about it also feel the Coriolis force.  With the ANCF's constant mass matrix M
+and the position field r = S(p) q (S = shape functions times the identity), both
+inertial forces of the rotating frame are *linear* in the coordinates:
 
     F_centrifugal = omega^2 M P q,       F_Coriolis = -2 omega M E v,
 
 with P the projection of every nodal vector (position, slope) onto the horizontal plane
 and E the matrix of e_z x (.) per nodal vector (e_z the rotation axis).  So the
-equilibrium residual R(q, omega) = Q(q) - F_g - omega^2 M P q, its Jacobian and dR/domega
-are exact, with no approximation of the inertia.
+equilibrium residual R(q, omega) = Q(q) - F_g - omega^2 M P q, its Jacobian and
+dR/domega are exact, with no approximation of the inertia.
 
 Coordinates: the 2D model lives in the rotating plane, (x radial, y vertical up); the 3D
 model uses (x, y horizontal, z vertical up).  The top is the origin; the chain hangs
@@ -43,6 +43,7 @@ import casadi as ca
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
 from ancf_core.elements.beam2d import Beam2D
@@ -101,8 +102,12 @@ class ChainParameters:
     def __post_init__(self) -> None:
         for name in ("length", "mu", "EA", "EI", "gravity"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float | np.number):
-                raise ValueError(f"ChainParameters: {name} must be a number, got {value!r}")
+            if isinstance(value, bool) or not isinstance(
+                value, int | float | np.number
+            ):
+                raise ValueError(
+                    f"ChainParameters: {name} must be a number, got {value!r}"
+                )
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(
                     f"ChainParameters: {name} must be finite and > 0, got {value!r}"
@@ -113,7 +118,9 @@ class ChainParameters:
                 f"ChainParameters: n_elements must be an integer >= 1, got {n!r}"
             )
         if self.model not in ("2d", "3d"):
-            raise ValueError(f"ChainParameters: model must be '2d' or '3d', got {self.model!r}")
+            raise ValueError(
+                f"ChainParameters: model must be '2d' or '3d', got {self.model!r}"
+            )
         if self.top not in ("pinned", "clamped"):
             raise ValueError(
                 f"ChainParameters: top must be 'pinned' or 'clamped', got {self.top!r}"
@@ -196,9 +203,9 @@ def kolodner_omegas(params: ChainParameters, count: int) -> FloatArray:
 
 @dataclass(frozen=True)
 class RotatingFrameForce:
-    """Centrifugal and Coriolis forces of a frame turning at ``omega`` about the vertical.
+    """Centrifugal and Coriolis forces of a frame turning at ``omega`` about e_z.
 
-    F = omega^2 M_c q - omega G v, with M_c = M P (centrifugal) and G = 2 M E (Coriolis),
+    F = omega^2 M_c q - omega G v, M_c = M P (centrifugal), G = 2 M E (Coriolis),
     constant (n_full, n_full) sparse matrices from :func:`rotating_frame_matrices`.
     Implements ``ancf_core.model.model.AbstractForce``.
 
@@ -279,13 +286,19 @@ class ChainModel:
         self, params: ChainParameters, *, planar: bool = False, compiled: bool = True
     ) -> None:
         if not isinstance(params, ChainParameters):
-            raise TypeError(f"ChainModel: params must be ChainParameters, got {params!r}")
+            raise TypeError(
+                f"ChainModel: params must be ChainParameters, got {params!r}"
+            )
         self.params = params
         self.dim = 2 if params.model == "2d" else 3
         element = Beam2D() if self.dim == 2 else Cable3D()
         down = -np.eye(self.dim)[self.dim - 1]
-        seg = Segment(params.length, params.n_elements,
-                      {"EA": params.EA, "EI": params.EI}, params.mu)
+        seg = Segment(
+            params.length,
+            params.n_elements,
+            {"EA": params.EA, "EI": params.EI},
+            params.mu,
+        )
         mesh = line_mesh(element, [seg], direction=down)
         constraints = [NodeConstraint(0, params.top)]
         self.planar = bool(planar and self.dim == 3)
@@ -327,7 +340,7 @@ class ChainModel:
 
     # --------------------------------------------- forces in the rotating frame
     def force(self, q: FloatArray, v: FloatArray, omega: float) -> FloatArray:
-        """Return f(q, v; omega) with M a = f in the rotating frame (free coordinates)."""
+        """Return f(q, v; omega), M a = f in the rotating frame (free coordinates)."""
         qf = self.model.expand(q)
         f = self.model.force(q, v, 0.0)
         return f + omega**2 * (self.centrifugal @ qf)[self._free] - omega * (self.G @ v)
@@ -347,8 +360,10 @@ class ChainModel:
     def reaction(self, q: FloatArray, omega: float) -> FloatArray:
         """Return the force the chain exerts on the top joint [N], (dim,)."""
         qf = self.model.expand(q)
-        R = self.model.elastic_force(qf) - self.model.F_const - omega**2 * (
-            self.centrifugal @ qf
+        R = (
+            self.model.elastic_force(qf)
+            - self.model.F_const
+            - omega**2 * (self.centrifugal @ qf)
         )
         top = self.model.mesh.node_dofs(0)[self.model.element.position_dofs()]
         return -R[top]
@@ -381,7 +396,11 @@ class ChainModel:
         r = self.planar_positions(q)
         rad = r[:, 0]
         big = float(np.max(np.abs(rad)))
-        significant = rad[1:][np.abs(rad[1:]) > 1e-6 * big] if big > 1e-9 * self.params.length else np.zeros(0)
+        significant = (
+            rad[1:][np.abs(rad[1:]) > 1e-6 * big]
+            if big > 1e-9 * self.params.length
+            else np.zeros(0)
+        )
         crossings = int(np.sum(np.diff(np.sign(significant)) != 0))
         return {
             "free_end_radius": float(abs(rad[-1])),
@@ -406,8 +425,12 @@ class ChainModel:
         """
         K, _ = self.jacobians(q, np.zeros(self.n_dof), omega)
         count = min(count, self.n_dof)
-        k = sla.eigh(K.toarray(), self.M.toarray(), eigvals_only=True,
-                     subset_by_index=[0, count - 1])
+        k = sla.eigh(
+            K.toarray(),
+            self.M.toarray(),
+            eigvals_only=True,
+            subset_by_index=[0, count - 1],
+        )
         # Threshold: round-off in the lowest eigenvalues of (K_eff, M) is ~1e-10 g / L
         # (cond(K) eps with EA / EI = 1e7); a branch point has k crossing zero linearly.
         tol = 1e-8 * self.params.gravity / self.params.length
@@ -415,7 +438,7 @@ class ChainModel:
         return int(np.sum(k < -tol)), s
 
     def embed_3d(self, q2d_full: FloatArray) -> FloatArray:
-        """Map full 2D coordinates (x, y, x', y') per node to 3D (x, 0, y, x', 0, y')."""
+        """Map full 2D coordinates (x, y, x', y') per node to (x, 0, y, x', 0, y')."""
         nodes = np.asarray(q2d_full).reshape(-1, 4)
         out = np.zeros((nodes.shape[0], 6))
         out[:, [0, 2, 3, 5]] = nodes
@@ -502,29 +525,48 @@ def chain_shooting_problem(
 
 
 def gyroscopic_eigenvalues(
-    chain: ChainModel, q: FloatArray, omega: float
+    chain: ChainModel, q: FloatArray, omega: float, count: int | None = None
 ) -> NDArray[np.complex128]:
-    """Return the eigenvalues s of M s^2 + C s + K = 0 about (q, omega), all 2 n.
+    """Return eigenvalues s of M s^2 + C s + K = 0 about (q, omega) [rad s-1].
 
     K = -df/dq (elastic tangent minus omega^2 M P), C = -df/dv = omega 2 M E (skew:
-    gyroscopic).  Solved as the generalized eigenproblem of the first-order pencil
-    [[0, I], [-K, -C]] x = s [[I, 0], [0, M]] x.  Sorted by decreasing real part.
+    gyroscopic).  ``count=None``: all 2 n, from the dense first-order form
+    [[0, I], [-M^-1 K, -M^-1 C]]; otherwise the ``count`` of smallest modulus, by
+    shift-invert Arnoldi on the sparse pencil [[0, I], [-K, -C]] x = s diag(I, M) x
+    (the soft, possibly unstable, modes; the axial ones at |s| ~ 1e4 rad/s are left
+    out).  Sorted by decreasing real part.
     """
     K, C = chain.jacobians(q, np.zeros(chain.n_dof), omega)
     n = chain.n_dof
-    # M is SPD and constant: the standard eigenproblem of M^-1 [K, C] costs a fifth of
-    # the QZ algorithm on the pencil.
-    lu = sla.cho_factor(chain.M.toarray())
-    A = np.zeros((2 * n, 2 * n))
-    A[:n, n:] = np.eye(n)
-    A[n:, :n] = -sla.cho_solve(lu, K.toarray())
-    A[n:, n:] = -sla.cho_solve(lu, C.toarray())
-    s = np.linalg.eigvals(A)
+    if count is None or count >= 2 * n - 2:
+        lu = sla.cho_factor(chain.M.toarray())
+        A = np.zeros((2 * n, 2 * n))
+        A[:n, n:] = np.eye(n)
+        A[n:, :n] = -sla.cho_solve(lu, K.toarray())
+        A[n:, n:] = -sla.cho_solve(lu, C.toarray())
+        s = np.linalg.eigvals(A)
+    else:
+        A = sp.bmat([[None, sp.identity(n)], [-K, -C]], format="csc")
+        B = sp.block_diag([sp.identity(n), chain.M], format="csc")
+        # A real shift just off 0: the symmetry's double zero makes A singular.
+        sigma = 1e-3 * chain.params.omega_scale
+        try:
+            s = spla.eigs(
+                A,
+                k=count,
+                M=B,
+                sigma=sigma,
+                which="LM",
+                return_eigenvectors=False,
+                v0=np.ones(2 * n),
+            )
+        except spla.ArpackNoConvergence:
+            return gyroscopic_eigenvalues(chain, q, omega, None)
     return s[np.argsort(-s.real, kind="stable")]
 
 
 def gyroscopic_stability(
-    chain: ChainModel, q: FloatArray, omega: float
+    chain: ChainModel, q: FloatArray, omega: float, count: int | None = 40
 ) -> dict[str, Any]:
     """Stability of a quasi-equilibrium of the 3D model against all small motions.
 
@@ -533,11 +575,13 @@ def gyroscopic_stability(
     an equilibrium too), ``n_negative`` (negative eigenvalues of K_eff besides the
     symmetry's zero: with damping in the rotating frame each one makes the state
     unstable, Kelvin-Tait-Chetaev; the undamped state can be gyroscopically stable
-    while n_negative is even), and ``eigenvalues`` (the 8 of largest real part).
+    while n_negative is even), and ``eigenvalues`` (8: the unstable ones first, then
+    by increasing modulus).
     The straight chain has no symmetry zero (its generator vanishes), so nothing is
-    removed there.
+    removed there.  ``count``: eigenvalues of smallest modulus examined (None: all;
+    see :func:`gyroscopic_eigenvalues`).
     """
-    s = gyroscopic_eigenvalues(chain, q, omega)
+    s = gyroscopic_eigenvalues(chain, q, omega, count=count)
     pos = chain.node_positions(q)
     on_axis = float(np.max(np.hypot(pos[:, 0], pos[:, 1]))) < 1e-9 * chain.params.length
     n_trivial = 0 if on_axis else 2
@@ -549,10 +593,18 @@ def gyroscopic_stability(
     # degenerate x/y pairs of the straight chain.  Growth rates below 1e-4 sqrt(g / L)
     # (time constants beyond 1e4 sqrt(L / g)) are therefore not counted as unstable.
     tol = 1e-4 * chain.params.omega_scale + 1e-8 * np.abs(s)
-    n_unstable = int(np.sum((s.real > tol) & keep))
+    unstable = (s.real > tol) & keep
+    n_unstable = int(np.sum(unstable))
+    # Stored: the unstable ones by decreasing growth rate, then by increasing modulus.
+    order = np.lexsort((np.abs(s), -np.where(unstable, s.real, -np.inf)))
+    s = s[order]
     K, _ = chain.jacobians(q, np.zeros(chain.n_dof), omega)
-    k = sla.eigh(K.toarray(), chain.M.toarray(), eigvals_only=True,
-                 subset_by_index=[0, min(12, chain.n_dof) - 1])
+    k = sla.eigh(
+        K.toarray(),
+        chain.M.toarray(),
+        eigvals_only=True,
+        subset_by_index=[0, min(12, chain.n_dof) - 1],
+    )
     if n_trivial:  # the rotation's own zero of K_eff
         k = np.delete(k, np.argmin(np.abs(k)))
     ktol = 1e-8 * chain.params.gravity / chain.params.length
