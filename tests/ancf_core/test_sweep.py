@@ -198,3 +198,68 @@ def test_helicoseir_branch_points_and_negative_EI(tmp_path):
     # 6 cubic elements and EI > 0: omega_2 within 1 % (6 elements: 0.56 %).
     np.testing.assert_allclose(omega, kolodner, rtol=1e-2, atol=0)
     assert ds.bifurcation_omega.attrs["units"] == "rad s-1"
+
+
+@pytest.mark.slow
+def test_fmu_ensemble_matches_in_process_reference(tmp_path):
+    # Slow: builds (compiles) an FMU, about 10 s on the shared machine.
+    # Reference: fmu.reference.simulate_in_process, the Python twin of the FMU's doStep
+    # (CasADi VM), on the same grid and driving input.  The FMU (generated C) matches it
+    # to round-off (fmu/README.md: bit for bit on the toy scenes); rtol 1e-12 allows
+    # for -O2 code versus the VM.
+    from fmu.check import default_input
+    from fmu.package import build_fmu
+    from fmu.reference import simulate_in_process
+    from fmu.scenes import oscillator_step_model
+
+    sm = oscillator_step_model()
+    path = build_fmu(sm, tmp_path / "oscillator.fmu")
+    k = [4.0 * np.pi**2, 16.0 * np.pi**2]
+    ds = run_sweep("fmu", {"stiffness": k, "mass": [-1.0, 1.0]}, tmp_path / "s",
+                   {"fmu": str(path), "stop_time": 0.5, "step": 0.01},
+                   scheduler=IN_PROCESS)
+    # mass = -1 kg is below the FMU's min = 1e-12 kg: fmi2SetReal refuses it.
+    assert list(ds.status.sel(mass=-1.0).values) == ["failed", "failed"]
+    assert all(m for m in ds.message.sel(mass=-1.0).values)
+    times = ds.time.values
+    np.testing.assert_allclose(times, np.arange(51) * 0.01, rtol=0, atol=1e-12)
+    u = default_input(times, [0.0], [None], [None])
+    for stiffness in k:
+        ref = simulate_in_process(sm, times, u, parameters={"stiffness": stiffness,
+                                                            "mass": 1.0})
+        point = ds.sel(stiffness=stiffness, mass=1.0)
+        assert str(point.status.values) == "completed"
+        for o in sm.outputs:
+            np.testing.assert_allclose(point[o.name].values, ref[o.name].values,
+                                       rtol=1e-12, atol=1e-14)
+
+
+@pytest.mark.slow
+def test_command_interrupted_then_rerun(tmp_path):
+    # The real command, stopped with SIGINT once two points are stored, then rerun.
+    import json
+    import signal
+    import time
+
+    store = tmp_path / "store"
+    argv = [sys.executable, "-m", "ancf_core.cli", "sweep", "simulate", "pendulum",
+            "--grid", "n_elements=1:8:8", "--set", "t_end=0.05", "--workers", "2",
+            "-o", str(store), "--quiet"]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    deadline = time.monotonic() + 300
+    while len(list((store / "tasks").glob("task_*.nc"))) < 2:
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    n_stored = len(list((store / "tasks").glob("task_*.nc")))
+    assert 2 <= n_stored < 8
+    rerun = subprocess.run(argv + ["--json"], capture_output=True, text=True, timeout=300)
+    assert rerun.returncode == 0, rerun.stderr
+    summary = json.loads(rerun.stdout)
+    assert summary["computed"] == 8 - n_stored and summary["completed"] == 8
+    fresh = run_sweep("simulate", {"n_elements": list(range(1, 9))}, tmp_path / "ref",
+                      {"scene": "pendulum", "t_end": 0.05}, scheduler=IN_PROCESS)
+    xr.testing.assert_equal(open_sweep(store), fresh)
