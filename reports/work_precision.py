@@ -1,0 +1,404 @@
+"""Work-precision of the time integrators: tip-position error against CPU time.
+
+For ``pendulum``, ``stepped_beam`` and ``rotating_strip``, every integrator runs at
+several step sizes (fixed-step methods) or tolerances (error-controlled methods) and
+mesh sizes.  The error is
+
+    err = max_k |r_tip(t_k) - r_ref(t_k)| / max_k |r_ref(t_k)|
+
+over a uniform output grid t_k, with r_ref from a converged reference: a finer mesh and a
+tighter tolerance (IDAS), stated per scene in ``CASES`` and in the figure text.  The
+error therefore includes the spatial discretization error of the coarser meshes, which
+is the point: it shows where refining the time step stops paying.  CPU time is the run's
+``cpu_time`` (``time.process_time`` around the time loop; building and compiling the
+model are excluded and shared by all runs of one mesh).
+
+Failed runs (blow-up of the explicit methods, Newton divergence, step-size collapse,
+SUNDIALS failure) and runs stopped at the CPU budget are kept in the table with their
+status and are drawn as markers on the top edge of the plots.
+
+``stepped_beam`` has no dynamic parameters of its own: it is driven through the scene's
+``base_motion`` keyword option by a prescribed vertical clamp oscillation
+b_y(t) = 2 mm sin(2 pi 5 Hz t), starting straight and at rest under gravity (so it also
+drops under its own weight).
+
+Writes ``work_precision/runs.nc`` (every run), ``work_precision/reference_*.nc``,
+``work_precision.csv`` and ``work_precision_<scene>.png``; figures and tables are made
+from the ``.nc`` files.  The runner functions are imported by ``bench_simulate.py``.
+
+Run: python reports/work_precision.py [--quick] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import csv
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import casadi as ca
+import numpy as np
+import xarray as xr
+from _common import parse_args, plt, save_figure, write_sidecar
+
+from ancf_core.results import write_netcdf
+from ancf_core.scenes import get_scene
+from ancf_core.solvers.integrators import (
+    ExplicitRungeKutta,
+    GeneralizedAlpha,
+    GeneratedGeneralizedAlpha,
+    Sundials,
+)
+from ancf_core.solvers.simulate import simulate
+
+#: Integrator families: name -> (builder, which setting it takes).  ``generated_alpha``
+#: is the compiled generated step (fixed step only).
+METHODS: dict[str, tuple[Callable[[], Any], str]] = {
+    "generalized_alpha": (lambda: GeneralizedAlpha(rho_inf=0.8), "dt"),
+    "generalized_alpha_adaptive": (lambda: GeneralizedAlpha(rho_inf=0.8), "rtol"),
+    "generated_alpha": (
+        lambda: GeneratedGeneralizedAlpha(rho_inf=0.8, steps_per_call=10), "dt"),
+    "rk4": (lambda: ExplicitRungeKutta(method="rk4"), "dt"),
+    "dopri5": (lambda: ExplicitRungeKutta(method="dopri5"), "rtol"),
+    "idas": (lambda: Sundials(method="idas"), "rtol"),
+    "cvodes": (lambda: Sundials(method="cvodes"), "rtol"),
+}
+
+COLORS = {"generalized_alpha": "C0", "generalized_alpha_adaptive": "C1",
+          "generated_alpha": "C2", "rk4": "C3", "dopri5": "C4", "idas": "C5",
+          "cvodes": "C6"}
+
+
+def base_motion(t):
+    """Prescribed clamp translation of the stepped beam: 2 mm at 5 Hz, vertical [m]."""
+    return (0.0, 2e-3 * ca.sin(2 * np.pi * 5.0 * t))
+
+
+@dataclass(frozen=True)
+class Case:
+    """One scene of the study: parameters, meshes, settings per method, reference."""
+
+    scene: str
+    params: dict[str, Any]
+    mesh_key: str
+    meshes: tuple[int, ...]
+    t_end: float
+    settings: dict[str, tuple[float, ...]]
+    reference_mesh: int
+    reference_rtol: float
+    options: dict[str, Any] = field(default_factory=dict)
+    n_output: int = 50
+
+
+def full_cases() -> list[Case]:
+    """Return the study of the full run (about 15 min on one core)."""
+    return [
+        Case("pendulum", {}, "n_elements", (4, 8, 16), 1.0,
+             {"generalized_alpha": (4e-3, 2e-3, 1e-3, 5e-4),
+              "generalized_alpha_adaptive": (1e-3, 1e-4, 1e-5),
+              "generated_alpha": (4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4),
+              "rk4": (1e-2, 4e-3, 2e-3, 1e-3),
+              "dopri5": (1e-4, 1e-6, 1e-8),
+              "idas": (1e-4, 1e-6, 1e-8),
+              "cvodes": (1e-4, 1e-6, 1e-8)},
+             reference_mesh=32, reference_rtol=1e-10),
+        Case("stepped_beam", {"model": "ancf", "n_elements_stiff": 2}, "n_elements_thin",
+             (3, 6), 0.4,
+             {"generalized_alpha": (2e-3, 1e-3, 5e-4),
+              "generalized_alpha_adaptive": (1e-3, 1e-4),
+              "generated_alpha": (2e-3, 1e-3, 5e-4, 2.5e-4),
+              "rk4": (2e-5, 1e-5),
+              "dopri5": (1e-4,),
+              "idas": (1e-4, 1e-6, 1e-8),
+              "cvodes": (1e-4, 1e-6)},
+             reference_mesh=12, reference_rtol=1e-9,
+             options={"base_motion": base_motion}),
+        Case("rotating_strip", {"t_end": 2.0}, "n_elements", (8, 16), 2.0,
+             {"generalized_alpha": (4e-3, 2e-3, 1e-3),
+              "generalized_alpha_adaptive": (1e-3, 1e-4),
+              "rk4": (2e-4, 1e-4),
+              "idas": (1e-4, 1e-6),
+              "cvodes": (1e-4, 1e-6)},
+             reference_mesh=24, reference_rtol=1e-8),
+    ]
+
+
+def quick_cases() -> list[Case]:
+    """Return the reduced study of ``--quick`` (CI): the pendulum only, short."""
+    return [
+        Case("pendulum", {}, "n_elements", (4, 8), 0.5,
+             {"generalized_alpha": (4e-3, 1e-3),
+              "generalized_alpha_adaptive": (1e-4,),
+              "rk4": (1e-2, 2e-3),
+              "dopri5": (1e-6,),
+              "idas": (1e-4, 1e-7),
+              "cvodes": (1e-6,)},
+             reference_mesh=16, reference_rtol=1e-9, n_output=25),
+    ]
+
+
+# ---------------------------------------------------------------------------- runner
+def build(case: Case, n_mesh: int):
+    """Build the scene model of ``case`` with ``n_mesh`` elements (compiled kernels)."""
+    params = {**case.params, case.mesh_key: n_mesh}
+    return get_scene(case.scene).make(params, **case.options)
+
+
+def tip_names(sm) -> list[str]:
+    """Return the tip-position output names (tip_x, tip_y[, tip_z])."""
+    return [o.name for o in sm.output_table if o.name in ("tip_x", "tip_y", "tip_z")]
+
+
+def failure_kind(status: str, message: str) -> str:
+    """Classify a run: ok, blow-up, newton, step size, budget, failed."""
+    if status == "completed":
+        return "ok"
+    if "CPU budget" in message:
+        return "budget"
+    m = message.lower()
+    for key, kind in (("blew up", "blow-up"), ("newton", "newton"),
+                      ("step size", "step size")):
+        if key in m:
+            return kind
+    return "failed"
+
+
+def run_once(sm, integrator, t_end: float, n_output: int, *, dt=None, rtol=None,
+             budget: float = np.inf) -> dict[str, Any]:
+    """Run one simulation; return tip history, CPU time, steps, status.
+
+    A run is stopped (status 'interrupted', kind 'budget') once its CPU time exceeds
+    ``budget`` seconds, checked at every output point.
+    """
+    grid = np.linspace(0.0, t_end, n_output + 1)
+    cpu0 = time.process_time()
+
+    def over_budget(_rec) -> bool:
+        return time.process_time() - cpu0 > budget
+
+    tr = simulate(sm.model, integrator, t_end, dt=dt, rtol=rtol, output_times=grid,
+                  initial_state=sm.initial_state, callback=over_budget)
+    names = tip_names(sm)
+    tips = np.full((grid.size, len(names)), np.nan)
+    for i in range(tr.t.size):
+        out = sm.outputs(sm.model.expand(tr.q[i], float(tr.t[i])))
+        tips[i] = [out[k] for k in names]
+    message = tr.message
+    if tr.status == "interrupted" and "callback" in message:
+        message = f"stopped at the CPU budget of {budget:.0f} s at t = {tr.t[-1]:.4g} s"
+    return {"tips": tips, "cpu_time": tr.stats.cpu_time, "steps": tr.stats.steps,
+            "rejected_steps": tr.stats.rejected_steps,
+            "newton_iterations": tr.stats.newton_iterations, "status": tr.status,
+            "message": message, "kind": failure_kind(tr.status, message),
+            "t_reached": float(tr.t[-1]) if tr.t.size else 0.0}
+
+
+def relative_error(tips: np.ndarray, ref: np.ndarray) -> float:
+    """Return max_k |tip_k - ref_k| / max_k |ref_k| (NaN when the run did not finish)."""
+    if np.any(~np.isfinite(tips)):
+        return float("nan")
+    return float(np.max(np.linalg.norm(tips - ref, axis=1))
+                 / np.max(np.linalg.norm(ref, axis=1)))
+
+
+def reference(case: Case, out: Path, n_mesh: int | None = None) -> np.ndarray:
+    """Return a reference tip history of ``case`` (computed once, kept as .nc).
+
+    ``n_mesh`` None: the converged reference (``reference_mesh``); otherwise the
+    time-converged run of that mesh (same tolerance), which isolates the time-integration
+    error.  IDAS first; CVODES if IDAS fails (IDAS' consistent-initialization line search
+    can fail at chunk restarts at tight tolerances).
+    """
+    n_ref = case.reference_mesh if n_mesh is None else n_mesh
+    path = out / "work_precision" / f"reference_{case.scene}_{n_ref}.nc"
+    key = (f"{case.scene} {case.params} {case.mesh_key}={n_ref} "
+           f"rtol={case.reference_rtol:g} t_end={case.t_end:g} n={case.n_output}")
+    if path.exists():
+        with xr.open_dataset(path, engine="h5netcdf") as ds:
+            if ds.attrs.get("key") == key:
+                return ds.tip.values
+    sm = build(case, n_ref)
+    for method in ("idas", "cvodes"):
+        r = run_once(sm, Sundials(method=method), case.t_end, case.n_output,
+                     rtol=case.reference_rtol)
+        if r["kind"] == "ok":
+            break
+    else:
+        raise RuntimeError(f"reference of {case.scene} failed: {r['message']}")
+    grid = np.linspace(0.0, case.t_end, case.n_output + 1)
+    ds = xr.Dataset(
+        {"tip": xr.Variable(("time", "component"), r["tips"],
+                            {"units": "m", "long_name": "reference tip position"})},
+        coords={"time": xr.Variable("time", grid, {"units": "s", "long_name": "time"}),
+                "component": xr.Variable("component", tip_names(sm),
+                                         {"units": "1", "long_name": "tip output"})},
+        attrs={"key": key, "scene": case.scene, "cpu_time": r["cpu_time"],
+               "steps": r["steps"], "n_mesh": n_ref, "method": method,
+               "rtol": case.reference_rtol})
+    write_netcdf(ds, path)
+    return r["tips"]
+
+
+def run_case(case: Case, out: Path, budget: float) -> list[dict[str, Any]]:
+    """Run every (mesh, method, setting) of ``case``; return one row per run.
+
+    Within a method, settings run from cheap to expensive; after a run hits the budget
+    the more expensive settings of that method and mesh are skipped (recorded as such).
+    """
+    ref = reference(case, out)
+    rows = []
+    for n_mesh in case.meshes:
+        ref_time = reference(case, out, n_mesh)
+        sm = build(case, n_mesh)
+        for method, settings in case.settings.items():
+            make, kind = METHODS[method]
+            order = sorted(settings, reverse=True)
+            skip = False
+            for value in order:
+                row = {"scene": case.scene, "n_elements": n_mesh, "n_dof": sm.model.n_dof,
+                       "method": method, "setting": kind, "value": value}
+                if skip:
+                    rows.append({**row, "error": np.nan, "error_time": np.nan,
+                                 "cpu_time": np.nan, "steps": 0,
+                                 "status": "skipped", "kind": "skipped",
+                                 "message": "skipped: a cheaper setting hit the budget"})
+                    continue
+                r = run_once(sm, make(), case.t_end, case.n_output,
+                             budget=budget, **{kind: value})
+                done = r["kind"] == "ok"
+                err = relative_error(r["tips"], ref) if done else np.nan
+                err_t = relative_error(r["tips"], ref_time) if done else np.nan
+                rows.append({**row, "error": err, "error_time": err_t,
+                             "cpu_time": r["cpu_time"],
+                             "steps": r["steps"], "status": r["status"],
+                             "kind": r["kind"], "message": r["message"]})
+                print(f"{case.scene:15s} n={n_mesh:3d} {method:27s} {kind}={value:8.2g} "
+                      f"err={err:9.3g} (time {err_t:9.3g}) cpu={r['cpu_time']:7.2f} s {r['kind']}", flush=True)
+                skip = r["kind"] == "budget"
+    return rows
+
+
+# ---------------------------------------------------------------------------- output
+def rows_dataset(rows: list[dict[str, Any]], cases: list[Case]) -> xr.Dataset:
+    """Return the run table as a Dataset on dim ``run``."""
+    def col(k):
+        return np.array([r[k] for r in rows])
+
+    units = {"n_elements": "1", "n_dof": "1", "value": "1", "error": "1",
+             "error_time": "1", "cpu_time": "s", "steps": "1"}
+    data = {k: xr.Variable("run", col(k), {"units": units.get(k, "1"), "long_name": k})
+            for k in ("n_elements", "n_dof", "value", "error", "error_time", "cpu_time",
+                      "steps")}
+    for k in ("scene", "method", "setting", "status", "kind", "message"):
+        data[k] = xr.Variable("run", col(k).astype(str), {"units": "1", "long_name": k})
+    refs = "; ".join(f"{c.scene}: {c.mesh_key}={c.reference_mesh}, IDAS rtol "
+                     f"{c.reference_rtol:g}, t_end {c.t_end:g} s" for c in cases)
+    return xr.Dataset(data, attrs={"references": refs,
+                                   "error": "max_k |r_tip - r_ref| / max_k |r_ref|"})
+
+
+def write_csv(ds: xr.Dataset, path: Path) -> None:
+    keys = ["scene", "n_elements", "n_dof", "method", "setting", "value", "error",
+            "error_time", "cpu_time", "steps", "status", "kind", "message"]
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(keys)
+        for i in range(ds.sizes["run"]):
+            vals = [ds[k].values[i] for k in keys]
+            w.writerow([f"{v:.4g}" if isinstance(v, float | np.floating) else v
+                        for v in vals])
+
+
+def plot_scene(ds: xr.Dataset, scene: str, path: Path) -> None:
+    """Two panels: error against the converged reference, and against the same mesh."""
+    sel = ds.isel(run=np.flatnonzero(ds.scene.values == scene))
+    meshes = sorted({int(n) for n in sel.n_elements.values})
+    markers = ["o", "s", "^", "D"]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.4), sharex=True)
+    ok = sel.kind.values == "ok"
+    for ax, var, label in ((axes[0], "error", "against the converged reference"),
+                           (axes[1], "error_time", "against the same mesh (time only)")):
+        vals = sel[var].values
+        top = np.nanmax(vals[ok]) * 3 if ok.any() else 1.0
+        for method in METHODS:
+            for j, n in enumerate(meshes):
+                m = (sel.method.values == method) & (sel.n_elements.values == n)
+                if not m.any():
+                    continue
+                good = m & ok
+                idx = np.argsort(sel.cpu_time.values[good])
+                ax.loglog(sel.cpu_time.values[good][idx], vals[good][idx],
+                          marker=markers[j % 4], color=COLORS[method], ms=4, lw=1,
+                          label=f"{method}, {n} el" if good.any() else None)
+                bad = m & ~ok & (sel.kind.values != "skipped")
+                for t, k in zip(sel.cpu_time.values[bad], sel.kind.values[bad],
+                                strict=True):
+                    ax.plot(max(t, 1e-3), top, marker="x", color=COLORS[method], ms=7,
+                            mew=1.5)
+                    ax.annotate(k, (max(t, 1e-3), top), fontsize=6, rotation=60,
+                                color=COLORS[method], xytext=(2, 3),
+                                textcoords="offset points")
+        ax.axhline(top, color="k", lw=0.5, ls=":")
+        ax.set_xlabel("CPU time [s]")
+        ax.set_ylabel("relative tip-position error [1]")
+        ax.set_title(f"{scene}: {label}", fontsize=8)
+    axes[0].legend(fontsize=5.5, ncol=2, loc="lower left")
+    fig.suptitle("x on the dotted line: failed run (kind annotated)", fontsize=8)
+    save_figure(fig, path)
+
+
+def winners(ds: xr.Dataset, scene: str, target: float, var: str = "error") -> str:
+    """Return 'method (n el, setting): cpu' of the cheapest run reaching ``target``."""
+    sel = ds.isel(run=np.flatnonzero((ds.scene.values == scene)
+                                     & (ds.kind.values == "ok")))
+    good = sel[var].values <= target
+    if not good.any():
+        return f"no run reached {target:g}"
+    i = np.flatnonzero(good)[np.argmin(sel.cpu_time.values[good])]
+    return (f"{sel.method.values[i]} ({int(sel.n_elements.values[i])} el, "
+            f"{sel.setting.values[i]} = {sel.value.values[i]:g}): "
+            f"{sel.cpu_time.values[i]:.3g} s CPU")
+
+
+def main() -> None:
+    args = parse_args(__doc__.splitlines()[0])
+    cases = quick_cases() if args.quick else full_cases()
+    budget = 10.0 if args.quick else 60.0
+    rows = []
+    for case in cases:
+        rows += run_case(case, args.out, budget)
+    ds = rows_dataset(rows, cases)
+    write_netcdf(ds, args.out / "work_precision" / "runs.nc")
+    with xr.open_dataset(args.out / "work_precision" / "runs.nc", engine="h5netcdf") as d:
+        ds = d.load()
+    write_csv(ds, args.out / "work_precision.csv")
+    entries = []
+    for case in cases:
+        name = f"work_precision_{case.scene}.png"
+        plot_scene(ds, case.scene, args.out / name)
+        best = "; ".join(f"total error {t:g}: {winners(ds, case.scene, t)}"
+                         for t in (1e-2, 1e-3))
+        best += "; " + "; ".join(
+            f"time-integration error {t:g}: {winners(ds, case.scene, t, 'error_time')}"
+            for t in (1e-3, 1e-5))
+        entries.append({
+            "file": name,
+            "title": f"Work-precision: {case.scene}",
+            "paragraph": (
+                f"Relative tip-position error max_k|r - r_ref| / max_k|r_ref| over "
+                f"{case.n_output} output intervals of {case.t_end:g} s against CPU time, "
+                f"per integrator and mesh ({case.mesh_key}); reference: "
+                f"{case.mesh_key} = {case.reference_mesh}, IDAS rtol "
+                f"{case.reference_rtol:g} (IDAS, CVODES if IDAS fails); right: against "
+                f"the same mesh at that tolerance (time-integration error only). Crosses on the dotted line are failed runs "
+                f"(blow-up, Newton divergence, step-size collapse, CPU budget). "
+                f"Cheapest run {best}. Table: work_precision.csv"
+                + (" (quick: reduced set)." if args.quick else ".")),
+        })
+    write_sidecar(args.out, "work_precision", entries, order=40)
+
+
+if __name__ == "__main__":
+    main()
