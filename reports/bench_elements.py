@@ -39,7 +39,7 @@ CASES = [
         "cable3d",
         Cable3D(),
         [0.1, 1e7, 1.0],
-        "5 + 5: as beam2d (same strain measures, |r' x r''|^2 is smooth)",
+        "5 + 5: as beam2d (same strain measures; the squared norm of r' x r'' is smooth)",
     ),
     (
         "beam3d",
@@ -147,7 +147,8 @@ def write(rows: list[dict], stem: Path, n_el: int) -> None:
         f"on {os.cpu_count()} cores: compare ratios, not absolute times).  Compiled: C "
         "from CasADi's code generator at -O2, cached; VM: CasADi's evaluator.  The "
         "plate's tangent is generated per Gauss point and summed by a mapped call "
-        "(instructions: per point times 25 points).",
+        "(instructions: per point times 25 points).  A compile time near 0 means the "
+        "library was cached by an earlier run.",
         "",
         "| element | DOF | tangent [us] compiled | tangent [us] VM | force [us] compiled "
         "| compile tangent [s] | SX instructions (tangent) | quadrature and why |",

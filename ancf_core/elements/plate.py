@@ -169,16 +169,23 @@ class KirchhoffPlate(AbstractElement):
 
         W is the energy density; its gradient and Hessian in e come from CasADi's AD.
         """
+        return self._point_kernels[2]
+
+    @functools.cached_property
+    def _point_kernels(self) -> tuple[ca.Function, ca.Function, ca.Function]:
+        """Point kernels returning W, dW and d2W separately (so that a force call does
+        not evaluate the Hessian inside the mapped loop)."""
         e = ca.SX.sym("e", self.n_dof)
         params = ca.SX.sym("params", self.n_params)
         xw = ca.SX.sym("xw", 3)
         scale = xw[2] * params[0] * params[1]
         W = self.energy_density(e, params, xw[0], xw[1])
         dW = ca.gradient(W, e)
-        return ca.Function(
-            f"W_{self.cache_tag()}",
-            [e, params, xw],
-            [scale * W, scale * dW, scale * ca.jacobian(dW, e)],
+        tag = self.cache_tag()
+        outs = (scale * W, scale * dW, scale * ca.jacobian(dW, e))
+        return tuple(
+            ca.Function(f"W{k}_{tag}", [e, params, xw], [out])
+            for k, out in enumerate(outs)
         )
 
     @functools.cached_property
@@ -186,10 +193,10 @@ class KirchhoffPlate(AbstractElement):
         """Generate U, Q = dU/de and dQ/de as sums over the Gauss points.
 
         The AD of the whole element in SX gives a tangent of ~8e5 instructions (25
-        points, dense 48 x 48), whose C takes many minutes to compile.  Here the point
-        kernel (AD of the energy density) is mapped over the points in MX with its
-        outputs summed (``Function.map`` with reduced outputs): the same numbers, since
-        the quadrature sum is linear, from ~3e4 instructions of C.
+        points, dense 48 x 48), whose C takes many minutes to compile.  Here each point
+        kernel (AD of the energy density) is mapped over the points in MX with its output
+        summed (``Function.map`` with a reduced output): the same numbers, since the
+        quadrature sum is linear, from ~4e4 instructions of C per kernel.
         """
         xs, ws = GaussRule(self.n_gauss).points_weights
         XW = np.array(
@@ -200,18 +207,20 @@ class KirchhoffPlate(AbstractElement):
             ]
         ).T
         tag = self.cache_tag()
-        summed = self.point_kernel.map(
-            f"Wsum_{tag}", "serial", XW.shape[1], [0, 1], [0, 1, 2]
-        )
         em = ca.MX.sym("e", self.n_dof)
         pm = ca.MX.sym("params", self.n_params)
-        U, Q, K = summed(em, pm, ca.DM(XW))
         io = (["e", "params"],)
-        return ElementKernels(
-            energy=ca.Function(f"U_{tag}", [em, pm], [U], *io, ["U"]),
-            force=ca.Function(f"Q_{tag}", [em, pm], [Q], *io, ["Q"]),
-            tangent=ca.Function(f"K_{tag}", [em, pm], [K], *io, ["K"]),
-        )
+        fns = []
+        for k, (name, out) in enumerate((("U", "U"), ("Q", "Q"), ("K", "K"))):
+            summed = self._point_kernels[k].map(
+                f"{name}sum_{tag}", "serial", XW.shape[1], [0, 1], [0]
+            )
+            fns.append(
+                ca.Function(
+                    f"{name}_{tag}", [em, pm], [summed(em, pm, ca.DM(XW))], *io, [out]
+                )
+            )
+        return ElementKernels(energy=fns[0], force=fns[1], tangent=fns[2])
 
     # ----------------------------------------------------------------- numeric
     def shape_matrix(
