@@ -9,6 +9,16 @@ attachment gives a torque a x F, of order a mu g L, enough to bring the chain to
 after a slow spin-up.  ``drive="free"`` pins the top on the axis with no drive (the free
 helicoseir: angular momentum about the axis is conserved).
 
+``model="3d_rotating"``: the same spatial cables written in the frame turning with the
+shaft (angle theta(t), rate omega(t) of the smooth spin-up): the top is pinned at the fixed
+point (attachment_radius, 0, 0) of that frame and the frame's centrifugal, Coriolis and
+Euler forces act on the chain (:mod:`ancf_core.model.rotating_frame`); Kelvin-Voigt damping
+is objective and acts unchanged.  Mathematically the 3d model, it is the formulation the
+helicoseir FMU generates (its shaft speed is an input there), so that the FMU can be
+compared with this native run like with like.  ``free_end_x/y/z`` are then shaft-frame
+coordinates; the dynamic outputs add the inertial ``free_end_x_inertial``,
+``free_end_y_inertial`` and ``shaft_angle``.
+
 ``model="2d"``: the planar chain in the rotating vertical plane (rotating frame, centrifugal
 force only), for planar shapes; the top is pinned at (attachment_radius, 0).
 
@@ -46,8 +56,8 @@ PARAMETERS = (
               bound="nonnegative"),
     Parameter("eta", 0.02, "s", "Kelvin-Voigt retardation time (strain-rate damping)",
               bound="nonnegative"),
-    Parameter("model", "3d", "", "3d: inertial frame; 2d: planar, rotating frame",
-              kind="str", choices=("3d", "2d")),
+    Parameter("model", "3d", "", "3d: inertial frame; 3d_rotating: shaft frame; 2d: planar, "
+              "rotating frame", kind="str", choices=("3d", "3d_rotating", "2d")),
     Parameter("drive", "attachment", "", "attachment: driven crank; free: pinned on the "
               "axis, undriven", kind="str", choices=("attachment", "free")),
     Parameter("initial_angle", 0.0, "rad", "initial inclination of the straight chain"),
@@ -67,6 +77,12 @@ DYNAMIC_OUTPUTS_3D = (
     Output("top_force_z", "N", "force of the attachment on the chain, z"),
     Output("shaft_torque", "N m", "torque the shaft delivers to the chain about the axis"),
     Output("angular_momentum_z", "kg m2 s-1", "angular momentum of the chain about the axis"),
+)
+DYNAMIC_OUTPUTS_3D_ROTATING = (
+    *DYNAMIC_OUTPUTS_3D,
+    Output("free_end_x_inertial", "m", "free end position x in the inertial frame"),
+    Output("free_end_y_inertial", "m", "free end position y in the inertial frame"),
+    Output("shaft_angle", "rad", "shaft rotation angle theta"),
 )
 
 
@@ -94,6 +110,9 @@ def helicoseir(
                   gravity=gravity, omega=omega, spin_up_time=spin_up_time,
                   attachment_radius=attachment_radius, eta=eta, model=model, drive=drive,
                   initial_angle=initial_angle, initial_spin=initial_spin, t_end=t_end)
+    if model == "3d_rotating" and drive == "free":
+        raise ValueError("helicoseir: drive='free' needs model='3d' (an undriven top has no "
+                         "shaft frame)")
     omega_fn, theta_fn = smooth_spin_up(omega, spin_up_time)
     a = 0.0 if drive == "free" else attachment_radius
     segment = [Segment(length, n_elements, {"EA": EA, "EI": EI}, mu)]
@@ -110,6 +129,17 @@ def helicoseir(
         m = Model(mesh, [top], gravity=(0.0, 0.0, -gravity), extra_forces=extra,
                   compiled=compiled)
         dyn_table = DYNAMIC_OUTPUTS_3D
+    elif model == "3d_rotating":
+        element = Cable3D()
+        mesh = line_mesh(element, segment, origin=(a, 0.0, 0.0), direction=(s, 0.0, -c))
+        top = [NodeConstraint(0, "pinned")]
+        m0 = Model(mesh, top, gravity=(0.0, 0.0, -gravity), compiled=compiled)
+        extra = [RotatingFrameForces(mesh, m0.M_full, omega_fn, axis=2)]
+        if eta > 0:
+            extra.append(KelvinVoigtDamping(mesh, eta, compiled))
+        m = Model(mesh, top, gravity=(0.0, 0.0, -gravity), extra_forces=extra,
+                  compiled=compiled)
+        dyn_table = DYNAMIC_OUTPUTS_3D_ROTATING
     else:
         element = Beam2D()
         mesh = line_mesh(element, segment, origin=(a, 0.0), direction=(s, -c))
@@ -132,31 +162,56 @@ def helicoseir(
         return {"free_end_x": float(r[0]), "free_end_y": float(r[1]),
                 "free_end_z": float(r[2]), "free_end_radius": float(np.hypot(r[0], r[1]))}
 
+    comp = np.tile(element.vector_components(), mesh.n_nodes)
+    t_sym = ca.SX.sym("t")
+    rate_fn = ca.Function("rate", [t_sym], [omega_fn(t_sym), theta_fn(t_sym)])
+
+    def cross_z(vec: np.ndarray) -> np.ndarray:
+        """e_z x (.) applied to every nodal vector of full coordinates."""
+        out = np.zeros_like(vec)
+        out[comp == 0] = -vec[comp == 1]
+        out[comp == 1] = vec[comp == 0]
+        return out
+
     def dynamic_outputs(q, v, acc, t) -> dict[str, float]:
         F = m.constraint_forces(q, v, acc, t)  # on the pinned position (x, y, z)
-        r_top = m.expand(q, t)[:3]
-        L = m.angular_momentum(m.expand(q, t), m.expand_velocity(v, t))
-        return {"top_force_x": float(F[0]), "top_force_y": float(F[1]),
-                "top_force_z": float(F[2]),
-                "shaft_torque": float(r_top[0] * F[1] - r_top[1] * F[0]),
-                "angular_momentum_z": float(L[2])}
+        qf, vf = m.expand(q, t), m.expand_velocity(v, t)
+        r_top = qf[:3]
+        if model == "3d_rotating":
+            w, th = (float(val) for val in rate_fn(t))
+            vf = vf + w * cross_z(qf)  # inertial rate, shaft-frame components
+        L = m.angular_momentum(qf, vf)
+        out = {"top_force_x": float(F[0]), "top_force_y": float(F[1]),
+               "top_force_z": float(F[2]),
+               "shaft_torque": float(r_top[0] * F[1] - r_top[1] * F[0]),
+               "angular_momentum_z": float(L[2])}
+        if model == "3d_rotating":  # the force rotated to inertial components
+            ct, st = np.cos(th), np.sin(th)
+            r_end = qf[end[:3]]
+            out.update(top_force_x=float(ct * F[0] - st * F[1]),
+                       top_force_y=float(st * F[0] + ct * F[1]),
+                       free_end_x_inertial=float(ct * r_end[0] - st * r_end[1]),
+                       free_end_y_inertial=float(st * r_end[0] + ct * r_end[1]),
+                       shaft_angle=th)
+        return out
 
     initial_state = None
     if initial_spin != 0.0:
         q0, v0 = m.initial_state()
         full = m.q_ref.copy()
-        comp = np.tile(element.vector_components(), mesh.n_nodes)
         vf = np.zeros_like(full)
-        if dim == 3:
-            ix, iy = comp == 0, comp == 1
-            vf[ix] = -initial_spin * full[iy]
-            vf[iy] = initial_spin * full[ix]
+        if dim == 3:  # shaft frame: the spin relative to the frame's initial rate
+            spin = initial_spin - (float(rate_fn(0.0)[0]) if model == "3d_rotating" else 0.0)
+            vf = spin * cross_z(full)
         initial_state = (q0, vf[m.elim.free])
 
     return SceneModel(
         m, outputs, OUTPUTS, params=params,
         info={"n_dof": m.n_dof, "element": element.name,
-              "drive_note": "top pinned to a crank of radius attachment_radius turning "
+              "drive_note": "shaft frame: top pinned at (attachment_radius, 0, 0), "
+                            "centrifugal, Coriolis and Euler forces"
+                            if model == "3d_rotating" else
+                            "top pinned to a crank of radius attachment_radius turning "
                             "with the shaft" if drive == "attachment" and dim == 3 else
                             "top pinned, undriven" if dim == 3 else
                             "planar chain in the rotating frame"},

@@ -14,7 +14,9 @@ follow from the damping ratios of the first two modes (paper, eq. 4).
 
 Outputs (hub frame): ``tip_x``, ``tip_y``, ``tip_z`` [m] and ``tip_twist`` [rad] (the
 tip section's twist angle about the tangent, relative to the twist-free base frame);
-dynamic outputs the tip position in the inertial frame.
+dynamic outputs the tip position in the inertial frame and the torque the hub delivers to
+the strip about z: the virtual work of a rotation of the clamped nodal vectors e,
+sum (e_z x e) . R, R the clamp reaction (``Model.constraint_forces``).
 """
 
 from __future__ import annotations
@@ -63,6 +65,7 @@ DYNAMIC_OUTPUTS = (
     Output("tip_x_inertial", "m", "tip position x in the inertial frame"),
     Output("tip_y_inertial", "m", "tip position y in the inertial frame"),
     Output("hub_angle", "rad", "hub rotation angle"),
+    Output("hub_torque", "N m", "torque the hub delivers to the strip about z"),
 )
 
 
@@ -117,13 +120,19 @@ def rotating_strip(
         return {"tip_x": float(x), "tip_y": float(y), "tip_z": float(z),
                 "tip_twist": float(q_full[tip[6]])}
 
+    comp = np.tile(element.vector_components(), mesh.n_nodes)[model.elim.fixed]
+    held = model.elim.fixed
+
     def dynamic_outputs(q, v, a, t) -> dict[str, float]:
         qf = model.expand(q, t)
         x, y = qf[tip[0]], qf[tip[1]]
         th = float(theta_f(t))
+        R = model.constraint_forces(q, v, a, t)
+        e = qf[held]
+        ez_x_e = np.where(comp == 0, -np.roll(e, -1), np.where(comp == 1, np.roll(e, 1), 0.0))
         return {"tip_x_inertial": float(np.cos(th) * x - np.sin(th) * y),
                 "tip_y_inertial": float(np.sin(th) * x + np.cos(th) * y),
-                "hub_angle": th}
+                "hub_angle": th, "hub_torque": float(ez_x_e @ R)}
 
     return SceneModel(
         model, outputs, OUTPUTS, params=params,
