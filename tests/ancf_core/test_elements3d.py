@@ -139,19 +139,28 @@ def with_gauss(el, n):
 
 @pytest.mark.parametrize(("el", "p"), ELEMENTS)
 def test_higher_gauss_order_changes_force_at_round_off(el, p):
-    # Source: Gauss quadrature of a smooth rational integrand converges exponentially;
-    # an element of a mesh fine enough to be accurate bends by a few degrees and
-    # stretches little, so 5 points are converged.  State: slopes rotated by 3 deg and
-    # small random nodal offsets.
+    # Source: Gauss quadrature of a smooth integrand converges exponentially.  The
+    # integrands are polynomials times functions of |r'| (sqrt, 1/|r'|^4): near the
+    # reference (strains and rotations ~1e-3 per element) 5 points are exact to
+    # round-off; at a few degrees of rotation per element the non-polynomial part is
+    # of relative size ~strain ~3e-3 and 5 points leave ~5e-5 of max|Q| (measured),
+    # far below the discretization error of such a mesh.
     rng = np.random.default_rng(2)
-    e = straight_element(el, reference_direction(el)) + 1e-3 * rng.standard_normal(
-        el.n_dof
-    )
-    Q5 = np.asarray(el.kernels.force(e, p)).ravel()
-    Q9 = np.asarray(with_gauss(el, 9).kernels.force(e, p)).ravel()
-    # 1e-9 relative: quadrature error at this deformation is ~1e-12; 1e-9 leaves room
-    # for the round-off of the large axial term EA = 1e4 against bending 2.
-    np.testing.assert_allclose(Q5, Q9, rtol=0, atol=1e-9 * np.abs(Q9).max())
+    e = straight_element(el, reference_direction(el))
+    e_small = e + 1e-3 * rng.standard_normal(el.n_dof)
+    k = el.n_node_dof
+    e_bent = e.copy()
+    for node, rotvec in ((0, [0.0, 0.0, -2.0]), (1, [0.0, 3.0, 1.0])):
+        R = Rotation.from_rotvec(np.deg2rad(rotvec)).as_matrix()
+        e_bent[node * k + 3 : node * k + 6] = R @ e[node * k + 3 : node * k + 6]
+    e_bent += 1e-3 * rng.standard_normal(el.n_dof)
+    fine = with_gauss(el, 9).kernels.force
+    # 1e-9 relative (small state): round-off of the large axial term EA = 1e4 against
+    # bending 2; 1e-4 (bent state): the quadrature error stated above.
+    for state, tol in ((e_small, 1e-9), (e_bent, 1e-4)):
+        Q5 = np.asarray(el.kernels.force(state, p)).ravel()
+        Q9 = np.asarray(fine(state, p)).ravel()
+        np.testing.assert_allclose(Q5, Q9, rtol=0, atol=tol * np.abs(Q9).max())
 
 
 @pytest.mark.parametrize(("el", "p"), ELEMENTS)
