@@ -1,4 +1,4 @@
-"""Parameter sweeps on Dask: a grid of study runs, one task per point, a resumable store.
+"""Parameter sweeps on Dask: a grid of study runs, one task per point, resumable.
 
 A sweep is a study of :mod:`ancf_core.sweep_studies` (``simulate``, ``helicoseir``,
 ``fmu``), fixed parameters (``--set``) and a grid: one axis per swept parameter, the
@@ -10,8 +10,8 @@ must equal bit for bit).
 
 The store is a directory:
 
-- ``manifest.json`` -- the sweep's arguments (study, grid with units, fixed values) and
-  their content key; a rerun with the same arguments resumes, different ones are refused;
+- ``manifest.json`` -- the sweep's arguments (study, grid with units, fixed values)
+  and their content key; a rerun with the same arguments resumes, others are refused;
 - ``tasks/task_NNNNNN.nc`` -- one netCDF file per finished point (flat index NNNNNN),
   written the moment the task finishes (``.part`` then atomic rename) by the worker
   when it sees the store, else by the client when the result arrives; it holds the
@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
-import importlib.util
 import json
 import logging
 import math
@@ -93,19 +92,33 @@ class SweepSpec:
         """Return the JSON-ready description whose ``key`` identifies the sweep."""
         body = {
             "study": self.study,
-            "grid": [{"name": a.name, "values": list(a.values), "units": a.unit,
-                      "long_name": a.long_name} for a in self.axes],
+            "grid": [
+                {
+                    "name": a.name,
+                    "values": list(a.values),
+                    "units": a.unit,
+                    "long_name": a.long_name,
+                }
+                for a in self.axes
+            ],
             "fixed": dict(sorted(self.fixed.items())),
         }
         key = hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
-        return {"format": STORE_FORMAT, "format_version": STORE_FORMAT_VERSION,
-                **body, "key": key, "n_points": self.n_points}
+        return {
+            "format": STORE_FORMAT,
+            "format_version": STORE_FORMAT_VERSION,
+            **body,
+            "key": key,
+            "n_points": self.n_points,
+        }
 
     @classmethod
     def from_manifest(cls, manifest: Mapping[str, Any]) -> SweepSpec:
         """Return the spec a manifest describes."""
-        axes = tuple(GridAxis(g["name"], tuple(g["values"]), g["units"], g["long_name"])
-                     for g in manifest["grid"])
+        axes = tuple(
+            GridAxis(g["name"], tuple(g["values"]), g["units"], g["long_name"])
+            for g in manifest["grid"]
+        )
         return cls(manifest["study"], axes, dict(manifest["fixed"]))
 
 
@@ -145,6 +158,7 @@ class SweepProgress:
 
 # --- grid specifications -------------------------------------------------------------
 
+
 def _number(name: str, text: str) -> float:
     try:
         x = float(text)
@@ -156,7 +170,7 @@ def _number(name: str, text: str) -> float:
 
 
 def parse_grid(text: str) -> tuple[str, tuple[float, ...]]:
-    """Parse ``NAME=V1,V2,...`` or ``NAME=START:STOP:COUNT[:log]``; return (name, values).
+    """Parse ``NAME=V1,V2,...`` or ``NAME=START:STOP:COUNT[:log]`` into (name, values).
 
     ``START:STOP:COUNT`` are COUNT values evenly spaced from START to STOP inclusive
     (``:log`` geometrically, START and STOP > 0); COUNT = 1 gives START.
@@ -171,7 +185,9 @@ def parse_grid(text: str) -> tuple[str, tuple[float, ...]]:
     name, sep, rhs = str(text).partition("=")
     name, rhs = name.strip(), rhs.strip()
     if not sep or not name:
-        raise ValueError(f"grid {text!r}: expected NAME=V1,V2,... or NAME=START:STOP:COUNT")
+        raise ValueError(
+            f"grid {text!r}: expected NAME=V1,V2,... or NAME=START:STOP:COUNT"
+        )
     if not rhs:
         raise ValueError(f"grid {name}: empty list of values")
     if ":" in rhs:
@@ -183,7 +199,9 @@ def parse_grid(text: str) -> tuple[str, tuple[float, ...]]:
         try:
             count = int(parts[2])
         except ValueError:
-            raise ValueError(f"grid {name}: COUNT {parts[2]!r} is not an integer") from None
+            raise ValueError(
+                f"grid {name}: COUNT {parts[2]!r} is not an integer"
+            ) from None
         if count < 1:
             raise ValueError(f"grid {name}: COUNT={count} must be >= 1")
         if log and not (start > 0 and stop > 0):
@@ -229,8 +247,9 @@ def make_spec(
     axes = []
     for name, values in pairs:
         if name not in table:
-            raise ValueError(f"grid: unknown parameter {name!r} of study {study} "
-                             f"(known: {known})")
+            raise ValueError(
+                f"grid: unknown parameter {name!r} of study {study} (known: {known})"
+            )
         if name in seen:
             raise ValueError(f"grid: parameter {name!r} given twice")
         if name in raw_fixed:
@@ -238,26 +257,35 @@ def make_spec(
         seen.add(name)
         par = table[name]
         if not par.numeric:
-            raise ValueError(f"grid: parameter {name!r} is not numeric; fix it with --set")
+            raise ValueError(
+                f"grid: parameter {name!r} is not numeric; fix it with --set"
+            )
         if not values:
             raise ValueError(f"grid {name}: empty list of values")
         converted = tuple(par.convert(v) for v in values)
         if len(set(converted)) != len(converted):
-            raise ValueError(f"grid {name}: a value is given twice in {list(converted)}")
+            raise ValueError(
+                f"grid {name}: a value is given twice in {list(converted)}"
+            )
         axes.append(GridAxis(name, converted, par.unit or "1", par.long_name))
     converted_fixed = {}
     for name, value in raw_fixed.items():
         if name not in table:
-            raise ValueError(f"--set: unknown parameter {name!r} of study {study} "
-                             f"(known: {known})")
+            raise ValueError(
+                f"--set: unknown parameter {name!r} of study {study} (known: {known})"
+            )
         converted_fixed[name] = table[name].convert(value)
     return SweepSpec(study, tuple(axes), converted_fixed)
 
 
-# --- tasks and store -------------------------------------------------------------------
+# --- tasks and store ---------------------------------------------------------------
+
 
 def run_task(
-    study: str, values: Mapping[str, Any], index: int, store: str | None = None,
+    study: str,
+    values: Mapping[str, Any],
+    index: int,
+    store: str | None = None,
     key: str | None = None,
 ) -> TaskRecord:
     """Run one grid point; a failure is returned as a record, never raised.
@@ -270,14 +298,20 @@ def run_task(
     t0 = time.perf_counter()
     try:
         ds = get_study(study).run(dict(values))
-    except Exception as exc:  # any study error is the point's outcome, the sweep goes on
+    except (
+        Exception
+    ) as exc:  # any study error is the point's outcome, the sweep goes on
         message = " ".join(f"{type(exc).__name__}: {exc}".split())
         record = TaskRecord(index, "failed", message, time.perf_counter() - t0)
     else:
         status = str(ds.attrs.get("status", "completed"))
-        record = TaskRecord(index, "completed" if status == "completed" else "partial",
-                            "" if status == "completed" else status,
-                            time.perf_counter() - t0, ds)
+        record = TaskRecord(
+            index,
+            "completed" if status == "completed" else "partial",
+            "" if status == "completed" else status,
+            time.perf_counter() - t0,
+            ds,
+        )
     if store is not None and key is not None:
         try:
             st = SweepStore.open(store)
@@ -299,7 +333,7 @@ class SweepStore:
 
     @classmethod
     def create_or_resume(cls, path: str | Path, spec: SweepSpec) -> SweepStore:
-        """Return the store at ``path`` for ``spec``; refuse one holding another sweep."""
+        """Return the store at ``path`` for ``spec``; refuse one of another sweep."""
         path = Path(path)
         manifest = spec.manifest()
         mpath = path / "manifest.json"
@@ -309,12 +343,16 @@ class SweepStore:
             old = json.loads(mpath.read_text())
             if old.get("key") != manifest["key"]:
                 raise ValueError(
-                    f"store {str(path)!r} holds another sweep (study {old.get('study')}, "
+                    f"store {str(path)!r} holds another sweep "
+                    f"(study {old.get('study')}, "
                     f"grid {[g['name'] for g in old.get('grid', [])]}, set "
-                    f"{old.get('fixed')}): use another -o or remove it")
+                    f"{old.get('fixed')}): use another -o or remove it"
+                )
         elif path.is_dir() and any(path.iterdir()):
-            raise ValueError(f"store {str(path)!r} is a non-empty directory without "
-                             "manifest.json: not a sweep store")
+            raise ValueError(
+                f"store {str(path)!r} is a non-empty directory without "
+                "manifest.json: not a sweep store"
+            )
         else:
             (path / "tasks").mkdir(parents=True, exist_ok=True)
             tmp = mpath.with_name("manifest.json.part")
@@ -328,7 +366,9 @@ class SweepStore:
         """Return an existing store."""
         mpath = Path(path) / "manifest.json"
         if not mpath.is_file():
-            raise FileNotFoundError(f"{str(path)!r} is not a sweep store (no manifest.json)")
+            raise FileNotFoundError(
+                f"{str(path)!r} is not a sweep store (no manifest.json)"
+            )
         return cls(path, json.loads(mpath.read_text()))
 
     def task_path(self, index: int) -> Path:
@@ -340,9 +380,13 @@ class SweepStore:
         import dask
 
         ds = record.dataset.copy() if record.dataset is not None else xr.Dataset()
-        ds.attrs.update(sweep_key=self.key, sweep_index=record.index,
-                        sweep_status=record.status, sweep_message=record.message,
-                        sweep_wall_time=record.wall_time)
+        ds.attrs.update(
+            sweep_key=self.key,
+            sweep_index=record.index,
+            sweep_status=record.status,
+            sweep_message=record.message,
+            sweep_wall_time=record.wall_time,
+        )
         # Inside a worker or next to a Client, xarray would guard the write with a
         # distributed Lock (a scheduler round trip per file, errors at shutdown).  Each
         # file has exactly one writer, so the local lock of the synchronous scheduler
@@ -351,7 +395,7 @@ class SweepStore:
             return write_netcdf(ds, self.task_path(record.index))
 
     def read(self, index: int) -> TaskRecord | None:
-        """Return the record of point ``index``, or None when it has no (readable) file."""
+        """Return the record of point ``index``, or None without a readable file."""
         path = self.task_path(index)
         if not path.is_file():
             return None
@@ -365,11 +409,17 @@ class SweepStore:
         if attrs.get("sweep_key") != self.key or int(attrs["sweep_index"]) != index:
             raise ValueError(f"{str(path)!r} belongs to another sweep or point")
         status = str(attrs["sweep_status"])
-        record = TaskRecord(index, status, str(attrs["sweep_message"]),
-                            float(attrs["sweep_wall_time"]))
+        record = TaskRecord(
+            index, status, str(attrs["sweep_message"]), float(attrs["sweep_wall_time"])
+        )
         if status != "failed":
-            for k in ("sweep_key", "sweep_index", "sweep_status", "sweep_message",
-                      "sweep_wall_time"):
+            for k in (
+                "sweep_key",
+                "sweep_index",
+                "sweep_status",
+                "sweep_message",
+                "sweep_wall_time",
+            ):
                 ds.attrs.pop(k, None)
             record.dataset = ds
         return record
@@ -380,6 +430,7 @@ class SweepStore:
 
 
 # --- combining ---------------------------------------------------------------------
+
 
 def _fill_value(dtype: np.dtype) -> Any:
     if dtype.kind in "fc":
@@ -419,19 +470,27 @@ def combine(spec: SweepSpec, records: Sequence[TaskRecord | None]) -> xr.Dataset
     """
     shape = spec.shape
     gdims = tuple(a.name for a in spec.axes)
-    have = [(r.index, r.dataset) for r in records if r is not None and r.dataset is not None]
+    have = [
+        (r.index, r.dataset) for r in records if r is not None and r.dataset is not None
+    ]
     datasets = []
     for _, ds in have:
         clash = set(ds.dims) & set(gdims)
         if clash:
-            raise ValueError(f"swept parameter(s) {sorted(clash)} clash with study dims")
+            raise ValueError(
+                f"swept parameter(s) {sorted(clash)} clash with study dims"
+            )
         if {"status", "message"} & set(ds.variables):
             raise ValueError("a study variable is named status or message")
         bare = [d for d in ds.dims if d not in ds.indexes]
         datasets.append(ds.assign_coords({d: np.arange(ds.sizes[d]) for d in bare}))
     if datasets:
-        fills = {str(n): _fill_value(v.dtype) for d in datasets for n, v in
-                 {**d.data_vars, **d.coords}.items() if n not in d.indexes}
+        fills = {
+            str(n): _fill_value(v.dtype)
+            for d in datasets
+            for n, v in {**d.data_vars, **d.coords}.items()
+            if n not in d.indexes
+        }
         datasets = list(xr.align(*datasets, join="outer", fill_value=fills))
         datasets = [d.reset_coords() for d in datasets]
     names: list[str] = []
@@ -441,13 +500,19 @@ def combine(spec: SweepSpec, records: Sequence[TaskRecord | None]) -> xr.Dataset
     data: dict[str, xr.Variable] = {}
     coords: dict[str, xr.Variable] = {}
     for name in names:
-        with_var = [(i, d[name].variable) for (i, _), d in zip(have, datasets, strict=True)
-                    if name in d]
+        with_var = [
+            (i, d[name].variable)
+            for (i, _), d in zip(have, datasets, strict=True)
+            if name in d
+        ]
         template = with_var[0][1]
         if any(v.dims != template.dims for _, v in with_var):
-            raise ValueError(f"variable {name!r} has different dims at different points")
-        if name in former_coords and all(_same(v.values, template.values)
-                                         for _, v in with_var[1:]):
+            raise ValueError(
+                f"variable {name!r} has different dims at different points"
+            )
+        if name in former_coords and all(
+            _same(v.values, template.values) for _, v in with_var[1:]
+        ):
             coords[name] = template.copy()
             continue
         dtype = template.dtype if template.dtype.kind not in "OUS" else np.dtype(object)
@@ -457,7 +522,7 @@ def combine(spec: SweepSpec, records: Sequence[TaskRecord | None]) -> xr.Dataset
         var = xr.Variable(gdims + template.dims, arr, template.attrs)
         (coords if name in former_coords else data)[name] = var
     for d in datasets[:1]:
-        for dim, idx in d.indexes.items():
+        for dim in d.indexes:
             coords[str(dim)] = d[dim].variable.copy()
     status = np.full(shape, "missing", dtype=object)
     message = np.full(shape, "", dtype=object)
@@ -465,27 +530,36 @@ def combine(spec: SweepSpec, records: Sequence[TaskRecord | None]) -> xr.Dataset
         if r is not None:
             multi = np.unravel_index(r.index, shape)
             status[multi], message[multi] = r.status, r.message
-    data["status"] = xr.Variable(gdims, status, {
-        "long_name": "outcome of the grid point: " + ", ".join(STATUSES)})
-    data["message"] = xr.Variable(gdims, message, {
-        "long_name": "error of a failed point, study status of a partial one"})
+    data["status"] = xr.Variable(
+        gdims,
+        status,
+        {"long_name": "outcome of the grid point: " + ", ".join(STATUSES)},
+    )
+    data["message"] = xr.Variable(
+        gdims,
+        message,
+        {"long_name": "error of a failed point, study status of a partial one"},
+    )
     for a in spec.axes:
-        coords[a.name] = xr.Variable(a.name, np.asarray(a.values),
-                                     {"units": a.unit, "long_name": a.long_name})
+        coords[a.name] = xr.Variable(
+            a.name, np.asarray(a.values), {"units": a.unit, "long_name": a.long_name}
+        )
     counts = {s: int(np.sum(status == s)) for s in STATUSES}
     attrs = _common_attrs([d for _, d in have])
     attrs.update(
         title=f"ancfkit sweep of study {spec.study}",
         sweep_study=spec.study,
         sweep_key=spec.manifest()["key"],
-        sweep_grid=" ".join(f"{a.name}={','.join(repr(v) for v in a.values)}"
-                            for a in spec.axes),
+        sweep_grid=" ".join(
+            f"{a.name}={','.join(repr(v) for v in a.values)}" for a in spec.axes
+        ),
         sweep_set=json.dumps(spec.fixed, sort_keys=True),
         n_points=spec.n_points,
         **{f"n_{s}": n for s, n in counts.items()},
-        status="completed" if counts["completed"] == spec.n_points else
-        "partial: " + ", ".join(f"{n} {s}" for s, n in counts.items() if n and
-                                s != "completed"),
+        status="completed"
+        if counts["completed"] == spec.n_points
+        else "partial: "
+        + ", ".join(f"{n} {s}" for s, n in counts.items() if n and s != "completed"),
         ancfkit_version=ancf_core.__version__,
     )
     attrs["wall_time_tasks"] = float(sum(r.wall_time for r in records if r is not None))
@@ -499,6 +573,7 @@ def open_sweep(store: str | Path) -> xr.Dataset:
 
 
 # --- scheduling ---------------------------------------------------------------------
+
 
 @contextlib.contextmanager
 def _dask_client(scheduler: Any, workers: int) -> Iterator[Any]:
@@ -517,8 +592,13 @@ def _dask_client(scheduler: Any, workers: int) -> Iterator[Any]:
         return
     # One thread per worker process: the study code is single-threaded Python/CasADi,
     # and threads would share the GIL.  ":0": a free port, never another user's 8787.
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                      dashboard_address=":0", silence_logs=logging.ERROR) as cluster:
+    with LocalCluster(
+        n_workers=workers,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=":0",
+        silence_logs=logging.ERROR,
+    ) as cluster:
         with Client(cluster) as client:
             yield client
 
@@ -527,14 +607,18 @@ def _dashboard(client: Any) -> str | None:
     """Return the dashboard address, or None when no dashboard is served.
 
     The scheduler's HTTP service runs without bokeh too, but the dashboard pages need
-    it: without bokeh in this environment a local scheduler serves no dashboard.
+    bokeh where the scheduler runs.
     """
     services = client.scheduler_info().get("services", {})
     if "dashboard" not in services:
         return None
-    if client.cluster is not None and importlib.util.find_spec("bokeh") is None:
+    try:  # a lambda travels by value: the scheduler needs no ancfkit for this
+        has_bokeh = client.run_on_scheduler(
+            lambda: __import__("importlib.util").util.find_spec("bokeh") is not None
+        )
+    except Exception:  # an old or restricted scheduler: say nothing rather than guess
         return None
-    return str(client.dashboard_link)
+    return str(client.dashboard_link) if has_bokeh else None
 
 
 def run_sweep(
@@ -582,12 +666,20 @@ def run_sweep(
     spec = make_spec(study, grid, fixed)
     st = SweepStore.create_or_resume(store, spec)
     existing = st.records()
-    todo = [i for i, r in enumerate(existing)
-            if r is None or (retry_failed and r.status == "failed")]
+    todo = [
+        i
+        for i, r in enumerate(existing)
+        if r is None or (retry_failed and r.status == "failed")
+    ]
     done = spec.n_points - len(todo)
     failed = sum(1 for r in existing if r is not None and r.status == "failed")
-    logger.info("sweep %s: %d points, %d stored, %d to compute", study, spec.n_points,
-                done, len(todo))
+    logger.info(
+        "sweep %s: %d points, %d stored, %d to compute",
+        study,
+        spec.n_points,
+        done,
+        len(todo),
+    )
     computed = 0
 
     def store_record(rec: TaskRecord, dashboard: str | None) -> None:
@@ -601,7 +693,9 @@ def run_sweep(
         if rec.status == "failed":
             logger.info("point %d failed: %s", rec.index, rec.message)
         if progress is not None:
-            progress(SweepProgress(done, spec.n_points, computed, failed, dashboard, rec))
+            progress(
+                SweepProgress(done, spec.n_points, computed, failed, dashboard, rec)
+            )
 
     values = [{**spec.fixed, **spec.point(i)} for i in range(spec.n_points)]
     if todo and scheduler == IN_PROCESS:
@@ -619,16 +713,29 @@ def run_sweep(
             if progress is not None:
                 progress(SweepProgress(done, spec.n_points, 0, failed, dashboard))
             futures = {
-                client.submit(run_task, study, values[i], i, str(st.path.resolve()), st.key,
-                              pure=False,
-                              key=f"ancf-sweep-{st.key[:12]}-{i}"): i for i in todo}
+                client.submit(
+                    run_task,
+                    study,
+                    values[i],
+                    i,
+                    str(st.path.resolve()),
+                    st.key,
+                    pure=False,
+                    key=f"ancf-sweep-{st.key[:12]}-{i}",
+                ): i
+                for i in todo
+            }
             try:
                 for fut in as_completed(futures):
                     try:
                         rec = fut.result()
                     except Exception as exc:  # worker lost (KilledWorker) etc.
-                        rec = TaskRecord(futures[fut], "failed", " ".join(
-                            f"{type(exc).__name__}: {exc}".split()), float("nan"))
+                        rec = TaskRecord(
+                            futures[fut],
+                            "failed",
+                            " ".join(f"{type(exc).__name__}: {exc}".split()),
+                            float("nan"),
+                        )
                     store_record(rec, dashboard)
             finally:
                 client.cancel(list(futures))

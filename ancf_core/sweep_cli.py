@@ -31,9 +31,10 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
         "sweep",
         help="parameter sweeps and ensembles on Dask",
         description=(
-            "Run STUDY at every point of a grid, one Dask task per point (a LocalCluster "
-            "by default). Each finished point is written to the store directory at once; "
-            "a rerun with the same arguments computes only the missing points. Studies: "
+            "Run STUDY at every point of a grid, one Dask task per point (a "
+            "LocalCluster by default). Each finished point is written to the store "
+            "directory at once; a rerun with the same arguments computes only the "
+            "missing points. Studies: "
             "simulate (a scene: SCENE positional or --set scene=NAME), helicoseir (the "
             "rotating-chain continuation; --set branches=0 locates the branch points "
             "only), fmu (a built FMU: PATH positional or --set fmu=PATH)."
@@ -45,32 +46,65 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
         ),
     )
     p.add_argument("study", help="simulate, helicoseir or fmu")
-    p.add_argument("target", nargs="?", default=None,
-                   help="scene name (simulate) or FMU path (fmu)")
-    p.add_argument("--grid", action="append", metavar="NAME=VALUES", default=[],
-                   help="an axis: NAME=V1,V2,... or NAME=START:STOP:COUNT[:log] "
-                   "(SI; repeatable, one axis each)")
-    p.add_argument("--set", action="append", metavar="NAME=VALUE",
-                   help="fixed study parameter (SI; repeatable)")
-    p.add_argument("--scheduler", metavar="ADDRESS", default=None,
-                   help="address of an existing Dask scheduler (tcp://host:port), or "
-                   "'in-process' to run the points one by one without Dask "
-                   "(default: a new LocalCluster)")
-    p.add_argument("--workers", type=_positive_int, default=2, metavar="N",
-                   help="worker processes of the LocalCluster (default 2)")
-    p.add_argument("--retry-failed", action="store_true",
-                   help="also recompute points stored as failed")
-    p.add_argument("-o", "--output", metavar="STORE", required=True,
-                   help="store directory (task_*.nc per point, manifest.json, sweep.nc)")
-    p.add_argument("--json", action="store_true",
-                   help="print a JSON summary (points, completed, failed, store) on stdout")
+    p.add_argument(
+        "target",
+        nargs="?",
+        default=None,
+        help="scene name (simulate) or FMU path (fmu)",
+    )
+    p.add_argument(
+        "--grid",
+        action="append",
+        metavar="NAME=VALUES",
+        default=[],
+        help="an axis: NAME=V1,V2,... or NAME=START:STOP:COUNT[:log] "
+        "(SI; repeatable, one axis each)",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="NAME=VALUE",
+        help="fixed study parameter (SI; repeatable)",
+    )
+    p.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        default=None,
+        help="address of an existing Dask scheduler (tcp://host:port), or "
+        "'in-process' to run the points one by one without Dask "
+        "(default: a new LocalCluster)",
+    )
+    p.add_argument(
+        "--workers",
+        type=_positive_int,
+        default=2,
+        metavar="N",
+        help="worker processes of the LocalCluster (default 2)",
+    )
+    p.add_argument(
+        "--retry-failed",
+        action="store_true",
+        help="also recompute points stored as failed",
+    )
+    p.add_argument(
+        "-o",
+        "--output",
+        metavar="STORE",
+        required=True,
+        help="store directory (task_*.nc per point, manifest.json, sweep.nc)",
+    )
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="print a JSON summary (points, completed, failed, store) on stdout",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=sweep_cli)
     return p
 
 
 def sweep_cli(args: argparse.Namespace) -> int:
-    """Run the sweep from parsed arguments; return the exit code (1 if a point failed)."""
+    """Run the sweep from parsed arguments; return the exit code (1: a point failed)."""
     import logging
 
     from tqdm import tqdm
@@ -90,10 +124,13 @@ def sweep_cli(args: argparse.Namespace) -> int:
     fixed = parse_assignments(args.set)
     if args.target is not None:
         if study.positional is None:
-            raise ValueError(f"study {study.name} takes no positional argument "
-                             f"(got {args.target!r})")
+            raise ValueError(
+                f"study {study.name} takes no positional argument (got {args.target!r})"
+            )
         if study.positional in fixed:
-            raise ValueError(f"{study.positional} given both as positional and by --set")
+            raise ValueError(
+                f"{study.positional} given both as positional and by --set"
+            )
         fixed[study.positional] = args.target
     bar: list[tqdm] = []
 
@@ -104,17 +141,32 @@ def sweep_cli(args: argparse.Namespace) -> int:
             if args.quiet:
                 bar.append(None)  # type: ignore[arg-type]
                 return
-            bar.append(tqdm(total=event.total, initial=event.done, desc="sweep",
-                            unit="task", file=sys.stderr, dynamic_ncols=True))
+            bar.append(
+                tqdm(
+                    total=event.total,
+                    initial=event.done,
+                    desc="sweep",
+                    unit="task",
+                    file=sys.stderr,
+                    dynamic_ncols=True,
+                )
+            )
             return
         if bar[0] is not None:
             bar[0].set_postfix_str(f"failed {event.failed}", refresh=False)
             bar[0].update(1)
 
     try:
-        ds = run_sweep(args.study, args.grid, args.output, fixed,
-                       scheduler=args.scheduler, workers=args.workers,
-                       retry_failed=args.retry_failed, progress=progress)
+        ds = run_sweep(
+            args.study,
+            args.grid,
+            args.output,
+            fixed,
+            scheduler=args.scheduler,
+            workers=args.workers,
+            retry_failed=args.retry_failed,
+            progress=progress,
+        )
     finally:
         if bar and bar[0] is not None:
             bar[0].close()
@@ -132,7 +184,8 @@ def sweep_cli(args: argparse.Namespace) -> int:
         sys.stderr.write(
             f"sweep {args.study}: {summary['points']} points, {summary['completed']} "
             f"completed, {summary['partial']} partial, {summary['failed']} failed "
-            f"({summary['computed']} computed now); {summary['store']}/sweep.nc\n")
+            f"({summary['computed']} computed now); {summary['store']}/sweep.nc\n"
+        )
         failed = ds["message"].values[ds["status"].values == "failed"]
         for msg in sorted(set(str(m) for m in failed.ravel()))[:5]:
             sys.stderr.write(f"  failed: {msg}\n")

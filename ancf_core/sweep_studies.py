@@ -1,18 +1,18 @@
 """The sweepable studies: one explicit table from study name to its parameters and run.
 
 A study is a public function returning an xarray Dataset, seen by the sweep engine
-(:mod:`ancf_core.sweep`) through a :class:`SweepStudy`: the table of its parameters (name,
-unit, long name, kind) and a ``run(values) -> Dataset`` that receives only the values the
-user gave (``--set`` plus one grid point), so each study keeps its own defaults.  Values
-are converted to their kind at sweep entry but checked for range only by the study itself,
-inside the task: an impossible value (a negative EI) is a failed grid point, not a refused
-sweep.
+(:mod:`ancf_core.sweep`) through a :class:`SweepStudy`: the table of its parameters
+(name, unit, long name, kind) and a ``run(values) -> Dataset`` that receives only the
+values the user gave (``--set`` plus one grid point), so each study keeps its own
+defaults.  Values are converted to their kind at sweep entry but checked for range only
+by the study itself, inside the task: an impossible value (a negative EI) is a failed
+grid point, not a refused sweep.
 
-Studies of the other packages (the helicoseir continuation, FMU runs) are imported lazily
-inside their run and parameter functions, the same sanctioned upward reference as the
-``ancf`` entry point's lazy ``cli`` imports (STYLE.md section 1); importing this module
-imports neither package.  This module owns the table and the adapters; it does not
-schedule, store or combine anything.
+Studies of the other packages (the helicoseir continuation, FMU runs) are imported
+lazily inside their run and parameter functions, the same sanctioned upward reference as
+the ``ancf`` entry point's lazy ``cli`` imports (STYLE.md section 1); importing this
+module imports neither package.  This module owns the table and the adapters; it does
+not schedule, store or combine anything.
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ class SweepParameter:
     name : str
     unit : str -- UDUNITS ("m", "N m2", "1"; "" for strings)
     long_name : str
-    kind : {"float", "int", "str", "bool", "path"} -- only "float" and "int" can be swept
+    kind : {"float", "int", "str", "bool", "path"} -- "float" and "int" can be swept
     default : any -- what the study uses when the parameter is not given (informative)
     """
 
@@ -80,12 +80,16 @@ class SweepParameter:
         try:
             x = float(value)
         except (TypeError, ValueError):
-            raise ValueError(f"parameter {self.name}={value!r}: expected a number") from None
+            raise ValueError(
+                f"parameter {self.name}={value!r}: expected a number"
+            ) from None
         if not math.isfinite(x):
             raise ValueError(f"parameter {self.name}={value!r}: must be finite")
         if self.kind == "int":
             if x != int(x):
-                raise ValueError(f"parameter {self.name}={value!r}: expected an integer")
+                raise ValueError(
+                    f"parameter {self.name}={value!r}: expected an integer"
+                )
             return int(x)
         return x
 
@@ -123,9 +127,13 @@ _SIMULATE_OPTIONS = (
     SweepParameter("scene", "", "scene name (ancf scenes)", "str"),
     SweepParameter("integrator", "", "integrator name", "str"),
     SweepParameter("dt", "s", "time step", "float"),
-    SweepParameter("rtol", "1", "relative tolerance of error-controlled steps", "float"),
+    SweepParameter(
+        "rtol", "1", "relative tolerance of error-controlled steps", "float"
+    ),
     SweepParameter("t_end", "s", "simulated time", "float"),
-    SweepParameter("rho_inf", "1", "spectral radius of generalized-alpha", "float", 0.8),
+    SweepParameter(
+        "rho_inf", "1", "spectral radius of generalized-alpha", "float", 0.8
+    ),
     SweepParameter("n_output", "1", "uniform output intervals", "int"),
 )
 _SCENE_KINDS: dict[str, Kind] = {"float": "float", "int": "int", "str": "str"}
@@ -167,14 +175,22 @@ _HELICOSEIR_PARAMETERS = (
     SweepParameter("gravity", "m s-2", "gravitational acceleration", "float", 9.81),
     SweepParameter("model", "", "continuation model: 2d or 3d", "str", "2d"),
     SweepParameter("top", "", "top joint: pinned or clamped", "str", "pinned"),
-    SweepParameter("branches", "1", "follow the branches born at omega_1..omega_n; 0: "
-                   "locate the branch points of the straight chain only", "int", 3),
+    SweepParameter(
+        "branches",
+        "1",
+        "follow the branches born at omega_1..omega_n; 0: "
+        "locate the branch points of the straight chain only",
+        "int",
+        3,
+    ),
     SweepParameter("method", "", "direct or shooting", "str", "direct"),
-    SweepParameter("omega_max", "rad s-1", "end of every branch (default 5 sqrt(g/L))",
-                   "float"),
+    SweepParameter(
+        "omega_max", "rad s-1", "end of every branch (default 5 sqrt(g/L))", "float"
+    ),
     SweepParameter("omega_start", "rad s-1", "start on the straight chain", "float"),
-    SweepParameter("stability_3d", "1", "3D (Coriolis) stability of every point", "bool",
-                   True),
+    SweepParameter(
+        "stability_3d", "1", "3D (Coriolis) stability of every point", "bool", True
+    ),
 )
 _CHAIN_NAMES = ("length", "mu", "EA", "EI", "n_elements", "gravity", "model", "top")
 
@@ -188,15 +204,30 @@ def _bifurcation_variables(found: np.ndarray, kolodner: np.ndarray) -> dict[str,
     n = max(found.size, kolodner.size)
     padded = np.full(n, np.nan)
     padded[: found.size] = found
-    coord = {"bifurcation": ("bifurcation", np.arange(1, n + 1),
-                             {"units": "1", "long_name": "index n of omega_n"})}
+    coord = {
+        "bifurcation": (
+            "bifurcation",
+            np.arange(1, n + 1),
+            {"units": "1", "long_name": "index n of omega_n"},
+        )
+    }
     data = {
-        "bifurcation_omega": ("bifurcation", padded, {
-            "units": "rad s-1",
-            "long_name": "branch points omega_n of the straight chain (NaN: not found)"}),
-        "kolodner_omega": ("bifurcation", kolodner[:n], {
-            "units": "rad s-1",
-            "long_name": "Kolodner's string values (j0_n / 2) sqrt(g / L)"}),
+        "bifurcation_omega": (
+            "bifurcation",
+            padded,
+            {
+                "units": "rad s-1",
+                "long_name": "branch points omega_n of the straight chain (NaN: none)",
+            },
+        ),
+        "kolodner_omega": (
+            "bifurcation",
+            kolodner[:n],
+            {
+                "units": "rad s-1",
+                "long_name": "Kolodner's string values (j0_n / 2) sqrt(g / L)",
+            },
+        ),
     }
     return {"coords": coord, "data_vars": data}
 
@@ -208,10 +239,12 @@ def _run_helicoseir(values: Mapping[str, Any]) -> xr.Dataset:
     except ImportError as exc:
         raise ValueError(
             f"study helicoseir is not available: the continuation study cannot be "
-            f"imported ({exc})") from None
+            f"imported ({exc})"
+        ) from None
 
     chain = ChainParameters.from_mapping(
-        {k: v for k, v in values.items() if k in _CHAIN_NAMES})
+        {k: v for k, v in values.items() if k in _CHAIN_NAMES}
+    )
     branches = int(values.get("branches", 3))
     if branches < 0:
         raise ValueError(f"branches={branches}: must be >= 0")
@@ -220,16 +253,22 @@ def _run_helicoseir(values: Mapping[str, Any]) -> xr.Dataset:
     omega_start = values.get("omega_start")
     if branches == 0:
         found = located_bifurcations(
-            chain, omega_max if omega_max is not None else 5.0 * chain.omega_scale,
-            method=method, omega_start=omega_start)  # type: ignore[arg-type]
+            chain,
+            omega_max if omega_max is not None else 5.0 * chain.omega_scale,
+            method=method,
+            omega_start=omega_start,
+        )  # type: ignore[arg-type]
         kol = kolodner_omegas(chain, max(found.size, 3))
         ds = xr.Dataset(**_bifurcation_variables(np.asarray(found, dtype=float), kol))
         ds.attrs.update(status="completed", omega_scale=chain.omega_scale)
         return ds
     options = StudyOptions(
-        modes=tuple(range(1, branches + 1)), method=method,  # type: ignore[arg-type]
-        omega_max=omega_max, omega_start=omega_start,
-        stability_3d=bool(values.get("stability_3d", True)))
+        modes=tuple(range(1, branches + 1)),
+        method=method,  # type: ignore[arg-type]
+        omega_max=omega_max,
+        omega_start=omega_start,
+        stability_3d=bool(values.get("stability_3d", True)),
+    )
     ds = run_study(chain, options)
     found = np.atleast_1d(np.asarray(ds.attrs["bifurcation_omega"], dtype=float))
     kol = np.atleast_1d(np.asarray(ds.attrs["kolodner_omega"], dtype=float))
@@ -242,10 +281,12 @@ def _run_helicoseir(values: Mapping[str, Any]) -> xr.Dataset:
 
 _FMU_OPTIONS = (
     SweepParameter("fmu", "", "path of a built .fmu", "path"),
-    SweepParameter("stop_time", "s", "end of the run (default: DefaultExperiment)",
-                   "float"),
-    SweepParameter("step", "s", "communication step (default: DefaultExperiment)",
-                   "float"),
+    SweepParameter(
+        "stop_time", "s", "end of the run (default: DefaultExperiment)", "float"
+    ),
+    SweepParameter(
+        "step", "s", "communication step (default: DefaultExperiment)", "float"
+    ),
 )
 
 
@@ -263,10 +304,13 @@ def _fmu_parameters(given: Mapping[str, Any]) -> tuple[SweepParameter, ...]:
         raise ValueError("study fmu needs an FMU: --set fmu=PATH.fmu")
     md = _fmu_description(str(Path(str(path)).resolve()))
     own = tuple(
-        SweepParameter(v.name, v.unit or (v.declaredType.unit if v.declaredType else "")
-                       or "1", v.description or v.name,
-                       "int" if v.type == "Integer" else "float",
-                       None if v.start is None else float(v.start))
+        SweepParameter(
+            v.name,
+            v.unit or (v.declaredType.unit if v.declaredType else "") or "1",
+            v.description or v.name,
+            "int" if v.type == "Integer" else "float",
+            None if v.start is None else float(v.start),
+        )
         for v in md.modelVariables
         if v.causality == "parameter" and v.type in ("Real", "Integer")
     )
@@ -280,9 +324,11 @@ def _run_fmu(values: Mapping[str, Any]) -> xr.Dataset:
     md = _fmu_description(path)
     exp = md.defaultExperiment
     t_end = values.get("stop_time") or (
-        float(exp.stopTime) if exp and exp.stopTime else 1.0)
+        float(exp.stopTime) if exp and exp.stopTime else 1.0
+    )
     h = values.get("step") or (
-        float(exp.stepSize) if exp and exp.stepSize else t_end / 100)
+        float(exp.stepSize) if exp and exp.stepSize else t_end / 100
+    )
     if not (t_end > 0 and h > 0):
         raise ValueError(f"stop_time={t_end!r} and step={h!r} must be > 0")
     times = np.arange(max(1, int(round(t_end / h))) + 1) * h
@@ -290,18 +336,37 @@ def _run_fmu(values: Mapping[str, Any]) -> xr.Dataset:
     result, md = simulate_fmu_driven(path, times, parameters=start)
     outputs = [v for v in md.modelVariables if v.causality in ("output", "input")]
     data = {
-        v.name: ("time", np.asarray(result[v.name], dtype=float), {
-            "units": v.unit or (v.declaredType.unit if v.declaredType else "") or "1",
-            "long_name": v.description or v.name})
-        for v in outputs if v.name in result.dtype.names
+        v.name: (
+            "time",
+            np.asarray(result[v.name], dtype=float),
+            {
+                "units": v.unit
+                or (v.declaredType.unit if v.declaredType else "")
+                or "1",
+                "long_name": v.description or v.name,
+            },
+        )
+        for v in outputs
+        if v.name in result.dtype.names
     }
     final = float(result["time"][-1])
-    ds = xr.Dataset(data, coords={"time": ("time", np.asarray(result["time"], dtype=float),
-                                           {"units": "s", "long_name": "time"})})
+    ds = xr.Dataset(
+        data,
+        coords={
+            "time": (
+                "time",
+                np.asarray(result["time"], dtype=float),
+                {"units": "s", "long_name": "time"},
+            )
+        },
+    )
     complete = math.isclose(final, times[-1], rel_tol=1e-9, abs_tol=1e-12)
     ds.attrs.update(
-        fmu=path, model_name=md.modelName, guid=md.guid,
-        status="completed" if complete else f"partial: stopped at t = {final} s")
+        fmu=path,
+        model_name=md.modelName,
+        guid=md.guid,
+        status="completed" if complete else f"partial: stopped at t = {final} s",
+    )
     return ds
 
 
@@ -310,13 +375,23 @@ STUDIES: dict[str, SweepStudy] = {
     "helicoseir": SweepStudy(
         "helicoseir",
         "rotating-chain continuation: branch points omega_n and branches",
-        _helicoseir_parameters, _run_helicoseir),
+        _helicoseir_parameters,
+        _run_helicoseir,
+    ),
     "simulate": SweepStudy(
-        "simulate", "time integration of a scene (ancf simulate)",
-        _simulate_parameters, _run_simulate, positional="scene"),
+        "simulate",
+        "time integration of a scene (ancf simulate)",
+        _simulate_parameters,
+        _run_simulate,
+        positional="scene",
+    ),
     "fmu": SweepStudy(
-        "fmu", "run of a built FMU with fmpy under the default driving input",
-        _fmu_parameters, _run_fmu, positional="fmu"),
+        "fmu",
+        "run of a built FMU with fmpy under the default driving input",
+        _fmu_parameters,
+        _run_fmu,
+        positional="fmu",
+    ),
 }
 
 

@@ -2,12 +2,12 @@
 
 The study at each point is the rotating-chain continuation (helicoseir: 6 elements, the
 straight chain and the first nontrivial branch, no 3D stability), the grid 16 bending
-stiffnesses EI / (mu g L^3) from 1e-4 to 1e-2.  Three runs of the same sweep, each into a
-fresh store: one by one in this process (no Dask), on a LocalCluster of 1 worker and of
-2 workers (cluster start-up included; it is also timed alone).  Speed-up = in-process
+stiffnesses EI / (mu g L^3) from 1e-4 to 1e-2.  Three runs of the same sweep, each into
+a fresh store: one by one in this process (no Dask), on a LocalCluster of 1 worker and
+of 2 workers (cluster start-up included; it is also timed alone).  Speed-up = in-process
 wall time / sweep wall time; overhead per task = (wall time on 1 worker - start-up -
-in-process wall time) / tasks: serialization, scheduling, the store writes done by the
-client and the workers' first imports.  Also checks that the three Datasets are equal.
+in-process wall time) / tasks: serialization, scheduling, results travelling back and
+the workers' first imports.  Also checks that the three Datasets are equal.
 
 Writes reports/bench_sweep.md and reports/bench_sweep.csv.  The machine has 2 cores
 shared with other users: absolute times are noisy, the load average is recorded.
@@ -39,8 +39,15 @@ def cluster_start_time(workers: int) -> float:
     from dask.distributed import Client, LocalCluster
 
     t0 = time.perf_counter()
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                      dashboard_address=":0") as cluster, Client(cluster) as client:
+    with (
+        LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=":0",
+        ) as cluster,
+        Client(cluster) as client,
+    ):
         client.wait_for_workers(workers)
     return time.perf_counter() - t0
 
@@ -54,23 +61,38 @@ def main() -> None:
     grid = {"EI": [float(v) for v in np.geomspace(1e-4, 1e-2, n) * G]}
     # Warm-up: fills the compiled-kernel cache on disk, which the workers share.
     with tempfile.TemporaryDirectory() as tmp:
-        run_sweep("helicoseir", {"EI": grid["EI"][:1]}, Path(tmp) / "w", FIXED,
-                  scheduler=IN_PROCESS)
+        run_sweep(
+            "helicoseir",
+            {"EI": grid["EI"][:1]},
+            Path(tmp) / "w",
+            FIXED,
+            scheduler=IN_PROCESS,
+        )
     rows = []
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for label, kwargs in (("in-process", {"scheduler": IN_PROCESS}),
-                              ("1 worker", {"workers": 1}),
-                              ("2 workers", {"workers": 2})):
+        for label, kwargs in (
+            ("in-process", {"scheduler": IN_PROCESS}),
+            ("1 worker", {"workers": 1}),
+            ("2 workers", {"workers": 2}),
+        ):
             load = os.getloadavg()[0]
             t0 = time.perf_counter()
-            ds = run_sweep("helicoseir", grid, Path(tmp) / label.replace(" ", "_"), FIXED,
-                           **kwargs)
+            ds = run_sweep(
+                "helicoseir", grid, Path(tmp) / label.replace(" ", "_"), FIXED, **kwargs
+            )
             wall = time.perf_counter() - t0
             results[label] = ds
-            rows.append({"run": label, "tasks": n, "wall_s": wall,
-                         "task_sum_s": float(ds.attrs["wall_time_tasks"]),
-                         "completed": int(ds.attrs["n_completed"]), "load_1min": load})
+            rows.append(
+                {
+                    "run": label,
+                    "tasks": n,
+                    "wall_s": wall,
+                    "task_sum_s": float(ds.attrs["wall_time_tasks"]),
+                    "completed": int(ds.attrs["n_completed"]),
+                    "load_1min": load,
+                }
+            )
         starts = {1: cluster_start_time(1), 2: cluster_start_time(2)}
     for label in ("1 worker", "2 workers"):
         xr.testing.assert_equal(results[label], results["in-process"])
@@ -78,10 +100,14 @@ def main() -> None:
     for row in rows:
         workers = {"in-process": 0, "1 worker": 1, "2 workers": 2}[row["run"]]
         row["start_s"] = starts.get(workers, 0.0)
+        row["task_slowdown"] = row["task_sum_s"] / rows[0]["task_sum_s"]
         row["speedup"] = base / row["wall_s"]
         row["speedup_after_start"] = base / (row["wall_s"] - row["start_s"])
         row["overhead_per_task_s"] = (
-            (row["wall_s"] - row["start_s"] - base) / n if workers == 1 else float("nan"))
+            (row["wall_s"] - row["start_s"] - base) / n
+            if workers == 1
+            else float("nan")
+        )
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "bench_sweep.csv", "w", newline="") as f:
@@ -95,26 +121,41 @@ def main() -> None:
         "points (EI / (mu g L^3) = 1e-4 ... 1e-2, helicoseir continuation with "
         f"{FIXED['n_elements']} elements, the straight chain and branch 1, no 3D "
         "stability), run in process and on a LocalCluster of 1 and 2 single-threaded "
-        "worker processes on this 2-core machine (shared with other users: see the load "
+        "worker processes on this 2-core machine (shared with other users: see the "
+        "load "
         "average). The three Datasets are equal (`xr.testing.assert_equal`).",
         "",
         "| run | tasks | wall [s] | cluster start [s] | sum of task times [s] | "
-        "speed-up | speed-up without start | overhead per task [s] | load (1 min) |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "task-time ratio | speed-up | speed-up without start | overhead per task [s] | "
+        "load (1 min) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        oh = "" if np.isnan(r["overhead_per_task_s"]) else f"{r['overhead_per_task_s']:.3f}"
+        oh = (
+            ""
+            if np.isnan(r["overhead_per_task_s"])
+            else f"{r['overhead_per_task_s']:.3f}"
+        )
         lines.append(
             f"| {r['run']} | {r['tasks']} | {r['wall_s']:.2f} | {r['start_s']:.2f} | "
-            f"{r['task_sum_s']:.2f} | {r['speedup']:.2f} | "
-            f"{r['speedup_after_start']:.2f} | {oh} | {r['load_1min']:.1f} |")
+            f"{r['task_sum_s']:.2f} | {r['task_slowdown']:.2f} | {r['speedup']:.2f} | "
+            f"{r['speedup_after_start']:.2f} | {oh} | {r['load_1min']:.1f} |"
+        )
     lines += [
         "",
-        "Speed-up = in-process wall time / wall time. Overhead per task = (1-worker wall "
+        "Speed-up = in-process wall time / wall time. Overhead per task = (1-worker "
+        "wall "
         "time - cluster start - in-process wall time) / tasks: task serialization, "
-        "scheduling, sending the result Dataset back, the store write by the client and "
-        "each worker's first imports of the study code. The sum of task times is the "
-        "time spent inside the study, as measured on the worker.",
+        "scheduling, the task records travelling back (the workers write the "
+        "points' files themselves) and each worker's first imports of the study "
+        "code. The sum of task times is the "
+        "time spent inside the study, as measured where it ran; the task-time ratio "
+        "(to the in-process run) above 1 measures contention for the two cores (other "
+        "users' jobs, and with 2 workers the client's own store I/O): the speed-up can "
+        "only be read together with it. The store I/O (one netCDF file per point "
+        "written, then all read back to build the Dataset; h5netcdf takes of the order "
+        "of 0.1 s per file here) is in every run's wall time, the in-process one "
+        "included.",
         "",
     ]
     (out / "bench_sweep.md").write_text("\n".join(lines))

@@ -26,14 +26,24 @@ def main() -> None:
     args = parse_args(__doc__.splitlines()[0])
     quick = args.quick
     ratios = np.geomspace(1e-5, 1e-2, 4 if quick else 13)
-    fixed = {"branches": 0, "n_elements": 8 if quick else 14, "length": L, "mu": MU,
-             "gravity": G,
-             # Past omega_3 of the stiffest chain (about 7.6 sqrt(g / L) at 1e-3, more
-             # at 1e-2): the continuation stops at omega_max.
-             "omega_max": 12.0 * np.sqrt(G / L)}
+    fixed = {
+        "branches": 0,
+        "n_elements": 8 if quick else 14,
+        "length": L,
+        "mu": MU,
+        "gravity": G,
+        # Past omega_3 of the stiffest chain (about 7.6 sqrt(g / L) at 1e-3, more
+        # at 1e-2): the continuation stops at omega_max.
+        "omega_max": 12.0 * np.sqrt(G / L),
+    }
     store = args.out / ("sweep_bifurcation_quick" if quick else "sweep_bifurcation")
-    run_sweep("helicoseir", {"EI": [float(r * MU * G * L**3) for r in ratios]}, store,
-              fixed, workers=2)
+    run_sweep(
+        "helicoseir",
+        {"EI": [float(r * MU * G * L**3) for r in ratios]},
+        store,
+        fixed,
+        workers=2,
+    )
     with xr.open_dataset(store / "sweep.nc", engine="h5netcdf") as f:
         ds = f.load()
     scale = np.sqrt(G / L)
@@ -44,8 +54,13 @@ def main() -> None:
         w = ds.bifurcation_omega.sel(bifurcation=n).values / scale
         ax.semilogx(x, w, "o-", color=color, ms=4, label=f"omega_{n} (ANCF chain)")
         kol = float(ds.kolodner_omega.sel(bifurcation=n).values[0]) / scale
-        ax.axhline(kol, color=color, ls="--", lw=0.9,
-                   label=f"Kolodner string, j0_{n}/2 = {kol:.4f}")
+        ax.axhline(
+            kol,
+            color=color,
+            ls="--",
+            lw=0.9,
+            label=f"Kolodner string, j0_{n}/2 = {kol:.4f}",
+        )
     failed = ds.status.values != "completed"
     if failed.any():
         ax.plot(x[failed], np.zeros(failed.sum()), "kx", label="failed point")
@@ -55,18 +70,27 @@ def main() -> None:
     ax.legend(fontsize=7, loc="upper left")
     name = "sweep_bifurcation_quick.png" if quick else "sweep_bifurcation.png"
     save_figure(fig, args.out / name)
-    write_sidecar(args.out, "sweep_bifurcation", [{
-        "file": name,
-        "title": "Bifurcation points against bending stiffness (sweep on Dask)",
-        "paragraph": (
-            f"Branch points omega_1..3 of the straight hanging chain "
-            f"({fixed['n_elements']} ANCF elements, EA = 1e4 mu g L) for "
-            f"EI / (mu g L^3) from {ratios[0]:.0e} to {ratios[-1]:.0e} "
-            f"({ratios.size} points, one Dask task each, `ancf sweep helicoseir "
-            f"--set branches=0 --grid EI=...`). As EI -> 0 they tend to Kolodner's "
-            "inextensible-string values (j0_n / 2) sqrt(g / L) (dashed); bending "
-            "stiffness raises the higher modes first."),
-    }], order=60)
+    write_sidecar(
+        args.out,
+        "sweep_bifurcation",
+        [
+            {
+                "file": name,
+                "title": "Bifurcation points against bending stiffness (sweep on Dask)",
+                "paragraph": (
+                    f"Branch points omega_1..3 of the straight hanging chain "
+                    f"({fixed['n_elements']} ANCF elements, EA = 1e4 mu g L) for "
+                    f"EI / (mu g L^3) from {ratios[0]:.0e} to {ratios[-1]:.0e} "
+                    f"({ratios.size} points, one Dask task each, `ancf sweep "
+                    "helicoseir --set branches=0 --grid EI=...`). As EI -> 0 they tend "
+                    "to Kolodner's inextensible-string values (j0_n / 2) sqrt(g / L) "
+                    "(dashed); bending "
+                    "stiffness raises the higher modes first."
+                ),
+            }
+        ],
+        order=60,
+    )
     for n in (1, 2, 3):
         w = ds.bifurcation_omega.sel(bifurcation=n).values / scale
         print(f"omega_{n} / sqrt(g/L):", " ".join(f"{v:.4f}" for v in w))

@@ -3,8 +3,8 @@
 The study of most tests is the cheapest real one: ``simulate`` of the flexible pendulum
 with one or two elements over 10 steps of 1 ms (about 0.1 s a point).  References are
 independent of the sweep engine: the same points run directly with ``simulate_scene``,
-numpy's own ``linspace``/``geomspace``, Kolodner's string values, and a sweep run without
-interruption.
+numpy's own ``linspace``/``geomspace``, Kolodner's string values, and a sweep run
+without interruption.
 """
 
 from __future__ import annotations
@@ -39,15 +39,21 @@ class StopSweep(Exception):
 @pytest.fixture(scope="module")
 def in_process(tmp_path_factory):
     """The grid run one point after the other in this process (no Dask)."""
-    return run_sweep("simulate", GRID, tmp_path_factory.mktemp("ref") / "store", FIXED,
-                     scheduler=IN_PROCESS)
+    return run_sweep(
+        "simulate",
+        GRID,
+        tmp_path_factory.mktemp("ref") / "store",
+        FIXED,
+        scheduler=IN_PROCESS,
+    )
 
 
 @pytest.fixture(scope="module")
 def on_cluster(tmp_path_factory):
     """The same grid on a new LocalCluster of 2 worker processes (the default path)."""
-    return run_sweep("simulate", GRID, tmp_path_factory.mktemp("dask") / "store", FIXED,
-                     workers=2)
+    return run_sweep(
+        "simulate", GRID, tmp_path_factory.mktemp("dask") / "store", FIXED, workers=2
+    )
 
 
 def test_parse_grid_ranges_and_lists():
@@ -55,8 +61,9 @@ def test_parse_grid_ranges_and_lists():
     name, values = parse_grid("E = 1e6:2e6:5")
     assert name == "E"
     np.testing.assert_allclose(values, np.linspace(1e6, 2e6, 5), rtol=1e-15, atol=0)
-    np.testing.assert_allclose(parse_grid("EI=1e-4:1e-2:3:log")[1], [1e-4, 1e-3, 1e-2],
-                               rtol=1e-14, atol=0)
+    np.testing.assert_allclose(
+        parse_grid("EI=1e-4:1e-2:3:log")[1], [1e-4, 1e-3, 1e-2], rtol=1e-14, atol=0
+    )
     assert parse_grid("x=3:7:1")[1] == (3.0,)
     assert parse_grid("n=1, 2,4")[1] == (1.0, 2.0, 4.0)
 
@@ -73,15 +80,25 @@ BAD_GRIDS = [
 
 
 def _sweep_argv(specs, store):
-    return ["sweep", "simulate", "pendulum", *[a for g in specs for a in ("--grid", g)],
-            "-o", str(store)]
+    return [
+        "sweep",
+        "simulate",
+        "pendulum",
+        *[a for g in specs for a in ("--grid", g)],
+        "-o",
+        str(store),
+    ]
 
 
 def test_bad_grid_spec_refused_by_the_command(tmp_path):
     store = tmp_path / "store"
     specs, words = BAD_GRIDS[0]
-    proc = subprocess.run([sys.executable, "-m", "ancf_core.cli", *_sweep_argv(specs, store)],
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "ancf_core.cli", *_sweep_argv(specs, store)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and words in lines[0], proc.stderr
@@ -108,8 +125,12 @@ def test_points_equal_direct_runs(in_process):
     # Independent reference: each completed point run directly, without the sweep.
     for n in GRID["n_elements"]:
         for E in GRID["E"][1:]:
-            direct = simulate_scene("pendulum", {"n_elements": n, "E": E},
-                                    t_end=FIXED["t_end"], dt=FIXED["dt"])
+            direct = simulate_scene(
+                "pendulum",
+                {"n_elements": n, "E": E},
+                t_end=FIXED["t_end"],
+                dt=FIXED["dt"],
+            )
             point = in_process.sel(n_elements=n, E=E).dropna("node", how="all")
             assert str(point.status.values) == "completed"
             for name, var in direct.data_vars.items():
@@ -120,8 +141,10 @@ def test_points_equal_direct_runs(in_process):
 def test_failed_point_keeps_message_others_finish(in_process):
     status = in_process.status.sel(E=-1.0).values
     assert list(status) == ["failed", "failed"]
-    assert all("E=-1.0: must be positive" in str(m)
-               for m in in_process.message.sel(E=-1.0).values)
+    assert all(
+        "E=-1.0: must be positive" in str(m)
+        for m in in_process.message.sel(E=-1.0).values
+    )
     assert np.all(in_process.status.sel(E=[0.7e6, 1.4e6]).values == "completed")
     assert np.all(np.isnan(in_process.tip_y.sel(E=-1.0).values))
     assert in_process.attrs["n_failed"] == 2 and in_process.attrs["n_completed"] == 4
@@ -160,8 +183,14 @@ def test_interrupted_sweep_resumes_missing_points_only(tmp_path, on_cluster):
     # The rerun is in process (the scheduler is no part of a sweep's identity): the
     # cluster-versus-in-process equality is the test above; this saves a cluster start.
     computed = []
-    ds = run_sweep("simulate", GRID, store, FIXED, scheduler=IN_PROCESS,
-                   progress=lambda e: e.last is not None and computed.append(e.last.index))
+    ds = run_sweep(
+        "simulate",
+        GRID,
+        store,
+        FIXED,
+        scheduler=IN_PROCESS,
+        progress=lambda e: e.last is not None and computed.append(e.last.index),
+    )
     assert ds.attrs["n_computed"] == 6 - len(files) == len(computed)
     assert {f"task_{i:06d}.nc" for i in computed}.isdisjoint(stamps)
     assert {f.name: f.stat().st_mtime_ns for f in files} == stamps  # not rewritten
@@ -178,19 +207,29 @@ def test_store_refuses_another_sweep(tmp_path, in_process):
     with pytest.raises(ValueError, match="holds another sweep"):
         run_sweep("simulate", {"n_elements": [2]}, store, FIXED, scheduler=IN_PROCESS)
     with pytest.raises(ValueError, match="holds another sweep"):
-        run_sweep("simulate", {"n_elements": [1]}, store, {**FIXED, "t_end": 0.02},
-                  scheduler=IN_PROCESS)
+        run_sweep(
+            "simulate",
+            {"n_elements": [1]},
+            store,
+            {**FIXED, "t_end": 0.02},
+            scheduler=IN_PROCESS,
+        )
     spec = make_spec("simulate", {"n_elements": [1]}, FIXED)
     assert SweepStore.open(store).key == spec.manifest()["key"]
 
 
 def test_helicoseir_branch_points_and_negative_EI(tmp_path):
-    # Branch points only (branches=0) of a nearly flexible chain, EI / (mu g L^3) = 1e-4,
+    # Branch points only (branches=0) of a nearly flexible chain, EI/(mu g L^3) = 1e-4,
     # and an impossible EI < 0.  Reference: Kolodner's omega_n = (j0_n / 2) sqrt(g / L)
     # with j0_1 = 2.404826, j0_2 = 5.520078 (zeros of J0, Abramowitz-Stegun 9.5).
     g = 9.81
-    ds = run_sweep("helicoseir", {"EI": [-1e-3, 1e-4 * g]}, tmp_path / "h",
-                   {"branches": 0, "n_elements": 6}, scheduler=IN_PROCESS)
+    ds = run_sweep(
+        "helicoseir",
+        {"EI": [-1e-3, 1e-4 * g]},
+        tmp_path / "h",
+        {"branches": 0, "n_elements": 6},
+        scheduler=IN_PROCESS,
+    )
     assert str(ds.status.sel(EI=-1e-3).values) == "failed"
     assert "EI must be finite and > 0" in str(ds.message.sel(EI=-1e-3).values)
     omega = ds.bifurcation_omega.sel(EI=1e-4 * g).values[:2]
@@ -215,9 +254,13 @@ def test_fmu_ensemble_matches_in_process_reference(tmp_path):
     sm = oscillator_step_model()
     path = build_fmu(sm, tmp_path / "oscillator.fmu")
     k = [4.0 * np.pi**2, 16.0 * np.pi**2]
-    ds = run_sweep("fmu", {"stiffness": k, "mass": [-1.0, 1.0]}, tmp_path / "s",
-                   {"fmu": str(path), "stop_time": 0.5, "step": 0.01},
-                   scheduler=IN_PROCESS)
+    ds = run_sweep(
+        "fmu",
+        {"stiffness": k, "mass": [-1.0, 1.0]},
+        tmp_path / "s",
+        {"fmu": str(path), "stop_time": 0.5, "step": 0.01},
+        scheduler=IN_PROCESS,
+    )
     # mass = -1 kg is below the FMU's min = 1e-12 kg: fmi2SetReal refuses it.
     assert list(ds.status.sel(mass=-1.0).values) == ["failed", "failed"]
     assert all(m for m in ds.message.sel(mass=-1.0).values)
@@ -225,13 +268,15 @@ def test_fmu_ensemble_matches_in_process_reference(tmp_path):
     np.testing.assert_allclose(times, np.arange(51) * 0.01, rtol=0, atol=1e-12)
     u = default_input(times, [0.0], [None], [None])
     for stiffness in k:
-        ref = simulate_in_process(sm, times, u, parameters={"stiffness": stiffness,
-                                                            "mass": 1.0})
+        ref = simulate_in_process(
+            sm, times, u, parameters={"stiffness": stiffness, "mass": 1.0}
+        )
         point = ds.sel(stiffness=stiffness, mass=1.0)
         assert str(point.status.values) == "completed"
         for o in sm.outputs:
-            np.testing.assert_allclose(point[o.name].values, ref[o.name].values,
-                                       rtol=1e-12, atol=1e-14)
+            np.testing.assert_allclose(
+                point[o.name].values, ref[o.name].values, rtol=1e-12, atol=1e-14
+            )
 
 
 @pytest.mark.slow
@@ -242,11 +287,26 @@ def test_command_interrupted_then_rerun(tmp_path):
     import time
 
     store = tmp_path / "store"
-    argv = [sys.executable, "-m", "ancf_core.cli", "sweep", "simulate", "pendulum",
-            "--grid", "n_elements=1:8:8", "--set", "t_end=0.05", "--workers", "2",
-            "-o", str(store), "--quiet"]
-    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+    argv = [
+        sys.executable,
+        "-m",
+        "ancf_core.cli",
+        "sweep",
+        "simulate",
+        "pendulum",
+        "--grid",
+        "n_elements=1:8:8",
+        "--set",
+        "t_end=0.05",
+        "--workers",
+        "2",
+        "-o",
+        str(store),
+        "--quiet",
+    ]
+    proc = subprocess.Popen(
+        argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     deadline = time.monotonic() + 300
     while len(list((store / "tasks").glob("task_*.nc"))) < 2:
         assert proc.poll() is None and time.monotonic() < deadline
@@ -256,10 +316,34 @@ def test_command_interrupted_then_rerun(tmp_path):
     assert proc.returncode == 130, err
     n_stored = len(list((store / "tasks").glob("task_*.nc")))
     assert 2 <= n_stored < 8
-    rerun = subprocess.run(argv + ["--json"], capture_output=True, text=True, timeout=300)
+    rerun = subprocess.run(
+        argv + ["--json"], capture_output=True, text=True, timeout=300
+    )
     assert rerun.returncode == 0, rerun.stderr
     summary = json.loads(rerun.stdout)
     assert summary["computed"] == 8 - n_stored and summary["completed"] == 8
-    fresh = run_sweep("simulate", {"n_elements": list(range(1, 9))}, tmp_path / "ref",
-                      {"scene": "pendulum", "t_end": 0.05}, scheduler=IN_PROCESS)
+    fresh = run_sweep(
+        "simulate",
+        {"n_elements": list(range(1, 9))},
+        tmp_path / "ref",
+        {"scene": "pendulum", "t_end": 0.05},
+        scheduler=IN_PROCESS,
+    )
     xr.testing.assert_equal(open_sweep(store), fresh)
+
+
+def test_existing_scheduler_by_address(tmp_path, in_process):
+    # --scheduler ADDRESS: an already running cluster (here threads in this process).
+    from dask.distributed import LocalCluster
+
+    grid = {"n_elements": [2], "E": GRID["E"]}
+    with LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, dashboard_address=":0"
+    ) as cluster:
+        ds = run_sweep(
+            "simulate", grid, tmp_path / "s", FIXED, scheduler=cluster.scheduler_address
+        )
+    xr.testing.assert_equal(
+        ds.drop_vars(["n_elements"]).squeeze(drop=True),
+        in_process.sel(n_elements=2).drop_vars("n_elements").dropna("node", how="all"),
+    )
