@@ -130,8 +130,16 @@ class Model:
         self.M = self.M_full[free][:, free].tocsc()
         self.M_fp = self.M_full[free][:, fixed].tocsc()
         self._pattern = self.assembler.pattern(self.elim.free_index, free.size)
+        self.D_full = None
+        self.set_damping(damping)
+
+    def set_damping(self, damping: RayleighDamping | None) -> None:
+        """Set Rayleigh damping D = alpha M + beta K0 (K0: tangent at the reference)."""
+        if damping is not None and not isinstance(damping, RayleighDamping):
+            raise TypeError(f"damping must be a RayleighDamping, got {type(damping)}")
         self.damping = damping
         self.D_full = None
+        free, fixed = self.elim.free, self.elim.fixed
         if damping is not None and (damping.alpha != 0 or damping.beta > 0):
             K0 = self.tangent_full(self.q_ref)
             self.D_full = (damping.alpha * self.M_full + damping.beta * K0).tocsc()

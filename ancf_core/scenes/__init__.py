@@ -13,10 +13,18 @@ from ancf_core.scenes import rotating_strip as _rotating_strip
 from ancf_core.scenes import cantilever3d as _cantilever3d
 from ancf_core.scenes import plate as _plate
 from ancf_core.scenes import plate_strip as _plate_strip
+from ancf_core.scenes import plate_weight as _plate_weight
 from ancf_core.scenes import stepped_beam as _stepped_beam
 from ancf_core.scenes.spec import Output, Parameter, SceneModel, SceneSpec
 
 SCENES: dict[str, SceneSpec] = {
+    "plate_weight": SceneSpec(
+        "plate_weight",
+        "the paper's clamped 40 x 20.4 cm steel plate swinging a 260 g corner weight",
+        _plate_weight.PARAMETERS,
+        _plate_weight.plate_weight,
+        analyses=("simulate", "static", "modes"),
+    ),
     "rotating_strip": SceneSpec(
         "rotating_strip",
         "paper strip (0.7 m x 15 mm x 0.1 mm) on a hub spun up to 5 rpm, thin 3D beams",
