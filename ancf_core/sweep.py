@@ -305,10 +305,15 @@ def run_task(
         record = TaskRecord(index, "failed", message, time.perf_counter() - t0)
     else:
         status = str(ds.attrs.get("status", "completed"))
+        detail = str(ds.attrs.get("message", "")) if status != "completed" else ""
         record = TaskRecord(
             index,
             "completed" if status == "completed" else "partial",
-            "" if status == "completed" else status,
+            ""
+            if status == "completed"
+            else f"{status}: {detail}"
+            if detail
+            else status,
             time.perf_counter() - t0,
             ds,
         )

@@ -237,6 +237,14 @@ def test_helicoseir_branch_points_and_negative_EI(tmp_path):
     # 6 cubic elements and EI > 0: omega_2 within 1 % (6 elements: 0.56 %).
     np.testing.assert_allclose(omega, kolodner, rtol=1e-2, atol=0)
     assert ds.bifurcation_omega.attrs["units"] == "rad s-1"
+    # A rerun recomputes nothing; with retry_failed only the failed point (and it fails
+    # again: EI < 0 stays impossible).
+    args = ("helicoseir", {"EI": [-1e-3, 1e-4 * g]}, tmp_path / "h")
+    fixed = {"branches": 0, "n_elements": 6}
+    assert run_sweep(*args, fixed, scheduler=IN_PROCESS).attrs["n_computed"] == 0
+    again = run_sweep(*args, fixed, scheduler=IN_PROCESS, retry_failed=True)
+    assert again.attrs["n_computed"] == 1 and again.attrs["n_failed"] == 1
+    xr.testing.assert_equal(again, ds)
 
 
 @pytest.mark.slow
