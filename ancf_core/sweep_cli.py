@@ -90,8 +90,12 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
         "-o",
         "--output",
         metavar="STORE",
-        required=True,
         help="store directory (task_*.nc per point, manifest.json, sweep.nc)",
+    )
+    p.add_argument(
+        "--parameters",
+        action="store_true",
+        help="list the study's parameters (name, unit, kind, default) and exit",
     )
     p.add_argument(
         "--json",
@@ -132,6 +136,16 @@ def sweep_cli(args: argparse.Namespace) -> int:
                 f"{study.positional} given both as positional and by --set"
             )
         fixed[study.positional] = args.target
+    if args.parameters:
+        for par in study.parameters(fixed):
+            unit = f"[{par.unit}]" if par.unit else ""
+            default = "" if par.default is None else f"default {par.default!r}"
+            print(
+                f"{par.name:<16} {unit:<10} {par.kind:<6} {default:<18} {par.long_name}"
+            )
+        return 0
+    if not args.output:
+        raise ValueError("sweep: give the store directory with -o STORE")
     bar: list[tqdm] = []
 
     def progress(event: SweepProgress) -> None:
