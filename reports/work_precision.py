@@ -7,7 +7,7 @@ mesh sizes.  The error is
     err = max_k |r_tip(t_k) - r_ref(t_k)| / max_k |r_ref(t_k)|
 
 over a uniform output grid t_k, with r_ref from a converged reference: a finer mesh and a
-tighter tolerance (IDAS), stated per scene in ``CASES`` and in the figure text.  The
+tighter tolerance (CVODES, or generalized-alpha at a small step), stated per scene in ``CASES`` and in the figure text.  The
 error therefore includes the spatial discretization error of the coarser meshes, which
 is the point: it shows where refining the time step stops paying.  CPU time is the run's
 ``cpu_time`` (``time.process_time`` around the time loop; building and compiling the
@@ -88,6 +88,11 @@ class Case:
     settings: dict[str, tuple[float, ...]]
     reference_mesh: int
     reference_rtol: float
+    #: reference integrator: 'sundials' (CVODES, IDAS if CVODES fails) at
+    #: ``reference_rtol``, or 'generalized_alpha' at the fixed step ``reference_dt``
+    #: where BDF is impractical (stiff undamped axial modes force tiny BDF steps)
+    reference_method: str = "sundials"
+    reference_dt: float = 0.0
     options: dict[str, Any] = field(default_factory=dict)
     n_output: int = 50
 
@@ -103,25 +108,26 @@ def full_cases() -> list[Case]:
               "dopri5": (1e-4, 1e-6, 1e-8),
               "idas": (1e-4, 1e-6, 1e-8),
               "cvodes": (1e-4, 1e-6, 1e-8)},
-             reference_mesh=32, reference_rtol=1e-10),
+             reference_mesh=32, reference_rtol=1e-8),
         Case("stepped_beam", {"model": "ancf", "n_elements_stiff": 2}, "n_elements_thin",
              (3, 6), 0.4,
              {"generalized_alpha": (2e-3, 1e-3, 5e-4),
               "generalized_alpha_adaptive": (1e-3, 1e-4),
               "generated_alpha": (2e-3, 1e-3, 5e-4, 2.5e-4),
-              "rk4": (2e-5, 1e-5),
+              "rk4": (1e-5, 3.5e-6),
               "dopri5": (1e-4,),
-              "idas": (1e-4, 1e-6, 1e-8),
+              "idas": (1e-4, 1e-6),
               "cvodes": (1e-4, 1e-6)},
-             reference_mesh=12, reference_rtol=1e-9,
-             options={"base_motion": base_motion}),
+             reference_mesh=12, reference_rtol=0.0, reference_method="generalized_alpha",
+             reference_dt=2.5e-5, options={"base_motion": base_motion}),
         Case("rotating_strip", {"t_end": 2.0}, "n_elements", (8, 16), 2.0,
              {"generalized_alpha": (4e-3, 2e-3, 1e-3),
               "generalized_alpha_adaptive": (1e-3, 1e-4),
-              "rk4": (2e-4, 1e-4),
+              "rk4": (2e-4, 1e-4, 5e-5),
               "idas": (1e-4, 1e-6),
-              "cvodes": (1e-4, 1e-6)},
-             reference_mesh=24, reference_rtol=1e-8),
+              "cvodes": (1e-4,)},
+             reference_mesh=24, reference_rtol=0.0, reference_method="generalized_alpha",
+             reference_dt=2.5e-4),
     ]
 
 
@@ -208,24 +214,29 @@ def reference(case: Case, out: Path, n_mesh: int | None = None) -> np.ndarray:
 
     ``n_mesh`` None: the converged reference (``reference_mesh``); otherwise the
     time-converged run of that mesh (same tolerance), which isolates the time-integration
-    error.  IDAS first; CVODES if IDAS fails (IDAS' consistent-initialization line search
-    can fail at chunk restarts at tight tolerances).
+    error.  CVODES first; IDAS if CVODES fails (IDAS' consistent-initialization line
+    search fails at chunk restarts at tight tolerances: IDA_LINESEARCH_FAIL).
     """
     n_ref = case.reference_mesh if n_mesh is None else n_mesh
     path = out / "work_precision" / f"reference_{case.scene}_{n_ref}.nc"
     key = (f"{case.scene} {case.params} {case.mesh_key}={n_ref} "
-           f"rtol={case.reference_rtol:g} t_end={case.t_end:g} n={case.n_output}")
+           f"{reference_label(case)} t_end={case.t_end:g} n={case.n_output}")
     if path.exists():
         with xr.open_dataset(path, engine="h5netcdf") as ds:
             if ds.attrs.get("key") == key:
                 return ds.tip.values
     sm = build(case, n_ref)
-    for method in ("idas", "cvodes"):
-        r = run_once(sm, Sundials(method=method), case.t_end, case.n_output,
-                     rtol=case.reference_rtol)
-        if r["kind"] == "ok":
-            break
+    if case.reference_method == "generalized_alpha":
+        method = "generalized_alpha"
+        r = run_once(sm, GeneralizedAlpha(rho_inf=0.8), case.t_end, case.n_output,
+                     dt=case.reference_dt)
     else:
+        for method in ("cvodes", "idas"):
+            r = run_once(sm, Sundials(method=method), case.t_end, case.n_output,
+                         rtol=case.reference_rtol)
+            if r["kind"] == "ok":
+                break
+    if r["kind"] != "ok":
         raise RuntimeError(f"reference of {case.scene} failed: {r['message']}")
     grid = np.linspace(0.0, case.t_end, case.n_output + 1)
     ds = xr.Dataset(
@@ -236,9 +247,16 @@ def reference(case: Case, out: Path, n_mesh: int | None = None) -> np.ndarray:
                                          {"units": "1", "long_name": "tip output"})},
         attrs={"key": key, "scene": case.scene, "cpu_time": r["cpu_time"],
                "steps": r["steps"], "n_mesh": n_ref, "method": method,
-               "rtol": case.reference_rtol})
+               "settings": reference_label(case)})
     write_netcdf(ds, path)
     return r["tips"]
+
+
+def reference_label(case: Case) -> str:
+    """Return how the reference of ``case`` is computed, for keys and captions."""
+    if case.reference_method == "generalized_alpha":
+        return f"generalized-alpha (rho_inf 0.8) dt {case.reference_dt:g} s"
+    return f"CVODES rtol {case.reference_rtol:g} (IDAS if CVODES fails)"
 
 
 def run_case(case: Case, out: Path, budget: float) -> list[dict[str, Any]]:
@@ -293,8 +311,8 @@ def rows_dataset(rows: list[dict[str, Any]], cases: list[Case]) -> xr.Dataset:
                       "steps")}
     for k in ("scene", "method", "setting", "status", "kind", "message"):
         data[k] = xr.Variable("run", col(k).astype(str), {"units": "1", "long_name": k})
-    refs = "; ".join(f"{c.scene}: {c.mesh_key}={c.reference_mesh}, IDAS rtol "
-                     f"{c.reference_rtol:g}, t_end {c.t_end:g} s" for c in cases)
+    refs = "; ".join(f"{c.scene}: {c.mesh_key}={c.reference_mesh}, "
+                     f"{reference_label(c)}, t_end {c.t_end:g} s" for c in cases)
     return xr.Dataset(data, attrs={"references": refs,
                                    "error": "max_k |r_tip - r_ref| / max_k |r_ref|"})
 
@@ -365,7 +383,7 @@ def winners(ds: xr.Dataset, scene: str, target: float, var: str = "error") -> st
 def main() -> None:
     args = parse_args(__doc__.splitlines()[0])
     cases = quick_cases() if args.quick else full_cases()
-    budget = 10.0 if args.quick else 60.0
+    budget = 10.0 if args.quick else 30.0
     rows = []
     for case in cases:
         rows += run_case(case, args.out, budget)
@@ -390,9 +408,8 @@ def main() -> None:
                 f"Relative tip-position error max_k|r - r_ref| / max_k|r_ref| over "
                 f"{case.n_output} output intervals of {case.t_end:g} s against CPU time, "
                 f"per integrator and mesh ({case.mesh_key}); reference: "
-                f"{case.mesh_key} = {case.reference_mesh}, IDAS rtol "
-                f"{case.reference_rtol:g} (IDAS, CVODES if IDAS fails); right: against "
-                f"the same mesh at that tolerance (time-integration error only). Crosses on the dotted line are failed runs "
+                f"{case.mesh_key} = {case.reference_mesh}, {reference_label(case)}; "
+                f"right: against the same mesh with the same reference integrator (time-integration error only). Crosses on the dotted line are failed runs "
                 f"(blow-up, Newton divergence, step-size collapse, CPU budget). "
                 f"Cheapest run {best}. Table: work_precision.csv"
                 + (" (quick: reduced set)." if args.quick else ".")),
