@@ -65,6 +65,15 @@ def _check(args: argparse.Namespace) -> int:
     try:
         parameters = _parse_assignments(args.param, "--param")
         reference = None
+        if args.scene is None and not args.set and _is_native_scene_fmu(args.fmu):
+            # an ANCF scene FMU: compare with the native `ancf simulate` run
+            from fmu.native import check_against_native
+
+            report = check_against_native(
+                args.fmu, stop_time=args.stop_time, step=args.step,
+                parameters=parameters,
+            )
+            return _print_report(args, report)
         if args.scene is not None:
             reference = step_model_for_scene(
                 args.scene, _parse_assignments(args.set, "--set")
@@ -82,6 +91,25 @@ def _check(args: argparse.Namespace) -> int:
         )
     except (ValueError, RuntimeError, OSError) as exc:
         return _error(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
+    return _print_report(args, report)
+
+
+def _is_native_scene_fmu(path: str) -> bool:
+    """Return True if path is an FMU of fmu.ancf_scenes (it records build options)."""
+    try:
+        import fmpy
+
+        from fmu.ancf_scenes import BUILD_TAG
+        from fmu.native import NATIVE_SCENES
+
+        md = fmpy.read_model_description(str(path))
+    except Exception:  # not readable here: check_fmu reports it as a problem
+        return False
+    ident = md.coSimulation.modelIdentifier if md.coSimulation else None
+    return ident in NATIVE_SCENES and BUILD_TAG in (md.description or "")
+
+
+def _print_report(args: argparse.Namespace, report: dict) -> int:  # type: ignore[type-arg]
     if args.json:
         print(
             json.dumps(

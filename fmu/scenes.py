@@ -1,10 +1,9 @@
 """Which scenes can become FMUs: the scene name -> `StepModel` table.
 
 This module owns the one explicit table of FMU-capable scenes and the toy scene
-``oscillator`` that the FMU machinery is built and tested against. The ANCF scenes
-(helicoseir, stepped_beam, rotating_strip) join the table once ancf_core exposes their
-step
-functions; until then they answer with a clear error. It does not build ANCF models.
+``oscillator`` that the FMU machinery is built and tested against. ``helicoseir`` and
+``rotating_strip`` are built by `fmu.ancf_scenes` (their drive as the FMU input);
+``stepped_beam`` still answers with a clear error. It does not build ANCF models itself.
 """
 
 from __future__ import annotations
@@ -252,12 +251,27 @@ def _build_oscillator(params: Mapping[str, float]) -> StepModel:
     return oscillator_step_model(**kwargs)  # type: ignore[arg-type]
 
 
-# The one explicit table (STYLE.md: no self-registration). ANCF scenes are added here.
+def _build_helicoseir(params: Mapping[str, float]) -> StepModel:
+    from fmu.ancf_scenes import helicoseir_step_model
+
+    return helicoseir_step_model(params)
+
+
+def _build_rotating_strip(params: Mapping[str, float]) -> StepModel:
+    from fmu.ancf_scenes import rotating_strip_step_model
+
+    return rotating_strip_step_model(params)
+
+
+# The one explicit table (STYLE.md: no self-registration). ANCF scenes are added here;
+# their builders (fmu.ancf_scenes) import ancf_core lazily.
 _SCENES: dict[str, Callable[[Mapping[str, float]], StepModel]] = {
-    "oscillator": _build_oscillator
+    "oscillator": _build_oscillator,
+    "helicoseir": _build_helicoseir,
+    "rotating_strip": _build_rotating_strip,
 }
 # Scenes of the issue planned as FMUs; every ancf_core scene also counts as known.
-_SCENES_WITHOUT_FMU = ("helicoseir", "stepped_beam", "rotating_strip")
+_SCENES_WITHOUT_FMU = ("stepped_beam",)
 
 
 def _known_scene_names() -> set[str]:

@@ -1,0 +1,98 @@
+"""Co-simulation example: a DC motor spins the helicoseir chain FMU up from rest.
+
+Builds the helicoseir FMU (4 Cable3D elements, shaft frame; or takes ``--fmu PATH``),
+couples it through fmpy's low-level API to a DC motor (`fmu.motor`, exact over each
+communication step) at constant voltage: the motor speed is the FMU's ``shaft_speed``,
+the FMU's ``shaft_torque`` the motor's load (`fmu.cosim`, Jacobi coupling, zero-order
+hold). Writes ``fmu/cosim.png``, ``fmu/cosim.csv`` and ``fmu/cosim.nc``; prints the
+steady speed against the motor's steady state omega = (V - R T / k) / k for the mean
+chain torque of the last seconds. No physics here: the public functions do it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import HERE, plt, save_figure, write_sidecar  # noqa: E402
+
+from fmu.cosim import cosimulate_motor_drive  # noqa: E402
+from fmu.motor import DCMotor  # noqa: E402
+
+MOTOR = DCMotor(resistance=1.0, inductance=0.01, torque_constant=0.5, inertia=0.05)
+VOLTAGE = 2.35  # [V]: no-load speed V / k = 4.7 rad/s = 1.5 sqrt(g / L)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=HERE / "fmu", help="output directory")
+    ap.add_argument("--fmu", type=Path, help="a helicoseir FMU (default: build one)")
+    ap.add_argument("--stop-time", type=float, default=20.0, help="[s]")
+    ap.add_argument("--step", type=float, default=1e-2, help="communication step [s]")
+    args = ap.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = args.fmu
+        if path is None:
+            from fmu.package import build_fmu
+            from fmu.scenes import step_model_for_scene
+
+            path = build_fmu(step_model_for_scene("helicoseir", {"n_elements": 4}),
+                             Path(tmp) / "helicoseir.fmu")
+        ds = cosimulate_motor_drive(path, MOTOR, voltage=VOLTAGE,
+                                    stop_time=args.stop_time, step=args.step)
+    ds.to_netcdf(args.out / "cosim.nc")
+    cols = ["speed", "current", "load_torque", "fmu_free_end_x", "fmu_free_end_y",
+            "fmu_free_end_z", "fmu_free_end_radius", "electrical_energy", "copper_loss",
+            "rotor_energy", "chain_work"]
+    table = np.column_stack([ds["time"].values] + [ds[c].values for c in cols])
+    np.savetxt(args.out / "cosim.csv", table, delimiter=",", fmt="%.10g",
+               header=",".join(["time"] + cols), comments="")
+
+    t = ds["time"].values
+    last = t >= t[-1] - 5.0
+    T_mean = float(np.mean(ds["load_torque"].values[last]))
+    w_mean = float(np.mean(ds["speed"].values[last]))
+    w_ss = MOTOR.steady_speed(VOLTAGE, T_mean)
+    balance = (ds["electrical_energy"] - ds["copper_loss"] - ds["rotor_energy"]
+               - ds["chain_work"]).values
+    print(f"status {ds.attrs['status']}; mean speed of the last 5 s {w_mean:.6g} rad/s, "
+          f"motor steady state for the mean chain torque {T_mean:.4g} N m: "
+          f"{w_ss:.6g} rad/s; no-load {VOLTAGE / MOTOR.torque_constant:.6g} rad/s; "
+          f"energy balance residual {np.max(np.abs(balance)):.3g} J of "
+          f"{float(ds['electrical_energy'][-1]):.4g} J in")
+
+    fig, ax = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True)
+    ax[0].plot(t, ds["speed"], label="motor speed")
+    ax[0].axhline(VOLTAGE / MOTOR.torque_constant, ls="--", c="k", lw=0.8,
+                  label="no-load speed V/k")
+    ax[0].set_ylabel("speed [rad/s]")
+    ax[0].legend(loc="lower right")
+    ax[1].plot(t, ds["load_torque"], lw=0.8)
+    ax[1].set_ylabel("shaft torque [N m]")
+    ax[2].plot(t, ds["fmu_free_end_radius"], label="free end radius")
+    ax[2].plot(t, -ds["fmu_free_end_z"] - 0.9, label="-(free end z) - 0.9 m")
+    ax[2].set_ylabel("[m]")
+    ax[2].set_xlabel("time [s]")
+    ax[2].legend(loc="upper left")
+    fig.suptitle("DC motor (fmpy master) spinning up the helicoseir chain FMU")
+    save_figure(fig, args.out / "cosim.png")
+    write_sidecar(args.out, "fmu_cosim", [{
+        "file": "cosim.png",
+        "title": "Co-simulation: DC motor + helicoseir chain FMU",
+        "paragraph": "A DC motor at constant voltage (Python slave, exact per step) "
+        "drives the helicoseir FMU through fmpy's low-level API: speed into the "
+        "chain, shaft torque out of it (Jacobi coupling, zero-order hold, 10 ms). "
+        "The chain swings out while the motor approaches its no-load speed minus "
+        "the drop R T / k^2 of the chain's torque.",
+    }])
+    return 0 if ds.attrs["status"] == "ok" else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,143 @@
+"""The ANCF scene FMUs (helicoseir, rotating_strip): valid, equal to the native run.
+
+References: fmpy's validator; the native ``ancf simulate`` run of the same scene in the
+same (shaft / hub) frame, integrator, rho_inf and step (`fmu.native`), whose outputs come
+from `Model.constraint_forces` and the Python generalized-alpha, a code path independent
+of the generated C; libcosimpy as a second importer; for the reinit after a jump of the
+shaft speed, the physical fact that the chain hanging at rest stays at rest in the
+inertial frame while only its top is moved.
+
+Each FMU takes about 40-90 s to generate and compile (the forward derivatives of the
+element kernels in Newton's tangent, 18 colours, dominate the C), above the default
+suite's budget, so these tests are marked slow; the FMUs are built once per module
+through the CLI (``ancf fmu build``).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import fmpy
+import fmpy.validation
+import numpy as np
+import pytest
+
+from fmu.check import simulate_fmu_driven
+from fmu.cli import main as fmu_main
+from fmu.native import check_against_native
+
+pytestmark = pytest.mark.slow
+
+SCENES = {
+    "helicoseir": ("shaft_speed", 4.7),
+    "rotating_strip": ("hub_speed", 5 * 2 * np.pi / 60),
+}
+
+
+@pytest.fixture(scope="module")
+def scene_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    out = tmp_path_factory.mktemp("scene_fmus")
+    paths = {}
+    for scene in SCENES:
+        path = out / f"{scene}.fmu"
+        assert fmu_main(["build", scene, "--set", "n_elements=4", "-o", str(path)]) == 0
+        paths[scene] = path
+    return paths
+
+
+@pytest.mark.parametrize("scene", sorted(SCENES))
+def test_scene_fmu_validates(scene_fmus: dict[str, Path], scene: str) -> None:
+    assert fmpy.validation.validate_fmu(str(scene_fmus[scene])) == []
+
+
+@pytest.mark.parametrize("scene", sorted(SCENES))
+def test_scene_fmu_matches_the_native_run(
+    scene_fmus: dict[str, Path], scene: str
+) -> None:
+    report = check_against_native(scene_fmus[scene], stop_time=0.3, step=1e-2)
+    assert report["problems"] == []
+    # Same equations, integrator and step; C vs Python/scipy linear algebra: round-off
+    # times the conditioning of the Newton systems (measured ~1e-9 for the chain,
+    # whose axial stiffness EA = 1e4 N against forces of 10 N amplifies round-off).
+    assert report["max_relative_difference"] < 1e-8
+
+
+def test_cli_check_compares_with_the_native_run(
+    scene_fmus: dict[str, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
+    code = fmu_main(
+        ["check", str(scene_fmus["helicoseir"]), "--json", "--stop-time", "0.1"]
+    )
+    report = json.loads(capsys.readouterr().out)
+    assert code == 0, report
+    assert report["problems"] == []
+    assert report["max_relative_difference"] < 1e-8  # as above
+
+
+@pytest.mark.parametrize("scene", sorted(SCENES))
+def test_libcosimpy_gives_the_fmpy_results(
+    scene_fmus: dict[str, Path], scene: str
+) -> None:
+    pytest.importorskip("libcosimpy")
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimManipulator import CosimManipulator
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.ERROR)
+    path = scene_fmus[scene]
+    md = fmpy.read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    outputs = [v.name for v in md.modelVariables if v.causality == "output"]
+    name, speed = SCENES[scene]
+    n, h = 20, 1e-2
+    times = np.arange(n + 1) * h
+    # a ramp of the drive: every communication step changes the input (reinit path)
+    inputs = (speed * np.minimum(1.0, times / 0.1))[:, None]
+    ref, _ = simulate_fmu_driven(path, times, inputs)
+
+    execution = CosimExecution.from_step_size(10_000_000)  # integer ns: 0.01 s
+    index = execution.add_local_slave(
+        CosimLocalSlave(fmu_path=str(path), instance_name=scene)
+    )
+    manipulator = CosimManipulator.create_override()
+    observer = CosimObserver.create_last_value()
+    execution.add_manipulator(manipulator)
+    execution.add_observer(observer)
+    assert execution.real_initial_value(index, vr[name], float(inputs[0, 0]))
+    rows = []
+    for j in range(n):
+        manipulator.slave_real_values(index, [vr[name]], [float(inputs[j, 0])])
+        assert execution.step()
+        rows.append(observer.last_real_values(index, [vr[o] for o in outputs]))
+    for i, o in enumerate(outputs):
+        y = np.array([r[i] for r in rows])
+        y_ref = np.asarray(ref[o][1:])
+        # libcosim's clock is integer ns (1e7 ns * 1e-9 = 0.01 s up to round-off of
+        # the time, which enters only the substep times): round-off only.
+        assert np.max(np.abs(y - y_ref)) <= 1e-10 * max(np.max(np.abs(y_ref)), 1e-300), o
+
+
+def test_speed_jump_keeps_the_chain_at_rest_in_the_inertial_frame(
+    scene_fmus: dict[str, Path],
+) -> None:
+    # The chain hangs at rest with the shaft still; the shaft jumps to 5 rad/s. The
+    # reinit keeps the inertial velocity continuous (v_rel -= dw e_z x e), so over a
+    # short time tau only the top (crank radius a = 0.01 m) moves and the free end
+    # stays put: its inertial displacement is far below a w tau, the displacement the
+    # free end would have if the chain were set co-rotating (v_rel = 0) instead.
+    path = scene_fmus["helicoseir"]
+    n, h = 5, 1e-2
+    times = np.arange(n + 1) * h
+    inputs = np.full((n + 1, 1), 5.0)
+    inputs[0, 0] = 0.0
+    result, _ = simulate_fmu_driven(path, times, inputs)
+    x, y = result["free_end_x"], result["free_end_y"]
+    moved = np.hypot(x[-1] - x[1], y[-1] - y[1])
+    co_rotating = 0.01 * 5.0 * (times[-1] - times[1])  # a w tau = 2e-3 m
+    assert moved < 1e-2 * co_rotating
+    # the shaft angle integrates the held speed exactly: theta = w (t - h)
+    np.testing.assert_allclose(result["shaft_angle"][1:], 5.0 * (times[1:] - h),
+                               rtol=1e-12, atol=1e-15)
