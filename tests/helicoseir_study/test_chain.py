@@ -62,8 +62,8 @@ def rod_omegas(EI, mu=1.0, g=G, L=1.0, top="pinned", N=80, count=3):
     D2 = D1 @ D1
     A = EI * D2 @ D2 - mu * g * np.diag(s) @ D2 - mu * g * D1
     B = mu * np.eye(N + 1)
-    I = np.eye(N + 1)
-    A[0], A[1] = I[0], (D2[0] if top == "pinned" else D1[0])
+    eye = np.eye(N + 1)
+    A[0], A[1] = eye[0], (D2[0] if top == "pinned" else D1[0])
     A[N - 1], A[N] = D2[N], (D2 @ D1)[N]
     B[[0, 1, N - 1, N]] = 0.0
     lam = sla.eigvals(A, B)
@@ -95,8 +95,9 @@ def string_free_end_radius(omega, g=G, L=1.0):
     xs = np.linspace(0.02, 1.0 - 1e-6, 25) * L
     f = np.array([string_shape(x, omega, g, L).y[0, -1] for x in xs])
     i = np.flatnonzero(np.sign(f[1:]) != np.sign(f[:-1]))[-1]
-    x0 = brentq(lambda x: string_shape(x, omega, g, L).y[0, -1], xs[i], xs[i + 1],
-                xtol=1e-14)
+    x0 = brentq(
+        lambda x: string_shape(x, omega, g, L).y[0, -1], xs[i], xs[i + 1], xtol=1e-14
+    )
     assert np.all(string_shape(x0, omega, g, L).y[0] > -1e-9)  # mode 1: no crossing
     return x0
 
@@ -127,7 +128,7 @@ def test_default_stiffness_scales_with_the_chain():
 
 # ------------------------------------------------------------ rotating frame
 def test_centrifugal_force_on_an_inclined_chain():
-    """Sum over nodes of the radial force = mu omega^2 int x ds = mu omega^2 L^2 sin/2."""
+    """Sum of the nodal radial forces = mu omega^2 int x ds = mu omega^2 L^2 sin / 2."""
     chain = ChainModel(ChainParameters(n_elements=4), compiled=False)
     theta, omega = 0.3, 2.5
     t = np.array([math.sin(theta), -math.cos(theta)])
@@ -140,7 +141,7 @@ def test_centrifugal_force_on_an_inclined_chain():
 
 
 def test_coriolis_force_and_force_protocol():
-    """3D: uniform velocity v gives -2 mu L omega e_z x v; force == symbolic; jacobians."""
+    """3D: uniform v gives -2 mu L omega e_z x v; force == symbolic; jacobians."""
     import casadi as ca
 
     chain = ChainModel(ChainParameters(n_elements=3, model="3d"), compiled=False)
@@ -157,13 +158,18 @@ def test_coriolis_force_and_force_protocol():
     np.testing.assert_allclose(F[:, :3].sum(axis=0), expected, rtol=1e-13, atol=1e-14)
     qs, vs, ts = ca.MX.sym("q", n), ca.MX.sym("v", n), ca.MX.sym("t")
     sym = ca.Function("F", [qs, vs, ts], [force.symbolic(qs, vs, ts)])
-    np.testing.assert_allclose(sym(q, v, 0.0).full().ravel(), force.force(q, v, 0.0),
-                               rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(
+        sym(q, v, 0.0).full().ravel(), force.force(q, v, 0.0), rtol=1e-13, atol=1e-13
+    )
     K, C = force.jacobians(q, v, 0.0)
     # The force is linear: one difference is exact up to round-off.
     dq = rng.standard_normal(n)
-    np.testing.assert_allclose(-(K @ dq), force.force(q + dq, v, 0) - force.force(q, v, 0),
-                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        -(K @ dq),
+        force.force(q + dq, v, 0) - force.force(q, v, 0),
+        rtol=1e-12,
+        atol=1e-12,
+    )
     np.testing.assert_allclose((C + C.T).toarray(), 0.0, atol=1e-15)  # gyroscopic
 
 
@@ -175,10 +181,13 @@ def test_direct_problem_derivatives_against_central_differences():
     omega = 4.1
     J = problem.jacobian(u, omega).toarray()
     h = 1e-6
-    fd = np.column_stack([
-        (problem.residual(u + h * e, omega) - problem.residual(u - h * e, omega)) / (2 * h)
-        for e in np.eye(chain.n_dof)
-    ])
+    fd = np.column_stack(
+        [
+            (problem.residual(u + h * e, omega) - problem.residual(u - h * e, omega))
+            / (2 * h)
+            for e in np.eye(chain.n_dof)
+        ]
+    )
     # Central differences: truncation h^2 |R'''| ~ 1e-12 EA, round-off eps |R| / h
     # ~ 1e-10 EA relative to the largest entries ~ EA / l.
     np.testing.assert_allclose(J, fd, rtol=0, atol=1e-7 * abs(J).max())
@@ -186,8 +195,9 @@ def test_direct_problem_derivatives_against_central_differences():
     # hw = 0.5 rad/s round-off is eps |R| / hw ~ 1e-12 N.
     hw = 0.5
     dw = (problem.residual(u, omega + hw) - problem.residual(u, omega - hw)) / (2 * hw)
-    np.testing.assert_allclose(problem.dresidual_dparam(u, omega), dw, rtol=1e-9,
-                               atol=1e-10)
+    np.testing.assert_allclose(
+        problem.dresidual_dparam(u, omega), dw, rtol=1e-9, atol=1e-10
+    )
 
 
 def test_straight_chain_statics():
@@ -197,14 +207,19 @@ def test_straight_chain_statics():
     problem = ChainEquilibrium(chain)
     from ancf_core.solvers.newton import solve_newton
 
-    res = solve_newton(lambda u: problem.residual(u, 2.0),
-                       lambda u: problem.jacobian(u, 2.0), chain.straight_state())
+    res = solve_newton(
+        lambda u: problem.residual(u, 2.0),
+        lambda u: problem.jacobian(u, 2.0),
+        chain.straight_state(),
+    )
     assert res.converged
     obs = chain.observables(res.u, 2.0)
     np.testing.assert_allclose(obs["top_tension"], G, rtol=1e-10)
     # Hermite cubics hold the quadratic displacement exactly; the norm strain
     # eps = |r'| - 1 is exactly the linear one, so only Newton's tolerance remains.
-    np.testing.assert_allclose(obs["free_end_depth"], 1.0 + G / (2 * 50.0 * G), rtol=1e-9)
+    np.testing.assert_allclose(
+        obs["free_end_depth"], 1.0 + G / (2 * 50.0 * G), rtol=1e-9
+    )
     assert obs["free_end_radius"] == 0.0 and obs["n_axis_crossings"] == 0
 
 
@@ -241,14 +256,15 @@ def test_clamped_branch_points_converge_to_the_linearized_rod():
 def test_branch_points_approach_kolodner():
     """Nearly inextensible, nearly flexible: omega_n -> (j0_n / 2) sqrt(g / L).
 
-    Along EI / (mu g L^3) = 1e-5, 1e-6, 1e-7 (EA / (mu g L) = 1e5) the error of the
+    Along EI / (mu g L^3) = 1e-5, 1e-6, 1e-7 (EA / (mu g L) = 1e5, 10 elements: the
+    mesh error is below the EI effect, test_clamped/pinned) the error of the
     first three decreases, the last within 0.5 % (Kolodner; measured 8e-5).  Mode 1
     sits at the extension floor O(mu g L / EA) ~ 3e-6 throughout.
     """
     kol = 0.5 * jn_zeros(0, 3) * math.sqrt(G)
     errors = []
     for ratio in (1e-5, 1e-6, 1e-7):
-        p = ChainParameters(EI=ratio * G, EA=1e5 * G)
+        p = ChainParameters(EI=ratio * G, EA=1e5 * G, n_elements=10)
         w = located_bifurcations(p, omega_max=4.5 * p.omega_scale)
         errors.append(np.abs(w[:3] / kol - 1))
     errors = np.array(errors)
@@ -281,13 +297,21 @@ def test_shooting_monodromy_against_finite_differences():
     flow = problem.flows[0]
     rng = np.random.default_rng(3)
     n = chain.n_dof
-    x0 = np.concatenate([chain.straight_state() + 0.003 * rng.standard_normal(n),
-                         0.01 * rng.standard_normal(n)])
+    x0 = np.concatenate(
+        [
+            chain.straight_state() + 0.003 * rng.standard_normal(n),
+            0.01 * rng.standard_normal(n),
+        ]
+    )
     omega = 3.3
     state, mono, dpar = flow(x0, omega)
     h = 1e-6
-    fd = np.column_stack([(flow(x0 + h * e, omega).state - flow(x0 - h * e, omega).state)
-                          / (2 * h) for e in np.eye(2 * n)])
+    fd = np.column_stack(
+        [
+            (flow(x0 + h * e, omega).state - flow(x0 - h * e, omega).state) / (2 * h)
+            for e in np.eye(2 * n)
+        ]
+    )
     # Exact discrete derivatives: only FD truncation and Newton's 1e-12 increment test.
     np.testing.assert_allclose(mono, fd, rtol=0, atol=1e-6 * abs(mono).max())
     # In omega a larger step: the Newton floor (1e-12 |q|) divided by the step must
@@ -309,12 +333,18 @@ def test_gyroscopic_eigenvalues_of_the_straight_chain():
 
     def straight(chain):
         pr = ChainEquilibrium(chain)
-        return solve_newton(lambda u: pr.residual(u, 0.0),
-                            lambda u: pr.jacobian(u, 0.0), chain.straight_state()).u
+        return solve_newton(
+            lambda u: pr.residual(u, 0.0),
+            lambda u: pr.jacobian(u, 0.0),
+            chain.straight_state(),
+        ).u
 
     q2, q3 = straight(c2), straight(c3)
-    k = sla.eigh(c2.jacobians(q2, np.zeros(c2.n_dof), 0.0)[0].toarray(),
-                 c2.M.toarray(), eigvals_only=True)
+    k = sla.eigh(
+        c2.jacobians(q2, np.zeros(c2.n_dof), 0.0)[0].toarray(),
+        c2.M.toarray(),
+        eigvals_only=True,
+    )
     w = np.sqrt(k[:3])  # the three lowest pendulum modes
     omega = 2.0
     s = gyroscopic_eigenvalues(c3, q3, omega)
@@ -351,8 +381,16 @@ def test_trivial_multipliers_of_the_3d_rotating_frame_shooting():
     np.testing.assert_allclose(problem.residual(x0, omega), 0.0, atol=1e-9)
     mono = problem.monodromy(x0, omega)
     nodes = q3.reshape(-1, 6)
-    Eq = np.column_stack([-nodes[:, 1], nodes[:, 0], 0 * nodes[:, 0],
-                          -nodes[:, 4], nodes[:, 3], 0 * nodes[:, 0]]).ravel()
+    Eq = np.column_stack(
+        [
+            -nodes[:, 1],
+            nodes[:, 0],
+            0 * nodes[:, 0],
+            -nodes[:, 4],
+            nodes[:, 3],
+            0 * nodes[:, 0],
+        ]
+    ).ravel()
     g = np.concatenate([Eq[c3.model.elim.free], np.zeros(c3.n_dof)])  # e_z x (r, r')
     np.testing.assert_allclose(mono @ g, g, atol=1e-8 * np.linalg.norm(g))
     mult = np.linalg.eigvals(mono)

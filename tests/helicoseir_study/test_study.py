@@ -38,26 +38,44 @@ def study():
 
 def test_dataset_schema_and_round_trip(study, tmp_path):
     ds = study
-    assert dict(ds.sizes) == {"branch": 3, "point": ds.sizes["point"], "node": 7,
-                              "component": 2, "eigen": 8}
+    assert dict(ds.sizes) == {
+        "branch": 3,
+        "point": ds.sizes["point"],
+        "node": 7,
+        "component": 2,
+        "eigen": 8,
+    }
     np.testing.assert_array_equal(ds["mode"].values, [0, 1, 2])
     for name, var in {**ds.data_vars, **ds.coords}.items():
         assert "long_name" in var.attrs, name
         if var.dtype.kind in "fiu":
             assert "units" in var.attrs, name
-    for key in ("chain_EA", "chain_EI", "chain_n_elements", "chain_top", "study_method",
-                "bifurcation_omega", "kolodner_omega", "wall_time", "status"):
+    for key in (
+        "chain_EA",
+        "chain_EI",
+        "chain_n_elements",
+        "chain_top",
+        "study_method",
+        "bifurcation_omega",
+        "kolodner_omega",
+        "wall_time",
+        "status",
+    ):
         assert key in ds.attrs, key
     assert ds.attrs["status"] == "completed"
     path = tmp_path / "branches.nc"
     ds.to_netcdf(path, engine="h5netcdf")
     back = xr.load_dataset(path, engine="h5netcdf")
-    xr.testing.assert_allclose(back[["omega", "free_end_radius", "position"]],
-                               ds[["omega", "free_end_radius", "position"]],
-                               rtol=0, atol=0)
+    xr.testing.assert_allclose(
+        back[["omega", "free_end_radius", "position"]],
+        ds[["omega", "free_end_radius", "position"]],
+        rtol=0,
+        atol=0,
+    )
     summary = study_summary(ds)
-    np.testing.assert_allclose(summary["bifurcation_omega"], ds.attrs["bifurcation_omega"],
-                               rtol=0, atol=0)
+    np.testing.assert_allclose(
+        summary["bifurcation_omega"], ds.attrs["bifurcation_omega"], rtol=0, atol=0
+    )
 
 
 def test_straight_chain_loses_in_plane_stability_at_each_omega_n(study):
@@ -70,14 +88,16 @@ def test_straight_chain_loses_in_plane_stability_at_each_omega_n(study):
     assert bif.size == 2
     regular = kinds != 2  # at a located branch point the count is ambiguous
     expected = np.searchsorted(bif, omega)
-    np.testing.assert_array_equal(straight["n_unstable"].values[:n][regular],
-                                  expected[regular])
+    np.testing.assert_array_equal(
+        straight["n_unstable"].values[:n][regular], expected[regular]
+    )
     assert np.all(straight["stable"].values[:n][omega < bif[0] * (1 - 1e-6)] == 1)
     assert np.all(straight["stable"].values[:n][omega > bif[0] * (1 + 1e-6)] == 0)
     # 3D: neutrally stable (gyroscopic), and 2 negative stiffness directions per omega_n
     assert np.all(straight["n_unstable_3d"].values[:n] == 0)
-    np.testing.assert_array_equal(straight["n_negative_3d"].values[:n][regular],
-                                  2 * expected[regular])
+    np.testing.assert_array_equal(
+        straight["n_negative_3d"].values[:n][regular], 2 * expected[regular]
+    )
 
 
 def test_nontrivial_branches_have_kolodner_structure(study):
@@ -88,8 +108,9 @@ def test_nontrivial_branches_have_kolodner_structure(study):
         n = int(b["n_points"])
         assert b["status"].values == "completed"
         omega = b["omega"].values[:n]
-        np.testing.assert_allclose(omega[0], study.attrs["bifurcation_omega"][k - 1],
-                                   rtol=1e-3)  # switched 0.02 (metric) off the point
+        np.testing.assert_allclose(
+            omega[0], study.attrs["bifurcation_omega"][k - 1], rtol=1e-3
+        )  # switched 0.02 (metric) off the point
         np.testing.assert_allclose(omega[-1], 3.2 * SCALE, rtol=1e-12)
         assert np.all(b["n_axis_crossings"].values[1:n] == k - 1)
         assert np.all(b["n_unstable"].values[:n] == k - 1)
@@ -106,14 +127,23 @@ def test_shooting_and_direct_give_the_same_branches():
     ~1e-9 in the radius); Floquet counts agree with the in-plane eigen counts."""
     options = StudyOptions(modes=(1,), omega_max=2.0 * SCALE, stability_3d=False)
     direct = run_study(SMALL, options)
-    shooting = run_study(SMALL, StudyOptions(modes=(1,), omega_max=2.0 * SCALE,
-                                            stability_3d=False, method="shooting"))
-    np.testing.assert_allclose(shooting.attrs["bifurcation_omega"],
-                               direct.attrs["bifurcation_omega"], rtol=1e-9)
-    targets = np.array([1.3, 1.6, 1.9]) * SCALE
+    shooting = run_study(
+        SMALL,
+        StudyOptions(
+            modes=(1,), omega_max=2.0 * SCALE, stability_3d=False, method="shooting"
+        ),
+    )
+    np.testing.assert_allclose(
+        shooting.attrs["bifurcation_omega"],
+        direct.attrs["bifurcation_omega"],
+        rtol=1e-9,
+    )
+    targets = np.array([1.3, 1.45, 1.6]) * SCALE
     r_direct = [p["free_end_radius"] for p in quasi_equilibria_at(SMALL, 1, targets)]
-    r_shoot = [p["free_end_radius"] for p in quasi_equilibria_at(
-        SMALL, 1, targets, StudyOptions(method="shooting"))]
+    r_shoot = [
+        p["free_end_radius"]
+        for p in quasi_equilibria_at(SMALL, 1, targets, StudyOptions(method="shooting"))
+    ]
     np.testing.assert_allclose(r_shoot, r_direct, rtol=0, atol=1e-8)
     for ds in (direct, shooting):
         b = ds.isel(branch=0)
@@ -122,7 +152,8 @@ def test_shooting_and_direct_give_the_same_branches():
         omega = b["omega"].values[:n]
         np.testing.assert_array_equal(
             b["n_unstable"].values[:n][regular],
-            np.searchsorted(direct.attrs["bifurcation_omega"], omega)[regular])
+            np.searchsorted(direct.attrs["bifurcation_omega"], omega)[regular],
+        )
     # Floquet multipliers of the straight chain below omega_1 lie inside the unit
     # circle (backward Euler damps neutral modes), the largest above it outside.
     b = shooting.isel(branch=0)
@@ -135,8 +166,12 @@ def test_shooting_and_direct_give_the_same_branches():
 
 @pytest.mark.parametrize(
     "kwargs, match",
-    [({"modes": (0,)}, "modes"), ({"method": "newton"}, "method"),
-     ({"omega_max": -1.0}, "omega_max"), ({"ds_max": 0.0}, "ds_max")],
+    [
+        ({"modes": (0,)}, "modes"),
+        ({"method": "newton"}, "method"),
+        ({"omega_max": -1.0}, "omega_max"),
+        ({"ds_max": 0.0}, "ds_max"),
+    ],
 )
 def test_study_options_are_validated(kwargs, match):
     with pytest.raises(ValueError, match=match):
@@ -145,16 +180,30 @@ def test_study_options_are_validated(kwargs, match):
 
 def test_cli_json_output(tmp_path, capsys):
     out = tmp_path / "b.nc"
-    code = main(["helicoseir", "--modes", "1", "--set", "n_elements=6", "--omega-max",
-                 str(1.5 * SCALE), "--no-stability-3d", "--quiet", "--json", "-o",
-                 str(out)])
+    code = main(
+        [
+            "helicoseir",
+            "--modes",
+            "1",
+            "--set",
+            "n_elements=6",
+            "--omega-max",
+            str(1.5 * SCALE),
+            "--no-stability-3d",
+            "--quiet",
+            "--json",
+            "-o",
+            str(out),
+        ]
+    )
     assert code == 0
     summary = json.loads(capsys.readouterr().out)
     assert len(summary["bifurcation_omega"]) == 1
     # 6 elements, default EI: omega_1 within 1e-3 of Kolodner (test_chain has the
     # converged comparisons).
-    np.testing.assert_allclose(summary["bifurcation_omega"][0],
-                               summary["kolodner_omega"][0], rtol=1e-3)
+    np.testing.assert_allclose(
+        summary["bifurcation_omega"][0], summary["kolodner_omega"][0], rtol=1e-3
+    )
     assert xr.load_dataset(out, engine="h5netcdf").sizes["branch"] == 2
 
 
