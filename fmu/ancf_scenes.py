@@ -345,6 +345,8 @@ HELICOSEIR_OPTIONS: dict[str, float] = {
     "rho_inf": 0.8,  # [1] as `ancf simulate`
     "newton_iterations": 4.0,
     "max_step": 1e-3,  # [s]
+    "torque_input": 0.0,  # 1: input drive_torque, the shaft's speed a state
+    "shaft_inertia": 0.05,  # [kg m2] start value (torque_input=1 only)
 }
 
 
@@ -362,7 +364,8 @@ def helicoseir_step_model(options: Mapping[str, float] | None = None) -> StepMod
     options : mapping, optional
         Build options (`HELICOSEIR_OPTIONS`): mesh, geometry, start values of the
         tunable EA, EI, mu, gravity, eta, the integrator's rho_inf and Newton
-        iterations, the default max_step.
+        iterations, the default max_step; ``torque_input=1`` builds the variant driven
+        by a torque (see `torque_driven`).
 
     Returns
     -------
@@ -380,6 +383,8 @@ def helicoseir_step_model(options: Mapping[str, float] | None = None) -> StepMod
     from ancf_core.model.model import Model
 
     o = _split_options("helicoseir", options or {}, HELICOSEIR_OPTIONS)
+    torque_input = _check_int("torque_input", o["torque_input"], 0, 1)
+    shaft_inertia = _check_range("shaft_inertia", o["shaft_inertia"], 1e-300, np.inf)
     n_el = _check_int("n_elements", o["n_elements"], 1, 64)
     newton = _check_int("newton_iterations", o["newton_iterations"], 1, 50)
     rho_inf = _check_range("rho_inf", o["rho_inf"], 0.0, 1.0)
@@ -443,7 +448,7 @@ def helicoseir_step_model(options: Mapping[str, float] | None = None) -> StepMod
         Quantity("top_force_y", "N", "force of the attachment on the chain, inertial y"),
         Quantity("top_force_z", "N", "force of the attachment on the chain, z"),
     )
-    return _frame_driven_step_model(
+    sm = _frame_driven_step_model(
         model=model, full_force=full_force, mass_scale=mass_scale, outputs=outputs,
         name="helicoseir",
         description=f"Helicoseir chain, {n_el} Cable3D elements in the shaft frame, "
@@ -454,6 +459,56 @@ def helicoseir_step_model(options: Mapping[str, float] | None = None) -> StepMod
         # EA strain, round-off ~1e-12 N; 1e-7 N is far below what the outputs resolve.
         newton_tolerance=1e-7,
         build_options=o,
+    )
+    return torque_driven(sm, shaft_inertia) if torque_input else sm
+
+
+def torque_driven(sm: StepModel, shaft_inertia: float) -> StepModel:
+    """Return the variant of a speed-driven frame scene driven by a torque on the shaft.
+
+    The shaft (inertia J_s, tunable parameter ``shaft_inertia``) becomes a state: its
+    speed is the last state entry (the frame rate), J_s omega' = T_in - T_chain with
+    T_chain the chain's ``shaft_torque`` at the start of each substep. Staggered, first
+    order in the coupling: per substep omega_{n+1} = omega_n + h (T_in - T_chain) / J_s
+    (explicit), the speed model's reinit at omega_{n+1} (inertial velocities kept,
+    accelerations consistent), then the speed model's step at omega_{n+1}. Stable while
+    J_s exceeds the tiny inertia the crank point itself carries (its share of the
+    consistent mass times a^2). Input ``drive_torque`` [N m]; the shaft speed and the
+    parameter are added to the outputs and parameters; starts at rest.
+    """
+    nx, n_p = sm.nx, sm.np
+    i_torque = [q.name for q in sm.outputs].index("shaft_torque")
+    x, u, t, h = ca.MX.sym("x", nx), ca.MX.sym("u", 1), ca.MX.sym("t"), ca.MX.sym("h")
+    p = ca.MX.sym("p", n_p + 1)
+    ps, Js = p[:n_p], p[n_p]
+    w = x[nx - 1]
+    init_fn = ca.Function("init", [u, p, t], [sm.init_fn(0.0, ps, t)],
+                          ["u", "p", "t"], ["x0"])
+    tau = sm.output_fn(x, w, ps, t)[i_torque]
+    w1 = w + h * (u[0] - tau) / Js
+    x_mid = sm.reinit_fn(x, w1, ps, t)
+    x1, y1, res = sm.step_fn(x_mid, w1, ps, t, h)
+    step_fn = ca.Function("step", [x, u, p, t, h], [x1, ca.vertcat(y1, w1), res],
+                          ["x", "u", "p", "t", "h"], ["x_next", "y", "res_norm"])
+    output_fn = ca.Function("output", [x, u, p, t],
+                            [ca.vertcat(sm.output_fn(x, w, ps, t), w)],
+                            ["x", "u", "p", "t"], ["y"])
+    reinit_fn = ca.Function("reinit", [x, u, p, t], [sm.reinit_fn(x, w, ps, t)],
+                            ["x", "u", "p", "t"], ["x_reinit"])
+    return StepModel(
+        name=f"{sm.name}_torque",
+        init_fn=init_fn, step_fn=step_fn, output_fn=output_fn, reinit_fn=reinit_fn,
+        inputs=(Quantity("drive_torque", "N.m", "torque applied to the shaft about z",
+                         0.0),),
+        parameters=(*sm.parameters,
+                    Quantity("shaft_inertia", "kg.m2", "shaft inertia about z",
+                             shaft_inertia, min=1e-12)),
+        outputs=(*sm.outputs,
+                 Quantity("shaft_speed", "rad/s", "angular speed of the shaft")),
+        max_step=sm.max_step, newton_tolerance=sm.newton_tolerance,
+        description=sm.description.replace("shaft frame", "shaft frame, torque input"),
+        stop_time=sm.stop_time, communication_step=sm.communication_step,
+        build_options=sm.build_options,
     )
 
 

@@ -27,8 +27,6 @@ from fmu.check import simulate_fmu_driven
 from fmu.cli import main as fmu_main
 from fmu.native import check_against_native
 
-pytestmark = pytest.mark.slow
-
 SCENES = {
     "helicoseir": ("shaft_speed", 4.7),
     "rotating_strip": ("hub_speed", 5 * 2 * np.pi / 60),
@@ -46,11 +44,13 @@ def scene_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     return paths
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scene", sorted(SCENES))
 def test_scene_fmu_validates(scene_fmus: dict[str, Path], scene: str) -> None:
     assert fmpy.validation.validate_fmu(str(scene_fmus[scene])) == []
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scene", sorted(SCENES))
 def test_scene_fmu_matches_the_native_run(
     scene_fmus: dict[str, Path], scene: str
@@ -63,6 +63,7 @@ def test_scene_fmu_matches_the_native_run(
     assert report["max_relative_difference"] < 1e-8
 
 
+@pytest.mark.slow
 def test_cli_check_compares_with_the_native_run(
     scene_fmus: dict[str, Path], capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -75,6 +76,7 @@ def test_cli_check_compares_with_the_native_run(
     assert report["max_relative_difference"] < 1e-8  # as above
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scene", sorted(SCENES))
 def test_libcosimpy_gives_the_fmpy_results(
     scene_fmus: dict[str, Path], scene: str
@@ -120,6 +122,7 @@ def test_libcosimpy_gives_the_fmpy_results(
         assert np.max(np.abs(y - y_ref)) <= 1e-10 * max(np.max(np.abs(y_ref)), 1e-300), o
 
 
+@pytest.mark.slow
 def test_speed_jump_keeps_the_chain_at_rest_in_the_inertial_frame(
     scene_fmus: dict[str, Path],
 ) -> None:
@@ -141,3 +144,21 @@ def test_speed_jump_keeps_the_chain_at_rest_in_the_inertial_frame(
     # the shaft angle integrates the held speed exactly: theta = w (t - h)
     np.testing.assert_allclose(result["shaft_angle"][1:], 5.0 * (times[1:] - h),
                                rtol=1e-12, atol=1e-15)
+
+
+def test_torque_driven_shaft_accelerates_as_its_inertia_says() -> None:
+    # In process (CasADi VM), no C build. The chain hanging straight has an inertia
+    # about the axis of order mu L a^2 = 1e-4 kg m2 and its torque (~1e-6 N m here) is
+    # negligible against 0.01 N m, so omega = T t / J_s (shaft inertia 0.05 kg m2)
+    # up to that ratio.
+    from fmu.ancf_scenes import helicoseir_step_model
+    from fmu.reference import simulate_in_process
+
+    sm = helicoseir_step_model({"torque_input": 1, "n_elements": 2})
+    assert [q.name for q in sm.inputs] == ["drive_torque"]
+    times = np.arange(6) * 1e-2
+    ds = simulate_in_process(sm, times, np.full((6, 1), 0.01))
+    assert ds.attrs["status"] == "ok"
+    np.testing.assert_allclose(ds["shaft_speed"].values, 0.01 * times / 0.05,
+                               rtol=1e-3, atol=1e-12)
+    assert np.all(ds["shaft_torque"].values[1:] > 0)  # the crank pulls the chain along
