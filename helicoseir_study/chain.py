@@ -18,8 +18,8 @@ Coordinates: the 2D model lives in the rotating plane, (x radial, y vertical up)
 model uses (x, y horizontal, z vertical up).  The top is the origin; the chain hangs
 along -vertical in the reference configuration.
 
-This module owns the chain's parameters (:class:`ChainParameters`), the rotating-frame
-forces (:class:`RotatingFrameForce`, an ``AbstractForce``), the chain model with its
+This module owns the chain's parameters (:class:`ChainParameters`), the chain model
+with the rotating-frame forces of ``ancf_core.model.rotating_frame`` and its
 outputs of interest (:class:`ChainModel`), the direct equilibrium problem
 (:class:`ChainEquilibrium`, a ``ContinuationProblem``), the rotating-frame shooting
 problem (:func:`chain_shooting_problem`) and the linear stability analyses (in-plane and
@@ -39,7 +39,6 @@ from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any, Literal
 
-import casadi as ca
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
@@ -51,6 +50,7 @@ from ancf_core.elements.cable3d import Cable3D
 from ancf_core.model.constraints import NodeConstraint
 from ancf_core.model.mesh import Segment, line_mesh
 from ancf_core.model.model import Model
+from ancf_core.model.rotating_frame import RotatingFrameForces
 from helicoseir_study.rotating_flow import BackwardEulerFlow
 from helicoseir_study.shooting import ShootingProblem
 
@@ -201,68 +201,8 @@ def kolodner_omegas(params: ChainParameters, count: int) -> FloatArray:
     return 0.5 * jn_zeros(0, count) * params.omega_scale
 
 
-@dataclass(frozen=True)
-class RotatingFrameForce:
-    """Centrifugal and Coriolis forces of a frame turning at ``omega`` about e_z.
-
-    F = omega^2 M_c q - omega G v, M_c = M P (centrifugal), G = 2 M E (Coriolis),
-    constant (n_full, n_full) sparse matrices from :func:`rotating_frame_matrices`.
-    Implements ``ancf_core.model.model.AbstractForce``.
-
-    Parameters
-    ----------
-    centrifugal : sparse (n, n) -- M P [kg]
-    coriolis : sparse (n, n) -- 2 M E [kg], skew-symmetric (zero in the plane)
-    omega : float -- [rad s-1]
-    """
-
-    centrifugal: sp.csc_matrix
-    coriolis: sp.csc_matrix
-    omega: float
-
-    def force(self, q: FloatArray, v: FloatArray, t: float) -> FloatArray:
-        return self.omega**2 * (self.centrifugal @ q) - self.omega * (self.coriolis @ v)
-
-    def jacobians(self, q: FloatArray, v: FloatArray, t: float):
-        return (-(self.omega**2) * self.centrifugal).tocsc(), (
-            self.omega * self.coriolis
-        ).tocsc()
-
-    def symbolic(self, q: ca.MX, v: ca.MX, t: ca.MX) -> ca.MX:
-        return self.omega**2 * ca.mtimes(ca.DM(self.centrifugal), q) - self.omega * (
-            ca.mtimes(ca.DM(self.coriolis), v)
-        )
-
-
-def rotating_frame_matrices(model: Model) -> tuple[sp.csc_matrix, sp.csc_matrix]:
-    """Return (M P, 2 M E) on the full coordinates of a chain model.
-
-    P keeps the horizontal components of every nodal vector (positions and slopes), E
-    maps each to e_z x (.) (3D only; zero in 2D, where e_z x (in-plane) leaves the
-    plane).  Both commute with M's block structure M = M_s (x) I.
-    """
-    el = model.element
-    n_node = el.n_node_dof
-    dim = el.dim
-    p_diag = np.zeros(n_node)
-    p_diag[: 2 * dim] = np.tile(np.eye(dim)[0] if dim == 2 else [1.0, 1.0, 0.0], 2)
-    n_nodes = model.mesh.n_nodes
-    P = sp.diags(np.tile(p_diag, n_nodes), format="csc")
-    if dim == 3:
-        skew = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
-        node_E = sp.block_diag([skew, skew], format="csc")
-        E = sp.block_diag([node_E] * n_nodes, format="csc")
-        coriolis = 2.0 * model.M_full @ E
-    else:
-        coriolis = sp.csc_matrix(model.M_full.shape)
-    return _canonical(model.M_full @ P), _canonical(coriolis)
-
-
 def _canonical(A: sp.spmatrix) -> sp.csc_matrix:
-    """Return A as CSC with sorted, unique indices and no stored zeros.
-
-    casadi.DM aborts the interpreter on CSC input with unsorted indices.
-    """
+    """Return A as CSC with sorted, unique indices and no stored zeros."""
     A = sp.csc_matrix(A, copy=True)
     A.sum_duplicates()
     A.eliminate_zeros()
@@ -312,7 +252,13 @@ class ChainModel:
                     constraints.append(NodeConstraint(node, "dofs", dofs=dofs))
         gravity = params.gravity * down
         self.model = Model(mesh, constraints, gravity=gravity, compiled=compiled)
-        self.centrifugal, self.coriolis = rotating_frame_matrices(self.model)
+        self._axis = self.dim - 1
+        # The rotating-frame forces are linear in omega^2 and omega: their matrices
+        # from the forces at omega = 1 rad/s, M P = -dF/dq and 2 M E = -dF/dv.
+        unit = self.rotation_force(1.0)
+        zero = np.zeros(mesh.n_coordinates)
+        K1, C1 = unit.jacobians(zero, zero, 0.0)
+        self.centrifugal, self.coriolis = _canonical(-K1), _canonical(C1)
         free = self.model.elim.free
         self._free = free
         self.M = self.model.mass_matrix()
@@ -334,9 +280,11 @@ class ChainModel:
         """Return the unstretched straight hanging chain (free coordinates)."""
         return self.model.initial_state()[0]
 
-    def rotation_force(self, omega: float) -> RotatingFrameForce:
-        """Return the rotating-frame force at ``omega`` as an ``AbstractForce``."""
-        return RotatingFrameForce(self.centrifugal, self.coriolis, float(omega))
+    def rotation_force(self, omega: float) -> RotatingFrameForces:
+        """Return the rotating-frame forces at constant ``omega`` (an AbstractForce)."""
+        return RotatingFrameForces(
+            self.model.mesh, self.model.M_full, float(omega), axis=self._axis
+        )
 
     # --------------------------------------------- forces in the rotating frame
     def force(self, q: FloatArray, v: FloatArray, omega: float) -> FloatArray:
