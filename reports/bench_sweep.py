@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from ancf_core.sweep import IN_PROCESS, run_sweep
+from ancf_core.sweep import IN_PROCESS, SweepStore, run_sweep
 
 HERE = Path(__file__).resolve().parent
 G = 9.81  # [m s-2]; mu = 1 kg/m, L = 1 m: EI [N m2] = ratio * mu g L^3
@@ -50,6 +50,21 @@ def cluster_start_time(workers: int) -> float:
     ):
         client.wait_for_workers(workers)
     return time.perf_counter() - t0
+
+
+def store_io_times(store: SweepStore, repeat: int = 5) -> dict[str, float]:
+    """Return median write and read times [s] of one point's file of ``store``."""
+    record = store.read(0)
+    assert record is not None
+    writes, reads = [], []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        store.write(record)
+        writes.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        store.read(0)
+        reads.append(time.perf_counter() - t0)
+    return {"write": float(np.median(writes)), "read": float(np.median(reads))}
 
 
 def main() -> None:
@@ -94,6 +109,7 @@ def main() -> None:
                 }
             )
         starts = {1: cluster_start_time(1), 2: cluster_start_time(2)}
+        io = store_io_times(SweepStore.open(Path(tmp) / "in-process"))
     for label in ("1 worker", "2 workers"):
         xr.testing.assert_equal(results[label], results["in-process"])
     base = rows[0]["wall_s"]
@@ -152,10 +168,14 @@ def main() -> None:
         "time spent inside the study, as measured where it ran; the task-time ratio "
         "(to the in-process run) above 1 measures contention for the two cores (other "
         "users' jobs, and with 2 workers the client's own store I/O): the speed-up can "
-        "only be read together with it. The store I/O (one netCDF file per point "
-        "written, then all read back to build the Dataset; h5netcdf takes of the order "
-        "of 0.1 s per file here) is in every run's wall time, the in-process one "
-        "included.",
+        "only be read together with it.",
+        "",
+        f"Store I/O per point (median of 5, one helicoseir point's file of "
+        f"{len(results['in-process'].data_vars)} variables, h5netcdf): write "
+        f"{io['write']:.3f} s, read {io['read']:.3f} s. Every run writes each point "
+        "once (the workers in parallel, the in-process run in line) and reads all "
+        "points back once to build the Dataset, so about (write + read) x tasks of "
+        "each in-process wall time is store I/O, not the study.",
         "",
     ]
     (out / "bench_sweep.md").write_text("\n".join(lines))
