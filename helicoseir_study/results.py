@@ -120,74 +120,191 @@ def build_dataset(
                 eig3[b, i, : ev.size] = ev
     bp = ("branch", "point")
     shooting = getattr(options, "method", "direct") == "shooting"
-    eig_name = ("Floquet multipliers of the rotating-frame shooting map (largest modulus)"
-                if shooting else
-                "in-plane linearized eigenvalues s = sqrt(-k), k of (K_eff, M) lowest")
+    eig_name = (
+        "Floquet multipliers of the rotating-frame shooting map (largest modulus)"
+        if shooting
+        else "in-plane linearized eigenvalues s = sqrt(-k), k of (K_eff, M) lowest"
+    )
     eig_units = "1" if shooting else "rad s-1"
     data = {
         "omega": (bp, f["omega"], {"units": "rad s-1", "long_name": "angular speed"}),
-        "omega_scaled": (bp, f["omega"] / params.omega_scale,
-                         {"units": "1", "long_name": "omega / sqrt(g / L)"}),
-        **{k: (bp, f[k], {"units": u, "long_name": ln}) for k, (u, ln) in SCALARS.items()},
-        "n_axis_crossings": (bp, crossings, {
-            "units": "1", "long_name": "sign changes of the radial coordinate along the chain", "comment": "-1 where absent"}),
-        "stable": (bp, stable, {
-            "units": "1", "long_name": "stable against in-plane perturbations (1) or not (0)",
-            "flag_values": np.array([0, 1], dtype=np.int8), "flag_meanings": "unstable stable", "comment": "-1 where absent"}),
-        "n_unstable": (bp, n_unstable, {
-            "units": "1", "long_name": "number of unstable in-plane eigenvalues or multipliers", "comment": "-1 where absent"}),
-        "point_type": (bp, ptype, {
-            "units": "1", "long_name": "kind of branch point",
-            "flag_values": np.arange(len(POINT_TYPES), dtype=np.int8),
-            "flag_meanings": " ".join(POINT_TYPES), "comment": "-1 where absent"}),
-        "newton_iterations": (bp, newton, {
-            "units": "1", "long_name": "Newton iterations of the corrector", "comment": "-1 where absent"}),
-        "eigenvalue_real": (("branch", "point", "eigen"), eig.real,
-                            {"units": eig_units, "long_name": f"real part of the {eig_name}"}),
-        "eigenvalue_imag": (("branch", "point", "eigen"), eig.imag,
-                            {"units": eig_units, "long_name": f"imaginary part of the {eig_name}"}),
-        "position": (("branch", "point", "node", "component"), pos, {
-            "units": "m", "long_name": "node positions in the rotating plane (top at 0)"}),
-        "n_points": ("branch", n_points, {"units": "1", "long_name": "points on the branch"}),
-        "status": ("branch", np.array(status, dtype=object).astype(str), {
-            "long_name": "how the branch ended (continuation status)"}),
+        "omega_scaled": (
+            bp,
+            f["omega"] / params.omega_scale,
+            {"units": "1", "long_name": "omega / sqrt(g / L)"},
+        ),
+        **{
+            k: (bp, f[k], {"units": u, "long_name": ln})
+            for k, (u, ln) in SCALARS.items()
+        },
+        "n_axis_crossings": (
+            bp,
+            crossings,
+            {
+                "units": "1",
+                "long_name": "sign changes of the radial coordinate along the chain",
+                "comment": "-1 where absent",
+            },
+        ),
+        "stable": (
+            bp,
+            stable,
+            {
+                "units": "1",
+                "long_name": "stable against in-plane perturbations (1) or not (0)",
+                "flag_values": np.array([0, 1], dtype=np.int8),
+                "flag_meanings": "unstable stable",
+                "comment": "-1 where absent",
+            },
+        ),
+        "n_unstable": (
+            bp,
+            n_unstable,
+            {
+                "units": "1",
+                "long_name": "number of unstable in-plane eigenvalues or multipliers",
+                "comment": "-1 where absent",
+            },
+        ),
+        "point_type": (
+            bp,
+            ptype,
+            {
+                "units": "1",
+                "long_name": "kind of branch point",
+                "flag_values": np.arange(len(POINT_TYPES), dtype=np.int8),
+                "flag_meanings": " ".join(POINT_TYPES),
+                "comment": "-1 where absent",
+            },
+        ),
+        "newton_iterations": (
+            bp,
+            newton,
+            {
+                "units": "1",
+                "long_name": "Newton iterations of the corrector",
+                "comment": "-1 where absent",
+            },
+        ),
+        "eigenvalue_real": (
+            ("branch", "point", "eigen"),
+            eig.real,
+            {"units": eig_units, "long_name": f"real part of the {eig_name}"},
+        ),
+        "eigenvalue_imag": (
+            ("branch", "point", "eigen"),
+            eig.imag,
+            {"units": eig_units, "long_name": f"imaginary part of the {eig_name}"},
+        ),
+        "position": (
+            ("branch", "point", "node", "component"),
+            pos,
+            {
+                "units": "m",
+                "long_name": "node positions in the rotating plane (top at 0)",
+            },
+        ),
+        "n_points": (
+            "branch",
+            n_points,
+            {"units": "1", "long_name": "points on the branch"},
+        ),
+        "status": (
+            "branch",
+            np.array(status, dtype=object).astype(str),
+            {"long_name": "how the branch ended (continuation status)"},
+        ),
     }
     if with_3d:
-        data.update({
-            "stable_3d": (bp, stable3, {
-                "units": "1", "long_name": "stable against all 3D motion, undamped "
-                "(gyroscopic eigenproblem of the 3D cable model)",
-                "flag_values": np.array([0, 1], dtype=np.int8),
-                "flag_meanings": "unstable stable", "comment": "-1 where absent"}),
-            "n_unstable_3d": (bp, n_unst3, {
-                "units": "1", "long_name": "eigenvalues with positive real part (3D, "
-                "Coriolis included, symmetry zeros removed)", "comment": "-1 where absent"}),
-            "n_negative_3d": (bp, n_neg3, {
-                "units": "1", "long_name": "negative eigenvalues of the 3D effective "
-                "stiffness K - omega^2 M P (unstable with rotating damping)", "comment": "-1 where absent"}),
-            "eigenvalue_3d_real": (("branch", "point", "eigen"), eig3.real, {
-                "units": "rad s-1", "long_name": "real part of the 3D gyroscopic eigenvalues"}),
-            "eigenvalue_3d_imag": (("branch", "point", "eigen"), eig3.imag, {
-                "units": "rad s-1", "long_name": "imaginary part of the 3D gyroscopic eigenvalues"}),
-        })
+        data.update(
+            {
+                "stable_3d": (
+                    bp,
+                    stable3,
+                    {
+                        "units": "1",
+                        "long_name": "stable against all 3D motion, undamped "
+                        "(gyroscopic eigenproblem of the 3D cable model)",
+                        "flag_values": np.array([0, 1], dtype=np.int8),
+                        "flag_meanings": "unstable stable",
+                        "comment": "-1 where absent",
+                    },
+                ),
+                "n_unstable_3d": (
+                    bp,
+                    n_unst3,
+                    {
+                        "units": "1",
+                        "long_name": "eigenvalues with positive real part (3D, "
+                        "Coriolis included, symmetry zeros removed)",
+                        "comment": "-1 where absent",
+                    },
+                ),
+                "n_negative_3d": (
+                    bp,
+                    n_neg3,
+                    {
+                        "units": "1",
+                        "long_name": "negative eigenvalues of the 3D effective "
+                        "stiffness K - omega^2 M P (unstable with rotating damping)",
+                        "comment": "-1 where absent",
+                    },
+                ),
+                "eigenvalue_3d_real": (
+                    ("branch", "point", "eigen"),
+                    eig3.real,
+                    {
+                        "units": "rad s-1",
+                        "long_name": "real part of the 3D gyroscopic eigenvalues",
+                    },
+                ),
+                "eigenvalue_3d_imag": (
+                    ("branch", "point", "eigen"),
+                    eig3.imag,
+                    {
+                        "units": "rad s-1",
+                        "long_name": "imaginary part of the 3D gyroscopic eigenvalues",
+                    },
+                ),
+            }
+        )
     coords = {
-        "branch": ("branch", np.arange(n_branch), {"units": "1", "long_name": "branch index"}),
-        "mode": ("branch", modes, {"units": "1", "long_name":
-                 "0: straight chain; n: branch born at omega_n"}),
-        "point": ("point", np.arange(n_point), {"units": "1", "long_name": "point along the branch"}),
+        "branch": (
+            "branch",
+            np.arange(n_branch),
+            {"units": "1", "long_name": "branch index"},
+        ),
+        "mode": (
+            "branch",
+            modes,
+            {"units": "1", "long_name": "0: straight chain; n: branch born at omega_n"},
+        ),
+        "point": (
+            "point",
+            np.arange(n_point),
+            {"units": "1", "long_name": "point along the branch"},
+        ),
         "node": ("node", np.arange(n_node), {"units": "1", "long_name": "node index"}),
-        "arclength": ("node", chain.arclength, {"units": "m", "long_name":
-                      "reference arclength from the top"}),
-        "component": ("component", np.array(["radial", "vertical"]), {
-            "long_name": "component in the rotating plane (vertical up)"}),
-        "eigen": ("eigen", np.arange(N_EIGEN), {"units": "1", "long_name": "eigenvalue index"}),
+        "arclength": (
+            "node",
+            chain.arclength,
+            {"units": "m", "long_name": "reference arclength from the top"},
+        ),
+        "component": (
+            "component",
+            np.array(["radial", "vertical"]),
+            {"long_name": "component in the rotating plane (vertical up)"},
+        ),
+        "eigen": (
+            "eigen",
+            np.arange(N_EIGEN),
+            {"units": "1", "long_name": "eigenvalue index"},
+        ),
     }
     attrs: dict[str, Any] = {}
     for fld in dataclasses.fields(params):
         attrs[f"chain_{fld.name}"] = _attr_value(getattr(params, fld.name))
     for fld in dataclasses.fields(options):
-        if fld.name == "extra":
-            continue
         attrs[f"study_{fld.name}"] = _attr_value(getattr(options, fld.name))
     kol = kolodner_omegas(params, max(len(bifurcation_omega), 3))
     attrs.update(
@@ -197,7 +314,9 @@ def build_dataset(
         kolodner_omega=kol,
         omega_scale=params.omega_scale,
         omega_scale_units="rad s-1",
-        status="completed" if all(s == "completed" for s in status) else "partial: "
+        status="completed"
+        if all(s == "completed" for s in status)
+        else "partial: "
         + ", ".join(f"mode {m}: {s}" for m, s in zip(modes, status, strict=True)),
         **{k: float(v) for k, v in stats.items()},
         package="ancfkit",

@@ -5,8 +5,8 @@ Starts on the straight hanging chain at a small omega, follows it to ``omega_max
 bordered determinant, Brent), switches onto the nontrivial branch born at each requested
 omega_n and follows it to ``omega_max``.  Stability: in-plane from the rotating-plane
 linearization (direct method) or the Floquet multipliers of the shooting map (shooting
-method); against all 3D motion, Coriolis included, from the gyroscopic eigenproblem of the
-3D cable model about each planar shape.
+method); against all 3D motion, Coriolis included, from the gyroscopic eigenproblem of
+the 3D cable model about each planar shape.
 
 This module owns the study's options and driver; the chain model lives in
 :mod:`helicoseir_study.chain`, the Dataset layout in :mod:`helicoseir_study.results`.
@@ -18,7 +18,7 @@ import logging
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
@@ -80,7 +80,6 @@ class StudyOptions:
     shooting_period: float | None = None
     shooting_steps: int = 4
     newton_tol: float = 1e-9
-    extra: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         modes = tuple(self.modes)
@@ -88,11 +87,14 @@ class StudyOptions:
             isinstance(m, bool) or not isinstance(m, int | np.integer) or m < 1
             for m in modes
         ):
-            raise ValueError(f"StudyOptions: modes must be integers >= 1, got {self.modes!r}")
+            raise ValueError(
+                f"StudyOptions: modes must be integers >= 1, got {self.modes!r}"
+            )
         object.__setattr__(self, "modes", tuple(sorted(set(int(m) for m in modes))))
         if self.method not in ("direct", "shooting"):
             raise ValueError(
-                f"StudyOptions: method must be 'direct' or 'shooting', got {self.method!r}"
+                "StudyOptions: method must be 'direct' or 'shooting', "
+                f"got {self.method!r}"
             )
         for name in ("omega_max", "omega_start", "shooting_period"):
             v = getattr(self, name)
@@ -102,10 +104,13 @@ class StudyOptions:
             raise ValueError(f"StudyOptions: ds_max must be > 0, got {self.ds_max!r}")
         if not (isinstance(self.shooting_steps, int) and self.shooting_steps >= 1):
             raise ValueError(
-                f"StudyOptions: shooting_steps must be >= 1, got {self.shooting_steps!r}"
+                "StudyOptions: shooting_steps must be >= 1, "
+                f"got {self.shooting_steps!r}"
             )
         if not (math.isfinite(self.newton_tol) and self.newton_tol > 0):
-            raise ValueError(f"StudyOptions: newton_tol must be > 0, got {self.newton_tol!r}")
+            raise ValueError(
+                f"StudyOptions: newton_tol must be > 0, got {self.newton_tol!r}"
+            )
 
 
 class _ScaledProblem:
@@ -139,9 +144,7 @@ class _ScaledProblem:
         return self.problem.stability(u, param)
 
 
-def _collect(
-    points: Any, label: str, progress: ProgressCallback | None
-) -> Branch:
+def _collect(points: Any, label: str, progress: ProgressCallback | None) -> Branch:
     """Run an ``iter_branch`` generator to its end, reporting each point."""
     branch = Branch()
     try:
@@ -154,8 +157,9 @@ def _collect(
         branch.status, branch.message = stop.value
     except ContinuationError as exc:
         branch.status, branch.message = exc.status, str(exc)
-    logger.info("%s: %s (%s), %d points", label, branch.status, branch.message,
-                len(branch))
+    logger.info(
+        "%s: %s (%s), %d points", label, branch.status, branch.message, len(branch)
+    )
     return branch
 
 
@@ -204,7 +208,8 @@ def _setup(params: ChainParameters, options: StudyOptions) -> _Setup:
     omega_start = options.omega_start or 0.2 * scale
     if omega_start >= omega_max:
         raise ValueError(
-            f"run_study: omega_start={omega_start!r} must be below omega_max={omega_max!r}"
+            f"run_study: omega_start={omega_start!r} must be below "
+            f"omega_max={omega_max!r}"
         )
     chain = ChainModel(params, planar=params.model == "3d")
     problem, to_q = _problem(chain, options)
@@ -224,23 +229,30 @@ def _setup(params: ChainParameters, options: StudyOptions) -> _Setup:
     return _Setup(chain, problem, to_q, algo, cont, omega_start, omega_max)
 
 
-def _follow_straight(setup: _Setup, method: Method,
-                     progress: ProgressCallback | None) -> Branch:
+def _follow_straight(
+    setup: _Setup, method: Method, progress: ProgressCallback | None
+) -> Branch:
     u0 = setup.chain.straight_state()
     if method == "shooting":
         u0 = np.concatenate([u0, np.zeros(setup.chain.n_dof)])
     return _collect(
-        iter_branch(setup.problem, setup.algo, setup.cont, u0=u0,
-                    param0=setup.omega_start),
-        "straight chain", progress,
+        iter_branch(
+            setup.problem, setup.algo, setup.cont, u0=u0, param0=setup.omega_start
+        ),
+        "straight chain",
+        progress,
     )
 
 
-def _follow_mode(setup: _Setup, bp: BranchPoint, mode: int,
-                 progress: ProgressCallback | None) -> StudyBranch:
+def _follow_mode(
+    setup: _Setup, bp: BranchPoint, mode: int, progress: ProgressCallback | None
+) -> StudyBranch:
     try:
         u, param, tangent = switch_branch(
-            setup.problem, bp, setup.cont, amplitude=0.02,
+            setup.problem,
+            bp,
+            setup.cont,
+            amplitude=0.02,
             param_weight=setup.algo.param_weight,
         )
     except (ContinuationError, ValueError) as exc:
@@ -251,9 +263,11 @@ def _follow_mode(setup: _Setup, bp: BranchPoint, mode: int,
     if tangent[-1] < 0:
         tangent = -tangent
     branch = _collect(
-        iter_branch(setup.problem, setup.algo, setup.cont, u0=u, param0=param,
-                    tangent=tangent),
-        f"branch {mode}", progress,
+        iter_branch(
+            setup.problem, setup.algo, setup.cont, u0=u, param0=param, tangent=tangent
+        ),
+        f"branch {mode}",
+        progress,
     )
     return StudyBranch(mode, branch, "")
 
@@ -298,11 +312,14 @@ def run_study(
     branches = [StudyBranch(0, trivial, "")]
     for mode in options.modes:
         if mode > len(branch_points):
-            msg = (f"mode {mode}: only {len(branch_points)} branch points below "
-                   f"omega_max={setup.omega_max:.6g} rad/s")
+            msg = (
+                f"mode {mode}: only {len(branch_points)} branch points below "
+                f"omega_max={setup.omega_max:.6g} rad/s"
+            )
             logger.warning(msg)
             branches.append(
-                StudyBranch(mode, Branch(status="not_found", message=msg), msg))
+                StudyBranch(mode, Branch(status="not_found", message=msg), msg)
+            )
             continue
         branches.append(_follow_mode(setup, branch_points[mode - 1], mode, progress))
     stats: dict[str, Any] = {"wall_time_continuation": time.perf_counter() - t0}
@@ -318,8 +335,9 @@ def run_study(
             stab3 = []
             for q, p in zip(q_full, sb.branch, strict=True):
                 q3 = chain.embed_3d(q) if chain.dim == 2 else q
-                stab3.append(gyroscopic_stability(
-                    chain3d, q3[chain3d.model.elim.free], p.param))
+                stab3.append(
+                    gyroscopic_stability(chain3d, q3[chain3d.model.elim.free], p.param)
+                )
                 if progress is not None:
                     progress(f"3D stability, mode {sb.mode}", p)
         results.append((sb, np.array(q_full) if q_full else None, stab3))
@@ -345,8 +363,13 @@ def located_bifurcations(
     >>> round(float(w[0]), 1)
     3.8
     """
-    options = StudyOptions(modes=(1,), method=method, omega_max=omega_max,
-                           omega_start=omega_start, stability_3d=False)
+    options = StudyOptions(
+        modes=(1,),
+        method=method,
+        omega_max=omega_max,
+        omega_start=omega_start,
+        stability_3d=False,
+    )
     setup = _setup(params, options)
     trivial = _follow_straight(setup, method, None)
     return np.array([p.param for p in trivial.special_points("branch_point")])
@@ -371,20 +394,29 @@ def quasi_equilibria_at(
 
     omegas = np.atleast_1d(np.asarray(omegas, dtype=float))
     if isinstance(mode, bool) or not isinstance(mode, int) or mode < 1:
-        raise ValueError(f"quasi_equilibria_at: mode must be an integer >= 1, got {mode!r}")
+        raise ValueError(
+            f"quasi_equilibria_at: mode must be an integer >= 1, got {mode!r}"
+        )
     base = StudyOptions() if options is None else options
-    options = StudyOptions(modes=(mode,), method=base.method,
-                           omega_max=1.02 * float(omegas.max()),
-                           omega_start=base.omega_start, stability_3d=False,
-                           ds_max=base.ds_max, shooting_period=base.shooting_period,
-                           shooting_steps=base.shooting_steps,
-                           newton_tol=base.newton_tol)
+    options = StudyOptions(
+        modes=(mode,),
+        method=base.method,
+        omega_max=1.02 * float(omegas.max()),
+        omega_start=base.omega_start,
+        stability_3d=False,
+        ds_max=base.ds_max,
+        shooting_period=base.shooting_period,
+        shooting_steps=base.shooting_steps,
+        newton_tol=base.newton_tol,
+    )
     setup = _setup(params, options)
     trivial = _follow_straight(setup, options.method, None)
     bps = trivial.special_points("branch_point")
     if mode > len(bps):
-        raise ValueError(f"quasi_equilibria_at: no branch point {mode} below "
-                         f"{setup.omega_max:.6g} rad/s")
+        raise ValueError(
+            f"quasi_equilibria_at: no branch point {mode} below "
+            f"{setup.omega_max:.6g} rad/s"
+        )
     sb = _follow_mode(setup, bps[mode - 1], mode, None)
     w = sb.branch.params
     states = sb.branch.states
@@ -393,17 +425,24 @@ def quasi_equilibria_at(
     for omega in omegas:
         inside = np.flatnonzero((w[:-1] - omega) * (w[1:] - omega) <= 0)
         if inside.size == 0:
-            raise ValueError(f"quasi_equilibria_at: omega={omega!r} is not on branch "
-                             f"{mode} (followed over [{w.min():.6g}, {w.max():.6g}])")
+            raise ValueError(
+                f"quasi_equilibria_at: omega={omega!r} is not on branch "
+                f"{mode} (followed over [{w.min():.6g}, {w.max():.6g}])"
+            )
         i = int(inside[0])
         frac = (omega - w[i]) / (w[i + 1] - w[i]) if w[i + 1] != w[i] else 0.0
         guess = states[i] + frac * (states[i + 1] - states[i])
-        res = solve_newton(lambda u, om=omega: setup.problem.residual(u, om),
-                           lambda u, om=omega: setup.problem.jacobian(u, om), guess,
-                           CoreNewtonOptions(rtol=0.0, atol=tol, max_iter=30))
+        res = solve_newton(
+            lambda u, om=omega: setup.problem.residual(u, om),
+            lambda u, om=omega: setup.problem.jacobian(u, om),
+            guess,
+            CoreNewtonOptions(rtol=0.0, atol=tol, max_iter=30),
+        )
         if not res.converged:
-            raise RuntimeError(f"quasi_equilibria_at: Newton failed at omega={omega:.6g}: "
-                               f"{res.message}")
+            raise RuntimeError(
+                f"quasi_equilibria_at: Newton failed at omega={omega:.6g}: "
+                f"{res.message}"
+            )
         q = setup.to_q(res.u)
         entry: dict[str, Any] = dict(setup.chain.observables(q, float(omega)))
         entry.update(omega=float(omega), q=q, positions=setup.chain.node_positions(q))
@@ -414,7 +453,9 @@ def quasi_equilibria_at(
 def study_summary(ds: xr.Dataset) -> dict[str, Any]:
     """Return a JSON-ready summary: located bifurcation omegas, branch ends, timing."""
     out: dict[str, Any] = {
-        "bifurcation_omega": [float(w) for w in np.atleast_1d(ds.attrs["bifurcation_omega"])],
+        "bifurcation_omega": [
+            float(w) for w in np.atleast_1d(ds.attrs["bifurcation_omega"])
+        ],
         "kolodner_omega": [float(w) for w in np.atleast_1d(ds.attrs["kolodner_omega"])],
         "omega_scale": float(ds.attrs["omega_scale"]),
         "wall_time": float(ds.attrs["wall_time"]),
@@ -423,17 +464,17 @@ def study_summary(ds: xr.Dataset) -> dict[str, Any]:
     for b in range(ds.sizes["branch"]):
         sub = ds.isel(branch=b)
         n = int(sub["n_points"])
-        entry = {"mode": int(sub["mode"]), "status": str(sub["status"].values),
-                 "n_points": n}
+        entry = {
+            "mode": int(sub["mode"]),
+            "status": str(sub["status"].values),
+            "n_points": n,
+        }
         if n:
             last = sub.isel(point=n - 1)
-            entry.update(omega_end=float(last["omega"]),
-                         free_end_radius_end=float(last["free_end_radius"]),
-                         stable_end=int(last["stable"]))
+            entry.update(
+                omega_end=float(last["omega"]),
+                free_end_radius_end=float(last["free_end_radius"]),
+                stable_end=int(last["stable"]),
+            )
         out["branches"].append(entry)
     return out
-
-
-def default_modes(values: Sequence[int] | None) -> tuple[int, ...]:
-    """Return the modes to follow (default 1, 2, 3)."""
-    return (1, 2, 3) if not values else tuple(int(v) for v in values)
