@@ -51,8 +51,8 @@ from ancf_core.model.constraints import NodeConstraint
 from ancf_core.model.mesh import Segment, line_mesh
 from ancf_core.model.model import Model
 from ancf_core.model.rotating_frame import RotatingFrameForces
-from helicoseir_study.rotating_flow import BackwardEulerFlow
 from helicoseir_study.shooting import ShootingProblem
+from helicoseir_study.theta_flow import ThetaFlow
 
 FloatArray = NDArray[np.float64]
 ModelKind = Literal["2d", "3d"]
@@ -445,7 +445,7 @@ def chain_shooting_problem(
 
     x = (q, v) are the free coordinates and velocities in the rotating frame; the flow
     is the backward Euler map over ``n_steps`` steps of T / n_steps
-    (:class:`~helicoseir_study.rotating_flow.BackwardEulerFlow`, exact discrete
+    (:class:`~helicoseir_study.theta_flow.ThetaFlow`, theta = 1, exact discrete
     sensitivities).  Its fixed points are exactly the equilibria (for any T), and
     backward Euler keeps the sign of every eigenvalue's real part in the modulus of the
     multiplier, so the Floquet multipliers classify stability as the flow's do.
@@ -459,8 +459,14 @@ def chain_shooting_problem(
     """
     if not (math.isfinite(period) and period > 0):
         raise ValueError(f"chain_shooting_problem: period must be > 0, got {period!r}")
-    flow = BackwardEulerFlow(
-        chain.M, chain.force, chain.jacobians, chain.dforce_domega, period, n_steps
+    flow = ThetaFlow(
+        chain.M,
+        chain.force,
+        chain.jacobians,
+        chain.dforce_domega,
+        period,
+        n_steps,
+        theta=1.0,
     )
     n = chain.n_dof
 
