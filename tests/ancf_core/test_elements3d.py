@@ -292,3 +292,33 @@ def test_twist_energy_of_uniform_torsion():
 def test_bad_element_options_raise(bad):
     with pytest.raises(ValueError):
         bad()
+
+
+def test_thin_beam_energy_is_objective_for_bent_states():
+    # Source: frame indifference of the strain energy.  A rigid rotation R of a bent,
+    # twisted element maps every section to R times itself; the nodal angles describing
+    # the rotated sections are theta' = angle from the new nodal base director to R d2.
+    # The energy must be unchanged (exactly: the element frame is built from nodal
+    # directors and tangents by parallel transport, which commutes with R).
+    import casadi as ca
+
+    beam = Beam3D()
+    p = [L_EL, 1e4, 1.0, 1.3, 0.7, 1e-3]
+    rng = np.random.default_rng(8)
+
+    def director(slope, theta):
+        t, d = beam.nodal_director(ca.SX(ca.DM(slope)), ca.SX(theta))
+        return np.array(ca.evalf(t)).ravel(), np.array(ca.evalf(d)).ravel()
+
+    e = perturbed(beam, rng, 0.05)
+    e[[6, 13]] = [0.3, -0.2]
+    U0 = float(beam.kernels.energy(e, p))
+    assert U0 > 1.0  # bent and twisted indeed
+    for _ in range(3):
+        R = Rotation.from_rotvec(2.5 * rng.standard_normal(3) / np.sqrt(3)).as_matrix()
+        e2 = rigidly_moved(beam, e, R, rng.standard_normal(3))
+        for o in (0, 7):
+            _, d = director(e[o + 3 : o + 6], e[o + 6])
+            t2, b2 = director(e2[o + 3 : o + 6], 0.0)
+            e2[o + 6] = np.arctan2(np.cross(b2, R @ d) @ t2, b2 @ (R @ d))
+        np.testing.assert_allclose(float(beam.kernels.energy(e2, p)), U0, rtol=1e-12)
