@@ -26,7 +26,9 @@ Re lambda > 0), so stability is classified as by the ODE, and neutral modes get
 |mu| < 1: Phi - I stays regular away from the genuine zero eigenvalues, where an
 accurate integrator over a finite T meets multipliers at 1 whenever |lambda| T is a
 multiple of 2 pi.  theta = 1/2 (implicit midpoint: symplectic, second order, no
-numerical damping) for periodic orbits, e.g. the chain's whirl in the inertial frame.
+numerical damping) suits periodic orbits of non-stiff systems; on the stiff chain in the
+inertial frame (axial modes at |lambda| h >> 1) its Newton steps fail after a few
+dozen steps (tried for the whirl with T = 2 pi / omega), so the chain uses theta = 1.
 
 This module knows nothing about chains; it takes callables.
 """
