@@ -43,7 +43,8 @@ def add_helicoseir_parser(subparsers) -> argparse.ArgumentParser:
         "helicoseir",
         help="continuation of the rotating chain's quasi-equilibria",
         description=(
-            "Branches of the rotating chain's quasi-equilibria versus the angular speed "
+            "Branches of the rotating chain's quasi-equilibria versus the angular "
+            "speed "
             "omega [rad/s]: the straight chain, its branch points omega_n (Kolodner: "
             "(j0_n / 2) sqrt(g/L) for the inextensible string) and the nontrivial "
             "planar branches born there, with in-plane and 3D stability."
@@ -55,26 +56,57 @@ def add_helicoseir_parser(subparsers) -> argparse.ArgumentParser:
             "gravity [m/s^2] (9.81), model (2d|3d), top (pinned|clamped)."
         ),
     )
-    p.add_argument("--modes", type=_positive_int, nargs="+", default=[1, 2, 3],
-                   metavar="N", help="nontrivial branches to follow (default 1 2 3)")
-    p.add_argument("--model", choices=("2d", "3d"), default=None,
-                   help="planar beam (2d, default) or spatial cable restricted to its "
-                   "plane (3d) for the continuation")
-    p.add_argument("--method", choices=("direct", "shooting"), default="direct",
-                   help="equilibrium in the rotating frame (direct, default) or fixed "
-                   "point of the rotating-frame flow map (shooting)")
-    p.add_argument("--omega-max", type=_positive_float, default=None, metavar="W",
-                   help="end of every branch [rad/s] (default 5 sqrt(g/L))")
-    p.add_argument("--no-stability-3d", dest="stability_3d", action="store_false",
-                   help="skip the 3D (Coriolis) stability of the planar shapes")
-    p.add_argument("--set", action="append", metavar="NAME=VALUE",
-                   help="chain parameter (see below); repeatable")
-    p.add_argument("-o", "--output", metavar="BRANCHES.nc",
-                   help="write the Dataset (netCDF)")
+    p.add_argument(
+        "--modes",
+        type=_positive_int,
+        nargs="+",
+        default=[1, 2, 3],
+        metavar="N",
+        help="nontrivial branches to follow (default 1 2 3)",
+    )
+    p.add_argument(
+        "--model",
+        choices=("2d", "3d"),
+        default=None,
+        help="planar beam (2d, default) or spatial cable restricted to its "
+        "plane (3d) for the continuation",
+    )
+    p.add_argument(
+        "--method",
+        choices=("direct", "shooting"),
+        default="direct",
+        help="equilibrium in the rotating frame (direct, default) or fixed "
+        "point of the rotating-frame flow map (shooting)",
+    )
+    p.add_argument(
+        "--omega-max",
+        type=_positive_float,
+        default=None,
+        metavar="W",
+        help="end of every branch [rad/s] (default 5 sqrt(g/L))",
+    )
+    p.add_argument(
+        "--no-stability-3d",
+        dest="stability_3d",
+        action="store_false",
+        help="skip the 3D (Coriolis) stability of the planar shapes",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="NAME=VALUE",
+        help="chain parameter (see below); repeatable",
+    )
+    p.add_argument(
+        "-o", "--output", metavar="BRANCHES.nc", help="write the Dataset (netCDF)"
+    )
     p.add_argument("--plot", metavar="FIG.png", help="write the bifurcation diagram")
     p.add_argument("--plot-shapes", metavar="FIG.png", help="write the shapes figure")
-    p.add_argument("--json", action="store_true",
-                   help='print {"bifurcation_omega": [...] (rad/s), ...} on stdout')
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help='print {"bifurcation_omega": [...] (rad/s), ...} on stdout',
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=helicoseir_cli)
     return p
@@ -93,14 +125,23 @@ def helicoseir_cli(args: argparse.Namespace) -> int:
     if args.model is not None:
         values["model"] = args.model
     params = ChainParameters.from_mapping(values)
-    options = StudyOptions(modes=tuple(args.modes), method=args.method,
-                           omega_max=args.omega_max, stability_3d=args.stability_3d)
-    bar = None if args.quiet else tqdm(desc="helicoseir", unit="pt", file=sys.stderr,
-                                         dynamic_ncols=True)
+    options = StudyOptions(
+        modes=tuple(args.modes),
+        method=args.method,
+        omega_max=args.omega_max,
+        stability_3d=args.stability_3d,
+    )
+    bar = (
+        None
+        if args.quiet
+        else tqdm(desc="helicoseir", unit="pt", file=sys.stderr, dynamic_ncols=True)
+    )
 
     def progress(label: str, point) -> None:
         if bar is not None:
-            bar.set_postfix_str(f"{label}, omega={point.param:.4g} rad/s", refresh=False)
+            bar.set_postfix_str(
+                f"{label}, omega={point.param:.4g} rad/s", refresh=False
+            )
             bar.update(1)
 
     try:
@@ -121,5 +162,7 @@ def helicoseir_cli(args: argparse.Namespace) -> int:
         w = ", ".join(f"{x:.6g}" for x in summary["bifurcation_omega"])
         sys.stderr.write(f"branch points omega_n [rad/s]: {w}\n")
         for b in summary["branches"]:
-            sys.stderr.write(f"  mode {b['mode']}: {b['status']}, {b['n_points']} points\n")
+            sys.stderr.write(
+                f"  mode {b['mode']}: {b['status']}, {b['n_points']} points\n"
+            )
     return 0 if ds.attrs["status"] == "completed" else 1

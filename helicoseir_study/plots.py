@@ -18,8 +18,16 @@ import xarray as xr
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-COLORS = ("0.3", "tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple",
-          "tab:brown", "tab:pink")
+COLORS = (
+    "0.3",
+    "tab:blue",
+    "tab:orange",
+    "tab:green",
+    "tab:red",
+    "tab:purple",
+    "tab:brown",
+    "tab:pink",
+)
 _METADATA = {"Software": "ancfkit helicoseir_study.plots"}
 
 
@@ -42,11 +50,14 @@ def _segments(stable: np.ndarray) -> list[tuple[int, int, bool]]:
     return runs
 
 
-def plot_bifurcation_diagram(ds: xr.Dataset, path: str | Path,
-                             quantity: str = "free_end_radius") -> Path:
+def plot_bifurcation_diagram(
+    ds: xr.Dataset, path: str | Path, quantity: str = "free_end_radius"
+) -> Path:
     """Draw the bifurcation diagram of a study Dataset into ``path`` (PNG)."""
     if quantity not in ds:
-        raise ValueError(f"plot_bifurcation_diagram: no variable {quantity!r} in the Dataset")
+        raise ValueError(
+            f"plot_bifurcation_diagram: no variable {quantity!r} in the Dataset"
+        )
     L = float(ds.attrs["chain_length"])
     scale = float(ds.attrs["omega_scale"])
     fig = Figure(figsize=(7.0, 4.6))
@@ -63,18 +74,38 @@ def plot_bifurcation_diagram(ds: xr.Dataset, path: str | Path,
         color = COLORS[mode % len(COLORS)]
         label = "straight chain" if mode == 0 else f"branch {mode}"
         for i0, i1, st in _segments(stable):
-            ax.plot(w[i0:i1], r[i0:i1], color=color, ls="-" if st else "--",
-                    lw=1.8, label=label)
+            ax.plot(
+                w[i0:i1],
+                r[i0:i1],
+                color=color,
+                ls="-" if st else "--",
+                lw=1.8,
+                label=label,
+            )
             label = None
     bif = np.atleast_1d(ds.attrs["bifurcation_omega"]) / scale
-    ax.plot(bif, np.zeros_like(bif), "o", mfc="white", mec="k", ms=6, zorder=5,
-            label="located branch points")
+    ax.plot(
+        bif,
+        np.zeros_like(bif),
+        "o",
+        mfc="white",
+        mec="k",
+        ms=6,
+        zorder=5,
+        label="located branch points",
+    )
     kol = np.atleast_1d(ds.attrs["kolodner_omega"]) / scale
     xmax = float(np.nanmax(ds["omega"].values)) / scale
     for k, w in enumerate(kol[kol <= 1.02 * xmax]):
         ax.axvline(w, ymin=0, ymax=0.04, color="k", lw=1.2)
-        ax.text(w, 0.05, f"$j_{{0,{k + 1}}}/2$", transform=ax.get_xaxis_transform(),
-                ha="center", fontsize=8)
+        ax.text(
+            w,
+            0.05,
+            f"$j_{{0,{k + 1}}}/2$",
+            transform=ax.get_xaxis_transform(),
+            ha="center",
+            fontsize=8,
+        )
     ax.plot([], [], "k-", label="stable (in plane)")
     ax.plot([], [], "k--", label="unstable (in plane)")
     ax.set_xlabel(r"$\omega / \sqrt{g/L}$")
@@ -83,16 +114,19 @@ def plot_bifurcation_diagram(ds: xr.Dataset, path: str | Path,
     ax.set_ylim(-0.03, 1.05)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper left")
+    weight = ds.attrs["chain_mu"] * ds.attrs["chain_gravity"]
+    ei_ratio = ds.attrs["chain_EI"] / (weight * L**3)
     ax.set_title(
-        f"rotating chain: EI/(mu g L^3) = {ds.attrs['chain_EI'] / (ds.attrs['chain_mu'] * ds.attrs['chain_gravity'] * L**3):.1e}, "
+        f"rotating chain: EI/(mu g L^3) = {ei_ratio:.1e}, "
         f"{ds.attrs['chain_n_elements']} elements, top {ds.attrs['chain_top']}",
-        fontsize=9)
+        fontsize=9,
+    )
     fig.tight_layout()
     return _save(fig, path)
 
 
 def plot_shapes(ds: xr.Dataset, path: str | Path, per_branch: int = 6) -> Path:
-    """Draw shapes (radial vs vertical, in L) at ``per_branch`` omegas of each branch."""
+    """Draw shapes (radial vs vertical, in L) at ``per_branch`` omegas per branch."""
     modes = [int(m) for m in ds["mode"].values if int(m) > 0]
     if not modes:
         raise ValueError("plot_shapes: the Dataset has no nontrivial branch")
@@ -110,8 +144,13 @@ def plot_shapes(ds: xr.Dataset, path: str | Path, per_branch: int = 6) -> Path:
         for j, i in enumerate(idx):
             r = sub["position"].values[i] / L
             shade = 0.25 + 0.75 * j / max(len(idx) - 1, 1)
-            ax.plot(r[:, 0], r[:, 1], color=COLORS[mode % len(COLORS)], alpha=shade,
-                    label=f"{float(sub['omega'].values[i]) / scale:.2f}")
+            ax.plot(
+                r[:, 0],
+                r[:, 1],
+                color=COLORS[mode % len(COLORS)],
+                alpha=shade,
+                label=f"{float(sub['omega'].values[i]) / scale:.2f}",
+            )
         ax.axvline(0, color="k", lw=0.6)
         ax.set_aspect("equal")
         ax.set_xlim(-0.6, 1.05)
