@@ -47,7 +47,9 @@ def trajectory_dataset(sm, scene: str, traj, extra_attrs: Mapping[str, Any] | No
     model = sm.model
     nt = traj.t.size
     dim = model.element.dim
-    n_nodes = model.mesh.n_nodes
+    # node_positions may include nodes beyond the mesh (the hybrid's modal segment)
+    n_nodes = model.node_positions(model.expand(traj.q[0], float(traj.t[0]))).shape[0] \
+        if nt else model.mesh.n_nodes
     pos = np.zeros((nt, n_nodes, dim))
     outs = {o.name: np.zeros(nt) for o in (*sm.output_table, *sm.dynamic_output_table)}
     energy = {k: np.zeros(nt) for k in ("kinetic", "strain", "potential")}

@@ -65,6 +65,7 @@ SCENES: dict[str, SceneSpec] = {
         "ANCF or hybrid modal+ANCF, clamp with optional prescribed base motion",
         _stepped_beam.PARAMETERS,
         _stepped_beam.stepped_beam,
+        analyses=("static", "modes", "simulate"),
     ),
     "plate_strip": SceneSpec(
         "plate_strip",

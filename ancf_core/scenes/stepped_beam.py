@@ -87,7 +87,41 @@ PARAMETERS = (
         bound="nonnegative",
     ),
     Parameter("tip_force", 0.0, "N", "tip force along -y"),
+    Parameter("base_excitation", "sine", "", "simulate: prescribed vertical base motion: "
+              "sine (ramped in over one period), step (smooth over 20 ms) or none",
+              kind="str", choices=("sine", "step", "none")),
+    Parameter("base_amplitude", 0.02, "m", "simulate: base motion amplitude (along y)"),
+    Parameter("base_frequency", 2.0, "Hz", "simulate: frequency of the sine base motion",
+              bound="positive"),
+    Parameter("zeta1", 0.012, "1", "damping ratio of mode 1 (default: identified from "
+              "the shared decay record)", bound="nonnegative"),
+    Parameter("zeta2", 0.0045, "1", "damping ratio of mode 2 (identified)",
+              bound="nonnegative"),
+    Parameter("t_end", 4.0, "s", "simulate: default simulated time", bound="positive"),
 )
+
+#: Duration of the smooth base step [s] (C2 ramp; a true jump has infinite acceleration).
+STEP_RAMP = 0.02
+
+
+def base_excitation_motion(kind: str, amplitude: float, frequency: float):
+    """Return t -> (b_x, b_y) of the base excitation (CasADi-compatible), or None."""
+    import casadi as ca
+
+    if kind == "none" or amplitude == 0.0:
+        return None
+    if kind == "step":
+        def motion(t):
+            x = ca.fmin(ca.fmax(t / STEP_RAMP, 0), 1)
+            return (0 * t, amplitude * x**3 * (10 - 15 * x + 6 * x**2))
+        return motion
+    w = 2 * np.pi * frequency
+    T = 1.0 / frequency
+
+    def motion(t):  # sine ramped in over one period, so it starts at rest
+        x = ca.fmin(t / T, 1)
+        return (0 * t, amplitude * x**3 * (10 - 15 * x + 6 * x**2) * ca.sin(w * t))
+    return motion
 
 OUTPUTS = (
     Output("tip_x", "m", "tip position, x"),
@@ -115,6 +149,12 @@ def stepped_beam(
     gravity: float,
     tip_force: float,
     modal_basis: str = "augmented",
+    base_excitation: str = "none",
+    base_amplitude: float = 0.0,
+    base_frequency: float = 2.0,
+    zeta1: float = 0.0,
+    zeta2: float = 0.0,
+    t_end: float = 4.0,
     base_motion: Callable[[object], Sequence[object]] | None = None,
     compiled: bool = True,
 ) -> SceneModel:
@@ -131,6 +171,9 @@ def stepped_beam(
     >>> sm.info["n_dof"]
     27
     """
+    if base_motion is None:
+        base_motion = base_excitation_motion(base_excitation, base_amplitude,
+                                             base_frequency)
     stiff = _round_section(E, density, diameter_stiff)
     thin = _round_section(E, density, diameter_thin)
     element = Beam2D()
@@ -195,6 +238,22 @@ def stepped_beam(
             f"stepped_beam: model must be 'ancf' or 'hybrid', got {model!r}"
         )
 
+    alpha = beta = 0.0
+    if zeta1 > 0 or zeta2 > 0:
+        from ancf_core.model.damping import rayleigh_coefficients
+        from ancf_core.model.model import RayleighDamping
+        from ancf_core.solvers.modal import solve_modes
+
+        w12 = solve_modes(system, count=2).omega
+        alpha, beta = rayleigh_coefficients(w12[0], w12[1], zeta1, zeta2)
+        if model == "ancf":
+            system.set_damping(RayleighDamping(alpha, beta))
+        else:
+            system = HybridBeam(
+                system.modal, mesh, forces=[NodalForce(tip_node, (0.0, -tip_force))],
+                gravity=g, base_motion=base_motion,
+                damping=RayleighDamping(alpha, beta), compiled=compiled)
+
     def outputs(q_full: np.ndarray) -> dict[str, float]:
         return {"tip_x": float(q_full[tip[0]]), "tip_y": float(q_full[tip[1]])}
 
@@ -216,11 +275,21 @@ def stepped_beam(
             modal_basis=modal_basis,
             gravity=gravity,
             tip_force=tip_force,
+            base_excitation=base_excitation,
+            base_amplitude=base_amplitude,
+            base_frequency=base_frequency,
+            zeta1=zeta1,
+            zeta2=zeta2,
+            t_end=t_end,
         ),
+        t_end=t_end,
+        dt=1e-3,
         info={
             "n_dof": system.n_dof,
             "element": element.name,
             "model": model,
             "base_motion": int(base_motion is not None),
+            "rayleigh_alpha": alpha,
+            "rayleigh_beta": beta,
         },
     )

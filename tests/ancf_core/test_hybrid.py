@@ -199,7 +199,9 @@ def test_accelerated_base_equals_larger_gravity(model):
     # Newton solution, ~1e-8 of the load: tolerance 1e-7 of |M a*|.
     g, a, t = 9.81, 3.0, 0.7
     spec = get_scene("stepped_beam")
-    common = {"model": model, "n_elements_thin": 4, "n_modes": 3}
+    # undamped: mass-proportional Rayleigh damping would resist the rigid translation
+    common = {"model": model, "n_elements_thin": 4, "n_modes": 3, "zeta1": 0.0,
+              "zeta2": 0.0}
     ref = spec.make({**common, "gravity": g + a}, compiled=False)
     q_s = solve_static(ref.model).q
     moving = spec.make(

@@ -79,3 +79,18 @@ def test_failed_run_keeps_partial_result():
 def test_bad_simulation_arguments(kw, needle):
     with pytest.raises(ValueError, match=needle):
         simulate_scene("pendulum", {"n_elements": 2}, **kw)
+
+
+def test_stepped_beam_hybrid_and_ancf_tip_histories_agree():
+    """The paper's claim (section 2, Fig. 3): with the stiff part in modal coordinates the
+    tip history under base motion differs negligibly from the full ANCF model.  Here:
+    2 cm sine base motion at 2 Hz, identified damping; the difference stays below 1% of
+    the tip's excursion (observed ~0.1%)."""
+    ts = {}
+    for model in ("ancf", "hybrid"):
+        ds = simulate_scene("stepped_beam", {"model": model}, dt=2e-3, t_end=1.0)
+        assert ds.attrs["status"] == "completed", ds.attrs["message"]
+        ts[model] = ds.tip_y.values
+    excursion = np.ptp(ts["ancf"])
+    assert excursion > 0.01
+    np.testing.assert_allclose(ts["hybrid"], ts["ancf"], rtol=0, atol=0.01 * excursion)

@@ -424,8 +424,16 @@ class GeneralizedAlpha(AbstractIntegrator):
                     float(np.max(np.abs(f))), float(np.max(np.abs(M @ state.a)))
                 )
             q_norm = float(np.max(np.abs(q1)))
+            # Converged: increment within tolerance and either the residual small or the
+            # increment far (1e3x) below its tolerance.  For stiff, light structures
+            # (steel wire: EA / l ~ 1e6 N/m, loads ~ mN) the residual's round-off floor
+            # eps |K| |q| exceeds residual_rtol |f|, while the increment shows that
+            # Newton has nothing left to correct.
+            inc_tol = opts.increment_atol + opts.increment_rtol * q_norm
             if inc_ok and (
-                res <= opts.residual_rtol * r_scale or inc <= 10.0 * _EPS * q_norm
+                res <= opts.residual_rtol * r_scale
+                or inc <= 10.0 * _EPS * q_norm
+                or inc <= 1e-3 * inc_tol
             ):
                 return (q1, v1, a1), fresh
             if k == opts.max_iterations:
