@@ -16,7 +16,8 @@ The store is a directory:
   written the moment the task finishes (``.part`` then atomic rename) by the worker
   when it sees the store, else by the client when the result arrives; it holds the
   study's Dataset and attrs ``sweep_status`` ("completed", "partial", "failed"),
-  ``sweep_message``, ``sweep_wall_time`` [s]; a failed point is a file without data;
+  ``sweep_message``, ``sweep_wall_time`` and ``sweep_cpu_time`` [s]; a failed point is
+  a file without data;
 - ``sweep.nc`` -- the combined Dataset, rewritten at the end of every run.
 
 An interrupted sweep keeps every written point; a rerun computes only the points without
@@ -134,6 +135,8 @@ class TaskRecord:
     wall_time : float -- [s] spent in the study
     dataset : xarray.Dataset or None -- the study's result (None when failed or stored)
     stored : bool -- the worker has written the point's file
+    cpu_time : float -- [s] CPU time of the process spent in the study (with
+        ``wall_time``, it tells the study's work from waiting for a shared core)
     """
 
     index: int
@@ -142,6 +145,7 @@ class TaskRecord:
     wall_time: float
     dataset: xr.Dataset | None = None
     stored: bool = False
+    cpu_time: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -295,28 +299,28 @@ def run_task(
     key) writes the point's file itself, in parallel with the others, and returns the
     record without its Dataset (``stored``); otherwise the client writes it.
     """
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
+    ds = None
     try:
         ds = get_study(study).run(dict(values))
-    except (
-        Exception
-    ) as exc:  # any study error is the point's outcome, the sweep goes on
-        message = " ".join(f"{type(exc).__name__}: {exc}".split())
-        record = TaskRecord(index, "failed", message, time.perf_counter() - t0)
+    # Any study error is the point's outcome, recorded; the sweep goes on.
+    except Exception as exc:
+        status, message = "failed", " ".join(f"{type(exc).__name__}: {exc}".split())
     else:
         status = str(ds.attrs.get("status", "completed"))
-        detail = str(ds.attrs.get("message", "")) if status != "completed" else ""
-        record = TaskRecord(
-            index,
-            "completed" if status == "completed" else "partial",
-            ""
-            if status == "completed"
-            else f"{status}: {detail}"
-            if detail
-            else status,
-            time.perf_counter() - t0,
-            ds,
-        )
+        detail = str(ds.attrs.get("message", ""))
+        if status == "completed":
+            message = ""
+        else:
+            message, status = (f"{status}: {detail}" if detail else status), "partial"
+    record = TaskRecord(
+        index,
+        status,
+        message,
+        time.perf_counter() - t0,
+        ds,
+        cpu_time=time.process_time() - c0,
+    )
     if store is not None and key is not None:
         try:
             st = SweepStore.open(store)
@@ -391,6 +395,7 @@ class SweepStore:
             sweep_status=record.status,
             sweep_message=record.message,
             sweep_wall_time=record.wall_time,
+            sweep_cpu_time=record.cpu_time,
         )
         # Inside a worker or next to a Client, xarray would guard the write with a
         # distributed Lock (a scheduler round trip per file, errors at shutdown).  Each
@@ -415,7 +420,11 @@ class SweepStore:
             raise ValueError(f"{str(path)!r} belongs to another sweep or point")
         status = str(attrs["sweep_status"])
         record = TaskRecord(
-            index, status, str(attrs["sweep_message"]), float(attrs["sweep_wall_time"])
+            index,
+            status,
+            str(attrs["sweep_message"]),
+            float(attrs["sweep_wall_time"]),
+            cpu_time=float(attrs.get("sweep_cpu_time", np.nan)),
         )
         if status != "failed":
             for k in (
@@ -424,6 +433,7 @@ class SweepStore:
                 "sweep_status",
                 "sweep_message",
                 "sweep_wall_time",
+                "sweep_cpu_time",
             ):
                 ds.attrs.pop(k, None)
             record.dataset = ds
@@ -567,7 +577,9 @@ def combine(spec: SweepSpec, records: Sequence[TaskRecord | None]) -> xr.Dataset
         + ", ".join(f"{n} {s}" for s, n in counts.items() if n and s != "completed"),
         ancfkit_version=ancf_core.__version__,
     )
-    attrs["wall_time_tasks"] = float(sum(r.wall_time for r in records if r is not None))
+    done = [r for r in records if r is not None]
+    attrs["wall_time_tasks"] = float(sum(r.wall_time for r in done))
+    attrs["cpu_time_tasks"] = float(sum(r.cpu_time for r in done))
     return xr.Dataset(data, coords=coords, attrs=attrs)
 
 

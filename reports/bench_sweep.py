@@ -104,6 +104,7 @@ def main() -> None:
                     "tasks": n,
                     "wall_s": wall,
                     "task_sum_s": float(ds.attrs["wall_time_tasks"]),
+                    "task_cpu_s": float(ds.attrs["cpu_time_tasks"]),
                     "completed": int(ds.attrs["n_completed"]),
                     "load_1min": load,
                 }
@@ -142,9 +143,9 @@ def main() -> None:
         "average). The three Datasets are equal (`xr.testing.assert_equal`).",
         "",
         "| run | tasks | wall [s] | cluster start [s] | sum of task times [s] | "
-        "task-time ratio | speed-up | speed-up without start | overhead per task [s] | "
-        "load (1 min) |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "sum of task CPU times [s] | task-time ratio | speed-up | "
+        "speed-up without start | overhead per task [s] | load (1 min) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         oh = (
@@ -154,7 +155,8 @@ def main() -> None:
         )
         lines.append(
             f"| {r['run']} | {r['tasks']} | {r['wall_s']:.2f} | {r['start_s']:.2f} | "
-            f"{r['task_sum_s']:.2f} | {r['task_slowdown']:.2f} | {r['speedup']:.2f} | "
+            f"{r['task_sum_s']:.2f} | {r['task_cpu_s']:.2f} | "
+            f"{r['task_slowdown']:.2f} | {r['speedup']:.2f} | "
             f"{r['speedup_after_start']:.2f} | {oh} | {r['load_1min']:.1f} |"
         )
     lines += [
@@ -168,7 +170,9 @@ def main() -> None:
         "time spent inside the study, as measured where it ran; the task-time ratio "
         "(to the in-process run) above 1 measures contention for the two cores (other "
         "users' jobs, and with 2 workers the client's own store I/O): the speed-up can "
-        "only be read together with it.",
+        "only be read together with it. The tasks' CPU times stay about equal across "
+        "the runs (the same work); the gap between wall and CPU time is waiting for a "
+        "core.",
         "",
         f"Store I/O per point (median of 5, one helicoseir point's file of "
         f"{len(results['in-process'].data_vars)} variables, h5netcdf): write "
