@@ -19,6 +19,7 @@ from pathlib import Path
 #: as missing in the README, not silently dropped.
 REPORT_SCRIPTS: tuple[tuple[str, str], ...] = (
     ("bench_static.py", "static solve and tangent cost vs elements"),
+    ("bench_simulate.py", "time-integration cost at given accuracy and per step"),
     ("helicoseir_report.py", "helicoseir bifurcation diagram and shapes"),
     ("scenes_report.py", "the paper's scenes: snapshots and tip histories"),
     ("work_precision.py", "work-precision of the integrators"),
