@@ -8,7 +8,7 @@
    call the step unstable when the perturbation energy
    E = 1/2 dv^T M dv + 1/2 dq^T K dq grew by more than 10x (a stable RK4 step on an
    undamped linear system never increases it; above the limit the highest mode grows
-   by >= 3% per step for a 0.5% larger step, i.e. by > 1e20 in 2000 steps) or the
+   by >= 2% per step for a 0.3% larger step, i.e. by > 1e8 in 1000 steps) or the
    run blew up.  Beside it the estimate h_max = 2.83 / omega_max (RK4 reaches
    |h omega| = 2 sqrt(2) on the imaginary axis), omega_max the largest angular
    frequency of the modal solver (``solve_modes`` with all modes), which for EA >> EI
@@ -227,7 +227,7 @@ def main() -> None:
         fails = failure_scan(0.3)
     else:
         lim = explicit_limits((2, 4, 8, 16, 32), (1e4, 1e5, 1e6, 1e7), ("rk4", "dopri5"),
-                              2000, 7)
+                              1000, 6)
         drift = energy_drift((1.0, 0.8, 0.5), (4e-3, 2e-3, 1e-3), 2.0)
         fails = failure_scan(1.0)
     write_netcdf(lim, out / "stability" / "explicit_limit.nc")
