@@ -100,13 +100,13 @@ def _is_native_scene_fmu(path: str) -> bool:
         import fmpy
 
         from fmu.ancf_scenes import BUILD_TAG
-        from fmu.native import NATIVE_SCENES
+        from fmu.native import has_native_reference
 
         md = fmpy.read_model_description(str(path))
     except Exception:  # not readable here: check_fmu reports it as a problem
         return False
     ident = md.coSimulation.modelIdentifier if md.coSimulation else None
-    return ident in NATIVE_SCENES and BUILD_TAG in (md.description or "")
+    return has_native_reference(str(ident)) and BUILD_TAG in (md.description or "")
 
 
 def _print_report(args: argparse.Namespace, report: dict) -> int:  # type: ignore[type-arg]

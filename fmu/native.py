@@ -10,7 +10,10 @@ omega(t), not a sampled input, so the comparison input is constant: omega = the 
 option ``omega`` from t = 0 (``spin_up_time=0``), the chain or strip starting at rest
 relative to the turning frame, as the FMU's ``init`` does. Piecewise-constant inputs
 (the reinit path) are compared with the FMU's in-process twin instead
-(`fmu.reference.simulate_in_process`). It does not build FMUs.
+(`fmu.reference.simulate_in_process`). ``stepped_beam`` (servo shaker table, see
+`fmu.base_driven`) is compared with the same servo-table Model assembled by ancf_core
+and integrated by the Python generalized-alpha at a constant command. It does not build
+FMUs.
 """
 
 from __future__ import annotations
@@ -26,7 +29,8 @@ from numpy.typing import NDArray
 from fmu.ancf_scenes import parse_build_options
 from fmu.reference import substep_count
 
-__all__ = ["NATIVE_SCENES", "native_reference", "check_against_native"]
+__all__ = ["NATIVE_SCENES", "DRIVE_OPTION", "has_native_reference", "native_reference",
+           "check_against_native"]
 
 
 def _helicoseir_params(o: Mapping[str, float], p: Mapping[str, float]) -> dict[str, Any]:
@@ -87,6 +91,14 @@ NATIVE_SCENES: dict[str, tuple[Callable[..., dict[str, Any]], dict[str, str]]] =
     "helicoseir": (_helicoseir_params, _HELICOSEIR_NAMES),
     "rotating_strip": (_rotating_strip_params, _STRIP_NAMES),
 }
+#: build option holding the constant drive of the comparison, per scene
+DRIVE_OPTION = {"helicoseir": "omega", "rotating_strip": "omega",
+                "stepped_beam": "displacement"}
+
+
+def has_native_reference(scene: str) -> bool:
+    """Return True if `check_against_native` knows the scene."""
+    return scene in DRIVE_OPTION
 
 
 def native_reference(
@@ -115,6 +127,12 @@ def native_reference(
     """
     from ancf_core.simulation import simulate_scene
 
+    if scene == "stepped_beam":
+        # the native scene prescribes the base motion exactly; its servo-table twin is
+        # the same ancf_core Model with the servo as an extra force (fmu.base_driven)
+        from fmu.base_driven import native_stepped_beam_run
+
+        return native_stepped_beam_run(options, times, parameters)
     if scene not in NATIVE_SCENES:
         raise ValueError(f"scene {scene!r} has no native reference "
                          f"(known: {', '.join(NATIVE_SCENES)})")
@@ -149,7 +167,7 @@ def check_against_native(
     Returns
     -------
     dict -- as `fmu.check.check_fmu`, plus ``scene``, ``reference`` ('native') and the
-        constant ``input`` [rad/s]
+        constant ``input`` [rad/s or m]
 
     Raises
     ------
@@ -162,7 +180,7 @@ def check_against_native(
     md = fmpy.read_model_description(str(path))
     scene = md.coSimulation.modelIdentifier if md.coSimulation else md.modelName
     options = parse_build_options(md.description or "")
-    if scene not in NATIVE_SCENES or not options:
+    if not has_native_reference(scene) or not options:
         raise ValueError(f"{os.fspath(path)!r} is not an ANCF scene FMU with recorded "
                          f"build options (scenes: {', '.join(NATIVE_SCENES)})")
     exp = md.defaultExperiment
@@ -170,7 +188,7 @@ def check_against_native(
     h = step or (float(exp.stepSize) if exp and exp.stepSize else t_end / 100)
     n_steps = max(1, int(round(t_end / h)))
     times = np.arange(n_steps + 1) * h
-    omega = float(options["omega"])
+    omega = float(options[DRIVE_OPTION[scene]])
     inputs = np.full((times.size, 1), omega)
 
     def reference(ts: NDArray[np.float64], us: NDArray[np.float64]) -> dict[str, Any]:

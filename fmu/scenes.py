@@ -2,8 +2,9 @@
 
 This module owns the one explicit table of FMU-capable scenes and the toy scene
 ``oscillator`` that the FMU machinery is built and tested against. ``helicoseir`` and
-``rotating_strip`` are built by `fmu.ancf_scenes` (their drive as the FMU input);
-``stepped_beam`` still answers with a clear error. It does not build ANCF models itself.
+``rotating_strip`` are built by `fmu.ancf_scenes` (their drive as the FMU input),
+``stepped_beam`` by `fmu.base_driven`; other ancf_core scenes answer with a clear
+error. It does not build ANCF models itself.
 """
 
 from __future__ import annotations
@@ -263,15 +264,22 @@ def _build_rotating_strip(params: Mapping[str, float]) -> StepModel:
     return rotating_strip_step_model(params)
 
 
+def _build_stepped_beam(params: Mapping[str, float]) -> StepModel:
+    from fmu.base_driven import stepped_beam_step_model
+
+    return stepped_beam_step_model(params)
+
+
 # The one explicit table (STYLE.md: no self-registration). ANCF scenes are added here;
 # their builders (fmu.ancf_scenes) import ancf_core lazily.
 _SCENES: dict[str, Callable[[Mapping[str, float]], StepModel]] = {
     "oscillator": _build_oscillator,
     "helicoseir": _build_helicoseir,
     "rotating_strip": _build_rotating_strip,
+    "stepped_beam": _build_stepped_beam,
 }
 # Scenes of the issue planned as FMUs; every ancf_core scene also counts as known.
-_SCENES_WITHOUT_FMU = ("stepped_beam",)
+_SCENES_WITHOUT_FMU: tuple[str, ...] = ()
 
 
 def _known_scene_names() -> set[str]:

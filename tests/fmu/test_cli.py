@@ -71,7 +71,7 @@ def test_check_without_reference_prints_a_verdict(
 @pytest.mark.parametrize(
     ("argv", "fragment"),
     [
-        (["fmu", "build", "stepped_beam"], "scene 'stepped_beam' has no FMU yet"),
+        (["fmu", "build", "pendulum"], "scene 'pendulum' has no FMU yet"),
         (["fmu", "build", "oscillator", "--set", "stiffness"], "expected NAME=VALUE"),
         (
             ["fmu", "build", "oscillator", "--set", "newton_iterations=many"],

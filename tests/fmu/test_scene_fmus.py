@@ -1,4 +1,4 @@
-"""The ANCF scene FMUs (helicoseir, rotating_strip): valid, equal to the native run.
+"""The ANCF scene FMUs (helicoseir, rotating_strip, stepped_beam): valid, equal to native.
 
 References: fmpy's validator; the native ``ancf simulate`` run of the same scene in the
 same (shaft / hub) frame, integrator, rho_inf and step (`fmu.native`), whose outputs come
@@ -30,6 +30,7 @@ from fmu.native import check_against_native
 SCENES = {
     "helicoseir": ("shaft_speed", 4.7),
     "rotating_strip": ("hub_speed", 5 * 2 * np.pi / 60),
+    "stepped_beam": ("base_displacement", 1e-3),
 }
 
 
@@ -39,7 +40,8 @@ def scene_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     paths = {}
     for scene in SCENES:
         path = out / f"{scene}.fmu"
-        assert fmu_main(["build", scene, "--set", "n_elements=4", "-o", str(path)]) == 0
+        mesh = [] if scene == "stepped_beam" else ["--set", "n_elements=4"]
+        assert fmu_main(["build", scene, *mesh, "-o", str(path)]) == 0
         paths[scene] = path
     return paths
 
@@ -162,3 +164,28 @@ def test_torque_driven_shaft_accelerates_as_its_inertia_says() -> None:
     np.testing.assert_allclose(ds["shaft_speed"].values, 0.01 * times / 0.05,
                                rtol=1e-3, atol=1e-12)
     assert np.all(ds["shaft_torque"].values[1:] > 0)  # the crank pulls the chain along
+
+
+def test_stepped_beam_servo_table_matches_its_native_twin() -> None:
+    # In process (CasADi VM) against the same servo-table Model assembled by ancf_core
+    # and integrated by the Python generalized-alpha (fmu.base_driven); independent
+    # force and Newton code paths, same equations and step: round-off times the
+    # conditioning of the stiff wire (EA / (m g) ~ 1e5), measured ~1e-9.
+    from fmu.base_driven import (
+        STEPPED_BEAM_OPTIONS,
+        native_stepped_beam_run,
+        stepped_beam_step_model,
+    )
+    from fmu.check import max_relative_difference
+    from fmu.reference import simulate_in_process
+
+    sm = stepped_beam_step_model()
+    times = np.arange(6) * 1e-2
+    ds = simulate_in_process(sm, times, np.full((6, 1), 1e-3))
+    ref = native_stepped_beam_run(STEPPED_BEAM_OPTIONS, times)
+    assert max_relative_difference(ds, ref, list(ref)) < 1e-8
+    # the servo holds the table + beam weight: (0.1 kg + beam mass) g, beam mass from
+    # the geometry rho pi/4 (d1^2 L1 + d2^2 L2); a few percent of dynamic swing
+    beam = 7850 * np.pi / 4 * (1.4e-3**2 * 0.2 + 0.6e-3**2 * 0.4)
+    np.testing.assert_allclose(ds["base_force"].values[-1], (0.1 + beam) * 9.81,
+                               rtol=0.05)

@@ -101,12 +101,12 @@ def test_step_model_is_frozen() -> None:
 
 
 def test_scene_table_knows_the_oscillator_and_explains_the_others() -> None:
-    assert scene_names() == ["helicoseir", "oscillator", "rotating_strip"]
+    assert scene_names() == ["helicoseir", "oscillator", "rotating_strip", "stepped_beam"]
     assert step_model_for_scene(
         "oscillator", {"newton_iterations": 3}
     ).build_options == (("newton_iterations", 3.0),)
-    with pytest.raises(ValueError, match="scene 'stepped_beam' has no FMU yet"):
-        step_model_for_scene("stepped_beam")
+    with pytest.raises(ValueError, match="scene 'pendulum' has no FMU yet"):
+        step_model_for_scene("pendulum")
     with pytest.raises(ValueError, match="unknown scene 'nope'"):
         step_model_for_scene("nope")
     with pytest.raises(ValueError, match="no build option 'stiffness'"):
