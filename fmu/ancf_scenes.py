@@ -88,7 +88,7 @@ def parse_build_options(description: str) -> dict[str, float]:
 
 
 def _dm(A: Any) -> ca.DM:
-    """Return a sparse matrix as a CasADi DM (canonical CSC: CasADi needs sorted rows)."""
+    """Return a sparse matrix as a CasADi DM in canonical CSC (sorted rows)."""
     A = sp.csc_matrix(A, dtype=float, copy=True)
     A.sum_duplicates()
     A.sort_indices()
@@ -154,8 +154,11 @@ def _frame_driven_step_model(
     n, nf = elim.n, model.n_dof
     free, fixed = elim.free, elim.fixed
     Bf = _dm(sp.csc_matrix((np.ones(nf), (free, np.arange(nf))), shape=(n, nf)))
-    Bp = _dm(sp.csc_matrix((np.ones(fixed.size), (fixed, np.arange(fixed.size))),
-                           (n, fixed.size)))
+    Bp = _dm(
+        sp.csc_matrix(
+            (np.ones(fixed.size), (fixed, np.arange(fixed.size))), (n, fixed.size)
+        )
+    )
     q_held = ca.mtimes(Bp, ca.DM(elim.fixed_reference))
     comp = np.tile(model.element.vector_components(), model.mesh.n_nodes)
     J = _dm(cross_z_matrix(comp))
@@ -168,8 +171,11 @@ def _frame_driven_step_model(
     vf = ca.mtimes(Bf, v)
     F = full_force(qf, vf, p, u[0])
     f5 = ca.Function(
-        "f", [q, v, t, p, u], [ca.mtimes(Bf.T, F) / mass_scale(p)],
-        ["q", "v", "t", "p", "u"], ["f"],
+        "f",
+        [q, v, t, p, u],
+        [ca.mtimes(Bf.T, F) / mass_scale(p)],
+        ["q", "v", "t", "p", "u"],
+        ["f"],
     )
     q0 = np.asarray(model.q_ref, dtype=float)[free]
     fns = build_step_functions_checked(
@@ -186,7 +192,9 @@ def _frame_driven_step_model(
     torque = ca.dot(ca.mtimes(J, qf), R)
     ys = outputs(_Pieces(qf, vf, af, R, torque, theta, u[0], p))
     if len(ys) != len(output_table):
-        raise ValueError(f"{len(ys)} output expressions for {len(output_table)} outputs")
+        raise ValueError(
+            f"{len(ys)} output expressions for {len(output_table)} outputs"
+        )
     y_fn = ca.Function("y_of", [q, v, a, theta, p, u], [ca.vertcat(*ys)])
 
     nx = 4 * nf + 2
@@ -196,20 +204,28 @@ def _frame_driven_step_model(
     qs, vs, as_ = xg[:nf], xg[nf : 2 * nf], xg[2 * nf : 3 * nf]
 
     init_fn = ca.Function(
-        "init", [u, p, t], [ca.vertcat(fns.init(u, p, t), 0.0, u)],
-        ["u", "p", "t"], ["x0"],
+        "init",
+        [u, p, t],
+        [ca.vertcat(fns.init(u, p, t), 0.0, u)],
+        ["u", "p", "t"],
+        ["x0"],
     )
     xg1, _, res = fns.step(xg, u, p, t, h)
     th1 = th + h * u[0]  # exact under the zero-order hold
     q1, v1, a1 = xg1[:nf], xg1[nf : 2 * nf], xg1[2 * nf : 3 * nf]
     step_fn = ca.Function(
-        "step", [x, u, p, t, h],
+        "step",
+        [x, u, p, t, h],
         [ca.vertcat(xg1, th1, w_ref), y_fn(q1, v1, a1, th1, p, u), res],
-        ["x", "u", "p", "t", "h"], ["x_next", "y", "res_norm"],
+        ["x", "u", "p", "t", "h"],
+        ["x_next", "y", "res_norm"],
     )
     output_fn = ca.Function(
-        "output", [x, u, p, t], [y_fn(qs, vs, as_, th, p, u)],
-        ["x", "u", "p", "t"], ["y"],
+        "output",
+        [x, u, p, t],
+        [y_fn(qs, vs, as_, th, p, u)],
+        ["x", "u", "p", "t"],
+        ["y"],
     )
     # inertial velocity continuous across a jump of the frame rate: v_rel -= dw J e
     dw = u[0] - w_ref
@@ -217,8 +233,11 @@ def _frame_driven_step_model(
     v_new = vs - dw * ca.mtimes(Bf.T, ca.mtimes(J, qf_s))
     xg_new = fns.reinit(ca.vertcat(qs, v_new, xg[2 * nf :]), u, p, t)
     reinit_fn = ca.Function(
-        "reinit", [x, u, p, t], [ca.vertcat(xg_new, th, u)],
-        ["x", "u", "p", "t"], ["x_reinit"],
+        "reinit",
+        [x, u, p, t],
+        [ca.vertcat(xg_new, th, u)],
+        ["x", "u", "p", "t"],
+        ["x_reinit"],
     )
     return StepModel(
         name=name,
@@ -245,8 +264,14 @@ def build_step_functions_checked(
     from ancf_core.solvers.integrators.step_codegen import build_step_functions
 
     return build_step_functions(
-        f5, M, 1, q0=q0, v0=np.zeros_like(q0), rho_inf=rho_inf,
-        newton_iterations=newton_iterations, solver="newton",
+        f5,
+        M,
+        1,
+        q0=q0,
+        v0=np.zeros_like(q0),
+        rho_inf=rho_inf,
+        newton_iterations=newton_iterations,
+        solver="newton",
     )
 
 
@@ -262,8 +287,12 @@ def _param_rows(mesh: Any, scales: Mapping[str, ca.MX]) -> ca.MX:
 
 def _scatter(mesh: Any) -> ca.DM:
     rows = mesh.element_dofs.ravel()
-    return _dm(sp.csc_matrix((np.ones(rows.size), (rows, np.arange(rows.size))),
-                             shape=(mesh.n_coordinates, rows.size)))
+    return _dm(
+        sp.csc_matrix(
+            (np.ones(rows.size), (rows, np.arange(rows.size))),
+            shape=(mesh.n_coordinates, rows.size),
+        )
+    )
 
 
 def _gather(mesh: Any, vec: ca.MX) -> ca.MX:
@@ -286,7 +315,11 @@ def _viscous_force(mesh: Any, qf: ca.MX, vf: ca.MX, P: ca.MX) -> ca.MX:
     """
     n_el, n_dof = mesh.element_dofs.shape
     el = mesh.element
-    e, ve, pe = ca.SX.sym("e", n_dof), ca.SX.sym("ve", n_dof), ca.SX.sym("p", el.n_params)
+    e, ve, pe = (
+        ca.SX.sym("e", n_dof),
+        ca.SX.sym("ve", n_dof),
+        ca.SX.sym("p", el.n_params),
+    )
     fv = ca.SX.zeros(n_dof)
     for strain, c in el.strain_terms(e, pe):
         rate = ca.jtimes(strain, e, ve)
@@ -395,8 +428,12 @@ def helicoseir_step_model(options: Mapping[str, float] | None = None) -> StepMod
     a = o["attachment_radius"]
     EA0, EI0, mu0, g0, eta0 = (o[k] for k in ("EA", "EI", "mu", "gravity", "eta"))
     element = Cable3D()
-    mesh = line_mesh(element, [Segment(o["length"], n_el, {"EA": EA0, "EI": EI0}, mu0)],
-                     origin=(a, 0.0, 0.0), direction=(0.0, 0.0, -1.0))
+    mesh = line_mesh(
+        element,
+        [Segment(o["length"], n_el, {"EA": EA0, "EI": EI0}, mu0)],
+        origin=(a, 0.0, 0.0),
+        direction=(0.0, 0.0, -1.0),
+    )
     model = Model(mesh, [NodeConstraint(0, "pinned")], compiled=False)
     MP, MJ = _frame_matrices(model)
     Fg_unit = ca.DM(gravity_vector(mesh, np.array([0.0, 0.0, -1.0]), []))
@@ -423,12 +460,27 @@ def helicoseir_step_model(options: Mapping[str, float] | None = None) -> StepMod
         x, y, z = (pc.qf[int(i)] for i in end)
         top = mesh.node_dofs(0)[:3]
         Fx, Fy, Fz = (pc.R[int(i)] for i in top)
-        return [c * x - s_ * y, s_ * x + c * y, z, ca.sqrt(x * x + y * y), pc.torque,
-                pc.theta, c * Fx - s_ * Fy, s_ * Fx + c * Fy, Fz]
+        return [
+            c * x - s_ * y,
+            s_ * x + c * y,
+            z,
+            ca.sqrt(x * x + y * y),
+            pc.torque,
+            pc.theta,
+            c * Fx - s_ * Fy,
+            s_ * Fx + c * Fy,
+            Fz,
+        ]
 
     inputs = (
-        Quantity("shaft_speed", "rad/s", "angular speed of the shaft about z", 0.0,
-                 min=-1e3, max=1e3),
+        Quantity(
+            "shaft_speed",
+            "rad/s",
+            "angular speed of the shaft about z",
+            0.0,
+            min=-1e3,
+            max=1e3,
+        ),
     )
     parameters = (
         Quantity("EA", "N", "axial stiffness", EA0, min=1e-12),
@@ -442,19 +494,32 @@ def helicoseir_step_model(options: Mapping[str, float] | None = None) -> StepMod
         Quantity("free_end_y", "m", "free end y, inertial frame"),
         Quantity("free_end_z", "m", "free end z (vertical, up)"),
         Quantity("free_end_radius", "m", "distance of the free end from the axis"),
-        Quantity("shaft_torque", "N.m", "torque the shaft delivers to the chain about z"),
+        Quantity(
+            "shaft_torque", "N.m", "torque the shaft delivers to the chain about z"
+        ),
         Quantity("shaft_angle", "rad", "shaft angle (integral of shaft_speed)"),
-        Quantity("top_force_x", "N", "force of the attachment on the chain, inertial x"),
-        Quantity("top_force_y", "N", "force of the attachment on the chain, inertial y"),
+        Quantity(
+            "top_force_x", "N", "force of the attachment on the chain, inertial x"
+        ),
+        Quantity(
+            "top_force_y", "N", "force of the attachment on the chain, inertial y"
+        ),
         Quantity("top_force_z", "N", "force of the attachment on the chain, z"),
     )
     sm = _frame_driven_step_model(
-        model=model, full_force=full_force, mass_scale=mass_scale, outputs=outputs,
+        model=model,
+        full_force=full_force,
+        mass_scale=mass_scale,
+        outputs=outputs,
         name="helicoseir",
         description=f"Helicoseir chain, {n_el} Cable3D elements in the shaft frame, "
         "generalized-alpha",
-        inputs=inputs, parameters=parameters, output_table=out_table,
-        rho_inf=rho_inf, newton_iterations=newton, max_step=o["max_step"],
+        inputs=inputs,
+        parameters=parameters,
+        output_table=out_table,
+        rho_inf=rho_inf,
+        newton_iterations=newton,
+        max_step=o["max_step"],
         # residual ||M a - f / s||_inf [N]: forces O(mu g L) ~ 10 N with axial forces
         # EA strain, round-off ~1e-12 N; 1e-7 N is far below what the outputs resolve.
         newton_tolerance=1e-7,
@@ -482,32 +547,62 @@ def torque_driven(sm: StepModel, shaft_inertia: float) -> StepModel:
     p = ca.MX.sym("p", n_p + 1)
     ps, Js = p[:n_p], p[n_p]
     w = x[nx - 1]
-    init_fn = ca.Function("init", [u, p, t], [sm.init_fn(0.0, ps, t)],
-                          ["u", "p", "t"], ["x0"])
+    init_fn = ca.Function(
+        "init", [u, p, t], [sm.init_fn(0.0, ps, t)], ["u", "p", "t"], ["x0"]
+    )
     tau = sm.output_fn(x, w, ps, t)[i_torque]
     w1 = w + h * (u[0] - tau) / Js
     x_mid = sm.reinit_fn(x, w1, ps, t)
     x1, y1, res = sm.step_fn(x_mid, w1, ps, t, h)
-    step_fn = ca.Function("step", [x, u, p, t, h], [x1, ca.vertcat(y1, w1), res],
-                          ["x", "u", "p", "t", "h"], ["x_next", "y", "res_norm"])
-    output_fn = ca.Function("output", [x, u, p, t],
-                            [ca.vertcat(sm.output_fn(x, w, ps, t), w)],
-                            ["x", "u", "p", "t"], ["y"])
-    reinit_fn = ca.Function("reinit", [x, u, p, t], [sm.reinit_fn(x, w, ps, t)],
-                            ["x", "u", "p", "t"], ["x_reinit"])
+    step_fn = ca.Function(
+        "step",
+        [x, u, p, t, h],
+        [x1, ca.vertcat(y1, w1), res],
+        ["x", "u", "p", "t", "h"],
+        ["x_next", "y", "res_norm"],
+    )
+    output_fn = ca.Function(
+        "output",
+        [x, u, p, t],
+        [ca.vertcat(sm.output_fn(x, w, ps, t), w)],
+        ["x", "u", "p", "t"],
+        ["y"],
+    )
+    reinit_fn = ca.Function(
+        "reinit",
+        [x, u, p, t],
+        [sm.reinit_fn(x, w, ps, t)],
+        ["x", "u", "p", "t"],
+        ["x_reinit"],
+    )
     return StepModel(
         name=f"{sm.name}_torque",
-        init_fn=init_fn, step_fn=step_fn, output_fn=output_fn, reinit_fn=reinit_fn,
-        inputs=(Quantity("drive_torque", "N.m", "torque applied to the shaft about z",
-                         0.0),),
-        parameters=(*sm.parameters,
-                    Quantity("shaft_inertia", "kg.m2", "shaft inertia about z",
-                             shaft_inertia, min=1e-12)),
-        outputs=(*sm.outputs,
-                 Quantity("shaft_speed", "rad/s", "angular speed of the shaft")),
-        max_step=sm.max_step, newton_tolerance=sm.newton_tolerance,
+        init_fn=init_fn,
+        step_fn=step_fn,
+        output_fn=output_fn,
+        reinit_fn=reinit_fn,
+        inputs=(
+            Quantity("drive_torque", "N.m", "torque applied to the shaft about z", 0.0),
+        ),
+        parameters=(
+            *sm.parameters,
+            Quantity(
+                "shaft_inertia",
+                "kg.m2",
+                "shaft inertia about z",
+                shaft_inertia,
+                min=1e-12,
+            ),
+        ),
+        outputs=(
+            *sm.outputs,
+            Quantity("shaft_speed", "rad/s", "angular speed of the shaft"),
+        ),
+        max_step=sm.max_step,
+        newton_tolerance=sm.newton_tolerance,
         description=sm.description.replace("shaft frame", "shaft frame, torque input"),
-        stop_time=sm.stop_time, communication_step=sm.communication_step,
+        stop_time=sm.stop_time,
+        communication_step=sm.communication_step,
         build_options=sm.build_options,
     )
 
@@ -570,13 +665,17 @@ def rotating_strip_step_model(options: Mapping[str, float] | None = None) -> Ste
         _check_range(k, o[k], 0.0, np.inf)
     E0, rho0, g0 = o["E"], o["density"], o["gravity"]
     EA, EI_weak, EI_strong, GJ, rho_ip = section_properties(
-        o["width"], o["thickness"], E0, o["nu"], rho0)
+        o["width"], o["thickness"], E0, o["nu"], rho0
+    )
     EI2, EI3 = (EI_weak, EI_strong) if edgewise else (EI_strong, EI_weak)
     element = Beam3D(t0=(1.0, 0.0, 0.0), n0=(0.0, 0.0, 1.0))
     props = {"EA": EA, "EI2": EI2, "EI3": EI3, "GJ": GJ, "rhoIp": rho_ip}
-    mesh = line_mesh(element, [Segment(o["length"], n_el, props,
-                                       rho0 * o["width"] * o["thickness"])],
-                     origin=(o["hub_radius"], 0.0, 0.0), direction=(1.0, 0.0, 0.0))
+    mesh = line_mesh(
+        element,
+        [Segment(o["length"], n_el, props, rho0 * o["width"] * o["thickness"])],
+        origin=(o["hub_radius"], 0.0, 0.0),
+        direction=(1.0, 0.0, 0.0),
+    )
     model = Model(mesh, [NodeConstraint(0, "clamped")], compiled=False)
     w1, w2 = solve_modes(model, count=2).omega  # unstressed reference: scale exactly
     MP, MJ = _frame_matrices(model)
@@ -598,25 +697,49 @@ def rotating_strip_step_model(options: Mapping[str, float] | None = None) -> Ste
         beta = 2.0 * (z2 * W2 - z1 * W1) / den
         D_v = alpha * s * ca.mtimes(M_full, vf) + beta * sE * ca.mtimes(K0, vf)
         frame = w * w * ca.mtimes(MP, qf) - 2 * w * ca.mtimes(MJ, vf)
-        return (s * g * Fg_unit + _elastic_force(mesh, model.assembler, qf, P) + s * frame
-                - D_v)
+        return (
+            s * g * Fg_unit
+            + _elastic_force(mesh, model.assembler, qf, P)
+            + s * frame
+            - D_v
+        )
 
     tip = mesh.node_dofs(n_el)
 
     def outputs(pc: _Pieces) -> list[ca.MX]:
         c, s_ = ca.cos(pc.theta), ca.sin(pc.theta)
         x, y, z = (pc.qf[int(i)] for i in tip[:3])
-        return [x, y, z, pc.qf[int(tip[6])], c * x - s_ * y, s_ * x + c * y, pc.theta,
-                pc.torque]
+        return [
+            x,
+            y,
+            z,
+            pc.qf[int(tip[6])],
+            c * x - s_ * y,
+            s_ * x + c * y,
+            pc.theta,
+            pc.torque,
+        ]
 
-    inputs = (Quantity("hub_speed", "rad/s", "angular speed of the hub about z", 0.0,
-                       min=-1e3, max=1e3),)
+    inputs = (
+        Quantity(
+            "hub_speed",
+            "rad/s",
+            "angular speed of the hub about z",
+            0.0,
+            min=-1e3,
+            max=1e3,
+        ),
+    )
     parameters = (
         Quantity("E", "Pa", "Young's modulus", E0, min=1e-12),
         Quantity("density", "kg/m3", "mass density", rho0, min=1e-12),
         Quantity("gravity", "m/s2", "gravitational acceleration along -z", g0, min=0.0),
-        Quantity("zeta1", "1", "damping ratio of mode 1 (Rayleigh)", o["zeta1"], min=0.0),
-        Quantity("zeta2", "1", "damping ratio of mode 2 (Rayleigh)", o["zeta2"], min=0.0),
+        Quantity(
+            "zeta1", "1", "damping ratio of mode 1 (Rayleigh)", o["zeta1"], min=0.0
+        ),
+        Quantity(
+            "zeta2", "1", "damping ratio of mode 2 (Rayleigh)", o["zeta2"], min=0.0
+        ),
     )
     out_table = (
         Quantity("tip_x", "m", "tip x in the hub frame (radial)"),
@@ -629,12 +752,19 @@ def rotating_strip_step_model(options: Mapping[str, float] | None = None) -> Ste
         Quantity("hub_torque", "N.m", "torque the hub delivers to the strip about z"),
     )
     return _frame_driven_step_model(
-        model=model, full_force=full_force, mass_scale=mass_scale, outputs=outputs,
+        model=model,
+        full_force=full_force,
+        mass_scale=mass_scale,
+        outputs=outputs,
         name="rotating_strip",
         description=f"Rotating paper strip, {n_el} thin Beam3D elements in the hub "
         "frame, generalized-alpha",
-        inputs=inputs, parameters=parameters, output_table=out_table,
-        rho_inf=rho_inf, newton_iterations=newton, max_step=o["max_step"],
+        inputs=inputs,
+        parameters=parameters,
+        output_table=out_table,
+        rho_inf=rho_inf,
+        newton_iterations=newton,
+        max_step=o["max_step"],
         # residual [N]: the strip's forces are O(mu L g) ~ 1e-3 N (mu ~ 1e-3 kg/m);
         # round-off ~1e-15 N, 1e-9 N is far below what the outputs resolve.
         newton_tolerance=1e-9,

@@ -44,7 +44,6 @@ from fmu.ancf_scenes import (
     _dm,
     _param_rows,
     _split_options,
-    build_step_functions_checked,
     describe,
 )
 from fmu.step_model import Quantity, StepModel
@@ -74,7 +73,7 @@ STEPPED_BEAM_OPTIONS: dict[str, float] = {
 
 @dataclass(frozen=True, eq=False)
 class _Servo:
-    """Servo spring-damper on one coordinate towards a constant command (AbstractForce)."""
+    """Servo spring-damper on one coordinate towards a constant command."""
 
     index: int
     n: int
@@ -84,8 +83,10 @@ class _Servo:
 
     def force(self, q: NDArray[np.float64], v: NDArray[np.float64], t: float):
         F = np.zeros(self.n)
-        F[self.index] = self.stiffness * (self.command - q[self.index]) \
+        F[self.index] = (
+            self.stiffness * (self.command - q[self.index])
             - self.damping * v[self.index]
+        )
         return F
 
     def jacobians(self, q, v, t):
@@ -95,8 +96,10 @@ class _Servo:
     def symbolic(self, q: ca.MX, v: ca.MX, t: ca.MX) -> ca.MX:
         e = np.zeros(self.n)
         e[self.index] = 1.0
-        return ca.DM(e) * (self.stiffness * (self.command - q[self.index])
-                           - self.damping * v[self.index])
+        return ca.DM(e) * (
+            self.stiffness * (self.command - q[self.index])
+            - self.damping * v[self.index]
+        )
 
 
 def _build(o: Mapping[str, float]) -> dict[str, Any]:
@@ -112,21 +115,39 @@ def _build(o: Mapping[str, float]) -> dict[str, Any]:
     E0, rho = o["E"], o["density"]
     stiff = _round_section(E0, rho, o["diameter_stiff"])
     thin = _round_section(E0, rho, o["diameter_thin"])
-    mesh = line_mesh(Beam2D(), [
-        Segment(o["length_stiff"], int(o["n_elements_stiff"]),
-                {"EA": stiff["EA"], "EI": stiff["EI"]}, stiff["mu"]),
-        Segment(o["length_thin"], int(o["n_elements_thin"]),
-                {"EA": thin["EA"], "EI": thin["EI"]}, thin["mu"]),
-    ])
+    mesh = line_mesh(
+        Beam2D(),
+        [
+            Segment(
+                o["length_stiff"],
+                int(o["n_elements_stiff"]),
+                {"EA": stiff["EA"], "EI": stiff["EI"]},
+                stiff["mu"],
+            ),
+            Segment(
+                o["length_thin"],
+                int(o["n_elements_thin"]),
+                {"EA": thin["EA"], "EI": thin["EI"]},
+                thin["mu"],
+            ),
+        ],
+    )
     clamped = Model(mesh, [NodeConstraint(0, "clamped")], compiled=False)
     w1, w2 = solve_modes(clamped, count=2).omega
     # Beam2D node coordinates (rx, ry, drx, dry): hold rx and the slope, free ry
     table = [NodeConstraint(0, "dofs", dofs=(0, 2, 3))]
     masses = [PointMass(0, o["base_mass"])]
     ws = 2 * np.pi * o["servo_frequency"]
-    return {"mesh": mesh, "constraints": table, "point_masses": masses, "w12": (w1, w2),
-            "k": o["base_mass"] * ws**2, "c": 2.0 * o["base_mass"] * ws,
-            "iy": int(mesh.node_dofs(0)[1]), "tip": mesh.node_dofs(mesh.n_nodes - 1)[:2]}
+    return {
+        "mesh": mesh,
+        "constraints": table,
+        "point_masses": masses,
+        "w12": (w1, w2),
+        "k": o["base_mass"] * ws**2,
+        "c": 2.0 * o["base_mass"] * ws,
+        "iy": int(mesh.node_dofs(0)[1]),
+        "tip": mesh.node_dofs(mesh.n_nodes - 1)[:2],
+    }
 
 
 def stepped_beam_step_model(options: Mapping[str, float] | None = None) -> StepModel:
@@ -149,20 +170,34 @@ def stepped_beam_step_model(options: Mapping[str, float] | None = None) -> StepM
         _check_int(k, o[k], 1, 32)
     newton = _check_int("newton_iterations", o["newton_iterations"], 1, 50)
     rho_inf = _check_range("rho_inf", o["rho_inf"], 0.0, 1.0)
-    for k in ("length_stiff", "diameter_stiff", "length_thin", "diameter_thin", "density",
-              "base_mass", "servo_frequency", "E", "max_step"):
+    for k in (
+        "length_stiff",
+        "diameter_stiff",
+        "length_thin",
+        "diameter_thin",
+        "density",
+        "base_mass",
+        "servo_frequency",
+        "E",
+        "max_step",
+    ):
         _check_range(k, o[k], 1e-300, np.inf)
     for k in ("gravity", "zeta1", "zeta2"):
         _check_range(k, o[k], 0.0, np.inf)
     b = _build(o)
     mesh = b["mesh"]
-    model = Model(mesh, b["constraints"], point_masses=b["point_masses"], compiled=False)
+    model = Model(
+        mesh, b["constraints"], point_masses=b["point_masses"], compiled=False
+    )
     elim = model.elim
     n, nf = elim.n, model.n_dof
     free, fixed = elim.free, elim.fixed
     Bf = _dm(sp.csc_matrix((np.ones(nf), (free, np.arange(nf))), shape=(n, nf)))
-    Bp = _dm(sp.csc_matrix((np.ones(fixed.size), (fixed, np.arange(fixed.size))),
-                           (n, fixed.size)))
+    Bp = _dm(
+        sp.csc_matrix(
+            (np.ones(fixed.size), (fixed, np.arange(fixed.size))), (n, fixed.size)
+        )
+    )
     q_held = ca.mtimes(Bp, ca.DM(elim.fixed_reference))
     M_full = _dm(model.M_full)
     K0 = _dm(model.tangent_full(model.q_ref))
@@ -188,39 +223,75 @@ def stepped_beam_step_model(options: Mapping[str, float] | None = None) -> StepM
         servo = k * (u_ - qf[iy]) - c * vf[iy]
         e = np.zeros(n)
         e[iy] = 1.0
-        F = (g * Fg_unit - model.assembler.symbolic_force(qf, P)
-             - alpha * ca.mtimes(M_full, vf) - beta * sE * ca.mtimes(K0, vf)
-             + ca.DM(e) * servo)
+        F = (
+            g * Fg_unit
+            - model.assembler.symbolic_force(qf, P)
+            - alpha * ca.mtimes(M_full, vf)
+            - beta * sE * ca.mtimes(K0, vf)
+            + ca.DM(e) * servo
+        )
         return F, servo
 
     F, _ = pieces(q, v, p, u[0])
-    f5 = ca.Function("f", [q, v, t, p, u], [ca.mtimes(Bf.T, F)],
-                     ["q", "v", "t", "p", "u"], ["f"])
+    f5 = ca.Function(
+        "f", [q, v, t, p, u], [ca.mtimes(Bf.T, F)], ["q", "v", "t", "p", "u"], ["f"]
+    )
     q0 = np.asarray(model.q_ref, dtype=float)[free]
     _, servo = pieces(q, v, p, u[0])
     qf = ca.mtimes(Bf, q) + q_held
     tip = b["tip"]
-    y_fn = ca.Function("y", [q, v, a, t, p, u],
-                       [ca.vertcat(qf[int(tip[0])], qf[int(tip[1])], qf[iy], servo)])
+    y_fn = ca.Function(
+        "y",
+        [q, v, a, t, p, u],
+        [ca.vertcat(qf[int(tip[0])], qf[int(tip[1])], qf[iy], servo)],
+    )
     from ancf_core.solvers.integrators.step_codegen import build_step_functions
 
-    fns = build_step_functions(f5, model.M, 1, q0=q0, v0=np.zeros_like(q0),
-                               output_fn=y_fn, rho_inf=rho_inf,
-                               newton_iterations=newton, solver="newton")
+    fns = build_step_functions(
+        f5,
+        model.M,
+        1,
+        q0=q0,
+        v0=np.zeros_like(q0),
+        output_fn=y_fn,
+        rho_inf=rho_inf,
+        newton_iterations=newton,
+        solver="newton",
+    )
     parameters = (
         Quantity("E", "Pa", "Young's modulus", E0, min=1e-12),
-        Quantity("gravity", "m/s2", "gravitational acceleration along -y", o["gravity"],
-                 min=0.0),
-        Quantity("zeta1", "1", "damping ratio of mode 1 (Rayleigh)", o["zeta1"], min=0.0),
-        Quantity("zeta2", "1", "damping ratio of mode 2 (Rayleigh)", o["zeta2"], min=0.0),
+        Quantity(
+            "gravity",
+            "m/s2",
+            "gravitational acceleration along -y",
+            o["gravity"],
+            min=0.0,
+        ),
+        Quantity(
+            "zeta1", "1", "damping ratio of mode 1 (Rayleigh)", o["zeta1"], min=0.0
+        ),
+        Quantity(
+            "zeta2", "1", "damping ratio of mode 2 (Rayleigh)", o["zeta2"], min=0.0
+        ),
         Quantity("servo_stiffness", "N/m", "shaker servo stiffness", b["k"], min=0.0),
         Quantity("servo_damping", "N.s/m", "shaker servo damping", b["c"], min=0.0),
     )
     return StepModel(
         name="stepped_beam",
-        init_fn=fns.init, step_fn=fns.step, output_fn=fns.output, reinit_fn=fns.reinit,
-        inputs=(Quantity("base_displacement", "m", "commanded shaker displacement (y)",
-                         0.0, min=-1.0, max=1.0),),
+        init_fn=fns.init,
+        step_fn=fns.step,
+        output_fn=fns.output,
+        reinit_fn=fns.reinit,
+        inputs=(
+            Quantity(
+                "base_displacement",
+                "m",
+                "commanded shaker displacement (y)",
+                0.0,
+                min=-1.0,
+                max=1.0,
+            ),
+        ),
         parameters=parameters,
         outputs=(
             Quantity("tip_x", "m", "tip position x"),
@@ -232,18 +303,21 @@ def stepped_beam_step_model(options: Mapping[str, float] | None = None) -> StepM
         # residual [N]: the beam's forces are O(m g) ~ 1 N with stiff axial terms;
         # round-off ~1e-12 N
         newton_tolerance=1e-7,
-        description=describe("Stepped cantilever (ANCF) on a servo shaker table, "
-                             "generalized-alpha", o),
-        stop_time=1.0, communication_step=1e-2,
+        description=describe(
+            "Stepped cantilever (ANCF) on a servo shaker table, generalized-alpha", o
+        ),
+        stop_time=1.0,
+        communication_step=1e-2,
         build_options=tuple(sorted((k, float(v)) for k, v in o.items())),
     )
 
 
 def native_stepped_beam_run(
-    options: Mapping[str, float], times: NDArray[np.float64],
+    options: Mapping[str, float],
+    times: NDArray[np.float64],
     parameters: Mapping[str, float] | None = None,
 ) -> dict[str, NDArray[np.float64]]:
-    """Run the same servo-table model natively (ancf_core Model, Python generalized-alpha).
+    """Run the servo-table model natively (ancf_core Model, Python generalized-alpha).
 
     Constant command ``displacement`` from t = 0; substeps of max_step.
     """
@@ -251,7 +325,6 @@ def native_stepped_beam_run(
     from ancf_core.model.model import Model, RayleighDamping
     from ancf_core.solvers.integrators import GeneralizedAlpha
     from ancf_core.solvers.simulate import simulate
-
     from fmu.reference import substep_count
 
     o = _split_options("stepped_beam", options, STEPPED_BEAM_OPTIONS)
@@ -262,21 +335,33 @@ def native_stepped_beam_run(
     z1, z2 = pv.get("zeta1", o["zeta1"]), pv.get("zeta2", o["zeta2"])
     alpha, beta = rayleigh_coefficients(*b["w12"], z1, z2)
     n = b["mesh"].n_coordinates
-    servo = _Servo(b["iy"], n, o["displacement"], pv.get("servo_stiffness", b["k"]),
-                   pv.get("servo_damping", b["c"]))
-    model = Model(b["mesh"], b["constraints"], point_masses=b["point_masses"],
-                  gravity=(0.0, -pv.get("gravity", o["gravity"])),
-                  damping=RayleighDamping(alpha, beta), extra_forces=[servo])
+    servo = _Servo(
+        b["iy"],
+        n,
+        o["displacement"],
+        pv.get("servo_stiffness", b["k"]),
+        pv.get("servo_damping", b["c"]),
+    )
+    model = Model(
+        b["mesh"],
+        b["constraints"],
+        point_masses=b["point_masses"],
+        gravity=(0.0, -pv.get("gravity", o["gravity"])),
+        damping=RayleighDamping(alpha, beta),
+        extra_forces=[servo],
+    )
     t = np.asarray(times, dtype=float)
     H = float(t[1] - t[0])
     n_sub = substep_count(H, float(pv.get("max_step", o["max_step"])))
-    traj = simulate(model, GeneralizedAlpha(rho_inf=float(o["rho_inf"])), float(t[-1]),
-                    dt=H / n_sub)
+    traj = simulate(
+        model, GeneralizedAlpha(rho_inf=float(o["rho_inf"])), float(t[-1]), dt=H / n_sub
+    )
     rows = np.arange(t.size) * n_sub
     if traj.t.size != n_sub * (t.size - 1) + 1:
         raise ValueError(f"native run ({traj.status}) has {traj.t.size} points")
-    out: dict[str, list[float]] = {k: [] for k in ("tip_x", "tip_y", "base_y",
-                                                    "base_force")}
+    out: dict[str, list[float]] = {
+        k: [] for k in ("tip_x", "tip_y", "base_y", "base_force")
+    }
     for i in rows:
         qf = model.expand(traj.q[i], float(traj.t[i]))
         vf = model.expand_velocity(traj.v[i], float(traj.t[i]))

@@ -70,7 +70,9 @@ def _check(args: argparse.Namespace) -> int:
             from fmu.native import check_against_native
 
             report = check_against_native(
-                args.fmu, stop_time=args.stop_time, step=args.step,
+                args.fmu,
+                stop_time=args.stop_time,
+                step=args.step,
                 parameters=parameters,
             )
             return _print_report(args, report)

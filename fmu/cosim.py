@@ -1,4 +1,4 @@
-"""Co-simulation of a shaft-driven scene FMU with a DC motor, through fmpy's low-level API.
+"""Co-simulation of a shaft-driven scene FMU with a DC motor (fmpy low-level API).
 
 This module owns the coupling loop of the co-simulation example: the motor
 (`fmu.motor`, a Python slave integrated exactly over each communication step) turns the
@@ -78,8 +78,10 @@ def cosimulate_motor_drive(
     n = int(round(stop_time / step))
     unzipped = fmpy.extract(str(fmu_path))
     slave = FMU2Slave(
-        guid=md.guid, unzipDirectory=unzipped,
-        modelIdentifier=md.coSimulation.modelIdentifier, instanceName="scene",
+        guid=md.guid,
+        unzipDirectory=unzipped,
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName="scene",
     )
     state = MotorState(motor)
     rows = np.zeros((n + 1, len(outputs)))
@@ -113,6 +115,7 @@ def cosimulate_motor_drive(
         shutil.rmtree(unzipped, ignore_errors=True)
     times = np.arange(n + 1) * step
     torque = rows[:, outputs.index(torque_output)]
+
     # energies: trapezoidal in time of V i, R i^2 and T omega (the torque the shaft
     # delivers times the shaft speed is the power into the chain)
     def cumulative(power: np.ndarray) -> np.ndarray:
@@ -121,22 +124,48 @@ def cosimulate_motor_drive(
     data: dict[str, Any] = {
         "speed": ("time", speed, {"units": "rad s-1", "long_name": "motor speed"}),
         "current": ("time", current, {"units": "A", "long_name": "armature current"}),
-        "load_torque": ("time", torque, {"units": "N m",
-                                         "long_name": "torque the shaft delivers"}),
-        "electrical_energy": ("time", cumulative(voltage * current),
-                              {"units": "J", "long_name": "electrical input energy"}),
-        "copper_loss": ("time", cumulative(motor.resistance * current**2),
-                        {"units": "J", "long_name": "armature resistive loss"}),
-        "chain_work": ("time", cumulative(torque * speed),
-                       {"units": "J", "long_name": "work done on the chain"}),
-        "rotor_energy": ("time", 0.5 * motor.inertia * speed**2,
-                         {"units": "J", "long_name": "rotor kinetic energy"}),
+        "load_torque": (
+            "time",
+            torque,
+            {"units": "N m", "long_name": "torque the shaft delivers"},
+        ),
+        "electrical_energy": (
+            "time",
+            cumulative(voltage * current),
+            {"units": "J", "long_name": "electrical input energy"},
+        ),
+        "copper_loss": (
+            "time",
+            cumulative(motor.resistance * current**2),
+            {"units": "J", "long_name": "armature resistive loss"},
+        ),
+        "chain_work": (
+            "time",
+            cumulative(torque * speed),
+            {"units": "J", "long_name": "work done on the chain"},
+        ),
+        "rotor_energy": (
+            "time",
+            0.5 * motor.inertia * speed**2,
+            {"units": "J", "long_name": "rotor kinetic energy"},
+        ),
     }
     for j, name in enumerate(outputs):
         if name not in data:
-            data[f"fmu_{name}"] = ("time", rows[:, j], {"long_name": f"FMU output {name}"})
+            data[f"fmu_{name}"] = (
+                "time",
+                rows[:, j],
+                {"long_name": f"FMU output {name}"},
+            )
     attrs = {f"motor_{k}": float(v) for k, v in asdict(motor).items()}
-    attrs.update(voltage=float(voltage), step=float(step), stop_time=float(stop_time),
-                 fmu=os.path.basename(str(fmu_path)), status=status,
-                 coupling="Jacobi, zero-order hold")
-    return xr.Dataset(data, coords={"time": ("time", times, {"units": "s"})}, attrs=attrs)
+    attrs.update(
+        voltage=float(voltage),
+        step=float(step),
+        stop_time=float(stop_time),
+        fmu=os.path.basename(str(fmu_path)),
+        status=status,
+        coupling="Jacobi, zero-order hold",
+    )
+    return xr.Dataset(
+        data, coords={"time": ("time", times, {"units": "s"})}, attrs=attrs
+    )

@@ -57,7 +57,9 @@ class DCMotor:
     def __post_init__(self) -> None:
         for name in ("resistance", "inductance", "torque_constant", "inertia"):
             value = getattr(self, name)
-            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+            if not (
+                isinstance(value, int | float) and math.isfinite(value) and value > 0
+            ):
                 raise ValueError(f"DCMotor {name}={value!r} must be finite and > 0")
         if not (math.isfinite(self.friction) and self.friction >= 0):
             raise ValueError(f"DCMotor friction={self.friction!r} must be >= 0")
@@ -70,14 +72,21 @@ class DCMotor:
 
     def transition(self, h: float) -> NDArray[np.float64]:
         """Return the exact one-step map of [i, omega, V, T] over h [s] (4x4)."""
-        R, L, k, J, b = (self.resistance, self.inductance, self.torque_constant,
-                         self.inertia, self.friction)
-        A = np.array([
-            [-R / L, -k / L, 1.0 / L, 0.0],
-            [k / J, -b / J, 0.0, -1.0 / J],
-            [0.0, 0.0, 0.0, 0.0],
-            [0.0, 0.0, 0.0, 0.0],
-        ])
+        R, L, k, J, b = (
+            self.resistance,
+            self.inductance,
+            self.torque_constant,
+            self.inertia,
+            self.friction,
+        )
+        A = np.array(
+            [
+                [-R / L, -k / L, 1.0 / L, 0.0],
+                [k / J, -b / J, 0.0, -1.0 / J],
+                [0.0, 0.0, 0.0, 0.0],
+                [0.0, 0.0, 0.0, 0.0],
+            ]
+        )
         return scipy.linalg.expm(A * h)
 
 

@@ -29,11 +29,18 @@ from numpy.typing import NDArray
 from fmu.ancf_scenes import parse_build_options
 from fmu.reference import substep_count
 
-__all__ = ["NATIVE_SCENES", "DRIVE_OPTION", "has_native_reference", "native_reference",
-           "check_against_native"]
+__all__ = [
+    "NATIVE_SCENES",
+    "DRIVE_OPTION",
+    "has_native_reference",
+    "native_reference",
+    "check_against_native",
+]
 
 
-def _helicoseir_params(o: Mapping[str, float], p: Mapping[str, float]) -> dict[str, Any]:
+def _helicoseir_params(
+    o: Mapping[str, float], p: Mapping[str, float]
+) -> dict[str, Any]:
     return {
         "model": "3d_rotating",
         "n_elements": int(o["n_elements"]),
@@ -49,7 +56,9 @@ def _helicoseir_params(o: Mapping[str, float], p: Mapping[str, float]) -> dict[s
     }
 
 
-def _rotating_strip_params(o: Mapping[str, float], p: Mapping[str, float]) -> dict[str, Any]:
+def _rotating_strip_params(
+    o: Mapping[str, float], p: Mapping[str, float]
+) -> dict[str, Any]:
     return {
         "n_elements": int(o["n_elements"]),
         "length": o["length"],
@@ -82,8 +91,16 @@ _HELICOSEIR_NAMES = {
 }
 _STRIP_NAMES = {
     n: n
-    for n in ("tip_x", "tip_y", "tip_z", "tip_twist", "tip_x_inertial",
-              "tip_y_inertial", "hub_angle", "hub_torque")
+    for n in (
+        "tip_x",
+        "tip_y",
+        "tip_z",
+        "tip_twist",
+        "tip_x_inertial",
+        "tip_y_inertial",
+        "hub_angle",
+        "hub_torque",
+    )
 }
 
 #: scene -> (native parameters from build options and FMU parameters, output names)
@@ -92,8 +109,11 @@ NATIVE_SCENES: dict[str, tuple[Callable[..., dict[str, Any]], dict[str, str]]] =
     "rotating_strip": (_rotating_strip_params, _STRIP_NAMES),
 }
 #: build option holding the constant drive of the comparison, per scene
-DRIVE_OPTION = {"helicoseir": "omega", "rotating_strip": "omega",
-                "stepped_beam": "displacement"}
+DRIVE_OPTION = {
+    "helicoseir": "omega",
+    "rotating_strip": "omega",
+    "stepped_beam": "displacement",
+}
 
 
 def has_native_reference(scene: str) -> bool:
@@ -134,20 +154,28 @@ def native_reference(
 
         return native_stepped_beam_run(options, times, parameters)
     if scene not in NATIVE_SCENES:
-        raise ValueError(f"scene {scene!r} has no native reference "
-                         f"(known: {', '.join(NATIVE_SCENES)})")
+        raise ValueError(
+            f"scene {scene!r} has no native reference "
+            f"(known: {', '.join(NATIVE_SCENES)})"
+        )
     params_of, names = NATIVE_SCENES[scene]
     p = dict(parameters or {})
     t = np.asarray(times, dtype=float)
     H = float(t[1] - t[0])
     n_sub = substep_count(H, float(p.get("max_step", options["max_step"])))
     ds = simulate_scene(
-        scene, params_of(options, p), integrator="generalized_alpha",
-        rho_inf=float(options["rho_inf"]), dt=H / n_sub, t_end=float(t[-1]),
+        scene,
+        params_of(options, p),
+        integrator="generalized_alpha",
+        rho_inf=float(options["rho_inf"]),
+        dt=H / n_sub,
+        t_end=float(t[-1]),
     )
     if ds.sizes["time"] != n_sub * (t.size - 1) + 1:
-        raise ValueError(f"native run (status {ds.attrs.get('status')!r}) has "
-                         f"{ds.sizes['time']} points, expected {n_sub * (t.size - 1) + 1}")
+        raise ValueError(
+            f"native run (status {ds.attrs.get('status')!r}) has "
+            f"{ds.sizes['time']} points, expected {n_sub * (t.size - 1) + 1}"
+        )
     rows = np.arange(t.size) * n_sub
     t_native = ds["time"].values[rows]
     if not np.allclose(t_native, t, rtol=1e-9, atol=1e-12):
@@ -181,8 +209,10 @@ def check_against_native(
     scene = md.coSimulation.modelIdentifier if md.coSimulation else md.modelName
     options = parse_build_options(md.description or "")
     if not has_native_reference(scene) or not options:
-        raise ValueError(f"{os.fspath(path)!r} is not an ANCF scene FMU with recorded "
-                         f"build options (scenes: {', '.join(NATIVE_SCENES)})")
+        raise ValueError(
+            f"{os.fspath(path)!r} is not an ANCF scene FMU with recorded "
+            f"build options (scenes: {', '.join(NATIVE_SCENES)})"
+        )
     exp = md.defaultExperiment
     t_end = stop_time or (float(exp.stopTime) if exp and exp.stopTime else 1.0)
     h = step or (float(exp.stepSize) if exp and exp.stepSize else t_end / 100)
@@ -196,14 +226,21 @@ def check_against_native(
             raise ValueError("the native reference runs at constant drive only")
         return native_reference(scene, options, ts, parameters=parameters)
 
-    report = check_fmu(path, reference, stop_time=float(times[-1]), step=h,
-                       inputs=inputs, parameters=parameters)
+    report = check_fmu(
+        path,
+        reference,
+        stop_time=float(times[-1]),
+        step=h,
+        inputs=inputs,
+        parameters=parameters,
+    )
     report.update(scene=scene, reference="native", input=omega)
     diff = report.get("max_relative_difference")
     if diff is not None and not (math.isfinite(diff) and diff <= 1e-8):
         # 1e-8: the same step Functions in C and the same equations in Python differ
         # at round-off times the conditioning of the Newton systems (measured ~1e-11)
         report["problems"].append(
-            f"max relative difference to the native run {diff:.3g} exceeds 1e-8")
+            f"max relative difference to the native run {diff:.3g} exceeds 1e-8"
+        )
         report["verdict"] = "failed"
     return report

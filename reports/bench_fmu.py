@@ -37,9 +37,12 @@ def _ctypes_loop(path: Path, input_name: str, value: float, n: int, h: float) ->
     md = fmpy.read_model_description(str(path))
     vr = {v.name: v.valueReference for v in md.modelVariables}
     unzipped = fmpy.extract(str(path))
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped,
-                      modelIdentifier=md.coSimulation.modelIdentifier,
-                      instanceName="bench")
+    slave = FMU2Slave(
+        guid=md.guid,
+        unzipDirectory=unzipped,
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName="bench",
+    )
     try:
         slave.instantiate()
         slave.setupExperiment(startTime=0.0)
@@ -60,21 +63,26 @@ def _ctypes_loop(path: Path, input_name: str, value: float, n: int, h: float) ->
     return elapsed
 
 
-def _fmpy_run(path: Path, input_name: str, value: float, stop: float, h: float) -> float:
+def _fmpy_run(
+    path: Path, input_name: str, value: float, stop: float, h: float
+) -> float:
     import fmpy
 
-    signal = np.array([(0.0, value), (stop, value)],
-                      dtype=[("time", float), (input_name, float)])
+    signal = np.array(
+        [(0.0, value), (stop, value)], dtype=[("time", float), (input_name, float)]
+    )
     t0 = time.perf_counter()
-    fmpy.simulate_fmu(str(path), stop_time=stop, output_interval=h, input=signal,
-                      validate=False)
+    fmpy.simulate_fmu(
+        str(path), stop_time=stop, output_interval=h, input=signal, validate=False
+    )
     return time.perf_counter() - t0
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--fmu-dir", type=Path, help="directory with <scene>.fmu (default: "
-                    "build them)")
+    ap.add_argument(
+        "--fmu-dir", type=Path, help="directory with <scene>.fmu (default: build them)"
+    )
     ap.add_argument("--stop-time", type=float, default=1.0, help="[s]")
     ap.add_argument("--out", type=Path, default=HERE)
     args = ap.parse_args()
@@ -91,12 +99,15 @@ def main() -> int:
             if args.fmu_dir is not None and (args.fmu_dir / f"{scene}.fmu").exists():
                 path = args.fmu_dir / f"{scene}.fmu"
             else:
-                path = build_fmu(step_model_for_scene(scene, {"n_elements": 4}),
-                                 Path(tmp) / f"{scene}.fmu")
+                path = build_fmu(
+                    step_model_for_scene(scene, {"n_elements": 4}),
+                    Path(tmp) / f"{scene}.fmu",
+                )
             import fmpy
 
-            options = parse_build_options(fmpy.read_model_description(str(path))
-                                          .description)
+            options = parse_build_options(
+                fmpy.read_model_description(str(path)).description
+            )
             value = float(options["omega"])
             t_ctypes = _ctypes_loop(path, input_name, value, n, h)
             t_fmpy = _fmpy_run(path, input_name, value, stop, h)
@@ -105,14 +116,30 @@ def main() -> int:
             params_of, _ = NATIVE_SCENES[scene]
             simulate_scene(scene, params_of(options, {}), t_end=0.02, dt=1e-3)  # warm
             t0 = time.perf_counter()
-            simulate_scene(scene, params_of(options, {}), integrator="generalized_alpha",
-                           rho_inf=float(options["rho_inf"]), dt=1e-3, t_end=stop)
+            simulate_scene(
+                scene,
+                params_of(options, {}),
+                integrator="generalized_alpha",
+                rho_inf=float(options["rho_inf"]),
+                dt=1e-3,
+                t_end=stop,
+            )
             t_native = time.perf_counter() - t0
-            rows.append((scene, n, 1e6 * t_fmpy / n, 1e6 * t_ctypes / n,
-                         1e6 * t_native / n, t_native / t_ctypes))
+            rows.append(
+                (
+                    scene,
+                    n,
+                    1e6 * t_fmpy / n,
+                    1e6 * t_ctypes / n,
+                    1e6 * t_native / n,
+                    t_native / t_ctypes,
+                )
+            )
             print(scene, rows[-1], file=sys.stderr)
-    header = "scene,doSteps,us_per_doStep_fmpy,us_per_doStep_ctypes,us_per_step_native," \
-             "native_over_ctypes"
+    header = (
+        "scene,doSteps,us_per_doStep_fmpy,us_per_doStep_ctypes,us_per_step_native,"
+        "native_over_ctypes"
+    )
     with open(args.out / "bench_fmu.csv", "w") as fh:
         fh.write(header + "\n")
         for r in rows:
@@ -121,7 +148,8 @@ def main() -> int:
     lines = [
         "# Scene FMUs: microseconds per doStep",
         "",
-        f"4 elements, 10 ms communication step = 10 generalized-alpha substeps of 1 ms, "
+        f"4 elements, 10 ms communication step = 10 generalized-alpha substeps of 1 ms,"
+        " "
         f"constant drive, {stop:g} s simulated; `python reports/bench_fmu.py`. "
         f"Load average during the run: {load:.1f} (shared 2-core machine: absolute "
         "times are noisy, the ratio is measured in the same run).",
@@ -130,8 +158,10 @@ def main() -> int:
         "native Python [us/comm. step] | native / ctypes |",
         "|---|---|---|---|---|---|",
     ]
-    lines += [f"| {r[0]} | {r[1]} | {r[2]:.0f} | {r[3]:.0f} | {r[4]:.0f} | {r[5]:.1f} |"
-              for r in rows]
+    lines += [
+        f"| {r[0]} | {r[1]} | {r[2]:.0f} | {r[3]:.0f} | {r[4]:.0f} | {r[5]:.1f} |"
+        for r in rows
+    ]
     (args.out / "bench_fmu.md").write_text("\n".join(lines) + "\n")
     return 0
 

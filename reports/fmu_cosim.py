@@ -25,6 +25,13 @@ from fmu.cosim import cosimulate_motor_drive  # noqa: E402
 from fmu.motor import DCMotor  # noqa: E402
 
 MOTOR = DCMotor(resistance=1.0, inductance=0.01, torque_constant=0.5, inertia=0.05)
+PARAGRAPH = (
+    "A DC motor at constant voltage (Python slave, exact per step) drives the "
+    "helicoseir FMU through fmpy's low-level API: speed into the chain, shaft torque "
+    "out of it (Jacobi coupling, zero-order hold, 10 ms). The chain swings out while "
+    "the motor approaches its no-load speed minus the drop R T / k^2 of the chain's "
+    "torque."
+)
 VOLTAGE = 2.35  # [V]: no-load speed V / k = 4.7 rad/s = 1.5 sqrt(g / L)
 
 
@@ -42,35 +49,65 @@ def main() -> int:
             from fmu.package import build_fmu
             from fmu.scenes import step_model_for_scene
 
-            path = build_fmu(step_model_for_scene("helicoseir", {"n_elements": 4}),
-                             Path(tmp) / "helicoseir.fmu")
-        ds = cosimulate_motor_drive(path, MOTOR, voltage=VOLTAGE,
-                                    stop_time=args.stop_time, step=args.step)
+            path = build_fmu(
+                step_model_for_scene("helicoseir", {"n_elements": 4}),
+                Path(tmp) / "helicoseir.fmu",
+            )
+        ds = cosimulate_motor_drive(
+            path, MOTOR, voltage=VOLTAGE, stop_time=args.stop_time, step=args.step
+        )
     ds.to_netcdf(args.out / "cosim.nc")
-    cols = ["speed", "current", "load_torque", "fmu_free_end_x", "fmu_free_end_y",
-            "fmu_free_end_z", "fmu_free_end_radius", "electrical_energy", "copper_loss",
-            "rotor_energy", "chain_work"]
+    cols = [
+        "speed",
+        "current",
+        "load_torque",
+        "fmu_free_end_x",
+        "fmu_free_end_y",
+        "fmu_free_end_z",
+        "fmu_free_end_radius",
+        "electrical_energy",
+        "copper_loss",
+        "rotor_energy",
+        "chain_work",
+    ]
     table = np.column_stack([ds["time"].values] + [ds[c].values for c in cols])
-    np.savetxt(args.out / "cosim.csv", table, delimiter=",", fmt="%.10g",
-               header=",".join(["time"] + cols), comments="")
+    np.savetxt(
+        args.out / "cosim.csv",
+        table,
+        delimiter=",",
+        fmt="%.10g",
+        header=",".join(["time"] + cols),
+        comments="",
+    )
 
     t = ds["time"].values
     last = t >= t[-1] - 5.0
     T_mean = float(np.mean(ds["load_torque"].values[last]))
     w_mean = float(np.mean(ds["speed"].values[last]))
     w_ss = MOTOR.steady_speed(VOLTAGE, T_mean)
-    balance = (ds["electrical_energy"] - ds["copper_loss"] - ds["rotor_energy"]
-               - ds["chain_work"]).values
-    print(f"status {ds.attrs['status']}; mean speed of the last 5 s {w_mean:.6g} rad/s, "
-          f"motor steady state for the mean chain torque {T_mean:.4g} N m: "
-          f"{w_ss:.6g} rad/s; no-load {VOLTAGE / MOTOR.torque_constant:.6g} rad/s; "
-          f"energy balance residual {np.max(np.abs(balance)):.3g} J of "
-          f"{float(ds['electrical_energy'][-1]):.4g} J in")
+    balance = (
+        ds["electrical_energy"]
+        - ds["copper_loss"]
+        - ds["rotor_energy"]
+        - ds["chain_work"]
+    ).values
+    print(
+        f"status {ds.attrs['status']}; mean speed of the last 5 s {w_mean:.6g} rad/s, "
+        f"motor steady state for the mean chain torque {T_mean:.4g} N m: "
+        f"{w_ss:.6g} rad/s; no-load {VOLTAGE / MOTOR.torque_constant:.6g} rad/s; "
+        f"energy balance residual {np.max(np.abs(balance)):.3g} J of "
+        f"{float(ds['electrical_energy'][-1]):.4g} J in"
+    )
 
     fig, ax = plt.subplots(3, 1, figsize=(7, 7.5), sharex=True)
     ax[0].plot(t, ds["speed"], label="motor speed")
-    ax[0].axhline(VOLTAGE / MOTOR.torque_constant, ls="--", c="k", lw=0.8,
-                  label="no-load speed V/k")
+    ax[0].axhline(
+        VOLTAGE / MOTOR.torque_constant,
+        ls="--",
+        c="k",
+        lw=0.8,
+        label="no-load speed V/k",
+    )
     ax[0].set_ylabel("speed [rad/s]")
     ax[0].legend(loc="lower right")
     ax[1].plot(t, ds["load_torque"], lw=0.8)
@@ -82,15 +119,17 @@ def main() -> int:
     ax[2].legend(loc="upper left")
     fig.suptitle("DC motor (fmpy master) spinning up the helicoseir chain FMU")
     save_figure(fig, args.out / "cosim.png")
-    write_sidecar(args.out, "fmu_cosim", [{
-        "file": "cosim.png",
-        "title": "Co-simulation: DC motor + helicoseir chain FMU",
-        "paragraph": "A DC motor at constant voltage (Python slave, exact per step) "
-        "drives the helicoseir FMU through fmpy's low-level API: speed into the "
-        "chain, shaft torque out of it (Jacobi coupling, zero-order hold, 10 ms). "
-        "The chain swings out while the motor approaches its no-load speed minus "
-        "the drop R T / k^2 of the chain's torque.",
-    }])
+    write_sidecar(
+        args.out,
+        "fmu_cosim",
+        [
+            {
+                "file": "cosim.png",
+                "title": "Co-simulation: DC motor + helicoseir chain FMU",
+                "paragraph": PARAGRAPH,
+            }
+        ],
+    )
     return 0 if ds.attrs["status"] == "ok" else 1
 
 

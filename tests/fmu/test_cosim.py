@@ -4,8 +4,8 @@ References: the motor's exact step against the closed-form steady state
 omega = (V - R T / k) / k (Ogata, sec. 3-4); in the coupled run, the motor's equations
 averaged over a window (the mean speed equals the steady state of the mean chain torque
 up to the window's boundary terms R J d(omega) / k^2 and L d(i) / k) and the energy
-balance V i = R i^2 + d(J omega^2 / 2)/dt + T omega. Building the chain FMU takes about a
-minute, hence slow.
+balance V i = R i^2 + d(J omega^2 / 2)/dt + T omega. Building the chain FMU takes about
+a minute, hence slow.
 """
 
 from __future__ import annotations
@@ -41,8 +41,10 @@ def test_motor_spins_the_chain_up_to_its_loaded_steady_speed(tmp_path: Path) -> 
     from fmu.package import build_fmu
     from fmu.scenes import step_model_for_scene
 
-    path = build_fmu(step_model_for_scene("helicoseir", {"n_elements": 4}),
-                     tmp_path / "helicoseir.fmu")
+    path = build_fmu(
+        step_model_for_scene("helicoseir", {"n_elements": 4}),
+        tmp_path / "helicoseir.fmu",
+    )
     h = 1e-2
     ds = cosimulate_motor_drive(path, MOTOR, voltage=VOLTAGE, stop_time=3.0, step=h)
     assert ds.attrs["status"] == "ok"
@@ -56,11 +58,18 @@ def test_motor_spins_the_chain_up_to_its_loaded_steady_speed(tmp_path: Path) -> 
     assert T_mean > 0 and w_ss < VOLTAGE / MOTOR.torque_constant
     # boundary terms of the averaged motor equations: R J |dw| / k^2 + L |di| / k
     # over the 1 s window, plus the mean's quadrature error
-    bound = (MOTOR.resistance * MOTOR.inertia * abs(w[300] - w[200]) / 0.25
-             + MOTOR.inductance * abs(i[300] - i[200]) / 0.5 + 1e-3)
+    bound = (
+        MOTOR.resistance * MOTOR.inertia * abs(w[300] - w[200]) / 0.25
+        + MOTOR.inductance * abs(i[300] - i[200]) / 0.5
+        + 1e-3
+    )
     assert abs(float(np.mean(w[win])) - w_ss) < bound
     # energy: electrical = copper loss + rotor kinetic + work on the chain, up to the
     # one-step lag of the held torque and trapezoidal quadrature (measured ~2 %)
-    balance = (ds["electrical_energy"] - ds["copper_loss"] - ds["rotor_energy"]
-               - ds["chain_work"]).values
+    balance = (
+        ds["electrical_energy"]
+        - ds["copper_loss"]
+        - ds["rotor_energy"]
+        - ds["chain_work"]
+    ).values
     assert np.max(np.abs(balance)) < 0.05 * float(ds["electrical_energy"][-1])

@@ -1,7 +1,7 @@
-"""The ANCF scene FMUs (helicoseir, rotating_strip, stepped_beam): valid, equal to native.
+"""The ANCF scene FMUs (helicoseir, rotating_strip, stepped_beam): valid, native-equal.
 
-References: fmpy's validator; the native ``ancf simulate`` run of the same scene in the
-same (shaft / hub) frame, integrator, rho_inf and step (`fmu.native`), whose outputs come
+References: fmpy's validator; the native ``ancf simulate`` run of the same scene in
+the same (shaft / hub) frame, integrator, rho_inf and step (`fmu.native`), outputs
 from `Model.constraint_forces` and the Python generalized-alpha, a code path independent
 of the generated C; libcosimpy as a second importer; for the reinit after a jump of the
 shaft speed, the physical fact that the chain hanging at rest stays at rest in the
@@ -121,7 +121,9 @@ def test_libcosimpy_gives_the_fmpy_results(
         y_ref = np.asarray(ref[o][1:])
         # libcosim's clock is integer ns (1e7 ns * 1e-9 = 0.01 s up to round-off of
         # the time, which enters only the substep times): round-off only.
-        assert np.max(np.abs(y - y_ref)) <= 1e-10 * max(np.max(np.abs(y_ref)), 1e-300), o
+        assert np.max(np.abs(y - y_ref)) <= 1e-10 * max(
+            np.max(np.abs(y_ref)), 1e-300
+        ), o
 
 
 @pytest.mark.slow
@@ -144,8 +146,9 @@ def test_speed_jump_keeps_the_chain_at_rest_in_the_inertial_frame(
     co_rotating = 0.01 * 5.0 * (times[-1] - times[1])  # a w tau = 2e-3 m
     assert moved < 1e-2 * co_rotating
     # the shaft angle integrates the held speed exactly: theta = w (t - h)
-    np.testing.assert_allclose(result["shaft_angle"][1:], 5.0 * (times[1:] - h),
-                               rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(
+        result["shaft_angle"][1:], 5.0 * (times[1:] - h), rtol=1e-12, atol=1e-15
+    )
 
 
 def test_torque_driven_shaft_accelerates_as_its_inertia_says() -> None:
@@ -161,8 +164,9 @@ def test_torque_driven_shaft_accelerates_as_its_inertia_says() -> None:
     times = np.arange(6) * 1e-2
     ds = simulate_in_process(sm, times, np.full((6, 1), 0.01))
     assert ds.attrs["status"] == "ok"
-    np.testing.assert_allclose(ds["shaft_speed"].values, 0.01 * times / 0.05,
-                               rtol=1e-3, atol=1e-12)
+    np.testing.assert_allclose(
+        ds["shaft_speed"].values, 0.01 * times / 0.05, rtol=1e-3, atol=1e-12
+    )
     assert np.all(ds["shaft_torque"].values[1:] > 0)  # the crank pulls the chain along
 
 
@@ -187,5 +191,6 @@ def test_stepped_beam_servo_table_matches_its_native_twin() -> None:
     # the servo holds the table + beam weight: (0.1 kg + beam mass) g, beam mass from
     # the geometry rho pi/4 (d1^2 L1 + d2^2 L2); a few percent of dynamic swing
     beam = 7850 * np.pi / 4 * (1.4e-3**2 * 0.2 + 0.6e-3**2 * 0.4)
-    np.testing.assert_allclose(ds["base_force"].values[-1], (0.1 + beam) * 9.81,
-                               rtol=0.05)
+    np.testing.assert_allclose(
+        ds["base_force"].values[-1], (0.1 + beam) * 9.81, rtol=0.05
+    )
