@@ -35,7 +35,7 @@ def _save(fig: Figure, path: str | Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     FigureCanvasAgg(fig)
-    fig.savefig(path, dpi=130, metadata=_METADATA)
+    fig.savefig(path, dpi=130, metadata=_METADATA, bbox_inches="tight")
     return path
 
 
