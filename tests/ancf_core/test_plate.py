@@ -239,6 +239,32 @@ def test_strip_large_deflection_converged():
     )
 
 
+#: Sze, Liu and Lo (2004), section 3.1, via REFERENCES.md: P -> (-U_tip, W_tip).
+SZE_TABLE = {
+    0.8: (0.381, 2.493),
+    1.6: (1.184, 4.292),
+    2.4: (2.002, 5.444),
+    3.2: (2.705, 6.190),
+    4.0: (3.286, 6.698),
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("P", sorted(SZE_TABLE))
+def test_strip_against_sze_table(P):
+    # Source: Sze et al.'s tabulated tip deflections (3 significant digits, from their
+    # shell model).  16 x 1 elements differ by at most 3.5e-3 (U at P = 4, where the
+    # elastica gives 3.289 against the table's 3.286): the table's rounding plus the
+    # shell model's own error; atol 5e-3 (0.05% of L).
+    ds = static_analysis(
+        "plate_strip", {"tip_force": P, "n_elements_length": 16}, compiled=False
+    )
+    u, w = SZE_TABLE[P]
+    np.testing.assert_allclose(
+        [float(ds.tip_u), float(ds.tip_w)], [u, w], rtol=0, atol=5e-3
+    )
+
+
 @functools.cache
 def ritz_square_cantilever(n: int = 12, nu: float = 0.3) -> np.ndarray:
     """Return omega a^2 sqrt(rho h / D) of the cantilevered unit square plate (Ritz).
