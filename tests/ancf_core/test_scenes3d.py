@@ -16,6 +16,7 @@ from scipy import integrate, optimize
 
 from ancf_core.analysis import modal_analysis, static_analysis
 from ancf_core.scenes import get_scene
+from ancf_core.solvers.static import solve_static
 
 BETA_L = np.array(
     [1.8751040687, 4.6940911330, 7.8547574382, 10.9955407349]
@@ -194,3 +195,60 @@ def test_torsional_frequencies_of_clamped_free_shaft_and_their_convergence_order
 def test_bad_input_raises(values):
     with pytest.raises(ValueError):
         get_scene("cantilever3d").make(values, compiled=False)
+
+
+@functools.cache
+def lateral_torsional_coefficient() -> float:
+    """Return gamma of the cantilever's critical tip load P = gamma sqrt(EI GJ) / L^2.
+
+    Lateral-torsional buckling of a narrow cantilever strip loaded at the centroid of
+    its free end (Timoshenko and Gere, Theory of Elastic Stability, sec. 6.3; gamma =
+    4.013): with lam = P^2 L^4 / (EI GJ) the twist obeys phi'' + lam (1 - x)^2 phi = 0 on
+    [0, 1], phi(0) = 0, phi'(1) = 0; shooting on lam.
+    """
+
+    def end_slope(lam):
+        sol = integrate.solve_ivp(
+            lambda x, y: [y[1], -lam * (1 - x) ** 2 * y[0]],
+            (0.0, 1.0),
+            [0.0, 1.0],
+            rtol=1e-12,
+            atol=1e-14,
+        )
+        return sol.y[1, -1]
+
+    return float(np.sqrt(optimize.brentq(end_slope, 5.0, 30.0, xtol=1e-13)))
+
+
+def lowest_tangent_eigenvalue(force: float, n_elements: int) -> float:
+    sm = get_scene("cantilever3d").make(
+        {
+            "element": "beam3d",
+            "EI": 22500.0,
+            "EI_out": 1.0,
+            "GJ": 1.0,
+            "EA": 1e9,
+            "n_elements": n_elements,
+            "tip_force": force,
+        },
+        compiled=False,
+    )
+    res = solve_static(sm.model)
+    return float(np.linalg.eigvalsh(sm.model.stiffness(res.q_full).toarray())[0])
+
+
+def test_flat_strip_buckles_laterally_at_the_classical_load():
+    # Source: lateral-torsional buckling (above), computed here; REFERENCES.md's strip
+    # ratio EI / EI_out = 22500 makes the pre-buckling deflection negligible (P L^2 /
+    # EI ~ 2e-4).  The loss of stability of the flat equilibrium is where the lowest
+    # eigenvalue of the tangent at the static state crosses zero; interpolated between
+    # 0.98 and 1.02 of the classical load.  This exercises the coupling of the twist and
+    # the bending about the weak axis through the element frame.  16 elements:
+    # discretization error ~1e-3 (measured 1.0008), so rtol 3e-3.
+    gamma = lateral_torsional_coefficient()
+    np.testing.assert_allclose(gamma, 4.013, rtol=1e-4)  # Timoshenko and Gere
+    f = np.array([0.98, 1.02])
+    lam = [lowest_tangent_eigenvalue(fi * gamma, 16) for fi in f]
+    assert lam[0] > 0 > lam[1]
+    crossing = f[0] - lam[0] * (f[1] - f[0]) / (lam[1] - lam[0])
+    np.testing.assert_allclose(crossing, 1.0, rtol=3e-3)
