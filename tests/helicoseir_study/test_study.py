@@ -211,3 +211,31 @@ def test_cli_rejects_unknown_parameter(capsys):
     code = main(["helicoseir", "--set", "stiffness=3", "--quiet"])
     assert code == 2
     assert "unknown chain parameter" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_spin_up_simulation_settles_on_the_mode1_branch():
+    """Study and simulation agree (issue 5): the ``helicoseir`` scene in the rotating
+    plane (2D, Kelvin-Voigt eta = 0.02 s, top on the axis), tilted by 0.1 rad at rest
+    and spun up smoothly over 30 s to omega = 4.7 rad/s = 1.5 sqrt(g/L), settles by
+    t = 60 s within 2 % of the continuation's free-end radius (measured 0.05 %; the
+    remaining transient decays with eta)."""
+    from ancf_core.simulation import simulate_scene
+
+    settings = {
+        "model": "2d",
+        "attachment_radius": "0",
+        "initial_angle": "0.1",
+        "n_elements": "10",
+        "t_end": "60",
+        "spin_up_time": "30",
+        "omega": "4.7",
+        "EA": "1e4",
+        "EI": "1e-3",
+    }
+    ds = simulate_scene("helicoseir", settings)
+    assert ds.attrs["status"] == "completed"
+    simulated = float(ds["free_end_radius"].values[-1])
+    params = ChainParameters(n_elements=10, EA=1e4, EI=1e-3)
+    continued = quasi_equilibria_at(params, 1, [4.7])[0]["free_end_radius"]
+    np.testing.assert_allclose(simulated, continued, rtol=2e-2)
