@@ -76,7 +76,7 @@ class Assembler:
     Parameters
     ----------
     mesh : Mesh
-    compiled : bool -- compile the mapped kernels to C (cached); False uses CasADi's VM
+    compiled : bool -- compile the element kernels to C (cached); False uses CasADi's VM
     cache_dir : path, optional -- compiled-library cache (see :mod:`ancf_core.compile`)
     """
 
@@ -88,16 +88,18 @@ class Assembler:
         self.elem_dofs = mesh.element_dofs
         self._flat_dofs = self.elem_dofs.T.ravel(order="F")  # (n_dof, n_el) column-major
         k = el.kernels
+        kernels = {"energy": k.energy, "force": k.force, "tangent": k.tangent}
+        if self.compiled:
+            # Compile the element kernel once per element type and map the compiled
+            # function: no recompilation per mesh size (the map loop runs in CasADi).
+            kernels = {key: compile_function(fn, cache_dir=cache_dir)
+                       for key, fn in kernels.items()}
         tag = f"{el.cache_tag()}_x{n_el}"
         maps = {
-            "energy": k.energy.map(f"U_map_{tag}", "serial", n_el, [], [0]),  # summed
-            "force": k.force.map(f"Q_map_{tag}", "serial", n_el, [], []),
-            "tangent": k.tangent.map(f"K_map_{tag}", "serial", n_el, [], []),
+            "energy": kernels["energy"].map(f"U_map_{tag}", "serial", n_el, [], [0]),
+            "force": kernels["force"].map(f"Q_map_{tag}", "serial", n_el, [], []),
+            "tangent": kernels["tangent"].map(f"K_map_{tag}", "serial", n_el, [], []),
         }
-        if self.compiled:
-            maps = {
-                key: compile_function(fn, cache_dir=cache_dir) for key, fn in maps.items()
-            }
         self._energy_fn = maps["energy"]
         self._force_fn = maps["force"]
         self._tangent_fn = maps["tangent"]
