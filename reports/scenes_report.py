@@ -33,15 +33,28 @@ RUNS = {
         "critical speed and settles into the first-mode whirl.",
     ),
     "rotating_strip": (
-        {"n_elements": 16}, {"t_end": 6.0, "dt": 2e-3},
-        {"n_elements": 6}, {"t_end": 1.0, "dt": 5e-3},
+        {"n_elements": 16}, {"t_end": 6.0, "rtol": 1e-4},
+        {"n_elements": 6}, {"t_end": 1.0, "rtol": 1e-3},
         ("tip_x", "tip_y", "tip_z", "tip_twist"),
         "Rotating paper strip (paper, section 5): 0.7 m x 15 mm x 0.1 mm, clamped "
         "edgewise to a hub spun up to 5 rpm; gravity makes the edgewise strip tip over "
         "sideways and twist (the two bending stiffnesses differ by 22500), the spin "
-        "bends it back in the hub frame.",
+        "bends it back in the hub frame. Adaptive generalized-alpha: the sideways "
+        "tip-over is too fast for a fixed step sized for the slow spin.",
+    ),
+    "plate_weight": (
+        {"n_elements_length": 4, "n_elements_width": 2}, {"t_end": 2.0, "dt": 2e-3},
+        {"n_elements_length": 2, "n_elements_width": 1}, {"t_end": 0.5, "dt": 5e-3},
+        ("tip_x", "tip_y", "tip_z"),
+        "The paper's Figure 5: the 40 x 20.4 cm x 0.4 mm steel plate, clamped along one "
+        "short edge, swings a 260 g weight at a corner of its free edge after release "
+        "from flat; Kirchhoff ANCF plate elements, Rayleigh damping (zeta = 1%).",
     ),
 }
+
+#: The paper's Figure 3: the stepped beam's tip under base motion, hybrid vs ANCF.
+STEPPED = ({"base_amplitude": 0.02, "base_frequency": 2.0}, {"t_end": 4.0, "dt": 1e-3},
+           {"base_amplitude": 0.02, "base_frequency": 2.0}, {"t_end": 1.0, "dt": 2e-3})
 
 
 def snapshots(ax, pos, n=8):
@@ -73,6 +86,9 @@ def main():
             ax = fig.add_subplot(1, 2, 1)
             ax.set_aspect("equal")
         snapshots(ax, pos)
+        if pos.shape[2] == 3:
+            span = np.ptp(pos.reshape(-1, 3), axis=0)
+            ax.set_box_aspect(np.maximum(span, 0.05 * span.max()))
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
         ax.set_title(f"{scene}: shapes at 8 instants (dark: early)")
@@ -86,7 +102,36 @@ def main():
         f = save_figure(fig, out / "scenes" / f"{scene}.png")
         entries.append({"file": str(f.relative_to(out)), "title": f"Scene: {scene}",
                         "paragraph": text + f" Data: scenes/{scene}.nc."})
+    entries.append(stepped_beam_figure(out, args.quick))
     write_sidecar(out, "scenes_report", entries, order=20)
+
+
+def stepped_beam_figure(out, quick):
+    """Tip history of the stepped beam under base motion: hybrid and full ANCF."""
+    params, kw = (STEPPED[2], STEPPED[3]) if quick else (STEPPED[0], STEPPED[1])
+    fig, axs = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
+    runs = {}
+    for model in ("ancf", "hybrid"):
+        ds = simulate_scene("stepped_beam", {**params, "model": model}, **kw)
+        write_netcdf(ds, out / "scenes" / f"stepped_beam_{model}.nc")
+        runs[model] = ds
+        axs[0].plot(ds.time, 1e3 * ds.tip_y, label=f"{model}: {ds.attrs['n_dof']} DOF, "
+                    f"CPU {ds.attrs['cpu_time']:.1f} s")
+    diff = runs["hybrid"].tip_y.values - runs["ancf"].tip_y.values
+    axs[1].plot(runs["ancf"].time, 1e3 * diff, color="C3")
+    axs[0].set_ylabel("tip y [mm]")
+    axs[0].legend(fontsize=7)
+    axs[1].set_ylabel("hybrid - ancf [mm]")
+    axs[1].set_xlabel("time [s]")
+    f = save_figure(fig, out / "scenes" / "stepped_beam.png")
+    rel = float(np.max(np.abs(diff)) / np.ptp(runs["ancf"].tip_y.values))
+    return {"file": str(f.relative_to(out)), "title": "Scene: stepped_beam (paper Fig. 3)",
+            "paragraph": "Tip of the stepped cantilever under a 2 cm, 2 Hz vertical base "
+                         "motion with the identified damping ratios: the hybrid model "
+                         "(stiff part in modal coordinates plus static joint shapes) and "
+                         "the full ANCF model differ by at most "
+                         f"{100 * rel:.2f}% of the tip excursion, as the paper reports "
+                         "('negligible differences'). Data: scenes/stepped_beam_*.nc."}
 
 
 if __name__ == "__main__":
