@@ -15,23 +15,24 @@ import sys
 import time
 from pathlib import Path
 
-#: Report scripts in run order: (file name, what it makes).  A missing script is listed
-#: as missing in the README, not silently dropped.
-REPORT_SCRIPTS: tuple[tuple[str, str], ...] = (
-    ("bench_static.py", "static solve and tangent cost vs elements"),
-    ("bench_simulate.py", "time-integration cost at given accuracy and per step"),
-    ("helicoseir_report.py", "helicoseir bifurcation diagram and shapes"),
-    ("scenes_report.py", "the paper's scenes: snapshots and tip histories"),
-    ("work_precision.py", "work-precision of the integrators"),
-    ("stability.py", "stability limits and energy drift"),
-    ("adequacy.py", "model adequacy: fewest elements per scene"),
-    ("identification_report.py", "stiffness and damping from the decay record"),
-    ("fmu_cosim.py", "FMU co-simulation with a DC motor"),
-    ("bench_fmu.py", "FMU doStep cost"),
-    ("bench_elements.py", "tangent cost per element type"),
-    ("bench_helicoseir.py", "continuation cost"),
-    ("sweep_bifurcation.py", "bifurcation points vs bending stiffness (Dask sweep)"),
-    ("bench_sweep.py", "sweep speed-up"),
+#: Report scripts in run order: (file name, what it makes, part of the --quick set).  A
+#: missing script is listed as missing in the README, not silently dropped.  The quick
+#: set (CI) leaves out the benchmarks, whose timings need a quiet machine anyway.
+REPORT_SCRIPTS: tuple[tuple[str, str, bool], ...] = (
+    ("helicoseir_report.py", "helicoseir bifurcation diagram and shapes", True),
+    ("scenes_report.py", "the paper's scenes: snapshots and tip histories", True),
+    ("work_precision.py", "work-precision of the integrators", True),
+    ("stability.py", "stability limits and energy drift", True),
+    ("adequacy.py", "model adequacy: fewest elements per scene", True),
+    ("identification_report.py", "stiffness and damping from the decay record", True),
+    ("fmu_cosim.py", "FMU co-simulation with a DC motor", True),
+    ("sweep_bifurcation.py", "bifurcation points vs bending stiffness (Dask sweep)", True),
+    ("bench_static.py", "static solve and tangent cost vs elements", False),
+    ("bench_elements.py", "tangent cost per element type", False),
+    ("bench_simulate.py", "time-integration cost and the paper's CPU ratio", False),
+    ("bench_helicoseir.py", "continuation cost", False),
+    ("bench_fmu.py", "FMU doStep cost", False),
+    ("bench_sweep.py", "sweep speed-up", False),
 )
 
 
@@ -60,21 +61,24 @@ def run_report(args: argparse.Namespace) -> int:
     src = default_reports_dir()
     out = (args.out or src).resolve()
     out.mkdir(parents=True, exist_ok=True)
-    known = [name for name, _ in REPORT_SCRIPTS]
+    known = [name for name, _, _ in REPORT_SCRIPTS]
     if args.only:
         unknown = [s for s in args.only if s not in known]
         if unknown:
             raise ValueError(f"unknown report script(s) {unknown} (known: {', '.join(known)})")
     results = []
-    for name, what in REPORT_SCRIPTS:
+    for name, what, in_quick in REPORT_SCRIPTS:
         if args.only and name not in args.only:
+            continue
+        if args.quick and not in_quick and not args.only:
+            results.append((name, what, "skipped (--quick)", 0.0, ""))
             continue
         script = src / name
         if not script.exists():
             results.append((name, what, "missing", 0.0, ""))
             continue
         cmd = [sys.executable, str(script), "--out", str(out)]
-        if args.quick:
+        if args.quick and in_quick:
             cmd.append("--quick")
         sys.stderr.write(f"ancf report: {name} ...\n")
         t0 = time.perf_counter()
@@ -92,7 +96,7 @@ def run_report(args: argparse.Namespace) -> int:
     missing_files = check_sidecar_files(out)
     for f in missing_files:
         sys.stderr.write(f"ancf report: listed figure missing: {f}\n")
-    failed = [r for r in results if r[2] not in ("ok", "missing")]
+    failed = [r for r in results if r[2] not in ("ok", "missing", "skipped (--quick)")]
     print(f"wrote {readme}")
     return 1 if failed or missing_files else 0
 
@@ -129,6 +133,9 @@ def write_readme(out: Path, results, quick: bool) -> Path:
             else:
                 lines += [f"[{f}]({f})", ""]
             lines += [e["paragraph"], ""]
+    tables = sorted(p.relative_to(out) for p in out.glob("**/*.md") if p.name != "README.md")
+    if tables:
+        lines += ["## Tables", ""] + [f"- [{t}]({t})" for t in tables] + [""]
     lines += ["## Run log", "", "| script | what | status | time [s] |",
               "|---|---|---|---:|"]
     for name, what, status, dt, err in results:

@@ -91,9 +91,11 @@ def write(rows, stem: Path):
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--quick", action="store_true", help="sizes 8, 32, 128 only")
+    ap.add_argument("--out", type=Path, default=HERE, help="output directory")
     args = ap.parse_args()
     sizes = [8, 32, 128] if args.quick else [8, 16, 32, 64, 128, 256]
-    write(run(sizes, repeat=3 if args.quick else 5), HERE / "bench_static")
+    args.out.mkdir(parents=True, exist_ok=True)
+    write(run(sizes, repeat=3 if args.quick else 5), args.out / "bench_static")
 
 
 if __name__ == "__main__":
