@@ -1,8 +1,8 @@
 """Figures of the helicoseir study, drawn from its Dataset only (no physics here).
 
 * :func:`plot_bifurcation_diagram`: free-end radius / L against omega / sqrt(g / L);
-  stable (in-plane) solid, unstable dashed; located branch points marked; Kolodner's
-  Bessel-zero values j0_n / 2 as reference ticks.
+  stable (in-plane) solid, unstable dashed; points unstable in 3D crossed; located
+  branch points marked; Kolodner's Bessel-zero values j0_n / 2 as reference ticks.
 * :func:`plot_shapes`: shapes in the rotating plane along each nontrivial branch.
 
 Matplotlib's object API with the Agg canvas: no pyplot state, no display, and fixed
@@ -83,6 +83,23 @@ def plot_bifurcation_diagram(
                 label=label,
             )
             label = None
+    if "stable_3d" in ds:
+        # Nontrivial points unstable against 3D motion (gyroscopic, undamped).
+        label3 = "unstable in 3D (gyroscopic)"
+        for b in range(ds.sizes["branch"]):
+            sub = ds.isel(branch=b)
+            n = int(sub["n_points"])
+            bad = (sub["stable_3d"].values[:n] == 0) & (int(sub["mode"]) > 0)
+            if np.any(bad):
+                ax.plot(
+                    sub["omega"].values[:n][bad] / scale,
+                    sub[quantity].values[:n][bad] / L,
+                    "x",
+                    color="crimson",
+                    ms=5,
+                    label=label3,
+                )
+                label3 = None
     bif = np.atleast_1d(ds.attrs["bifurcation_omega"]) / scale
     ax.plot(
         bif,
