@@ -1,7 +1,7 @@
 """Benchmark: microseconds per doStep of the scene FMUs against the native Python run.
 
 For ``helicoseir`` and ``rotating_strip`` (4 elements each, generalized-alpha,
-rho_inf 0.8, substep 1 ms, communication step 10 ms, constant drive, 1 s simulated):
+rho_inf 0.8, substep 1 ms, communication step 10 ms, constant drive, 0.5 s simulated):
 
 - ``fmpy``: ``fmpy.simulate_fmu`` of the whole run, wall time / number of doSteps;
 - ``ctypes``: the FMU's own ``fmi2DoStep`` function pointer called in a plain loop
@@ -83,7 +83,8 @@ def main() -> int:
     ap.add_argument(
         "--fmu-dir", type=Path, help="directory with <scene>.fmu (default: build them)"
     )
-    ap.add_argument("--stop-time", type=float, default=1.0, help="[s]")
+    # 0.5 s: the native Python Newton fails on the rotating strip at t = 0.73 s
+    ap.add_argument("--stop-time", type=float, default=0.5, help="[s]")
     ap.add_argument("--out", type=Path, default=HERE)
     args = ap.parse_args()
     from fmu.ancf_scenes import parse_build_options
@@ -116,7 +117,7 @@ def main() -> int:
             params_of, _ = NATIVE_SCENES[scene]
             simulate_scene(scene, params_of(options, {}), t_end=0.02, dt=1e-3)  # warm
             t0 = time.perf_counter()
-            simulate_scene(
+            ds = simulate_scene(
                 scene,
                 params_of(options, {}),
                 integrator="generalized_alpha",
@@ -125,6 +126,10 @@ def main() -> int:
                 t_end=stop,
             )
             t_native = time.perf_counter() - t0
+            if ds.sizes["time"] != int(round(stop / 1e-3)) + 1:
+                raise RuntimeError(
+                    f"native {scene} run ended early: {ds.attrs['status']}"
+                )
             rows.append(
                 (
                     scene,

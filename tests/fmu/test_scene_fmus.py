@@ -34,16 +34,24 @@ SCENES = {
 }
 
 
-@pytest.fixture(scope="module")
-def scene_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    out = tmp_path_factory.mktemp("scene_fmus")
-    paths = {}
-    for scene in SCENES:
-        path = out / f"{scene}.fmu"
+class _LazyFMUs(dict):  # type: ignore[type-arg]
+    """Build each scene FMU through the CLI on first use (one build per module)."""
+
+    def __init__(self, directory: Path) -> None:
+        super().__init__()
+        self.directory = directory
+
+    def __missing__(self, scene: str) -> Path:
+        path = self.directory / f"{scene}.fmu"
         mesh = [] if scene == "stepped_beam" else ["--set", "n_elements=4"]
         assert fmu_main(["build", scene, *mesh, "-o", str(path)]) == 0
-        paths[scene] = path
-    return paths
+        self[scene] = path
+        return path
+
+
+@pytest.fixture(scope="module")
+def scene_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    return _LazyFMUs(tmp_path_factory.mktemp("scene_fmus"))
 
 
 @pytest.mark.slow
