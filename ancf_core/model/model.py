@@ -282,6 +282,63 @@ class Model:
         f = ca.mtimes(Bf.T, F)
         return ca.Function("f", [q, v, t, p], [f], ["q", "v", "t", "p"], ["f"])
 
+    def tangent_function(self) -> ca.Function:
+        """Return (K, C) = (-df/dq, -df/dv) as a CasADi Function 'tangent'(q, v, t, p).
+
+        The elastic part is assembled symbolically from the element tangent kernel
+        (``element.kernels.tangent``, SX, mapped in MX) by a constant scatter of its
+        entries onto the free coordinates, so a generated Newton iteration does not
+        differentiate the whole force graph (measured on the helicoseir: 51 ms for AD
+        of the force graph against 2.4 ms for the element tangents).  Extra forces
+        (rotating frame, strain-rate damping) are differentiated by AD of their own,
+        smaller graphs; Rayleigh damping enters C as the constant D.  Numerically
+        equal to central differences of ``force`` (tests/ancf_core/test_tangent_function.py).
+        """
+        n, nf = self.elim.n, self.n_dof
+        free, fixed = self.elim.free, self.elim.fixed
+        q = ca.MX.sym("q", nf)
+        v = ca.MX.sym("v", nf)
+        t = ca.MX.sym("t")
+        p = ca.MX.sym("p", self.params.size)
+        P = ca.reshape(p, self.params.shape[0], self.params.shape[1])
+        d, vd, _ = self.elim.prescribed_fn(t)
+        Bf = to_dm(sp.csc_matrix((np.ones(nf), (free, np.arange(nf))), shape=(n, nf)))
+        Bp = to_dm(sp.csc_matrix((np.ones(fixed.size), (fixed, np.arange(fixed.size))),
+                                 shape=(n, fixed.size)))
+        qp = ca.DM(self.elim.fixed_reference) + d if fixed.size else ca.DM.zeros(0)
+        qf = ca.mtimes(Bf, q) + (ca.mtimes(Bp, qp) if fixed.size else 0)
+        vf = ca.mtimes(Bf, v) + (ca.mtimes(Bp, vd) if fixed.size else 0)
+        dofs = self.mesh.element_dofs
+        n_el, n_dof = dofs.shape
+        E = ca.reshape(qf[dofs.ravel().tolist()], n_dof, n_el)
+        Ke = self.mesh.element.kernels.tangent.map(n_el, "serial")(E, P)
+        # entry k of vec(Ke) (n_dof x n_dof*n_el, blocks side by side, column-major) is
+        # row i = k % n_dof, column j = (k // n_dof) % n_dof of element e = k // n_dof^2
+        k = np.arange(n_dof * n_dof * n_el)
+        i, j, e = k % n_dof, (k // n_dof) % n_dof, k // (n_dof * n_dof)
+        local = np.full(n, -1)
+        local[free] = np.arange(nf)
+        r, c = local[dofs[e, i]], local[dofs[e, j]]
+        keep = (r >= 0) & (c >= 0)
+        key = c[keep].astype(np.int64) * nf + r[keep]  # CSC (column-major) order
+        uniq, slot = np.unique(key, return_inverse=True)
+        S = to_dm(sp.csc_matrix((np.ones(slot.size), (slot, k[keep])),
+                                shape=(uniq.size, k.size)))
+        pattern = ca.Sparsity.triplet(nf, nf, (uniq % nf).tolist(), (uniq // nf).tolist())
+        K = ca.MX(pattern, ca.mtimes(S, ca.vec(Ke)))
+        C = ca.MX(nf, nf)
+        if self.D_full is not None:
+            C = C + ca.DM(to_dm(self.D))
+        if self.extra_forces:
+            Fx = 0
+            for ef in self.extra_forces:
+                Fx = Fx + ef.symbolic(qf, vf, t)
+            fx = ca.mtimes(Bf.T, Fx)
+            K = K - ca.jacobian(fx, q)
+            C = C - ca.jacobian(fx, v)
+        return ca.Function("tangent", [q, v, t, p], [K, C], ["q", "v", "t", "p"],
+                           ["K", "C"])
+
     def angular_momentum(
         self, q_full: NDArray[np.float64], v_full: NDArray[np.float64]
     ) -> NDArray[np.float64]:
