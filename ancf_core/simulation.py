@@ -19,7 +19,12 @@ import xarray as xr
 
 from ancf_core.results import base_attrs, node_coords, write_netcdf
 from ancf_core.scenes import get_scene
-from ancf_core.solvers.integrators import ExplicitRungeKutta, GeneralizedAlpha, Sundials
+from ancf_core.solvers.integrators import (
+    ExplicitRungeKutta,
+    GeneralizedAlpha,
+    GeneratedGeneralizedAlpha,
+    Sundials,
+)
 from ancf_core.solvers.simulate import StepRecord, simulate
 
 #: Integrator names accepted by ``ancf simulate --integrator`` and their builders.
@@ -29,6 +34,11 @@ INTEGRATORS: dict[str, Callable[..., Any]] = {
     "dopri5": lambda **_: ExplicitRungeKutta(method="dopri5"),
     "idas": lambda **_: Sundials(method="idas"),
     "cvodes": lambda **_: Sundials(method="cvodes"),
+    # compiled generated step (fixed step only; 10 steps per C call; Newton on the
+    # model's tangent_function): measured on the 8-element pendulum, 1000 steps, 0.23 s
+    # CPU against 0.53 s with AD of the force graph and 2.1 s for the Python Newton
+    "generated_alpha": lambda rho_inf=0.8: GeneratedGeneralizedAlpha(rho_inf=rho_inf,
+                                                                     steps_per_call=10),
 }
 
 
@@ -157,7 +167,8 @@ def simulate_scene(
                     initial_state=sm.initial_state, callback=callback, progress=progress)
     return trajectory_dataset(sm, scene, traj,
                               {"t_end": t_end, "dt": dt, "rtol": rtol, "rho_inf": rho_inf
-                               if name == "generalized_alpha" else None})
+                               if name in ("generalized_alpha", "generated_alpha")
+                               else None})
 
 
 def _records_trajectory(records, integ):
