@@ -1,5 +1,9 @@
 """Benchmark: time-integration cost at a given accuracy, and cost per step against mesh size.
 
+``generated_alpha`` is the compiled generated generalized-alpha step (10 steps per C
+call) with Newton on ``Model.tangent_function``; ``generated_alpha_ad`` the same with AD
+of the force graph instead.
+
 1. ``rotating_strip`` with 16 elements: CPU time / simulated time of the cheapest
    setting of each integrator that reaches 1e-3 relative accuracy of the tip position
    (the paper: about 450 on a 1.7 GHz Pentium 4; target < 0.05).  Accuracy against the
@@ -25,6 +29,7 @@ Run: python reports/bench_simulate.py [--quick] [--out DIR]
 from __future__ import annotations
 
 import csv
+import dataclasses
 
 import numpy as np
 from _common import parse_args, plt, save_figure, write_sidecar
@@ -52,6 +57,7 @@ PENDULUM_SETTINGS = {
     "generalized_alpha": (1e-3, 5e-4, 2.5e-4, 1.25e-4),
     "generalized_alpha_adaptive": (1e-5, 1e-6, 1e-7),
     "generated_alpha": (5e-4, 2.5e-4, 1.25e-4, 6.25e-5),
+    "generated_alpha_ad": (5e-4, 2.5e-4, 1.25e-4, 6.25e-5),
     "rk4": (4e-3, 2e-3, 1e-3),
     "dopri5": (1e-5, 1e-6, 1e-7),
     "idas": (1e-5, 1e-6),
@@ -59,13 +65,32 @@ PENDULUM_SETTINGS = {
 }
 
 
+class WithoutTangent:
+    """A system that hides ``tangent_function``: the generated step then uses AD of the
+    force graph (the comparison the symbolic tangent is for)."""
+
+    def __init__(self, system) -> None:
+        self._system = system
+
+    def __getattr__(self, name):
+        if name == "tangent_function":
+            raise AttributeError(name)
+        return getattr(self._system, name)
+
+
 def cheapest(case: Case, n_mesh: int, settings, target: float, out, budget: float):
-    """Return one row per integrator: the first (cheapest) setting reaching ``target``."""
+    """Return one row per integrator: the first (cheapest) setting reaching ``target``.
+
+    ``generated_alpha_ad`` is the generated step without the model's tangent_function.
+    """
     ref = reference(case, out, n_mesh)
-    sm = build(case, n_mesh)
+    sm0 = build(case, n_mesh)
     rows = []
     for method, values in settings.items():
-        make, kind = METHODS[method]
+        sm = sm0
+        if method == "generated_alpha_ad":
+            sm = dataclasses.replace(sm0, model=WithoutTangent(sm0.model))
+        make, kind = METHODS[method.removesuffix("_ad")]
         row = {"scene": case.scene, "n_elements": n_mesh, "method": method,
                "setting": kind, "value": np.nan, "error": np.nan, "cpu_time": np.nan,
                "cpu_per_simulated": np.nan, "status": "not reached"}
@@ -114,7 +139,8 @@ def main() -> None:
         pend = cheapest(
             Case("pendulum", {}, "n_elements", (8,), 0.5, {}, reference_mesh=16,
                  reference_rtol=1e-9, n_output=25), 8,
-            {"generalized_alpha": (5e-4, 2.5e-4), "rk4": (2e-3,), "cvodes": (1e-6,)},
+            {"generalized_alpha": (5e-4, 2.5e-4), "generated_alpha": (5e-4, 2.5e-4),
+             "rk4": (2e-3,), "cvodes": (1e-6,)},
             1e-4, out, 10.0)
         strip = []
         scaling = cost_per_step((8, 32, 128), 10)

@@ -54,7 +54,8 @@ from ancf_core.solvers.integrators import (
 from ancf_core.solvers.simulate import simulate
 
 #: Integrator families: name -> (builder, which setting it takes).  ``generated_alpha``
-#: is the compiled generated step (fixed step only).
+#: is the compiled generated step (fixed step only; Newton on the model's
+#: ``tangent_function`` where it has one, else AD of the force graph).
 METHODS: dict[str, tuple[Callable[[], Any], str]] = {
     "generalized_alpha": (lambda: GeneralizedAlpha(rho_inf=0.8), "dt"),
     "generalized_alpha_adaptive": (lambda: GeneralizedAlpha(rho_inf=0.8), "rtol"),
