@@ -57,7 +57,8 @@ def test_static_reaction_balances_the_load():
 def test_force_function_of_rotating_frame_scene():
     """The rotating strip's symbolic force (centrifugal, Coriolis, Euler, Rayleigh) equals
     the numeric one; it used to abort CasADi on unsorted sparse indices."""
-    sm = build_scene("rotating_strip", {"n_elements": 3}, "simulate")
+    # CasADi's evaluator: this test is about the formulas, not the C compilation
+    sm = build_scene("rotating_strip", {"n_elements": 3}, "simulate", compiled=False)
     m = sm.model
     rng = np.random.default_rng(4)
     q = m.initial_state()[0] + 1e-3 * rng.normal(size=m.n_dof)
