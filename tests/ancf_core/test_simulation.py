@@ -94,3 +94,19 @@ def test_stepped_beam_hybrid_and_ancf_tip_histories_agree():
     excursion = np.ptp(ts["ancf"])
     assert excursion > 0.01
     np.testing.assert_allclose(ts["hybrid"], ts["ancf"], rtol=0, atol=0.01 * excursion)
+
+
+def test_free_helicoseir_conserves_angular_momentum_about_the_axis():
+    """Pinned on the axis, undriven, undamped: gravity (along the axis) and the pin (on
+    the axis) exert no torque about it, so L_z is conserved (generalized-alpha with
+    rho_inf = 1 conserves it up to O(h^2); the run starts inclined at 0.5 rad, spinning
+    at 2 rad/s, so the chain swings and whirls)."""
+    ds = simulate_scene("helicoseir", {"drive": "free", "eta": 0.0, "n_elements": 4,
+                                       "initial_angle": 0.5, "initial_spin": 2.0},
+                        rho_inf=1.0, dt=2e-3, t_end=0.4)
+    assert ds.attrs["status"] == "completed", ds.attrs["message"]
+    L = ds.angular_momentum_z.values
+    assert abs(L[0]) > 0.1
+    np.testing.assert_allclose(L, L[0], rtol=1e-4)
+    # the chain really moves: the free end swings inward under gravity
+    assert np.ptp(ds.free_end_radius.values) > 0.01
