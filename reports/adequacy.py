@@ -136,8 +136,16 @@ def studies(quick: bool) -> list[Study]:
               mesh("n_elements", (2, 3, 4, 6, 8, 12)), {"n_elements": 24},
               frequency(1, "static")),
         Study("helicoseir", "f1 hanging, 2d", "n_elements",
-              mesh("n_elements", (2, 3, 4, 6, 8, 12), model="2d"), {"n_elements": 24},
-              frequency(1, "static"), "converged value: the 3D model"),
+              mesh("n_elements", (2, 3, 4, 6, 8, 12), model="2d"),
+              {"n_elements": 24, "model": "2d"}, frequency(1, "static"),
+              "2D against 3D: below the table"),
+        Study("helicoseir", "f3 hanging (third pendulum mode), 3d", "n_elements",
+              mesh("n_elements", (2, 3, 4, 6, 8, 12)), {"n_elements": 24},
+              frequency(5, "static"), "3D modes come in pairs: the 5th is the 3rd"),
+        Study("helicoseir", "f3 hanging (third pendulum mode), 2d", "n_elements",
+              mesh("n_elements", (2, 3, 4, 6, 8, 12), model="2d"),
+              {"n_elements": 24, "model": "2d"}, frequency(3, "static"),
+              "2D against 3D: below the table"),
         Study("cantilever", "tip deflection (P L^2/EI = 3)", "n_elements",
               mesh("n_elements", (1, 2, 3, 4, 6, 8), tip_force=3.0),
               {"n_elements": 32, "tip_force": 3.0}, static_output("tip_w")),
@@ -178,13 +186,23 @@ def main() -> None:
     rows = [run(s, cache) for s in studies(args.quick)]
     # 2D against 3D for the chain at the 3D model's converged mesh
     extra = []
-    k2 = ("helicoseir", "f1 hanging", (("model", "2d"), ("n_elements", 12)))
-    k3 = ("helicoseir", "f1 hanging", (("n_elements", 12),))
-    if k2 in cache and k3 in cache:
-        d = abs(float(cache[k2][0]) / float(cache[k3][0]) - 1)
-        extra.append(f"helicoseir: 2D f1 at 12 elements is {d:.2e} relative from 3D: 2D "
-                     f"{'suffices' if d <= TOLERANCE else 'does not suffice'} for planar "
-                     "shapes (out-of-plane stability still needs 3D).")
+    for q in ("f1 hanging", "f3 hanging (third pendulum mode)"):
+        k2 = ("helicoseir", q, (("model", "2d"), ("n_elements", 12)))
+        k3 = ("helicoseir", q, (("n_elements", 12),))
+        if k2 in cache and k3 in cache:
+            d = abs(float(cache[k2][0]) / float(cache[k3][0]) - 1)
+            extra.append(f"helicoseir: 2D {q.split()[0]} at 12 elements is {d:.2e} relative "
+                         f"from 3D: 2D {'suffices' if d <= TOLERANCE else 'does not suffice'}"
+                         " for the planar modes (out-of-plane stability still needs 3D).")
+    k2 = ("cantilever", "tip deflection (P L^2/EI = 3)",
+          (("n_elements", 8), ("tip_force", 3.0)))
+    if k2 in cache:
+        w3 = float(static_analysis("cantilever3d", {"n_elements": 8, "tip_force": 3.0},
+                                   compiled=False).tip_w)
+        d = abs(float(cache[k2][0]) / w3 - 1)
+        extra.append(f"cantilever: the 2D beam's tip deflection at 8 elements is {d:.2e} "
+                     "relative from the 3D cable's (planar load): 2D "
+                     f"{'suffices' if d <= TOLERANCE else 'does not suffice'}.")
     n = max(len(r["values"]) for r in rows)
     dev = np.full((len(rows), n), np.nan)
     ref = np.full((len(rows), n), -1)

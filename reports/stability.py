@@ -166,6 +166,43 @@ def failure_scan(t_end: float) -> list[dict]:
     return rows
 
 
+def load_matching(path: Path, coords: dict, attrs: dict) -> xr.Dataset | None:
+    """Return the stored Dataset at ``path`` if it holds exactly this study, else None.
+
+    So that a re-run with unchanged settings rebuilds figures and tables from the
+    ``.nc`` files instead of recomputing them.
+    """
+    if not path.exists():
+        return None
+    with xr.open_dataset(path, engine="h5netcdf") as ds:
+        for k, v in coords.items():
+            if k not in ds.coords or ds[k].size != len(v) or not np.allclose(
+                    np.asarray(ds[k].values, float) if k != "method" else 0,
+                    np.asarray(v, float) if k != "method" else 0):
+                return None
+        if "method" in coords and list(ds.method.values) != list(coords["method"]):
+            return None
+        for k, v in attrs.items():
+            if ds.attrs.get(k) != v:
+                return None
+        return ds.load()
+
+
+def dopri5_note(lim: xr.Dataset) -> str:
+    """Explain the DOPRI5 limit: its stability polynomial leaves the unit disc early."""
+    if "dopri5" not in list(lim.method.values):
+        return ""
+    i = list(lim.method.values).index("dopri5")
+    y = lim.h_measured.values[i] * lim.omega_max.values
+    return (
+        "DOPRI5 with a fixed step has no sharp limit on an undamped structure: its "
+        "stability polynomial R(z) = sum_{k<=5} z^k / k! + z^6 / 600 has |R(i y)| > 1 "
+        "for y > 0.997 (growth 1.4e-6 per step at y = 1, 0.3% at 1.47), so the "
+        f"'limit' found in {int(lim.attrs['n_steps'])} steps, h omega_max = "
+        f"{np.nanmin(y):.2f} .. {np.nanmax(y):.2f}, is where the weak growth becomes "
+        "visible, and a longer run lowers it towards 0.997.")
+
+
 def plot_limits(ds: xr.Dataset, path: Path) -> None:
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(10.5, 4.2))
     for j, EA in enumerate(ds.EA.values):
@@ -222,16 +259,25 @@ def main() -> None:
     args = parse_args(__doc__.splitlines()[0])
     out = args.out
     if args.quick:
-        lim = explicit_limits((2, 4, 8), (1e5, 1e7), ("rk4",), 1000, 5)
-        drift = energy_drift((1.0, 0.8, 0.5), (4e-3, 2e-3), 1.0)
-        fails = failure_scan(0.3)
+        meshes, EAs, methods, n_steps, iterations = (2, 4, 8), (1e5, 1e7), ("rk4",), 1000, 5
+        rhos, dts, t_end, t_fail = (1.0, 0.8, 0.5), (4e-3, 2e-3), 1.0, 0.3
     else:
-        lim = explicit_limits((2, 4, 8, 16, 32), (1e4, 1e5, 1e6, 1e7), ("rk4", "dopri5"),
-                              1000, 6)
-        drift = energy_drift((1.0, 0.8, 0.5), (4e-3, 2e-3, 1e-3), 2.0)
-        fails = failure_scan(1.0)
-    write_netcdf(lim, out / "stability" / "explicit_limit.nc")
-    write_netcdf(drift, out / "stability" / "energy_drift.nc")
+        meshes, EAs, methods, n_steps, iterations = ((2, 4, 8, 16, 32),
+                                                     (1e4, 1e5, 1e6, 1e7),
+                                                     ("rk4", "dopri5"), 1000, 6)
+        rhos, dts, t_end, t_fail = (1.0, 0.8, 0.5), (4e-3, 2e-3, 1e-3), 2.0, 1.0
+    lim = load_matching(out / "stability" / "explicit_limit.nc",
+                        {"n_elements": meshes, "EA": EAs, "method": methods},
+                        {"n_steps": n_steps})
+    if lim is None:
+        lim = explicit_limits(meshes, EAs, methods, n_steps, iterations)
+        write_netcdf(lim, out / "stability" / "explicit_limit.nc")
+    drift = load_matching(out / "stability" / "energy_drift.nc",
+                          {"rho_inf": rhos, "dt": dts}, {})
+    if drift is None or not np.isclose(float(drift.time[-1]), t_end):
+        drift = energy_drift(rhos, dts, t_end)
+        write_netcdf(drift, out / "stability" / "energy_drift.nc")
+    fails = failure_scan(t_fail)
     with xr.open_dataset(out / "stability" / "explicit_limit.nc", engine="h5netcdf") as d:
         lim = d.load()
     with xr.open_dataset(out / "stability" / "energy_drift.nc", engine="h5netcdf") as d:
@@ -271,8 +317,8 @@ def main() -> None:
              "growth of a small random perturbation's energy, beside the estimate "
              "2.83 / omega_max from the modal solver (dashed). The limit falls as 1 / n "
              "with the axial wave speed c / h_el once EA dominates. Measured / estimated "
-             f"for RK4: {np.nanmin(ratio):.3f} .. {np.nanmax(ratio):.3f}. Table: "
-             "stability.csv.")},
+             f"for RK4: {np.nanmin(ratio):.3f} .. {np.nanmax(ratio):.3f}. "
+             + dopri5_note(lim) + " Table: stability.csv.")},
         {"file": "stability_energy.png",
          "title": "Energy drift of generalized-alpha on the undamped pendulum",
          "paragraph": (
