@@ -37,11 +37,17 @@ VOLTAGE = 2.35  # [V]: no-load speed V / k = 4.7 rad/s = 1.5 sqrt(g / L)
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=HERE / "fmu", help="output directory")
+    ap.add_argument("--out", type=Path, default=HERE,
+                    help="reports directory (files go to OUT/fmu/)")
+    ap.add_argument("--quick", action="store_true", help="3 s of co-simulation")
     ap.add_argument("--fmu", type=Path, help="a helicoseir FMU (default: build one)")
     ap.add_argument("--stop-time", type=float, default=20.0, help="[s]")
     ap.add_argument("--step", type=float, default=1e-2, help="communication step [s]")
     args = ap.parse_args()
+    if args.quick:
+        args.stop_time = min(args.stop_time, 6.0)
+    root = args.out
+    args.out = root / "fmu"
     args.out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         path = args.fmu
@@ -120,11 +126,11 @@ def main() -> int:
     fig.suptitle("DC motor (fmpy master) spinning up the helicoseir chain FMU")
     save_figure(fig, args.out / "cosim.png")
     write_sidecar(
-        args.out,
+        root,
         "fmu_cosim",
         [
             {
-                "file": "cosim.png",
+                "file": "fmu/cosim.png",
                 "title": "Co-simulation: DC motor + helicoseir chain FMU",
                 "paragraph": PARAGRAPH,
             }
