@@ -269,7 +269,11 @@ def run_case(case: Case, out: Path, budget: float) -> list[dict[str, Any]]:
     ref = reference(case, out)
     rows = []
     for n_mesh in case.meshes:
-        ref_time = reference(case, out, n_mesh)
+        try:
+            ref_time = reference(case, out, n_mesh)
+        except RuntimeError as exc:  # e.g. the reference's own Newton failed
+            print(f"{case.scene} n={n_mesh}: no same-mesh reference ({exc})", flush=True)
+            ref_time = None
         sm = build(case, n_mesh)
         for method, settings in case.settings.items():
             make, kind = METHODS[method]
@@ -288,7 +292,8 @@ def run_case(case: Case, out: Path, budget: float) -> list[dict[str, Any]]:
                              budget=budget, **{kind: value})
                 done = r["kind"] == "ok"
                 err = relative_error(r["tips"], ref) if done else np.nan
-                err_t = relative_error(r["tips"], ref_time) if done else np.nan
+                err_t = (relative_error(r["tips"], ref_time)
+                         if done and ref_time is not None else np.nan)
                 rows.append({**row, "error": err, "error_time": err_t,
                              "cpu_time": r["cpu_time"],
                              "steps": r["steps"], "status": r["status"],
@@ -385,11 +390,12 @@ def main() -> None:
     args = parse_args(__doc__.splitlines()[0])
     cases = quick_cases() if args.quick else full_cases()
     budget = 10.0 if args.quick else 30.0
-    rows = []
-    for case in cases:
+    rows: list[dict[str, Any]] = []
+    for i, case in enumerate(cases):
         rows += run_case(case, args.out, budget)
-    ds = rows_dataset(rows, cases)
-    write_netcdf(ds, args.out / "work_precision" / "runs.nc")
+        # after every scene, so that a later failure keeps what was computed
+        ds = rows_dataset(rows, cases[: i + 1])
+        write_netcdf(ds, args.out / "work_precision" / "runs.nc")
     with xr.open_dataset(args.out / "work_precision" / "runs.nc", engine="h5netcdf") as d:
         ds = d.load()
     write_csv(ds, args.out / "work_precision.csv")
