@@ -57,13 +57,15 @@ STEPPED = ({"base_amplitude": 0.02, "base_frequency": 2.0}, {"t_end": 4.0, "dt":
            {"base_amplitude": 0.02, "base_frequency": 2.0}, {"t_end": 1.0, "dt": 2e-3})
 
 
-def snapshots(ax, pos, n=8):
+def snapshots(ax, pos, n=8, points=False):
     idx = np.linspace(0, pos.shape[0] - 1, n).astype(int)
     cmap = plt.get_cmap("viridis")
     for k, i in enumerate(idx):
         p = pos[i]
         c = cmap(k / max(n - 1, 1))
-        if p.shape[1] == 3:
+        if points:  # a surface mesh: nodes, not a polyline
+            ax.scatter(p[:, 0], p[:, 1], p[:, 2], s=6, color=c)
+        elif p.shape[1] == 3:
             ax.plot(p[:, 0], p[:, 1], p[:, 2], "-o", ms=2, color=c)
         else:
             ax.plot(p[:, 0], p[:, 1], "-o", ms=2, color=c)
@@ -85,7 +87,7 @@ def main():
         else:
             ax = fig.add_subplot(1, 2, 1)
             ax.set_aspect("equal")
-        snapshots(ax, pos)
+        snapshots(ax, pos, points=scene.startswith("plate"))
         if pos.shape[2] == 3:
             span = np.ptp(pos.reshape(-1, 3), axis=0)
             ax.set_box_aspect(np.maximum(span, 0.05 * span.max()))

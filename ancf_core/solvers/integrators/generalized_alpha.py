@@ -186,6 +186,7 @@ class GeneralizedAlphaState(IntegratorState):
     lu: Any = None
     lu_h: float = math.nan
     tangent: TangentAssembler | None = None
+    s_max: float = 0.0  # max |entry| of the last iteration matrix (round-off floor)
 
 
 @dataclass(frozen=True)
@@ -406,6 +407,7 @@ class GeneralizedAlpha(AbstractIntegrator):
         if not opts.modified or state.lu_h != h:
             state.lu = None
         inc_ok = False
+        s_max = state.s_max
         inc = inc_prev = math.inf
         r_scale = 0.0
         res = math.inf
@@ -429,9 +431,11 @@ class GeneralizedAlpha(AbstractIntegrator):
             # (steel wire: EA / l ~ 1e6 N/m, loads ~ mN) the residual's round-off floor
             # eps |K| |q| exceeds residual_rtol |f|, while the increment shows that
             # Newton has nothing left to correct.
+            # The floor is estimated as 1e3 eps max|S| |q| from the iteration matrix.
             inc_tol = opts.increment_atol + opts.increment_rtol * q_norm
             if inc_ok and (
                 res <= opts.residual_rtol * r_scale
+                or res <= 1e3 * _EPS * s_max * q_norm
                 or inc <= 10.0 * _EPS * q_norm
                 or inc <= 1e-3 * inc_tol
             ):
@@ -443,8 +447,11 @@ class GeneralizedAlpha(AbstractIntegrator):
                 counters.jacobian_evaluations += 1
                 if state.tangent is None:
                     state.tangent = TangentAssembler(M)
+                S = state.tangent.assemble(c_a, c_v, K, C)
+                s_max = float(abs(S).max()) if S.nnz else 0.0
+                state.s_max = s_max
                 try:
-                    state.lu = spla.splu(state.tangent.assemble(c_a, c_v, K, C))
+                    state.lu = spla.splu(S)
                 except RuntimeError as exc:
                     return (
                         f"Newton did not converge at t = {t1:.10g} s (h = {h:.3g} s): "
