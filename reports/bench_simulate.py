@@ -4,6 +4,10 @@
 call) with Newton on ``Model.tangent_function``; ``generated_alpha_ad`` the same with AD
 of the force graph instead.
 
+The generated step is left out on ``rotating_strip``: compiling its step Function (112
+DOF, thin 3D beams) takes several minutes (393 s measured with AD of the force graph),
+more than this benchmark's budget; see the pendulum for its per-step gain.
+
 1. ``rotating_strip`` with 16 elements: CPU time / simulated time of the cheapest
    setting of each integrator that reaches 1e-3 relative accuracy of the tip position
    (the paper: about 450 on a 1.7 GHz Pentium 4; target < 0.05).  Accuracy against the
@@ -46,12 +50,10 @@ PENDULUM = Case("pendulum", {}, "n_elements", (16,), 1.0, {}, reference_mesh=32,
                 reference_rtol=1e-8)
 
 STRIP_SETTINGS = {
-    "generalized_alpha": (1e-2, 5e-3, 4e-3, 2e-3, 1e-3),
-    "generalized_alpha_adaptive": (1e-2, 1e-3, 1e-4),
-    "generated_alpha": (5e-3, 2e-3),
+    "generalized_alpha": (1e-2, 5e-3, 2e-3, 1e-3),
+    "generalized_alpha_adaptive": (1e-3, 1e-4),
     "rk4": (1e-4,),
-    "cvodes": (1e-3, 1e-4),
-    "idas": (1e-3, 1e-4),
+    "cvodes": (1e-3,),
 }
 PENDULUM_SETTINGS = {
     "generalized_alpha": (1e-3, 5e-4, 2.5e-4, 1.25e-4),
@@ -146,7 +148,7 @@ def main() -> None:
         scaling = cost_per_step((8, 32, 128), 10)
     else:
         pend = cheapest(PENDULUM, 16, PENDULUM_SETTINGS, 1e-4, out, 30.0)
-        strip = cheapest(STRIP, 16, STRIP_SETTINGS, 1e-3, out, 60.0)
+        strip = cheapest(STRIP, 16, STRIP_SETTINGS, 1e-3, out, 30.0)
         scaling = cost_per_step((8, 16, 32, 64, 128, 256), 20)
     rows = pend + strip
     with open(out / "bench_simulate.csv", "w", newline="") as f:
