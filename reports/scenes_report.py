@@ -48,7 +48,9 @@ RUNS = {
         ("tip_x", "tip_y", "tip_z"),
         "The paper's Figure 5: the 40 x 20.4 cm x 0.4 mm steel plate, clamped along one "
         "short edge, swings a 260 g weight at a corner of its free edge after release "
-        "from flat; Kirchhoff ANCF plate elements, Rayleigh damping (zeta = 1%).",
+        "from flat; Kirchhoff ANCF plate elements, mass-proportional damping (zeta1 = 1%; "
+        "stiffness-proportional Rayleigh damping about the flat state would over-damp "
+        "the large rotation, see the scene's docstring).",
     ),
 }
 

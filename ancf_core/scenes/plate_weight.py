@@ -4,8 +4,14 @@ Paper, section 3 and figure 5: a 40 cm x 20.4 cm x 0.4 mm plate clamped along on
 edge (x = 0), a 260 g weight attached at a corner of the free edge (x = L, y = W), released
 from flat under gravity (along -z).  Kirchhoff ANCF plate elements (48 DOF); the weight is
 a point mass at the corner node (its rotary inertia neglected).  Material: spring steel,
-E = 2.06e11 Pa, nu = 0.3, density 7850 kg/m^3 (defaults, as the stepped beam).  Rayleigh
-damping from the damping ratios of the first two modes (paper, eq. 3-4).
+E = 2.06e11 Pa, nu = 0.3, density 7850 kg/m^3 (defaults, as the stepped beam).
+
+Damping (parameter ``damping``): ``"mass"`` (default), D = alpha M with alpha = 2 zeta1
+omega1, or ``"rayleigh"``, alpha M + beta K0 from zeta1, zeta2 (paper, eq. 3-4).  The
+stiffness-proportional part is taken about the flat reference: once the plate's free end
+has rotated, K0 sees the rigid part of its velocity as membrane strain rate (the membrane
+stiffness is (L / h)^2 ~ 1e6 times the bending one) and over-damps the swing into a slow
+creep, so it is not the default for this large-rotation scene.
 
 Outputs: ``tip_x``, ``tip_y``, ``tip_z``, the position of the weight [m] (paper, Fig. 5).
 """
@@ -36,6 +42,9 @@ PARAMETERS = (
               bound="positive"),
     Parameter("n_elements_width", 2, "1", "elements across the width", kind="int",
               bound="positive"),
+    Parameter("damping", "mass", "", "mass: alpha M from zeta1 at mode 1; rayleigh: "
+              "alpha M + beta K0 from zeta1, zeta2", kind="str",
+              choices=("mass", "rayleigh")),
     Parameter("zeta1", 0.01, "1", "damping ratio of mode 1", bound="nonnegative"),
     Parameter("zeta2", 0.01, "1", "damping ratio of mode 2", bound="nonnegative"),
     Parameter("t_end", 2.0, "s", "default simulated time", bound="positive"),
@@ -49,20 +58,23 @@ OUTPUTS = (
 
 
 def plate_weight(*, length, width, thickness, E, nu, density, weight_mass, gravity,
-                 n_elements_length, n_elements_width, zeta1, zeta2, t_end,
+                 n_elements_length, n_elements_width, damping, zeta1, zeta2, t_end,
                  compiled: bool = True) -> SceneModel:
     """Build the clamped plate with a corner weight, released from flat."""
     params = dict(length=length, width=width, thickness=thickness, E=E, nu=nu,
                   density=density, weight_mass=weight_mass, gravity=gravity,
                   n_elements_length=n_elements_length, n_elements_width=n_elements_width,
-                  zeta1=zeta1, zeta2=zeta2, t_end=t_end)
+                  damping=damping, zeta1=zeta1, zeta2=zeta2, t_end=t_end)
     masses = ((width, weight_mass),) if weight_mass > 0 else ()
     model, _, info = cantilever_plate(
         length=length, width=width, thickness=thickness, E=E, nu=nu, tip_force=0.0,
         n_elements_length=n_elements_length, n_elements_width=n_elements_width,
         density=density, point_masses=masses, gravity=gravity, compiled=compiled)
     w12 = solve_modes(model, count=2).omega
-    alpha, beta = rayleigh_coefficients(w12[0], w12[1], zeta1, zeta2)
+    if damping == "rayleigh":
+        alpha, beta = rayleigh_coefficients(w12[0], w12[1], zeta1, zeta2)
+    else:
+        alpha, beta = 2.0 * zeta1 * w12[0], 0.0
     model.set_damping(RayleighDamping(alpha, beta))
     tip_nodes = edge_nodes(model.mesh, "x1")
     corner = int(tip_nodes[np.argmax(model.mesh.nodes[tip_nodes, 1])])
