@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -175,9 +176,8 @@ def _records_trajectory(records, integ):
     """Return a Trajectory-like object of records so far (for checkpoints)."""
     from ancf_core.solvers.simulate import RunStats, Trajectory
 
-    c = records[-1].counters
-    stats = RunStats(c.steps, c.rejected_steps, c.newton_iterations, c.rhs_evaluations,
-                     c.jacobian_evaluations, c.factorizations, float("nan"), float("nan"))
+    stats = RunStats(**asdict(records[-1].counters), wall_time=float("nan"),
+                     cpu_time=float("nan"))
     return Trajectory(np.array([r.t for r in records]), np.array([r.q for r in records]),
                       np.array([r.v for r in records]), np.array([r.a for r in records]),
                       stats, "interrupted", "checkpoint: run still in progress",

@@ -130,6 +130,7 @@ class Model:
         self.M = self.M_full[free][:, free].tocsc()
         self.M_fp = self.M_full[free][:, fixed].tocsc()
         self._pattern = self.assembler.pattern(self.elim.free_index, free.size)
+        self._full_pattern = None
         self.D_full = None
         self.set_damping(damping)
 
@@ -196,9 +197,11 @@ class Model:
 
     def tangent_full(self, q_full: NDArray[np.float64]) -> sp.csc_matrix:
         """Return dQ/dq on all mesh coordinates (sparse, symmetric)."""
-        n = self.mesh.n_coordinates
-        pattern = self.assembler.pattern(np.arange(n), n)
-        return pattern.assemble(self.assembler.element_tangents(q_full, self.params))
+        if self._full_pattern is None:  # built once: the scatter plan does not change
+            n = self.mesh.n_coordinates
+            self._full_pattern = self.assembler.pattern(np.arange(n), n)
+        return self._full_pattern.assemble(
+            self.assembler.element_tangents(q_full, self.params))
 
     def stiffness(self, q_full: NDArray[np.float64]) -> sp.csc_matrix:
         """Return the tangent stiffness dQ/dq restricted to the free coordinates."""

@@ -24,6 +24,7 @@ from ancf_core.model.constraints import NodeConstraint
 from ancf_core.model.loads import NodalForce
 from ancf_core.model.mesh import Segment, line_mesh
 from ancf_core.model.model import Model
+from ancf_core.scenes.cantilever import AXIAL_GAUSS
 from ancf_core.scenes.spec import Output, Parameter, SceneModel
 
 PARAMETERS = (
@@ -93,9 +94,6 @@ PARAMETERS = (
         "load_angle", 0.0, "rad", "angle of the load direction from -y toward -z"
     ),
 )
-
-#: Gauss points of the axial energy per ``axial_quadrature`` choice (as the planar scene).
-AXIAL_GAUSS = {"reduced": 2, "full": 5}
 
 OUTPUTS = (
     Output("tip_u", "m", "tip displacement toward the clamp"),
