@@ -5,7 +5,8 @@ mass matrix and generalized gravity; strain energy
 
     U = 1/2 int_0^l EA eps^2 dp + 1/2 int_0^l EI kappa^2 dp.
 
-Strain measures (options):
+Strain measures (options, formulas in :mod:`ancf_core.elements.strains`, shared with the
+spatial cable):
 
 * axial ``"norm"`` (default): eps = |r'| - 1; ``"green"``: eps = (|r'|^2 - 1) / 2.
 * curvature ``"gerstmayr"`` (default): K = e3 . (r' x r'') / |r'|^2 (Gerstmayr and Irschik
@@ -19,7 +20,6 @@ base class, assembly lives in :mod:`ancf_core.model`.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
 
 import casadi as ca
 import numpy as np
@@ -27,9 +27,13 @@ from numpy.typing import NDArray
 
 from ancf_core.elements.base import AbstractElement, GaussRule
 from ancf_core.elements.hermite import scaled_hermite
-
-AxialStrain = Literal["norm", "green"]
-Curvature = Literal["gerstmayr", "exact"]
+from ancf_core.elements.strains import (
+    AxialStrain,
+    Curvature,
+    check_measures,
+    energy_of_terms,
+    line_strain_terms,
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -69,12 +73,7 @@ class Beam2D(AbstractElement):
     param_names = ("l", "EA", "EI")
 
     def __post_init__(self) -> None:
-        if self.axial not in ("norm", "green"):
-            raise ValueError(f"Beam2D: axial must be 'norm' or 'green', got {self.axial!r}")
-        if self.curvature not in ("gerstmayr", "exact"):
-            raise ValueError(
-                f"Beam2D: curvature must be 'gerstmayr' or 'exact', got {self.curvature!r}"
-            )
+        check_measures("Beam2D", self.axial, self.curvature)
         GaussRule(self.n_gauss_axial)
         GaussRule(self.n_gauss_bending)
 
@@ -91,26 +90,21 @@ class Beam2D(AbstractElement):
         return sum(s[k] * e[2 * k : 2 * k + 2] for k in range(4))
 
     def strain_terms(self, e: ca.SX, params: ca.SX) -> list[tuple[ca.SX, ca.SX]]:
+        """Axial strains and signed curvatures at the Gauss points (strains.py)."""
         l, EA, EI = params[0], params[1], params[2]
-        terms = []
-        xs, ws = GaussRule(self.n_gauss_axial).points_weights
-        for x, w in zip(xs, ws, strict=True):
-            d1 = self._derivative(e, x, l, 1)
-            n2 = ca.dot(d1, d1)
-            eps = ca.sqrt(n2) - 1 if self.axial == "norm" else 0.5 * (n2 - 1)
-            terms.append((eps, EA * w * l))
-        xs, ws = GaussRule(self.n_gauss_bending).points_weights
-        for x, w in zip(xs, ws, strict=True):
-            d1 = self._derivative(e, x, l, 1)
-            d2 = self._derivative(e, x, l, 2)
-            cross = d1[0] * d2[1] - d1[1] * d2[0]
-            n2 = ca.dot(d1, d1)
-            kappa = cross / n2 if self.curvature == "gerstmayr" else cross / n2**1.5
-            terms.append((kappa, EI * w * l))
-        return terms
+        return line_strain_terms(
+            lambda x, order: self._derivative(e, x, l, order),
+            l,
+            EA,
+            EI,
+            self.axial,
+            self.curvature,
+            self.n_gauss_axial,
+            self.n_gauss_bending,
+        )
 
     def strain_energy(self, e: ca.SX, params: ca.SX) -> ca.SX:
-        return sum(0.5 * c * strain**2 for strain, c in self.strain_terms(e, params))
+        return energy_of_terms(self.strain_terms(e, params))
 
     # ----------------------------------------------------------------- numeric
     def shape_matrix(self, x: float, l: float) -> NDArray[np.float64]:

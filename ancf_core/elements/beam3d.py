@@ -56,12 +56,12 @@ from numpy.typing import NDArray
 
 from ancf_core.elements.base import AbstractElement, GaussRule
 from ancf_core.elements.cable3d import (
-    axial_strain,
     centerline,
     line_gravity_force,
     line_mass_matrix,
 )
 from ancf_core.elements.hermite import scaled_hermite
+from ancf_core.elements.strains import axial_strain
 
 
 def _unit(v: tuple[float, ...], what: str) -> NDArray[np.float64]:

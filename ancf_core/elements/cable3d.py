@@ -6,16 +6,17 @@ matrix and generalized gravity; strain energy
 
     U = 1/2 int_0^l EA eps^2 dp + 1/2 int_0^l EI kappa^2 dp.
 
-Strain measures (options, the same names as :class:`~ancf_core.elements.beam2d.Beam2D` so
-that a planar deformation of the cable gives the planar beam's energy exactly):
+Strain measures (options, the planar beam's, both written once in
+:mod:`ancf_core.elements.strains`, so that a planar deformation of the cable gives the
+planar beam's energy exactly):
 
 * axial ``"norm"`` (default): eps = |r'| - 1; ``"green"``: eps = (|r'|^2 - 1) / 2.
-* curvature ``"gerstmayr"`` (default): kappa^2 = |r' x r''|^2 / |r'|^4 (Gerstmayr and
-  Irschik 2008; Exudyn's ANCFCable uses the same form); ``"exact"``: the geometric
-  curvature kappa^2 = |r' x r''|^2 / |r'|^6.
+* curvature ``"gerstmayr"`` (default): the vector k = (r' x r'') / |r'|^2 (Gerstmayr and
+  Irschik 2008; Exudyn's ANCFCable uses the same form), kappa^2 = |k|^2; ``"exact"``: the
+  geometric curvature k = (r' x r'') / |r'|^3.
 
-Both use the squared norm of r' x r'', which is smooth at zero curvature (no square root
-of |r' x r''|), so straight configurations and inflection points are regular.
+The energy uses |k|^2, no square root of |r' x r''|: smooth at zero curvature, so straight
+configurations and inflection points are regular.
 
 The module also holds the centerline helpers shared by every Hermite line element in
 space (``centerline``, ``line_mass_matrix``, ``line_gravity_force``).  Forces and
@@ -26,7 +27,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal
 
 import casadi as ca
 import numpy as np
@@ -34,9 +34,13 @@ from numpy.typing import NDArray
 
 from ancf_core.elements.base import AbstractElement, GaussRule
 from ancf_core.elements.hermite import scaled_hermite
-
-AxialStrain = Literal["norm", "green"]
-Curvature = Literal["gerstmayr", "exact"]
+from ancf_core.elements.strains import (
+    AxialStrain,
+    Curvature,
+    check_measures,
+    energy_of_terms,
+    line_strain_terms,
+)
 
 
 def centerline(e: ca.SX, x: object, l: object, order: int, n_node_dof: int) -> ca.SX:
@@ -86,19 +90,6 @@ def line_gravity_force(
     return density * l * S.T @ np.asarray(g, dtype=float)
 
 
-def bending_strain_squared(d1: ca.SX, d2: ca.SX, curvature: str) -> ca.SX:
-    """Return kappa^2 from r' (d1) and r'' (d2) for the ``curvature`` measure."""
-    c = ca.cross(d1, d2)
-    n2 = ca.dot(d1, d1)
-    return ca.dot(c, c) / (n2**2 if curvature == "gerstmayr" else n2**3)
-
-
-def axial_strain(d1: ca.SX, axial: str) -> ca.SX:
-    """Return the axial strain from r' for the ``axial`` measure."""
-    n2 = ca.dot(d1, d1)
-    return ca.sqrt(n2) - 1 if axial == "norm" else 0.5 * (n2 - 1)
-
-
 @dataclass(frozen=True, eq=False)
 class Cable3D(AbstractElement):
     """Spatial ANCF cable (12 DOF), parameters (l, EA, EI).
@@ -138,14 +129,7 @@ class Cable3D(AbstractElement):
     param_names = ("l", "EA", "EI")
 
     def __post_init__(self) -> None:
-        if self.axial not in ("norm", "green"):
-            raise ValueError(
-                f"Cable3D: axial must be 'norm' or 'green', got {self.axial!r}"
-            )
-        if self.curvature not in ("gerstmayr", "exact"):
-            raise ValueError(
-                f"Cable3D: curvature must be 'gerstmayr' or 'exact', got {self.curvature!r}"
-            )
+        check_measures("Cable3D", self.axial, self.curvature)
         GaussRule(self.n_gauss_axial)
         GaussRule(self.n_gauss_bending)
 
@@ -156,40 +140,22 @@ class Cable3D(AbstractElement):
         )
 
     # ---------------------------------------------------------------- symbolic
-    def strain_energy(self, e: ca.SX, params: ca.SX) -> ca.SX:
-        l, EA, EI = params[0], params[1], params[2]
-        n = self.n_node_dof
-        U = 0
-        xs, ws = GaussRule(self.n_gauss_axial).points_weights
-        for x, w in zip(xs, ws, strict=True):
-            eps = axial_strain(centerline(e, x, l, 1, n), self.axial)
-            U += 0.5 * EA * eps**2 * w * l
-        xs, ws = GaussRule(self.n_gauss_bending).points_weights
-        for x, w in zip(xs, ws, strict=True):
-            d1 = centerline(e, x, l, 1, n)
-            d2 = centerline(e, x, l, 2, n)
-            U += 0.5 * EI * bending_strain_squared(d1, d2, self.curvature) * w * l
-        return U
-
     def strain_terms(self, e: ca.SX, params: ca.SX) -> list[tuple[ca.SX, ca.SX]]:
-        """Axial strains and curvature vectors (r' x r'') / |r'|^(2 or 3) at the Gauss
-        points, consistent with ``strain_energy`` (Kelvin-Voigt damping)."""
+        """Axial strains and curvature vectors at the Gauss points (strains.py)."""
         l, EA, EI = params[0], params[1], params[2]
-        n = self.n_node_dof
-        terms = []
-        xs, ws = GaussRule(self.n_gauss_axial).points_weights
-        for x, w in zip(xs, ws, strict=True):
-            terms.append(
-                (axial_strain(centerline(e, x, l, 1, n), self.axial), EA * w * l)
-            )
-        xs, ws = GaussRule(self.n_gauss_bending).points_weights
-        for x, w in zip(xs, ws, strict=True):
-            d1 = centerline(e, x, l, 1, n)
-            d2 = centerline(e, x, l, 2, n)
-            n2 = ca.dot(d1, d1)
-            k = ca.cross(d1, d2) / (n2 if self.curvature == "gerstmayr" else n2**1.5)
-            terms.append((k, EI * w * l))
-        return terms
+        return line_strain_terms(
+            lambda x, order: centerline(e, x, l, order, self.n_node_dof),
+            l,
+            EA,
+            EI,
+            self.axial,
+            self.curvature,
+            self.n_gauss_axial,
+            self.n_gauss_bending,
+        )
+
+    def strain_energy(self, e: ca.SX, params: ca.SX) -> ca.SX:
+        return energy_of_terms(self.strain_terms(e, params))
 
     # ----------------------------------------------------------------- numeric
     def shape_matrix(self, x: float, l: float) -> NDArray[np.float64]:
