@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import functools
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import casadi as ca
@@ -34,7 +35,9 @@ class GaussRule:
 
     def __post_init__(self) -> None:
         if not isinstance(self.n, int | np.integer) or self.n < 1:
-            raise ValueError(f"Gauss rule: n must be a positive integer, got {self.n!r}")
+            raise ValueError(
+                f"Gauss rule: n must be a positive integer, got {self.n!r}"
+            )
 
     @functools.cached_property
     def points_weights(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -54,6 +57,105 @@ class ElementKernels:
     energy: ca.Function  # U_e(e, params) -> U [J]
     force: ca.Function  # Q_e(e, params) -> Q = dU/de
     tangent: ca.Function  # K_e(e, params) -> dQ/de (symmetric)
+
+
+def viscous_outputs(
+    e: ca.SX, ve: ca.SX, terms: list[tuple[ca.SX, ca.SX]]
+) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """Return (F, -dF/de, -dF/dve) of the strain-rate force F = -sum c J^T (J ve).
+
+    ``terms`` are (strain, coefficient) pairs of ``AbstractElement.strain_terms``;
+    F = -dR/dve with R = 1/2 sum c |J ve|^2, J ve formed as a directional derivative.
+    """
+    R = 0
+    for strain, c in terms:
+        rate = ca.jtimes(strain, e, ve)
+        R += 0.5 * c * ca.dot(rate, rate)
+    F = -ca.gradient(R, ve)
+    return F, -ca.jacobian(F, e), -ca.jacobian(F, ve)
+
+
+@dataclass(frozen=True)
+class ViscousKernels:
+    """Generated Kelvin-Voigt Functions of one element type (per unit retardation time).
+
+    ``matrix``: D_e(e, params); ``force``: F_e(e, ve, params) = -D_e ve; ``jacobians``:
+    (e, ve, params) -> (-dF_e/de, -dF_e/dve = D_e).
+    """
+
+    matrix: ca.Function
+    force: ca.Function
+    jacobians: ca.Function
+
+    @staticmethod
+    def build(tag: str, e, ve, params, F, Kq, D, D_matrix) -> ViscousKernels:
+        """Wrap expressions (SX or MX) of e, ve and params as named Functions.
+
+        ``D_matrix`` is D_e as an expression of e and params alone (``D`` may carry ve
+        in an MX graph although it does not depend on it).
+        """
+        names = ["e", "ve", "params"]
+        return ViscousKernels(
+            matrix=ca.Function(
+                f"Dv_{tag}", [e, params], [D_matrix], ["e", "params"], ["D"]
+            ),
+            force=ca.Function(f"Fv_{tag}", [e, ve, params], [F], names, ["F"]),
+            jacobians=ca.Function(
+                f"Jv_{tag}", [e, ve, params], [Kq, D], names, ["Kq", "D"]
+            ),
+        )
+
+
+def point_viscous_kernels(
+    tag: str,
+    n_dof: int,
+    n_params: int,
+    rules: list[tuple[Callable[[ca.SX, ca.SX, ca.SX], list], NDArray[np.float64]]],
+) -> ViscousKernels:
+    """Build Kelvin-Voigt kernels as sums of quadrature-point kernels mapped in MX.
+
+    One SX graph of all points' second derivatives grows to ~5e5 instructions for the
+    thin 3D beam and the plate (minutes of C compilation); a kernel per point, mapped
+    over the points with its outputs summed (``Function.map`` with reduced outputs, as
+    the plate's elastic kernels), gives the same numbers (the quadrature sum is linear)
+    from a small kernel per rule.
+
+    Parameters
+    ----------
+    tag : str -- the element's cache tag (C-safe)
+    n_dof, n_params : int -- element coordinates and parameters
+    rules : list of (terms_at, XW) -- ``terms_at(e, params, xw)`` returns the
+        (strain, coefficient) pairs of one point from its symbolic point data ``xw``
+        (a column of ``XW``, e.g. coordinates and weight), ``XW`` is (n_data, n_points)
+    """
+    e = ca.SX.sym("e", n_dof)
+    ve = ca.SX.sym("ve", n_dof)
+    params = ca.SX.sym("params", n_params)
+    em = ca.MX.sym("e", n_dof)
+    vm = ca.MX.sym("ve", n_dof)
+    pm = ca.MX.sym("params", n_params)
+    F, Kq, D, Dm = 0, 0, 0, 0
+    for k, (terms_at, XW) in enumerate(rules):
+        xw = ca.SX.sym("xw", XW.shape[0])
+        Fp, Kqp, Dp = viscous_outputs(e, ve, terms_at(e, params, xw))
+        n_points = XW.shape[1]
+        name = f"{tag}_r{k}"
+        point_D = ca.Function(f"Dvp_{name}", [e, params, xw], [Dp])
+        point_F = ca.Function(f"Fvp_{name}", [e, ve, params, xw], [Fp])
+        point_J = ca.Function(f"Jvp_{name}", [e, ve, params, xw], [Kqp, Dp])
+        XWdm = ca.DM(XW)
+        Dm += point_D.map(f"Dvsum_{name}", "serial", n_points, [0, 1], [0])(
+            em, pm, XWdm
+        )
+        F += point_F.map(f"Fvsum_{name}", "serial", n_points, [0, 1, 2], [0])(
+            em, vm, pm, XWdm
+        )
+        Kqk, Dk = point_J.map(f"Jvsum_{name}", "serial", n_points, [0, 1, 2], [0, 1])(
+            em, vm, pm, XWdm
+        )
+        Kq += Kqk
+        D += Dk
+    return ViscousKernels.build(tag, em, vm, pm, F, Kq, D, Dm)
 
 
 class AbstractElement(ABC):
@@ -174,23 +276,36 @@ class AbstractElement(ABC):
         """Return the strains at the quadrature points as (strain, coefficient) pairs.
 
         The strain energy is U = 1/2 sum c |strain|^2 (strain a scalar or a vector,
-        c = stiffness x Gauss weight x length).  Used for strain-rate (Kelvin-Voigt)
-        damping, whose dissipation 1/2 eta sum c |d strain/dt|^2 vanishes for rigid
-        motions.  Elements that support it override this.
+        c = stiffness x Gauss weight x area or length).  Used for strain-rate
+        (Kelvin-Voigt) damping, whose dissipation 1/2 eta sum c |d strain/dt|^2
+        vanishes for rigid motions only if every strain is itself invariant under
+        them (scalars, or components in a frame that turns with the body; a spatial
+        vector such as Cable3D's curvature vector turns with the body and is not,
+        although its norm in U is: tests/ancf_core/test_kelvin_voigt.py).  Elements
+        that support it override this.
         """
         raise NotImplementedError(f"element {self.name} does not expose its strains")
 
     @functools.cached_property
-    def viscous_kernel(self) -> ca.Function:
-        """Generate D_e(e, params) = sum c J^T J, J = d strain / de (Kelvin-Voigt)."""
+    def viscous_kernels(self) -> ViscousKernels:
+        """Generate the Kelvin-Voigt element Functions from ``strain_terms`` (once).
+
+        With the strain rates J ve (J = d strain / de) and the dissipation function
+        R = 1/2 sum c |J ve|^2, the element damping force (per unit retardation time) is
+        F = -dR/dve = -D_e ve, D_e = sum c J^T J; its Jacobians -dF/de (which holds the
+        second derivatives of the strains, O(|ve|)) and -dF/dve = D_e come from CasADi's
+        AD.  Elements whose kernels are too large in one SX graph override this.
+        """
         e = ca.SX.sym("e", self.n_dof)
+        ve = ca.SX.sym("ve", self.n_dof)
         params = ca.SX.sym("params", self.n_params)
-        D = ca.SX.zeros(self.n_dof, self.n_dof)
-        for strain, c in self.strain_terms(e, params):
-            J = ca.jacobian(strain, e)
-            D += c * ca.mtimes(J.T, J)
-        return ca.Function(f"Dv_{self.cache_tag()}", [e, params], [D], ["e", "params"],
-                           ["D"])
+        F, Kq, D = viscous_outputs(e, ve, self.strain_terms(e, params))
+        return ViscousKernels.build(self.cache_tag(), e, ve, params, F, Kq, D, D)
+
+    @property
+    def viscous_kernel(self) -> ca.Function:
+        """Return D_e(e, params) = sum c J^T J, J = d strain / de (Kelvin-Voigt)."""
+        return self.viscous_kernels.matrix
 
     def vector_components(self) -> NDArray[np.int64]:
         """Return, per nodal coordinate, its Cartesian component (or -1 for scalars

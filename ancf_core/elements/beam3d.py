@@ -54,7 +54,12 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from ancf_core.elements.base import AbstractElement, GaussRule
+from ancf_core.elements.base import (
+    AbstractElement,
+    GaussRule,
+    ViscousKernels,
+    point_viscous_kernels,
+)
 from ancf_core.elements.cable3d import (
     centerline,
     line_gravity_force,
@@ -186,6 +191,47 @@ class Beam3D(AbstractElement):
         kappa1 = phi / l + ca.dot(dT, txT)
         d2 = cs * T + sn * txT
         return kappa1, kappa2, kappa3, d2
+
+    def _axial_terms(self, e: ca.SX, params: ca.SX, x: object, w: object) -> list:
+        eps = axial_strain(centerline(e, x, params[0], 1, self.n_node_dof), "norm")
+        return [(eps, params[1] * w * params[0])]
+
+    def _bending_terms(self, e: ca.SX, params: ca.SX, x: object, w: object) -> list:
+        l, EI2, EI3, GJ = params[0], params[2], params[3], params[4]
+        k1, k2, k3, _ = self.frame_and_strains(e, x, l)
+        return [(k2, EI2 * w * l), (k3, EI3 * w * l), (k1, GJ * w * l)]
+
+    def strain_terms(self, e: ca.SX, params: ca.SX) -> list[tuple[ca.SX, ca.SX]]:
+        """Return (strain, coefficient) pairs: eps with EA w l at the axial points,
+        then kappa2 (EI2 w l), kappa3 (EI3 w l) and kappa1 (GJ w l) at the bending ones.
+
+        1/2 sum c strain^2 is ``strain_energy`` (tests/ancf_core/test_kelvin_voigt.py);
+        every strain is invariant under rigid motions (module docstring), so
+        Kelvin-Voigt damping built on them does not resist rigid rotation.
+        """
+        terms = []
+        for n, at in (
+            (self.n_gauss_axial, self._axial_terms),
+            (self.n_gauss, self._bending_terms),
+        ):
+            xs, ws = GaussRule(n).points_weights
+            for x, w in zip(xs, ws, strict=True):
+                terms += at(e, params, x, w)
+        return terms
+
+    @functools.cached_property
+    def viscous_kernels(self) -> ViscousKernels:
+        """Generate the Kelvin-Voigt kernels as sums of Gauss-point kernels
+        (:func:`~ancf_core.elements.base.point_viscous_kernels`: one SX graph of the
+        whole element has ~5e5 instructions)."""
+        rules = []
+        for n, at in (
+            (self.n_gauss_axial, self._axial_terms),
+            (self.n_gauss, self._bending_terms),
+        ):
+            XW = np.vstack(GaussRule(n).points_weights)
+            rules.append((lambda e, p, xw, at=at: at(e, p, xw[0], xw[1]), XW))
+        return point_viscous_kernels(self.cache_tag(), self.n_dof, self.n_params, rules)
 
     def strain_energy(self, e: ca.SX, params: ca.SX) -> ca.SX:
         l, EA, EI2, EI3, GJ = (params[i] for i in range(5))

@@ -37,7 +37,13 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from ancf_core.elements.base import AbstractElement, ElementKernels, GaussRule
+from ancf_core.elements.base import (
+    AbstractElement,
+    ElementKernels,
+    GaussRule,
+    ViscousKernels,
+    point_viscous_kernels,
+)
 from ancf_core.elements.hermite import hermite
 
 #: Node corners (x1, x2) in element order, counterclockwise.
@@ -154,6 +160,67 @@ class KirchhoffPlate(AbstractElement):
         membrane = e11**2 + e22**2 + 2 * nu * e11 * e22 + 2 * (1 - nu) * e12**2
         bending = k11**2 + k22**2 + 2 * nu * k11 * k22 + 2 * (1 - nu) * k12**2
         return 0.5 * (C * membrane + D * bending)
+
+    def point_strains(
+        self, e: ca.SX, params: ca.SX, x1: object, x2: object
+    ) -> tuple[ca.SX, ca.SX]:
+        """Return membrane and bending strain vectors s_m, s_b (3,) at (x1, x2).
+
+        Factored so that |s|^2 is the quadratic form of the energy density:
+        e11^2 + e22^2 + 2 nu e11 e22 + 2 (1 - nu) e12^2 = (1 + nu) / 2 (e11 + e22)^2 +
+        (1 - nu) / 2 (e11 - e22)^2 + 2 (1 - nu) e12^2 (likewise with the curvatures k),
+        W = 1/2 (C |s_m|^2 + D |s_b|^2).  A strain-rate stress of the same isotropic
+        form (Poisson's ratio nu) is Kelvin-Voigt damping on these vectors.
+        """
+        a, b, nu = params[0], params[1], params[3]
+        r1 = self._field(e, plate_basis(x1, x2, a, b, 1, 0))
+        r2 = self._field(e, plate_basis(x1, x2, a, b, 0, 1))
+        r11 = self._field(e, plate_basis(x1, x2, a, b, 2, 0))
+        r22 = self._field(e, plate_basis(x1, x2, a, b, 0, 2))
+        r12 = self._field(e, plate_basis(x1, x2, a, b, 1, 1))
+        e11 = 0.5 * (ca.dot(r1, r1) - 1)
+        e22 = 0.5 * (ca.dot(r2, r2) - 1)
+        e12 = 0.5 * ca.dot(r1, r2)
+        nrm = ca.cross(r1, r2)
+        n = nrm / ca.sqrt(ca.dot(nrm, nrm))
+        k11, k22, k12 = ca.dot(r11, n), ca.dot(r22, n), ca.dot(r12, n)
+        fp, fm, fs = ca.sqrt((1 + nu) / 2), ca.sqrt((1 - nu) / 2), ca.sqrt(2 * (1 - nu))
+
+        def factored(s11, s22, s12):
+            return ca.vertcat(fp * (s11 + s22), fm * (s11 - s22), fs * s12)
+
+        return factored(e11, e22, e12), factored(k11, k22, k12)
+
+    def _point_terms(
+        self, e: ca.SX, params: ca.SX, x1: object, x2: object, w: object
+    ) -> list[tuple[ca.SX, ca.SX]]:
+        a, b, E, nu, h = (params[i] for i in range(5))
+        C = E * h / (1 - nu**2)
+        D = E * h**3 / (12 * (1 - nu**2))
+        s_m, s_b = self.point_strains(e, params, x1, x2)
+        return [(s_m, C * w * a * b), (s_b, D * w * a * b)]
+
+    def strain_terms(self, e: ca.SX, params: ca.SX) -> list[tuple[ca.SX, ca.SX]]:
+        """Return (s_m, C w a b) and (s_b, D w a b) at the n_gauss^2 Gauss points, w the
+        product weight: U = 1/2 sum c |s|^2 equals ``strain_energy``
+        (tests/ancf_core/test_kelvin_voigt.py)."""
+        terms = []
+        for (x1, x2), w in self._area_rule(self.n_gauss):
+            terms += self._point_terms(e, params, x1, x2, w)
+        return terms
+
+    @functools.cached_property
+    def viscous_kernels(self) -> ViscousKernels:
+        """Generate the Kelvin-Voigt kernels as sums of Gauss-point kernels (as
+        :attr:`kernels`; :func:`~ancf_core.elements.base.point_viscous_kernels`)."""
+        XW = np.array([[x1, x2, w] for (x1, x2), w in self._area_rule(self.n_gauss)]).T
+
+        def terms_at(e, params, xw):
+            return self._point_terms(e, params, xw[0], xw[1], xw[2])
+
+        return point_viscous_kernels(
+            self.cache_tag(), self.n_dof, self.n_params, [(terms_at, XW)]
+        )
 
     def strain_energy(self, e: ca.SX, params: ca.SX) -> ca.SX:
         xs, ws = GaussRule(self.n_gauss).points_weights
