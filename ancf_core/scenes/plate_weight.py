@@ -11,7 +11,11 @@ omega1, or ``"rayleigh"``, alpha M + beta K0 from zeta1, zeta2 (paper, eq. 3-4).
 stiffness-proportional part is taken about the flat reference: once the plate's free end
 has rotated, K0 sees the rigid part of its velocity as membrane strain rate (the membrane
 stiffness is (L / h)^2 ~ 1e6 times the bending one) and over-damps the swing into a slow
-creep, so it is not the default for this large-rotation scene.
+creep, so it is not the default for this large-rotation scene.  ``"kelvin_voigt"``:
+strain-rate damping with retardation time eta = 2 zeta1 / omega1
+(:class:`~ancf_core.model.kelvin_voigt.KelvinVoigtDamping`), the objective counterpart
+of beta K0: the same zeta1 at mode 1 of the linearized plate (zeta_k = eta omega_k / 2),
+but no force on the rigid part of the motion, whatever the rotation (zeta2 unused).
 
 Outputs: ``tip_x``, ``tip_y``, ``tip_z``, the position of the weight [m] (paper, Fig. 5).
 """
@@ -21,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from ancf_core.model.damping import rayleigh_coefficients
+from ancf_core.model.kelvin_voigt import KelvinVoigtDamping
 from ancf_core.model.model import RayleighDamping
 from ancf_core.model.plate_mesh import edge_nodes
 from ancf_core.scenes.plate_strip import cantilever_plate
@@ -43,8 +48,9 @@ PARAMETERS = (
     Parameter("n_elements_width", 2, "1", "elements across the width", kind="int",
               bound="positive"),
     Parameter("damping", "mass", "", "mass: alpha M from zeta1 at mode 1; rayleigh: "
-              "alpha M + beta K0 from zeta1, zeta2", kind="str",
-              choices=("mass", "rayleigh")),
+              "alpha M + beta K0 from zeta1, zeta2; kelvin_voigt: strain-rate damping "
+              "with eta = 2 zeta1 / omega1", kind="str",
+              choices=("mass", "rayleigh", "kelvin_voigt")),
     Parameter("zeta1", 0.01, "1", "damping ratio of mode 1", bound="nonnegative"),
     Parameter("zeta2", 0.01, "1", "damping ratio of mode 2", bound="nonnegative"),
     Parameter("t_end", 2.0, "s", "default simulated time", bound="positive"),
@@ -71,8 +77,13 @@ def plate_weight(*, length, width, thickness, E, nu, density, weight_mass, gravi
         n_elements_length=n_elements_length, n_elements_width=n_elements_width,
         density=density, point_masses=masses, gravity=gravity, compiled=compiled)
     w12 = solve_modes(model, count=2).omega
+    eta = 0.0
     if damping == "rayleigh":
         alpha, beta = rayleigh_coefficients(w12[0], w12[1], zeta1, zeta2)
+    elif damping == "kelvin_voigt":
+        alpha, beta, eta = 0.0, 0.0, 2.0 * zeta1 / w12[0]
+        if eta > 0:
+            model.extra_forces.append(KelvinVoigtDamping(model.mesh, eta, compiled))
     else:
         alpha, beta = 2.0 * zeta1 * w12[0], 0.0
     model.set_damping(RayleighDamping(alpha, beta))
@@ -86,5 +97,6 @@ def plate_weight(*, length, width, thickness, E, nu, density, weight_mass, gravi
 
     return SceneModel(model, outputs, OUTPUTS, params=params,
                       info={**info, "rayleigh_alpha": alpha, "rayleigh_beta": beta,
+                            "kelvin_voigt_eta": eta,
                             "mode_frequencies_hz": w12 / (2 * np.pi)},
                       t_end=t_end, dt=2e-3)

@@ -10,6 +10,8 @@ References (independent of the code under test):
   damping is D = eta K0 (Rayleigh's stiffness-proportional term, beta = eta) and the
   modal damping ratios are zeta_k = eta omega_k / 2 (paper, eq. 4), exactly for the
   discrete model, which the complex eigenvalues of the damped model must show;
+- the plate_weight scene's "kelvin_voigt" option: no dissipation on a rigid swing,
+  where mass-proportional damping dissipates at exactly alpha and beta K0 far more;
 - strain terms: 1/2 sum c |s|^2 equals the strain energy the plate (with Poisson's
   coupling) and the thin 3D beam write independently.
 """
@@ -31,6 +33,7 @@ from ancf_core.model.kelvin_voigt import KelvinVoigtDamping
 from ancf_core.model.mesh import Segment, line_mesh
 from ancf_core.model.model import Model
 from ancf_core.model.plate_mesh import PlateProperties, edge_nodes, rectangular_mesh
+from ancf_core.scenes import get_scene
 from ancf_core.solvers.modal import solve_modes
 
 BEAM3D_PROPS = {"EA": 1e5, "EI2": 2.0, "EI3": 0.3, "GJ": 0.5, "rhoIp": 1e-3}
@@ -291,3 +294,56 @@ def test_modal_damping_ratios_are_eta_omega_over_two(make):
     mag, zeta = complex_damping_ratios(make(eta), count=6)
     np.testing.assert_allclose(mag, omega, rtol=1e-7)
     np.testing.assert_allclose(zeta, eta * omega / 2, rtol=1e-7)
+
+
+def rigid_swing_decay_rate(scene_model, angle=1.0, omega=3.0):
+    """Return P / (2 T) [s-1] of the scene's damping on a rigid swing of the whole
+    plate about its clamped edge (the y axis): q turned by ``angle`` [rad],
+    v = omega x (every nodal vector), P the dissipated power, T the kinetic energy."""
+    m = scene_model.model
+    c, s = np.cos(angle), np.sin(angle)
+    R = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+    W = omega * np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])
+    vecs = m.q_ref.reshape(-1, 3) @ R.T  # plate nodes carry 4 vectors each
+    q, v = vecs.ravel(), (vecs @ W.T).ravel()
+    F = np.zeros_like(q) if m.D_full is None else -(m.D_full @ v)
+    for ef in m.extra_forces:
+        F = F + ef.force(q, v, 0.0)
+    return -(v @ F) / (v @ (m.M_full @ v))
+
+
+def test_plate_weight_kelvin_voigt_does_not_damp_a_rigid_swing():
+    """plate_weight with damping="kelvin_voigt": no dissipation on a rigid swing.
+
+    References: mass-proportional damping dissipates P = alpha v^T M v exactly (rate
+    alpha); beta K0 about the flat plate sees the turned plate's rigid velocity as
+    membrane strain rate and dissipates far more (the scene docstring's over-damping);
+    the strain rate of a rigid motion is zero, so Kelvin-Voigt dissipates nothing
+    (round-off, measured 3e-27 s-1 against alpha = 0.11 s-1).
+    """
+    scene = get_scene("plate_weight")
+    rates = {
+        d: rigid_swing_decay_rate(scene.make({"damping": d}))
+        for d in ("mass", "rayleigh", "kelvin_voigt")
+    }
+    alpha = scene.make({"damping": "mass"}).info["rayleigh_alpha"]
+    np.testing.assert_allclose(rates["mass"], alpha, rtol=1e-12)
+    assert rates["rayleigh"] > 100 * alpha
+    assert abs(rates["kelvin_voigt"]) < 1e-12 * alpha
+
+
+def test_plate_weight_kelvin_voigt_gives_zeta1_at_mode_1():
+    """Linearized about the flat plate, eta = 2 zeta1 / omega1 gives zeta1 at mode 1 and
+    zeta1 omega2 / omega1 at mode 2 (complex eigenvalues; exact for the discrete model,
+    eigensolver tolerance as in test_modal_damping_ratios_are_eta_omega_over_two).
+    """
+    sm = get_scene("plate_weight").make({"damping": "kelvin_voigt", "zeta1": 0.02})
+    w12 = 2 * np.pi * sm.info["mode_frequencies_hz"]
+    mag, zeta = complex_damping_ratios(sm.model, count=2)
+    np.testing.assert_allclose(mag, w12, rtol=1e-7)
+    np.testing.assert_allclose(zeta, 0.02 * w12 / w12[0], rtol=1e-7)
+
+
+def test_plate_weight_rejects_unknown_damping():
+    with pytest.raises(ValueError, match="damping='viscous'.*kelvin_voigt"):
+        get_scene("plate_weight").make({"damping": "viscous"})
