@@ -296,6 +296,46 @@ def test_modal_damping_ratios_are_eta_omega_over_two(make):
     np.testing.assert_allclose(zeta, eta * omega / 2, rtol=1e-7)
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "make", [cantilever_plate_kv, cantilever_beam3d_kv], ids=["plate", "beam3d"]
+)
+def test_free_vibration_decays_at_eta_omega_squared_over_two(make):
+    """A small free vibration in mode 1 decays at zeta_1 omega_1 = eta omega_1^2 / 2.
+
+    Decay envelope: peaks of the largest coordinate of the mode over 4 periods of the
+    time-integrated nonlinear model (trapezoidal generalized-alpha, rho_inf = 1, no
+    numerical damping), amplitude 1e-6 of the mode's largest entry (linear regime).
+    The step T / 100 changes the discrete decay rate by O((omega h)^2) ~ 4e-4
+    (measured on both), hence 1 %.  Slow: ~20 s (beam) and ~50 s (plate).
+    """
+    from ancf_core.solvers.integrators import GeneralizedAlpha
+    from ancf_core.solvers.simulate import simulate
+
+    modes = solve_modes(make(0.0), count=1)
+    w1 = modes.omega[0]
+    eta = 2 * 0.01 / w1
+    model = make(eta)
+    phi = modes.shapes[:, 0]
+    k = int(np.argmax(np.abs(phi)))
+    q_rest = model.initial_state()[0]
+    T = 2 * np.pi / w1
+    traj = simulate(
+        model,
+        GeneralizedAlpha(rho_inf=1.0),
+        4 * T,
+        dt=T / 100,
+        initial_state=(q_rest + 1e-6 / abs(phi[k]) * phi, np.zeros(model.n_dof)),
+    )
+    assert traj.status == "completed", traj.message
+    x = np.abs(traj.q[:, k] - q_rest[k])
+    peaks = [
+        x[i] for i in range(1, len(x) - 1) if x[i] >= x[i - 1] and x[i] >= x[i + 1]
+    ]
+    decay = np.log(peaks[0] / peaks[-1]) / ((len(peaks) - 1) * T / 2)
+    np.testing.assert_allclose(decay, eta * w1**2 / 2, rtol=0.01)
+
+
 def rigid_swing_decay_rate(scene_model, angle=1.0, omega=3.0):
     """Return P / (2 T) [s-1] of the scene's damping on a rigid swing of the whole
     plate about its clamped edge (the y axis): q turned by ``angle`` [rad],
