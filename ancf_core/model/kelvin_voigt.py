@@ -127,7 +127,8 @@ class KelvinVoigtDamping:
 
         -dF/dq holds the second derivatives of the strains times the strain rates,
         O(eta |v|): small near rest, but needed for a consistent Newton tangent at large
-        velocities (tests/ancf_core/test_damping.py compares with central differences).
+        velocities (tests/ancf_core/test_kelvin_voigt.py compares with central
+        differences).
         """
         E, V = self._element_states(q, v)
         Kq, D = self._mapped("jacobians")(E, V, self._params)
