@@ -128,7 +128,8 @@ class _Pieces:
 def _frame_driven_step_model(
     *,
     model: Any,
-    full_force: Callable[[ca.MX, ca.MX, ca.MX, ca.MX], ca.MX],
+    kernel_force: Callable[[ca.MX, ca.MX, ca.MX], tuple[ca.MX, ca.MX, ca.MX]],
+    rest_force: Callable[[ca.MX, ca.MX, ca.MX, ca.MX], ca.MX],
     mass_scale: Callable[[ca.MX], ca.MX],
     outputs: Callable[[_Pieces], list[ca.MX]],
     name: str,
@@ -145,8 +146,13 @@ def _frame_driven_step_model(
 ) -> StepModel:
     """Build the StepModel of an ancf_core Model written in a frame spinning at u.
 
-    ``full_force(qf, vf, p, omega)`` is every applied force on the full coordinates
-    (elastic, gravity, damping, frame forces) at the true mass; ``mass_scale(p)`` the
+    The applied force on the full coordinates at the true mass is
+    ``kernel_force(qf, vf, p)[0] + rest_force(qf, vf, p, omega)``: the element-kernel
+    part (elastic, strain-rate damping) comes with its tangent on the free coordinates
+    (-dF/dq, -dF/dv) from the mapped element tangent kernels, the rest (gravity, frame
+    forces, Rayleigh damping: linear) is differentiated by AD of its small graph; with
+    build option ``kernel_tangent=0`` Newton differentiates the whole force graph
+    instead (the old route, kept for reports/bench_fmu.py). ``mass_scale(p)`` is the
     factor s with M = s M_ref.
     """
     elim = model.elim
@@ -170,7 +176,9 @@ def _frame_driven_step_model(
     t, p, u = ca.MX.sym("t"), ca.MX.sym("p", n_p), ca.MX.sym("u", 1)
     qf = ca.mtimes(Bf, q) + q_held
     vf = ca.mtimes(Bf, v)
-    F = full_force(qf, vf, p, u[0])
+    F_k, K_k, C_k = kernel_force(qf, vf, p)
+    F_r = rest_force(qf, vf, p, u[0])
+    F = F_k + F_r
     f5 = ca.Function(
         "f",
         [q, v, t, p, u],
@@ -178,9 +186,20 @@ def _frame_driven_step_model(
         ["q", "v", "t", "p", "u"],
         ["f"],
     )
+    tangent = None
+    if build_options.get("kernel_tangent", 1.0):
+        fr = ca.mtimes(Bf.T, F_r)
+        K = (K_k - ca.jacobian(fr, q)) / mass_scale(p)
+        C = (C_k - ca.jacobian(fr, v)) / mass_scale(p)
+        tangent = ca.Function("tangent", [q, v, t, p, u], [K, C])
     q0 = np.asarray(model.q_ref, dtype=float)[free]
     fns = build_step_functions_checked(
-        f5, model.M, q0=q0, rho_inf=rho_inf, newton_iterations=newton_iterations
+        f5,
+        model.M,
+        q0=q0,
+        rho_inf=rho_inf,
+        newton_iterations=newton_iterations,
+        tangent_fn=tangent,
     )
 
     # outputs as a function of (q, v, a, theta, p, u)
@@ -211,15 +230,15 @@ def _frame_driven_step_model(
         ["u", "p", "t"],
         ["x0"],
     )
-    xg1, _, res = fns.step(xg, u, p, t, h)
+    xg1, _, res, floor = fns.step(xg, u, p, t, h)
     th1 = th + h * u[0]  # exact under the zero-order hold
     q1, v1, a1 = xg1[:nf], xg1[nf : 2 * nf], xg1[2 * nf : 3 * nf]
     step_fn = ca.Function(
         "step",
         [x, u, p, t, h],
-        [ca.vertcat(xg1, th1, w_ref), y_fn(q1, v1, a1, th1, p, u), res],
+        [ca.vertcat(xg1, th1, w_ref), y_fn(q1, v1, a1, th1, p, u), res, floor],
         ["x", "u", "p", "t", "h"],
-        ["x_next", "y", "res_norm"],
+        ["x_next", "y", "res_norm", "res_floor"],
     )
     output_fn = ca.Function(
         "output",
@@ -259,7 +278,13 @@ def _frame_driven_step_model(
 
 
 def build_step_functions_checked(
-    f5: ca.Function, M: Any, *, q0: np.ndarray, rho_inf: float, newton_iterations: int
+    f5: ca.Function,
+    M: Any,
+    *,
+    q0: np.ndarray,
+    rho_inf: float,
+    newton_iterations: int,
+    tangent_fn: ca.Function | None = None,
 ) -> Any:
     """Call ancf_core's generalized-alpha step builder (unrolled Newton, QR solves)."""
     from ancf_core.solvers.integrators.step_codegen import build_step_functions
@@ -273,6 +298,7 @@ def build_step_functions_checked(
         rho_inf=rho_inf,
         newton_iterations=newton_iterations,
         solver="newton",
+        tangent_fn=tangent_fn,
     )
 
 
@@ -330,6 +356,59 @@ def _viscous_force(mesh: Any, qf: ca.MX, vf: ca.MX, P: ca.MX) -> ca.MX:
     return ca.mtimes(_scatter(mesh), ca.vec(Fe))
 
 
+def _element_matrix_sum(mesh: Any, free: np.ndarray, Ke: ca.MX) -> ca.MX:
+    """Return sum_e B_e^T K_e B_e on the free coordinates (sparse MX, nf x nf).
+
+    ``Ke`` (n_dof, n_dof * n_el) holds the element matrices side by side, as a mapped
+    SX kernel returns them; the scatter is one constant sparse matrix on vec(Ke) (as
+    ``Model.tangent_function``), so the generated C holds the kernel once.
+    """
+    dofs = mesh.element_dofs
+    n_el, n_dof = dofs.shape
+    n, nf = mesh.n_coordinates, free.size
+    k = np.arange(n_dof * n_dof * n_el)
+    i, j, e = k % n_dof, (k // n_dof) % n_dof, k // (n_dof * n_dof)
+    local = np.full(n, -1)
+    local[free] = np.arange(nf)
+    r, c = local[dofs[e, i]], local[dofs[e, j]]
+    keep = (r >= 0) & (c >= 0)
+    key = c[keep].astype(np.int64) * nf + r[keep]  # CSC (column-major) order
+    uniq, slot = np.unique(key, return_inverse=True)
+    S = _dm(sp.csc_matrix((np.ones(slot.size), (slot, k[keep])), (uniq.size, k.size)))
+    pattern = ca.Sparsity.triplet(nf, nf, (uniq % nf).tolist(), (uniq // nf).tolist())
+    return ca.MX(pattern, ca.mtimes(S, ca.vec(Ke)))
+
+
+def _elastic_tangent(mesh: Any, free: np.ndarray, qf: ca.MX, P: ca.MX) -> ca.MX:
+    """Return dQ/dq on the free coordinates from the mapped element tangent kernel."""
+    n_el = mesh.element_dofs.shape[0]
+    Ke = mesh.element.kernels.tangent.map(n_el, "serial")(_gather(mesh, qf), P)
+    return _element_matrix_sum(mesh, free, Ke)
+
+
+def _viscous_tangent(
+    mesh: Any, free: np.ndarray, qf: ca.MX, vf: ca.MX, P: ca.MX
+) -> tuple[ca.MX, ca.MX]:
+    """Return (-dF_v/dq, -dF_v/dv) of `_viscous_force` on the free coordinates.
+
+    Element-level AD of the same SX expression, mapped: the generated C holds two
+    (n_dof x n_dof) kernels instead of the derivative of the mapped force graph.
+    """
+    n_el, n_dof = mesh.element_dofs.shape
+    el = mesh.element
+    e, ve = ca.SX.sym("e", n_dof), ca.SX.sym("ve", n_dof)
+    pe = ca.SX.sym("p", el.n_params)
+    fv = ca.SX.zeros(n_dof)
+    for strain, c in el.strain_terms(e, pe):
+        rate = ca.jtimes(strain, e, ve)
+        fv -= c * ca.jtimes(strain, e, rate, True)
+    kernel = ca.Function(
+        "Fv_tangent", [e, ve, pe], [-ca.jacobian(fv, e), -ca.jacobian(fv, ve)]
+    )
+    Kv, Cv = kernel.map(n_el, "serial")(_gather(mesh, qf), _gather(mesh, vf), P)
+    return _element_matrix_sum(mesh, free, Kv), _element_matrix_sum(mesh, free, Cv)
+
+
 def _frame_matrices(model: Any) -> tuple[ca.DM, ca.DM]:
     """Return (M P, M J) of the rotating frame about z (as RotatingFrameForces)."""
     from ancf_core.model.rotating_frame import RotatingFrameForces
@@ -379,6 +458,7 @@ HELICOSEIR_OPTIONS: dict[str, float] = {
     "rho_inf": 0.8,  # [1] as `ancf simulate`
     "newton_iterations": 4.0,
     "max_step": 1e-3,  # [s]
+    "kernel_tangent": 1.0,  # 1: Newton on the element tangent kernels, 0: AD of f
     "torque_input": 0.0,  # 1: input drive_torque, the shaft's speed a state
     "shaft_inertia": 0.05,  # [kg m2] start value (torque_input=1 only)
 }
@@ -420,6 +500,7 @@ def helicoseir_step_model(options: Mapping[str, float] | None = None) -> StepMod
     torque_input = _check_int("torque_input", o["torque_input"], 0, 1)
     shaft_inertia = _check_range("shaft_inertia", o["shaft_inertia"], 1e-300, np.inf)
     n_el = _check_int("n_elements", o["n_elements"], 1, 64)
+    _check_int("kernel_tangent", o["kernel_tangent"], 0, 1)
     newton = _check_int("newton_iterations", o["newton_iterations"], 1, 50)
     rho_inf = _check_range("rho_inf", o["rho_inf"], 0.0, 1.0)
     for k in ("length", "EA", "EI", "mu", "max_step"):
@@ -442,17 +523,21 @@ def helicoseir_step_model(options: Mapping[str, float] | None = None) -> StepMod
     def mass_scale(p: ca.MX) -> ca.MX:
         return p[2] / mu0
 
-    def full_force(qf: ca.MX, vf: ca.MX, p: ca.MX, w: ca.MX) -> ca.MX:
-        EA, EI, mu, g, eta = (p[i] for i in range(5))
-        P = _param_rows(mesh, {"EA": EA / EA0, "EI": EI / EI0})
-        s = mu / mu0
-        frame = w * w * ca.mtimes(MP, qf) - 2 * w * ca.mtimes(MJ, vf)
-        return (
-            s * g * Fg_unit
-            + _elastic_force(mesh, model.assembler, qf, P)
-            + s * frame
-            + eta * _viscous_force(mesh, qf, vf, P)
+    free = model.elim.free
+
+    def kernel_force(qf: ca.MX, vf: ca.MX, p: ca.MX) -> tuple[ca.MX, ca.MX, ca.MX]:
+        eta = p[4]
+        P = _param_rows(mesh, {"EA": p[0] / EA0, "EI": p[1] / EI0})
+        F = _elastic_force(mesh, model.assembler, qf, P) + eta * _viscous_force(
+            mesh, qf, vf, P
         )
+        Kv, Cv = _viscous_tangent(mesh, free, qf, vf, P)
+        return F, _elastic_tangent(mesh, free, qf, P) + eta * Kv, eta * Cv
+
+    def rest_force(qf: ca.MX, vf: ca.MX, p: ca.MX, w: ca.MX) -> ca.MX:
+        s, g = p[2] / mu0, p[3]
+        frame = w * w * ca.mtimes(MP, qf) - 2 * w * ca.mtimes(MJ, vf)
+        return s * g * Fg_unit + s * frame
 
     end = mesh.node_dofs(n_el)[:3]
 
@@ -509,7 +594,8 @@ def helicoseir_step_model(options: Mapping[str, float] | None = None) -> StepMod
     )
     sm = _frame_driven_step_model(
         model=model,
-        full_force=full_force,
+        kernel_force=kernel_force,
+        rest_force=rest_force,
         mass_scale=mass_scale,
         outputs=outputs,
         name="helicoseir",
@@ -554,13 +640,13 @@ def torque_driven(sm: StepModel, shaft_inertia: float) -> StepModel:
     tau = sm.output_fn(x, w, ps, t)[i_torque]
     w1 = w + h * (u[0] - tau) / Js
     x_mid = sm.reinit_fn(x, w1, ps, t)
-    x1, y1, res = sm.step_fn(x_mid, w1, ps, t, h)
+    x1, y1, res, floor = sm.step_fn(x_mid, w1, ps, t, h)
     step_fn = ca.Function(
         "step",
         [x, u, p, t, h],
-        [x1, ca.vertcat(y1, w1), res],
+        [x1, ca.vertcat(y1, w1), res, floor],
         ["x", "u", "p", "t", "h"],
-        ["x_next", "y", "res_norm"],
+        ["x_next", "y", "res_norm", "res_floor"],
     )
     output_fn = ca.Function(
         "output",
@@ -626,6 +712,7 @@ ROTATING_STRIP_OPTIONS: dict[str, float] = {
     "rho_inf": 0.8,
     "newton_iterations": 4.0,
     "max_step": 1e-3,
+    "kernel_tangent": 1.0,  # 1: Newton on the element tangent kernels, 0: AD of f
 }
 
 
@@ -657,6 +744,7 @@ def rotating_strip_step_model(options: Mapping[str, float] | None = None) -> Ste
 
     o = _split_options("rotating_strip", options or {}, ROTATING_STRIP_OPTIONS)
     n_el = _check_int("n_elements", o["n_elements"], 1, 64)
+    _check_int("kernel_tangent", o["kernel_tangent"], 0, 1)
     newton = _check_int("newton_iterations", o["newton_iterations"], 1, 50)
     edgewise = _check_int("edgewise", o["edgewise"], 0, 1)
     rho_inf = _check_range("rho_inf", o["rho_inf"], 0.0, 1.0)
@@ -687,10 +775,17 @@ def rotating_strip_step_model(options: Mapping[str, float] | None = None) -> Ste
     def mass_scale(p: ca.MX) -> ca.MX:
         return p[1] / rho0
 
-    def full_force(qf: ca.MX, vf: ca.MX, p: ca.MX, w: ca.MX) -> ca.MX:
+    free = model.elim.free
+
+    def kernel_force(qf: ca.MX, vf: ca.MX, p: ca.MX) -> tuple[ca.MX, ca.MX, ca.MX]:
+        sE, s = p[0] / E0, p[1] / rho0
+        P = _param_rows(mesh, {"EA": sE, "EI2": sE, "EI3": sE, "GJ": sE, "rhoIp": s})
+        K = _elastic_tangent(mesh, free, qf, P)
+        return _elastic_force(mesh, model.assembler, qf, P), K, ca.MX(*K.shape)
+
+    def rest_force(qf: ca.MX, vf: ca.MX, p: ca.MX, w: ca.MX) -> ca.MX:
         E, rho, g, z1, z2 = (p[i] for i in range(5))
         sE, s = E / E0, rho / rho0
-        P = _param_rows(mesh, {"EA": sE, "EI2": sE, "EI3": sE, "GJ": sE, "rhoIp": s})
         r = ca.sqrt(sE / s)
         W1, W2 = w1 * r, w2 * r  # as ancf_core.model.damping.rayleigh_coefficients
         den = W2**2 - W1**2
@@ -698,12 +793,7 @@ def rotating_strip_step_model(options: Mapping[str, float] | None = None) -> Ste
         beta = 2.0 * (z2 * W2 - z1 * W1) / den
         D_v = alpha * s * ca.mtimes(M_full, vf) + beta * sE * ca.mtimes(K0, vf)
         frame = w * w * ca.mtimes(MP, qf) - 2 * w * ca.mtimes(MJ, vf)
-        return (
-            s * g * Fg_unit
-            + _elastic_force(mesh, model.assembler, qf, P)
-            + s * frame
-            - D_v
-        )
+        return s * g * Fg_unit + s * frame - D_v
 
     tip = mesh.node_dofs(n_el)
 
@@ -754,7 +844,8 @@ def rotating_strip_step_model(options: Mapping[str, float] | None = None) -> Ste
     )
     return _frame_driven_step_model(
         model=model,
-        full_force=full_force,
+        kernel_force=kernel_force,
+        rest_force=rest_force,
         mass_scale=mass_scale,
         outputs=outputs,
         name="rotating_strip",

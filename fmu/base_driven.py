@@ -42,6 +42,7 @@ from fmu.ancf_scenes import (
     _check_int,
     _check_range,
     _dm,
+    _elastic_tangent,
     _param_rows,
     _split_options,
     describe,
@@ -68,6 +69,7 @@ STEPPED_BEAM_OPTIONS: dict[str, float] = {
     "rho_inf": 0.8,
     "newton_iterations": 3.0,
     "max_step": 1e-3,  # [s]
+    "kernel_tangent": 1.0,  # 1: Newton on the element tangent kernels, 0: AD of f
 }
 
 
@@ -169,6 +171,7 @@ def stepped_beam_step_model(options: Mapping[str, float] | None = None) -> StepM
     for k in ("n_elements_stiff", "n_elements_thin"):
         _check_int(k, o[k], 1, 32)
     newton = _check_int("newton_iterations", o["newton_iterations"], 1, 50)
+    _check_int("kernel_tangent", o["kernel_tangent"], 0, 1)
     rho_inf = _check_range("rho_inf", o["rho_inf"], 0.0, 1.0)
     for k in (
         "length_stiff",
@@ -209,7 +212,11 @@ def stepped_beam_step_model(options: Mapping[str, float] | None = None) -> StepM
     q, v, a = ca.MX.sym("q", nf), ca.MX.sym("v", nf), ca.MX.sym("a", nf)
     t, p, u = ca.MX.sym("t"), ca.MX.sym("p", 6), ca.MX.sym("u", 1)
 
-    def pieces(q_: ca.MX, v_: ca.MX, p_: ca.MX, u_: ca.MX) -> tuple[ca.MX, ca.MX]:
+    def pieces(
+        q_: ca.MX, v_: ca.MX, p_: ca.MX, u_: ca.MX
+    ) -> tuple[ca.MX, ca.MX, ca.MX, ca.MX]:
+        """Return (elastic force, its tangent on the free coordinates, the other
+        forces, the servo force)."""
         E, g, z1, z2, k, c = (p_[i] for i in range(6))
         sE = E / E0
         qf = ca.mtimes(Bf, q_) + q_held
@@ -223,21 +230,34 @@ def stepped_beam_step_model(options: Mapping[str, float] | None = None) -> StepM
         servo = k * (u_ - qf[iy]) - c * vf[iy]
         e = np.zeros(n)
         e[iy] = 1.0
-        F = (
+        F_el = -model.assembler.symbolic_force(qf, P)
+        F_rest = (
             g * Fg_unit
-            - model.assembler.symbolic_force(qf, P)
             - alpha * ca.mtimes(M_full, vf)
             - beta * sE * ca.mtimes(K0, vf)
             + ca.DM(e) * servo
         )
-        return F, servo
+        return F_el, _elastic_tangent(mesh, free, qf, P), F_rest, servo
 
-    F, _ = pieces(q, v, p, u[0])
+    F_el, K_el, F_rest, servo = pieces(q, v, p, u[0])
     f5 = ca.Function(
-        "f", [q, v, t, p, u], [ca.mtimes(Bf.T, F)], ["q", "v", "t", "p", "u"], ["f"]
+        "f",
+        [q, v, t, p, u],
+        [ca.mtimes(Bf.T, F_el + F_rest)],
+        ["q", "v", "t", "p", "u"],
+        ["f"],
     )
+    # Newton's matrix from the mapped element tangent kernel plus AD of the linear rest
+    # (see fmu.ancf_scenes._frame_driven_step_model); kernel_tangent=0: AD of f
+    tangent = None
+    if o["kernel_tangent"]:
+        fr = ca.mtimes(Bf.T, F_rest)
+        tangent = ca.Function(
+            "tangent",
+            [q, v, t, p, u],
+            [K_el - ca.jacobian(fr, q), -ca.jacobian(fr, v)],
+        )
     q0 = np.asarray(model.q_ref, dtype=float)[free]
-    _, servo = pieces(q, v, p, u[0])
     qf = ca.mtimes(Bf, q) + q_held
     tip = b["tip"]
     y_fn = ca.Function(
@@ -257,6 +277,7 @@ def stepped_beam_step_model(options: Mapping[str, float] | None = None) -> StepM
         rho_inf=rho_inf,
         newton_iterations=newton,
         solver="newton",
+        tangent_fn=tangent,
     )
     parameters = (
         Quantity("E", "Pa", "Young's modulus", E0, min=1e-12),

@@ -3,7 +3,8 @@
 This module owns the Python twin of the wrapper's doStep algorithm (fmu/templates/
 fmi2_wrapper.c): the same substep count ceil(H / max_step - 1e-9), the same substep
 times,
-the same acceptance test (finite values, res_norm <= newton_tolerance), the same halving
+the same acceptance test (finite values, res_norm <= max(newton_tolerance, res_floor)),
+the same halving
 of
 failed substeps and the same reinit after a change of the inputs or parameters,
 evaluated
@@ -153,13 +154,14 @@ def simulate_in_process(
     status, t_reached, substeps = "ok", float(t_grid[0]), 0
 
     def try_step(x0: NDArray[np.float64], u: NDArray[np.float64], t: float, h: float):
-        xn, yn, res = step_model.step_fn(x0, u, p, t, h)
+        xn, yn, res, floor = step_model.step_fn(x0, u, p, t, h)
         xn, yn, res = np.asarray(xn).ravel(), np.asarray(yn).ravel(), float(res)
+        # the C wrapper's test: a residual at its round-off floor counts as converged
         ok = bool(
             np.all(np.isfinite(xn))
             and np.all(np.isfinite(yn))
             and math.isfinite(res)
-            and res <= tol
+            and (res <= tol or res <= float(floor))
         )
         return ok, xn, yn, res
 

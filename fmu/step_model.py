@@ -13,7 +13,7 @@ Contract (all CasADi Functions dense column vectors, doubles)::
 
     init  : [u (nu), p (np), t (1)]               -> [x0 (nx)]
     step  : [x (nx), u (nu), p (np), t (1), h (1)] -> [x_next (nx), y (ny), res_norm
-    (1)]
+    (1), res_floor (1)]
     output: [x (nx), u (nu), p (np), t (1)]        -> [y (ny)]
     reinit: [x (nx), u (nu), p (np), t (1)]        -> [x (nx)]     (optional)
 
@@ -21,7 +21,12 @@ Contract (all CasADi Functions dense column vectors, doubles)::
 held
 constant, returns the outputs at the new state (``y == output(x_next, u, p, t + h)``)
 and
-the final Newton residual norm, which the caller compares with ``newton_tolerance``.
+the final Newton residual norm and its round-off floor (``step_codegen``: 1e3 eps
+max|S| ||q||_inf, S the iteration matrix); a substep is converged when res_norm <=
+max(newton_tolerance, res_floor), the Python integrator's criterion, so that stiff,
+lightly loaded models (steel) whose residual cannot go below its round-off floor are not
+rejected. A step_fn with the three outputs [x_next, y, res_norm] is accepted and given
+res_floor = 0 (a pure absolute tolerance).
 ``reinit`` makes a state consistent again after ``u`` or ``p`` changed (for
 generalized-alpha: new accelerations from the equations of motion at the unchanged q,
 v);
@@ -168,6 +173,19 @@ def _check_function(
                 )
 
 
+def _with_zero_floor(step_fn: ca.Function) -> ca.Function:
+    """Return a 3-output step [x_next, y, res_norm] with res_floor = 0 appended."""
+    ins = step_fn.mx_in()
+    outs = step_fn.call(ins)
+    return ca.Function(
+        step_fn.name(),
+        ins,
+        [*outs, ca.MX(0.0)],  # dense 1x1: the generated C writes the zero
+        step_fn.name_in(),
+        [*step_fn.name_out(), "res_floor"],
+    )
+
+
 @dataclass(frozen=True)
 class StepModel:
     """Bundle a scene's code-generable step functions with their variable metadata.
@@ -189,7 +207,7 @@ class StepModel:
         Default largest internal substep of one doStep [s] (an FMU parameter).
     newton_tolerance : float
         Default bound on step's res_norm for an accepted substep [units of the residual]
-        (an FMU parameter).
+        (an FMU parameter); a res_norm at or below the step's res_floor is accepted too.
     reinit_fn : casadi.Function or None
         Optional consistency map applied after an input or tunable-parameter change.
     description : str
@@ -271,8 +289,13 @@ class StepModel:
         u, p, x, y = ("u", nu), ("p", np_), ("x", nx), ("y", ny)
         t, h = ("t", 1), ("h", 1)
         _check_function(self.init_fn, "init_fn", [u, p, t], [x])
+        if isinstance(self.step_fn, ca.Function) and self.step_fn.n_out() == 3:
+            object.__setattr__(self, "step_fn", _with_zero_floor(self.step_fn))
         _check_function(
-            self.step_fn, "step_fn", [x, u, p, t, h], [x, y, ("res_norm", 1)]
+            self.step_fn,
+            "step_fn",
+            [x, u, p, t, h],
+            [x, y, ("res_norm", 1), ("res_floor", 1)],
         )
         _check_function(self.output_fn, "output_fn", [x, u, p, t], [y])
         if self.reinit_fn is not None:

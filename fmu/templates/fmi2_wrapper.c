@@ -3,7 +3,7 @@
  * Generic: everything model-specific comes from model_config.h (written from the variable
  * table of fmu/model_description.py) and the CasADi functions
  *   init  : [u, p, t]       -> [x0]
- *   step  : [x, u, p, t, h] -> [x_next, y, res_norm]
+ *   step  : [x, u, p, t, h] -> [x_next, y, res_norm, res_floor]
  *   output: [x, u, p, t]    -> [y]
  *   reinit: [x, u, p, t]    -> [x]          (optional, HAS_REINIT)
  * of docs/CONTRACTS.md.
@@ -14,7 +14,9 @@
  *   8-byte members, no pointers, no padding), so get/set/serialize of the FMU state is a
  *   memcpy and replays bit-identically.
  * - doStep integrates [t, t + H] with n = ceil(H / max_step - 1e-9) equal substeps. A substep
- *   is accepted if every entry of x_next and y is finite and res_norm <= newton_tolerance.
+ *   is accepted if every entry of x_next and y is finite and res_norm <= newton_tolerance
+ *   or res_norm <= res_floor (the residual's round-off floor, below which no Newton
+ *   iteration can push it: the acceptance of ancf_core's Python integrator).
  *   A rejected substep is replaced by two of half the size, recursively, at most
  *   max_substep_halvings times; if that still fails, the instance keeps the last accepted
  *   state, reports Terminated = true and LastSuccessfulTime = the time reached, logs the
@@ -90,6 +92,7 @@ typedef struct {
     double x_trial[NX];
     double y_trial[NY];
     double res_norm;
+    double res_floor;
 } Instance;
 
 /* ---------------------------------------------------------------- logging */
@@ -182,9 +185,11 @@ static int eval_step(Instance* c, double t, double h) {
     c->res[0] = c->x_trial;
     c->res[1] = c->y_trial;
     c->res[2] = &c->res_norm;
+    c->res[3] = &c->res_floor;
     if (MODEL_STEP(c->arg, c->res, c->iw, c->w, 0) != 0) return 0;
+    /* the same test as fmu/reference.py; a NaN floor compares false */
     return all_finite(c->x_trial, NX) && all_finite(c->y_trial, NY) && isfinite(c->res_norm) &&
-           c->res_norm <= c->s.r[VR_NEWTON_TOLERANCE];
+           (c->res_norm <= c->s.r[VR_NEWTON_TOLERANCE] || c->res_norm <= c->res_floor);
 }
 
 static int eval_reinit(Instance* c) {
@@ -672,9 +677,9 @@ static int advance(Instance* c, double t, double h, long long depth) {
     if (depth >= c->s.max_halvings) {
         log_msg(c, fmi2Discard, "logStatusDiscard",
                 "fmi2DoStep: substep at t = %.17g with h = %.6g failed after %d halvings "
-                "(res_norm = %.6g, newton_tolerance = %.6g, or a non-finite state); "
-                "stopping at t = %.17g", t, h, (int)depth, c->res_norm,
-                c->s.r[VR_NEWTON_TOLERANCE], t);
+                "(res_norm = %.6g, newton_tolerance = %.6g, res_floor = %.6g, or a "
+                "non-finite state); stopping at t = %.17g", t, h, (int)depth, c->res_norm,
+                c->s.r[VR_NEWTON_TOLERANCE], c->res_floor, t);
         return 0;
     }
     log_msg(c, fmi2OK, "logSubsteps",

@@ -722,7 +722,7 @@ def test_generated_step_equals_python_step(solver, rho):
     rng = np.random.default_rng(4)
     x = x0 + 0.05 * rng.normal(size=4 * n)  # a state off the trajectory, abar != a
     h = 0.05
-    x1, y, res = fns.step(x, [], p, 0.3, h)
+    x1, y, res, floor = fns.step(x, [], p, 0.3, h)
     x1 = np.array(x1).ravel()
     np.testing.assert_allclose(
         x1, python_step(chain, rho, x, 0.3, h), rtol=1e-10, atol=1e-10
@@ -758,7 +758,7 @@ def test_generated_step_with_inputs_and_multistep():
     # 20 generated steps (mapaccum) against the Python integrator on the driven chain
     multi = build_multistep_function(fns, 20)
     x0 = fns.init(u, p, 0.0)
-    xN, Y, res_max = multi(x0, u, p, 0.0, h)
+    xN, Y, res_max, res_above = multi(x0, u, p, 0.0, h)
     traj = simulate(
         driven,
         GeneralizedAlpha(
@@ -773,6 +773,7 @@ def test_generated_step_with_inputs_and_multistep():
     )
     np.testing.assert_allclose(np.array(Y).T, traj.q[1:], rtol=1e-10, atol=1e-10)
     assert float(res_max) < 1e-9
+    assert 0.0 <= float(res_above) <= float(res_max)
 
 
 def test_generated_step_compiles_to_c(tmp_path):

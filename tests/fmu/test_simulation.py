@@ -253,3 +253,45 @@ def test_a_model_without_inputs_and_parameters(tmp_path: Path) -> None:
     np.testing.assert_allclose(
         result["x"] - np.exp(-t_out), predicted_error, rtol=1e-2, atol=1e-15
     )
+
+
+@pytest.mark.parametrize(("floor", "accepted"), [(1e-5, True), (1e-7, False)])
+def test_a_residual_at_its_round_off_floor_is_accepted(
+    tmp_path: Path, floor: float, accepted: bool
+) -> None:
+    # A step whose res_norm (1e-6) exceeds newton_tolerance (1e-9) is accepted iff it
+    # is at or below the step's res_floor (here a parameter): C wrapper and reference
+    # agree.
+    import casadi as ca
+    import fmpy
+
+    from fmu.package import build_fmu
+    from fmu.step_model import Quantity
+
+    x, u, p = ca.SX.sym("x"), ca.SX.sym("u", 0), ca.SX.sym("p", 1)
+    t, h = ca.SX.sym("t"), ca.SX.sym("h")
+    x_next = x * (1 - h / 2) / (1 + h / 2)
+    model = StepModel(
+        name="floored",
+        init_fn=ca.Function("init", [u, p, t], [1.0 + 0 * t]),
+        step_fn=ca.Function(
+            "step", [x, u, p, t, h], [x_next, x_next, 1e-6 + 0 * h, p[0]]
+        ),
+        output_fn=ca.Function("output", [x, u, p, t], [x]),
+        inputs=(),
+        parameters=(Quantity("floor", "1", start=floor),),
+        outputs=(Quantity("x", "1"),),
+        max_step=0.01,
+        newton_tolerance=1e-9,
+        max_substep_halvings=2,
+    )
+    ref = simulate_in_process(model, np.linspace(0.0, 0.1, 11))
+    assert (ref.attrs["status"] == "ok") is accepted
+    path = build_fmu(model, tmp_path / "floored.fmu")
+    result = fmpy.simulate_fmu(str(path), stop_time=0.1, output_interval=0.01)
+    if accepted:
+        # implicit midpoint x_n = ((1 - h/2) / (1 + h/2))^n exactly as in the reference
+        np.testing.assert_allclose(result["x"], ref["x"].values, rtol=1e-15, atol=0.0)
+    else:
+        assert ref.attrs["last_successful_time"] == 0.0
+        assert result["time"][-1] <= 1e-12  # fmpy stops at LastSuccessfulTime = 0

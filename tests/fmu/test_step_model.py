@@ -101,7 +101,12 @@ def test_step_model_is_frozen() -> None:
 
 
 def test_scene_table_knows_the_oscillator_and_explains_the_others() -> None:
-    assert scene_names() == ["helicoseir", "oscillator", "rotating_strip", "stepped_beam"]
+    assert scene_names() == [
+        "helicoseir",
+        "oscillator",
+        "rotating_strip",
+        "stepped_beam",
+    ]
     assert step_model_for_scene(
         "oscillator", {"newton_iterations": 3}
     ).build_options == (("newton_iterations", 3.0),)
@@ -120,7 +125,16 @@ def test_oscillator_step_output_is_the_output_function_at_the_new_state() -> Non
     sm = oscillator_step_model()
     p = sm.start_parameters()
     x = sm.init_fn(0.3, p, 0.0)
-    x1, y1, res = sm.step_fn(x, 0.3, p, 0.0, 1e-3)
+    x1, y1, res, floor = sm.step_fn(x, 0.3, p, 0.0, 1e-3)
     y_ref = sm.output_fn(x1, 0.3, p, 1e-3)
     assert float(ca.norm_inf(y1 - y_ref)) <= 1e-15 * float(ca.norm_inf(y_ref))
     assert float(res) <= sm.newton_tolerance
+
+
+def test_a_three_output_step_gets_a_zero_round_off_floor() -> None:
+    # [x_next, y, res_norm] is still accepted: res_floor = 0 keeps the pure absolute
+    # test res_norm <= newton_tolerance
+    sm = _model()
+    assert sm.step_fn.n_out() == 4 and sm.step_fn.name_out(3) == "res_floor"
+    x1, y1, res, floor = sm.step_fn([1.0, 2.0], 0.0, 1.0, 0.0, 1e-3)
+    assert float(floor) == 0.0 and float(res) == 0.0  # constructed zeros, not rounded

@@ -6,8 +6,10 @@ fixed number of Newton iterations with a sparse QR solve, update) is one Functio
 compiled to C and cached by ``ancf_core.compile.compile_function`` when a compiler is
 present, and ``steps_per_call`` steps are taken per call (``Function.mapaccum``), as
 DESIGN.md (Performance) asks. Fixed step only; a step whose final residual ||M a -
-f||_inf exceeds the tolerance fails (``NewtonDidNotConverge``), because generated code
-cannot report non-convergence itself. It does not own code generation or the cache.
+f||_inf exceeds both the tolerance and its round-off floor (the step's ``res_floor``
+output, the Python integrator's floor estimate) fails (``NewtonDidNotConverge``),
+because generated code cannot report non-convergence itself. It does not own code
+generation or the cache.
 """
 
 from __future__ import annotations
@@ -58,9 +60,12 @@ class GeneratedGeneralizedAlpha(AbstractIntegrator):
     rho_inf : float -- spectral radius at infinity in [0, 1] [1]
     newton_iterations : int -- fixed full-Newton iterations per step (predictor a_n)
     residual_rtol : float -- a step is accepted when
-        ||M a - f||_inf <= residual_rtol * F + residual_atol, F the largest ||M a||_inf
-        and ||f(q0, v0, t0)||_inf seen so far [1]; 1e-8 is well above the round-off of
-        assembled ANCF forces (~1e-13 relative)
+        ||M a - f||_inf <= max(residual_rtol * F + residual_atol, res_floor), F the
+        largest ||M a||_inf and ||f(q0, v0, t0)||_inf seen so far, res_floor the
+        residual's round-off floor 1e3 eps max|S| ||q||_inf (S the iteration matrix,
+        as ``GeneralizedAlpha``) [1]; 1e-8 is well above the round-off of assembled
+        ANCF forces (~1e-13 relative) unless the structure is stiff and lightly loaded
+        (steel: eps |K| |q| > 1e-8 |f|), where the floor decides
     residual_atol : float -- absolute residual tolerance [N]
     steps_per_call : int -- steps per Function call (``mapaccum``); the driver records
         one point per call
@@ -178,28 +183,32 @@ class GeneratedGeneralizedAlpha(AbstractIntegrator):
         n_full = int(np.floor(remaining / h * (1.0 + 1e-9)))
         empty = ca.DM.zeros(0, 1)
         if state.multi is not None and n_full >= self.steps_per_call:
-            x1, _, res = state.multi(state.x, empty, state.p, state.t, h)
+            x1, _, res, above = state.multi(state.x, empty, state.p, state.t, h)
             n_steps, t1 = self.steps_per_call, state.t + self.steps_per_call * h
+            res, above = float(res), float(above)
         else:
             if remaining <= h * (1.0 + 1e-9):
                 h = remaining
-            x1, _, res = state.single(state.x, empty, state.p, state.t, h)
+            x1, _, res, floor = state.single(state.x, empty, state.p, state.t, h)
             n_steps, t1 = 1, state.t + h
+            res = float(res)
+            above = res if res > float(floor) else 0.0
         if abs(t1 - t_stop) <= 1e-9 * state.h:
             t1 = t_stop
         x1 = np.asarray(x1, dtype=float).ravel()
-        res = float(res)
         n = state.q.size
         M = state.M
         scale = max(state.force_scale, float(np.max(np.abs(M @ x1[2 * n : 3 * n]))))
         tol = self.residual_rtol * scale + self.residual_atol
-        if not (np.isfinite(res) and np.all(np.isfinite(x1)) and res <= tol):
+        # res_norm at or below its round-off floor counts as converged (``above`` = 0)
+        if not (np.isfinite(res) and np.all(np.isfinite(x1)) and above <= tol):
             return StepStatus.failed(
                 "newton",
                 t1,
                 f"Newton did not converge at t <= {t1:.10g} s (h = {h:.3g} s, "
-                f"{n_steps} steps from t = {state.t:.10g} s): residual {res:.3g} > "
-                f"{tol:.3g} after {self.newton_iterations} iterations",
+                f"{n_steps} steps from t = {state.t:.10g} s): residual {above:.3g} > "
+                f"{tol:.3g} and above its round-off floor after "
+                f"{self.newton_iterations} iterations",
             )
         state.force_scale = scale
         state.x = x1

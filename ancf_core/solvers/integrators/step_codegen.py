@@ -6,7 +6,7 @@ This module owns the CasADi version of one generalized-alpha step (the same sche
 
     init  : [u (nu), p (np), t (1)]               -> [x0 (nx)]
     step  : [x (nx), u (nu), p (np), t (1), h (1)]
-            -> [x_next (nx), y (ny), res_norm (1)]
+            -> [x_next (nx), y (ny), res_norm (1), res_floor (1)]
     output: [x (nx), u (nu), p (np), t (1)]        -> [y (ny)]
     reinit: [x (nx), u (nu), p (np), t (1)]        -> [x (nx)]
 
@@ -16,7 +16,16 @@ recursion) with x = [q, v, a, abar] (nx = 4 n). The Newton iteration inside ``st
 runs a fixed number of iterations, either unrolled full Newton with ``casadi.solve(J, r,
 'qr')`` or CasADi's ``rootfinder`` plugin 'fast_newton'; both generate plain C. Neither
 reports failure, so ``res_norm`` = ||M a_{n+1} - f||_inf at the returned iterate [N] is
-an output the caller must check. Inputs u (drive signals) enter only through the user's
+an output the caller must check. ``res_floor`` [N] is the round-off floor of that norm,
+1e3 eps max|S| ||q_{n+1}||_inf with S = c_a J the iteration matrix in q-units (J = dr/da
+the Newton matrix of the last iteration, c_a = da/dq = (1 - alpha_m) / (beta h^2 (1 -
+alpha_f))), the same estimate the Python integrator accepts a residual at
+(``GeneralizedAlpha._newton``): on stiff, light structures (a steel strip, EA / l ~ 1e6
+N/m, loads ~ mN) no iteration gets the residual below it. The floor is reported only
+when the last Newton increment, in q-units, is within ``NewtonOptions``' default
+increment tolerance (1e-12 + 1e-10 ||q||_inf), the Python integrator's other condition;
+otherwise res_floor = 0. A step is converged when res_norm <= max(tolerance,
+res_floor). Inputs u (drive signals) enter only through the user's
 force function (u -> prescribed motion -> coupling forces), so this module stays
 generic.
 
@@ -34,7 +43,10 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from ancf_core.solvers.integrators.generalized_alpha import GeneralizedAlpha
+from ancf_core.solvers.integrators.generalized_alpha import (
+    GeneralizedAlpha,
+    NewtonOptions,
+)
 
 __all__ = ["StepFunctions", "build_multistep_function", "build_step_functions"]
 
@@ -169,7 +181,7 @@ def build_step_functions(
     solver : {'newton', 'fast_newton'} -- unrolled full Newton with
         ``casadi.solve(J, r, 'qr')``, or ``casadi.rootfinder(..., 'fast_newton', ...)``
     tangent_fn : casadi.Function | None -- 'tangent'(q, v, t, p, u) -> (K, C) with
-        K = -df/dq, C = -df/dv (n, n); solver='newton' then forms the iteration matrix
+        K = -df/dq, C = -df/dv (n, n); the step then forms the iteration matrix
         J = M + s (h^2 beta K + h gamma C), s = (1 - alpha_f) / (1 - alpha_m), instead
         of differentiating force_fn's graph. Worth it when that graph is costly to
         differentiate (measured: 51 ms for the helicoseir model's force graph in
@@ -192,8 +204,8 @@ def build_step_functions(
     >>> f = ca.Function("f", [q, v, t, p], [-q])
     >>> fns = build_step_functions(f, [[1.0]], 0, q0=[1.0], v0=[0.0])
     >>> x0 = fns.init([], [], 0.0)
-    >>> x1, y, res = fns.step(x0, [], [], 0.0, 0.1)
-    >>> float(res) < 1e-12
+    >>> x1, y, res, floor = fns.step(x0, [], [], 0.0, 0.1)
+    >>> float(res) <= max(1e-12, float(floor))
     True
     """
     method = GeneralizedAlpha(rho_inf=rho_inf)  # validates rho_inf
@@ -279,20 +291,19 @@ def build_step_functions(
     update = ca.Function("ga_update", [a1, x, h], [q1, v1, abar1])
     r = ca.mtimes(M_dm, a1) - f5(q1, v1, t + h, p, u)
     residual = ca.Function("ga_residual", [a1, x, u, p, t, h], [r])
+    if tangent_fn is None:
+        J = ca.jacobian(r, a1)
+    else:
+        K, C = _tangent_with_inputs(tangent_fn, int(n_u), n)(q1, v1, t + h, p, u)
+        scale = (1 - af) / (1 - am)  # da1 -> dq1 = h^2 beta scale, dv1 = h gamma scale
+        J = M_dm + h**2 * beta * scale * K + h * gamma * scale * C
+    res_jac = ca.Function("ga_residual_jac", [a1, x, u, p, t, h], [r, J])
     if solver == "newton":
-        if tangent_fn is None:
-            J = ca.jacobian(r, a1)
-        else:
-            K, C = _tangent_with_inputs(tangent_fn, int(n_u), n)(q1, v1, t + h, p, u)
-            scale = (1 - af) / (
-                1 - am
-            )  # da1 -> dq1 = h^2 beta scale, dv1 = h gamma scale
-            J = M_dm + h**2 * beta * scale * K + h * gamma * scale * C
-        res_jac = ca.Function("ga_residual_jac", [a1, x, u, p, t, h], [r, J])
         ak = a  # predictor a_{n+1} = a_n, as in the Python integrator
         for _ in range(int(newton_iterations)):
             rk, Jk = res_jac(ak, x, u, p, t, h)
-            ak = ak - ca.solve(Jk, rk, "qr")
+            dak = ca.solve(Jk, rk, "qr")
+            ak = ak - dak
     else:
         root = ca.rootfinder(
             "ga_newton",
@@ -307,16 +318,27 @@ def build_step_functions(
             },
         )
         ak = root(a, x, u, p, t, h)
+        rk, Jk = res_jac(ak, x, u, p, t, h)  # only for the floor estimate
+        dak = ca.solve(Jk, rk, "qr")  # the increment Newton would take next
     res_norm = ca.norm_inf(residual(ak, x, u, p, t, h))
     q_next, v_next, abar_next = update(ak, x, h)
+    # round-off floor of res_norm (module docstring); max|J| over the stored entries.
+    # As in the Python integrator it counts only once the last increment (in q units,
+    # dq = da / c_a) is within the Newton increment tolerance; otherwise it is 0.
+    c_a = (1 - am) / (beta * h**2 * (1 - af))
+    q_norm = ca.norm_inf(q_next)
+    floor = 1e3 * np.finfo(float).eps * c_a * ca.mmax(ca.fabs(Jk)) * q_norm
+    newton_defaults = NewtonOptions()
+    inc_tol = newton_defaults.increment_atol + newton_defaults.increment_rtol * q_norm
+    res_floor = ca.if_else(ca.norm_inf(dak) / c_a <= inc_tol, floor, 0.0)
     x_next = ca.vertcat(q_next, v_next, ak, abar_next)
     y_next = output_fn(q_next, v_next, ak, t + h, p, u)
     step_fn = ca.Function(
         "step",
         [x, u, p, t, h],
-        [x_next, y_next, res_norm],
+        [x_next, y_next, res_norm, res_floor],
         ["x", "u", "p", "t", "h"],
-        ["x_next", "y", "res_norm"],
+        ["x_next", "y", "res_norm", "res_floor"],
     )
     return StepFunctions(
         init=init_fn,
@@ -334,12 +356,14 @@ def build_step_functions(
 
 
 def build_multistep_function(fns: StepFunctions, n_steps: int) -> ca.Function:
-    """Return 'multistep': [x, u, p, t, h] -> [x_N (nx), Y (ny, N), res_max (1)].
+    """Return 'multistep': [x, u, p, t, h] -> [x_N, Y, res_max, res_above_floor].
 
     ``n_steps`` equal steps of size h from t with constant u (``Function.mapaccum``), so
-    a
-    caller crosses the Python/C boundary once per N steps; Y holds y after each step and
-    res_max the largest Newton residual norm among them.
+    a caller crosses the Python/C boundary once per N steps; x_N (nx) is the final
+    state, Y (ny, N) holds y after each step, res_max (1) the largest Newton residual
+    norm among them and res_above_floor (1) the largest of those residual norms that
+    exceed their step's round-off floor (0 if none does): every step is converged in the
+    sense of the module docstring iff res_above_floor <= tolerance.
 
     Raises
     ------
@@ -353,9 +377,12 @@ def build_multistep_function(fns: StepFunctions, n_steps: int) -> ca.Function:
     u = ca.MX.sym("u", fns.n_u)
     p = ca.MX.sym("p", fns.n_p)
     h = ca.MX.sym("h")
-    x_next, y, res = fns.step(xt[:nx], u, p, xt[nx], h)
+    x_next, y, res, floor = fns.step(xt[:nx], u, p, xt[nx], h)
+    above = ca.if_else(res > floor, res, 0.0)
     one = ca.Function(
-        "one_step", [xt, u, p, h], [ca.vertcat(x_next, xt[nx] + h), y, res]
+        "one_step",
+        [xt, u, p, h],
+        [ca.vertcat(x_next, xt[nx] + h), y, ca.vertcat(res, above)],
     )
     acc = one.mapaccum("steps", int(n_steps))
     x = ca.MX.sym("x", nx)
@@ -369,7 +396,7 @@ def build_multistep_function(fns: StepFunctions, n_steps: int) -> ca.Function:
     return ca.Function(
         "multistep",
         [x, u, p, t, h],
-        [XT[:nx, -1], Y, ca.mmax(R)],
+        [XT[:nx, -1], Y, ca.mmax(R[0, :]), ca.mmax(R[1, :])],
         ["x", "u", "p", "t", "h"],
-        ["x_N", "Y", "res_max"],
+        ["x_N", "Y", "res_max", "res_above_floor"],
     )
