@@ -7,10 +7,12 @@ of the generated C; libcosimpy as a second importer; for the reinit after a jump
 shaft speed, the physical fact that the chain hanging at rest stays at rest in the
 inertial frame while only its top is moved.
 
-Each FMU takes about 40-90 s to generate and compile (the forward derivatives of the
-element kernels in Newton's tangent, 18 colours, dominate the C), above the default
-suite's budget, so these tests are marked slow; the FMUs are built once per module
-through the CLI (``ancf fmu build``).
+The FMUs are built once per module through the CLI (``ancf fmu build``). Newton's
+matrix comes from the mapped element tangent kernels (reports/bench_fmu.md, build
+cost): the stepped beam (Beam2D) builds in a few seconds and runs in the default suite;
+the chain (about 40 s: its Kelvin-Voigt tangent kernel dominates the C) and the strip
+(several minutes: the thin 3D beam's 14 x 14 tangent kernel is one 130k-line C
+function) are above the default suite's budget and stay slow.
 """
 
 from __future__ import annotations
@@ -26,6 +28,13 @@ import pytest
 from fmu.check import simulate_fmu_driven
 from fmu.cli import main as fmu_main
 from fmu.native import check_against_native
+
+# the scenes whose FMU builds within the default suite's budget run there
+SCENE_PARAMS = [
+    pytest.param("helicoseir", marks=pytest.mark.slow),
+    pytest.param("rotating_strip", marks=pytest.mark.slow),
+    "stepped_beam",
+]
 
 SCENES = {
     "helicoseir": ("shaft_speed", 4.7),
@@ -54,14 +63,12 @@ def scene_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     return _LazyFMUs(tmp_path_factory.mktemp("scene_fmus"))
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("scene", sorted(SCENES))
+@pytest.mark.parametrize("scene", SCENE_PARAMS)
 def test_scene_fmu_validates(scene_fmus: dict[str, Path], scene: str) -> None:
     assert fmpy.validation.validate_fmu(str(scene_fmus[scene])) == []
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("scene", sorted(SCENES))
+@pytest.mark.parametrize("scene", SCENE_PARAMS)
 def test_scene_fmu_matches_the_native_run(
     scene_fmus: dict[str, Path], scene: str
 ) -> None:
@@ -86,8 +93,7 @@ def test_cli_check_compares_with_the_native_run(
     assert report["max_relative_difference"] < 1e-8  # as above
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("scene", sorted(SCENES))
+@pytest.mark.parametrize("scene", SCENE_PARAMS)
 def test_libcosimpy_gives_the_fmpy_results(
     scene_fmus: dict[str, Path], scene: str
 ) -> None:
