@@ -79,6 +79,30 @@ def add_helicoseir_parser(subparsers) -> argparse.ArgumentParser:
         "point of the rotating-frame flow map (shooting)",
     )
     p.add_argument(
+        "--frame",
+        choices=("rotating", "inertial"),
+        default="rotating",
+        help="shooting only: fixed point of the rotating-frame flow over any T "
+        "(rotating, default), or of the unmodified 3D model over one revolution "
+        "T = 2 pi/omega with a rotation phase condition (inertial; needs --model 3d; "
+        "stability = Floquet multipliers against all 3D motion)",
+    )
+    p.add_argument(
+        "--inertial-steps",
+        type=_positive_int,
+        default=64,
+        metavar="N",
+        help="inertial frame: generalized-alpha steps per revolution (default 64; "
+        "the shapes converge at second order in 1/N)",
+    )
+    p.add_argument(
+        "--segments",
+        type=_positive_int,
+        default=1,
+        metavar="M",
+        help="inertial frame: multiple-shooting segments per revolution (default 1)",
+    )
+    p.add_argument(
         "--omega-max",
         type=_positive_float,
         default=None,
@@ -125,11 +149,19 @@ def helicoseir_cli(args: argparse.Namespace) -> int:
     if args.model is not None:
         values["model"] = args.model
     params = ChainParameters.from_mapping(values)
+    if args.frame == "inertial" and (args.method != "shooting" or params.model != "3d"):
+        raise ValueError(
+            "--frame inertial needs --method shooting and --model 3d "
+            f"(got --method {args.method}, model {params.model})"
+        )
     options = StudyOptions(
         modes=tuple(args.modes),
         method=args.method,
         omega_max=args.omega_max,
         stability_3d=args.stability_3d,
+        frame=args.frame,
+        inertial_steps=args.inertial_steps,
+        inertial_segments=args.segments,
     )
     bar = (
         None

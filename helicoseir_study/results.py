@@ -89,9 +89,11 @@ def build_dataset(
     n_points = np.zeros(n_branch, dtype=np.int64)
     modes = np.zeros(n_branch, dtype=np.int64)
     status = []
+    messages = []
     for b, (sb, q_full, stab3) in enumerate(results):
         modes[b] = sb.mode
         status.append(sb.branch.status)
+        messages.append(sb.branch.message or sb.message)
         n_points[b] = len(sb.branch)
         for i, p in enumerate(sb.branch):
             f["omega"][b, i] = p.param
@@ -109,7 +111,11 @@ def build_dataset(
             if q_full is not None:
                 r = chain.model.node_positions(q_full[i])
                 if r.shape[1] == 3:
-                    r = r[:, [0, 2]]
+                    # (radial, vertical): the distance from the axis, signed by x
+                    # (planar shapes lie in the x-z plane; the inertial-frame ones
+                    # up to the phase condition's round-off)
+                    rho = np.hypot(r[:, 0], r[:, 1]) * np.where(r[:, 0] < 0, -1, 1)
+                    r = np.column_stack([rho, r[:, 2]])
                 pos[b, i] = r
             if stab3 is not None:
                 s3 = stab3[i]
@@ -120,12 +126,23 @@ def build_dataset(
                 eig3[b, i, : ev.size] = ev
     bp = ("branch", "point")
     shooting = getattr(options, "method", "direct") == "shooting"
-    eig_name = (
-        "Floquet multipliers of the rotating-frame shooting map (largest modulus)"
-        if shooting
-        else "in-plane linearized eigenvalues s = sqrt(-k), k of (K_eff, M) lowest"
-    )
+    inertial = getattr(options, "frame", "rotating") == "inertial"
+    if inertial:
+        eig_name = (
+            "Floquet multipliers over T = 2 pi / omega against all 3D perturbations "
+            "(largest modulus): of the inertial-frame shooting map on the nontrivial "
+            "branches, exp(s T) of the gyroscopic eigenvalues s on the straight chain"
+        )
+    elif shooting:
+        eig_name = (
+            "Floquet multipliers of the rotating-frame shooting map (largest modulus)"
+        )
+    else:
+        eig_name = (
+            "in-plane linearized eigenvalues s = sqrt(-k), k of (K_eff, M) lowest"
+        )
     eig_units = "1" if shooting else "rad s-1"
+    kind = "all 3D" if inertial else "in-plane"
     data = {
         "omega": (bp, f["omega"], {"units": "rad s-1", "long_name": "angular speed"}),
         "omega_scaled": (
@@ -151,7 +168,7 @@ def build_dataset(
             stable,
             {
                 "units": "1",
-                "long_name": "stable against in-plane perturbations (1) or not (0)",
+                "long_name": f"stable against {kind} perturbations (1) or not (0)",
                 "flag_values": np.array([0, 1], dtype=np.int8),
                 "flag_meanings": "unstable stable",
                 "comment": "-1 where absent",
@@ -162,7 +179,7 @@ def build_dataset(
             n_unstable,
             {
                 "units": "1",
-                "long_name": "number of unstable in-plane eigenvalues or multipliers",
+                "long_name": f"number of unstable {kind} eigenvalues or multipliers",
                 "comment": "-1 where absent",
             },
         ),
@@ -213,6 +230,11 @@ def build_dataset(
             "branch",
             np.array(status, dtype=object).astype(str),
             {"long_name": "how the branch ended (continuation status)"},
+        ),
+        "message": (
+            "branch",
+            np.array(messages, dtype=object).astype(str),
+            {"long_name": "why the branch ended (continuation message)"},
         ),
     }
     if with_3d:

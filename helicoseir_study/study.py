@@ -18,7 +18,7 @@ import logging
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -41,11 +41,13 @@ from helicoseir_study.continuation import (
     iter_branch,
     switch_branch,
 )
+from helicoseir_study.inertial import InertialChainShooting
 from helicoseir_study.results import StudyBranch, build_dataset
 
 logger = logging.getLogger(__name__)
 
 Method = Literal["direct", "shooting"]
+Frame = Literal["rotating", "inertial"]
 ProgressCallback = Callable[[str, BranchPoint], None]
 
 
@@ -69,6 +71,22 @@ class StudyOptions:
         0.5 sqrt(L / g)
     shooting_steps : int -- backward Euler steps per T
     newton_tol : float -- residual tolerance relative to the chain's weight mu g L [1]
+    frame : {"rotating", "inertial"} -- shooting only: the fixed point of the
+        rotating-frame flow over any T (backward Euler; its fixed points are exactly
+        the equilibria), or of the unmodified 3D model over one revolution
+        T = 2 pi / omega in the inertial frame (``model="3d"``;
+        :mod:`helicoseir_study.inertial`).  The inertial study locates the branch
+        points and switches branches with the direct method (the straight chain is
+        not a relative equilibrium with a phase to fix: omega only sets T there),
+        then follows each nontrivial branch by inertial shooting from
+        ``inertial_start`` above omega_n; its stability is the Floquet stability of
+        the full 3D chain (multipliers over T; the straight chain's are exp(s T) of
+        the gyroscopic eigenvalues).
+    inertial_steps : int -- generalized-alpha steps per revolution (inertial frame)
+    inertial_segments : int -- multiple-shooting segments per revolution
+    inertial_start : float -- the inertial branch starts at the first direct point
+        with omega >= (1 + inertial_start) omega_n [1]: close to omega_n the discrete
+        flow's O(h^2) shift of the branch point matters
     """
 
     modes: tuple[int, ...] = (1, 2, 3)
@@ -80,6 +98,10 @@ class StudyOptions:
     shooting_period: float | None = None
     shooting_steps: int = 4
     newton_tol: float = 1e-9
+    frame: Frame = "rotating"
+    inertial_steps: int = 64
+    inertial_segments: int = 1
+    inertial_start: float = 0.02
 
     def __post_init__(self) -> None:
         modes = tuple(self.modes)
@@ -110,6 +132,30 @@ class StudyOptions:
         if not (math.isfinite(self.newton_tol) and self.newton_tol > 0):
             raise ValueError(
                 f"StudyOptions: newton_tol must be > 0, got {self.newton_tol!r}"
+            )
+        if self.frame not in ("rotating", "inertial"):
+            raise ValueError(
+                "StudyOptions: frame must be 'rotating' or 'inertial', "
+                f"got {self.frame!r}"
+            )
+        if self.frame == "inertial" and self.method != "shooting":
+            raise ValueError(
+                "StudyOptions: frame='inertial' needs method='shooting' "
+                f"(got method={self.method!r})"
+            )
+        for name in ("inertial_steps", "inertial_segments"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
+                raise ValueError(f"StudyOptions: {name} must be >= 1, got {v!r}")
+        if self.inertial_steps % self.inertial_segments:
+            raise ValueError(
+                f"StudyOptions: inertial_steps={self.inertial_steps} must be a "
+                f"multiple of inertial_segments={self.inertial_segments}"
+            )
+        if not (math.isfinite(self.inertial_start) and 0 < self.inertial_start < 1):
+            raise ValueError(
+                "StudyOptions: inertial_start must be in (0, 1), "
+                f"got {self.inertial_start!r}"
             )
 
 
@@ -272,6 +318,59 @@ def _follow_mode(
     return StudyBranch(mode, branch, "")
 
 
+def _follow_inertial(
+    setup: _Setup,
+    planar: StudyBranch,
+    bp: BranchPoint,
+    chain3d: ChainModel,
+    options: StudyOptions,
+    progress: ProgressCallback | None,
+) -> tuple[StudyBranch, InertialChainShooting | None]:
+    """Follow the branch by inertial-frame shooting from a point of its direct run."""
+    mode = planar.mode
+    target = (1.0 + options.inertial_start) * bp.param
+    start = next((p for p in planar.branch if p.param >= target), None)
+    if start is None:
+        msg = (
+            f"mode {mode}: the direct branch ({planar.branch.status}) does not reach "
+            f"omega={target:.6g} rad/s to start the inertial shooting"
+        )
+        return StudyBranch(mode, Branch(status="not_found", message=msg), msg), None
+    q3 = setup.chain.model.expand(setup.to_q(start.u))[chain3d.model.elim.free]
+    shooting = InertialChainShooting(
+        chain3d,
+        q3,
+        start.param,
+        n_steps=options.inertial_steps,
+        n_segments=options.inertial_segments,
+    )
+    length = chain3d.params.length
+    cont = replace(
+        setup.cont,
+        # The shooting residual is a state difference (m, m/s, m): newton_tol L.
+        newton=replace(setup.cont.newton, tol=options.newton_tol * length),
+    )
+    branch = _collect(
+        iter_branch(
+            _ScaledProblem(shooting, length),
+            setup.algo,
+            cont,
+            u0=shooting.initial_unknowns(q3, start.param),
+            param0=start.param,
+        ),
+        f"branch {mode} (inertial)",
+        progress,
+    )
+    return StudyBranch(mode, branch, planar.message), shooting
+
+
+def _as_multipliers(point: BranchPoint, stab: dict[str, Any]) -> BranchPoint:
+    """Return the point with the 3D stability ``stab`` as multipliers over T."""
+    mult = np.exp(np.asarray(stab["eigenvalues"]) * (2.0 * math.pi / point.param))
+    mult = mult[np.argsort(-np.abs(mult), kind="stable")]
+    return replace(point, n_unstable=int(stab["n_unstable"]), eigenvalues=mult)
+
+
 def run_study(
     params: ChainParameters | None = None,
     options: StudyOptions | None = None,
@@ -282,7 +381,8 @@ def run_study(
     Parameters
     ----------
     params : ChainParameters -- the chain (``model`` "2d": planar beam; "3d": spatial
-        cable restricted to its invariant plane y = 0 for the continuation)
+        cable restricted to its invariant plane y = 0 for the continuation, or, with
+        ``frame="inertial"``, the unrestricted cable for the nontrivial branches)
     options : StudyOptions
     progress : callable (branch label, BranchPoint) -> None, optional
 
@@ -303,13 +403,26 @@ def run_study(
         raise TypeError(f"run_study: params must be ChainParameters, got {params!r}")
     if not isinstance(options, StudyOptions):
         raise TypeError(f"run_study: options must be StudyOptions, got {options!r}")
+    inertial = options.frame == "inertial"
+    if inertial and params.model != "3d":
+        raise ValueError(
+            "run_study: frame='inertial' needs model='3d' (the planar model's plane "
+            f"turns with the chain), got model={params.model!r}"
+        )
     t0 = time.perf_counter()
-    setup = _setup(params, options)
+    base = replace(options, method="direct", frame="rotating") if inertial else options
+    setup = _setup(params, base)
     chain = setup.chain
-    trivial = _follow_straight(setup, options.method, progress)
+    chain3d = (
+        ChainModel(params.with_model("3d"))
+        if (options.stability_3d or inertial)
+        else None
+    )
+    trivial = _follow_straight(setup, base.method, progress)
     branch_points = trivial.special_points("branch_point")
     bif = np.array([p.param for p in branch_points])
     branches = [StudyBranch(0, trivial, "")]
+    to_full: dict[int, Callable[[np.ndarray], np.ndarray]] = {}
     for mode in options.modes:
         if mode > len(branch_points):
             msg = (
@@ -321,17 +434,26 @@ def run_study(
                 StudyBranch(mode, Branch(status="not_found", message=msg), msg)
             )
             continue
-        branches.append(_follow_mode(setup, branch_points[mode - 1], mode, progress))
+        bp = branch_points[mode - 1]
+        sb = _follow_mode(setup, bp, mode, progress)
+        if inertial and sb.branch.status != "switch_failed":
+            assert chain3d is not None
+            sb, shooting = _follow_inertial(setup, sb, bp, chain3d, options, progress)
+            if shooting is not None:
+                to_full[mode] = lambda u, sh=shooting: chain3d.model.expand(sh.shape(u))
+        branches.append(sb)
     stats: dict[str, Any] = {"wall_time_continuation": time.perf_counter() - t0}
-    chain3d = None
-    if options.stability_3d:
-        t1 = time.perf_counter()
-        chain3d = ChainModel(params.with_model("3d"))
+    t1 = time.perf_counter()
     results = []
     for sb in branches:
-        q_full = [chain.model.expand(setup.to_q(p.u)) for p in sb.branch]
+        expand = to_full.get(sb.mode, lambda u: chain.model.expand(setup.to_q(u)))
+        q_full = [expand(p.u) for p in sb.branch]
         stab3 = None
-        if chain3d is not None:
+        # The gyroscopic eigenproblem needs an exact rotating-frame equilibrium: not
+        # for the inertial branches, whose shapes carry the scheme's O(h^2) error
+        # (their 3D stability is their own Floquet multipliers).
+        gyroscopic = sb.mode not in to_full and (options.stability_3d or inertial)
+        if chain3d is not None and gyroscopic:
             stab3 = []
             for q, p in zip(q_full, sb.branch, strict=True):
                 q3 = chain.embed_3d(q) if chain.dim == 2 else q
@@ -340,8 +462,24 @@ def run_study(
                 )
                 if progress is not None:
                     progress(f"3D stability, mode {sb.mode}", p)
+        if inertial and sb.mode == 0 and stab3 is not None:
+            # The inertial study's stability is 3D throughout: the straight chain's
+            # multipliers over T = 2 pi / omega are exp(s T) of its gyroscopic s.
+            sb = StudyBranch(
+                0,
+                replace(
+                    sb.branch,
+                    points=[
+                        _as_multipliers(p, st)
+                        for p, st in zip(sb.branch, stab3, strict=True)
+                    ],
+                ),
+                sb.message,
+            )
+        if not options.stability_3d:
+            stab3 = None
         results.append((sb, np.array(q_full) if q_full else None, stab3))
-    if chain3d is not None:
+    if options.stability_3d:
         stats["wall_time_stability_3d"] = time.perf_counter() - t1
     stats["wall_time"] = time.perf_counter() - t0
     return build_dataset(chain, results, bif, params, options, stats)
@@ -469,6 +607,8 @@ def study_summary(ds: xr.Dataset) -> dict[str, Any]:
             "status": str(sub["status"].values),
             "n_points": n,
         }
+        if "message" in sub:
+            entry["message"] = str(sub["message"].values)
         if n:
             last = sub.isel(point=n - 1)
             entry.update(

@@ -160,8 +160,8 @@ def correct(
     u = np.array(u, dtype=float)
     param = float(param)
     first_norm = None
+    res = np.asarray(problem.residual(u, param), dtype=float)
     for iteration in range(options.max_iter + 1):
-        res = np.asarray(problem.residual(u, param), dtype=float)
         norm = float(np.max(np.abs(res))) if res.size else 0.0
         if not np.isfinite(norm):
             raise NewtonDidNotConverge(
@@ -187,8 +187,24 @@ def correct(
         step = solve(
             bordered_matrix(jac, dparam, row_u, row_p), -np.append(res, constraint)
         )
-        u = u + step[:-1]
-        param = param + float(step[-1])
+        # A problem that cannot evaluate its residual at the full step (a flow map
+        # whose integration fails from a far-off start) signals NewtonDidNotConverge:
+        # damp the step (halving, 4 times) before giving up on this correction.
+        lam = 1.0
+        for halving in range(5):
+            u_try = u + lam * step[:-1]
+            param_try = param + lam * float(step[-1])
+            try:
+                res = np.asarray(problem.residual(u_try, param_try), dtype=float)
+                break
+            except NewtonDidNotConverge as exc:
+                if halving == 4:
+                    raise NewtonDidNotConverge(
+                        f"the residual failed at every damped Newton step from "
+                        f"param={param:.6g}: {exc}"
+                    ) from exc
+                lam *= 0.5
+        u, param = u_try, param_try
     raise NewtonDidNotConverge(
         f"Newton did not converge at param={param:.6g}: residual {norm:.3e} > "
         f"tol {options.tol:.1e} after {iteration} iterations"

@@ -1,0 +1,293 @@
+"""Shooting for the rotating chain in the inertial frame, T = 2 pi / omega.
+
+In the inertial frame the chain's quasi-equilibria are relative equilibria: a shape that
+turns rigidly about the vertical axis, x(t) = R(omega t) x0.  After one revolution,
+T = 2 pi / omega, the state is back: x0 is a fixed point of the flow map Phi_T of the
+*unmodified* 3D ANCF model (no rotating-frame forces; omega enters only through T).
+Two degeneracies of that fixed-point problem have to be removed:
+
+* the rotational symmetry: R(phi) x0 is a fixed point too, so Phi_T - I has the kernel
+  g(x0) = (J q, J v, ...) (J: e_z x (.) on every nodal vector).  A phase condition
+  (J q_ref) . q = 0 fixes phi (q_ref a reference shape; for planar shapes it holds
+  the plane of the shape at phi = 0).
+* the conserved angular momentum L_z = (J q)^T M v: the pinned (or clamped) top passes
+  no moment about the axis, so L_z(Phi_T(x)) = L_z(x) and grad L_z is a left null vector
+  of Phi_T' - I.  The multiplier 1 is then double with one eigenvector (a Jordan block:
+  the neighbouring relative equilibria at omega + d omega return after T rotated), so
+  the bordering with the rotation itself, Phi_T(x) - x + sigma g(x), is singular.  As
+  for conservative systems in Munoz-Almaraz, Freire, Galan, Doedel, Vanderbauwhede,
+  Physica D 181 (2003) 1-38, the unfolding term is the gradient of the conserved
+  quantity: Phi_T(x) - x + sigma grad L_z(x) = 0, with sigma = 0 for the exact flow
+  and sigma -> 0 with the step for the discrete one (generalized-alpha does not conserve
+  L_z exactly).
+
+The flow is :class:`~helicoseir_study.alpha_flow.AlphaFlow` on the scheme's whole state
+(q, v, c a, c abar) (robust for the stiff, nearly inextensible chain), so its fixed
+point is a periodic orbit of the discrete scheme; it converges to the relative
+equilibrium at second order in the step (tests/helicoseir_study/test_inertial.py).  The
+Floquet multipliers are those of the 3D chain against all perturbations, Coriolis
+included: mu = exp(s T) with s the rotating-frame (gyroscopic) eigenvalues, two
+trivial ones at 1 (the symmetry and its Jordan partner) and, from the scheme, n zero
+and n spurious ones of modulus < 1.
+
+This module owns the inertial-frame problem of the chain; the generic shooting lives in
+:mod:`helicoseir_study.shooting`, the chain in :mod:`helicoseir_study.chain`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from helicoseir_study.alpha_flow import AlphaFlow
+from helicoseir_study.chain import ChainModel
+from helicoseir_study.continuation.protocol import NewtonDidNotConverge
+from helicoseir_study.shooting import PhaseCondition, ShootingProblem
+from helicoseir_study.theta_flow import FlowDidNotConverge
+
+FloatArray = NDArray[np.float64]
+
+#: Default steps per revolution and spectral radius at infinity: 64 steps keep the
+#: shape within ~1e-3 L of the relative equilibrium (second order: 128 steps 3e-4),
+#: rho_inf = 0.7 damps the axial waves the steps do not resolve.
+N_STEPS_DEFAULT = 64
+RHO_INF_DEFAULT = 0.7
+
+
+def rotation_generator(chain: ChainModel) -> sp.csc_matrix:
+    """Return J on the free coordinates: e_z x (.) applied to every nodal vector.
+
+    Raises
+    ------
+    ValueError -- the chain is not the unconstrained 3D model, or a held coordinate
+        couples to a free one under the rotation (the constraints must be symmetric
+        about the axis: the pinned or clamped top on the axis).
+    """
+    if chain.dim != 3 or chain.planar:
+        raise ValueError(
+            "rotation_generator: needs the 3D chain without the planar restriction "
+            f"(dim={chain.dim}, planar={chain.planar})"
+        )
+    mesh = chain.model.mesh
+    comp = np.tile(mesh.element.vector_components(), mesh.n_nodes)
+    ix, iy = np.flatnonzero(comp == 0), np.flatnonzero(comp == 1)
+    n_full = comp.size
+    J = sp.csc_matrix(
+        (np.r_[-np.ones(ix.size), np.ones(iy.size)], (np.r_[ix, iy], np.r_[iy, ix])),
+        shape=(n_full, n_full),
+    )
+    free = chain.model.elim.free
+    held = np.setdiff1d(np.arange(n_full), free)
+    if J[free][:, held].nnz or J[held][:, free].nnz:
+        raise ValueError(
+            "rotation_generator: the constraints are not symmetric about the axis"
+        )
+    return J[free][:, free].tocsc()
+
+
+class InertialChainShooting:
+    """The chain's relative equilibria as fixed points of Phi_{2 pi / omega}.
+
+    A ``ContinuationProblem`` in the unknowns of :attr:`problem` with param = omega
+    [rad s-1]: residual, Jacobian and dR/domega delegate to the shooting problem (a
+    generalized-alpha step that does not converge becomes a failed correction, so the
+    continuation shortens its step), the arclength metric is the shape's mean square
+    over nodes [m2] (the velocities and accelerations follow from the shape along the
+    branch; they enter with weight 1e-6), and the stability hook gives the Floquet
+    multipliers of the whole revolution.
+
+    Parameters
+    ----------
+    chain : ChainModel -- the 3D chain, not restricted to its plane
+    q_ref : (n,) array -- reference shape (free coordinates) of the phase condition,
+        e.g. a planar quasi-equilibrium from the direct method
+    omega_ref : float -- angular speed near which the problem is used [rad s-1]: sets
+        the acceleration scale (T / N)^2 of the state
+    n_steps : int -- generalized-alpha steps per revolution (over all segments)
+    n_segments : int -- multiple shooting: segments of n_steps / n_segments steps
+    rho_inf : float -- spectral radius at infinity of the scheme, in [0, 1)
+    multiplier_tol : float -- |mu| > 1 + tol counts as unstable [1]
+
+    Attributes
+    ----------
+    problem : ShootingProblem -- unknowns (x_0, ..., x_{m-1}, sigma), param omega
+    n : int -- free coordinates; the state has 4 n entries (q, v, c a, c abar)
+    """
+
+    def __init__(
+        self,
+        chain: ChainModel,
+        q_ref: FloatArray,
+        omega_ref: float,
+        *,
+        n_steps: int = N_STEPS_DEFAULT,
+        n_segments: int = 1,
+        rho_inf: float = RHO_INF_DEFAULT,
+        multiplier_tol: float = 1e-6,
+    ) -> None:
+        if not isinstance(chain, ChainModel):
+            raise TypeError(
+                f"InertialChainShooting: chain must be a ChainModel, got {chain!r}"
+            )
+        self.J = rotation_generator(chain)
+        n = chain.n_dof
+        q_ref = np.asarray(q_ref, dtype=float).ravel()
+        if q_ref.shape != (n,) or not np.all(np.isfinite(q_ref)):
+            raise ValueError(
+                f"InertialChainShooting: q_ref must be {n} finite free coordinates, "
+                f"got shape {q_ref.shape}"
+            )
+        if not (
+            isinstance(omega_ref, int | float)
+            and math.isfinite(omega_ref)
+            and omega_ref > 0
+        ):
+            raise ValueError(
+                f"InertialChainShooting: omega_ref must be > 0, got {omega_ref!r}"
+            )
+        for name, value in (("n_steps", n_steps), ("n_segments", n_segments)):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(
+                    f"InertialChainShooting: {name} must be an integer >= 1, "
+                    f"got {value!r}"
+                )
+        if n_steps % n_segments:
+            raise ValueError(
+                f"InertialChainShooting: n_steps={n_steps} is not a multiple of "
+                f"n_segments={n_segments}"
+            )
+        if float(np.linalg.norm(self.J @ q_ref)) <= 1e-9 * chain.params.length:
+            raise ValueError(
+                "InertialChainShooting: q_ref lies on the axis (the straight chain): "
+                "the rotation does not act on it, so there is no phase to fix; use the "
+                "rotating-frame problem there"
+            )
+        self.chain = chain
+        self.n = n
+        self.n_steps = int(n_steps)
+        self.n_segments = int(n_segments)
+        m = self.n_segments
+        steps = self.n_steps // m
+        self.acceleration_scale = (2.0 * math.pi / omega_ref / self.n_steps) ** 2
+
+        def period(omega: float) -> tuple[float, float]:
+            if not (math.isfinite(omega) and omega > 0):
+                raise ValueError(
+                    f"omega must be > 0 for the inertial frame, got {omega!r}"
+                )
+            return 2.0 * math.pi / (m * omega), -2.0 * math.pi / (m * omega * omega)
+
+        def force(q, v, omega):
+            return chain.model.force(q, v, 0.0)
+
+        def jacobians(q, v, omega):
+            return chain.jacobians(q, v, 0.0)
+
+        self.flows = [
+            AlphaFlow(
+                chain.M,
+                force,
+                jacobians,
+                None,
+                period,
+                n_steps=steps,
+                rho_inf=rho_inf,
+                state="full",
+                acceleration_scale=self.acceleration_scale,
+            )
+            for _ in range(m)
+        ]
+        A = (chain.M @ self.J).tocsc()
+        Z = sp.csc_matrix((n, n))
+        # grad L_z: d/dq = J^T M v = -A v (J skew, commuting with M), d/dv = A q.
+        grad = sp.bmat(
+            [
+                [None, -A, None, None],
+                [A, None, None, None],
+                [None, None, Z, None],
+                [None, None, None, Z],
+            ],
+            format="csc",
+        )
+        self.angular_momentum_gradient = grad
+        x_ref = self.state(q_ref, omega_ref)
+        normal = np.concatenate([self.J @ q_ref, np.zeros(3 * n)])
+        phase = PhaseCondition(normal=normal, reference=x_ref, generator=grad.toarray())
+
+        def record(x0: FloatArray, omega: float) -> dict[str, float]:
+            out = chain.observables(x0[:n], omega)
+            out["angular_momentum"] = self.angular_momentum(x0)
+            return out
+
+        self.problem = ShootingProblem(
+            self.flows,
+            4 * n,
+            n_segments=m,
+            phase_conditions=[phase],
+            n_trivial=2,
+            multiplier_tol=multiplier_tol,
+            record=record,
+        )
+
+    # ------------------------------------------------- ContinuationProblem
+    def _guard(self, fn, u, param):
+        try:
+            return fn(u, param)
+        except FlowDidNotConverge as exc:
+            raise NewtonDidNotConverge(f"flow map failed: {exc}") from exc
+
+    def residual(self, u: FloatArray, param: float) -> FloatArray:
+        return self._guard(self.problem.residual, u, param)
+
+    def jacobian(self, u: FloatArray, param: float):
+        return self._guard(self.problem.jacobian, u, param)
+
+    def dresidual_dparam(self, u: FloatArray, param: float) -> FloatArray:
+        return self._guard(self.problem.dresidual_dparam, u, param)
+
+    def inner(self, a: FloatArray, b: FloatArray) -> float:
+        n = self.n
+        shape = float(np.dot(a[:n], b[:n]))
+        rest = float(np.dot(a[n:], b[n:]))
+        return (shape + 1e-6 * rest) / self.chain.n_nodes
+
+    def record(self, u: FloatArray, param: float) -> dict[str, float]:
+        return self.problem.record(u, param)
+
+    def stability(self, u: FloatArray, param: float):
+        return self._guard(self.problem.stability, u, param)
+
+    # ------------------------------------------------------------------ states
+    def state(self, q: FloatArray, omega: float) -> FloatArray:
+        """Return the inertial state (q, v, c a, c a) of the shape q turning at omega.
+
+        v = omega J q (rigid rotation), a = M^-1 f(q, v) the consistent acceleration.
+        """
+        q = np.asarray(q, dtype=float).ravel()
+        return self.flows[0].consistent_state(q, float(omega) * (self.J @ q), omega)
+
+    def initial_unknowns(self, q: FloatArray, omega: float) -> FloatArray:
+        """Return the shooting unknowns from a shape q (segment states propagated)."""
+        return self.problem.initial_unknowns(self.state(q, omega), omega)
+
+    def shape(self, u: FloatArray) -> FloatArray:
+        """Return the free coordinates q of the unknowns' first segment state."""
+        return np.asarray(u[: self.n], dtype=float)
+
+    def angular_momentum(self, x: FloatArray) -> float:
+        """Return L_z = (J q)^T M v of a state [kg m2 s-1]."""
+        n = self.n
+        q, v = x[:n], x[n : 2 * n]
+        return float((self.J @ q) @ (self.chain.M @ v))
+
+
+__all__: Sequence[str] = (
+    "InertialChainShooting",
+    "N_STEPS_DEFAULT",
+    "RHO_INF_DEFAULT",
+    "rotation_generator",
+)
