@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from ancf_core.results import _attr_value
 from helicoseir_study.continuation import Branch
 
 POINT_TYPES = ("regular", "endpoint", "branch_point", "fold", "stability_change")
@@ -36,16 +37,6 @@ class StudyBranch:
     mode: int
     branch: Branch
     message: str = ""
-
-
-def _attr_value(v: Any) -> Any:
-    if isinstance(v, bool):
-        return int(v)
-    if v is None:
-        return "none"
-    if isinstance(v, tuple | list):
-        return np.asarray(v)
-    return v
 
 
 def build_dataset(

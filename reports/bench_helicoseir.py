@@ -5,20 +5,27 @@ Runs the study for the direct and the shooting method, with the 2D model and wit
 2D direct, 3D stability).  Writes ``reports/helicoseir/bench.json`` and a Markdown table
 ``reports/helicoseir/bench.md``.  Timing lives here, not in the tests (STYLE.md 6).
 
-Usage: ``python reports/bench_helicoseir.py [--out DIR] [--quick]``.  Compilation of the element
-kernels is cached; the first run of a new mesh size includes it (reported separately:
-a warm-up run builds every model first).
+A second section compares, in one run, the three ways to the 3D mode-1 branch up to
+2.5 sqrt(g / L): direct (planar), rotating-frame shooting (planar, backward Euler) and
+inertial-frame shooting (full 3D over T = 2 pi / omega, Floquet stability), written to
+``reports/helicoseir/bench_frames.json`` and ``.md``; ``--frames-only`` runs just it.
+
+Usage: ``python reports/bench_helicoseir.py [--out DIR] [--quick] [--frames-only]``.
+Compilation of the element kernels is cached; the first run of a new mesh size
+includes it (reported separately: a warm-up run builds every model first).
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import platform
+import sys
 import time
 from pathlib import Path
 
-from _common import parse_args
+from _common import HERE
 
 from helicoseir_study.chain import ChainModel, ChainParameters
 from helicoseir_study.study import StudyOptions, run_study
@@ -35,6 +42,7 @@ def _case(params: ChainParameters, options: StudyOptions) -> dict:
     return {
         "model": params.model,
         "method": options.method,
+        "frame": options.frame if options.method == "shooting" else "",
         "n_elements": params.n_elements,
         "modes": list(options.modes),
         "stability_3d": options.stability_3d,
@@ -48,9 +56,88 @@ def _case(params: ChainParameters, options: StudyOptions) -> dict:
     }
 
 
+def _meta() -> dict:
+    return {
+        "machine": platform.machine(),
+        "python": platform.python_version(),
+        "cpus": os.cpu_count(),
+        "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+
+
+def frames(out: Path, quick: bool) -> None:
+    """Direct vs rotating-frame vs inertial-frame shooting, mode 1, one run."""
+    rows = []
+    for n in (4,) if quick else (4, 8, 20):
+        params = ChainParameters(n_elements=n, model="3d")
+        omega_max = 2.5 * params.omega_scale
+        for method, frame in (
+            ("direct", "rotating"),
+            ("shooting", "rotating"),
+            ("shooting", "inertial"),
+        ):
+            options = StudyOptions(
+                modes=(1,),
+                method=method,
+                frame=frame,
+                omega_max=omega_max,
+                stability_3d=False,
+            )
+            row = _case(params, options)
+            row["omega_max"] = omega_max
+            rows.append(row)
+            print(
+                f"frames: n={n:3d} {method:8s} {frame:8s}: {row['wall_time']:7.2f} s, "
+                f"{row['points']} points, {1e3 * row['time_per_point']:.1f} ms/point, "
+                f"{row['status']}",
+                flush=True,
+            )
+    meta = _meta()
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "bench_frames.json").write_text(
+        json.dumps({"meta": meta, "cases": rows}, indent=1)
+    )
+    lines = [
+        "# helicoseir: direct vs rotating-frame vs inertial-frame shooting",
+        "",
+        f"{meta['date']}, {meta['cpus']} CPUs, Python {meta['python']}, one run "
+        "(ratios within a mesh size are meaningful; the machine is shared).  3D "
+        "cable, mode 1 (straight chain to 2.5 sqrt(g/L), branch from omega_1 to "
+        "2.5 sqrt(g/L)), no "
+        "gyroscopic post-processing.  direct and rotating shooting follow the planar "
+        "restriction (backward Euler, 4 steps); inertial shooting follows the full 3D "
+        "chain over T = 2 pi/omega (generalized-alpha, 64 steps, state 4 n, Floquet "
+        "multipliers at every point) from 1.02 omega_1.",
+        "",
+        "| n_elements | method | frame | wall [s] | points | ms/point | x direct "
+        "| status |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        base = next(
+            b["time_per_point"]
+            for b in rows
+            if b["n_elements"] == r["n_elements"] and b["method"] == "direct"
+        )
+        lines.append(
+            f"| {r['n_elements']} | {r['method']} | {r['frame'] or '-'} | "
+            f"{r['wall_time']:.2f} | {r['points']} | "
+            f"{1e3 * r['time_per_point']:.1f} | {r['time_per_point'] / base:.1f} | "
+            f"{r['status']} |"
+        )
+    (out / "bench_frames.md").write_text("\n".join(lines) + "\n")
+
+
 def main() -> None:
-    args = parse_args(__doc__)
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--out", type=Path, default=HERE, help="output directory")
+    ap.add_argument("--quick", action="store_true", help="reduced set for CI")
+    ap.add_argument("--frames-only", action="store_true", help="only the frames table")
+    args = ap.parse_args(sys.argv[1:])
     out = Path(args.out) / "helicoseir"
+    frames(out, args.quick)
+    if args.frames_only:
+        return
     cases = [(ChainParameters(), StudyOptions())]  # the default study
     sizes_direct = (10, 20) if args.quick else (10, 20, 40)
     sizes_shooting = (6,) if args.quick else (6, 10, 20)
@@ -81,12 +168,7 @@ def main() -> None:
             flush=True,
         )
     out.mkdir(parents=True, exist_ok=True)
-    meta = {
-        "machine": platform.machine(),
-        "python": platform.python_version(),
-        "cpus": os.cpu_count(),
-        "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-    }
+    meta = _meta()
     (out / "bench.json").write_text(json.dumps({"meta": meta, "cases": rows}, indent=1))
     lines = [
         "# helicoseir benchmark",
@@ -101,8 +183,9 @@ def main() -> None:
     for r in rows:
         lines.append(
             f"| {r['model']} | {r['method']} | {r['n_elements']} | "
-            f"{' '.join(map(str, r['modes']))} | {'yes' if r['stability_3d'] else 'no'} "
-            f"| {r['wall_time']:.2f} | {r['points']} | "
+            f"{' '.join(map(str, r['modes']))} | "
+            f"{'yes' if r['stability_3d'] else 'no'} | {r['wall_time']:.2f} | "
+            f"{r['points']} | "
             f"{1e3 * r['time_per_point']:.1f} |"
         )
     (out / "bench.md").write_text("\n".join(lines) + "\n")

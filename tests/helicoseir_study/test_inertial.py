@@ -220,7 +220,6 @@ def test_multiple_shooting_is_the_same_discrete_problem(mode1):
     )
 
 
-@pytest.mark.slow
 def test_floquet_multipliers_match_the_gyroscopic_eigenvalues():
     """Default 20-element chain, mode 2 at 4.45 sqrt(g/L): the gyroscopic analysis
     finds a flutter pair (Re s > 0); the inertial shooting's multipliers must count it
@@ -299,3 +298,13 @@ def test_inertial_study_follows_the_mode1_branch():
     np.testing.assert_allclose(radius[far], ref[far], rtol=1e-2)
     assert ds["eigenvalue_real"].attrs["units"] == "1"
     assert "3D" in ds["stable"].attrs["long_name"]
+
+
+def test_cli_refuses_the_inertial_frame_without_the_3d_shooting(capsys):
+    from ancf_core.cli import main
+
+    code = main(["helicoseir", "--frame", "inertial", "--quiet"])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "--frame inertial needs --method shooting and --model 3d" in err
+    assert len(err.strip().splitlines()) == 1
