@@ -379,10 +379,34 @@ def _element_matrix_sum(mesh: Any, free: np.ndarray, Ke: ca.MX) -> ca.MX:
     return ca.MX(pattern, ca.mtimes(S, ca.vec(Ke)))
 
 
+def _jacobians_by_forward(fn: ca.Function, wrt: tuple[int, ...]) -> ca.Function:
+    """Return the Jacobians of fn's output 0 w.r.t. its inputs ``wrt``, by columns.
+
+    One directional derivative ``fn.forward(1)`` per column, called with unit seeds:
+    the generated C holds that derivative once (about 3x fn) and calls it n times,
+    where fn's SX Jacobian is one function of about n x fn lines (130k for the 14-DOF
+    Beam3D force, which gcc -O2 takes minutes over). Same numbers as
+    ``ca.jacobian`` (forward mode either way).
+    """
+    ins = [ca.MX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
+    outs = fn.call(ins)
+    d1 = fn.forward(1)
+    jacs = []
+    for k in wrt:
+        cols = []
+        for j in range(fn.size1_in(k)):
+            seeds = [ca.DM.zeros(fn.sparsity_in(i)) for i in range(fn.n_in())]
+            seeds[k][j] = 1.0
+            cols.append(d1.call([*ins, *outs, *seeds])[0])
+        jacs.append(ca.horzcat(*cols))
+    return ca.Function(f"jac_{fn.name()}", ins, jacs)
+
+
 def _elastic_tangent(mesh: Any, free: np.ndarray, qf: ca.MX, P: ca.MX) -> ca.MX:
-    """Return dQ/dq on the free coordinates from the mapped element tangent kernel."""
+    """Return dQ/dq on the free coordinates from the mapped element tangents."""
     n_el = mesh.element_dofs.shape[0]
-    Ke = mesh.element.kernels.tangent.map(n_el, "serial")(_gather(mesh, qf), P)
+    tangent = _jacobians_by_forward(mesh.element.kernels.force, (0,))
+    Ke = tangent.map(n_el, "serial")(_gather(mesh, qf), P)
     return _element_matrix_sum(mesh, free, Ke)
 
 
@@ -391,8 +415,9 @@ def _viscous_tangent(
 ) -> tuple[ca.MX, ca.MX]:
     """Return (-dF_v/dq, -dF_v/dv) of `_viscous_force` on the free coordinates.
 
-    Element-level AD of the same SX expression, mapped: the generated C holds two
-    (n_dof x n_dof) kernels instead of the derivative of the mapped force graph.
+    Element-level AD of the same SX expression, mapped: the generated C holds the
+    element force's directional derivative instead of the derivative of the mapped
+    force graph.
     """
     n_el, n_dof = mesh.element_dofs.shape
     el = mesh.element
@@ -402,11 +427,14 @@ def _viscous_tangent(
     for strain, c in el.strain_terms(e, pe):
         rate = ca.jtimes(strain, e, ve)
         fv -= c * ca.jtimes(strain, e, rate, True)
-    kernel = ca.Function(
-        "Fv_tangent", [e, ve, pe], [-ca.jacobian(fv, e), -ca.jacobian(fv, ve)]
+    tangent = _jacobians_by_forward(ca.Function("Fv", [e, ve, pe], [fv]), (0, 1))
+    dfv_de, dfv_dve = tangent.map(n_el, "serial")(
+        _gather(mesh, qf), _gather(mesh, vf), P
     )
-    Kv, Cv = kernel.map(n_el, "serial")(_gather(mesh, qf), _gather(mesh, vf), P)
-    return _element_matrix_sum(mesh, free, Kv), _element_matrix_sum(mesh, free, Cv)
+    return (
+        -_element_matrix_sum(mesh, free, dfv_de),
+        -_element_matrix_sum(mesh, free, dfv_dve),
+    )
 
 
 def _frame_matrices(model: Any) -> tuple[ca.DM, ca.DM]:

@@ -8,11 +8,10 @@ shaft speed, the physical fact that the chain hanging at rest stays at rest in t
 inertial frame while only its top is moved.
 
 The FMUs are built once per module through the CLI (``ancf fmu build``). Newton's
-matrix comes from the mapped element tangent kernels (reports/bench_fmu.md, build
-cost): the stepped beam (Beam2D) builds in a few seconds and runs in the default suite;
-the chain (about 40 s: its Kelvin-Voigt tangent kernel dominates the C) and the strip
-(several minutes: the thin 3D beam's 14 x 14 tangent kernel is one 130k-line C
-function) are above the default suite's budget and stay slow.
+matrix comes from the element force kernels' directional derivatives, mapped
+(reports/bench_fmu.md, build cost): the stepped beam and the chain build in seconds
+(measured 3 s and 10 s) and run in the default suite; the strip (about 30 s, the thin
+3D beam's kernel) stays slow.
 """
 
 from __future__ import annotations
@@ -31,7 +30,7 @@ from fmu.native import check_against_native
 
 # the scenes whose FMU builds within the default suite's budget run there
 SCENE_PARAMS = [
-    pytest.param("helicoseir", marks=pytest.mark.slow),
+    "helicoseir",
     pytest.param("rotating_strip", marks=pytest.mark.slow),
     "stepped_beam",
 ]
@@ -80,7 +79,6 @@ def test_scene_fmu_matches_the_native_run(
     assert report["max_relative_difference"] < 1e-8
 
 
-@pytest.mark.slow
 def test_cli_check_compares_with_the_native_run(
     scene_fmus: dict[str, Path], capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -140,7 +138,6 @@ def test_libcosimpy_gives_the_fmpy_results(
         ), o
 
 
-@pytest.mark.slow
 def test_speed_jump_keeps_the_chain_at_rest_in_the_inertial_frame(
     scene_fmus: dict[str, Path],
 ) -> None:
