@@ -12,6 +12,15 @@ rho_inf 0.8, substep 1 ms, communication step 10 ms, constant drive, 0.5 s simul
 
 and the ratio native / ctypes measured in the same run. Writes ``bench_fmu.csv`` and
 ``bench_fmu.md`` next to this script. Timing lives here, not in the tests.
+
+``--build`` (also part of the default run): the cost of building each scene FMU
+(``helicoseir`` and ``rotating_strip`` with 4 elements, ``stepped_beam`` with its
+default 2 + 3) with Newton's matrix from the element force kernels' directional
+derivatives, mapped over the elements (build option ``kernel_tangent=1``, the
+default) against AD of the whole assembled force graph (``kernel_tangent=0``, the
+old route): lines of the generated CasADi C and wall time of ``build_fmu`` (code
+generation plus gcc -O2), both variants in the same run, alternated.
+Writes ``bench_fmu_build.csv`` and the section in ``bench_fmu.md``.
 """
 
 from __future__ import annotations
@@ -78,6 +87,77 @@ def _fmpy_run(
     return time.perf_counter() - t0
 
 
+BUILD_SCENES = {
+    "helicoseir": {"n_elements": 4},
+    "rotating_strip": {"n_elements": 4},
+    "stepped_beam": {},
+}
+
+
+def build_cost(repeats: int = 1) -> list[dict[str, float | str]]:
+    """Return lines of generated C and build wall time per scene and tangent route."""
+    import zipfile
+
+    from fmu.package import build_fmu
+    from fmu.scenes import step_model_for_scene
+
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for scene, options in BUILD_SCENES.items():
+            row: dict[str, float | str] = {"scene": scene}
+            for _ in range(repeats):
+                for route, flag in (("ad", 0.0), ("kernel", 1.0)):
+                    path = Path(tmp) / f"{scene}_{route}.fmu"
+                    t0 = time.perf_counter()
+                    sm = step_model_for_scene(
+                        scene, {**options, "kernel_tangent": flag}
+                    )
+                    build_fmu(sm, path)
+                    wall = time.perf_counter() - t0
+                    with zipfile.ZipFile(path) as z:
+                        code = z.read(f"sources/{sm.name}_casadi.c").decode()
+                    row[f"c_lines_{route}"] = code.count("\n")
+                    key = f"build_s_{route}"
+                    row[key] = min(float(row.get(key, np.inf)), wall)
+                    print(
+                        scene,
+                        route,
+                        row[f"c_lines_{route}"],
+                        f"{wall:.1f} s",
+                        file=sys.stderr,
+                        flush=True,
+                    )
+            rows.append(row)
+    return rows
+
+
+def build_lines(rows: list[dict[str, float | str]], load: float) -> list[str]:
+    """Return the markdown section of `build_cost` rows."""
+    lines = [
+        "## Build cost: Newton matrix from element tangent kernels vs AD of the force",
+        "",
+        "Lines of the generated CasADi C file and wall time of `build_fmu` (generate + "
+        "gcc -O2); `kernel`: build option kernel_tangent=1 (default: element "
+        "tangents by one forward derivative of the element force kernel per DOF, "
+        "mapped), `ad`: kernel_tangent=0 (AD of the whole assembled force graph, the "
+        "previous route). "
+        f"Both in the same run, alternated; load average {load:.1f} on the shared "
+        "2-core machine. `python reports/bench_fmu.py --build`.",
+        "",
+        "| scene | C lines (ad) | C lines (kernel) | ratio | build [s] (ad) | "
+        "build [s] (kernel) | ratio |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['scene']} | {r['c_lines_ad']} | {r['c_lines_kernel']} | "
+            f"{float(r['c_lines_ad']) / float(r['c_lines_kernel']):.1f} | "
+            f"{float(r['build_s_ad']):.1f} | {float(r['build_s_kernel']):.1f} | "
+            f"{float(r['build_s_ad']) / float(r['build_s_kernel']):.1f} |"
+        )
+    return lines + [""]
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(
@@ -86,7 +166,39 @@ def main() -> int:
     # 0.5 s: the native Python Newton fails on the rotating strip at t = 0.73 s
     ap.add_argument("--stop-time", type=float, default=0.5, help="[s]")
     ap.add_argument("--out", type=Path, default=HERE)
+    ap.add_argument("--build", action="store_true", help="only the build-cost section")
+    ap.add_argument(
+        "--skip-build",
+        action="store_true",
+        help="only the doStep section (keep the build section of an earlier run)",
+    )
     args = ap.parse_args()
+    md = args.out / "bench_fmu.md"
+    if args.skip_build:
+        text = md.read_text() if md.exists() else ""
+        build_md = (
+            ["## Build cost" + text.split("## Build cost")[1]]
+            if ("## Build cost" in text)
+            else []
+        )
+        return _dostep_section(args, build_md)
+    build_rows = build_cost()
+    with open(args.out / "bench_fmu_build.csv", "w") as fh:
+        keys = list(build_rows[0])
+        fh.write(",".join(keys) + "\n")
+        for r in build_rows:
+            fh.write(",".join(str(r[k]) for k in keys) + "\n")
+    build_md = build_lines(build_rows, os.getloadavg()[0])
+    if args.build:
+        # keep the doStep section of an earlier run, replace the build section
+        old = md.read_text().split("## Build cost")[0] if md.exists() else ""
+        md.write_text(old.rstrip("\n") + "\n\n" + "\n".join(build_md))
+        return 0
+    return _dostep_section(args, build_md)
+
+
+def _dostep_section(args: argparse.Namespace, build_md: list[str]) -> int:
+    """Run the doStep benchmark, write bench_fmu.csv and bench_fmu.md."""
     from fmu.ancf_scenes import parse_build_options
     from fmu.native import NATIVE_SCENES
     from fmu.package import build_fmu
@@ -167,7 +279,9 @@ def main() -> int:
         f"| {r[0]} | {r[1]} | {r[2]:.0f} | {r[3]:.0f} | {r[4]:.0f} | {r[5]:.1f} |"
         for r in rows
     ]
-    (args.out / "bench_fmu.md").write_text("\n".join(lines) + "\n")
+    (args.out / "bench_fmu.md").write_text(
+        "\n".join(lines) + "\n\n" + "\n".join(build_md)
+    )
     return 0
 
 
