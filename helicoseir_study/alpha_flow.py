@@ -150,9 +150,12 @@ class AlphaFlow:
         self._Md = self.M.toarray()
         self._bq = self.beta * (1.0 - self.alpha_f) / (1.0 - self.alpha_m)
         self._bv = self.gamma * (1.0 - self.alpha_f) / (1.0 - self.alpha_m)
-        # Last call: (x0, param, accelerations a_k, their tangents): a first-order
-        # predictor of every step for the next, nearby call (shooting Newton, FD).
-        self._last: tuple[FloatArray, float, list, list] | None = None
+        # Recent calls: (x0, param, accelerations a_k, their tangents), a first-order
+        # predictor of every step for a nearby call (shooting Newton, FD); the nearest
+        # of the last few is used (a rejected continuation step must not leave a far
+        # predictor for the retry from the accepted point).
+        self._history: list[tuple[FloatArray, float, list, list]] = []
+        self.history_size = 3
 
     def duration(self, param: float) -> tuple[float, float]:
         """Return (T, dT/dparam) [s, s / param-unit]."""
@@ -176,6 +179,18 @@ class AlphaFlow:
         q1 = q_base + (h * h * self._bq) * a1
         v1 = v_base + (h * self._bv) * a1
         return q1, v1, self.M @ a1 - np.asarray(self.force(q1, v1, param), dtype=float)
+
+    def _nearest(self, x0: FloatArray, param: float):
+        """Return the recent call nearest to (x0, param) with the same step count."""
+        best, best_dist = None, math.inf
+        scale = float(np.max(np.abs(x0))) / max(abs(param), 1e-300)
+        for entry in self._history:
+            if len(entry[2]) != self.n_steps or entry[0].shape != x0.shape:
+                continue
+            dist = float(np.max(np.abs(x0 - entry[0]))) + scale * abs(param - entry[1])
+            if dist < best_dist:
+                best, best_dist = entry, dist
+        return best
 
     def _tangent(self, q1, v1, param, h):
         """Return dense K, C at (q1, v1) and the LU of M + h^2 beta' K + h gamma' C."""
@@ -291,9 +306,7 @@ class AlphaFlow:
         e_par = np.zeros(k)
         e_par[-1] = 1.0
         a_prev = None
-        last = (
-            self._last if self._last is not None and len(self._last[2]) == N else None
-        )
+        last = self._nearest(x0, param)
         if last is not None:
             d = np.concatenate([x0 - last[0], [param - last[1]]])
         accels: list[FloatArray] = []
@@ -304,15 +317,18 @@ class AlphaFlow:
             # extrapolation of the acceleration (a rotating state's acceleration turns
             # by omega h per step; a1 = a leaves an O(omega h) error that the stiff
             # axial terms amplify into a poor Newton start).
-            extrapolated = None if a_prev is None else 2.0 * a - a_prev
+            guesses = [None if a_prev is None else 2.0 * a - a_prev]
             if last is not None:
-                guess = last[2][step] + last[3][step] @ d
+                guesses.insert(0, last[2][step] + last[3][step] @ d)
+            if a_prev is not None:
+                guesses.append(None)  # a1 = a
+            for i, guess in enumerate(guesses):
                 try:
                     out = self._solve_step(q, v, a, abar, param, h, guess)
+                    break
                 except FlowDidNotConverge:
-                    out = self._solve_step(q, v, a, abar, param, h, extrapolated)
-            else:
-                out = self._solve_step(q, v, a, abar, param, h, extrapolated)
+                    if i == len(guesses) - 1:
+                        raise
             q1, v1, a1, K, C, lu = out
             a_prev = a
             known = (af * a - am * abar) / (1.0 - am)
@@ -339,7 +355,8 @@ class AlphaFlow:
             Sq, Sv, Sa, Sab = Sq_new, Sv_new, Sa1, Sab_new
             accels.append(a1)
             tangents.append(Sa1)
-        self._last = (x0.copy(), param, accels, tangents)
+        self._history.append((x0.copy(), param, accels, tangents))
+        del self._history[: -self.history_size]
         if self.state == "full":
             S = np.vstack([Sq, Sv, c * Sa, c * Sab])
             x = np.concatenate([q, v, c * a, c * abar])
