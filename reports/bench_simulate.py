@@ -27,7 +27,20 @@ that reaches the target.  All numbers come from this one run, so ratios between
 integrators are meaningful on a shared machine; absolute CPU times are not.
 Writes ``bench_simulate.csv``, ``bench_simulate.md``, ``bench_simulate_scaling.png``.
 
-Run: python reports/bench_simulate.py [--quick] [--out DIR]
+``--strip`` runs only a focused section on ``rotating_strip`` (about 15 min, more when
+the generated step is not compiled yet) and replaces it in ``bench_simulate.md``:
+
+4. The generated step (``generated_alpha``, compiled, 10 steps per call) on the 16
+   elements at dt = 2e-3 s, the Python generalized-alpha's cheapest setting at 1e-3:
+   CPU / simulated of a run with the compiled library already cached, the compile wall
+   time (first run's wall time minus the second's), errors against both references.
+5. Mesh: the Python generalized-alpha at dt = 2e-3 s (1e-3 s where Newton fails) with
+   2..16 elements against the 24-element reference (mesh plus time error): the fewest
+   elements within 1e-3.
+
+Writes ``bench_simulate_strip.csv``.
+
+Run: python reports/bench_simulate.py [--quick] [--out DIR] [--strip]
 """
 
 from __future__ import annotations
@@ -215,5 +228,98 @@ def main() -> None:
                       f"RK4 {s_rk:.2f} ({s_rk_hi:.2f})."}], order=43)
 
 
+STRIP_MESHES = (2, 3, 4, 6, 8, 12, 16)
+
+
+def strip_study(out, budget: float = 120.0) -> tuple[list[dict], list[str]]:
+    """Return rows and markdown lines of the focused rotating_strip section."""
+    import tempfile
+    import time
+
+    from ancf_core.solvers.integrators import GeneratedGeneralizedAlpha
+
+    ref24 = reference(STRIP, out)
+    ref16 = reference(STRIP, out, 16)
+    rows = []
+    sm = build(STRIP, 16)
+    # a fresh compile cache: the first run compiles, the second finds the libraries
+    cache = tempfile.TemporaryDirectory()
+    for attempt in ("compile", "cached"):
+        w0 = time.perf_counter()
+        integ = GeneratedGeneralizedAlpha(rho_inf=0.8, steps_per_call=10,
+                                          cache_dir=cache.name)
+        r = run_once(sm, integ, STRIP.t_end, STRIP.n_output, dt=2e-3, budget=budget)
+        wall = time.perf_counter() - w0
+        rows.append({"study": "generated", "n_elements": 16, "method": "generated_alpha",
+                     "dt": 2e-3, "attempt": attempt, "wall_time": wall,
+                     "cpu_time": r["cpu_time"], "error_time": relative_error(r["tips"], ref16),
+                     "error_total": relative_error(r["tips"], ref24), "status": r["kind"],
+                     "t_reached": r["t_reached"]})
+        print(rows[-1], flush=True)
+    for n in STRIP_MESHES:
+        sm = build(STRIP, n)
+        for dt in (2e-3, 1e-3):
+            r = run_once(sm, GeneralizedAlpha(rho_inf=0.8), STRIP.t_end, STRIP.n_output,
+                         dt=dt, budget=budget)
+            rows.append({"study": "mesh", "n_elements": n, "method": "generalized_alpha",
+                         "dt": dt, "attempt": "", "wall_time": np.nan,
+                         "cpu_time": r["cpu_time"], "error_time": np.nan,
+                         "error_total": relative_error(r["tips"], ref24),
+                         "status": r["kind"], "t_reached": r["t_reached"]})
+            print(rows[-1], flush=True)
+            if r["kind"] == "ok":
+                break
+    cache.cleanup()
+    gen = {r["attempt"]: r for r in rows if r["study"] == "generated"}
+    c, k = gen["compile"], gen["cached"]
+    ok = [r for r in rows if r["study"] == "mesh" and r["error_total"] <= 1e-3]
+    fewest = min((r["n_elements"] for r in ok), default=None)
+    lines = [
+        "## rotating_strip: generated step, and the elements the 1e-3 target needs", "",
+        "`python reports/bench_simulate.py --strip`; same references as above "
+        "(time: the 16-element mesh at dt = 2.5e-4 s; total: 24 elements at dt = "
+        "2.5e-4 s), 2 s spin-up to 5 rpm, relative tip error on 50 output intervals.", "",
+        "| integrator | elements | dt [s] | time error | total error | CPU [s] | "
+        "CPU / simulated | status |", "|---|---:|---:|---:|---:|---:|---:|---|",
+        f"| generated_alpha (library cached) | 16 | {k['dt']:g} | {k['error_time']:.2g} | "
+        f"{k['error_total']:.2g} | {k['cpu_time']:.3g} | "
+        f"{k['cpu_time'] / STRIP.t_end:.3g} | {k['status']} |", "",
+        f"Compiling the generated step (single and 10-step Functions, Newton on "
+        f"`Model.tangent_function`, whose 14 x 14 Beam3D tangent kernel is one SX "
+        f"function of about 130k lines of C) took {c['wall_time'] - k['wall_time']:.0f} s "
+        "wall time in the first run (gcc's CPU time is not in the Python process's CPU "
+        "time); it is cached by content hash afterwards.", "",
+        "Python generalized-alpha against the 24-element reference (mesh plus time error; "
+        "dt = 1e-3 s only where dt = 2e-3 s failed):", "",
+        "| elements | dt [s] | total error | CPU [s] | status | t reached [s] |",
+        "|---:|---:|---:|---:|---|---:|",
+    ]
+    lines += [f"| {r['n_elements']} | {r['dt']:g} | {r['error_total']:.2g} | "
+              f"{r['cpu_time']:.3g} | {r['status']} | {r['t_reached']:.3g} |"
+              for r in rows if r["study"] == "mesh"]
+    lines += ["", "Fewest elements within 1e-3 of the 24-element reference: "
+              + (f"{fewest}." if fewest is not None else
+                 f"none of {', '.join(map(str, STRIP_MESHES))}.")]
+    return rows, lines + [""]
+
+
+def strip_main() -> None:
+    args = parse_args(__doc__.splitlines()[0])
+    rows, lines = strip_study(args.out)
+    with open(args.out / "bench_simulate_strip.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    md = args.out / "bench_simulate.md"
+    head = md.read_text().split("## rotating_strip: generated step")[0] if md.exists() else ""
+    md.write_text(head.rstrip("\n") + "\n\n" + "\n".join(lines))
+
+
 if __name__ == "__main__":
-    main()
+    import sys
+
+    if "--strip" in sys.argv:
+        sys.argv.remove("--strip")
+        strip_main()
+    else:
+        main()
