@@ -14,7 +14,7 @@ generation or the cache.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, ClassVar
 
 import casadi as ca
@@ -142,8 +142,6 @@ class GeneratedGeneralizedAlpha(AbstractIntegrator):
             tangent_fn=tangent() if callable(tangent) else None,
         )
         single, multi = fns.step, None
-        if self.steps_per_call > 1:
-            multi = build_multistep_function(fns, self.steps_per_call)
         if self.compile:
             from pathlib import Path
 
@@ -151,8 +149,13 @@ class GeneratedGeneralizedAlpha(AbstractIntegrator):
 
             cache = None if self.cache_dir is None else Path(self.cache_dir)
             single = compile_function(single, cache_dir=cache)
-            if multi is not None:
-                multi = compile_function(multi, cache_dir=cache)
+        if self.steps_per_call > 1:
+            # the N-step Function (CasADi's evaluator) calls the compiled one-step
+            # Function: one C library to build, not two, each holding the element
+            # kernels (measured: 547 s for both on the 16-element rotating strip)
+            multi = build_multistep_function(
+                replace(fns, step=single), self.steps_per_call
+            )
         mass = MassSolver(system.mass_matrix())
         f0 = system.force(q, v, t0)
         a = mass.solve(f0)
