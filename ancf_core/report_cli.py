@@ -20,6 +20,8 @@ from pathlib import Path
 #: set (CI) leaves out the benchmarks, whose timings need a quiet machine anyway.
 REPORT_SCRIPTS: tuple[tuple[str, str, bool], ...] = (
     ("helicoseir_report.py", "helicoseir bifurcation diagram and shapes", True),
+    # minutes of 3D shooting: left out of the quick (CI) set like the benchmarks
+    ("helicoseir_inertial.py", "helicoseir by inertial-frame shooting (3D Floquet)", False),
     ("scenes_report.py", "the paper's scenes: snapshots and tip histories", True),
     ("work_precision.py", "work-precision of the integrators", True),
     ("stability.py", "stability limits and energy drift", True),

@@ -1,0 +1,169 @@
+"""Helicoseir in the inertial frame: shooting over one revolution, T = 2 pi / omega.
+
+Two figures under ``helicoseir/``:
+
+* ``inertial_convergence.png``: the inertial-frame fixed point against the direct
+  (rotating-frame) equilibrium of the same 3D chain, mode 1 at 1.5 sqrt(g/L): the
+  free-end radius error, the unfolding parameter sigma and the distance of the two
+  trivial Floquet multipliers from 1, against the generalized-alpha steps per
+  revolution (second order: slope -2).
+* ``inertial_branch.png``: the mode-1 branch followed by inertial shooting with the full
+  3D chain (Floquet stability), over the direct branch, and the largest non-trivial
+  multiplier modulus along it.
+
+Usage: ``python reports/helicoseir_inertial.py [--out DIR] [--quick]``.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+from _common import parse_args, plt, save_figure, write_sidecar
+
+from ancf_core.solvers.newton import NewtonOptions, solve_newton
+from helicoseir_study.chain import ChainModel, ChainParameters
+from helicoseir_study.inertial import InertialChainShooting
+from helicoseir_study.study import StudyOptions, quasi_equilibria_at, run_study
+
+
+def convergence(n_elements: int, steps: list[int]) -> dict:
+    p = ChainParameters(n_elements=n_elements)
+    omega = 1.5 * p.omega_scale
+    shape = quasi_equilibria_at(p, 1, [omega], StudyOptions(stability_3d=False))[0]
+    c2, c3 = ChainModel(p), ChainModel(p.with_model("3d"))
+    q3 = c2.embed_3d(c2.model.expand(shape["q"]))[c3.model.elim.free]
+    rows = []
+    for n in steps:
+        sh = InertialChainShooting(c3, q3, omega, n_steps=n)
+        prob = sh.problem
+        res = solve_newton(
+            lambda u, pr=prob: pr.residual(u, omega),
+            lambda u, pr=prob: pr.jacobian(u, omega),
+            sh.initial_unknowns(q3, omega),
+            NewtonOptions(rtol=0.0, atol=1e-10, max_iter=20),
+        )
+        if not res.converged:
+            raise RuntimeError(f"inertial shooting, {n} steps: {res.message}")
+        rec = prob.record(res.u, omega)
+        _, mult = prob.stability(res.u, omega)
+        rows.append(
+            {
+                "steps": n,
+                "radius_error": abs(rec["free_end_radius"] - shape["free_end_radius"]),
+                "sigma": abs(rec["shift_0"]),
+                "trivial": float(np.sort(np.abs(mult - 1.0))[1]),
+            }
+        )
+    return {"n_elements": n_elements, "radius": shape["free_end_radius"], "rows": rows}
+
+
+def main() -> None:
+    args = parse_args(__doc__)
+    out = args.out / "helicoseir"
+    out.mkdir(parents=True, exist_ok=True)
+    n_el = 4 if args.quick else 8
+    steps = [32, 64, 128] if args.quick else [32, 64, 128, 256]
+    conv = convergence(n_el, steps)
+    N = np.array([r["steps"] for r in conv["rows"]], dtype=float)
+    fig, ax = plt.subplots(figsize=(5.2, 3.8))
+    for key, label, mark in (
+        ("radius_error", "|free-end radius - direct| / L", "o-"),
+        ("sigma", "|sigma| (unfolding, -> 0)", "s-"),
+        ("trivial", "|mu - 1| of the trivial pair", "^-"),
+    ):
+        ax.loglog(N, [r[key] for r in conv["rows"]], mark, label=label)
+    ref = conv["rows"][0]["radius_error"] * (N / N[0]) ** -2
+    ax.loglog(N, ref, "k:", label="slope -2")
+    ax.set_xlabel("generalized-alpha steps per revolution")
+    ax.set_ylabel("error")
+    ax.set_title(f"inertial shooting, mode 1 at 1.5 sqrt(g/L), {n_el} elements")
+    ax.legend(fontsize=7)
+    save_figure(fig, out / "inertial_convergence.png")
+
+    p = ChainParameters(n_elements=n_el, model="3d")
+    omega_max = (1.8 if args.quick else 2.5) * p.omega_scale
+    ds = run_study(
+        p,
+        StudyOptions(
+            modes=(1,),
+            method="shooting",
+            frame="inertial",
+            omega_max=omega_max,
+            stability_3d=False,
+        ),
+    )
+    direct = run_study(
+        p.with_model("2d"),
+        StudyOptions(modes=(1,), omega_max=omega_max, stability_3d=False, ds_max=0.05),
+    )
+    b, d = ds.isel(branch=1), direct.isel(branch=1)
+    n, m = int(b["n_points"]), int(d["n_points"])
+    w = b["omega_scaled"].values[:n]
+    mu = b["eigenvalue_real"].values[:n] + 1j * b["eigenvalue_imag"].values[:n]
+    # the largest multiplier modulus besides the trivial pair (the two nearest to 1)
+    largest = []
+    for row in mu:
+        row = row[np.isfinite(row)]
+        rest = np.delete(row, np.argsort(np.abs(row - 1.0))[:2])
+        largest.append(float(np.max(np.abs(rest))) if rest.size else np.nan)
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(5.2, 5.4), sharex=True)
+    ax1.plot(
+        d["omega_scaled"].values[:m],
+        d["free_end_radius"].values[:m],
+        "k-",
+        lw=2.5,
+        alpha=0.35,
+        label="direct (rotating frame, planar)",
+    )
+    ax1.plot(w, b["free_end_radius"].values[:n], "C0.-", label="inertial shooting (3D)")
+    ax1.set_ylabel("free-end radius [m]")
+    ax1.legend(fontsize=7)
+    ax1.set_title(f"mode 1, {n_el} elements, 64 steps per revolution")
+    ax2.plot(w, largest, "C1.-")
+    ax2.axhline(1.0, color="k", lw=0.8)
+    ax2.set_xlabel("omega / sqrt(g/L)")
+    ax2.set_ylabel("largest non-trivial |mu|")
+    save_figure(fig, out / "inertial_branch.png")
+
+    summary = {
+        "convergence": conv,
+        "branch_status": str(b["status"].values),
+        "branch_message": str(b["message"].values),
+        "branch_points": n,
+        "stable_points": int(np.sum(b["stable"].values[:n] == 1)),
+    }
+    (out / "inertial.json").write_text(json.dumps(summary, indent=1) + "\n")
+    slope = np.polyfit(np.log(N), np.log([r["radius_error"] for r in conv["rows"]]), 1)
+    write_sidecar(
+        args.out,
+        "helicoseir_inertial",
+        [
+            {
+                "file": "helicoseir/inertial_convergence.png",
+                "title": "Inertial-frame shooting converges to the direct equilibrium",
+                "paragraph": "The mode-1 quasi-equilibrium at 1.5 sqrt(g/L) as a fixed "
+                "point of the unmodified 3D chain's generalized-alpha flow over one "
+                "revolution T = 2 pi/omega (rotation phase condition, angular-momentum "
+                "unfolding sigma), against the rotating-frame static equilibrium of "
+                f"the same chain: observed order {-slope[0]:.2f} in the steps per "
+                "revolution; sigma and the trivial multipliers' distance from 1 vanish "
+                "with the step.",
+            },
+            {
+                "file": "helicoseir/inertial_branch.png",
+                "title": "Mode-1 branch by inertial shooting, Floquet stability",
+                "paragraph": "The mode-1 branch continued by inertial-frame shooting "
+                "(full 3D chain, 64 steps per revolution) over the direct branch; "
+                "below, the largest Floquet multiplier modulus besides the trivial "
+                "pair: below 1 (the scheme's slight damping of the neutral modes) "
+                f"means stable; {summary['stable_points']} of {n} points are stable "
+                f"(status {summary['branch_status']}).",
+            },
+        ],
+        order=11,
+    )
+
+
+if __name__ == "__main__":
+    main()
