@@ -123,8 +123,13 @@ def plot_bifurcation_diagram(
             ha="center",
             fontsize=8,
         )
-    ax.plot([], [], "k-", label="stable (in plane)")
-    ax.plot([], [], "k--", label="unstable (in plane)")
+    kind = (
+        "3D, Floquet"
+        if str(ds.attrs.get("study_frame", "rotating")) == "inertial"
+        else "in plane"
+    )
+    ax.plot([], [], "k-", label=f"stable ({kind})")
+    ax.plot([], [], "k--", label=f"unstable ({kind})")
     ax.set_xlabel(r"$\omega / \sqrt{g/L}$")
     ax.set_ylabel(f"{quantity.replace('_', ' ')} / L")
     ax.set_xlim(0, xmax * 1.02)
