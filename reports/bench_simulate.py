@@ -284,9 +284,10 @@ def strip_study(out, budget: float = 120.0) -> tuple[list[dict], list[str]]:
         f"| generated_alpha (library cached) | 16 | {k['dt']:g} | {k['error_time']:.2g} | "
         f"{k['error_total']:.2g} | {k['cpu_time']:.3g} | "
         f"{k['cpu_time'] / STRIP.t_end:.3g} | {k['status']} |", "",
-        f"Compiling the generated step (single and 10-step Functions, Newton on "
-        f"`Model.tangent_function`, whose 14 x 14 Beam3D tangent kernel is one SX "
-        f"function of about 130k lines of C) took {c['wall_time'] - k['wall_time']:.0f} s "
+        f"Compiling the generated step (the one-step Function, which the 10-step "
+        f"mapaccum calls; Newton on `Model.tangent_function`, whose 14 x 14 Beam3D "
+        f"tangent kernel is one SX function of about 130k lines of C) took "
+        f"{c['wall_time'] - k['wall_time']:.0f} s "
         "wall time in the first run (gcc's CPU time is not in the Python process's CPU "
         "time); it is cached by content hash afterwards.", "",
         "Python generalized-alpha against the 24-element reference (mesh plus time error; "
