@@ -13,6 +13,7 @@ round-off, so the two differ by about that Newton tolerance.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from ancf_core.scenes import get_scene
 from ancf_core.simulation import simulate_scene
@@ -89,10 +90,33 @@ def test_steel_rotating_strip_generated_step_matches_python():
         for integ in (
             GeneralizedAlpha(rho_inf=0.8),
             GeneratedGeneralizedAlpha(rho_inf=0.8, compile=False, steps_per_call=5),
+            # modified Newton: 2 iteration matrices per step, 6 iterations (one matrix
+            # is not enough here: residual 1.9e-9 N after 8 iterations at the 1st step)
+            GeneratedGeneralizedAlpha(
+                rho_inf=0.8, compile=False, newton_iterations=6, jacobian_updates=2
+            ),
         )
     ]
-    ref, gen = runs
-    assert gen.status == "completed", gen.message
-    # as above: 1e-10 m per step, 100 steps; measured 4e-12 m (|q| = 1)
-    np.testing.assert_allclose(gen.q, ref.q, rtol=0, atol=1e-9)
+    ref, gen, modified = runs
+    for run in (gen, modified):
+        assert run.status == "completed", run.message
+        # as above: 1e-10 m per step, 100 steps; measured 4e-12 m (|q| = 1)
+        np.testing.assert_allclose(run.q, ref.q, rtol=0, atol=1e-9)
     assert float(np.max(np.abs(ref.q[-1] - ref.q[0]))) > 1e-2  # the strip has moved
+
+
+def test_jacobian_updates_is_validated():
+    with pytest.raises(ValueError, match="jacobian_updates"):
+        GeneratedGeneralizedAlpha(jacobian_updates=0)
+    model = get_scene("cantilever").make({"n_elements": 2}).model
+    q0, v0 = model.initial_state()
+    with pytest.raises(ValueError, match="jacobian_updates"):
+        build_step_functions(
+            model.force_function(),
+            model.mass_matrix(),
+            0,
+            q0=q0,
+            v0=v0,
+            solver="fast_newton",
+            jacobian_updates=1,
+        )

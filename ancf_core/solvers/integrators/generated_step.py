@@ -67,6 +67,8 @@ class GeneratedGeneralizedAlpha(AbstractIntegrator):
         ANCF forces (~1e-13 relative) unless the structure is stiff and lightly loaded
         (steel: eps |K| |q| > 1e-8 |f|), where the floor decides
     residual_atol : float -- absolute residual tolerance [N]
+    jacobian_updates : int | None -- iterations that evaluate the iteration matrix;
+        the rest reuse it (modified Newton); None: every iteration
     steps_per_call : int -- steps per Function call (``mapaccum``); the driver records
         one point per call
     compile : bool -- compile to C (cached; falls back to CasADi's evaluator without a
@@ -86,6 +88,7 @@ class GeneratedGeneralizedAlpha(AbstractIntegrator):
     newton_iterations: int = 4
     residual_rtol: float = 1e-8
     residual_atol: float = 0.0
+    jacobian_updates: int | None = None
     steps_per_call: int = 1
     compile: bool = True
     cache_dir: str | None = None
@@ -97,6 +100,15 @@ class GeneratedGeneralizedAlpha(AbstractIntegrator):
         ):
             raise ValueError(
                 f"newton_iterations={self.newton_iterations!r} must be an int >= 1"
+            )
+        if self.jacobian_updates is not None and not (
+            isinstance(self.jacobian_updates, int)
+            and not isinstance(self.jacobian_updates, bool)
+            and self.jacobian_updates >= 1
+        ):
+            raise ValueError(
+                f"jacobian_updates={self.jacobian_updates!r} must be None or an "
+                "int >= 1"
             )
         if not (isinstance(self.steps_per_call, int) and self.steps_per_call >= 1):
             raise ValueError(
@@ -140,6 +152,7 @@ class GeneratedGeneralizedAlpha(AbstractIntegrator):
             rho_inf=self.rho_inf,
             newton_iterations=self.newton_iterations,
             tangent_fn=tangent() if callable(tangent) else None,
+            jacobian_updates=self.jacobian_updates,
         )
         single, multi = fns.step, None
         if self.compile:
@@ -225,5 +238,8 @@ class GeneratedGeneralizedAlpha(AbstractIntegrator):
         c.steps += n_steps
         c.newton_iterations += n_steps * self.newton_iterations
         c.rhs_evaluations += n_steps * (self.newton_iterations + 1)
-        c.jacobian_evaluations += n_steps * self.newton_iterations
+        updates = self.newton_iterations
+        if self.jacobian_updates is not None:
+            updates = min(updates, self.jacobian_updates)
+        c.jacobian_evaluations += n_steps * updates
         return StepStatus.accepted(t1)

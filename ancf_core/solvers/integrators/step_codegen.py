@@ -163,6 +163,7 @@ def build_step_functions(
     newton_iterations: int = 6,
     solver: Literal["newton", "fast_newton"] = "newton",
     tangent_fn: ca.Function | None = None,
+    jacobian_updates: int | None = None,
 ) -> StepFunctions:
     """Build the generalized-alpha step Functions of the step-function contract.
 
@@ -187,6 +188,10 @@ def build_step_functions(
         differentiate (measured: 51 ms for the helicoseir model's force graph in
         CasADi's VM, 2.4 ms for its element tangents). A 4-input (q, v, t, p) Function
         is accepted when n_u == 0
+    jacobian_updates : int | None -- solver='newton' only: the iteration matrix is
+        evaluated at the first ``jacobian_updates`` iterations and reused by the rest
+        (modified Newton: fewer tangent evaluations, linear convergence); None: at
+        every iteration (full Newton)
 
     Returns
     -------
@@ -215,6 +220,16 @@ def build_step_functions(
         raise ValueError(f"newton_iterations={newton_iterations!r} must be an int >= 1")
     if solver not in ("newton", "fast_newton"):
         raise ValueError(f"solver={solver!r} must be 'newton' or 'fast_newton'")
+    if jacobian_updates is not None and (
+        not isinstance(jacobian_updates, (int, np.integer))
+        or isinstance(jacobian_updates, bool)
+        or jacobian_updates < 1
+        or solver != "newton"
+    ):
+        raise ValueError(
+            f"jacobian_updates={jacobian_updates!r} must be None or an int >= 1 "
+            f"(solver='newton' only, got solver={solver!r})"
+        )
     f5 = _with_inputs(force_fn, int(n_u))
     n = int(f5.size1_in(0))
     n_p = int(f5.size1_in(3) * f5.size2_in(3))
@@ -300,8 +315,11 @@ def build_step_functions(
     res_jac = ca.Function("ga_residual_jac", [a1, x, u, p, t, h], [r, J])
     if solver == "newton":
         ak = a  # predictor a_{n+1} = a_n, as in the Python integrator
-        for _ in range(int(newton_iterations)):
-            rk, Jk = res_jac(ak, x, u, p, t, h)
+        for k in range(int(newton_iterations)):
+            if jacobian_updates is None or k < jacobian_updates:
+                rk, Jk = res_jac(ak, x, u, p, t, h)
+            else:  # modified Newton: the last evaluated matrix
+                rk = residual(ak, x, u, p, t, h)
             dak = ca.solve(Jk, rk, "qr")
             ak = ak - dak
     else:
