@@ -45,8 +45,9 @@ import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 from threadpoolctl import threadpool_limits
 
+from ancf_core.solvers.integrators.generalized_alpha import GeneralizedAlpha
 from helicoseir_study.shooting import FlowResult
-from helicoseir_study.theta_flow import FlowDidNotConverge, Period
+from helicoseir_study.theta_flow import FlowDidNotConverge, Period, period_at
 
 FloatArray = NDArray[np.float64]
 
@@ -141,11 +142,10 @@ class AlphaFlow:
         self.n_steps = int(n_steps)
         self.rho_inf = float(rho_inf)
         self.max_iter = int(max_iter)
-        r = self.rho_inf
-        self.alpha_m = (2.0 * r - 1.0) / (r + 1.0)
-        self.alpha_f = r / (r + 1.0)
-        self.gamma = 0.5 - self.alpha_m + self.alpha_f
-        self.beta = 0.25 * (1.0 - self.alpha_m + self.alpha_f) ** 2
+        # The scheme's parameters from the one place that defines them [CH93].
+        scheme = GeneralizedAlpha(rho_inf=self.rho_inf)
+        self.alpha_m, self.alpha_f = scheme.alpha_m, scheme.alpha_f
+        self.gamma, self.beta = scheme.gamma, scheme.beta
         self._mass_lu = spla.splu(self.M)
         self._Md = self.M.toarray()
         self._bq = self.beta * (1.0 - self.alpha_f) / (1.0 - self.alpha_m)
@@ -159,16 +159,7 @@ class AlphaFlow:
 
     def duration(self, param: float) -> tuple[float, float]:
         """Return (T, dT/dparam) [s, s / param-unit]."""
-        if callable(self.period):
-            T, dT = self.period(param)
-            T, dT = float(T), float(dT)
-            if not (math.isfinite(T) and T > 0 and math.isfinite(dT)):
-                raise ValueError(
-                    f"AlphaFlow: period({param!r}) gave T={T!r}, dT={dT!r}; "
-                    "T must be finite and > 0"
-                )
-            return T, dT
-        return float(self.period), 0.0
+        return period_at(self.period, param, "AlphaFlow")
 
     def _fparam(self, q: FloatArray, v: FloatArray, param: float) -> FloatArray | None:
         if self.dforce_dparam is None:

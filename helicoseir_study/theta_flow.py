@@ -35,6 +35,7 @@ This module knows nothing about chains; it takes callables.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -49,7 +50,25 @@ Period = float | Callable[[float], tuple[float, float]]
 
 
 class FlowDidNotConverge(RuntimeError):
-    """Newton in a theta-method step did not converge."""
+    """Newton in a step of a flow map did not converge."""
+
+
+def period_at(period: Period, param: float, owner: str) -> tuple[float, float]:
+    """Return (T, dT/dparam) of a constant or callable period [s, s / param-unit].
+
+    Raises ValueError (naming ``owner``) if T is not finite and > 0.
+    """
+    if callable(period):
+        T, dT = period(param)
+        T, dT = float(T), float(dT)
+    else:
+        T, dT = float(period), 0.0
+    if not (math.isfinite(T) and T > 0 and math.isfinite(dT)):
+        raise ValueError(
+            f"{owner}: period({param!r}) gave T={T!r}, dT={dT!r}; T must be finite "
+            "and > 0"
+        )
+    return T, dT
 
 
 class ThetaFlow:
@@ -104,10 +123,7 @@ class ThetaFlow:
 
     def duration(self, param: float) -> tuple[float, float]:
         """Return (T, dT/dparam) [s, s / param-unit]."""
-        if callable(self.period):
-            T, dT = self.period(param)
-            return float(T), float(dT)
-        return float(self.period), 0.0
+        return period_at(self.period, param, "ThetaFlow")
 
     def step(self, q0: FloatArray, v0: FloatArray, param: float, h: float):
         """Return (q1, v1, q_theta, v_theta, LU of dG/dq1, K, C) of one step."""
