@@ -204,6 +204,23 @@ def test_inertial_shooting_converges_to_the_direct_equilibrium(mode1):
     assert trivial[2] < 1e-3
 
 
+def test_clamped_top_converges_at_second_order():
+    """The clamped top (tangent held along the axis) keeps the rotational symmetry and
+    the conservation of L_z (the clamp's moment has no axial component)."""
+    p = ChainParameters(n_elements=4, top="clamped")
+    omega = 1.5 * p.omega_scale
+    shape = quasi_equilibria_at(p, 1, [omega], StudyOptions(stability_3d=False))[0]
+    c2, c3 = ChainModel(p), ChainModel(p.with_model("3d"))
+    q3 = c2.embed_3d(c2.model.expand(shape["q"]))[c3.model.elim.free]
+    err = []
+    for n_steps in (64, 128):
+        shooting = InertialChainShooting(c3, q3, omega, n_steps=n_steps)
+        u = _solve(shooting, q3, omega)
+        rec = shooting.problem.record(u, omega)
+        err.append(abs(rec["free_end_radius"] - shape["free_end_radius"]))
+    np.testing.assert_allclose(err[0] / err[1], 4.0, rtol=0.1)
+
+
 def test_multiple_shooting_is_the_same_discrete_problem(mode1):
     """Two segments of 16 steps pass the scheme's whole state: same fixed point."""
     c3, q3, omega, _ = mode1
