@@ -68,8 +68,9 @@ def add_helicoseir_parser(subparsers) -> argparse.ArgumentParser:
         "--model",
         choices=("2d", "3d"),
         default=None,
-        help="planar beam (2d, default) or spatial cable restricted to its "
-        "plane (3d) for the continuation",
+        help="planar beam (2d, default) or spatial cable (3d): restricted to its "
+        "plane for the direct and rotating-frame continuation, unrestricted with "
+        "--frame inertial",
     )
     p.add_argument(
         "--method",
