@@ -77,7 +77,7 @@ def add_helicoseir_parser(subparsers) -> argparse.ArgumentParser:
         choices=("direct", "shooting"),
         default="direct",
         help="equilibrium in the rotating frame (direct, default) or fixed "
-        "point of the rotating-frame flow map (shooting)",
+        "point of a flow map (shooting; frame: see --frame)",
     )
     p.add_argument(
         "--frame",
