@@ -30,8 +30,9 @@ Writes ``bench_simulate.csv``, ``bench_simulate.md``, ``bench_simulate_scaling.p
 ``--strip`` runs only a focused section on ``rotating_strip`` (about 15 min, more when
 the generated step is not compiled yet) and replaces it in ``bench_simulate.md``:
 
-4. The generated step (``generated_alpha``, compiled, 10 steps per call) on the 16
-   elements at dt = 2e-3 s, the Python generalized-alpha's cheapest setting at 1e-3:
+4. The generated step (``generated_alpha``, compiled, 10 steps per call; full Newton,
+   and modified Newton with one iteration matrix per step) on the 16 elements at
+   dt = 2e-3 s, the Python generalized-alpha's cheapest setting at 1e-3:
    CPU / simulated of a run with the compiled library already cached, the compile wall
    time (first run's wall time minus the second's), errors against both references.
 5. Mesh: the Python generalized-alpha at dt = 2e-3 s (1e-3 s where Newton fails) with
@@ -229,6 +230,12 @@ def main() -> None:
 
 
 STRIP_MESHES = (2, 3, 4, 6, 8, 12, 16)
+#: generated-step variants of the --strip section: name -> GeneratedGeneralizedAlpha options
+GENERATED_VARIANTS = {
+    "generated_alpha (full Newton, 4 iterations)": {},
+    "generated_alpha (modified Newton, 6 iterations, 1 matrix)":
+        {"newton_iterations": 6, "jacobian_updates": 1},
+}
 
 
 def strip_study(out, budget: float = 120.0) -> tuple[list[dict], list[str]]:
@@ -244,18 +251,19 @@ def strip_study(out, budget: float = 120.0) -> tuple[list[dict], list[str]]:
     sm = build(STRIP, 16)
     # a fresh compile cache: the first run compiles, the second finds the libraries
     cache = tempfile.TemporaryDirectory()
-    for attempt in ("compile", "cached"):
-        w0 = time.perf_counter()
-        integ = GeneratedGeneralizedAlpha(rho_inf=0.8, steps_per_call=10,
-                                          cache_dir=cache.name)
-        r = run_once(sm, integ, STRIP.t_end, STRIP.n_output, dt=2e-3, budget=budget)
-        wall = time.perf_counter() - w0
-        rows.append({"study": "generated", "n_elements": 16, "method": "generated_alpha",
-                     "dt": 2e-3, "attempt": attempt, "wall_time": wall,
-                     "cpu_time": r["cpu_time"], "error_time": relative_error(r["tips"], ref16),
-                     "error_total": relative_error(r["tips"], ref24), "status": r["kind"],
-                     "t_reached": r["t_reached"]})
-        print(rows[-1], flush=True)
+    for variant, opts in GENERATED_VARIANTS.items():
+        for attempt in ("compile", "cached"):
+            w0 = time.perf_counter()
+            integ = GeneratedGeneralizedAlpha(rho_inf=0.8, steps_per_call=10,
+                                              cache_dir=cache.name, **opts)
+            r = run_once(sm, integ, STRIP.t_end, STRIP.n_output, dt=2e-3, budget=budget)
+            rows.append({"study": "generated", "n_elements": 16, "method": variant,
+                         "dt": 2e-3, "attempt": attempt,
+                         "wall_time": time.perf_counter() - w0, "cpu_time": r["cpu_time"],
+                         "error_time": relative_error(r["tips"], ref16),
+                         "error_total": relative_error(r["tips"], ref24),
+                         "status": r["kind"], "t_reached": r["t_reached"]})
+            print(rows[-1], flush=True)
     for n in STRIP_MESHES:
         sm = build(STRIP, n)
         for dt in (2e-3, 1e-3):
@@ -270,8 +278,7 @@ def strip_study(out, budget: float = 120.0) -> tuple[list[dict], list[str]]:
             if r["kind"] == "ok":
                 break
     cache.cleanup()
-    gen = {r["attempt"]: r for r in rows if r["study"] == "generated"}
-    c, k = gen["compile"], gen["cached"]
+    gen = {(r["method"], r["attempt"]): r for r in rows if r["study"] == "generated"}
     ok = [r for r in rows if r["study"] == "mesh" and r["error_total"] <= 1e-3]
     fewest = min((r["n_elements"] for r in ok), default=None)
     lines = [
@@ -281,15 +288,24 @@ def strip_study(out, budget: float = 120.0) -> tuple[list[dict], list[str]]:
         "2.5e-4 s), 2 s spin-up to 5 rpm, relative tip error on 50 output intervals.", "",
         "| integrator | elements | dt [s] | time error | total error | CPU [s] | "
         "CPU / simulated | status |", "|---|---:|---:|---:|---:|---:|---:|---|",
-        f"| generated_alpha (library cached) | 16 | {k['dt']:g} | {k['error_time']:.2g} | "
-        f"{k['error_total']:.2g} | {k['cpu_time']:.3g} | "
-        f"{k['cpu_time'] / STRIP.t_end:.3g} | {k['status']} |", "",
-        f"Compiling the generated step (the one-step Function, which the 10-step "
+    ]
+    for variant in GENERATED_VARIANTS:
+        k = gen[variant, "cached"]
+        lines.append(
+            f"| {variant}, library cached | 16 | {k['dt']:g} | {k['error_time']:.2g} | "
+            f"{k['error_total']:.2g} | {k['cpu_time']:.3g} | "
+            f"{k['cpu_time'] / STRIP.t_end:.3g} | {k['status']} |")
+    compile_s = ", ".join(
+        f"{gen[v, 'compile']['wall_time'] - gen[v, 'cached']['wall_time']:.0f} s"
+        for v in GENERATED_VARIANTS)
+    lines += [
+        "", f"Compiling the generated step (the one-step Function, which the 10-step "
         f"mapaccum calls; Newton on `Model.tangent_function`, whose 14 x 14 Beam3D "
         f"tangent kernel is one SX function of about 130k lines of C) took "
-        f"{c['wall_time'] - k['wall_time']:.0f} s "
-        "wall time in the first run (gcc's CPU time is not in the Python process's CPU "
-        "time); it is cached by content hash afterwards.", "",
+        f"{compile_s} wall time (first run minus second, in the order of the table; "
+        "gcc's CPU time is not in the Python process's CPU time); it is cached by "
+        "content hash afterwards. Python generalized-alpha on the same 16 elements at "
+        "dt = 2e-3 s: the last row of the mesh table below.", "",
         "Python generalized-alpha against the 24-element reference (mesh plus time error; "
         "dt = 1e-3 s only where dt = 2e-3 s failed):", "",
         "| elements | dt [s] | total error | CPU [s] | status | t reached [s] |",
