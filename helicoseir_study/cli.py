@@ -198,4 +198,13 @@ def helicoseir_cli(args: argparse.Namespace) -> int:
             sys.stderr.write(
                 f"  mode {b['mode']}: {b['status']}, {b['n_points']} points\n"
             )
+    if "interrupted" in ds.attrs["status"] or "interrupted" in set(
+        ds["status"].values.tolist()
+    ):
+        sys.stderr.write(
+            "helicoseir: interrupted; the points computed so far were kept"
+            + (f" in {args.output}" if args.output else "")
+            + "\n"
+        )
+        return 130
     return 0 if ds.attrs["status"] == "completed" else 1

@@ -203,6 +203,15 @@ def _collect(points: Any, label: str, progress: ProgressCallback | None) -> Bran
         branch.status, branch.message = stop.value
     except ContinuationError as exc:
         branch.status, branch.message = exc.status, str(exc)
+    except KeyboardInterrupt:
+        # A long study keeps what it computed: the caller stops and writes it.
+        branch.status, branch.message = "interrupted", "interrupted by the user"
+    except (ValueError, TypeError) as exc:
+        if not branch.points:
+            raise
+        branch.status, branch.message = "error", f"{type(exc).__name__}: {exc}"
+    except Exception as exc:  # the problem's own failure: keep points, say what it was
+        branch.status, branch.message = "error", f"{type(exc).__name__}: {exc}"
     logger.info(
         "%s: %s (%s), %d points", label, branch.status, branch.message, len(branch)
     )
@@ -304,6 +313,9 @@ def _follow_mode(
     except (ContinuationError, ValueError) as exc:
         msg = f"switching at omega_{mode}={bp.param:.6g} failed: {exc}"
         return StudyBranch(mode, Branch(status="switch_failed", message=msg), msg)
+    except KeyboardInterrupt:
+        msg = "interrupted by the user (branch switching)"
+        return StudyBranch(mode, Branch(status="interrupted", message=msg), msg)
     # The pitchfork is supercritical in omega (Kolodner: the n-th shape exists for
     # omega > omega_n), so follow the half with increasing omega.
     if tangent[-1] < 0:
@@ -423,7 +435,12 @@ def run_study(
     bif = np.array([p.param for p in branch_points])
     branches = [StudyBranch(0, trivial, "")]
     to_full: dict[int, Callable[[np.ndarray], np.ndarray]] = {}
+    interrupted = trivial.status == "interrupted"
     for mode in options.modes:
+        if interrupted:
+            msg = "not run: the study was interrupted"
+            branches.append(StudyBranch(mode, Branch(status="not_run", message=msg)))
+            continue
         if mode > len(branch_points):
             msg = (
                 f"mode {mode}: only {len(branch_points)} branch points below "
@@ -436,15 +453,17 @@ def run_study(
             continue
         bp = branch_points[mode - 1]
         sb = _follow_mode(setup, bp, mode, progress)
-        if inertial and sb.branch.status != "switch_failed":
+        if inertial and sb.branch.status not in ("switch_failed", "interrupted"):
             assert chain3d is not None
             sb, shooting = _follow_inertial(setup, sb, bp, chain3d, options, progress)
             if shooting is not None:
                 to_full[mode] = lambda u, sh=shooting: chain3d.model.expand(sh.shape(u))
+        interrupted = sb.branch.status == "interrupted"
         branches.append(sb)
     stats: dict[str, Any] = {"wall_time_continuation": time.perf_counter() - t0}
     t1 = time.perf_counter()
     results = []
+    stability_interrupted = False
     for sb in branches:
         expand = to_full.get(sb.mode, lambda u: chain.model.expand(setup.to_q(u)))
         q_full = [expand(p.u) for p in sb.branch]
@@ -453,15 +472,19 @@ def run_study(
         # for the inertial branches, whose shapes carry the scheme's O(h^2) error
         # (their 3D stability is their own Floquet multipliers).
         gyroscopic = sb.mode not in to_full and (options.stability_3d or inertial)
-        if chain3d is not None and gyroscopic:
+        if chain3d is not None and gyroscopic and not interrupted:
             stab3 = []
-            for q, p in zip(q_full, sb.branch, strict=True):
-                q3 = chain.embed_3d(q) if chain.dim == 2 else q
-                stab3.append(
-                    gyroscopic_stability(chain3d, q3[chain3d.model.elim.free], p.param)
-                )
-                if progress is not None:
-                    progress(f"3D stability, mode {sb.mode}", p)
+            try:
+                for q, p in zip(q_full, sb.branch, strict=True):
+                    q3 = chain.embed_3d(q) if chain.dim == 2 else q
+                    free3 = chain3d.model.elim.free
+                    stab3.append(gyroscopic_stability(chain3d, q3[free3], p.param))
+                    if progress is not None:
+                        progress(f"3D stability, mode {sb.mode}", p)
+            except KeyboardInterrupt:
+                # keep the branches; drop the unfinished 3D stability
+                interrupted, stability_interrupted, stab3 = True, True, None
+                logger.warning("3D stability interrupted: left out of the Dataset")
         if inertial and sb.mode == 0 and stab3 is not None:
             # The inertial study's stability is 3D throughout: the straight chain's
             # multipliers over T = 2 pi / omega are exp(s T) of its gyroscopic s.
@@ -482,7 +505,10 @@ def run_study(
     if options.stability_3d:
         stats["wall_time_stability_3d"] = time.perf_counter() - t1
     stats["wall_time"] = time.perf_counter() - t0
-    return build_dataset(chain, results, bif, params, options, stats)
+    ds = build_dataset(chain, results, bif, params, options, stats)
+    if stability_interrupted:
+        ds.attrs["status"] = "partial: 3D stability interrupted"
+    return ds
 
 
 def located_bifurcations(

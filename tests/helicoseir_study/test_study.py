@@ -239,3 +239,27 @@ def test_spin_up_simulation_settles_on_the_mode1_branch():
     params = ChainParameters(n_elements=10, EA=1e4, EI=1e-3)
     continued = quasi_equilibria_at(params, 1, [4.7])[0]["free_end_radius"]
     np.testing.assert_allclose(simulated, continued, rtol=2e-2)
+
+
+def test_an_interrupted_study_keeps_its_points(tmp_path):
+    """Ctrl-C (KeyboardInterrupt) while following branch 1: the straight chain and the
+    points of branch 1 so far are returned; branch 2 is marked not run."""
+    from helicoseir_study.study import StudyOptions, run_study
+
+    seen = []
+
+    def progress(label, point):
+        seen.append(label)
+        if label == "branch 1" and seen.count("branch 1") == 4:
+            raise KeyboardInterrupt
+
+    ds = run_study(
+        ChainParameters(n_elements=4),
+        StudyOptions(modes=(1, 2), stability_3d=False, omega_max=9.0),
+        progress=progress,
+    )
+    assert list(ds["status"].values) == ["completed", "interrupted", "not_run"]
+    assert int(ds["n_points"][1]) == 4
+    assert "interrupted" in ds.attrs["status"]
+    assert np.all(np.isfinite(ds["free_end_radius"].values[1, :4]))
+    ds.to_netcdf(tmp_path / "partial.nc", engine="h5netcdf")
