@@ -184,12 +184,15 @@ class AlphaFlow:
         return best
 
     def _tangent(self, q1, v1, param, h):
-        """Return dense K, C at (q1, v1) and the LU of M + h^2 beta' K + h gamma' C."""
+        """Return sparse K, C at (q1, v1) and the dense LU of the iteration matrix.
+
+        The products with the dense sensitivity blocks use the sparse K and C (a
+        banded FE tangent: ~15 entries a row), the factorization LAPACK.
+        """
         K, C = self.jacobians(q1, v1, param)
-        K = K.toarray() if sp.issparse(K) else np.asarray(K, dtype=float)
-        C = C.toarray() if sp.issparse(C) else np.asarray(C, dtype=float)
-        lu = sla.lu_factor(self._Md + (h * h * self._bq) * K + (h * self._bv) * C)
-        return K, C, lu
+        K, C = sp.csr_matrix(K), sp.csr_matrix(C)
+        A = (self.M + (h * h * self._bq) * K + (h * self._bv) * C).toarray()
+        return K, C, sla.lu_factor(A)
 
     def _solve_step(self, q, v, a, abar, param, h, guess=None):
         """Newton for a1 from ``guess`` (default a); return (q1, v1, a1, K, C, LU).
@@ -332,7 +335,7 @@ class AlphaFlow:
             Pq += np.outer(dq_h, e_par) * dh
             Pv += np.outer(dv_h, e_par) * dh
             rhs = -(K @ Pq)
-            if np.any(C):
+            if C.nnz:
                 rhs -= C @ Pv
             fp = self._fparam(q1, v1, param)
             if fp is not None:
