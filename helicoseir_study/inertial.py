@@ -268,6 +268,15 @@ class InertialChainShooting:
         v = omega J q (rigid rotation), a = M^-1 f(q, v) the consistent acceleration.
         """
         q = np.asarray(q, dtype=float).ravel()
+        if q.shape != (self.n,) or not np.all(np.isfinite(q)):
+            raise ValueError(
+                f"InertialChainShooting.state: q must be {self.n} finite free "
+                f"coordinates, got shape {q.shape}"
+            )
+        if not (math.isfinite(omega) and omega > 0):
+            raise ValueError(
+                f"InertialChainShooting.state: omega must be > 0, got {omega!r}"
+            )
         return self.flows[0].consistent_state(q, float(omega) * (self.J @ q), omega)
 
     def initial_unknowns(self, q: FloatArray, omega: float) -> FloatArray:
