@@ -146,6 +146,16 @@ class KirchhoffPlate(AbstractElement):
         a, b, E, nu, h = (params[i] for i in range(5))
         C = E * h / (1 - nu**2)
         D = E * h**3 / (12 * (1 - nu**2))
+        e11, e22, e12, k11, k22, k12 = self._strain_components(e, a, b, x1, x2)
+        membrane = e11**2 + e22**2 + 2 * nu * e11 * e22 + 2 * (1 - nu) * e12**2
+        bending = k11**2 + k22**2 + 2 * nu * k11 * k22 + 2 * (1 - nu) * k12**2
+        return 0.5 * (C * membrane + D * bending)
+
+    def _strain_components(
+        self, e: ca.SX, a: object, b: object, x1: object, x2: object
+    ) -> tuple[ca.SX, ...]:
+        """Return the Green membrane strains e11, e22, e12 and the curvatures k11, k22,
+        k12 (second derivatives projected on the unit normal) at (x1, x2)."""
         r1 = self._field(e, plate_basis(x1, x2, a, b, 1, 0))
         r2 = self._field(e, plate_basis(x1, x2, a, b, 0, 1))
         r11 = self._field(e, plate_basis(x1, x2, a, b, 2, 0))
@@ -156,10 +166,7 @@ class KirchhoffPlate(AbstractElement):
         e12 = 0.5 * ca.dot(r1, r2)
         nrm = ca.cross(r1, r2)
         n = nrm / ca.sqrt(ca.dot(nrm, nrm))
-        k11, k22, k12 = ca.dot(r11, n), ca.dot(r22, n), ca.dot(r12, n)
-        membrane = e11**2 + e22**2 + 2 * nu * e11 * e22 + 2 * (1 - nu) * e12**2
-        bending = k11**2 + k22**2 + 2 * nu * k11 * k22 + 2 * (1 - nu) * k12**2
-        return 0.5 * (C * membrane + D * bending)
+        return e11, e22, e12, ca.dot(r11, n), ca.dot(r22, n), ca.dot(r12, n)
 
     def point_strains(
         self, e: ca.SX, params: ca.SX, x1: object, x2: object
@@ -173,17 +180,7 @@ class KirchhoffPlate(AbstractElement):
         form (Poisson's ratio nu) is Kelvin-Voigt damping on these vectors.
         """
         a, b, nu = params[0], params[1], params[3]
-        r1 = self._field(e, plate_basis(x1, x2, a, b, 1, 0))
-        r2 = self._field(e, plate_basis(x1, x2, a, b, 0, 1))
-        r11 = self._field(e, plate_basis(x1, x2, a, b, 2, 0))
-        r22 = self._field(e, plate_basis(x1, x2, a, b, 0, 2))
-        r12 = self._field(e, plate_basis(x1, x2, a, b, 1, 1))
-        e11 = 0.5 * (ca.dot(r1, r1) - 1)
-        e22 = 0.5 * (ca.dot(r2, r2) - 1)
-        e12 = 0.5 * ca.dot(r1, r2)
-        nrm = ca.cross(r1, r2)
-        n = nrm / ca.sqrt(ca.dot(nrm, nrm))
-        k11, k22, k12 = ca.dot(r11, n), ca.dot(r22, n), ca.dot(r12, n)
+        e11, e22, e12, k11, k22, k12 = self._strain_components(e, a, b, x1, x2)
         fp, fm, fs = ca.sqrt((1 + nu) / 2), ca.sqrt((1 - nu) / 2), ca.sqrt(2 * (1 - nu))
 
         def factored(s11, s22, s12):
