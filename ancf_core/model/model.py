@@ -288,11 +288,13 @@ class Model:
     def tangent_function(self) -> ca.Function:
         """Return (K, C) = (-df/dq, -df/dv) as a CasADi Function 'tangent'(q, v, t, p).
 
-        The elastic part is assembled symbolically from the element tangent kernel
-        (``element.kernels.tangent``, SX, mapped in MX) by a constant scatter of its
-        entries onto the free coordinates, so a generated Newton iteration does not
-        differentiate the whole force graph (measured on the helicoseir: 51 ms for AD
-        of the force graph against 2.4 ms for the element tangents).  Extra forces
+        The elastic part is assembled symbolically from the element tangents
+        (``Assembler.symbolic_tangents``: one forward derivative of the element force
+        kernel per DOF, mapped in MX) by a constant scatter of their entries onto the
+        free coordinates, so a generated Newton iteration does not differentiate the
+        whole force graph (measured on the helicoseir: 51 ms for AD of the force graph
+        against 2.4 ms for the element tangents) and its C does not hold the SX tangent
+        kernel (Beam3D: one ~130k-line function, minutes of gcc).  Extra forces
         (rotating frame, strain-rate damping) are differentiated by AD of their own,
         smaller graphs; Rayleigh damping enters C as the constant D.  Numerically
         equal to central differences of ``force`` (tests/ancf_core/test_tangent_function.py).
@@ -313,8 +315,7 @@ class Model:
         vf = ca.mtimes(Bf, v) + (ca.mtimes(Bp, vd) if fixed.size else 0)
         dofs = self.mesh.element_dofs
         n_el, n_dof = dofs.shape
-        E = ca.reshape(qf[dofs.ravel().tolist()], n_dof, n_el)
-        Ke = self.mesh.element.kernels.tangent.map(n_el, "serial")(E, P)
+        Ke = self.assembler.symbolic_tangents(qf, P)
         # entry k of vec(Ke) (n_dof x n_dof*n_el, blocks side by side, column-major) is
         # row i = k % n_dof, column j = (k // n_dof) % n_dof of element e = k // n_dof^2
         k = np.arange(n_dof * n_dof * n_el)

@@ -30,6 +30,7 @@ def _central_differences(fun, x, eps=1e-6):
         ("stepped_beam", {"model": "ancf", "n_elements_thin": 2}),  # two segments
         ("helicoseir", {"n_elements": 3}),  # rotating frame off, Kelvin-Voigt, drive
         ("rotating_strip", {"n_elements": 2}),  # rotating hub, 3D beam, Rayleigh
+        ("plate_strip", {"n_elements_length": 2}),  # Kirchhoff plate, clamped edge
     ],
 )
 def test_tangent_function_matches_central_differences(scene, params):
