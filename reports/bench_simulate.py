@@ -232,9 +232,9 @@ def main() -> None:
 STRIP_MESHES = (2, 3, 4, 6, 8, 12, 16)
 #: generated-step variants of the --strip section: name -> GeneratedGeneralizedAlpha options
 GENERATED_VARIANTS = {
-    "generated_alpha (full Newton, 4 iterations)": {},
+    "generated_alpha (full Newton, 4 iterations)": {"element_tangent": "kernel"},
     "generated_alpha (modified Newton, 6 iterations, 1 matrix)":
-        {"newton_iterations": 6, "jacobian_updates": 1},
+        {"newton_iterations": 6, "jacobian_updates": 1, "element_tangent": "kernel"},
 }
 
 
@@ -300,11 +300,14 @@ def strip_study(out, budget: float = 120.0) -> tuple[list[dict], list[str]]:
         for v in GENERATED_VARIANTS)
     lines += [
         "", f"Compiling the generated step (the one-step Function, which the 10-step "
-        f"mapaccum calls; Newton on `Model.tangent_function`, whose 14 x 14 Beam3D "
-        f"tangent kernel is one SX function of about 130k lines of C) took "
+        f"mapaccum calls; Newton on `Model.tangent_function('kernel')`, whose 14 x 14 "
+        f"Beam3D tangent kernel is one SX function of about 130k lines of C) took "
         f"{compile_s} wall time (first run minus second, in the order of the table; "
         "gcc's CPU time is not in the Python process's CPU time); it is cached by "
-        "content hash afterwards. Python generalized-alpha on the same 16 elements at "
+        "content hash afterwards. The integrator's default element_tangent='auto' "
+        "takes forward derivatives of the force kernel for Beam3D instead: 38.8k "
+        "instead of 146k lines, 9.5 s instead of 236 s to compile, 1.7x the CPU per "
+        "step (measured once, full Newton). Python generalized-alpha on the same 16 elements at "
         "dt = 2e-3 s: the last row of the mesh table below.", "",
         "Python generalized-alpha against the 24-element reference (mesh plus time error; "
         "dt = 1e-3 s only where dt = 2e-3 s failed):", "",

@@ -81,6 +81,12 @@ class RayleighDamping:
             raise ValueError(f"RayleighDamping: beta must be >= 0, got {self.beta!r}")
 
 
+#: Element SX tangent kernels larger than this (instructions) are replaced by forward
+#: derivatives of the force kernel in ``Model.tangent_function(element_tangent="auto")``:
+#: Beam2D 4.2k, Cable3D 10.8k (kept: fast), Beam3D 130k (C compile of minutes).
+TANGENT_KERNEL_MAX_INSTRUCTIONS = 50_000
+
+
 class Model:
     """An ANCF model on one mesh, with constraints, loads, point masses and damping.
 
@@ -285,16 +291,20 @@ class Model:
         f = ca.mtimes(Bf.T, F)
         return ca.Function("f", [q, v, t, p], [f], ["q", "v", "t", "p"], ["f"])
 
-    def tangent_function(self) -> ca.Function:
+    def tangent_function(self, element_tangent: str = "auto") -> ca.Function:
         """Return (K, C) = (-df/dq, -df/dv) as a CasADi Function 'tangent'(q, v, t, p).
 
-        The elastic part is assembled symbolically from the element tangents
-        (``Assembler.symbolic_tangents``: one forward derivative of the element force
-        kernel per DOF, mapped in MX) by a constant scatter of their entries onto the
-        free coordinates, so a generated Newton iteration does not differentiate the
-        whole force graph (measured on the helicoseir: 51 ms for AD of the force graph
-        against 2.4 ms for the element tangents) and its C does not hold the SX tangent
-        kernel (Beam3D: one ~130k-line function, minutes of gcc).  Extra forces
+        The elastic part is assembled symbolically from the element tangents by a
+        constant scatter of their entries onto the free coordinates, so a generated
+        Newton iteration does not differentiate the whole force graph (measured on the
+        helicoseir: 51 ms for AD of the force graph against 2.4 ms for the element
+        tangents).  ``element_tangent`` chooses how: "kernel" maps the element's SX
+        tangent kernel (fastest to run); "forward" takes one forward derivative of the
+        element force kernel per DOF (``Assembler.symbolic_tangents``; much less C:
+        Beam3D's SX kernel alone is ~130k lines, its generated rotating_strip step
+        compiles in 9.5 s instead of 236 s but runs 1.7x slower, measured); "auto"
+        (default) uses the kernel unless it is an SX function of more than
+        ``TANGENT_KERNEL_MAX_INSTRUCTIONS`` instructions (Beam3D).  Extra forces
         (rotating frame, strain-rate damping) are differentiated by AD of their own,
         smaller graphs; Rayleigh damping enters C as the constant D.  Numerically
         equal to central differences of ``force`` (tests/ancf_core/test_tangent_function.py).
@@ -315,7 +325,23 @@ class Model:
         vf = ca.mtimes(Bf, v) + (ca.mtimes(Bp, vd) if fixed.size else 0)
         dofs = self.mesh.element_dofs
         n_el, n_dof = dofs.shape
-        Ke = self.assembler.symbolic_tangents(qf, P)
+        kernel = self.mesh.element.kernels.tangent
+        if element_tangent not in ("auto", "kernel", "forward"):
+            raise ValueError(
+                f"element_tangent={element_tangent!r}; allowed: 'auto', 'kernel', "
+                "'forward'"
+            )
+        if element_tangent == "auto":
+            large = (
+                kernel.is_a("SXFunction")
+                and kernel.n_instructions() > TANGENT_KERNEL_MAX_INSTRUCTIONS
+            )
+            element_tangent = "forward" if large else "kernel"
+        if element_tangent == "forward":
+            Ke = self.assembler.symbolic_tangents(qf, P)
+        else:
+            E = ca.reshape(qf[dofs.ravel().tolist()], n_dof, n_el)
+            Ke = kernel.map(n_el, "serial")(E, P)
         # entry k of vec(Ke) (n_dof x n_dof*n_el, blocks side by side, column-major) is
         # row i = k % n_dof, column j = (k // n_dof) % n_dof of element e = k // n_dof^2
         k = np.arange(n_dof * n_dof * n_el)

@@ -33,16 +33,23 @@ def _central_differences(fun, x, eps=1e-6):
         ("plate_strip", {"n_elements_length": 2}),  # Kirchhoff plate, clamped edge
     ],
 )
-def test_tangent_function_matches_central_differences(scene, params):
+@pytest.mark.parametrize("route", ["auto", "kernel", "forward"])
+def test_tangent_function_matches_central_differences(scene, params, route):
     m = get_scene(scene).make(params, compiled=False).model
     rng = np.random.default_rng(3)
     q0, _ = m.initial_state()
     q = q0 + 1e-2 * rng.standard_normal(q0.size)
     v = 1e-1 * rng.standard_normal(q0.size)
     t = 0.7
-    K, C = m.tangent_function()(q, v, t, m.parameter_vector())
+    K, C = m.tangent_function(route)(q, v, t, m.parameter_vector())
     K_fd = -_central_differences(lambda x: m.force(x, v, t), q)
     C_fd = -_central_differences(lambda x: m.force(q, x, t), v)
     np.testing.assert_allclose(K.full(), K_fd, rtol=0, atol=1e-7 * np.abs(K_fd).max())
     np.testing.assert_allclose(C.full(), C_fd, rtol=0,
                                atol=1e-7 * max(np.abs(C_fd).max(), 1.0))
+
+
+def test_tangent_function_refuses_an_unknown_route():
+    m = get_scene("pendulum").make({"n_elements": 2}, compiled=False).model
+    with pytest.raises(ValueError, match="element_tangent"):
+        m.tangent_function("symbolic")

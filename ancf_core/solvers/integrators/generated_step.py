@@ -77,6 +77,11 @@ class GeneratedGeneralizedAlpha(AbstractIntegrator):
     A system that also has ``tangent_function()`` -> 'tangent'(q, v, t, p) -> (K, C)
     (K = -df/dq, C = -df/dv) gets its iteration matrix from it instead of from AD of
     ``force_function``'s graph.
+    element_tangent : {"auto", "kernel", "forward"} -- passed to
+        ``Model.tangent_function`` unless "auto": "kernel" gives the fastest steps once
+        compiled, "forward" the least C (Beam3D rotating_strip, 16 elements: compile
+        9.5 s instead of 236 s, steps 1.7x slower; "auto" picks "forward" only for
+        element kernels over ``TANGENT_KERNEL_MAX_INSTRUCTIONS``)
     cache_dir : str | None -- directory of compiled libraries; None: the user cache of
         ``ancf_core.compile.default_cache_dir``
     """
@@ -92,9 +97,15 @@ class GeneratedGeneralizedAlpha(AbstractIntegrator):
     steps_per_call: int = 1
     compile: bool = True
     cache_dir: str | None = None
+    element_tangent: str = "auto"
 
     def __post_init__(self) -> None:
         GeneralizedAlpha(rho_inf=self.rho_inf)  # validates rho_inf
+        if self.element_tangent not in ("auto", "kernel", "forward"):
+            raise ValueError(
+                f"element_tangent={self.element_tangent!r}; allowed: 'auto', "
+                "'kernel', 'forward'"
+            )
         if not (
             isinstance(self.newton_iterations, int) and self.newton_iterations >= 1
         ):
@@ -151,7 +162,13 @@ class GeneratedGeneralizedAlpha(AbstractIntegrator):
             v0=v,
             rho_inf=self.rho_inf,
             newton_iterations=self.newton_iterations,
-            tangent_fn=tangent() if callable(tangent) else None,
+            tangent_fn=(
+                None
+                if not callable(tangent)
+                else tangent()
+                if self.element_tangent == "auto"
+                else tangent(self.element_tangent)
+            ),
             jacobian_updates=self.jacobian_updates,
         )
         single, multi = fns.step, None
