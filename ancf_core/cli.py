@@ -16,6 +16,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from ancf_core.cli_types import positive_int as _positive_int
+
 #: Subcommands provided by other modules: name -> (module, function adding the parser).
 EXTERNAL_COMMANDS: dict[str, tuple[str, str, str]] = {
     "simulate": ("ancf_core.simulate_cli", "add_simulate_parser", "time-integrate a scene"),
@@ -116,15 +118,6 @@ def _cmd_modes(args: argparse.Namespace) -> int:
             print(f"mode {k}: {f:.10g} Hz")
     return 0
 
-
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return v
 
 
 def add_scene_arguments(p: argparse.ArgumentParser) -> None:

@@ -9,17 +9,8 @@ import argparse
 import sys
 
 from ancf_core.cli import add_scene_arguments, emit_json
+from ancf_core.cli_types import positive_float as _positive_float
 from ancf_core.simulation import INTEGRATORS
-
-
-def _positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
-    if not v > 0 or v != v or v == float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return v
 
 
 def add_simulate_parser(sub) -> None:

@@ -11,27 +11,9 @@ import argparse
 import json
 import sys
 
+from ancf_core.cli_types import positive_float as _positive_float
+from ancf_core.cli_types import positive_int as _positive_int
 from ancf_core.scenes.spec import parse_assignments
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return value
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
-    return value
 
 
 def add_helicoseir_parser(subparsers) -> argparse.ArgumentParser:
