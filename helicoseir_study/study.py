@@ -38,6 +38,7 @@ from helicoseir_study.continuation import (
     ContinuationOptions,
     NewtonOptions,
     PseudoArclength,
+    collect,
     iter_branch,
     switch_branch,
 )
@@ -192,30 +193,8 @@ class _ScaledProblem:
 
 def _collect(points: Any, label: str, progress: ProgressCallback | None) -> Branch:
     """Run an ``iter_branch`` generator to its end, reporting each point."""
-    branch = Branch()
-    try:
-        while True:
-            point = next(points)
-            branch.points.append(point)
-            if progress is not None:
-                progress(label, point)
-    except StopIteration as stop:
-        branch.status, branch.message = stop.value
-    except ContinuationError as exc:
-        branch.status, branch.message = exc.status, str(exc)
-    except KeyboardInterrupt:
-        # A long study keeps what it computed: the caller stops and writes it.
-        branch.status, branch.message = "interrupted", "interrupted by the user"
-    except (ValueError, TypeError) as exc:
-        if not branch.points:
-            raise
-        branch.status, branch.message = "error", f"{type(exc).__name__}: {exc}"
-    except Exception as exc:  # the problem's own failure: keep points, say what it was
-        branch.status, branch.message = "error", f"{type(exc).__name__}: {exc}"
-    logger.info(
-        "%s: %s (%s), %d points", label, branch.status, branch.message, len(branch)
-    )
-    return branch
+    report = None if progress is None else (lambda point: progress(label, point))
+    return collect(points, report, label)
 
 
 def _problem(chain: ChainModel, options: StudyOptions) -> tuple[Any, Callable]:

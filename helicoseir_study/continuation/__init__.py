@@ -10,6 +10,7 @@ from helicoseir_study.continuation.arclength import PseudoArclength
 from helicoseir_study.continuation.branch import (
     Branch,
     BranchPoint,
+    collect,
     continuation,
     iter_branch,
 )
@@ -45,6 +46,7 @@ __all__ = [
     "PseudoArclength",
     "StepSizeCollapsed",
     "bifurcating_direction",
+    "collect",
     "continuation",
     "continuation_both_directions",
     "continuation_from_branch_point",

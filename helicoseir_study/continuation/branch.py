@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -374,13 +374,32 @@ def continuation(
     >>> b.status, round(b.special_points("fold")[0].param, 8)
     ('completed', 0.66666667)
     """
-    points = Branch()
     iterator = iter_branch(
         problem, algorithm, options, u0=u0, param0=param0, tangent=tangent
     )
+    return collect(iterator)
+
+
+def collect(
+    iterator: Iterator[BranchPoint],
+    on_point: Callable[[BranchPoint], None] | None = None,
+    label: str = "branch",
+) -> Branch:
+    """Run an `iter_branch` generator to its end and return its `Branch`.
+
+    ``on_point`` is called with every point as it arrives (progress).  Failures set
+    the status and keep the points: the generator's return value, a
+    ``ContinuationError``'s status, ``interrupted`` (KeyboardInterrupt, also from
+    ``on_point``), ``error`` (any other exception of the problem; a ValueError or
+    TypeError before the first point is re-raised: bad input).
+    """
+    points = Branch()
     try:
         while True:
-            points.points.append(next(iterator))
+            point = next(iterator)
+            points.points.append(point)
+            if on_point is not None:
+                on_point(point)
     except StopIteration as stop:
         points.status, points.message = stop.value
     except ContinuationError as exc:
@@ -394,6 +413,10 @@ def continuation(
     except Exception as exc:  # the problem's own failure: keep points, say what it was
         points.status, points.message = "error", f"{type(exc).__name__}: {exc}"
     logger.info(
-        "branch ended: %s (%s), %d points", points.status, points.message, len(points)
+        "%s ended: %s (%s), %d points",
+        label,
+        points.status,
+        points.message,
+        len(points),
     )
     return points
