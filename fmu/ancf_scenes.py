@@ -49,6 +49,7 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 
+from ancf_core.model.assembly import jacobian_by_forward
 from fmu.step_model import Quantity, StepModel
 
 __all__ = [
@@ -379,33 +380,10 @@ def _element_matrix_sum(mesh: Any, free: np.ndarray, Ke: ca.MX) -> ca.MX:
     return ca.MX(pattern, ca.mtimes(S, ca.vec(Ke)))
 
 
-def _jacobians_by_forward(fn: ca.Function, wrt: tuple[int, ...]) -> ca.Function:
-    """Return the Jacobians of fn's output 0 w.r.t. its inputs ``wrt``, by columns.
-
-    One directional derivative ``fn.forward(1)`` per column, called with unit seeds:
-    the generated C holds that derivative once (about 3x fn) and calls it n times,
-    where fn's SX Jacobian is one function of about n x fn lines (130k for the 14-DOF
-    Beam3D force, which gcc -O2 takes minutes over). Same numbers as
-    ``ca.jacobian`` (forward mode either way).
-    """
-    ins = [ca.MX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
-    outs = fn.call(ins)
-    d1 = fn.forward(1)
-    jacs = []
-    for k in wrt:
-        cols = []
-        for j in range(fn.size1_in(k)):
-            seeds = [ca.DM.zeros(fn.sparsity_in(i)) for i in range(fn.n_in())]
-            seeds[k][j] = 1.0
-            cols.append(d1.call([*ins, *outs, *seeds])[0])
-        jacs.append(ca.horzcat(*cols))
-    return ca.Function(f"jac_{fn.name()}", ins, jacs)
-
-
 def _elastic_tangent(mesh: Any, free: np.ndarray, qf: ca.MX, P: ca.MX) -> ca.MX:
     """Return dQ/dq on the free coordinates from the mapped element tangents."""
     n_el = mesh.element_dofs.shape[0]
-    tangent = _jacobians_by_forward(mesh.element.kernels.force, (0,))
+    tangent = jacobian_by_forward(mesh.element.kernels.force, (0,))
     Ke = tangent.map(n_el, "serial")(_gather(mesh, qf), P)
     return _element_matrix_sum(mesh, free, Ke)
 
@@ -427,7 +405,7 @@ def _viscous_tangent(
     for strain, c in el.strain_terms(e, pe):
         rate = ca.jtimes(strain, e, ve)
         fv -= c * ca.jtimes(strain, e, rate, True)
-    tangent = _jacobians_by_forward(ca.Function("Fv", [e, ve, pe], [fv]), (0, 1))
+    tangent = jacobian_by_forward(ca.Function("Fv", [e, ve, pe], [fv]), (0, 1))
     dfv_de, dfv_dve = tangent.map(n_el, "serial")(
         _gather(mesh, qf), _gather(mesh, vf), P
     )

@@ -70,24 +70,24 @@ class SparsePattern:
         return sp.csc_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
 
 
-def jacobian_by_forward(fn: ca.Function, wrt: int = 0) -> ca.Function:
+def jacobian_by_forward(fn: ca.Function, wrt: int | tuple[int, ...] = 0) -> ca.Function:
     """Return the Jacobian of fn's output 0 w.r.t. its input ``wrt``, column by column.
 
     One directional derivative ``fn.forward(1)`` per column, called with unit seeds, in
     an MX Function of fn's inputs: generated C holds that derivative once (about 3x fn)
     and calls it n times, where fn's SX Jacobian is one function of about n x fn lines
     (130k for the 14-DOF Beam3D force, which gcc -O2 takes minutes over).  The same
-    numbers as ``ca.jacobian`` (forward mode either way), as fmu/ancf_scenes.py does
-    for the FMUs.
+    numbers as ``ca.jacobian`` (forward mode either way); the FMU builder uses it too.
 
     Parameters
     ----------
     fn : casadi.Function -- output 0 is differentiated
-    wrt : int -- index of the input to differentiate with respect to
+    wrt : int or tuple of int -- the input(s) to differentiate with respect to; a
+        tuple gives one output per input, in that order
 
     Returns
     -------
-    casadi.Function -- 'jac_<name>'(fn's inputs) -> (size1_out(0), size1_in(wrt))
+    casadi.Function -- 'jac_<name>'(fn's inputs) -> (size1_out(0), size1_in(wrt)) each
 
     Examples
     --------
@@ -96,17 +96,21 @@ def jacobian_by_forward(fn: ca.Function, wrt: int = 0) -> ca.Function:
     >>> jacobian_by_forward(f)([2.0, 3.0]).full().tolist()
     [[3.0, 2.0], [0.0, 6.0]]
     """
+    inputs = (wrt,) if isinstance(wrt, int) else tuple(wrt)
     ins = [ca.MX.sym(fn.name_in(i), fn.sparsity_in(i)) for i in range(fn.n_in())]
     outs = fn.call(ins)
     d1 = fn.forward(1)
-    cols = []
-    for j in range(fn.size1_in(wrt)):
-        seeds = [ca.DM.zeros(fn.sparsity_in(i)) for i in range(fn.n_in())]
-        seeds[wrt][j] = 1.0
-        cols.append(d1.call([*ins, *outs, *seeds])[0])
+    jacs = []
+    for k in inputs:
+        cols = []
+        for j in range(fn.size1_in(k)):
+            seeds = [ca.DM.zeros(fn.sparsity_in(i)) for i in range(fn.n_in())]
+            seeds[k][j] = 1.0
+            cols.append(d1.call([*ins, *outs, *seeds])[0])
+        jacs.append(ca.horzcat(*cols))
     names = [fn.name_in(i) for i in range(fn.n_in())]
-    return ca.Function(f"jac_{fn.name()}", ins, [ca.horzcat(*cols)], names,
-                       [f"d{fn.name_out(0)}_d{fn.name_in(wrt)}"])
+    out_names = [f"d{fn.name_out(0)}_d{fn.name_in(k)}" for k in inputs]
+    return ca.Function(f"jac_{fn.name()}", ins, jacs, names, out_names)
 
 
 class Assembler:
