@@ -21,8 +21,8 @@ import json
 import numpy as np
 from _common import parse_args, plt, save_figure, write_sidecar
 
-from ancf_core.solvers.newton import NewtonOptions, solve_newton
 from helicoseir_study.chain import ChainModel, ChainParameters
+from helicoseir_study.continuation import NewtonDidNotConverge, NewtonOptions, solve_at
 from helicoseir_study.inertial import InertialChainShooting
 from helicoseir_study.study import StudyOptions, quasi_equilibria_at, run_study
 
@@ -37,16 +37,17 @@ def convergence(n_elements: int, steps: list[int]) -> dict:
     for n in steps:
         sh = InertialChainShooting(c3, q3, omega, n_steps=n)
         prob = sh.problem
-        res = solve_newton(
-            lambda u, pr=prob: pr.residual(u, omega),
-            lambda u, pr=prob: pr.jacobian(u, omega),
-            sh.initial_unknowns(q3, omega),
-            NewtonOptions(rtol=0.0, atol=1e-10, max_iter=20),
-        )
-        if not res.converged:
-            raise RuntimeError(f"inertial shooting, {n} steps: {res.message}")
-        rec = prob.record(res.u, omega)
-        _, mult = prob.stability(res.u, omega)
+        try:
+            u, _ = solve_at(
+                sh,
+                sh.initial_unknowns(q3, omega),
+                omega,
+                NewtonOptions(tol=1e-10, max_iter=20),
+            )
+        except NewtonDidNotConverge as exc:
+            raise RuntimeError(f"inertial shooting, {n} steps: {exc}") from exc
+        rec = prob.record(u, omega)
+        _, mult = prob.stability(u, omega)
         rows.append(
             {
                 "steps": n,

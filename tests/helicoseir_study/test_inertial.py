@@ -25,9 +25,9 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from ancf_core.solvers.newton import NewtonOptions, solve_newton
 from helicoseir_study.alpha_flow import AlphaFlow
 from helicoseir_study.chain import ChainModel, ChainParameters, gyroscopic_stability
+from helicoseir_study.continuation import NewtonOptions, solve_at
 from helicoseir_study.inertial import InertialChainShooting, rotation_generator
 from helicoseir_study.study import StudyOptions, quasi_equilibria_at, run_study
 
@@ -139,15 +139,13 @@ def mode1():
 
 
 def _solve(shooting, q, omega):
-    prob = shooting.problem
-    res = solve_newton(
-        lambda u: prob.residual(u, omega),
-        lambda u: prob.jacobian(u, omega),
+    u, _ = solve_at(
+        shooting,
         shooting.initial_unknowns(q, omega),
-        NewtonOptions(rtol=0.0, atol=1e-10, max_iter=20),
+        omega,
+        NewtonOptions(tol=1e-10, max_iter=20),
     )
-    assert res.converged, res.message
-    return res.u
+    return u
 
 
 def test_rotation_generator_and_angular_momentum(mode1):
