@@ -1,6 +1,7 @@
 """Stiffness and damping from the stepped beam's free-decay record (paper, section 2).
 
-Identifies the two lowest modes of ``shared/data/stepped_beam_decay.csv`` (matrix pencil
+Identifies the two lowest modes of ``reports/data/stepped_beam_decay.csv`` (the synthetic
+camera record shipped with the project, see ``reports/data/README.md``; matrix pencil
 refined by nonlinear least squares, ``ancf_core.identification``), derives Rayleigh alpha
 and beta by the paper's eq. 4 and fits Young's modulus so that the stepped_beam model's
 first frequency matches; the second model frequency at that modulus is the check.
@@ -9,7 +10,6 @@ first frequency matches; the second model frequency at that modulus is the check
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 from _common import HERE, parse_args, plt, save_figure, write_sidecar
@@ -23,7 +23,8 @@ from ancf_core.identification import (
 )
 from ancf_core.scenes import first_frequency
 
-RECORD = HERE.parent.parent / "shared" / "data" / "stepped_beam_decay.csv"
+#: The decay record (synthetic, made to look like the paper's camera record).
+RECORD = HERE / "data" / "stepped_beam_decay.csv"
 
 
 def fitted_signal(fit, tau):
@@ -40,10 +41,7 @@ def main():
     args = parse_args(__doc__)
     out = args.out / "identification"
     out.mkdir(parents=True, exist_ok=True)
-    record = Path(RECORD)
-    if not record.exists():
-        record = Path.cwd() / "shared" / "data" / "stepped_beam_decay.csv"
-    t, cols = read_decay_record(record)
+    t, cols = read_decay_record(RECORD)
     name, y = next(iter(cols.items()))
     fit = identify_modes(t, y, n_modes=2)
     alpha, beta = rayleigh_from_fit(fit)

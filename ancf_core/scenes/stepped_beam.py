@@ -94,7 +94,7 @@ PARAMETERS = (
     Parameter("base_frequency", 2.0, "Hz", "simulate: frequency of the sine base motion",
               bound="positive"),
     Parameter("zeta1", 0.012, "1", "damping ratio of mode 1 (default: identified from "
-              "the shared decay record)", bound="nonnegative"),
+              "the decay record reports/data/stepped_beam_decay.csv)", bound="nonnegative"),
     Parameter("zeta2", 0.0045, "1", "damping ratio of mode 2 (identified)",
               bound="nonnegative"),
     Parameter("t_end", 4.0, "s", "simulate: default simulated time", bound="positive"),
