@@ -4,15 +4,24 @@ Runs the report scripts of the repository's ``reports/`` directory (the explicit
 ``REPORT_SCRIPTS``), each as ``python SCRIPT --out DIR [--quick]`` in its own process, then
 assembles ``reports/README.md`` from the figure sidecars (``*.figures.json``) the scripts
 write.  A failing script is reported and the others still run; the exit code says so.
+
+Provenance: each run has one run id, handed to the scripts in the environment variable
+``ANCF_REPORT_RUN``; every sidecar records it with the commit, the command, the core count,
+the load and the date (``reports/_common.py``).  The README is assembled only from the
+sidecars of this run; sidecars of other runs in the directory are left out and named.
+``ancf report --assemble`` rebuilds the README from the sidecars present and refuses when
+they come from more than one run.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import time
+import uuid
 from pathlib import Path
 
 #: Report scripts in run order: (file name, what it makes, part of the --quick set).  A
@@ -38,12 +47,26 @@ REPORT_SCRIPTS: tuple[tuple[str, str, bool], ...] = (
 )
 
 
+#: Environment variable carrying the run id to the scripts (read by reports/_common.py).
+RUN_ID_ENV = "ANCF_REPORT_RUN"
+
+
 def default_reports_dir() -> Path:
-    """Return the repository's reports/ directory (next to the ancf_core package)."""
-    here = Path(__file__).resolve().parent.parent / "reports"
-    if here.is_dir():
-        return here
-    return Path.cwd() / "reports"
+    """Return the repository's reports/ directory (next to the ancf_core package).
+
+    Raises
+    ------
+    FileNotFoundError
+        When neither the checkout next to the installed package nor the current directory
+        holds ``reports/`` with its scripts (a wheel install ships no report scripts).
+    """
+    for cand in (Path(__file__).resolve().parent.parent / "reports", Path.cwd() / "reports"):
+        if (cand / "_common.py").is_file():
+            return cand
+    raise FileNotFoundError(
+        "ancf report needs the report scripts of a source checkout (reports/_common.py "
+        "and the scripts it runs): run it from a clone of the repository (git clone ...; "
+        "cd ancfkit; ancf report) or pass --scripts DIR")
 
 
 def add_report_parser(sub) -> None:
@@ -56,13 +79,32 @@ def add_report_parser(sub) -> None:
     p.add_argument("--only", nargs="+", metavar="SCRIPT", help="run only these scripts")
     p.add_argument("--timeout", type=float, default=3600.0,
                    help="seconds allowed per script (default 3600)")
+    p.add_argument("--scripts", type=Path, default=None, metavar="DIR",
+                   help="directory of the report scripts (default: the checkout's reports/)")
+    p.add_argument("--assemble", action="store_true",
+                   help="run no script: rebuild README.md from the sidecars present, "
+                        "refusing sidecars of more than one run")
     p.set_defaults(func=run_report)
 
 
 def run_report(args: argparse.Namespace) -> int:
-    src = default_reports_dir()
+    if args.scripts is not None:
+        src = args.scripts.resolve()
+        if not (src / "_common.py").is_file():
+            raise FileNotFoundError(f"--scripts {args.scripts}: no report scripts there "
+                                    "(reports/_common.py missing)")
+    else:
+        src = default_reports_dir()
     out = (args.out or src).resolve()
     out.mkdir(parents=True, exist_ok=True)
+    if args.assemble:
+        return assemble_only(out)
+    run_id = f"{time.strftime('%Y%m%dT%H%M%SZ', time.gmtime())}-{uuid.uuid4().hex[:8]}"
+    command = " ".join(["ancf", *sys.argv[1:]]) if Path(sys.argv[0]).name == "ancf" \
+        else " ".join(["ancf report", *(["--quick"] if args.quick else []),
+                       *(["--only", *args.only] if args.only else [])])
+    env = {**os.environ, RUN_ID_ENV: run_id, "ANCF_REPORT_COMMAND": command}
+    started = time.time()
     known = [name for name, _, _ in REPORT_SCRIPTS]
     if args.only:
         unknown = [s for s in args.only if s not in known]
@@ -86,7 +128,7 @@ def run_report(args: argparse.Namespace) -> int:
         t0 = time.perf_counter()
         try:
             proc = subprocess.run(cmd, capture_output=True, text=True, timeout=args.timeout,
-                                  cwd=src)
+                                  cwd=src, env=env)
             status = "ok" if proc.returncode == 0 else f"failed (exit {proc.returncode})"
             err = proc.stderr.strip().splitlines()[-1:] if proc.returncode else []
         except subprocess.TimeoutExpired:
@@ -94,13 +136,48 @@ def run_report(args: argparse.Namespace) -> int:
         dt = time.perf_counter() - t0
         results.append((name, what, status, dt, err[0] if err else ""))
         sys.stderr.write(f"ancf report: {name} {status} ({dt:.1f} s)\n")
-    readme = write_readme(out, results, quick=args.quick)
-    missing_files = check_sidecar_files(out)
+    cars = [c for c in load_sidecars(out) if run_of(c) == run_id]
+    others = sorted(c["name"] for c in load_sidecars(out) if run_of(c) != run_id)
+    for name in others:
+        sys.stderr.write(f"ancf report: {name}.figures.json is from another run: left out "
+                         "of README.md\n")
+    run = {"run_id": run_id, "command": command, "started": started,
+           **(cars[0]["provenance"] if cars else {})}
+    readme = write_readme(out, cars, results, run, others=others)
+    missing_files = check_sidecar_files(out, cars)
     for f in missing_files:
         sys.stderr.write(f"ancf report: listed figure missing: {f}\n")
     failed = [r for r in results if r[2] not in ("ok", "missing", "skipped (--quick)")]
     print(f"wrote {readme}")
     return 1 if failed or missing_files else 0
+
+
+def run_of(car: dict) -> str | None:
+    """Return the run id a sidecar records (None for a sidecar without provenance)."""
+    return (car.get("provenance") or {}).get("run_id")
+
+
+def assemble_only(out: Path) -> int:
+    """Rebuild README.md from the sidecars in ``out`` if they all come from one run."""
+    cars = load_sidecars(out)
+    if not cars:
+        raise FileNotFoundError(f"--assemble: no *.figures.json in {out}")
+    runs = {run_of(c) for c in cars}
+    if len(runs) != 1 or None in runs:
+        by_run = {}
+        for c in cars:
+            by_run.setdefault(run_of(c) or "no provenance", []).append(c["name"])
+        raise ValueError("--assemble: the sidecars come from more than one run, refusing to "
+                         "mix them: " + "; ".join(f"{r}: {', '.join(n)}"
+                                                  for r, n in sorted(by_run.items()))
+                         + " (run `ancf report` to regenerate them in one run)")
+    run = {"run_id": runs.pop(), **cars[0]["provenance"]}
+    readme = write_readme(out, cars, None, run, others=[])
+    missing = check_sidecar_files(out, cars)
+    for f in missing:
+        sys.stderr.write(f"ancf report: listed figure missing: {f}\n")
+    print(f"wrote {readme}")
+    return 1 if missing else 0
 
 
 def load_sidecars(out: Path) -> list[dict]:
@@ -114,19 +191,43 @@ def load_sidecars(out: Path) -> list[dict]:
     return sorted(cars, key=lambda c: (c.get("order", 50), c.get("name", "")))
 
 
-def check_sidecar_files(out: Path) -> list[str]:
-    """Return the figure files listed in sidecars that do not exist."""
-    return [e["file"] for car in load_sidecars(out) for e in car["entries"]
+def check_sidecar_files(out: Path, cars: list[dict] | None = None) -> list[str]:
+    """Return the figure files listed in sidecars (default: all in ``out``) that are missing."""
+    cars = load_sidecars(out) if cars is None else cars
+    return [e["file"] for car in cars for e in car["entries"]
             if not (out / e["file"]).exists()]
 
 
-def write_readme(out: Path, results, quick: bool) -> Path:
-    """Assemble reports/README.md from the sidecars and the run log."""
+def _load_text(p: dict) -> str:
+    start, end = p.get("load_average_start"), p.get("load_average_end")
+    return f"load average {start} at the start, {end} at the end of the script"
+
+
+def write_readme(out: Path, cars: list[dict], results, run: dict, others: list[str]) -> Path:
+    """Assemble reports/README.md from one run's sidecars and its run log.
+
+    Parameters
+    ----------
+    cars : list of dict -- the sidecars of the run (all with the same run id)
+    results : list of tuple or None -- the run log (None: README rebuilt by --assemble)
+    run : dict -- run id, command and the provenance of the first sidecar
+    others : list of str -- sidecars in ``out`` from other runs, named as left out
+    """
+    commits = sorted({(c["provenance"].get("commit"), c["provenance"].get("dirty"))
+                      for c in cars})
+    commit_text = ", ".join(f"`{sha[:10]}`" + (" (with uncommitted code changes)" if d else "")
+                            for sha, d in commits) or "unknown"
     lines = ["# ancfkit reports", "",
-             "Regenerated by `ancf report`" + (" --quick (reduced set)" if quick else "")
-             + "; every figure below is made by a script in this directory from `.nc` "
-             "files and public functions.", ""]
-    for car in load_sidecars(out):
+             f"Every section below comes from one run of `{run.get('command', 'ancf report')}`"
+             f" (run `{run['run_id']}`, {run.get('date', '')}, commit {commit_text}, "
+             f"{run.get('cpu_count', '?')} cores). Each figure is made by the script named "
+             "under it; its sidecar `<script>.figures.json` records the commit, command, "
+             "load and date of the run.", ""]
+    if others:
+        lines += ["Not from this run (left out): "
+                  + ", ".join(f"`{n}.figures.json`" for n in others) + ".", ""]
+    for car in cars:
+        p = car["provenance"]
         for e in car["entries"]:
             lines += [f"## {e['title']}", ""]
             f = e["file"]
@@ -134,15 +235,29 @@ def write_readme(out: Path, results, quick: bool) -> Path:
                 lines += [f"![{e['title']}]({f})", ""]
             else:
                 lines += [f"[{f}]({f})", ""]
-            lines += [e["paragraph"], ""]
-    tables = sorted(p.relative_to(out) for p in out.glob("**/*.md") if p.name != "README.md")
-    if tables:
-        lines += ["## Tables", ""] + [f"- [{t}]({t})" for t in tables] + [""]
-    lines += ["## Run log", "", "| script | what | status | time [s] |",
-              "|---|---|---|---:|"]
-    for name, what, status, dt, err in results:
-        note = f"{status}: {err}" if err else status
-        lines.append(f"| {name} | {what} | {note} | {dt:.1f} |")
+            lines += [e["paragraph"], "",
+                      f"<sub>`{p.get('script_command', car['name'] + '.py')}`, "
+                      f"{p.get('date', '?')}, {p.get('cpu_count', '?')} cores, "
+                      f"{_load_text(p)}.</sub>", ""]
+    tables = sorted(t.relative_to(out) for t in out.glob("**/*.md") if t.name != "README.md")
+    if tables and results is not None:
+        fresh = [t for t in tables if (out / t).stat().st_mtime >= run.get("started", 0)]
+        stale = [t for t in tables if t not in fresh]
+        if fresh:
+            lines += ["## Tables (written by this run)", ""] + [f"- [{t}]({t})"
+                                                                 for t in fresh] + [""]
+        if stale:
+            lines += ["## Tables not rewritten by this run", "",
+                      "Each says in its header how and when it was made.", ""] \
+                + [f"- [{t}]({t})" for t in stale] + [""]
+    if results is not None:
+        lines += ["## Run log", "", "| script | what | status | time [s] |",
+                  "|---|---|---|---:|"]
+        for name, what, status, dt, err in results:
+            note = f"{status}: {err}" if err else status
+            lines.append(f"| {name} | {what} | {note} | {dt:.1f} |")
     path = out / "README.md"
-    path.write_text("\n".join(lines) + "\n")
+    tmp = path.with_name(f".README.md.{os.getpid()}.tmp")
+    tmp.write_text("\n".join(lines) + "\n")
+    os.replace(tmp, path)
     return path

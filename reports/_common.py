@@ -1,8 +1,12 @@
 """Shared helpers of the report scripts: deterministic figures and the figure sidecar.
 
 Every report script writes its figures and a sidecar ``<name>.figures.json`` listing them
-with a title and one paragraph saying what each shows; ``ancf report`` runs the scripts
-and assembles ``reports/README.md`` from the sidecars.  No physics here.
+with a title and one paragraph saying what each shows, and the provenance of the run that
+made them (:func:`provenance`: commit, command, cores, load, date, run id); ``ancf report``
+runs the scripts and assembles ``reports/README.md`` from the sidecars of its own run.  An
+entry may list ``checks``: the numbers its paragraph states, each with the data file and the
+quantity it comes from, so that ``tests/test_report.py`` can compare caption and data.
+No physics here.
 """
 
 from __future__ import annotations
@@ -10,6 +14,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 os.environ.setdefault("MPLBACKEND", "Agg")
@@ -20,6 +27,58 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
+
+#: Environment variable by which ``ancf report`` hands its run id to the scripts it runs;
+#: a script run by hand makes its own (one run = one script then).
+RUN_ID_ENV = "ANCF_REPORT_RUN"
+
+#: Load average when this script started (the end value is taken at write time).
+_LOAD_AT_START = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+_STARTED = time.time()
+
+
+def git_commit(path: Path = HERE) -> dict:
+    """Return ``{"commit": sha or "unknown", "dirty": bool}`` of the checkout at ``path``.
+
+    ``dirty`` is true when tracked files other than report outputs differ from the commit,
+    i.e. when the code that made the figures is not exactly the committed code.
+    """
+    def git(*a):
+        return subprocess.run(["git", "-C", str(path), *a], capture_output=True, text=True,
+                              timeout=30)
+    try:
+        head = git("rev-parse", "HEAD")
+        if head.returncode != 0:
+            return {"commit": "unknown", "dirty": False}
+        changed = git("status", "--porcelain", "--untracked-files=no", "--", ".",
+                      ":(exclude)reports/**")
+        code_changed = [ln for ln in changed.stdout.splitlines()
+                        if ln.strip() and not ln[3:].startswith("reports/")]
+        return {"commit": head.stdout.strip(), "dirty": bool(code_changed)}
+    except (OSError, subprocess.SubprocessError):
+        return {"commit": "unknown", "dirty": False}
+
+
+def provenance() -> dict:
+    """Return the provenance of this script run: run id, commit, command, cores, load, date.
+
+    The run id comes from ``ancf report`` (environment ``ANCF_REPORT_RUN``) so that all
+    sidecars of one report run share it; a script run by hand gets its own id.
+    """
+    date = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(_STARTED))
+    load_end = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    argv = [Path(sys.argv[0]).name, *sys.argv[1:]] if sys.argv and sys.argv[0] else []
+    return {
+        "run_id": os.environ.get(RUN_ID_ENV) or f"script-{date}-{os.getpid()}",
+        **git_commit(),
+        "command": os.environ.get("ANCF_REPORT_COMMAND") or " ".join(["python", *argv]),
+        "script_command": " ".join(["python", *argv]),
+        "cpu_count": os.cpu_count(),
+        "load_average_start": round(_LOAD_AT_START, 2),
+        "load_average_end": round(load_end, 2),
+        "date": date,
+        "wall_time": round(time.time() - _STARTED, 1),
+    }
 
 #: Fixed style and metadata so that the same data give byte-identical files.
 STYLE = {"figure.dpi": 110, "savefig.dpi": 110, "font.size": 9, "axes.grid": True,
@@ -47,14 +106,50 @@ def save_figure(fig, path: Path) -> Path:
     return path
 
 
+def check(data: str, quantity: str, value: float, text: str | None = None,
+          rtol: float | None = None) -> dict:
+    """Return one sidecar check: the paragraph states ``value`` of ``quantity`` in ``data``.
+
+    Parameters
+    ----------
+    data : str -- data file relative to the output directory (``.nc`` or ``.json``)
+    quantity : str -- ``attrs.NAME`` (netCDF global attribute) or a JSON key path
+        ``a.b[0]``; for netCDF also ``VAR.attrs.NAME``
+    value : float -- the value the script computed and formatted into the paragraph
+    text : str, optional -- the value as printed in the paragraph (checked to occur there)
+    rtol : float, optional -- relative tolerance of the comparison; default from the
+        printed digits (half a unit of the last printed significant digit)
+    """
+    c = {"data": data, "quantity": quantity, "value": float(value)}
+    if text is not None:
+        c["text"] = text
+    if rtol is not None:
+        c["rtol"] = float(rtol)
+    return c
+
+
+def write_json(path: Path, obj) -> Path:
+    """Write ``obj`` as JSON atomically (temp file in the target's directory, os.replace)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(obj, indent=1, sort_keys=True) + "\n")
+    os.replace(tmp, path)
+    return path
+
+
 def write_sidecar(out: Path, name: str, entries: list[dict], order: int = 50) -> Path:
-    """Write ``<name>.figures.json``: entries of {file, title, paragraph} (files relative
-    to ``out``); ``order`` sorts sections in the README."""
+    """Write ``<name>.figures.json``: entries of {file, title, paragraph[, checks]} (files
+    relative to ``out``), the run's :func:`provenance`; ``order`` sorts sections in the
+    README."""
     for e in entries:
         missing = {"file", "title", "paragraph"} - set(e)
         if missing:
             raise ValueError(f"sidecar entry {e!r} lacks {sorted(missing)}")
-    path = Path(out) / f"{name}.figures.json"
-    path.write_text(json.dumps({"name": name, "order": order, "entries": entries},
-                               indent=1, sort_keys=True) + "\n")
-    return path
+        for c in e.get("checks", []):
+            if "text" in c and c["text"] not in e["paragraph"]:
+                raise ValueError(f"sidecar {name}: check text {c['text']!r} is not in the "
+                                 f"paragraph of {e['file']}")
+    return write_json(Path(out) / f"{name}.figures.json",
+                      {"name": name, "order": order, "entries": entries,
+                       "provenance": provenance()})
