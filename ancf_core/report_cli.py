@@ -24,6 +24,8 @@ import time
 import uuid
 from pathlib import Path
 
+from ancf_core.atomic import check_output_directory, write_text
+
 #: Report scripts in run order: (file name, what it makes, part of the --quick set).  A
 #: missing script is listed as missing in the README, not silently dropped.  The quick
 #: set (CI) leaves out the benchmarks, whose timings need a quiet machine anyway.
@@ -95,7 +97,7 @@ def run_report(args: argparse.Namespace) -> int:
                                     "(reports/_common.py missing)")
     else:
         src = default_reports_dir()
-    out = (args.out or src).resolve()
+    out = check_output_directory(args.out or src, option="--out").resolve()
     out.mkdir(parents=True, exist_ok=True)
     if args.assemble:
         return assemble_only(out)
@@ -257,7 +259,5 @@ def write_readme(out: Path, cars: list[dict], results, run: dict, others: list[s
             note = f"{status}: {err}" if err else status
             lines.append(f"| {name} | {what} | {note} | {dt:.1f} |")
     path = out / "README.md"
-    tmp = path.with_name(f".README.md.{os.getpid()}.tmp")
-    tmp.write_text("\n".join(lines) + "\n")
-    os.replace(tmp, path)
+    write_text(path, "\n".join(lines) + "\n")
     return path

@@ -14,8 +14,12 @@ import numpy as np
 import xarray as xr
 
 import ancf_core
+from ancf_core.atomic import atomic_path
 
 COMPONENTS = ("x", "y", "z")
+
+#: File name extensions accepted for netCDF output.
+NETCDF_SUFFIXES = (".nc", ".nc4", ".netcdf")
 
 
 def _attr_value(v: Any) -> Any:
@@ -77,12 +81,10 @@ def node_coords(n_nodes: int, dim: int) -> dict[str, xr.Variable]:
 def write_netcdf(ds: xr.Dataset, path: str | Path) -> Path:
     """Write ``ds`` to netCDF (h5netcdf engine) atomically; return the path."""
     path = Path(path)
-    if path.suffix not in (".nc", ".nc4", ".netcdf"):
+    if path.suffix not in NETCDF_SUFFIXES:
         raise ValueError(f"output file {str(path)!r}: expected a .nc file name")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".part")
-    ds.to_netcdf(tmp, engine="h5netcdf")
-    tmp.replace(path)
+    with atomic_path(path) as tmp:
+        ds.to_netcdf(tmp, engine="h5netcdf")
     return path
 
 

@@ -17,12 +17,12 @@ from __future__ import annotations
 
 import logging
 import os
-import shutil
 import subprocess
 import tempfile
 import zipfile
 from pathlib import Path
 
+from ancf_core.atomic import atomic_path
 from fmu.codegen import GeneratedSources, generate_sources
 from fmu.step_model import StepModel
 
@@ -149,8 +149,7 @@ def build_fmu(
             (f"sources/{f}", (src_dir / f).read_bytes(), 0o644)
             for f in sources.all_files
         ]
-        partial = target.with_name(target.name + ".part")
-        _write_zip(partial, files)
-        shutil.move(partial, target)
+        with atomic_path(target) as partial:  # no half-written FMU, ever
+            _write_zip(partial, files)
     logger.info("wrote %s", target)
     return target

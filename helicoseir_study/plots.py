@@ -18,6 +18,8 @@ import xarray as xr
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from ancf_core.atomic import atomic_path
+
 COLORS = (
     "0.3",
     "tab:blue",
@@ -35,7 +37,8 @@ def _save(fig: Figure, path: str | Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     FigureCanvasAgg(fig)
-    fig.savefig(path, dpi=130, metadata=_METADATA, bbox_inches="tight")
+    with atomic_path(path) as tmp:  # no half-written figure on a crash
+        fig.savefig(tmp, dpi=130, metadata=_METADATA, bbox_inches="tight")
     return path
 
 

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from ancf_core.results import _attr_value
+from ancf_core.results import _attr_value, write_netcdf
 from helicoseir_study.continuation import Branch
 
 POINT_TYPES = ("regular", "endpoint", "branch_point", "fold", "stability_change")
@@ -351,8 +351,8 @@ def build_dataset(
 
 
 def write_dataset(ds: xr.Dataset, path: str | Path) -> Path:
-    """Write the Dataset as netCDF (h5netcdf engine); return the path."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    ds.to_netcdf(path, engine="h5netcdf")
-    return path
+    """Write the Dataset as netCDF atomically (``ancf_core.results.write_netcdf``).
+
+    A crash or SIGKILL during the write leaves the previous file as it was.
+    """
+    return write_netcdf(ds, path)
