@@ -1,9 +1,20 @@
-"""Compilation of generated CasADi Functions to C, cached by content hash.
+"""Compilation of generated CasADi Functions (and plain C) to shared libraries, cached.
 
-A Function is written to C with CasADi's code generator, hashed, and compiled once into a
-shared library kept in a cache directory; later calls with the same C source load the
-library directly.  Where no C compiler is present (or compilation fails), the Function is
-returned unchanged and runs in CasADi's own virtual machine, with a logged warning.
+A Function is written to C with CasADi's code generator and compiled once into a shared
+library kept in a cache directory, named by a hash of its C source and compiler flags;
+later calls with the same source load the library directly.  Where no C compiler is
+present (or compilation fails), the Function is returned unchanged and runs in CasADi's
+own virtual machine, with a logged warning.
+
+A cached library is trusted only as far as its recorded hash: when a library is built,
+the SHA-256 of its bytes is written to a sidecar file ``LIB.so.sha256`` (atomically,
+before the library itself is renamed into place), and every later load first hashes the
+library and compares.  A library without a sidecar, with a different hash (truncated,
+zeroed, bit-flipped, replaced) or one that fails to load is rebuilt; damaged code is
+never mapped into the process, so a damaged cache can neither crash it (SIGBUS, SIGSEGV)
+nor give wrong numbers.  A cache directory that cannot be created or written is replaced
+by a temporary one for the rest of the process (one warning); when that fails too,
+CasADi's evaluator is used.
 
 This module owns the cache and the compiler call; it does not know what the Functions
 compute.
@@ -11,25 +22,35 @@ compute.
 
 from __future__ import annotations
 
+import atexit
+import contextlib
+import ctypes
+import functools
 import hashlib
 import logging
 import os
 import shutil
 import subprocess
 import tempfile
+from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import TypeVar
 
 import casadi as ca
 
 log = logging.getLogger(__name__)
 
-#: Compiler flags: -O2 for speed; kernels are small SX functions mapped in MX, so compile
-#: time stays about flat in the number of elements (DESIGN.md, Performance).
+#: Compiler flags: -O2 for speed; kernels are small SX functions mapped in MX, so
+#: compile time stays about flat in the number of elements (DESIGN.md, Performance).
 CFLAGS = ("-O2", "-shared", "-fPIC", "-fvisibility=default")
+#: Suffix of the file holding a library's SHA-256 (hex), written when it is built.
+HASH_SUFFIX = ".sha256"
+
+T = TypeVar("T")
 
 
 def default_cache_dir() -> Path:
-    """Return the user cache directory for compiled kernels (``$XDG_CACHE_HOME/ancfkit``)."""
+    """Return the cache directory of compiled kernels (``$XDG_CACHE_HOME/ancfkit``)."""
     base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
     return Path(base) / "ancfkit" / f"casadi-{ca.__version__}"
 
@@ -40,6 +61,233 @@ def find_compiler() -> str | None:
         if cc and shutil.which(cc):
             return cc
     return None
+
+
+def file_sha256(path: Path) -> str:
+    """Return the SHA-256 (hex) of the bytes of ``path``."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _write_atomically(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file in its directory."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def verified(lib: Path) -> bool:
+    """Return whether ``lib`` exists and matches the hash recorded when it was built.
+
+    A missing or unreadable sidecar counts as a mismatch: an unverifiable library is
+    never loaded.
+    """
+    try:
+        recorded = lib.with_name(lib.name + HASH_SUFFIX).read_text().strip()
+        return recorded == file_sha256(lib)
+    except (OSError, UnicodeDecodeError):
+        return False
+
+
+@functools.lru_cache(maxsize=None)
+def _fallback_cache_dir(unusable: Path, reason: str) -> Path | None:
+    """Return this process's temporary cache for ``unusable`` (warned about once).
+
+    Cached per unusable directory: one warning and one temporary directory per process,
+    removed at exit; None when no temporary directory can be made either.
+    """
+    try:
+        tmp = Path(tempfile.mkdtemp(prefix="ancfkit-kernels-"))
+    except OSError as exc:
+        log.warning(
+            "kernel cache %s is unusable (%s) and no temporary directory can be made "
+            "(%s): using CasADi's evaluator",
+            unusable,
+            reason,
+            exc,
+        )
+        return None
+    atexit.register(shutil.rmtree, tmp, ignore_errors=True)
+    log.warning(
+        "kernel cache %s is unusable (%s): compiling into %s for this run",
+        unusable,
+        reason,
+        tmp,
+    )
+    return tmp
+
+
+def _usable_dir(cache: Path) -> Path | None:
+    """Return ``cache`` when it can be created and written, else the fallback."""
+    try:
+        cache.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=cache, prefix=".probe-")
+        os.close(fd)
+        os.unlink(probe)
+        return cache
+    except OSError as exc:
+        return _fallback_cache_dir(cache, exc.strerror or type(exc).__name__)
+
+
+def _build(
+    cc: str,
+    lib: Path,
+    sources: Mapping[str, bytes],
+    flags: tuple[str, ...],
+    link: tuple[str, ...],
+) -> str | None:
+    """Compile ``sources`` into ``lib`` (sidecar first, then the library, both atomic).
+
+    Returns None on success, else a one-line reason.
+    """
+    tmp_lib = None
+    try:
+        fd, tmp_name = tempfile.mkstemp(
+            dir=lib.parent, prefix=lib.name + ".", suffix=".tmp"
+        )
+        os.close(fd)
+        tmp_lib = Path(tmp_name)
+        with tempfile.TemporaryDirectory(prefix="ancfkit-src-") as src_dir:
+            c_files = []
+            for fname, content in sources.items():
+                (Path(src_dir) / fname).write_bytes(content)
+                if fname.endswith(".c"):
+                    c_files.append(str(Path(src_dir) / fname))
+            try:
+                proc = subprocess.run(
+                    [cc, *flags, *c_files, "-o", str(tmp_lib), *link],
+                    capture_output=True,
+                    text=True,
+                )
+            except OSError as exc:
+                return f"cannot run C compiler {cc} ({exc})"
+        if proc.returncode != 0:
+            first = (proc.stderr.strip().splitlines() or ["no message"])[0]
+            return f"C compilation failed ({first[:300]})"
+        # The sidecar goes first: whoever sees the library also sees its hash.
+        _write_atomically(
+            lib.with_name(lib.name + HASH_SUFFIX),
+            (file_sha256(tmp_lib) + "\n").encode(),
+        )
+        os.replace(tmp_lib, lib)  # atomic: concurrent processes never see half a file
+        return None
+    except OSError as exc:
+        return f"cannot write the library ({exc})"
+    finally:
+        if tmp_lib is not None:
+            with contextlib.suppress(OSError):
+                tmp_lib.unlink()
+
+
+def _load(lib: Path, loader: Callable[[Path], T], when: str) -> tuple[bool, T | None]:
+    """Return (True, loader(lib)), or (False, None) with a warning if it raises."""
+    try:
+        return True, loader(lib)
+    # Any refusal of a library (dlopen, a missing symbol, CasADi's checks) is damage.
+    except Exception as exc:
+        reason = " ".join(str(exc).split())[:200] or type(exc).__name__
+        log.warning("%s failed to load%s (%s)", lib, when, reason)
+        return False, None
+
+
+def _discard(lib: Path) -> None:
+    """Remove a damaged library and its sidecar (either may be gone already)."""
+    for path in (lib, lib.with_name(lib.name + HASH_SUFFIX)):
+        with contextlib.suppress(OSError):
+            path.unlink()
+
+
+def compile_c_sources(
+    name: str,
+    sources: Mapping[str, str | bytes],
+    loader: Callable[[Path], T] = ctypes.CDLL,  # type: ignore[assignment]
+    *,
+    cache_dir: Path | None = None,
+    compiler: str | None = "auto",
+    flags: tuple[str, ...] = CFLAGS,
+    link: tuple[str, ...] = ("-lm",),
+) -> T | None:
+    """Build (once, cached and verified) a shared library from C sources and load it.
+
+    Parameters
+    ----------
+    name : str -- prefix of the library's file name
+    sources : mapping file name -> content -- ``*.c`` files are compiled together into
+        one library; other files (headers) are only placed beside them
+    loader : callable (Path) -> T -- loads the verified library (default
+        ``ctypes.CDLL``); an exception from it counts as a damaged library
+    cache_dir : Path, optional -- default :func:`default_cache_dir`
+    compiler : str or None -- C compiler command; ``"auto"`` looks one up, ``None``
+        disables compilation
+    flags, link : tuple of str -- compiler flags (part of the cache key) and link
+        libraries
+
+    Returns
+    -------
+    T or None -- the loader's result, or None when there is no compiler or the
+    library cannot be built or loaded (a warning says why)
+    """
+    if not name or os.sep in name:
+        raise ValueError(f"compile_c_sources: library name {name!r} is not a file name")
+    encoded = {
+        str(k): v.encode() if isinstance(v, str) else bytes(v)
+        for k, v in sources.items()
+    }
+    if not any(k.endswith(".c") for k in encoded):
+        raise ValueError(
+            f"compile_c_sources: no .c file among {sorted(encoded)} for {name}"
+        )
+    cc = find_compiler() if compiler == "auto" else compiler
+    if cc is None:
+        return None
+    key = hashlib.sha256()
+    if len(encoded) == 1:  # one file: the key of the source alone (file names free)
+        key.update(next(iter(encoded.values())))
+    else:
+        for fname in sorted(encoded):
+            key.update(fname.encode() + b"\0" + encoded[fname] + b"\0")
+    key.update(" ".join(flags).encode())
+    file_name = f"{name}_{key.hexdigest()[:20]}.so"
+    requested = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    lib = requested / file_name
+    if verified(lib):
+        ok, result = _load(lib, loader, ": rebuilding it")
+        if ok:
+            return result
+    elif lib.exists():
+        log.warning(
+            "%s does not match the hash recorded when it was built (or has none): "
+            "rebuilding it",
+            lib,
+        )
+    cache = _usable_dir(requested)
+    if cache is None:
+        return None
+    if cache != requested:
+        lib = cache / file_name
+        if verified(lib):  # built into the fallback earlier in this process
+            ok, result = _load(lib, loader, ": rebuilding it")
+            if ok:
+                return result
+    failure = _build(cc, lib, encoded, flags, link)
+    if failure is not None:
+        log.warning("%s: %s; using CasADi's evaluator", name, failure)
+        return None
+    ok, result = _load(lib, loader, " after a rebuild: using CasADi's evaluator")
+    if not ok:
+        _discard(lib)
+    return result
 
 
 def compile_function(
@@ -64,8 +312,6 @@ def compile_function(
     cc = find_compiler() if compiler == "auto" else compiler
     if cc is None:
         return fn
-    cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    cache.mkdir(parents=True, exist_ok=True)
     name = fn.name()
     with tempfile.TemporaryDirectory() as tmp:
         c_file = f"{name}.c"
@@ -79,25 +325,11 @@ def compile_function(
     if b"#error" in source:
         log.warning("%s: generated C contains #error; using CasADi's evaluator", name)
         return fn
-    digest = hashlib.sha256(source + " ".join(CFLAGS).encode()).hexdigest()[:20]
-    lib = cache / f"{name}_{digest}.so"
-    if not lib.exists():
-        src = cache / f"{name}_{digest}.c"
-        src.write_bytes(source)
-        tmp_lib = lib.with_suffix(f".{os.getpid()}.tmp")
-        try:
-            proc = subprocess.run(
-                [cc, *CFLAGS, str(src), "-o", str(tmp_lib), "-lm"],
-                capture_output=True,
-                text=True,
-            )
-        except OSError as exc:
-            log.warning("%s: cannot run C compiler %s (%s); using CasADi's evaluator",
-                        name, cc, exc)
-            return fn
-        if proc.returncode != 0:
-            log.warning("%s: C compilation failed (%s); using CasADi's evaluator",
-                        name, proc.stderr.strip()[:300])
-            return fn
-        os.replace(tmp_lib, lib)  # atomic: concurrent processes never see half a file
-    return ca.external(name, str(lib))
+    compiled = compile_c_sources(
+        name,
+        {f"{name}.c": source},
+        lambda lib: ca.external(name, str(lib)),
+        cache_dir=cache_dir,
+        compiler=cc,
+    )
+    return fn if compiled is None else compiled

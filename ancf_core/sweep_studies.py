@@ -272,8 +272,11 @@ def _run_helicoseir(values: Mapping[str, Any]) -> xr.Dataset:
     ds = run_study(chain, options)
     found = np.atleast_1d(np.asarray(ds.attrs["bifurcation_omega"], dtype=float))
     kol = np.atleast_1d(np.asarray(ds.attrs["kolodner_omega"], dtype=float))
-    # The sweep's own `status` is per grid point; the study's is per branch.
-    ds = ds.rename({"status": "branch_status"})
+    # The sweep's own `status` and `message` are per grid point; the study's are per
+    # branch.
+    ds = ds.rename(
+        {k: f"branch_{k}" for k in ("status", "message") if k in ds.variables}
+    )
     return ds.merge(xr.Dataset(**_bifurcation_variables(found, kol)))
 
 
