@@ -1,0 +1,186 @@
+"""Run the compiled engine from Python: ctypes binding with preallocated buffers.
+
+This module owns the loaded engine library of one system (``Engine``): its memory, the
+Newton options written into it, single steps and runs of many fixed steps, and the
+work counters it reports. It does not build the library (``build.py``) nor decide step
+sizes (the integrator ``integrator.py`` does).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ancf_core.solvers.engine.build import (
+    BandLayout,
+    EngineLibrary,
+    band_layout,
+    build_engine_functions,
+    compile_engine,
+    engine_source,
+)
+from ancf_core.solvers.integrators.alpha_scheme import AlphaScheme
+
+__all__ = ["Engine", "EngineInfo", "ENGINE_STATUS", "build_engine"]
+
+#: Return codes of eng_step (engine.c).
+ENGINE_STATUS = {
+    0: "ok",
+    1: "Newton did not converge",
+    2: "non-finite residual, increment or matrix",
+    3: "singular iteration matrix",
+    4: "evaluation of a generated Function failed",
+}
+
+_LL, _D = ctypes.c_longlong, ctypes.c_double
+
+
+class EngineInfo(ctypes.Structure):
+    """Mirror of engine.c's EngineInfo (all members 8 bytes: no padding)."""
+
+    _fields_ = [
+        *((name, _LL) for name in ("n", "np", "nnz", "kl", "ku", "ldab",
+                                     "max_iterations", "modified")),
+        *((name, _D) for name in ("increment_rtol", "increment_atol", "residual_rtol",
+                                    "contraction_limit", "refresh_ratio")),
+        *((name, _LL) for name in ("steps", "newton_iterations", "rhs_evaluations",
+                                     "jacobian_evaluations", "factorizations",
+                                     "failed_steps")),
+        *((name, _D) for name in ("last_res", "last_inc", "last_scale")),
+        ("last_iterations", _LL),
+        ("have_lu", _LL),
+        ("lu_h", _D),
+        ("s_max", _D),
+    ]
+
+
+def _ptr(a: np.ndarray) -> int:
+    return a.ctypes.data
+
+
+class Engine:
+    """The compiled engine of one system: x = [q, v, a, abar] (4n) steps in C.
+
+    Build with :func:`build_engine`. ``step`` and ``run`` never modify their input
+    state on failure.
+    """
+
+    def __init__(self, library: EngineLibrary, layout: BandLayout, n: int,
+                 params: NDArray[np.float64], setup_time: float) -> None:
+        self.library = library
+        self.layout = layout
+        self.n = n
+        self.setup_time = setup_time
+        lib = ctypes.CDLL(str(library.path))
+        self._lib = lib
+        vp = ctypes.c_void_p
+        lib.eng_size.restype = _LL
+        lib.eng_size.argtypes = [_LL] * 5
+        lib.eng_init.restype = vp
+        lib.eng_init.argtypes = [vp, _LL, _LL, _LL, _LL, _LL, vp, vp, vp]
+        lib.eng_info.restype = ctypes.POINTER(EngineInfo)
+        lib.eng_info.argtypes = [vp]
+        lib.eng_step.restype = ctypes.c_int
+        lib.eng_step.argtypes = [vp, vp, _D, _D, vp, vp]
+        lib.eng_run.restype = _LL
+        lib.eng_run.argtypes = [vp, vp, _D, _D, _LL, vp, vp, ctypes.POINTER(ctypes.c_int)]
+        lib.eng_set_parameters.argtypes = [vp, vp]
+        lib.eng_invalidate.argtypes = [vp]
+        self._perm = np.ascontiguousarray(layout.perm, dtype=np.int64)
+        self._bandpos = np.ascontiguousarray(layout.bandpos, dtype=np.int64)
+        p = np.ascontiguousarray(params, dtype=float)
+        self.n_p = p.size
+        size = lib.eng_size(n, p.size, layout.nnz, layout.kl, layout.ku)
+        self._mem = np.zeros(size // 8 + 2, dtype=np.float64)
+        self._handle = lib.eng_init(_ptr(self._mem), n, p.size, layout.nnz, layout.kl,
+                                    layout.ku, _ptr(self._perm), _ptr(self._bandpos),
+                                    _ptr(p) if p.size else None)
+        self.info = lib.eng_info(self._handle).contents
+        self._err = np.zeros(n)
+        self._xn = np.zeros(4 * n)
+        self._scratch = np.zeros(5 * n)
+        self._status = ctypes.c_int(0)
+        self._step = lib.eng_step
+        self._run = lib.eng_run
+
+    def configure(self, *, max_iterations: int, increment_rtol: float,
+                  increment_atol: float, residual_rtol: float, modified: bool,
+                  contraction_limit: float, refresh_ratio: float = 1.5) -> None:
+        """Write Newton options (ancf_core NewtonOptions fields) into the engine."""
+        info = self.info
+        info.max_iterations = int(max_iterations)
+        info.increment_rtol = float(increment_rtol)
+        info.increment_atol = float(increment_atol)
+        info.residual_rtol = float(residual_rtol)
+        info.modified = int(bool(modified))
+        info.contraction_limit = float(contraction_limit)
+        info.refresh_ratio = float(refresh_ratio)
+
+    def set_parameters(self, params: NDArray[np.float64]) -> None:
+        """Replace the parameter vector p (invalidates the factorization)."""
+        p = np.ascontiguousarray(params, dtype=float)
+        if p.shape != (self.n_p,):
+            raise ValueError(f"parameters of shape {p.shape}, expected ({self.n_p},)")
+        self._lib.eng_set_parameters(self._handle, _ptr(p))
+
+    def invalidate(self) -> None:
+        """Drop the kept factorization (the next step refreshes it)."""
+        self._lib.eng_invalidate(self._handle)
+
+    def step(self, x: NDArray[np.float64], t: float, h: float
+             ) -> tuple[int, NDArray[np.float64], NDArray[np.float64]]:
+        """Take one step; return (code, x_next, local error e) (views, copy to keep)."""
+        code = self._step(self._handle, x.ctypes.data, t, h, self._xn.ctypes.data,
+                          self._err.ctypes.data)
+        return code, self._xn, self._err
+
+    def run(self, x: NDArray[np.float64], t: float, h: float, n_steps: int,
+            hist: NDArray[np.float64] | None = None) -> tuple[int, int]:
+        """Take up to n_steps fixed steps in C, in place on x; return (taken, code).
+
+        ``hist`` (n_steps, 4n) receives the state after every step.
+        """
+        taken = self._run(self._handle, x.ctypes.data, t, h, n_steps,
+                          None if hist is None else hist.ctypes.data,
+                          self._scratch.ctypes.data, ctypes.byref(self._status))
+        return int(taken), int(self._status.value)
+
+    def counters(self) -> dict[str, int]:
+        """Return the cumulative work counters."""
+        i = self.info
+        return {"steps": i.steps, "newton_iterations": i.newton_iterations,
+                "rhs_evaluations": i.rhs_evaluations,
+                "jacobian_evaluations": i.jacobian_evaluations,
+                "factorizations": i.factorizations, "failed_steps": i.failed_steps}
+
+    def describe_failure(self, code: int, t: float, h: float) -> str:
+        """Return a one-line message for a failed step at t [s] of size h [s]."""
+        i = self.info
+        return (f"Newton did not converge at t = {t + h:.10g} s (h = {h:.3g} s): "
+                f"{ENGINE_STATUS.get(code, f'code {code}')}; residual {i.last_res:.3g} "
+                f"(scale {i.last_scale:.3g}), last increment {i.last_inc:.3g}")
+
+
+
+
+def build_engine(system, scheme: AlphaScheme, *, element_tangent: str = "auto",
+                 cache_dir: Path | None = None) -> Engine | None:
+    """Return the compiled engine of ``system`` for ``scheme``; None without a compiler.
+
+    The generated C is keyed by its content hash on disk, so a second process with the
+    same model loads the library without compiling.
+    """
+    t0 = time.perf_counter()
+    fns = build_engine_functions(system, scheme, element_tangent)
+    layout = band_layout(fns.mat.sparsity_out(0))
+    source = engine_source(fns)
+    setup = time.perf_counter() - t0
+    lib = compile_engine(source, cache_dir)
+    if lib is None:
+        return None
+    return Engine(lib, layout, fns.n, system.parameter_vector(), setup)
