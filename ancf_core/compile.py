@@ -38,6 +38,8 @@ from typing import TypeVar
 
 import casadi as ca
 
+from ancf_core.atomic import atomic_path, write_bytes
+
 log = logging.getLogger(__name__)
 
 #: Compiler flags: -O2 for speed; kernels are small SX functions mapped in MX, so
@@ -70,21 +72,6 @@ def file_sha256(path: Path) -> str:
         for block in iter(lambda: f.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()
-
-
-def _write_atomically(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in its directory."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
 
 
 def verified(lib: Path) -> bool:
@@ -151,43 +138,37 @@ def _build(
 
     Returns None on success, else a one-line reason.
     """
-    tmp_lib = None
     try:
-        fd, tmp_name = tempfile.mkstemp(
-            dir=lib.parent, prefix=lib.name + ".", suffix=".tmp"
-        )
-        os.close(fd)
-        tmp_lib = Path(tmp_name)
-        with tempfile.TemporaryDirectory(prefix="ancfkit-src-") as src_dir:
-            c_files = []
-            for fname, content in sources.items():
-                (Path(src_dir) / fname).write_bytes(content)
-                if fname.endswith(".c"):
-                    c_files.append(str(Path(src_dir) / fname))
-            try:
+        with atomic_path(lib) as tmp_lib:
+            with tempfile.TemporaryDirectory(prefix="ancfkit-src-") as src_dir:
+                c_files = []
+                for fname, content in sources.items():
+                    (Path(src_dir) / fname).write_bytes(content)
+                    if fname.endswith(".c"):
+                        c_files.append(str(Path(src_dir) / fname))
                 proc = subprocess.run(
                     [cc, *flags, *c_files, "-o", str(tmp_lib), *link],
                     capture_output=True,
                     text=True,
                 )
-            except OSError as exc:
-                return f"cannot run C compiler {cc} ({exc})"
-        if proc.returncode != 0:
-            first = (proc.stderr.strip().splitlines() or ["no message"])[0]
-            return f"C compilation failed ({first[:300]})"
-        # The sidecar goes first: whoever sees the library also sees its hash.
-        _write_atomically(
-            lib.with_name(lib.name + HASH_SUFFIX),
-            (file_sha256(tmp_lib) + "\n").encode(),
-        )
-        os.replace(tmp_lib, lib)  # atomic: concurrent processes never see half a file
+            if proc.returncode != 0:
+                lines = proc.stderr.strip().splitlines() or ["no message"]
+                first = next((ln for ln in lines if "error" in ln), lines[0])
+                raise _BuildFailed(f"C compilation failed ({first.strip()[:300]})")
+            # The sidecar goes first: whoever sees the library also sees its hash.
+            write_bytes(
+                lib.with_name(lib.name + HASH_SUFFIX),
+                (file_sha256(tmp_lib) + "\n").encode(),
+            )
         return None
-    except OSError as exc:
-        return f"cannot write the library ({exc})"
-    finally:
-        if tmp_lib is not None:
-            with contextlib.suppress(OSError):
-                tmp_lib.unlink()
+    except _BuildFailed as exc:
+        return str(exc)
+    except OSError as exc:  # no compiler binary, a full disk, an unwritable file
+        return f"cannot build the library with {cc} ({exc})"
+
+
+class _BuildFailed(Exception):
+    """The compiler ran and refused the sources (the message says why)."""
 
 
 def _load(lib: Path, loader: Callable[[Path], T], when: str) -> tuple[bool, T | None]:
