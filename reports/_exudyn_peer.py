@@ -2,9 +2,9 @@
 
 Used only by benchmark scripts under ``reports/`` (Exudyn is the optional ``bench``
 extra: ``pip install -e ".[bench]"``); no ancfkit code depends on it.  This module owns
-the Exudyn model of ``ancf_core/scenes/pendulum.py`` (same data, same mesh) and one timed
-run of Exudyn's generalized-alpha on it; it does not compare anything with ancfkit (the
-benchmark scripts and ``tests/test_exudyn_peer.py`` do).
+the Exudyn model of ``ancf_core/scenes/pendulum.py`` (same data, same mesh) and one
+timed run of Exudyn's generalized-alpha on it; it does not compare anything with ancfkit
+(the benchmark scripts and ``tests/test_exudyn_peer.py`` do).
 
 The model: ``n_elements`` ObjectANCFCable2D on NodePoint2DSlope1 nodes (cubic Hermite,
 the same 8 coordinates per element as ancfkit's Beam2D), axial strain |r'| - 1 and the
@@ -14,11 +14,11 @@ two CoordinateConstraints on node 0's position coordinates (slope free); initial
 straight along +x at rest.
 
 One difference is left in on purpose, because it is Exudyn's element as it is: Exudyn
-integrates the bending work with a 3-point Gauss rule (order 5) and the axial work with 5
-points (order 9); ancfkit's scene uses 5 points for both.  On 8 elements this changes the
-tip history over 0.5 s by 3.3e-4 m (more than the time error at h = 1e-3 s, 1.4e-4 m);
-with ``Beam2D(n_gauss_bending=3)`` ancfkit and this model agree to 2.4e-9 m (the
-Newton tolerances), see ``tests/test_exudyn_peer.py``.
+integrates the bending work with a 3-point Gauss rule (order 5) and the axial work with
+5 points (order 9); ancfkit's scene uses 5 points for both.  On 8 elements this changes
+the tip history over 0.5 s by 3.3e-4 m (more than the time error at h = 1e-3 s: 1.4e-4 m
+between h and h/2); with ``Beam2D(n_gauss_bending=3)`` ancfkit and this model agree to
+2.4e-9 m (the Newton tolerances), see ``tests/test_exudyn_peer.py``.
 
 Exudyn's generalized-alpha (its ``GeneralizedAlpha`` solver, default index-3 form:
 position-level constraints with Lagrange multipliers, ``useIndex2Constraints`` and
@@ -115,7 +115,8 @@ def _step_count(name: str, span: float, h: float) -> int:
     """Return span / h as an integer; refuse a span that is no multiple of h."""
     count = round(span / h)
     if count < 1 or abs(count * h - span) > 1e-9 * span:
-        raise ValueError(f"{name}={span!r} must be a positive whole multiple of h={h!r}")
+        raise ValueError(
+            f"{name}={span!r} must be a positive whole multiple of h={h!r}")
     return int(count)
 
 
@@ -165,7 +166,7 @@ def build_pendulum(n_elements: int) -> tuple[Any, Any, int]:
 
 
 def pendulum_frequencies(n_elements: int, count: int = 6) -> NDArray[np.float64]:
-    """Return the lowest natural frequencies [Hz] of Exudyn's pendulum about the reference.
+    """Return the lowest natural frequencies [Hz] of Exudyn's pendulum, straight.
 
     Exudyn's linearized M and K (``ComputeLinearizedSystem``, constraints ignored) with
     the pinned coordinates (node 0's x, y) struck out, solved densely; the first
@@ -228,8 +229,8 @@ def run_pendulum(
     Returns
     -------
     dict with
-        cpu_time : float -- process CPU time of ``SolveDynamic`` only [s] (model building
-            and ``Assemble`` excluded)
+        cpu_time : float -- process CPU time of ``SolveDynamic`` only [s] (model
+            building and ``Assemble`` excluded)
         wall_time : float -- wall time of the same call [s]
         t : (n_out,) ndarray -- output times [s], 0 first
         tip : (n_out, 2) ndarray -- tip position (x, y) at ``t`` [m]
@@ -237,7 +238,8 @@ def run_pendulum(
         newton_iterations : int -- Newton iterations of all steps (solver ``it``
             counter ``newtonStepsCount``)
         jacobian_evaluations : int -- Jacobians computed and factorized
-            (``newtonJacobiCount``; 1-2 for a whole modified-Newton run on 8-64 elements)
+            (``newtonJacobiCount``; 1-2 for a whole modified-Newton run on 8-64
+            elements)
         n_dof : int -- ODE2 coordinates (the two pinned ones included) [1]
         exudyn_version : str
 
@@ -301,8 +303,8 @@ def run_pendulum(
     it = mbs.sys["dynamicSolver"].it
     if not success or abs(float(it.currentTime) - t_end) > 1e-9 * t_end:
         raise RuntimeError(
-            f"Exudyn's generalized-alpha stopped at t = {float(it.currentTime):.6g} s of "
-            f"{t_end:g} s (n_elements={n}, h={h:g}, newton={newton})")
+            f"Exudyn's generalized-alpha stopped at t = {float(it.currentTime):.6g} s "
+            f"of {t_end:g} s (n_elements={n}, h={h:g}, newton={newton})")
     data = np.asarray(mbs.GetSensorStoredData(sensor))
     return {
         "cpu_time": cpu_time,

@@ -1,13 +1,14 @@
-"""The Exudyn peer of the pendulum benchmark (reports/_exudyn_peer.py) is ancfkit's model.
+"""The Exudyn peer of the pendulum benchmark (reports/_exudyn_peer.py) is ancfkit's.
 
 A second implementation as reference: Exudyn 1.13 (the optional ``bench`` extra; the
 module is skipped without it).  Checks:
 
 1. Linear model: Exudyn's linearized mass and stiffness matrices about the straight
-   reference equal ancfkit's (``Model.mass_matrix``, ``Model.stiffness``) entry by entry,
-   and their frequencies bound the Euler-Bernoulli pinned-free frequencies from above
-   (beta_n L = 3.926602, 7.068583, 10.210176: roots of tan(bL) = tanh(bL); a conforming
-   Rayleigh-Ritz model with consistent mass is an upper bound) within the mesh error.
+   reference equal ancfkit's (``Model.mass_matrix``, ``Model.stiffness``) entry by
+   entry, and their frequencies bound the Euler-Bernoulli pinned-free frequencies from
+   above (beta_n L = 3.926602, 7.068583, 10.210176: roots of tan(bL) = tanh(bL); a
+   conforming Rayleigh-Ritz model with consistent mass is an upper bound) within the
+   mesh error.
 2. Nonlinear dynamics: the tip history over 0.5 s (8 elements, h = 1e-3 s, rho_inf 0.8)
    equals ancfkit's Python generalized-alpha on the same discrete model.  Exudyn
    integrates the bending work with 3 Gauss points (order 5), the scene with 5: with
@@ -70,7 +71,8 @@ def test_linear_model_equals_ancf_and_bounds_euler_bernoulli(peer):
     sc, mbs, _tip = peer.build_pendulum(n)
     mbs.Assemble()
     M_exu, K_exu, _D = mbs.ComputeLinearizedSystem()
-    free = np.arange(2, 4 * (n + 1))  # node 0's x, y are pinned (ancfkit eliminates them)
+    # node 0's x, y are pinned (ancfkit eliminates them)
+    free = np.arange(2, 4 * (n + 1))
     M_exu = np.asarray(M_exu)[np.ix_(free, free)]
     K_exu = np.asarray(K_exu)[np.ix_(free, free)]
     sm = get_scene("pendulum").make({"n_elements": n})
@@ -120,8 +122,8 @@ def test_scene_quadrature_changes_the_tip_less_than_a_millimetre(peer):
     sm = get_scene("pendulum").make({"n_elements": n})
     tr = simulate(sm.model, GeneralizedAlpha(rho_inf=0.8), t_end, dt=h)
     assert tr.status == "completed", tr.message
-    scene_tip = np.array([[sm.outputs(sm.model.expand(q))[k] for k in ("tip_x", "tip_y")]
-                          for q in tr.q])
+    outputs = [sm.outputs(sm.model.expand(q)) for q in tr.q]
+    scene_tip = np.array([[out["tip_x"], out["tip_y"]] for out in outputs])
     diff = np.abs(run["tip"] - scene_tip).max()
     assert diff < 1e-3, diff
 
