@@ -1,14 +1,19 @@
-"""C sources of an FMU: CasADi-generated step functions plus the FMI 2.0 wrapper.
+"""C sources of an FMU: CasADi-generated step functions plus the FMI 2.0 / 3.0 wrapper.
 
 This module owns turning a `StepModel` into the C files under an FMU's ``sources/``: one
-CasADi `CodeGenerator` file with ``<model>_init``, ``<model>_step``, ``<model>_output``
-(and
-``<model>_reinit``), the configuration header of the generic wrapper written from the
-variable table of `fmu.model_description`, a copy of the wrapper template
-(``fmu/templates/fmi2_wrapper.c``) and the FMI 2.0 headers shipped with fmpy. It checks
-the
-generated code by compiling it right away, because CasADi writes unsupported parts as
-``#error`` lines instead of raising. It does not link or package (see `fmu.package`).
+CasADi `CodeGenerator` file with ``<model>_init``, ``<model>_step``, ``<model>_output``,
+``<model>_output_fwd`` (forward-mode derivative of the outputs, for the directional
+derivatives) and ``<model>_reinit``; the configuration header written from the variable
+table of `fmu.model_description`; the wrapper: the version-independent core
+(``fmu/templates/fmu_core.c``, ``fmu_core.h``: instance, doStep, FMU state) plus one thin
+API file (``fmi2_api.c`` or ``fmi3_api.c``); the FMI headers of that version shipped with
+fmpy; for FMI 3.0 ``buildDescription.xml``. It checks the generated code by compiling it
+right away, because CasADi writes unsupported parts as ``#error`` lines instead of raising.
+It does not link or package (see `fmu.package`).
+
+A future time-step engine plugs in at the step function: the core calls ``MODEL_STEP``
+(the model's ``<model>_step``) in one place (``eval_step`` in fmu_core.c), and extra C
+files are listed in `GeneratedSources.c_files`.
 """
 
 from __future__ import annotations
@@ -26,6 +31,8 @@ import casadi as ca
 
 from fmu.model_description import (
     LOG_CATEGORIES,
+    build_description_xml,
+    check_fmi_version,
     guid_from_content,
     model_description_xml,
     variable_table,
@@ -37,17 +44,26 @@ __all__ = [
     "GeneratedSources",
     "generate_sources",
     "fmi_header_directory",
-    "WRAPPER_FILE",
+    "API_FILES",
+    "CORE_FILES",
     "CONFIG_FILE",
+    "BUILD_DESCRIPTION_FILE",
 ]
 
 logger = logging.getLogger(__name__)
 
 TEMPLATE_DIR = Path(__file__).resolve().parent / "templates"
-WRAPPER_FILE = "fmi2_wrapper.c"
+# The core: the same two files in every FMU, whatever the FMI version.
+CORE_C = "fmu_core.c"
+CORE_FILES = (CORE_C, "fmu_core.h")
+API_FILES = {2: "fmi2_api.c", 3: "fmi3_api.c"}
 CONFIG_FILE = "model_config.h"
-FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
-ROLES = ("init", "step", "output", "reinit")
+BUILD_DESCRIPTION_FILE = "buildDescription.xml"
+FMI_HEADERS = {
+    2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
+    3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"),
+}
+ROLES = ("init", "step", "output", "output_fwd", "reinit")
 
 
 class CodegenError(RuntimeError):
@@ -63,13 +79,17 @@ class GeneratedSources:
     directory : Path
         Where the files are.
     c_files : tuple of str
-        Files to compile, relative to directory (listed in <SourceFiles>).
+        Files to compile, relative to directory (FMI 2.0 <SourceFiles>, FMI 3.0
+        buildDescription.xml).
     all_files : tuple of str
-        Every file written (C files, the configuration header, the FMI headers).
+        Every file written (C files, headers, FMI 3.0's buildDescription.xml).
     guid : str
-        GUID derived from the content of everything generated.
+        GUID (FMI 3.0: instantiationToken) derived from the content of everything
+        generated.
     model_description : str
         The modelDescription.xml text with that GUID.
+    fmi_version : int
+        2 or 3.
     """
 
     directory: Path
@@ -77,10 +97,15 @@ class GeneratedSources:
     all_files: tuple[str, ...]
     guid: str
     model_description: str
+    fmi_version: int = 2
 
 
-def fmi_header_directory() -> Path:
-    """Return the directory of the FMI 2.0 headers shipped with fmpy.
+def fmi_header_directory(fmi_version: int = 2) -> Path:
+    """Return the directory of the FMI headers shipped with fmpy.
+
+    Parameters
+    ----------
+    fmi_version : {2, 3}
 
     Raises
     ------
@@ -89,20 +114,49 @@ def fmi_header_directory() -> Path:
     """
     import fmpy
 
+    version = check_fmi_version(fmi_version)
     directory = Path(fmpy.__file__).resolve().parent / "c-code"
-    for h in FMI_HEADERS:
+    for h in FMI_HEADERS[version]:
         if not (directory / h).is_file():
-            raise FileNotFoundError(f"FMI 2.0 header {h} not found in {directory}")
+            raise FileNotFoundError(f"FMI {version}.0 header {h} not found in {directory}")
     return directory
 
 
 def _renamed(fn: ca.Function, name: str) -> ca.Function:
     # The generated C symbol is the Function's name: prefix it with the model identifier
-    # so
-    # that several FMUs in one process (and fmpy compile, which hides no symbols) never
-    # clash.
+    # so that several FMUs in one process (and fmpy compile, which hides no symbols)
+    # never clash.
     ins = fn.sx_in() if fn.is_a("SXFunction") else fn.mx_in()
     return ca.Function(name, ins, fn.call(ins), fn.name_in(), fn.name_out())
+
+
+def output_forward_function(step_model: StepModel) -> ca.Function:
+    """Return the forward-mode derivative of the output function.
+
+    ``output_fwd: [x (nx), u (nu), p (np), t (1), dx (nx), du (nu)] -> [dy (ny)]`` with
+    dy = d(output)/dx dx + d(output)/du du, from CasADi's forward mode (`jtimes`), the
+    FMU's directional derivatives of the outputs with respect to inputs (and states).
+
+    Examples
+    --------
+    >>> from fmu.scenes import oscillator_step_model
+    >>> fwd = output_forward_function(oscillator_step_model())
+    >>> float(fwd([0.1, 0, 0, 0], [0.0], [1, 0, 2, 0, 0, 0, 1], 0, [0] * 4, [1.0])[2])
+    1.0
+    """
+    fn = step_model.output_fn
+    x, u, p, t = fn.mx_in()
+    dx = ca.MX.sym("dx", step_model.nx)
+    du = ca.MX.sym("du", step_model.nu)
+    y = fn(x, u, p, t)
+    dy = ca.jtimes(y, ca.vertcat(x, u), ca.vertcat(dx, du))
+    return ca.Function(
+        "output_fwd",
+        [x, u, p, t, dx, du],
+        [dy],
+        ["x", "u", "p", "t", "dx", "du"],
+        ["dy"],
+    )
 
 
 def _c_double(value: float | None, default: str) -> str:
@@ -121,9 +175,17 @@ def _c_string(s: str) -> str:
     return f'"{s}"'
 
 
-def _config_header(step_model: StepModel, guid: str, casadi_file: str) -> str:
-    table = variable_table(step_model)
-    reals = [v for v in table if v.type == "Real"]
+def _functions(step_model: StepModel) -> dict[str, ca.Function]:
+    fns = dict(step_model.functions())
+    fns["output_fwd"] = output_forward_function(step_model)
+    return {role: fns[role] for role in ROLES if role in fns}
+
+
+def _config_header(
+    step_model: StepModel, guid: str, casadi_file: str, fmi_version: int
+) -> str:
+    table = variable_table(step_model, fmi_version)
+    reals = [v for v in table if v.type == "Real" and v.role != "time"]
     integers = [v for v in table if v.type == "Integer"]
     kinds = {"input": "KIND_INPUT", "output": "KIND_OUTPUT"}
 
@@ -155,23 +217,24 @@ def _config_header(step_model: StepModel, guid: str, casadi_file: str) -> str:
         "#define casadi_int long long int",
         "#endif",
     ]
-    for role in ROLES:
-        if role == "reinit" and step_model.reinit_fn is None:
-            continue
+    for role in _functions(step_model):
         sym = f"{prefix}_{role}"
         protos.append(
-            f"int {sym}(const casadi_real** arg, casadi_real** res, casadi_int* iw, "
-            "casadi_real* w, int mem);"
+            f"MODEL_HIDDEN int {sym}(const casadi_real** arg, casadi_real** res, "
+            "casadi_int* iw, casadi_real* w, int mem);"
         )
         protos.append(
-            f"int {sym}_work(casadi_int* sz_arg, casadi_int* sz_res, "
+            f"MODEL_HIDDEN int {sym}_work(casadi_int* sz_arg, casadi_int* sz_res, "
             "casadi_int* sz_iw, casadi_int* sz_w);"
         )
         protos.append(f"#define MODEL_{role.upper()} {sym}")
         protos.append(f"#define MODEL_{role.upper()}_WORK {sym}_work")
+    time_rows = [v for v in table if v.role == "time"]
+    int_index = {v.role: i for i, v in enumerate(integers)}
     values = {
         "model": prefix,
         "guid": guid,
+        "fmi_version": fmi_version,
         "nx": step_model.nx,
         "nu": step_model.nu,
         "np": step_model.np,
@@ -182,11 +245,19 @@ def _config_header(step_model: StepModel, guid: str, casadi_file: str) -> str:
         "vr_max_step": vr_of("max_step"),
         "vr_newton_tolerance": vr_of("newton_tolerance"),
         "vr_y": vr_of("output"),
-        "vr_max_halvings": integers[0].value_reference,
-        "max_halvings_start": integers[0].start,
-        "real_start": ", ".join(_c_double(v.start, "0.0") for v in reals),
-        "real_min": ", ".join(_c_double(v.min, "-HUGE_VAL") for v in reals),
-        "real_max": ", ".join(_c_double(v.max, "HUGE_VAL") for v in reals),
+        "n_int": len(integers),
+        "vr_int0": integers[0].value_reference,
+        "int_max_halvings": int_index["max_substep_halvings"],
+        "int_max_substeps": int_index["max_substeps"],
+        "int_start": ", ".join(f"{int(v.start)}LL" for v in integers),  # type: ignore[arg-type]
+        "int_min": ", ".join(f"{int(v.min)}LL" for v in integers),  # type: ignore[arg-type]
+        "int_max": ", ".join(f"{int(v.max)}LL" for v in integers),  # type: ignore[arg-type]
+        "int_name": ", ".join(_c_string(v.name) for v in integers),
+        "has_time": 1 if time_rows else 0,
+        "vr_time": time_rows[0].value_reference if time_rows else len(table),
+        "real_start": ", ".join(_c_double(v.start, "0.0") for v in reals),  # type: ignore[arg-type]
+        "real_min": ", ".join(_c_double(v.min, "-HUGE_VAL") for v in reals),  # type: ignore[arg-type]
+        "real_max": ", ".join(_c_double(v.max, "HUGE_VAL") for v in reals),  # type: ignore[arg-type]
         "real_kind": ", ".join(kind(v) for v in reals),
         "real_name": ", ".join(_c_string(v.name) for v in reals),
         "n_categories": len(LOG_CATEGORIES),
@@ -200,7 +271,7 @@ def _config_header(step_model: StepModel, guid: str, casadi_file: str) -> str:
 
 
 def _compile_check(directory: Path, c_file: str, compiler: str) -> None:
-    cmd = [compiler, "-fsyntax-only", "-std=c99", "-I.", c_file]
+    cmd = [compiler, "-fsyntax-only", "-std=c99", "-Wall", "-I.", c_file]
     proc = subprocess.run(cmd, cwd=directory, capture_output=True, text=True)
     if proc.returncode != 0:
         first = next(
@@ -210,8 +281,28 @@ def _compile_check(directory: Path, c_file: str, compiler: str) -> None:
         raise CodegenError(f"generated C {c_file} does not compile: {first}")
 
 
+# Prepended to the CasADi file: a unique prefix for CasADi's internal (non-static)
+# helpers and hidden entry points, so that two FMUs in one process never clash, also in
+# an importer's build from sources/ (fmpy's CMake build hides no symbols).
+_CASADI_PREAMBLE = """/* ancfkit: prefix CasADi's internal symbols with {prefix}_cg_ */
+#define CASADI_CODEGEN_PREFIX
+#define CODEGEN_PREFIX {prefix}_cg_
+#ifndef CASADI_SYMBOL_EXPORT
+#if defined(__GNUC__) && !defined(_WIN32) && !defined(__CYGWIN__)
+#define CASADI_SYMBOL_EXPORT __attribute__((visibility("hidden")))
+#else
+#define CASADI_SYMBOL_EXPORT
+#endif
+#endif
+"""
+
+
 def generate_sources(
-    step_model: StepModel, directory: str | os.PathLike[str], *, compiler: str = "gcc"
+    step_model: StepModel,
+    directory: str | os.PathLike[str],
+    *,
+    compiler: str = "gcc",
+    fmi_version: int = 2,
 ) -> GeneratedSources:
     """Write the C sources of the FMU of a step model and check that they compile.
 
@@ -222,6 +313,8 @@ def generate_sources(
         Destination (created; existing files of the same names are overwritten).
     compiler : str
         C compiler used for the immediate syntax check.
+    fmi_version : {2, 3}
+        FMI version of the API file, headers and model description.
 
     Returns
     -------
@@ -230,7 +323,7 @@ def generate_sources(
     Raises
     ------
     ValueError
-        If step_model is not a StepModel.
+        If step_model is not a StepModel or fmi_version is not 2 or 3.
     CodegenError
         If CasADi wrote an ``#error`` line or the generated code does not compile.
     FileNotFoundError
@@ -240,6 +333,7 @@ def generate_sources(
         raise ValueError(
             f"step_model must be a StepModel, got {type(step_model).__name__}"
         )
+    fmi_version = check_fmi_version(fmi_version)
     if shutil.which(compiler) is None:
         raise FileNotFoundError(f"C compiler {compiler!r} not found on PATH")
     out = Path(directory)
@@ -252,7 +346,7 @@ def generate_sources(
         casadi_file,
         {"with_header": False, "casadi_int": "long long int", "casadi_real": "double"},
     )
-    for role, fn in step_model.functions().items():
+    for role, fn in _functions(step_model).items():
         cg.add(_renamed(fn, f"{prefix}_{role}"))
     code = cg.dump()
     error_lines = [
@@ -262,43 +356,50 @@ def generate_sources(
         raise CodegenError(
             f"CasADi could not generate C for {prefix!r}: {error_lines[0]}"
         )
-    # Unique prefix for CasADi's internal (non-static) helpers, see CASADI_PREFIX in the
-    # file.
-    code = (
-        f"/* ancfkit: prefix CasADi's internal symbols with {prefix}_cg_ */\n"
-        "#define CASADI_CODEGEN_PREFIX\n"
-        f"#define CODEGEN_PREFIX {prefix}_cg_\n" + code
-    )
+    code = _CASADI_PREAMBLE.format(prefix=prefix) + code
     (out / casadi_file).write_text(code)
     _compile_check(out, casadi_file, compiler)
 
-    wrapper = (TEMPLATE_DIR / WRAPPER_FILE).read_text()
-    headers = fmi_header_directory()
-    header_text = b"".join((headers / h).read_bytes() for h in FMI_HEADERS)
+    api_file = API_FILES[fmi_version]
+    templates = {
+        name: (TEMPLATE_DIR / name).read_text() for name in (*CORE_FILES, api_file)
+    }
+    headers = fmi_header_directory(fmi_version)
+    header_names = FMI_HEADERS[fmi_version]
+    header_text = b"".join((headers / h).read_bytes() for h in header_names)
+    c_files = (api_file, CORE_C, casadi_file)
     # GUID: hash of everything that defines the binary's behaviour and the XML without
     # GUID.
     content = b"\0".join(
         [
             code.encode(),
-            wrapper.encode(),
-            _config_header(step_model, "{}", casadi_file).encode(),
-            model_description_xml(
-                step_model, "{}", (WRAPPER_FILE, casadi_file)
-            ).encode(),
+            *(templates[name].encode() for name in sorted(templates)),
+            _config_header(step_model, "{}", casadi_file, fmi_version).encode(),
+            model_description_xml(step_model, "{}", c_files, fmi_version).encode(),
             header_text,
         ]
     )
     guid = guid_from_content(content)
-    (out / CONFIG_FILE).write_text(_config_header(step_model, guid, casadi_file))
-    (out / WRAPPER_FILE).write_text(wrapper)
-    for h in FMI_HEADERS:
+    (out / CONFIG_FILE).write_text(
+        _config_header(step_model, guid, casadi_file, fmi_version)
+    )
+    for name, text in templates.items():
+        (out / name).write_text(text)
+    for h in header_names:
         (out / h).write_bytes((headers / h).read_bytes())
-    _compile_check(out, WRAPPER_FILE, compiler)
-    c_files = (WRAPPER_FILE, casadi_file)
-    xml = model_description_xml(step_model, guid, c_files)
+    extra: tuple[str, ...] = ()
+    if fmi_version == 3:
+        (out / BUILD_DESCRIPTION_FILE).write_text(
+            build_description_xml(step_model, c_files)
+        )
+        extra = (BUILD_DESCRIPTION_FILE,)
+    _compile_check(out, CORE_C, compiler)
+    _compile_check(out, api_file, compiler)
+    xml = model_description_xml(step_model, guid, c_files, fmi_version)
     logger.info(
-        "generated %s sources in %s (guid %s, sha256 %s)",
+        "generated %s FMI %d.0 sources in %s (guid %s, sha256 %s)",
         prefix,
+        fmi_version,
         out,
         guid,
         hashlib.sha256(content).hexdigest()[:12],
@@ -306,7 +407,8 @@ def generate_sources(
     return GeneratedSources(
         directory=out,
         c_files=c_files,
-        all_files=(*c_files, CONFIG_FILE, *FMI_HEADERS),
+        all_files=(*c_files, CORE_FILES[1], CONFIG_FILE, *header_names, *extra),
         guid=guid,
         model_description=xml,
+        fmi_version=fmi_version,
     )

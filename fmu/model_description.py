@@ -1,28 +1,32 @@
-"""The FMU's variable table and its modelDescription.xml (FMI 2.0 Co-Simulation).
+"""The FMU's variable table and its modelDescription.xml (FMI 2.0 and 3.0 Co-Simulation).
 
 This module owns the single source of value references: `variable_table` lays out every
-scalar variable of an FMU built from a `StepModel`, and both the XML
-(`model_description_xml`)
-and the C wrapper's configuration (`fmu.codegen`) are written from that one table. It
-does
-not generate C or package files.
+scalar variable of an FMU built from a `StepModel`, and the XML (`model_description_xml`,
+`build_description_xml`) and the C wrapper's configuration (`fmu.codegen`) are written
+from that one table. It does not generate C or package files.
 
 Layout of the value references (Real and Integer share one numbering, no reuse)::
 
-    Real    0 .. nu-1                  inputs u           causality input, continuous
-    Real    nu .. nu+np-1              parameters p       parameter, tunable | fixed,
-    exact
-    Real    nu+np                      max_step           parameter, tunable, exact  [s]
-    Real    nu+np+1                    newton_tolerance   parameter, tunable, exact
-    Real    nu+np+2 .. nu+np+2+ny-1    outputs y          output, continuous, calculated
-    Integer nu+np+2+ny                 max_substep_halvings  parameter, tunable, exact
+    Real    0 .. nu-1                inputs u              input, continuous
+    Real    nu .. nu+np-1            parameters p          parameter, tunable|fixed, exact
+    Real    nu+np                    max_step              parameter, tunable, exact [s]
+    Real    nu+np+1                  newton_tolerance      parameter, tunable, exact
+    Real    nu+np+2 .. nu+np+ny+1    outputs y             output, continuous, calculated
+    Integer nu+np+ny+2               max_substep_halvings  parameter, tunable, exact
+    Integer nu+np+ny+3               max_substeps          parameter, tunable, exact
+    Real    nu+np+ny+4               time                  independent (FMI 3.0 only) [s]
+
+FMI 3.0 writes the same rows with its types (Real -> Float64, Integer -> Int32) plus the
+independent variable ``time`` that FMI 3.0 requires; its source files are listed in
+sources/buildDescription.xml (`build_description_xml`) instead of <SourceFiles>.
 
 References
 ----------
-FMI 2.0.4 standard, sections 2.2.1 (fmiModelDescription), 2.2.7 (ScalarVariable, Table
-of
-causality/variability/initial combinations), 2.2.8 (ModelStructure), 4.3.1
-(CoSimulation).
+FMI 2.0.4 standard, sections 2.2.1 (fmiModelDescription), 2.2.7 (ScalarVariable, table
+of causality/variability/initial combinations), 2.2.8 (ModelStructure), 4.3.1
+(CoSimulation). FMI 3.0.1 standard, sections 2.4.1 (fmiModelDescription), 2.4.7
+(ModelVariables, causality independent), 2.4.8 (ModelStructure), 2.5 (build
+description), 4.2 (Co-Simulation capabilities).
 """
 
 from __future__ import annotations
@@ -33,14 +37,17 @@ from dataclasses import dataclass
 from typing import Literal
 from xml.sax.saxutils import quoteattr
 
-from fmu.step_model import StepModel
+from fmu.step_model import MAX_SUBSTEPS_LIMIT, StepModel
 
 __all__ = [
     "ScalarVariable",
     "variable_table",
+    "check_fmi_version",
     "model_description_xml",
+    "build_description_xml",
     "guid_from_content",
     "LOG_CATEGORIES",
+    "FMI_VERSIONS",
 ]
 
 GENERATION_TOOL = "ancfkit fmu 0.1.0"
@@ -49,8 +56,8 @@ GENERATION_TOOL = "ancfkit fmu 0.1.0"
 # fmi2SetDebugLogging).
 LOG_CATEGORIES = (
     ("logStatusWarning", "Warnings"),
-    ("logStatusDiscard", "doStep gave up: fmi2Discard"),
-    ("logStatusError", "Bad calls and values: fmi2Error"),
+    ("logStatusDiscard", "doStep gave up: Discard"),
+    ("logStatusError", "Bad calls and values: Error"),
     ("logSubsteps", "Failed substeps that were retried with half the step"),
 )
 
@@ -61,7 +68,11 @@ Role = Literal[
     "newton_tolerance",
     "output",
     "max_substep_halvings",
+    "max_substeps",
+    "time",
 ]
+# The FMI versions an FMU can be built for.
+FMI_VERSIONS = (2, 3)
 # Smallest legal max_step [s]: 1 ns, the resolution of libcosim's clock.
 MIN_MAX_STEP = 1e-9
 # Smallest legal newton_tolerance: positive and above the double underflow range.
@@ -75,7 +86,7 @@ class ScalarVariable:
     name: str
     value_reference: int
     type: Literal["Real", "Integer"]
-    causality: Literal["input", "parameter", "output"]
+    causality: Literal["input", "parameter", "output", "independent"]
     variability: Literal["continuous", "tunable", "fixed"]
     initial: Literal["exact", "calculated"] | None
     start: float | int | None
@@ -91,12 +102,25 @@ def _unit(u: str) -> str:
     return "" if u in ("", "1") else u
 
 
-def variable_table(step_model: StepModel) -> tuple[ScalarVariable, ...]:
+def check_fmi_version(fmi_version: object) -> int:
+    """Return fmi_version as int if it is 2 or 3, else raise ValueError naming it."""
+    if isinstance(fmi_version, bool) or fmi_version not in FMI_VERSIONS:
+        raise ValueError(
+            f"fmi_version={fmi_version!r} is not one of {list(FMI_VERSIONS)}"
+        )
+    return int(fmi_version)  # type: ignore[call-overload]
+
+
+def variable_table(
+    step_model: StepModel, fmi_version: int = 2
+) -> tuple[ScalarVariable, ...]:
     """Lay out every scalar variable of the FMU of a step model.
 
     Parameters
     ----------
     step_model : StepModel
+    fmi_version : {2, 3}
+        3 adds the independent variable ``time`` after all others.
 
     Returns
     -------
@@ -118,6 +142,7 @@ def variable_table(step_model: StepModel) -> tuple[ScalarVariable, ...]:
         raise ValueError(
             f"step_model must be a StepModel, got {type(step_model).__name__}"
         )
+    fmi_version = check_fmi_version(fmi_version)
     rows: list[ScalarVariable] = []
 
     def add(**kw: object) -> None:
@@ -204,12 +229,41 @@ def variable_table(step_model: StepModel) -> tuple[ScalarVariable, ...]:
         initial="exact",
         start=step_model.max_substep_halvings,
         unit="",
-        description="how often a failed substep may be halved before fmi2Discard",
+        description="how often a failed substep may be halved before doStep discards",
         min=0,
         max=30,
         role="max_substep_halvings",
         index=0,
     )
+    add(
+        name="max_substeps",
+        type="Integer",
+        causality="parameter",
+        variability="tunable",
+        initial="exact",
+        start=step_model.max_substeps,
+        unit="",
+        description="most step evaluations of one doStep before it discards",
+        min=1,
+        max=MAX_SUBSTEPS_LIMIT,
+        role="max_substeps",
+        index=0,
+    )
+    if fmi_version == 3:
+        add(
+            name="time",
+            type="Real",
+            causality="independent",
+            variability="continuous",
+            initial=None,
+            start=None,
+            unit="s",
+            description="simulation time",
+            min=None,
+            max=None,
+            role="time",
+            index=0,
+        )
     return tuple(rows)
 
 
@@ -233,8 +287,26 @@ def _num(value: float | int) -> str:
     return repr(int(value)) if isinstance(value, int) else repr(float(value))
 
 
+def _check_source_files(source_files: tuple[str, ...]) -> None:
+    for f in source_files:
+        if (
+            not isinstance(f, str)
+            or not f
+            or "\\" in f
+            or f.startswith("/")
+            or ".." in f
+            or any(ch in f for ch in '<>&"')
+        ):
+            raise ValueError(
+                f"source file name {f!r} is not a relative name under sources/"
+            )
+
+
 def model_description_xml(
-    step_model: StepModel, guid: str, source_files: tuple[str, ...] = ()
+    step_model: StepModel,
+    guid: str,
+    source_files: tuple[str, ...] = (),
+    fmi_version: int = 2,
 ) -> str:
     """Write the modelDescription.xml of the FMU of a step model.
 
@@ -242,9 +314,12 @@ def model_description_xml(
     ----------
     step_model : StepModel
     guid : str
-        The FMU's GUID (see `guid_from_content`); must match the compiled wrapper.
+        The FMU's GUID / FMI 3.0 instantiationToken (see `guid_from_content`); must
+        match the compiled wrapper.
     source_files : tuple of str
-        C files under sources/ that an importer compiles to rebuild the binary.
+        C files under sources/ that an importer compiles to rebuild the binary (FMI 2.0:
+        <SourceFiles>; FMI 3.0 lists them in `build_description_xml` instead).
+    fmi_version : {2, 3}
 
     Returns
     -------
@@ -254,51 +329,65 @@ def model_description_xml(
     Raises
     ------
     ValueError
-        If guid is empty or a source file name is not a plain relative name.
+        If guid is empty, a source file name is not a plain relative name or
+        fmi_version is not 2 or 3.
     """
     if not isinstance(guid, str) or not guid or any(ch in guid for ch in '<>&"'):
         raise ValueError(f"guid {guid!r} is not a plain non-empty string")
-    for f in source_files:
-        if (
-            not isinstance(f, str)
-            or not f
-            or "\\" in f
-            or f.startswith("/")
-            or ".." in f
-        ):
-            raise ValueError(
-                f"source file name {f!r} is not a relative name under sources/"
-            )
-    table = variable_table(step_model)
+    _check_source_files(source_files)
+    fmi_version = check_fmi_version(fmi_version)
+    table = variable_table(step_model, fmi_version)
     ident = step_model.name
-    lines = [
+    head = [
         '<?xml version="1.0" encoding="UTF-8"?>',
         "<fmiModelDescription",
-        '  fmiVersion="2.0"',
+        f'  fmiVersion="{fmi_version}.0"',
         f"  modelName={quoteattr(ident)}",
-        f"  guid={quoteattr(guid)}",
+        f"  {'guid' if fmi_version == 2 else 'instantiationToken'}={quoteattr(guid)}",
         f"  description={quoteattr(step_model.description)}",
         f"  generationTool={quoteattr(GENERATION_TOOL)}",
-        '  variableNamingConvention="structured"',
-        '  numberOfEventIndicators="0">',
-        "  <CoSimulation",
-        f"    modelIdentifier={quoteattr(ident)}",
-        '    needsExecutionTool="false"',
-        '    canHandleVariableCommunicationStepSize="true"',
-        '    canInterpolateInputs="false"',
-        '    maxOutputDerivativeOrder="0"',
-        '    canRunAsynchronuously="false"',
-        '    canBeInstantiatedOnlyOncePerProcess="false"',
-        '    canNotUseMemoryManagementFunctions="false"',
-        '    canGetAndSetFMUstate="true"',
-        '    canSerializeFMUstate="true"',
-        '    providesDirectionalDerivative="false">',
+        '  variableNamingConvention="structured"'
+        + ('\n  numberOfEventIndicators="0">' if fmi_version == 2 else ">"),
     ]
-    if source_files:
-        lines.append("    <SourceFiles>")
-        lines += [f"      <File name={quoteattr(f)}/>" for f in source_files]
-        lines.append("    </SourceFiles>")
-    lines.append("  </CoSimulation>")
+    if fmi_version == 2:
+        lines = head + [
+            "  <CoSimulation",
+            f"    modelIdentifier={quoteattr(ident)}",
+            '    needsExecutionTool="false"',
+            '    canHandleVariableCommunicationStepSize="true"',
+            '    canInterpolateInputs="false"',
+            '    maxOutputDerivativeOrder="0"',
+            '    canRunAsynchronuously="false"',
+            '    canBeInstantiatedOnlyOncePerProcess="false"',
+            '    canNotUseMemoryManagementFunctions="false"',
+            '    canGetAndSetFMUstate="true"',
+            '    canSerializeFMUstate="true"',
+            '    providesDirectionalDerivative="true">',
+        ]
+        if source_files:
+            lines.append("    <SourceFiles>")
+            lines += [f"      <File name={quoteattr(f)}/>" for f in source_files]
+            lines.append("    </SourceFiles>")
+        lines.append("  </CoSimulation>")
+    else:
+        lines = head + [
+            "  <CoSimulation",
+            f"    modelIdentifier={quoteattr(ident)}",
+            '    needsExecutionTool="false"',
+            '    canBeInstantiatedOnlyOncePerProcess="false"',
+            '    canGetAndSetFMUState="true"',
+            '    canSerializeFMUState="true"',
+            '    providesDirectionalDerivatives="true"',
+            '    providesAdjointDerivatives="false"',
+            '    providesPerElementDependencies="false"',
+            '    canHandleVariableCommunicationStepSize="true"',
+            '    maxOutputDerivativeOrder="0"',
+            '    providesIntermediateUpdate="false"',
+            '    mightReturnEarlyFromDoStep="false"',
+            '    canReturnEarlyAfterIntermediateUpdate="false"',
+            '    hasEventMode="false"',
+            '    providesEvaluateDiscreteStates="false"/>',
+        ]
     units = sorted({v.unit for v in table if v.unit})
     if units:
         lines.append("  <UnitDefinitions>")
@@ -336,23 +425,82 @@ def model_description_xml(
             type_attrs.append(f'min="{_num(v.min)}"')
         if v.max is not None:
             type_attrs.append(f'max="{_num(v.max)}"')
-        lines.append(f"    <ScalarVariable {' '.join(attrs)}>")
-        lines.append(f"      <{v.type} {' '.join(type_attrs)}/>")
-        lines.append("    </ScalarVariable>")
+        if fmi_version == 2:
+            lines.append(f"    <ScalarVariable {' '.join(attrs)}>")
+            lines.append(f"      <{v.type} {' '.join(type_attrs)}/>")
+            lines.append("    </ScalarVariable>")
+        else:
+            fmi3_type = {"Real": "Float64", "Integer": "Int32"}[v.type]
+            lines.append(f"    <{fmi3_type} {' '.join(attrs + type_attrs)}/>")
     lines.append("  </ModelVariables>")
     lines.append("  <ModelStructure>")
-    # index: 1-based position in ModelVariables, which is value-reference order here.
     outputs = [v for v in table if v.causality == "output"]
-    lines.append("    <Outputs>")
-    lines += [f'      <Unknown index="{v.value_reference + 1}"/>' for v in outputs]
-    lines.append("    </Outputs>")
-    lines.append("    <InitialUnknowns>")
-    lines += [
-        f'      <Unknown index="{v.value_reference + 1}"/>'
-        for v in outputs
-        if v.initial in ("calculated", "approx")
-    ]
-    lines.append("    </InitialUnknowns>")
+    initial_unknowns = [v for v in outputs if v.initial in ("calculated", "approx")]
+    if fmi_version == 2:
+        # index: 1-based position in ModelVariables, which is value-reference order.
+        lines.append("    <Outputs>")
+        lines += [f'      <Unknown index="{v.value_reference + 1}"/>' for v in outputs]
+        lines.append("    </Outputs>")
+        lines.append("    <InitialUnknowns>")
+        lines += [
+            f'      <Unknown index="{v.value_reference + 1}"/>' for v in initial_unknowns
+        ]
+        lines.append("    </InitialUnknowns>")
+    else:
+        lines += [f'    <Output valueReference="{v.value_reference}"/>' for v in outputs]
+        lines += [
+            f'    <InitialUnknown valueReference="{v.value_reference}"/>'
+            for v in initial_unknowns
+        ]
     lines.append("  </ModelStructure>")
     lines.append("</fmiModelDescription>")
+    return "\n".join(lines) + "\n"
+
+
+def build_description_xml(step_model: StepModel, source_files: tuple[str, ...]) -> str:
+    """Write the FMI 3.0 sources/buildDescription.xml: how to compile sources/.
+
+    Parameters
+    ----------
+    step_model : StepModel
+        Gives the modelIdentifier.
+    source_files : tuple of str
+        C files under sources/ (headers are found there: the include directory is
+        sources/ itself).
+
+    Returns
+    -------
+    str
+        The XML text, deterministic.
+
+    Raises
+    ------
+    ValueError
+        If source_files is empty or holds a name that is not plain and relative.
+
+    Examples
+    --------
+    >>> from fmu.scenes import oscillator_step_model
+    >>> "SourceFile name=\"a.c\"" in build_description_xml(oscillator_step_model(), ("a.c",))
+    True
+    """
+    if not isinstance(step_model, StepModel):
+        raise ValueError(
+            f"step_model must be a StepModel, got {type(step_model).__name__}"
+        )
+    if not source_files:
+        raise ValueError("source_files must not be empty")
+    _check_source_files(source_files)
+    lines = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        '<fmiBuildDescription fmiVersion="3.0">',
+        f"  <BuildConfiguration modelIdentifier={quoteattr(step_model.name)}>",
+        '    <SourceFileSet language="C99">',
+    ]
+    lines += [f"      <SourceFile name={quoteattr(f)}/>" for f in source_files]
+    lines += [
+        "    </SourceFileSet>",
+        "  </BuildConfiguration>",
+        "</fmiBuildDescription>",
+    ]
     return "\n".join(lines) + "\n"

@@ -1,16 +1,17 @@
-"""Compile, lay out and zip an FMI 2.0 co-simulation FMU from a `StepModel`.
+"""Compile, lay out and zip an FMI 2.0 or 3.0 co-simulation FMU from a `StepModel`.
 
-This module owns the build of the linux64 binary (gcc, hidden symbols except the fmi2*
-functions, libm linked) and the deterministic zip: sorted entries, fixed timestamps and
-permissions, so that identical input gives an identical ``.fmu``. It does not generate C
-(`fmu.codegen`) or validate (`fmu.check`).
+This module owns the build of the linux64 binary (gcc, hidden symbols except the fmi2* /
+fmi3* functions, libm linked) and the deterministic zip: sorted entries, fixed timestamps
+and permissions, so that identical input gives an identical ``.fmu``. It does not
+generate C (`fmu.codegen`) or validate (`fmu.check`).
 
-FMU layout::
+FMU layout (FMI 2.0 | FMI 3.0)::
 
     modelDescription.xml
-    binaries/linux64/<model>.so
-    sources/fmi2_wrapper.c, sources/<model>_casadi.c, sources/model_config.h,
-    sources/fmi2Functions.h, sources/fmi2FunctionTypes.h, sources/fmi2TypesPlatform.h
+    binaries/linux64/<model>.so | binaries/x86_64-linux/<model>.so
+    sources/fmi2_api.c | sources/fmi3_api.c, sources/fmu_core.c, sources/<model>_casadi.c,
+    sources/fmu_core.h, sources/model_config.h, the FMI headers of the version,
+    FMI 3.0 only: sources/buildDescription.xml
 """
 
 from __future__ import annotations
@@ -24,14 +25,29 @@ from pathlib import Path
 
 from ancf_core.atomic import atomic_path
 from fmu.codegen import GeneratedSources, generate_sources
+from fmu.model_description import check_fmi_version
 from fmu.step_model import StepModel
 
-__all__ = ["build_fmu", "compile_binary", "COMPILE_FLAGS"]
+# Platform directories under binaries/ (FMI 2.0: "linux64"; FMI 3.0: platform tuple).
+_PLATFORM_DIR = {2: "linux64", 3: "x86_64-linux"}
+
+
+def binary_path(model_identifier: str, fmi_version: int) -> str:
+    """Return the archive path of the linux binary of an FMU.
+
+    Examples
+    --------
+    >>> binary_path("osc", 2), binary_path("osc", 3)
+    ('binaries/linux64/osc.so', 'binaries/x86_64-linux/osc.so')
+    """
+    return f"binaries/{_PLATFORM_DIR[check_fmi_version(fmi_version)]}/{model_identifier}.so"
+
+__all__ = ["build_fmu", "compile_binary", "binary_path", "COMPILE_FLAGS"]
 
 logger = logging.getLogger(__name__)
 
-# -fvisibility=hidden: only the fmi2* functions (FMI2_Export in fmi2Functions.h) are
-# exported.
+# -fvisibility=hidden: only the fmi2* / fmi3* functions (FMI2_Export / FMI3_Export in
+# the FMI headers) are exported.
 # -DCASADI_SYMBOL_EXPORT=: CasADi's entry points stay hidden as well.
 # -ffp-contract=off: no fused multiply-add, so results do not depend on -march.
 COMPILE_FLAGS = (
@@ -93,9 +109,13 @@ def _write_zip(path: Path, files: list[tuple[str, bytes, int]]) -> None:
 
 
 def build_fmu(
-    step_model: StepModel, path: str | os.PathLike[str], *, compiler: str = "gcc"
+    step_model: StepModel,
+    path: str | os.PathLike[str],
+    *,
+    compiler: str = "gcc",
+    fmi_version: int = 2,
 ) -> Path:
-    """Build the FMI 2.0 co-simulation FMU of a step model.
+    """Build the FMI 2.0 or 3.0 co-simulation FMU of a step model.
 
     Parameters
     ----------
@@ -105,6 +125,8 @@ def build_fmu(
         The ``.fmu`` file to write (parent directories are created).
     compiler : str
         C compiler (gcc-compatible flags).
+    fmi_version : {2, 3}
+        FMI version; both carry the same variables and the same C core.
 
     Returns
     -------
@@ -114,7 +136,8 @@ def build_fmu(
     Raises
     ------
     ValueError
-        If step_model is not a StepModel or path does not end in ``.fmu``.
+        If step_model is not a StepModel, path does not end in ``.fmu`` or
+        fmi_version is not 2 or 3.
     fmu.codegen.CodegenError
         If the generated C does not compile.
     RuntimeError
@@ -132,18 +155,25 @@ def build_fmu(
         raise ValueError(
             f"step_model must be a StepModel, got {type(step_model).__name__}"
         )
+    fmi_version = check_fmi_version(fmi_version)
     target = Path(path)
     if target.suffix != ".fmu":
         raise ValueError(f"FMU path {str(path)!r} must end in .fmu")
     target.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="ancf_fmu_") as tmp:
         src_dir = Path(tmp) / "sources"
-        sources = generate_sources(step_model, src_dir, compiler=compiler)
+        sources = generate_sources(
+            step_model, src_dir, compiler=compiler, fmi_version=fmi_version
+        )
         library = Path(tmp) / f"{step_model.name}.so"
         compile_binary(sources, library, compiler=compiler)
         files: list[tuple[str, bytes, int]] = [
             ("modelDescription.xml", sources.model_description.encode("utf-8"), 0o644),
-            (f"binaries/linux64/{step_model.name}.so", library.read_bytes(), 0o755),
+            (
+                binary_path(step_model.name, fmi_version),
+                library.read_bytes(),
+                0o755,
+            ),
         ]
         files += [
             (f"sources/{f}", (src_dir / f).read_bytes(), 0o644)

@@ -42,10 +42,15 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 
-__all__ = ["Quantity", "StepModel", "RESERVED_NAMES"]
+__all__ = ["Quantity", "StepModel", "RESERVED_NAMES", "MAX_SUBSTEPS_LIMIT"]
 
 # Names the FMU adds itself (real parameters of the wrapper; see model_description.py).
-RESERVED_NAMES = frozenset({"max_step", "newton_tolerance", "max_substep_halvings"})
+# "time" is the independent variable of the FMI 3.0 FMU.
+RESERVED_NAMES = frozenset(
+    {"max_step", "newton_tolerance", "max_substep_halvings", "max_substeps", "time"}
+)
+# Largest max_substeps: an FMI Integer / Int32.
+MAX_SUBSTEPS_LIMIT = 2**31 - 1
 
 # A conservative subset of the FMI 2.0 "structured" naming convention: dotted
 # identifiers,
@@ -217,6 +222,13 @@ class StepModel:
     max_substep_halvings : int
         Default number of times a failed substep may be halved before doStep gives up
         with fmi2Discard (an FMU integer parameter).
+    max_substeps : int
+        Default bound on the step-function evaluations of one doStep (accepted and
+        rejected substeps; an FMU integer parameter): past it doStep stops with
+        fmi2Discard instead of running for days (``max_step=1e-9`` then a step of 0.9 s
+        would take 9e8 substeps). 100000 substeps are 0.1-10 s of work for the scenes
+        here (1-100 us per substep) and a communication step of 100 s at the default
+        max_step of 1 ms.
     build_options : tuple of (str, float)
         The build-time options the scene was made with (mesh size, Newton iterations):
         metadata only, recorded so that a reference can be rebuilt the same way.
@@ -242,6 +254,7 @@ class StepModel:
     stop_time: float = 1.0
     communication_step: float | None = None
     max_substep_halvings: int = 10
+    max_substeps: int = 100_000
     build_options: tuple[tuple[str, float], ...] = field(default=())
 
     def __post_init__(self) -> None:
@@ -329,6 +342,15 @@ class StepModel:
             raise ValueError(
                 f"StepModel max_substep_halvings={self.max_substep_halvings!r} "
                 "must be an int in [0, 30]"
+            )
+        if (
+            isinstance(self.max_substeps, bool)
+            or not isinstance(self.max_substeps, int)
+            or not 1 <= self.max_substeps <= MAX_SUBSTEPS_LIMIT
+        ):
+            raise ValueError(
+                f"StepModel max_substeps={self.max_substeps!r} "
+                f"must be an int in [1, {MAX_SUBSTEPS_LIMIT}]"
             )
         object.__setattr__(
             self,

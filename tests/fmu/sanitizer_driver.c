@@ -36,7 +36,9 @@ int main(void) {
   bad += fmi2DoStep(b, 0.5, 0.01, 1) != fmi2OK;
   bad += fmi2DoStep(b, 0.2, 0.01, 1) != fmi2Error;
   bad += fmi2DoStep(b, 0.51, 1e6, 1) != fmi2Error;
-  bad += fmi2GetDirectionalDerivative(b, NULL, 0, NULL, 0, NULL, NULL) != fmi2Error;
+  bad += fmi2GetDirectionalDerivative(b, NULL, 0, NULL, 0, NULL, NULL) != fmi2OK;
+  bad += fmi2GetDirectionalDerivative(b, vr + 2, 1, vr, 1, v, v + 1) != fmi2OK;
+  bad += fmi2GetDirectionalDerivative(b, vr, 1, vr + 2, 1, v, v + 1) != fmi2Error;
   bad += fmi2SetDebugLogging(b, 1, 0, NULL) != fmi2OK;
   bad += fmi2Reset(a) != fmi2OK;
   bad += fmi2FreeFMUstate(a, &s) != fmi2OK;

@@ -260,19 +260,26 @@ BAD_CALLS: list[tuple[str, Callable[..., int], str]] = [
     (
         "exit init twice",
         lambda s, f: status(f.exitInitializationMode),
-        "not allowed in state stepComplete",
+        "not allowed in state stepMode",
     ),
     (
         "setupExperiment late",
         lambda s, f: status(f.setupExperiment, None, 0.0),
-        "not allowed in state stepComplete",
+        "not allowed in state stepMode",
     ),
     (
         "directional derivative",
         lambda s, f: status(
-            f.fmi2GetDirectionalDerivative, f.component, None, 0, None, 0, None, None
+            f.getDirectionalDerivative, [s.vr["force"]], [s.vr["position"]], [1.0]
         ),
-        "not provided",
+        "unknown 0 is not an output",
+    ),
+    (
+        "directional derivative wrt a parameter",
+        lambda s, f: status(
+            f.getDirectionalDerivative, [s.vr["position"]], [s.vr["mass"]], [1.0]
+        ),
+        "known 1 is not an input",
     ),
     (
         "input derivatives",

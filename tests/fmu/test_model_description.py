@@ -38,7 +38,7 @@ def test_variables_follow_the_step_model(
     assert by_causality["output"] == [q.name for q in oscillator_model.outputs]
     assert by_causality["parameter"] == [
         q.name for q in oscillator_model.parameters
-    ] + ["max_step", "newton_tolerance", "max_substep_halvings"]
+    ] + ["max_step", "newton_tolerance", "max_substep_halvings", "max_substeps"]
     variability = {v.name: v.variability for v in md.modelVariables}
     for q in oscillator_model.parameters:
         assert variability[q.name] == ("tunable" if q.tunable else "fixed")
@@ -47,7 +47,7 @@ def test_variables_follow_the_step_model(
     assert len(set(vrs)) == len(vrs)
     assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
     assert md.coSimulation.canHandleVariableCommunicationStepSize
-    assert not md.coSimulation.providesDirectionalDerivative
+    assert md.coSimulation.providesDirectionalDerivative  # CasADi forward mode
     assert md.variableNamingConvention == "structured"
 
 
@@ -84,9 +84,10 @@ def test_source_files_are_listed_and_present(oscillator_fmu: Path) -> None:
     listed = [f.get("name") for f in root.findall("CoSimulation/SourceFiles/File")]
     with zipfile.ZipFile(oscillator_fmu) as zf:
         names = set(zf.namelist())
-    assert listed == ["fmi2_wrapper.c", "oscillator_casadi.c"]
+    assert listed == ["fmi2_api.c", "fmu_core.c", "oscillator_casadi.c"]
     for f in [
         *listed,
+        "fmu_core.h",
         "model_config.h",
         "fmi2Functions.h",
         "fmi2FunctionTypes.h",
@@ -100,7 +101,7 @@ def test_value_reference_layout_is_documented_order(
 ) -> None:
     table = variable_table(oscillator_model)
     nu, np_, ny = oscillator_model.nu, oscillator_model.np, oscillator_model.ny
-    assert [v.value_reference for v in table] == list(range(nu + np_ + 2 + ny + 1))
+    assert [v.value_reference for v in table] == list(range(nu + np_ + 2 + ny + 2))
     assert (
         table[nu + np_].name == "max_step"
         and table[nu + np_ + 1].name == "newton_tolerance"
@@ -108,7 +109,12 @@ def test_value_reference_layout_is_documented_order(
     assert [v.name for v in table[nu + np_ + 2 : nu + np_ + 2 + ny]] == [
         q.name for q in oscillator_model.outputs
     ]
-    assert table[-1].type == "Integer"
+    assert [v.name for v in table[-2:]] == ["max_substep_halvings", "max_substeps"]
+    assert table[-1].type == table[-2].type == "Integer"
+    # FMI 3.0: the same rows, then the independent variable time
+    table3 = variable_table(oscillator_model, 3)
+    assert table3[:-1] == table
+    assert (table3[-1].name, table3[-1].causality) == ("time", "independent")
 
 
 def test_guid_is_a_content_hash() -> None:
