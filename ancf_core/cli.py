@@ -2,20 +2,22 @@
 
 Core subcommands (``scenes``, ``static``, ``modes``) live here; the others are provided by
 their packages' ``cli`` modules, imported lazily only when invoked (the one sanctioned
-upward reference, STYLE.md section 1).  Errors are one line on stderr and exit code 2.
+upward reference, STYLE.md section 1).  Errors are one line on stderr: exit code 2 for a
+refused input or an OS error (unwritable path, disk full), 3 for a failed solve, 130 for
+Ctrl-C, 1 for an unexpected error (a bug: ``-v`` shows its traceback).  Warnings are one
+line each.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
-import json
 import logging
 import sys
+import warnings
 from collections.abc import Sequence
 
-import numpy as np
-
+from ancf_core.atomic import check_output_path, json_text
 from ancf_core.cli_types import positive_int as _positive_int
 
 #: Subcommands provided by other modules: name -> (module, function adding the parser).
@@ -37,17 +39,33 @@ class CliError(Exception):
     """A user error reported as one line."""
 
 
-def _json_default(o):
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(f"not JSON serializable: {type(o)}")
+def emit_json(obj: dict, indent: int | None = None) -> None:
+    """Print ``obj`` as one strict JSON object on stdout (NaN and infinities as null)."""
+    sys.stdout.write(json_text(obj, indent=indent) + "\n")
 
 
-def emit_json(obj: dict) -> None:
-    """Print ``obj`` as one JSON object on stdout."""
-    sys.stdout.write(json.dumps(obj, default=_json_default) + "\n")
+def add_allow_large(p: argparse.ArgumentParser) -> None:
+    """Add ``--allow-large``, which lifts ``ancf_core.limits.SizeLimits``."""
+    p.add_argument("--allow-large", action="store_true",
+                   help="lift the size limits (elements, steps, memory, sweep points)")
+
+
+def _check_scene_request(args: argparse.Namespace, analysis: str) -> dict:
+    """Resolve the scene's parameters and check size and -o before any work."""
+    from ancf_core.limits import DEFAULT_LIMITS, SizeLimits, check_elements
+    from ancf_core.results import NETCDF_SUFFIXES
+    from ancf_core.scenes import get_scene
+    from ancf_core.scenes.spec import parse_assignments
+
+    values = parse_assignments(args.set)
+    spec = get_scene(args.scene)
+    if analysis not in spec.analyses:
+        raise ValueError(f"scene {args.scene!r} has no {analysis} analysis (supports: "
+                         f"{', '.join(spec.analyses)})")
+    limits = SizeLimits.unlimited() if args.allow_large else DEFAULT_LIMITS
+    check_elements(spec.resolve(values), limits)
+    check_output_path(args.output, suffixes=NETCDF_SUFFIXES)
+    return values
 
 
 def _cmd_scenes(args: argparse.Namespace) -> int:
@@ -84,9 +102,8 @@ def _scene_outputs(ds) -> dict:
 def _cmd_static(args: argparse.Namespace) -> int:
     from ancf_core.analysis import static_analysis
     from ancf_core.results import write_netcdf
-    from ancf_core.scenes.spec import parse_assignments
 
-    ds = static_analysis(args.scene, parse_assignments(args.set))
+    ds = static_analysis(args.scene, _check_scene_request(args, "static"))
     if args.output:
         write_netcdf(ds, args.output)
     stats = {k: ds.attrs[k] for k in ("load_steps", "newton_iterations", "wall_time",
@@ -104,9 +121,8 @@ def _cmd_static(args: argparse.Namespace) -> int:
 def _cmd_modes(args: argparse.Namespace) -> int:
     from ancf_core.analysis import modal_analysis
     from ancf_core.results import write_netcdf
-    from ancf_core.scenes.spec import parse_assignments
 
-    ds = modal_analysis(args.scene, parse_assignments(args.set), count=args.count,
+    ds = modal_analysis(args.scene, _check_scene_request(args, "modes"), count=args.count,
                         about=args.about)
     if args.output:
         write_netcdf(ds, args.output)
@@ -143,6 +159,7 @@ def build_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
     add_scene_arguments(p)
     p.add_argument("-o", "--output", metavar="OUT.nc", help="write the Dataset (netCDF)")
     p.add_argument("--json", action="store_true", help="print outputs and statistics as JSON")
+    add_allow_large(p)
     p.set_defaults(func=_cmd_static)
 
     p = sub.add_parser("modes", help="natural frequencies [Hz] and mode shapes of a scene")
@@ -153,9 +170,11 @@ def build_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
                    help="linearize about the reference or the static equilibrium")
     p.add_argument("-o", "--output", metavar="OUT.nc", help="write the Dataset (netCDF)")
     p.add_argument("--json", action="store_true", help='print {"frequency": [...]} as JSON')
+    add_allow_large(p)
     p.set_defaults(func=_cmd_modes)
 
-    wanted = argv[0] if argv else None
+    # the subcommand is the first word that is not an option (``ancf -v simulate ...``)
+    wanted = next((a for a in argv if not a.startswith("-")), None)
     for name, (module, func, help_text) in EXTERNAL_COMMANDS.items():
         if name == wanted:
             try:
@@ -167,27 +186,69 @@ def build_parser(argv: Sequence[str]) -> argparse.ArgumentParser:
             getattr(mod, func)(sub)
         else:
             sub.add_parser(name, help=help_text, add_help=False)
+    for p in sub.choices.values():  # -v also after the subcommand (ancf simulate -v ...)
+        if "-v" not in p._option_string_actions:
+            p.add_argument("-v", "--verbose", action="store_true",
+                           default=argparse.SUPPRESS, help="log progress")
     return parser
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """Print a warning as one line (no source line), e.g. NumPy's RuntimeWarnings."""
+    text = " ".join(str(message).split())
+    (file or sys.stderr).write(f"ancf: warning: {category.__name__}: {text}\n")
+
+
+def _os_error_text(exc: OSError) -> str:
+    """Return an OSError as one line naming the file: 'cannot write x: No space ...'."""
+    reason = exc.strerror or str(exc) or type(exc).__name__
+    if exc.filename is not None:
+        return f"{exc.filename}: {reason}"
+    return reason
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the ``ancf`` command; return the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    verbose = False
+    previous_showwarning = warnings.showwarning
+    warnings.showwarning = _show_warning
     try:
         parser = build_parser(argv)
         args = parser.parse_args(argv)
+        verbose = bool(args.verbose)
         logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                             format="%(levelname)s %(name)s: %(message)s")
         return int(args.func(args) or 0)
-    except (CliError, ValueError, TypeError, FileNotFoundError) as exc:
-        sys.stderr.write(f"ancf: error: {exc}\n")
+    except (CliError, ValueError, TypeError) as exc:
+        sys.stderr.write(f"ancf: error: {_one_line(exc)}\n")
+        return 2
+    except BrokenPipeError:  # stdout closed early (ancf scenes | head): quiet, as git
+        sys.stdout = None  # type: ignore[assignment]  # no second error at exit
+        return 141
+    except OSError as exc:  # unwritable or missing paths, a full disk, refused sockets
+        sys.stderr.write(f"ancf: error: {_os_error_text(exc)}\n")
         return 2
     except RuntimeError as exc:  # failed solves: StaticSolveFailed, NewtonDidNotConverge
-        sys.stderr.write(f"ancf: error: {exc}\n")
+        sys.stderr.write(f"ancf: error: {_one_line(exc)}\n")
         return 3
     except KeyboardInterrupt:
         sys.stderr.write("ancf: interrupted\n")
         return 130
+    except Exception as exc:  # a bug: still one line, the traceback with -v
+        if verbose:
+            raise
+        sys.stderr.write(f"ancf: internal error (rerun with -v for the traceback): "
+                         f"{type(exc).__name__}: {_one_line(exc)}\n")
+        return 1
+    finally:
+        warnings.showwarning = previous_showwarning
+
+
+def _one_line(exc: BaseException) -> str:
+    """Return an exception's message on one line (the first non-empty one)."""
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    return lines[0] if lines else type(exc).__name__
 
 
 if __name__ == "__main__":

@@ -7,36 +7,97 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
+from ancf_core.atomic import check_output_path
 from ancf_core.cli import add_scene_arguments, emit_json
 from ancf_core.cli_types import positive_float as _positive_float
-from ancf_core.simulation import INTEGRATORS
+from ancf_core.cli_types import positive_int as _positive_int
+from ancf_core.simulation import INTEGRATORS, make_integrator
 
 
 def add_simulate_parser(sub) -> None:
     """Add the ``simulate`` subcommand to the ``ancf`` parser."""
-    p = sub.add_parser("simulate", help="time-integrate a scene")
+    p = sub.add_parser(
+        "simulate",
+        help="time-integrate a scene",
+        epilog=(
+            "Exit codes: 0 completed, 2 refused input, 3 failed run, 130 interrupted "
+            "(Ctrl-C stops after the current step; the points computed so far are "
+            "written with -o). A failed or interrupted run never replaces an existing "
+            "-o file: it goes to RUN.partial.nc beside it."
+        ),
+    )
     add_scene_arguments(p)
     p.add_argument("--integrator", choices=list(INTEGRATORS), default=None,
                    help="time integrator (default: the scene's)")
-    p.add_argument("--rho-inf", type=float, default=0.8,
+    p.add_argument("--rho-inf", type=float, default=None,
                    help="generalized-alpha spectral radius in [0, 1] (default 0.8)")
     p.add_argument("--dt", type=_positive_float, help="time step [s] (fixed without --rtol)")
     p.add_argument("--rtol", type=_positive_float, help="relative tolerance (error control)")
     p.add_argument("--t-end", type=_positive_float, help="simulated time [s]")
-    p.add_argument("--n-output", type=int, help="record this many uniform intervals")
+    p.add_argument("--n-output", type=_positive_int,
+                   help="record this many uniform intervals")
     p.add_argument("-o", "--output", metavar="RUN.nc", help="write the Dataset (netCDF)")
     p.add_argument("--json", action="store_true",
-                   help="print final outputs and statistics as JSON")
+                   help="print final outputs and statistics as JSON (non-finite: null)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--allow-large", action="store_true",
+                   help="lift the size limits (elements, fixed steps, recorded memory)")
     p.set_defaults(func=run_simulate)
 
 
+def partial_path(output: Path) -> Path:
+    """Return where a failed or interrupted run goes when ``output`` exists already."""
+    return output.with_name(f"{output.stem}.partial{output.suffix}")
+
+
+#: Integrators whose scheme has the spectral radius ``--rho-inf``.
+_ALPHA_INTEGRATORS = ("generalized_alpha", "generated_alpha")
+
+
+def _check_options(args: argparse.Namespace, values: dict[str, str]) -> None:
+    """Refuse conflicting options in one line, before any work."""
+    if "t_end" in values and args.t_end is not None:
+        raise ValueError(
+            f"--t-end {args.t_end:g} and --set t_end={values['t_end']} conflict: "
+            "give one of them"
+        )
+    name = args.integrator
+    if name is None:
+        return
+    if args.rho_inf is not None and name not in _ALPHA_INTEGRATORS:
+        raise ValueError(
+            f"--rho-inf applies to {' and '.join(_ALPHA_INTEGRATORS)}, "
+            f"not to --integrator {name}"
+        )
+    integ = make_integrator(name)
+    if args.dt is not None and args.rtol is None and not integ.supports_fixed_step:
+        raise ValueError(
+            f"--dt {args.dt:g} without --rtol: --integrator {name} chooses its own "
+            "steps (give --rtol, with which --dt is the first step, or drop --dt)"
+        )
+    if args.rtol is not None and not integ.supports_adaptive:
+        raise ValueError(
+            f"--rtol {args.rtol:g}: --integrator {name} takes fixed steps only "
+            "(give --dt instead)"
+        )
+
+
 def run_simulate(args: argparse.Namespace) -> int:
-    from ancf_core.results import write_netcdf
+    from ancf_core.limits import DEFAULT_LIMITS, SizeLimits
+    from ancf_core.results import NETCDF_SUFFIXES, write_netcdf
     from ancf_core.scenes.spec import parse_assignments
     from ancf_core.simulation import simulate_scene
 
+    values = parse_assignments(args.set)
+    _check_options(args, values)
+    output = check_output_path(args.output, suffixes=NETCDF_SUFFIXES)
+    keep_old = output is not None and output.exists()
+    aside = None if output is None else partial_path(output)
+    if keep_old:
+        check_output_path(aside, suffixes=NETCDF_SUFFIXES)
+    checkpoint = aside if keep_old else output
     bar = None
     progress = None
     if not args.quiet and sys.stderr.isatty():
@@ -51,29 +112,46 @@ def run_simulate(args: argparse.Namespace) -> int:
             bar.refresh()
 
     try:
-        ds = simulate_scene(args.scene, parse_assignments(args.set),
-                            integrator=args.integrator, rho_inf=args.rho_inf, dt=args.dt,
-                            rtol=args.rtol, t_end=args.t_end, n_output=args.n_output,
-                            progress=progress, checkpoint=args.output)
+        ds = simulate_scene(args.scene, values,
+                            integrator=args.integrator,
+                            rho_inf=0.8 if args.rho_inf is None else args.rho_inf,
+                            dt=args.dt, rtol=args.rtol, t_end=args.t_end,
+                            n_output=args.n_output, progress=progress,
+                            checkpoint=checkpoint,
+                            limits=SizeLimits.unlimited() if args.allow_large
+                            else DEFAULT_LIMITS)
     finally:
         if bar is not None:
             bar.close()
-    if args.output:
-        write_netcdf(ds, args.output)
+    status = ds.attrs["status"]
+    written = None
+    if output is not None:
+        if status == "completed":
+            written = write_netcdf(ds, output)
+            if keep_old and aside is not None and aside.exists():
+                aside.unlink()  # a checkpoint of this run, now superseded
+        else:
+            written = write_netcdf(ds, checkpoint)
     final = {str(k): float(v.values[-1]) for k, v in ds.data_vars.items()
              if v.dims == ("time",) and v.size}
     stats = {k: ds.attrs.get(k) for k in ("steps", "rejected_steps", "newton_iterations",
                                            "wall_time", "cpu_time", "status", "message")}
+    t_last = float(ds.time.values[-1]) if ds.time.size else float("nan")
     if args.json:
-        emit_json({**final, "time": float(ds.time.values[-1]), **stats})
+        emit_json({**final, "time": t_last, **stats})
     else:
         for k, v in final.items():
             print(f"{k} = {v:.10g} {ds[k].attrs['units']}")
-        print(f"t = {float(ds.time.values[-1]):.6g} s, {stats['steps']} steps, "
+        print(f"t = {t_last:.6g} s, {stats['steps']} steps, "
               f"{stats['newton_iterations']} Newton iterations, "
               f"{stats['cpu_time']:.3g} s CPU; status {stats['status']}")
-    if ds.attrs["status"] != "completed":
-        sys.stderr.write(f"ancf: simulation {ds.attrs['status']}: "
-                         f"{ds.attrs.get('message', '')}\n")
-        return 3
+    if status != "completed":
+        where = ""
+        if written is not None:
+            where = f"; the points computed so far are in {written}"
+            if keep_old:
+                where += f" (the previous {output} was kept)"
+        sys.stderr.write(f"ancf: simulation {status}: {ds.attrs.get('message', '')}"
+                         f"{where}\n")
+        return 130 if status == "interrupted" else 3
     return 0

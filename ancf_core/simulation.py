@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from ancf_core.limits import DEFAULT_LIMITS, SizeLimits, check_elements
 from ancf_core.results import base_attrs, node_coords, write_netcdf
 from ancf_core.scenes import get_scene
 from ancf_core.solvers.integrators import (
@@ -26,7 +27,7 @@ from ancf_core.solvers.integrators import (
     GeneratedGeneralizedAlpha,
     Sundials,
 )
-from ancf_core.solvers.simulate import StepRecord, simulate
+from ancf_core.solvers.simulate import StepRecord, check_run_size, simulate
 
 #: Integrator names accepted by ``ancf simulate --integrator`` and their builders.
 INTEGRATORS: dict[str, Callable[..., Any]] = {
@@ -110,6 +111,7 @@ def simulate_scene(
     checkpoint: str | Path | None = None,
     checkpoint_interval: float = 30.0,
     compiled: bool = True,
+    limits: SizeLimits = DEFAULT_LIMITS,
 ) -> xr.Dataset:
     """Time-integrate ``scene`` and return its Dataset.
 
@@ -127,11 +129,14 @@ def simulate_scene(
     progress : callable (t, t_end) -> None
     checkpoint : path -- write the partial Dataset there every ``checkpoint_interval``
         seconds of wall time, so a killed run keeps what it computed
+    limits : SizeLimits -- refuse more elements, fixed steps or recorded memory, before
+        any work (``ancf simulate --allow-large`` lifts them)
     """
     spec = get_scene(scene)
     if "simulate" not in spec.analyses:
         raise ValueError(f"scene {scene!r} cannot be simulated (supports: "
                          f"{', '.join(spec.analyses)})")
+    check_elements(spec.resolve(params), limits)
     sm = spec.make(params, compiled=compiled)
     name = integrator or sm.integrator
     integ = make_integrator(name, rho_inf)
@@ -149,6 +154,8 @@ def simulate_scene(
     if n_output is not None:
         if n_output < 1:
             raise ValueError(f"n_output={n_output!r} must be >= 1")
+        check_run_size(sm.model.n_dof, t_end, dt=dt, rtol=rtol, n_records=n_output + 1,
+                       limits=limits)
         output_times = np.linspace(0.0, t_end, n_output + 1)
     elif rtol is not None:
         output_times = np.linspace(0.0, t_end, 201)
@@ -165,7 +172,8 @@ def simulate_scene(
             last_write[0] = time.perf_counter()
 
     traj = simulate(sm.model, integ, t_end, dt=dt, rtol=rtol, output_times=output_times,
-                    initial_state=sm.initial_state, callback=callback, progress=progress)
+                    initial_state=sm.initial_state, callback=callback, progress=progress,
+                    limits=limits)
     return trajectory_dataset(sm, scene, traj,
                               {"t_end": t_end, "dt": dt, "rtol": rtol, "rho_inf": rho_inf
                                if name in ("generalized_alpha", "generated_alpha")

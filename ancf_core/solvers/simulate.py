@@ -4,14 +4,26 @@ This module owns the loop over steps of any ``AbstractIntegrator``, the choice o
 steps are recorded, run statistics and the status of a run. It turns a failed step (a
 ``StepStatus`` value) into an exception (``NewtonDidNotConverge``,
 ``StepSizeCollapsed``,
-...) in ``iter_steps``; ``simulate`` catches it, and KeyboardInterrupt, and returns the
-trajectory computed so far with ``status`` 'failed' or 'interrupted'. It does not build
-xarray Datasets or write files (the scene/CLI layer does, from ``Trajectory.attrs()``).
+...) in ``iter_steps``; ``simulate`` catches it and returns the trajectory computed so far
+with ``status`` 'failed' or 'interrupted'. It does not build xarray Datasets or write
+files (the scene/CLI layer does, from ``Trajectory.attrs()``).
+
+Ctrl-C: while ``simulate`` runs in the main thread, SIGINT only sets a flag, checked
+between steps (a compiled integrator's call of several steps is one step here), so an
+interrupt never lands inside a CasADi call (where it used to surface as ``SystemError``
+or a garbled argument error and lose the run).  The run then stops at the last
+recorded point with ``status`` 'interrupted'.  A second Ctrl-C raises KeyboardInterrupt
+at once, for a step that never returns; it too is caught and the points recorded so far
+are returned.  Before the first step, ``simulate`` refuses a run whose fixed steps or
+recorded memory exceed ``ancf_core.limits.SizeLimits``.
 """
 
 from __future__ import annotations
 
 import logging
+import math
+import signal
+import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass
@@ -20,11 +32,20 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from ancf_core.limits import DEFAULT_LIMITS, SizeLimits
 from ancf_core.solvers.errors import IntegratorError, error_from_status
 from ancf_core.solvers.integrators.base import AbstractIntegrator, WorkCounters
 from ancf_core.solvers.protocol import MechanicalSystem, check_system
 
-__all__ = ["RunStats", "StepRecord", "Trajectory", "iter_steps", "simulate"]
+__all__ = [
+    "RunInterrupted",
+    "RunStats",
+    "StepRecord",
+    "Trajectory",
+    "check_run_size",
+    "iter_steps",
+    "simulate",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -114,6 +135,95 @@ def _output_grid(
     return grid
 
 
+class RunInterrupted(Exception):
+    """Raised by ``iter_steps`` between steps when its ``stop_requested()`` is True."""
+
+
+class _DeferredSigint:
+    """Context manager: SIGINT sets ``requested`` instead of raising KeyboardInterrupt.
+
+    Installed only from the main thread and only over Python's default handler (a
+    caller with its own SIGINT handling keeps it).  The first SIGINT restores the
+    previous handler, so a second one raises KeyboardInterrupt at once.
+    """
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._previous: Any = None
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        self.requested = True
+        signal.signal(signal.SIGINT, self._previous)
+        logger.info("interrupt requested: stopping after the current step")
+
+    def __enter__(self) -> _DeferredSigint:
+        if (
+            threading.current_thread() is threading.main_thread()
+            and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        ):
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+            self._previous = None
+
+
+def check_run_size(
+    n_dof: int,
+    t_end: float,
+    *,
+    t0: float = 0.0,
+    dt: float | None = None,
+    rtol: float | None = None,
+    n_records: int | None = None,
+    limits: SizeLimits = DEFAULT_LIMITS,
+) -> None:
+    """Refuse a run whose fixed steps or recorded memory exceed ``limits``.
+
+    Parameters
+    ----------
+    n_dof : int -- coordinates of the system [1]
+    t_end, t0 : float -- final and initial time [s]
+    dt : float | None -- step [s]; fixed without ``rtol``
+    rtol : float | None -- relative tolerance (steps then unknown up front)
+    n_records : int | None -- recorded points (None: one per fixed step)
+    limits : SizeLimits
+
+    Raises
+    ------
+    ValueError -- naming the estimate, the limit and how to lift it
+
+    Examples
+    --------
+    >>> check_run_size(10, 1.0, dt=1e-3)
+    >>> check_run_size(10, 1.0, dt=1e-12)
+    Traceback (most recent call last):
+    ...
+    ValueError: t_end - t0 = 1 s at dt = 1e-12 s is 1e+12 steps, which exceeds the limit max_steps=1e+07; pass --allow-large to lift the limit
+    """
+    span = float(t_end) - float(t0)
+    steps = None
+    if dt is not None and rtol is None:
+        steps = math.ceil(span / dt) if dt > 0 else math.inf
+        limits.check(
+            "max_steps",
+            steps,
+            f"t_end - t0 = {span:.6g} s at dt = {dt:.6g} s is {steps:.3g} steps, which",
+        )
+    records = n_records if n_records is not None else (None if steps is None else steps + 1)
+    if records is not None:
+        # q, v, a and about as many nodal position components, 8 bytes each
+        nbytes = float(records) * 4 * n_dof * 8
+        limits.check(
+            "max_memory",
+            nbytes,
+            f"recording {records:.6g} points of {n_dof} coordinates takes about "
+            f"{nbytes / 1e9:.3g} GB, which",
+        )
+
+
 def iter_steps(
     system: MechanicalSystem,
     integrator: AbstractIntegrator,
@@ -124,6 +234,7 @@ def iter_steps(
     dt: float | None = None,
     rtol: float | None = None,
     output_times: NDArray[np.float64] | None = None,
+    stop_requested: Callable[[], bool] | None = None,
 ) -> Iterator[StepRecord]:
     """Yield the recorded points of a run, the initial state first.
 
@@ -141,9 +252,13 @@ def iter_steps(
     dt : float | None -- fixed step [s] (without rtol) or initial/output step [s]
     rtol : float | None -- relative tolerance; turns on error control
     output_times : (m,) ndarray | None -- increasing times in [t0, t_end] [s]
+    stop_requested : callable () -> bool | None -- checked before every step; True
+        raises ``RunInterrupted`` (the state is then that of the last accepted step)
 
     Raises
     ------
+    RunInterrupted
+        When ``stop_requested()`` turned True.
     NewtonDidNotConverge, StepSizeCollapsed, SolutionBlewUp, SundialsFailure
         When a step fails, after every point before it has been yielded.
     ValueError, TypeError
@@ -178,9 +293,14 @@ def iter_steps(
             state.counters.snapshot(),
         )
 
+    def check_stop() -> None:
+        if stop_requested is not None and stop_requested():
+            raise RunInterrupted(f"stopped after t = {state.t:.10g} s")
+
     yield record()
     if grid is None:
         while state.t < t_end:
+            check_stop()
             status = integrator.step(state, t_end)
             if not status.ok:
                 assert status.failure is not None
@@ -191,6 +311,7 @@ def iter_steps(
         if t_out <= t0:
             continue
         while state.t < t_out:
+            check_stop()
             status = integrator.step(state, float(t_out))
             if not status.ok:
                 assert status.failure is not None
@@ -210,6 +331,7 @@ def simulate(
     initial_state: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
     callback: Callable[[StepRecord], bool | None] | None = None,
     progress: Callable[[float, float], None] | None = None,
+    limits: SizeLimits = DEFAULT_LIMITS,
 ) -> Trajectory:
     """Integrate ``system`` from t0 to t_end and return what was computed.
 
@@ -225,50 +347,73 @@ def simulate(
         the run (status 'interrupted', message 'stopped by callback')
     progress : callable | None -- ``progress(t, t_end)`` after every recorded point (the
         CLI wires a tqdm bar here)
+    limits : SizeLimits -- refuse, before the first step, more fixed steps or recorded
+        memory than these (``check_run_size``)
 
     Returns
     -------
     Trajectory
+
+    Raises
+    ------
+    ValueError, TypeError
+        On invalid arguments or a run beyond ``limits`` (before any step).
 
     Examples
     --------
     See ``tests/ancf_core/test_integrators.py`` for toy systems; a scene's model is used
     as ``simulate(model, GeneralizedAlpha(rho_inf=0.8), 1.0, dt=1e-3)``.
     """
+    check_system(system)
+    if not isinstance(limits, SizeLimits):
+        raise TypeError(f"limits={limits!r} is not a SizeLimits")
+    # without output times every step is recorded: one per fixed step, unknown
+    # up front for adaptive steps (then only the output grid's size is checked)
+    n_records = None if output_times is None else int(np.size(output_times)) + 1
+    check_run_size(system.n_dof, float(t_end), t0=float(t0), dt=dt, rtol=rtol,
+                   n_records=n_records, limits=limits)
     records: list[StepRecord] = []
     status: Status = "completed"
     message = ""
     wall0, cpu0 = time.perf_counter(), time.process_time()
-    try:
-        for rec in iter_steps(
-            system,
-            integrator,
-            t_end,
-            t0=t0,
-            initial_state=initial_state,
-            dt=dt,
-            rtol=rtol,
-            output_times=output_times,
-        ):
-            records.append(rec)
-            if progress is not None:
-                progress(rec.t, float(t_end))
-            if callback is not None and callback(rec):
-                status, message = (
-                    "interrupted",
-                    f"stopped by callback at t = {rec.t:.10g} s",
-                )
-                break
-    except IntegratorError as exc:
-        status, message = "failed", str(exc)
-        logger.warning("simulation failed: %s", exc)
-    except KeyboardInterrupt:
+
+    def interrupted_message() -> str:
         t_last = records[-1].t if records else float("nan")
-        status, message = (
-            "interrupted",
-            f"interrupted by user after t = {t_last:.10g} s",
-        )
-        logger.warning("simulation interrupted at t = %g s", t_last)
+        logger.info("simulation interrupted at t = %g s", t_last)
+        return f"interrupted by user after t = {t_last:.10g} s"
+
+    with _DeferredSigint() as sigint:
+        try:
+            for rec in iter_steps(
+                system,
+                integrator,
+                t_end,
+                t0=t0,
+                initial_state=initial_state,
+                dt=dt,
+                rtol=rtol,
+                output_times=output_times,
+                stop_requested=lambda: sigint.requested,
+            ):
+                records.append(rec)
+                if progress is not None:
+                    progress(rec.t, float(t_end))
+                if callback is not None and callback(rec):
+                    status, message = (
+                        "interrupted",
+                        f"stopped by callback at t = {rec.t:.10g} s",
+                    )
+                    break
+                if sigint.requested:
+                    status, message = "interrupted", interrupted_message()
+                    break
+        except IntegratorError as exc:
+            status, message = "failed", str(exc)
+            logger.warning("simulation failed: %s", exc)
+        except (RunInterrupted, KeyboardInterrupt):
+            # KeyboardInterrupt: a second Ctrl-C inside a step that did not return;
+            # the recorded points are consistent copies, the state in flight is not.
+            status, message = "interrupted", interrupted_message()
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     n = system.n_dof
     counters = records[-1].counters if records else WorkCounters()
