@@ -18,7 +18,9 @@ integrates the bending work with a 3-point Gauss rule (order 5) and the axial wo
 5 points (order 9); ancfkit's scene uses 5 points for both.  On 8 elements this changes
 the tip history over 0.5 s by 3.3e-4 m (more than the time error at h = 1e-3 s: 1.4e-4 m
 between h and h/2); with ``Beam2D(n_gauss_bending=3)`` ancfkit and this model agree to
-2.4e-9 m (the Newton tolerances), see ``tests/test_exudyn_peer.py``.
+2.4e-9 m (the Newton tolerances), see ``tests/test_exudyn_peer.py``.  The effect fades
+under refinement: at h = 5e-4 s the scene and this model differ by 2.2e-5, 1.1e-5 and
+1.3e-7 m on 16, 32 and 64 elements.
 
 Exudyn's generalized-alpha (its ``GeneralizedAlpha`` solver, default index-3 form:
 position-level constraints with Lagrange multipliers, ``useIndex2Constraints`` and
@@ -223,7 +225,9 @@ def run_pendulum(
         every iteration
     output_interval : float | None -- tip output every this many seconds (a whole
         multiple of h); None: every step.  Recorded by a SensorNode stored in memory
-        (writing it every step costs 2-3 % of the solve's CPU at 16-64 elements)
+        (recording every step against only the end, medians of 5 interleaved runs:
+        +5 % CPU at 16 elements, 3 us per step; no difference above the +-15 % noise
+        at 64)
     linear_solver : {'sparse', 'dense'} -- Exudyn's EigenSparse or EXUdense LU
 
     Returns
