@@ -2,7 +2,7 @@
 
 This module owns `check_fmu`, the function behind ``ancf fmu check``: the problems
 fmpy's
-validator finds, what this project additionally requires of its FMUs (a linux64 binary,
+validator finds, what this project additionally requires of its FMUs (a linux binary,
 listed sources present, state handling declared), a simulation with fmpy under a driving
 input and, given a reference, the largest relative difference of the outputs. It does
 not
@@ -152,13 +152,17 @@ def max_relative_difference(
 def _structural_problems(path: Path) -> list[str]:
     import fmpy
 
+    from fmu.package import binary_path
+
     problems = []
     md = fmpy.read_model_description(str(path))
-    if md.fmiVersion != "2.0":
-        problems.append(f"fmiVersion is {md.fmiVersion}, expected 2.0")
+    if md.fmiVersion not in ("2.0", "3.0"):
+        return [f"fmiVersion is {md.fmiVersion}, expected 2.0 or 3.0"]
+    version = int(md.fmiVersion[0])
     cs = md.coSimulation
     if cs is None:
         return problems + ["the FMU has no CoSimulation interface"]
+    # fmpy reads FMI 3.0's canGetAndSetFMUState into the FMI 2.0 attribute names
     for flag in (
         "canGetAndSetFMUstate",
         "canSerializeFMUstate",
@@ -168,9 +172,11 @@ def _structural_problems(path: Path) -> list[str]:
             problems.append(f"CoSimulation does not declare {flag}=true")
     with zipfile.ZipFile(path) as zf:
         names = set(zf.namelist())
-    binary = f"binaries/linux64/{cs.modelIdentifier}.so"
+    binary = binary_path(cs.modelIdentifier, version)
     if binary not in names:
         problems.append(f"the FMU has no {binary}")
+    if version == 3 and "sources/buildDescription.xml" not in names:
+        problems.append("the FMI 3.0 FMU has no sources/buildDescription.xml")
     sources = [
         f
         for bc in md.buildConfigurations
@@ -219,8 +225,9 @@ def check_fmu(
     dict
         ``problems`` (list of str, empty if all is well), ``max_relative_difference``
         (float, None without reference), ``stop_time``, ``step``, ``n_steps``,
-        ``outputs`` (names), ``final_time`` (where the simulation ended), ``verdict``
-        ('ok' or 'failed').
+        ``outputs`` (names), ``final_time`` (where the simulation ended),
+        ``fmi_version`` ('2.0' or '3.0', None if unreadable), ``verdict`` ('ok' or
+        'failed').
 
     Raises
     ------
@@ -236,7 +243,11 @@ def check_fmu(
         if value is not None and not (math.isfinite(value) and value > 0):
             raise ValueError(f"{label}={value!r} must be finite and > 0")
     problems = list(fmpy.validation.validate_fmu(str(fmu_path)))
-    report: dict[str, Any] = {"problems": problems, "max_relative_difference": None}
+    report: dict[str, Any] = {
+        "problems": problems,
+        "max_relative_difference": None,
+        "fmi_version": None,
+    }
     try:
         problems += _structural_problems(fmu_path)
     except Exception as exc:  # a broken archive is a finding, not a crash
@@ -246,6 +257,7 @@ def check_fmu(
     import fmpy
 
     md = fmpy.read_model_description(str(fmu_path))
+    report["fmi_version"] = md.fmiVersion
     exp = md.defaultExperiment
     t_end = stop_time or (float(exp.stopTime) if exp and exp.stopTime else 1.0)
     h = step or (float(exp.stepSize) if exp and exp.stepSize else t_end / 100)

@@ -43,15 +43,48 @@ def _error(message: str) -> int:
     return 2
 
 
+def _fmi_version(text: str | None) -> int:
+    """Return the FMI major version of ``--fmi-version`` (2 or 3; default 2)."""
+    from fmu.model_description import FMI_VERSIONS
+
+    if text is None:
+        return 2
+    version = {"2": 2, "2.0": 2, "3": 3, "3.0": 3}.get(text.strip())
+    if version is None:
+        raise ValueError(
+            f"--fmi-version {text!r} is not supported "
+            f"(choose {' or '.join(str(v) for v in FMI_VERSIONS)})"
+        )
+    return version
+
+
+def _check_fmi_version(path: str, text: str | None) -> None:
+    """Refuse ``check --fmi-version N`` on an FMU of another version."""
+    if text is None:
+        return
+    import fmpy
+
+    expected = _fmi_version(text)
+    try:
+        found = fmpy.read_model_description(str(path)).fmiVersion
+    except Exception:  # unreadable: check_fmu reports it as a problem
+        return
+    if found != f"{expected}.0":
+        raise ValueError(
+            f"--fmi-version {text}: {path} is an FMI {found} FMU, not {expected}.0"
+        )
+
+
 def _build(args: argparse.Namespace) -> int:
     from fmu.package import build_fmu
     from fmu.scenes import step_model_for_scene
 
     try:
         params = _parse_assignments(args.set, "--set")
+        fmi_version = _fmi_version(args.fmi_version)
         step_model = step_model_for_scene(args.scene, params)
         out = args.output or f"{args.scene}.fmu"
-        path = build_fmu(step_model, out)
+        path = build_fmu(step_model, out, fmi_version=fmi_version)
     except (ValueError, RuntimeError, FileNotFoundError, OSError) as exc:
         return _error(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
     print(path)
@@ -64,6 +97,7 @@ def _check(args: argparse.Namespace) -> int:
 
     try:
         parameters = _parse_assignments(args.param, "--param")
+        _check_fmi_version(args.fmu, args.fmi_version)
         reference = None
         if args.scene is None and not args.set and _is_native_scene_fmu(args.fmu):
             # an ANCF scene FMU: compare with the native `ancf simulate` run
@@ -118,6 +152,7 @@ def _print_report(args: argparse.Namespace, report: dict) -> int:  # type: ignor
                 {
                     "problems": report["problems"],
                     "max_relative_difference": report["max_relative_difference"],
+                    "fmi_version": report.get("fmi_version"),
                     "verdict": report["verdict"],
                 }
             )
@@ -129,9 +164,11 @@ def _print_report(args: argparse.Namespace, report: dict) -> int:  # type: ignor
         diff_text = (
             "no reference" if diff is None else f"max relative difference {diff:.3g}"
         )
+        version = report.get("fmi_version")
+        version_text = f"FMI {version}" if version else "FMI version unreadable"
         print(
             f"{args.fmu}: {report['verdict']} "
-            f"({len(report['problems'])} problems, {diff_text})"
+            f"({version_text}, {len(report['problems'])} problems, {diff_text})"
         )
     return 0 if report["verdict"] == "ok" else 1
 
@@ -150,7 +187,7 @@ def add_fmu_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
         The ``fmu`` parser.
     """
     fmu_parser = subparsers.add_parser(
-        "fmu", help="FMI 2.0 co-simulation FMUs of the scenes"
+        "fmu", help="FMI 2.0 / 3.0 co-simulation FMUs of the scenes"
     )
     sub = fmu_parser.add_subparsers(dest="fmu_command", metavar="{build,check}")
     fmu_parser.set_defaults(
@@ -169,6 +206,11 @@ def add_fmu_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
     )
     build.add_argument(
         "-o", "--output", metavar="FILE.fmu", help="output file (default SCENE.fmu)"
+    )
+    build.add_argument(
+        "--fmi-version",
+        metavar="2|3",
+        help="FMI version of the co-simulation FMU: 2 (default) or 3",
     )
     build.set_defaults(func=_build)
 
@@ -198,6 +240,11 @@ def add_fmu_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
         "--stop-time", type=float, metavar="S", help="simulated time [s]"
     )
     check.add_argument("--step", type=float, metavar="S", help="communication step [s]")
+    check.add_argument(
+        "--fmi-version",
+        metavar="2|3",
+        help="refuse the FMU unless it is of this FMI version",
+    )
     check.set_defaults(func=_check)
     return fmu_parser
 

@@ -1,14 +1,12 @@
 """In-process run of a `StepModel`: the reference its FMU must reproduce.
 
-This module owns the Python twin of the wrapper's doStep algorithm (fmu/templates/
-fmi2_wrapper.c): the same substep count ceil(H / max_step - 1e-9), the same substep
-times,
-the same acceptance test (finite values, res_norm <= max(newton_tolerance, res_floor)),
-the same halving
-of
-failed substeps and the same reinit after a change of the inputs or parameters,
-evaluated
-with CasADi's own virtual machine instead of the generated C. It does not build FMUs.
+This module owns the Python twin of the wrapper's doStep algorithm
+(fmu/templates/fmu_core.c): the same substep count ceil(H / max_step - 1e-9), the same
+substep times, the same acceptance test (finite values, res_norm <= max(newton_tolerance,
+res_floor)), the same halving of failed substeps, the same budget of max_substeps step
+evaluations per communication step and the same reinit after a change of the inputs or
+parameters, evaluated with CasADi's own virtual machine instead of the generated C. It
+does not build FMUs.
 """
 
 from __future__ import annotations
@@ -53,6 +51,7 @@ def simulate_in_process(
     max_step: float | None = None,
     newton_tolerance: float | None = None,
     max_substep_halvings: int | None = None,
+    max_substeps: int | None = None,
     parameter_changes: Mapping[int, Mapping[str, float]] | None = None,
 ) -> xr.Dataset:
     """Run a step model over a communication grid with zero-order-held inputs.
@@ -68,7 +67,7 @@ def simulate_in_process(
         initialization). Default: the start values.
     parameters : mapping, optional
         Parameter values by name (others at their start values).
-    max_step, newton_tolerance, max_substep_halvings : optional
+    max_step, newton_tolerance, max_substep_halvings, max_substeps : optional
         The FMU's wrapper parameters (defaults from the step model).
     parameter_changes : mapping of int to mapping, optional
         ``{k: {name: value}}``: tunable parameters set before communication step k (as
@@ -147,6 +146,9 @@ def simulate_in_process(
         else int(max_substep_halvings)
     )
 
+    budget = step_model.max_substeps if max_substeps is None else int(max_substeps)
+    evaluations = [0]  # step evaluations in the current communication step
+
     y = np.full((n, step_model.ny), np.nan)
     x = np.asarray(step_model.init_fn(u_all[0], p, t_grid[0])).ravel()
     last_up = np.concatenate([u_all[0], p])
@@ -166,6 +168,9 @@ def simulate_in_process(
         return ok, xn, yn, res
 
     def advance(x0, u, t, h, depth):  # -> (ok, x, y, t_reached, n_steps, message)
+        if evaluations[0] >= budget:
+            return False, x0, None, t, 0, f"max_substeps={budget} used up at t={t!r}"
+        evaluations[0] += 1
         ok, xn, yn, res = try_step(x0, u, t, h)
         if ok:
             return True, xn, yn, t + h, 1, ""
@@ -188,15 +193,20 @@ def simulate_in_process(
         u = u_all[k]
         if k in changes_at:
             p = apply(p, changes_at[k], tunable_only=True)
+        t0 = float(t_grid[k])
+        H = float(t_grid[k + 1]) - t0
+        if math.ceil(H / h_max - 1e-9) > budget:  # the C wrapper's up-front refusal
+            status = f"discard: {H / h_max:.6g} substeps exceed max_substeps={budget}"
+            t_reached = t0
+            break
         up = np.concatenate([u, p])
         if not np.array_equal(up, last_up):
             if step_model.reinit_fn is not None:
                 x = np.asarray(step_model.reinit_fn(x, u, p, t_grid[k])).ravel()
             last_up = up
-        t0 = float(t_grid[k])
-        H = float(t_grid[k + 1]) - t0
         m = substep_count(H, h_max)
         hs = H / m
+        evaluations[0] = 0
         y_last = None
         for j in range(m):
             ok, x, y_new, t_reached, ns, message = advance(x, u, t0 + j * hs, hs, 0)
