@@ -50,7 +50,7 @@ import csv
 import dataclasses
 
 import numpy as np
-from _common import parse_args, plt, save_figure, write_sidecar
+from _common import parse_args, plt, provenance_line, save_figure, write_sidecar
 from work_precision import METHODS, Case, build, reference, relative_error, run_once
 
 from ancf_core.scenes import get_scene
@@ -196,7 +196,7 @@ def main() -> None:
                          f"{r['cpu_per_simulated']:.3g} | {r['status']} |")
         return lines + [""]
 
-    lines = ["# Time-integration benchmark", "",
+    lines = ["# Time-integration benchmark", "", provenance_line(), "",
              "Ratios within this run are meaningful; absolute times depend on the shared "
              "machine." + (" Quick run: reduced set." if args.quick else ""), ""]
     lines += table("pendulum, 16 elements, 1 s, relative tip accuracy 1e-4"
@@ -283,6 +283,7 @@ def strip_study(out, budget: float = 120.0) -> tuple[list[dict], list[str]]:
     fewest = min((r["n_elements"] for r in ok), default=None)
     lines = [
         "## rotating_strip: generated step, and the elements the 1e-3 target needs", "",
+        provenance_line(), "",
         "`python reports/bench_simulate.py --strip`; same references as above "
         "(time: the 16-element mesh at dt = 2.5e-4 s; total: 24 elements at dt = "
         "2.5e-4 s), 2 s spin-up to 5 rpm, relative tip error on 50 output intervals.", "",
@@ -301,13 +302,13 @@ def strip_study(out, budget: float = 120.0) -> tuple[list[dict], list[str]]:
     lines += [
         "", f"Compiling the generated step (the one-step Function, which the 10-step "
         f"mapaccum calls; Newton on `Model.tangent_function('kernel')`, whose 14 x 14 "
-        f"Beam3D tangent kernel is one SX function of about 130k lines of C) took "
+        f"Beam3D tangent kernel is one large SX function) took "
         f"{compile_s} wall time (first run minus second, in the order of the table; "
         "gcc's CPU time is not in the Python process's CPU time); it is cached by "
         "content hash afterwards. The integrator's default element_tangent='auto' "
-        "takes forward derivatives of the force kernel for Beam3D instead: 38.8k "
-        "instead of 146k lines, 9.5 s instead of 236 s to compile, 1.7x the CPU per "
-        "step (measured once, full Newton). Python generalized-alpha on the same 16 elements at "
+        "takes forward derivatives of the force kernel for Beam3D instead (less C, a "
+        "faster compile, more CPU per step; not measured in this run). Python "
+        "generalized-alpha on the same 16 elements at "
         "dt = 2e-3 s: the last row of the mesh table below.", "",
         "Python generalized-alpha against the 24-element reference (mesh plus time error; "
         "dt = 1e-3 s only where dt = 2e-3 s failed):", "",
