@@ -86,10 +86,11 @@ def first_frequency(scene: str, *, E: float, about: str = "reference", **params)
     """Return the lowest natural frequency [Hz] of ``scene`` with Young's modulus ``E``.
 
     Linearized about the undeformed state by default; ``about="static"`` linearizes about
-    the static equilibrium under the scene's loads (gravity sag).  For the shared stepped
-    beam record the reference linearization reproduces the second measured frequency
-    too (13.3799 vs 13.3801 Hz with E fitted on the first), the sagged one does not, so
-    the reference is the default.  Used by ``ancf identify --scene`` to fit E.
+    the static equilibrium under the scene's loads (gravity sag).  For the stepped beam's
+    decay record (``reports/data/stepped_beam_decay.csv``) the reference linearization
+    reproduces the second measured frequency too (within 0.02% with E fitted on the
+    first), the sagged one does not (1.3% low; the numbers are in
+    ``reports/identification/identification.json``), so the reference is the default.  Used by ``ancf identify --scene`` to fit E.
     """
     from ancf_core.analysis import modal_analysis
 
