@@ -114,13 +114,67 @@ def add_helicoseir_parser(subparsers) -> argparse.ArgumentParser:
         action="store_true",
         help='print {"bifurcation_omega": [...] (rad/s), ...} on stdout',
     )
+    p.add_argument(
+        "--two-parameter",
+        metavar="NAME=START:STOP",
+        help="instead of the branches: continue the straight chain's branch points "
+        "omega_n (--modes) in (omega, NAME) for NAME in EI [N m^2], EA [N], "
+        "length [m], mu [kg/m], from START to STOP (> 0); -o writes the curves "
+        "(dims mode, point), --json prints them",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=helicoseir_cli)
     return p
 
 
+def _two_parameter_cli(args: argparse.Namespace) -> int:
+    """Run ``--two-parameter``: branch-point curves; return the exit code."""
+    from helicoseir_study.chain import ChainParameters
+    from helicoseir_study.curve_results import curves_summary
+    from helicoseir_study.results import write_dataset
+    from helicoseir_study.two_parameter import (
+        TwoParameterOptions,
+        follow_branch_point_curves,
+    )
+
+    options = TwoParameterOptions.parse(
+        args.two_parameter, modes=tuple(args.modes), omega_max=args.omega_max
+    )
+    for flag, used in (
+        ("--plot", args.plot),
+        ("--plot-shapes", args.plot_shapes),
+        ("--method shooting", args.method != "direct"),
+        ("--frame inertial", args.frame != "rotating"),
+    ):
+        if used:
+            raise ValueError(f"--two-parameter does not take {flag}")
+    values = parse_assignments(args.set)
+    if options.name in values:
+        raise ValueError(
+            f"--two-parameter {options.name}=... and --set {options.name}=... "
+            "conflict: give the range only"
+        )
+    if args.model is not None:
+        values["model"] = args.model
+    ds = follow_branch_point_curves(ChainParameters.from_mapping(values), options)
+    if args.output:
+        write_dataset(ds, args.output)
+    summary = curves_summary(ds)
+    if args.json:
+        sys.stdout.write(json.dumps(summary) + "\n")
+    elif not args.quiet:
+        for c in summary["curves"]:
+            sys.stderr.write(
+                f"mode {c['mode']}: {c['status']}, {len(c['omega'])} points, omega "
+                f"{c['omega'][0]:.6g} -> {c['omega'][-1]:.6g} rad/s\n"
+            )
+    return 0 if ds.attrs["status"] == "completed" else 1
+
+
 def helicoseir_cli(args: argparse.Namespace) -> int:
     """Run the study from parsed arguments; return the exit code."""
+    if args.two_parameter is not None:
+        return _two_parameter_cli(args)
     from tqdm import tqdm
 
     from helicoseir_study.chain import ChainParameters
