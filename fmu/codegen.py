@@ -253,6 +253,7 @@ def _config_header(
         "int_min": ", ".join(f"{int(v.min)}LL" for v in integers),  # type: ignore[arg-type]
         "int_max": ", ".join(f"{int(v.max)}LL" for v in integers),  # type: ignore[arg-type]
         "int_name": ", ".join(_c_string(v.name) for v in integers),
+        "vr_x0": next(v.value_reference for v in table if v.role == "state"),
         "has_time": 1 if time_rows else 0,
         "vr_time": time_rows[0].value_reference if time_rows else len(table),
         "real_start": ", ".join(_c_double(v.start, "0.0") for v in reals),  # type: ignore[arg-type]

@@ -14,7 +14,8 @@ Layout of the value references (Real and Integer share one numbering, no reuse):
     Real    nu+np+2 .. nu+np+ny+1    outputs y             output, continuous, calculated
     Integer nu+np+ny+2               max_substep_halvings  parameter, tunable, exact
     Integer nu+np+ny+3               max_substeps          parameter, tunable, exact
-    Real    nu+np+ny+4               time                  independent (FMI 3.0 only) [s]
+    Real    nu+np+ny+4 .. +nx        state[1] .. state[nx] local, continuous, calculated
+    Real    nu+np+ny+nx+4            time                  independent (FMI 3.0 only) [s]
 
 FMI 3.0 writes the same rows with its types (Real -> Float64, Integer -> Int32) plus the
 independent variable ``time`` that FMI 3.0 requires; its source files are listed in
@@ -69,8 +70,12 @@ Role = Literal[
     "output",
     "max_substep_halvings",
     "max_substeps",
+    "state",
     "time",
 ]
+# Name of the exposed integrator state: state[1] .. state[nx] (locals, read-only, the
+# knowns of the directional derivatives besides the inputs).
+STATE_NAME = "state"
 # The FMI versions an FMU can be built for.
 FMI_VERSIONS = (2, 3)
 # Smallest legal max_step [s]: 1 ns, the resolution of libcosim's clock.
@@ -86,7 +91,7 @@ class ScalarVariable:
     name: str
     value_reference: int
     type: Literal["Real", "Integer"]
-    causality: Literal["input", "parameter", "output", "independent"]
+    causality: Literal["input", "parameter", "output", "local", "independent"]
     variability: Literal["continuous", "tunable", "fixed"]
     initial: Literal["exact", "calculated"] | None
     start: float | int | None
@@ -249,6 +254,21 @@ def variable_table(
         role="max_substeps",
         index=0,
     )
+    for i in range(step_model.nx):
+        add(
+            name=f"{STATE_NAME}[{i + 1}]",
+            type="Real",
+            causality="local",
+            variability="continuous",
+            initial="calculated",
+            start=None,
+            unit="",
+            description=f"opaque integrator state x[{i}] (docs/CONTRACTS.md)",
+            min=None,
+            max=None,
+            role="state",
+            index=i,
+        )
     if fmi_version == 3:
         add(
             name="time",

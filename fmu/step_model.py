@@ -45,9 +45,16 @@ import casadi as ca
 __all__ = ["Quantity", "StepModel", "RESERVED_NAMES", "MAX_SUBSTEPS_LIMIT"]
 
 # Names the FMU adds itself (real parameters of the wrapper; see model_description.py).
-# "time" is the independent variable of the FMI 3.0 FMU.
+# "time" is the independent variable of the FMI 3.0 FMU, "state[i]" the exposed state x.
 RESERVED_NAMES = frozenset(
-    {"max_step", "newton_tolerance", "max_substep_halvings", "max_substeps", "time"}
+    {
+        "max_step",
+        "newton_tolerance",
+        "max_substep_halvings",
+        "max_substeps",
+        "state",
+        "time",
+    }
 )
 # Largest max_substeps: an FMI Integer / Int32.
 MAX_SUBSTEPS_LIMIT = 2**31 - 1
@@ -279,7 +286,7 @@ class StepModel:
         names = [q.name for q in self.inputs + self.parameters + self.outputs]
         seen: set[str] = set()
         for n in names:
-            if n in RESERVED_NAMES:
+            if n in RESERVED_NAMES or n.split("[")[0].split(".")[0] == "state":
                 raise ValueError(f"variable name {n!r} is reserved for the FMU wrapper")
             if n in seen:
                 raise ValueError(f"variable name {n!r} is used twice")

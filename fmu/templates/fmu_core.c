@@ -385,20 +385,34 @@ static int is_time_vr(unsigned int vr) {
 #endif
 }
 
+static int is_state_vr(unsigned int vr) { return vr >= VR_X0 && vr < VR_X0 + NX; }
+
+/* Known Float64 value references; read_only admits the state and time (get only). */
 static int check_real_vrs(Instance* c, const char* function, const unsigned int vr[], size_t n,
-                          const void* value, int allow_time) {
+                          const void* value, int read_only) {
     size_t k;
     if (n > 0 && (vr == NULL || value == NULL)) {
         CORE_LOG_ERROR(c, "%s: vr or value is NULL", function);
         return 0;
     }
     for (k = 0; k < n; ++k) {
-        if (vr[k] >= N_REAL && !(allow_time && is_time_vr(vr[k]))) {
+        if (!read_only && (is_state_vr(vr[k]) || is_time_vr(vr[k]))) {
+            CORE_LOG_ERROR(c, "%s: vr %u is the state or the time and cannot be set", function,
+                           vr[k]);
+            return 0;
+        }
+        if (vr[k] >= N_REAL && !is_state_vr(vr[k]) && !is_time_vr(vr[k])) {
             CORE_LOG_ERROR(c, "%s: unknown value reference %u", function, vr[k]);
             return 0;
         }
     }
     return 1;
+}
+
+static double real_value(const Instance* c, unsigned int vr) {
+    if (is_time_vr(vr)) return c->s.time;
+    if (is_state_vr(vr)) return c->s.x[vr - VR_X0];
+    return c->s.r[vr];
 }
 
 int core_get_float(Instance* c, const char* function, const unsigned int vr[], size_t n,
@@ -407,7 +421,8 @@ int core_get_float(Instance* c, const char* function, const unsigned int vr[], s
     int wants_output = 0;
     if (!check_real_vrs(c, function, vr, n, value, 1)) return CORE_ERROR;
     for (k = 0; k < n; ++k)
-        if (!is_time_vr(vr[k]) && REAL_KIND[vr[k]] == KIND_OUTPUT) wants_output = 1;
+        if (vr[k] < N_REAL && REAL_KIND[vr[k]] == KIND_OUTPUT) wants_output = 1;
+        else if (is_state_vr(vr[k]) && c->s.mode == MODE_INITIALIZATION) wants_output = 1;
     if (wants_output && !c->s.outputs_valid) {
         /* In initialization mode the state is the one init gives for the current values;
          * later, the outputs follow the current state and any input set since doStep. */
@@ -422,7 +437,7 @@ int core_get_float(Instance* c, const char* function, const unsigned int vr[], s
             return CORE_ERROR;
         }
     }
-    for (k = 0; k < n; ++k) value[k] = is_time_vr(vr[k]) ? c->s.time : c->s.r[vr[k]];
+    for (k = 0; k < n; ++k) value[k] = real_value(c, vr[k]);
     return CORE_OK;
 }
 
@@ -602,8 +617,9 @@ int core_directional_derivative(Instance* c, const char* function, const unsigne
     memset(c->dx_seed, 0, sizeof c->dx_seed);
     memset(c->du_seed, 0, sizeof c->du_seed);
     for (k = 0; k < n_knowns; ++k) {
-        if (knowns[k] >= N_REAL || REAL_KIND[knowns[k]] != KIND_INPUT) {
-            CORE_LOG_ERROR(c, "%s: known %u is not an input", function, knowns[k]);
+        if (!is_state_vr(knowns[k]) &&
+            (knowns[k] >= N_REAL || REAL_KIND[knowns[k]] != KIND_INPUT)) {
+            CORE_LOG_ERROR(c, "%s: known %u is not an input or a state", function, knowns[k]);
             return CORE_ERROR;
         }
         if (!isfinite(seed[k])) {
@@ -611,7 +627,10 @@ int core_directional_derivative(Instance* c, const char* function, const unsigne
                            knowns[k]);
             return CORE_ERROR;
         }
-        c->du_seed[knowns[k] - VR_U] += seed[k];
+        if (is_state_vr(knowns[k]))
+            c->dx_seed[knowns[k] - VR_X0] += seed[k];
+        else
+            c->du_seed[knowns[k] - VR_U] += seed[k];
     }
     if (c->s.mode == MODE_INITIALIZATION && !eval_init(c, c->s.x)) {
         CORE_LOG_ERROR(c, "%s: init gave a non-finite state at t = %.17g", function, c->s.time);

@@ -100,7 +100,8 @@ CORE_API int core_do_step(Instance* c, const char* function, double t, double H)
 CORE_API double core_last_successful_time(const Instance* c);
 CORE_API int core_terminated(const Instance* c);
 
-/* d(unknowns) = J d(knowns): unknowns are outputs, knowns inputs (CasADi forward mode). */
+/* d(unknowns) = J d(knowns): unknowns are outputs, knowns inputs and states state[i]
+ * (CasADi forward mode of the output function at the current state). */
 CORE_API int core_directional_derivative(Instance* c, const char* function, const unsigned int unknowns[],
                                 size_t n_unknowns, const unsigned int knowns[], size_t n_knowns,
                                 const double seed[], double sensitivity[]);

@@ -59,6 +59,16 @@ def weak_newton_fmu(weak_newton_model: StepModel, fmu_dir: Path) -> Path:
     return build_fmu(weak_newton_model, fmu_dir / "oscillator_weak.fmu")
 
 
+@pytest.fixture(scope="session")
+def oscillator_fmu3(oscillator_model: StepModel, fmu_dir: Path) -> Path:
+    return build_fmu(oscillator_model, fmu_dir / "oscillator3.fmu", fmi_version=3)
+
+
+@pytest.fixture(scope="session")
+def weak_newton_fmu3(weak_newton_model: StepModel, fmu_dir: Path) -> Path:
+    return build_fmu(weak_newton_model, fmu_dir / "oscillator_weak3.fmu", fmi_version=3)
+
+
 @dataclass
 class SlaveFactory:
     """Instantiate FMU2Slaves of one extracted FMU; a logger records messages."""
