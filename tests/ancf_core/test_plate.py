@@ -5,8 +5,12 @@ References, each computed or cited here: rigid-motion invariance and the constan
 exact Green strains); small-deflection beam theory P L^3 / (3 EI) for the strip (nu = 0);
 the inextensible elastica at k = 4 for the large-deflection strip (Sze, Liu, Lo 2004,
 section 3.1, tabulates W = 6.698, U = 3.286; REFERENCES.md); cantilevered square plate
-frequencies from an independent Legendre-polynomial Ritz solution computed here (and
-Leissa's published 3.49, 8.53 within their spread).
+frequencies from an independent Legendre-polynomial Ritz solution (tests/plate_reference.py,
+and Leissa's published 3.49, 8.53 within their spread); convergence orders in frequency
+against Navier's simply supported plate and the Euler-Bernoulli beam modes (h^4, smooth
+solutions) and against the Ritz solution of the clamped-free plate, whose corner
+singularity (Williams' exponent, computed in tests/plate_reference.py) limits every
+conforming element to 2 Re lambda = 2.14 at nu = 0.3.
 """
 
 from __future__ import annotations
@@ -15,13 +19,19 @@ import functools
 
 import numpy as np
 import pytest
-import scipy.linalg as la
-from numpy.polynomial import Legendre, Polynomial
+from plate_reference import (
+    cantilever_beam_lambdas,
+    cantilever_ritz,
+    corner_exponent,
+    simply_supported_lambdas,
+)
 from reference_solutions import elastica_tip as elastica  # elliptic integrals, SciPy
 from scipy.spatial.transform import Rotation
 
 from ancf_core.analysis import modal_analysis, static_analysis
 from ancf_core.elements.plate import KirchhoffPlate
+from ancf_core.model.constraints import NodeConstraint
+from ancf_core.model.model import Model
 from ancf_core.model.plate_mesh import (
     DEFAULT_PLATE,
     PlateProperties,
@@ -30,6 +40,7 @@ from ancf_core.model.plate_mesh import (
     rectangular_mesh,
 )
 from ancf_core.scenes import get_scene
+from ancf_core.solvers.modal import solve_modes
 
 A, B = 0.6, 0.4  # element size [m]
 PARAMS = np.array([A, B, 2e9, 0.3, 0.01])  # a, b, E, nu, h
@@ -151,8 +162,6 @@ def test_membrane_patch_test():
     # and no curvature, which the bicubic field represents exactly: the energy is
     # 1/2 C [e11^2 + e22^2 + 2 nu e11 e22 + 2 (1 - nu) e12^2] L W, and every node not on
     # the boundary is in equilibrium (zero assembled force).
-    from ancf_core.model.model import Model
-
     E, nu, h, L, W = 2e9, 0.3, 0.01, 1.2, 0.8
     mesh = rectangular_mesh(L, W, 3, 2, PlateProperties(E, nu, h))
     model = Model(mesh, compiled=False)
@@ -265,93 +274,164 @@ def test_strip_against_sze_table(P):
     )
 
 
+def cantilever_lambdas(
+    n_length: int, n_width: int, nu: float, length: float = 0.4, width: float = 0.2,
+    count: int = 4,
+) -> np.ndarray:
+    """Return lambda = omega a^2 sqrt(rho h / D) of the ``plate`` scene without weight
+    (clamped along x = 0, a = length), steel 0.4 mm thick, on n_length x n_width
+    elements."""
+    return _cantilever_lambdas(n_length, n_width, nu, length, width, count)
+
+
 @functools.cache
-def ritz_square_cantilever(n: int = 12, nu: float = 0.3) -> np.ndarray:
-    """Return omega a^2 sqrt(rho h / D) of the cantilevered unit square plate (Ritz).
-
-    Kirchhoff plate clamped at x = 0; basis x^2 P_i(2x - 1) P_j(2y - 1), i, j < n
-    (Legendre P, well conditioned), energies by 40 x 40 Gauss points.
-    """
-    xg, wg = np.polynomial.legendre.leggauss(40)
-    x = 0.5 * (xg + 1)
-    w = 0.5 * wg
-    U, V = [], []
-    for i in range(n):
-        u = Legendre.basis(i, domain=[0, 1]).convert(kind=Polynomial) * Polynomial(
-            [0, 0, 1]
-        )
-        v = Legendre.basis(i, domain=[0, 1]).convert(kind=Polynomial)
-        U.append([u(x), u.deriv(1)(x), u.deriv(2)(x)])
-        V.append([v(x), v.deriv(1)(x), v.deriv(2)(x)])
-    U, V = np.array(U), np.array(V)
-
-    def field(du, dv):
-        return np.einsum("ip,jq->ijpq", U[:, du], V[:, dv]).reshape(
-            n * n, x.size, x.size
-        )
-
-    Wq = np.outer(w, w)
-
-    def inner(f, g):
-        return np.einsum("apq,bpq,pq->ab", f, g, Wq)
-
-    wxx, wyy, wxy, w0 = field(2, 0), field(0, 2), field(1, 1), field(0, 0)
-    K = (
-        inner(wxx, wxx)
-        + inner(wyy, wyy)
-        + nu * (inner(wxx, wyy) + inner(wyy, wxx))
-        + 2 * (1 - nu) * inner(wxy, wxy)
-    )
-    return np.sqrt(la.eigh(K, inner(w0, w0), eigvals_only=True, subset_by_index=[0, 4]))
-
-
-def square_plate_lambda(n):
-    E, h, rho, nu = 1e9, 0.01, 1000.0, 0.3
+def _cantilever_lambdas(n_length, n_width, nu, length, width, count):
+    E, h, rho = 2.06e11, 4e-4, 7850.0
     ds = modal_analysis(
         "plate",
         {
-            "length": 1.0,
-            "width": 1.0,
+            "length": length,
+            "width": width,
             "thickness": h,
             "E": E,
             "nu": nu,
             "density": rho,
             "tip_mass": 0.0,
-            "n_elements_length": n,
-            "n_elements_width": n,
+            "n_elements_length": n_length,
+            "n_elements_width": n_width,
         },
-        count=5,
+        count=count,
         compiled=False,
     )
     D = E * h**3 / (12 * (1 - nu**2))
-    return 2 * np.pi * ds.frequency.values * np.sqrt(rho * h / D)
+    return 2 * np.pi * ds.frequency.values * np.sqrt(rho * h / D) * length**2
+
+
+def observed_order(meshes, errors):
+    """Return the slope of log(error) against log(h) (np.polyfit), per column."""
+    h = 1.0 / np.asarray(meshes, dtype=float)
+    err = np.asarray(errors)
+    return np.array([np.polyfit(np.log(h), np.log(err[:, k]), 1)[0] for k in range(err.shape[1])])
 
 
 def test_ritz_reference_agrees_with_leissa():
     # Source: Leissa (1969/1973) via REFERENCES.md: 3.49 and 8.53 "about", published
     # values differ by a few tenths of a percent: 1% tolerance.  (The converged Ritz
     # values are 3.4711, 8.5070.)
-    np.testing.assert_allclose(ritz_square_cantilever()[:2], [3.49, 8.53], rtol=1e-2)
+    np.testing.assert_allclose(cantilever_ritz(1.0, 0.3, 12, 5)[:2], [3.49, 8.53], rtol=1e-2)
+
+
+def test_ritz_reference_holds_the_beam_modes_without_poisson_coupling():
+    # Source: with nu = 0 the cantilever plate's cylindrical-bending modes are the
+    # Euler-Bernoulli roots (plate_reference docstring); the Ritz basis holds them (the
+    # beam modes are smooth), so they agree to the eigensolver's round-off.
+    ritz = cantilever_ritz(2.0, 0.0, 24, 4)
+    np.testing.assert_allclose(ritz[[0, 2]], cantilever_beam_lambdas(2), rtol=1e-8)
+
+
+def test_corner_exponents_against_the_special_case_nu_zero():
+    # Source: at nu = 0 the clamped-free right angle has the polynomial corner solution
+    # w = y^2 (lambda = 1, left out as integer) and the first singular one at 1.3523;
+    # nu = 0.3 gives the complex pair 1.0687 +- 0.4386 i (computed here by Newton on the
+    # 4 x 4 determinant; Williams 1952's regular range up to ~95 degrees means
+    # Re lambda > 1 at 90 degrees).  Free-free right angles are smoother (1.63, 1.76).
+    np.testing.assert_allclose(corner_exponent(0.0), 1.3523173, rtol=1e-6)
+    np.testing.assert_allclose(corner_exponent(0.3), 1.0686975 + 0.4385767j, rtol=1e-6)
+    for nu in (0.0, 0.3):
+        assert corner_exponent(nu, ("free", "free")).real > corner_exponent(nu).real
+
+
+def simply_supported_lambdas_fe(n_length, n_width, nu=0.3, count=4):
+    """Return lambda of the simply supported steel plate 0.4 x 0.2 x 4e-4 m: every
+    boundary node holds r and the derivative along its edge (w = 0 on the edges, in-plane
+    immovable), the normal slope and the twist r_12 free."""
+    E, h, rho, L = 2.06e11, 4e-4, 7850.0, 0.4
+    mesh = rectangular_mesh(L, 0.2, n_length, n_width, PlateProperties(E, nu, h, rho))
+    held: dict[int, set[int]] = {}
+    for edge, along in (("x0", 6), ("x1", 6), ("y0", 3), ("y1", 3)):
+        for node in edge_nodes(mesh, edge):
+            held.setdefault(int(node), set()).update((0, 1, 2, along, along + 1, along + 2))
+    model = Model(
+        mesh, [NodeConstraint(k, "dofs", tuple(sorted(v))) for k, v in held.items()],
+        compiled=False,
+    )
+    D = E * h**3 / (12 * (1 - nu**2))
+    return solve_modes(model, count=count).omega * np.sqrt(rho * h / D) * L**2
+
+
+def test_simply_supported_plate_converges_at_fourth_order():
+    # Source: Navier's closed form pi^2 (m^2 + 4 n^2) for the simply supported 2:1
+    # rectangle, modes (1,1), (2,1), (3,1), (1,2) (plate_reference), whose sin sin modes
+    # are smooth.  A conforming bicubic element (energy error h^2) converges in frequency
+    # at h^4: measured slopes 3.97, 3.98, 3.98, 4.4 (mode 4 is still pre-asymptotic at
+    # 4 x 2) and errors 1.1e-5 ... 2.3e-4 at 16 x 8.  The band 3.5 ... 5 fails for any
+    # quadrature, constraint or strain crime that spoils the rate (order 2 or worse).
+    meshes = (4, 8, 16)
+    ref = simply_supported_lambdas(2.0, 4)
+    errors = [np.abs(simply_supported_lambdas_fe(n, n // 2) / ref - 1) for n in meshes]
+    slopes = observed_order(meshes, errors)
+    assert np.all((slopes > 3.5) & (slopes < 5.0)), slopes
+
+
+def test_cantilever_plate_without_poisson_coupling_converges_at_fourth_order():
+    # Source: Euler-Bernoulli roots cos b cosh b = -1 (plate_reference): with nu = 0 the
+    # issue's clamped-free plate (0.4 x 0.2 x 4e-4 m steel) has the beam's smooth
+    # cylindrical modes 1 and 3; measured slopes 3.93, 3.37 on 2 x 1 ... 8 x 4 (3.98,
+    # 3.92 on 4 x 2 ... 16 x 8, errors 1.3e-7 and 5e-6 there).  Mode 3 at 2 x 1 is
+    # pre-asymptotic, hence 3.3 as the lower end of the band on these fast meshes.
+    meshes = (2, 4, 8)
+    ref = cantilever_beam_lambdas(2)
+    errors = [np.abs(cantilever_lambdas(n, n // 2 if n > 1 else 1, 0.0)[[0, 2]] / ref - 1)
+              for n in meshes]
+    slopes = observed_order(meshes, errors)
+    assert np.all(slopes > 3.3), slopes
+
+
+@pytest.mark.parametrize(("nu", "modes"), [(0.3, [0, 1, 2, 3]), (0.0, [1])])
+def test_cantilever_plate_converges_at_the_corner_singularity_order(nu, modes):
+    # Source: independent Legendre Ritz solution (plate_reference, 24^2 terms; its
+    # remaining error, estimated from n = 24 ... 32, is below 6 % of the FE error at
+    # 16 x 8) and the corner exponent lambda of the clamped-free right angle
+    # (plate_reference.corner_exponent): w ~ r^(1 + lambda) there, so any conforming
+    # element on uniform meshes converges in frequency at 2 Re lambda = 2.14 (nu = 0.3)
+    # and 2.70 (nu = 0, where only the torsional modes carry the corner term).  This is
+    # the order 2 the issue measured (errors 5.7e-4 and 1.9e-4 at 8 x 4 and 16 x 8
+    # here): the exact solution's regularity, not a variational crime (the same element
+    # gives h^4 on the simply supported plate and on the beam modes above).  Measured
+    # slopes on 4 x 2 ... 16 x 8: 2.05, 1.96, 2.05, 2.47 (nu = 0.3), 2.79 (nu = 0); the
+    # band +- 0.4 allows the log-periodic modulation of the complex exponent
+    # (r^(0.44 i)) and the pre-asymptotic mode 4.
+    meshes = (4, 8, 16)
+    ref = cantilever_ritz(2.0, nu, 24, 4)[modes]
+    errors = [np.abs(cantilever_lambdas(n, n // 2, nu)[modes] / ref - 1) for n in meshes]
+    slopes = observed_order(meshes, errors)
+    expected = 2 * corner_exponent(nu).real
+    np.testing.assert_allclose(slopes, expected, rtol=0, atol=0.4)
+
+
+def square_plate_lambda(n):
+    return cantilever_lambdas(n, n, 0.3, length=1.0, width=1.0, count=5)
 
 
 def test_cantilevered_square_plate_frequencies():
-    # Source: independent Ritz solution above (12 x 12 Legendre terms, converged to
-    # 1e-4).  3 x 3 plate elements: discretization error 0.20% at mode 1 and 0.24% at
-    # mode 2 (converging from above; modes 3-5 need finer meshes, see the slow test),
-    # so rtol 4e-3 on the first two.
+    # Source: independent Ritz solution (plate_reference, 12 x 12 Legendre terms,
+    # converged to 1e-4).  3 x 3 plate elements: discretization error 0.20% at mode 1
+    # and 0.24% at mode 2 (converging from above; modes 3-5 need finer meshes, see the
+    # slow test), so rtol 4e-3 on the first two.
     np.testing.assert_allclose(
-        square_plate_lambda(3)[:2], ritz_square_cantilever()[:2], rtol=4e-3
+        square_plate_lambda(3)[:2], cantilever_ritz(1.0, 0.3, 12, 5)[:2], rtol=4e-3
     )
 
 
 @pytest.mark.slow
 def test_cantilevered_square_plate_frequencies_converged():
-    # Source: as above.  The stress singularities at the clamped-free corners limit the
-    # convergence to about h^2 (mode 1: 0.43%, 0.11%, 0.05% at 2, 4, 6 elements per
-    # side; the Ritz reference converges slowly for the same reason, ~1e-4): 6 x 6
-    # elements are within 1e-3 on all five modes (measured 8.5e-4 at mode 5).
+    # Source: as above.  The corner solutions r^2.07 at the clamped-free corners limit
+    # the convergence to about h^2.1 (test_cantilever_plate_converges_at_the_corner_
+    # singularity_order; mode 1: 0.43%, 0.11%, 0.05% at 2, 4, 6 elements per side; the
+    # Ritz reference converges slowly for the same reason, ~1e-4): 6 x 6 elements are
+    # within 1e-3 on all five modes (measured 8.5e-4 at mode 5).
     np.testing.assert_allclose(
-        square_plate_lambda(6), ritz_square_cantilever(), rtol=1e-3
+        square_plate_lambda(6), cantilever_ritz(1.0, 0.3, 12, 5), rtol=1e-3
     )
 
 
