@@ -97,8 +97,9 @@ def main() -> None:
         "branch point's defining system [(K - omega^2 M P) phi = 0, l . phi = 1] in "
         f"(omega, ln EI) by pseudo-arclength, {int(ds.attrs['newton_iterations'])} "
         f"Newton iterations in {wall:.1f} s for all modes. At the soft end omega_1 = "
-        f"{w1_soft:.5f} sqrt(g / L) against Kolodner's {kol1:.5f} (the chain stretches: "
-        "O(mu g L / EA) = 1e-4); bending stiffness raises the higher modes first."
+        f"{w1_soft:.5f} sqrt(g / L) against Kolodner's {kol1:.5f} (the chain "
+        "stretches: O(mu g L / EA) = 1e-4); bending stiffness raises the higher "
+        "modes first."
     )
     if sweep is not None:
         paragraph += (
