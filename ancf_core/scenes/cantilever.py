@@ -36,6 +36,7 @@ PARAMETERS = (
     Parameter("initial_mode", 0, "1", "simulate: start from this clamped-free mode shape "
               "(0: from rest in the reference state)", kind="int", bound="nonnegative"),
     Parameter("initial_amplitude", 0.0, "m", "simulate: tip deflection of the initial mode"),
+    Parameter("t_end", 1.0, "s", "simulate: default simulated time", bound="positive"),
 )
 
 #: Gauss points of the axial energy per ``axial_quadrature`` choice.
@@ -63,6 +64,7 @@ def cantilever(
     axial_quadrature: str = "reduced",
     initial_mode: int = 0,
     initial_amplitude: float = 0.0,
+    t_end: float = 1.0,
     compiled: bool = True,
 ) -> SceneModel:
     """Build the clamped planar cantilever (parameters in SI, see ``PARAMETERS``).
@@ -124,5 +126,5 @@ def cantilever(
                     axial_quadrature=axial_quadrature, initial_mode=initial_mode,
                     initial_amplitude=initial_amplitude),
         info={"n_dof": model.n_dof, "element": element.name},
-        t_end=1.0, dt=1e-3, initial_state=initial_state,
+        t_end=t_end, dt=1e-3, initial_state=initial_state,
     )

@@ -28,6 +28,7 @@ PARAMETERS = (
               bound="nonnegative"),
     Parameter("curvature", "gerstmayr", "", "bending strain measure", kind="str",
               choices=("gerstmayr", "exact")),
+    Parameter("t_end", 1.0, "s", "simulate: default simulated time", bound="positive"),
 )
 
 OUTPUTS = (
@@ -50,6 +51,7 @@ def pendulum(
     n_elements: int,
     gravity: float,
     curvature: str = "gerstmayr",
+    t_end: float = 1.0,
     compiled: bool = True,
 ) -> SceneModel:
     """Build the pinned flexible pendulum released from the horizontal."""
@@ -76,5 +78,5 @@ def pendulum(
                     n_elements=n_elements, gravity=gravity, curvature=curvature),
         info={"n_dof": model.n_dof, "element": element.name},
         dynamic_outputs=dynamic_outputs, dynamic_output_table=DYNAMIC_OUTPUTS,
-        t_end=1.0, dt=1e-3, integrator="generalized_alpha",
+        t_end=t_end, dt=1e-3, integrator="compiled_alpha",
     )
