@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+import shutil
 import subprocess
 import zipfile
 from pathlib import Path
@@ -121,23 +122,32 @@ def test_build_rejects_bad_arguments(
         build_fmu("oscillator", tmp_path / "x.fmu")  # type: ignore[arg-type]
 
 
-@pytest.mark.slow
+@pytest.mark.parametrize("fmi_version", [2, 3])
 def test_fmpy_compile_rebuilds_from_sources(
-    oscillator_fmu: Path, tmp_path: Path
+    oscillator_fmu: Path, oscillator_fmu3: Path, tmp_path: Path, fmi_version: int
 ) -> None:
-    # The source FMU promise: an importer rebuilds the binary from <SourceFiles> alone.
+    # The source FMU promise: an importer rebuilds the binary from the FMU's own
+    # sources/ alone (FMI 2.0 <SourceFiles>, FMI 3.0 sources/buildDescription.xml),
+    # here with fmpy's CMake build.
     from fmpy.build import build_platform_binary
 
-    unzipped = Path(
-        fmpy.extract(str(oscillator_fmu), unzipdir=str(tmp_path / "unzipped"))
-    )
-    (unzipped / "binaries" / "linux64" / "oscillator.so").unlink()
+    from fmu.check import simulate_fmu_driven
+    from fmu.package import binary_path
+
+    fmu = oscillator_fmu if fmi_version == 2 else oscillator_fmu3
+    unzipped = Path(fmpy.extract(str(fmu), unzipdir=str(tmp_path / "unzipped")))
+    shutil.rmtree(unzipped / "binaries")
     (tmp_path / "build").mkdir()
     build_platform_binary(unzipped, build_dir=tmp_path / "build")
-    a = fmpy.simulate_fmu(str(oscillator_fmu), stop_time=1.0)
-    b = fmpy.simulate_fmu(str(unzipped), stop_time=1.0)
-    # Same C, possibly other optimization flags than ours: agreement to round-off.
-    np.testing.assert_allclose(b["position"], a["position"], rtol=1e-12, atol=1e-15)
+    assert (unzipped / binary_path("oscillator", fmi_version)).is_file()
+    times = np.arange(101) * 0.01
+    force = (0.5 * np.sin(2 * np.pi * 1.3 * times) + 0.2)[:, None]
+    a, md = simulate_fmu_driven(fmu, times, force)
+    b, _ = simulate_fmu_driven(unzipped, times, force)
+    # Same C, other optimization flags than ours (CMake Release: -O3): round-off.
+    for v in md.modelVariables:
+        if v.causality == "output":
+            np.testing.assert_allclose(b[v.name], a[v.name], rtol=1e-12, atol=1e-15)
 
 
 def test_platform_and_version_strings(oscillator_fmu: Path, tmp_path: Path) -> None:
