@@ -20,6 +20,11 @@ from ancf_core.scenes import get_scene
 from ancf_core.solvers.modal import solve_modes
 from ancf_core.solvers.static import StaticOptions, solve_static
 
+#: A mode is rigid when its angular frequency is below this fraction of the highest of
+#: the computed modes: the eigensolver returns round-off (about 1e-8 of the scale) for a
+#: true zero, far below any elastic ratio among a structure's lowest modes.
+RIGID_RTOL = 1e-6
+
 
 def build_scene(scene: str, params: Mapping[str, Any] | None = None, analysis: str = "static",
                 **options):
@@ -77,6 +82,10 @@ def modal_analysis(
     ----------
     about : {"reference", "static"} -- linearize about the undeformed configuration or
         about the static equilibrium under the scene's loads (prestressed modes)
+
+    Rigid-body modes (angular frequency below ``RIGID_RTOL`` times the highest of the
+    computed modes, a few more than ``count`` being computed for the comparison) are
+    reported with frequency 0 and ``rigid = 1``: their computed frequency is round-off.
     """
     if about not in ("reference", "static"):
         raise ValueError(f"modal_analysis: about must be 'reference' or 'static', got {about!r}")
@@ -85,7 +94,13 @@ def modal_analysis(
     q_full = model.q_ref
     if about == "static":
         q_full = solve_static(model).q_full
-    res = solve_modes(model, q_full, count=count)
+    if isinstance(count, bool) or not isinstance(count, int | np.integer) or count < 1:
+        raise ValueError(f"modal_analysis: count must be a positive integer, got {count!r}")
+    if count > model.n_dof:
+        raise ValueError(f"modal_analysis: count={count} exceeds the {model.n_dof} DOF of "
+                         f"scene {scene!r}")
+    res = solve_modes(model, q_full, count=min(count + 6, model.n_dof))
+    rigid = res.omega[:count] < RIGID_RTOL * np.max(res.omega)
     pos = model.node_positions(q_full)
     n_nodes, dim = pos.shape
     shapes = np.zeros((count, n_nodes, dim))
@@ -97,10 +112,15 @@ def modal_analysis(
     coords["mode"] = xr.Variable("mode", np.arange(1, count + 1),
                                  {"units": "1", "long_name": "mode number"})
     data = {
-        "frequency": xr.Variable("mode", res.frequency,
-                                 {"units": "Hz", "long_name": "natural frequency"}),
-        "omega": xr.Variable("mode", res.omega,
+        "frequency": xr.Variable("mode", np.where(rigid, 0.0, res.frequency[:count]),
+                                 {"units": "Hz", "long_name": "natural frequency (0 for a "
+                                  "rigid-body mode)"}),
+        "omega": xr.Variable("mode", np.where(rigid, 0.0, res.omega[:count]),
                              {"units": "rad s-1", "long_name": "angular natural frequency"}),
+        "rigid": xr.Variable("mode", rigid.astype(np.int8),
+                             {"units": "1", "long_name": "1: rigid-body mode (computed "
+                              f"frequency below {RIGID_RTOL:g} of the highest computed, "
+                              "reported as 0)"}),
         "mode_shape": xr.Variable(("mode", "node", "component"), shapes,
                                   {"units": "1", "long_name": "mass-normalized mode shape, "
                                    "nodal position part"}),

@@ -68,14 +68,24 @@ def _check_scene_request(args: argparse.Namespace, analysis: str) -> dict:
     return values
 
 
+def _fmu_scene_names() -> list[str]:
+    """Return the scenes ``ancf fmu build`` builds (the sanctioned lazy upward import)."""
+    try:
+        from fmu.scenes import scene_names
+    except ImportError:
+        return []
+    return scene_names()
+
+
 def _cmd_scenes(args: argparse.Namespace) -> int:
     from ancf_core.scenes import SCENES
 
+    fmu = _fmu_scene_names()
     if args.json:
         emit_json({
             name: {
                 "description": s.description,
-                "analyses": list(s.analyses),
+                "analyses": list(s.analyses) + (["fmu"] if name in fmu else []),
                 "parameters": {
                     p.name: {"default": p.default, "unit": p.unit,
                              "description": p.description,
@@ -87,11 +97,17 @@ def _cmd_scenes(args: argparse.Namespace) -> int:
         })
         return 0
     for name, s in SCENES.items():
-        print(f"{name}: {s.description}  [{', '.join(s.analyses)}]")
+        analyses = list(s.analyses) + (["fmu"] if name in fmu else [])
+        print(f"{name}: {s.description}  [{', '.join(analyses)}]")
         for p in s.parameters:
             extra = f" one of {{{', '.join(p.choices)}}}" if p.choices else ""
             unit = f" [{p.unit}]" if p.unit else ""
             print(f"    {p.name:<22}{unit:<12} default {p.default!r:<12} {p.description}{extra}")
+    if fmu:
+        only = [n for n in fmu if n not in SCENES]
+        print(f"[fmu]: `ancf fmu build SCENE` builds {', '.join(fmu)} as FMI co-simulation "
+              "FMUs" + (f" ({', '.join(only)}: a toy scene of the FMU package only)"
+                        if only else "") + "; see fmu/README.md")
     return 0
 
 
@@ -128,10 +144,13 @@ def _cmd_modes(args: argparse.Namespace) -> int:
         write_netcdf(ds, args.output)
     freq = [float(f) for f in ds.frequency.values]
     if args.json:
-        emit_json({"frequency": freq, "n_dof": int(ds.attrs["n_dof"])})
+        emit_json({"frequency": freq, "rigid": [bool(r) for r in ds["rigid"].values],
+                   "n_dof": int(ds.attrs["n_dof"])})
     else:
+        rigid = ds["rigid"].values
         for k, f in enumerate(freq, 1):
-            print(f"mode {k}: {f:.10g} Hz")
+            note = " (rigid-body mode)" if rigid[k - 1] else ""
+            print(f"mode {k}: {f:.10g} Hz{note}")
     return 0
 
 
