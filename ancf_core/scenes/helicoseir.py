@@ -44,12 +44,11 @@ from ancf_core.scenes.spec import Output, Parameter, SceneModel
 PARAMETERS = (
     Parameter("length", 1.0, "m", "chain length", bound="positive"),
     Parameter("mu", 1.0, "kg m-1", "mass per length", bound="positive"),
-    Parameter("EA", 1e4, "N", "axial stiffness (softer than the study's 1e4 mu g L = "
-              "98100 N, `ancf helicoseir`: the axial waves then allow 5 ms steps)",
-              bound="positive"),
+    Parameter("EA", 1e4, "N", "axial stiffness (differs from the study, `ancf "
+              "helicoseir`: EA = 1e4 mu g L = 98100 N)", bound="positive"),
     Parameter("EI", 1e-3, "N m2", "bending stiffness", bound="positive"),
-    Parameter("n_elements", 12, "1", "number of elements (the study `ancf helicoseir` "
-              "uses 20 to resolve modes 1-3)", kind="int", bound="positive"),
+    Parameter("n_elements", 12, "1", "number of elements (the study, `ancf helicoseir`: "
+              "20)", kind="int", bound="positive"),
     Parameter("gravity", 9.81, "m s-2", "gravitational acceleration (along -z)",
               bound="nonnegative"),
     Parameter("omega", 4.7, "rad s-1", "final shaft speed (1.5 sqrt(g/L) for defaults)"),

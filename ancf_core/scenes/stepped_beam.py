@@ -58,7 +58,7 @@ PARAMETERS = (
         "n_elements_thin",
         6,
         "1",
-        "ANCF elements on the thin part",
+        "ANCF elements on the thin part (the FMU, `ancf fmu build stepped_beam`: 3)",
         kind="int",
         bound="positive",
     ),
