@@ -234,13 +234,6 @@ def check_output_path(
     if not text.strip():
         raise ValueError(f"{option} {text!r}: empty output file name")
     out = Path(text)
-    allowed = tuple(suffixes)
-    if allowed and out.suffix.lower() not in allowed:
-        raise ValueError(
-            f"{option} {text!r}: expected a file name ending in {' or '.join(allowed)}"
-        )
-    if out.is_dir():
-        raise ValueError(f"{option} {text!r}: is a directory, expected a file name")
     resolved = out.resolve()
     for item in inputs:
         if item is not None and Path(item).resolve() == resolved:
@@ -248,6 +241,13 @@ def check_output_path(
                 f"{option} {text!r}: is also an input of this command; "
                 "write to another file"
             )
+    allowed = tuple(suffixes)
+    if allowed and out.suffix.lower() not in allowed:
+        raise ValueError(
+            f"{option} {text!r}: expected a file name ending in {' or '.join(allowed)}"
+        )
+    if out.is_dir():
+        raise ValueError(f"{option} {text!r}: is a directory, expected a file name")
     base = _nearest_existing(out.absolute().parent)
     if not base.is_dir():
         raise ValueError(f"{option} {text!r}: {str(base)!r} is a file, not a directory")

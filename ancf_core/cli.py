@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import re
 import sys
 import warnings
 from collections.abc import Sequence
@@ -223,6 +224,8 @@ def _os_error_text(exc: OSError) -> str:
     reason = exc.strerror or str(exc) or type(exc).__name__
     if exc.filename is not None:
         return f"{exc.filename}: {reason}"
+    if reason == str(exc):
+        return _one_line(exc)
     return reason
 
 
@@ -264,10 +267,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         warnings.showwarning = previous_showwarning
 
 
+#: NumPy 2 scalar reprs (``np.float64(0.0)``) inside messages, shown as plain numbers.
+_NUMPY_REPR = re.compile(r"\bnp\.(?:float|int|uint|complex|bool_?)\w*\(([^()]*)\)")
+
+
 def _one_line(exc: BaseException) -> str:
     """Return an exception's message on one line (the first non-empty one)."""
     lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
-    return lines[0] if lines else type(exc).__name__
+    return _NUMPY_REPR.sub(r"\1", lines[0]) if lines else type(exc).__name__
 
 
 if __name__ == "__main__":

@@ -239,14 +239,22 @@ def read_decay_record(
     ((60,), ['tip_y'])
     """
     p = Path(path)
+    if p.is_dir():
+        raise ValueError(f"record {str(p)!r} is a directory, expected a CSV file")
     if not p.is_file():
-        raise ValueError(f"record {str(p)!r} does not exist or is not a file")
-    with p.open(newline="") as fh:
-        rows = [
-            (i + 1, r)
-            for i, r in enumerate(csv.reader(fh))
-            if r and any(c.strip() for c in r) and not r[0].lstrip().startswith("#")
-        ]
+        raise ValueError(f"record {str(p)!r} does not exist")
+    # utf-8-sig: a byte-order mark (spreadsheet exports) is not part of the header
+    try:
+        with p.open(newline="", encoding="utf-8-sig") as fh:
+            rows = [
+                (i + 1, r)
+                for i, r in enumerate(csv.reader(fh))
+                if r and any(c.strip() for c in r) and not r[0].lstrip().startswith("#")
+            ]
+    except UnicodeDecodeError as exc:
+        raise ValueError(
+            f"record {str(p)!r} is not UTF-8 text (byte {exc.start}): expected a CSV file"
+        ) from None
     if not rows:
         raise ValueError(f"record {str(p)!r} is empty")
     header = [c.strip() for c in rows[0][1]]
@@ -289,7 +297,8 @@ def read_decay_record(
         k, j = np.argwhere(bad)[0]
         raise ValueError(
             f"record {str(p)!r} line {rows[k + 1][0]} column {header[j]!r}: "
-            f"non-finite value {data[k, j]!r} ({int(bad.sum())} non-finite in total)"
+            f"non-finite value {float(data[k, j])!r} ({int(bad.sum())} non-finite in "
+            "total)"
         )
     if data.shape[0] < MIN_SAMPLES:
         raise ValueError(

@@ -12,7 +12,6 @@ parser (``ancf_core/cli.py``) calls :func:`add_identify_parser` and dispatches t
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import math
 import sys
@@ -24,6 +23,9 @@ import numpy as np
 import xarray as xr
 
 from ancf_core import __version__
+from ancf_core.atomic import check_output_path
+from ancf_core.cli import emit_json
+from ancf_core.cli_types import positive_int
 from ancf_core.identification import (
     IdentificationOptions,
     ModalFit,
@@ -33,7 +35,7 @@ from ancf_core.identification import (
     rayleigh_std_from_fit,
     read_decay_record,
 )
-from ancf_core.results import write_netcdf
+from ancf_core.results import NETCDF_SUFFIXES, write_netcdf
 
 __all__ = [
     "add_identify_parser",
@@ -86,7 +88,10 @@ def add_identify_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="CSV record: a 'time' column [s] and one or more displacement columns [m]",
     )
     p.add_argument(
-        "--modes", type=int, default=2, help="number of lowest modes (default 2)"
+        "--modes",
+        type=positive_int,
+        default=2,
+        help="number of lowest modes, >= 2 (default 2)",
     )
     p.add_argument(
         "--column",
@@ -134,6 +139,14 @@ def identify_cli(args: argparse.Namespace) -> int:
     int -- 0 on success, 2 if the input was refused (the reason is one line on stderr)
     """
     try:
+        # before the fit: a bad -o (or -o naming the record itself) loses no work
+        output = check_output_path(
+            args.output, suffixes=NETCDF_SUFFIXES, inputs=[args.measurement]
+        )
+        if args.scene is not None:
+            from ancf_core.scenes import get_scene
+
+            get_scene(args.scene)  # an unknown name is refused before the fit
         result, fit = identify_record(
             args.measurement,
             n_modes=args.modes,
@@ -142,16 +155,20 @@ def identify_cli(args: argparse.Namespace) -> int:
             scene=args.scene,
             E_start=args.E_start,
         )
-        if args.output is not None:
+        if output is not None:
             try:
-                write_netcdf(modal_fit_dataset(fit, result), Path(args.output))
+                write_netcdf(modal_fit_dataset(fit, result), output)
             except ImportError as exc:  # the netCDF writer's backend (h5py) is missing
                 raise OSError(f"cannot write {args.output!r}: {exc}") from None
-    except (ValueError, OSError) as exc:
+    except ValueError as exc:
         print(f"ancf identify: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except OSError as exc:
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"ancf identify: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return EXIT_USAGE
     if args.json:
-        print(json.dumps(result, indent=2))
+        emit_json(result, indent=2)
     else:
         print(_summary(result))
     return 0

@@ -52,10 +52,6 @@ def partial_path(output: Path) -> Path:
     return output.with_name(f"{output.stem}.partial{output.suffix}")
 
 
-#: Integrators whose scheme has the spectral radius ``--rho-inf``.
-_ALPHA_INTEGRATORS = ("generalized_alpha", "generated_alpha")
-
-
 def _check_options(args: argparse.Namespace, values: dict[str, str]) -> None:
     """Refuse conflicting options in one line, before any work."""
     if "t_end" in values and args.t_end is not None:
@@ -66,12 +62,12 @@ def _check_options(args: argparse.Namespace, values: dict[str, str]) -> None:
     name = args.integrator
     if name is None:
         return
-    if args.rho_inf is not None and name not in _ALPHA_INTEGRATORS:
-        raise ValueError(
-            f"--rho-inf applies to {' and '.join(_ALPHA_INTEGRATORS)}, "
-            f"not to --integrator {name}"
-        )
     integ = make_integrator(name)
+    if args.rho_inf is not None and not hasattr(integ, "rho_inf"):
+        raise ValueError(
+            f"--rho-inf {args.rho_inf:g}: --integrator {name} has no spectral radius "
+            "(only the generalized-alpha schemes)"
+        )
     if args.dt is not None and args.rtol is None and not integ.supports_fixed_step:
         raise ValueError(
             f"--dt {args.dt:g} without --rtol: --integrator {name} chooses its own "

@@ -12,10 +12,14 @@ on stderr). ``python -m fmu.cli ...`` runs the same without the main entry point
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from collections.abc import Sequence
+from pathlib import Path
+
+from ancf_core.atomic import check_output_path
+from ancf_core.cli import emit_json
+from ancf_core.cli_types import positive_float
 
 __all__ = ["add_fmu_parser", "main"]
 
@@ -34,8 +38,111 @@ def _parse_assignments(items: Sequence[str] | None, flag: str) -> dict[str, floa
             ) from None
         if not math.isfinite(value):
             raise ValueError(f"{flag} {item!r}: value must be finite")
+        if name.strip() in values:
+            raise ValueError(f"{flag}: {name.strip()!r} given twice")
         values[name.strip()] = value
     return values
+
+
+def _read_description(path: str):  # -> fmpy.model_description.ModelDescription
+    """Return the FMU's model description; ValueError (one line) if it is no FMU."""
+    import zipfile
+
+    import fmpy
+
+    p = Path(path)
+    if p.is_dir():
+        raise ValueError(f"FMU {path!r} is a directory, expected a .fmu file")
+    if not p.is_file():
+        raise ValueError(f"FMU {path!r} does not exist")
+    if not zipfile.is_zipfile(p):
+        raise ValueError(f"FMU {path!r} is not an FMU (not a zip archive)")
+    try:
+        return fmpy.read_model_description(str(p))
+    except Exception as exc:  # fmpy raises KeyError, XML and validation errors alike
+        text = " ".join(str(exc).split()) or type(exc).__name__
+        raise ValueError(
+            f"FMU {path!r}: cannot read modelDescription.xml ({text})"
+        ) from None
+
+
+def _check_parameters(md, parameters: dict[str, float], path: str) -> None:
+    """Refuse --param names that are not tunable parameters of the FMU."""
+    variables = {v.name: v for v in md.modelVariables}
+    settable = sorted(n for n, v in variables.items() if v.causality == "parameter")
+    for name in parameters:
+        var = variables.get(name)
+        if var is None:
+            raise ValueError(
+                f"--param {name}: {path!r} has no variable {name!r} "
+                f"(parameters: {', '.join(settable) or 'none'})"
+            )
+        if var.causality != "parameter":
+            raise ValueError(
+                f"--param {name}: {name!r} is an {var.causality} of {path!r}, not a "
+                f"parameter (parameters: {', '.join(settable) or 'none'})"
+            )
+
+
+def _check_grid(md, args: argparse.Namespace) -> None:
+    """Refuse a step longer than the stop time and a grid beyond the step limit."""
+    from ancf_core.limits import DEFAULT_LIMITS, SizeLimits
+
+    exp = md.defaultExperiment
+    stop = args.stop_time if args.stop_time is not None else (
+        float(exp.stopTime) if exp is not None and exp.stopTime is not None else None)
+    step = args.step if args.step is not None else (
+        float(exp.stepSize) if exp is not None and exp.stepSize is not None else None)
+    if stop is None or step is None:
+        return
+    if step > stop:
+        raise ValueError(f"--step {step:g} s is longer than --stop-time {stop:g} s")
+    limits = SizeLimits.unlimited() if args.allow_large else DEFAULT_LIMITS
+    limits.check("max_steps", stop / step,
+                 f"--stop-time {stop:g} s at --step {step:g} s is "
+                 f"{stop / step:.3g} communication steps, which")
+
+
+def _check_parameters(md, parameters: dict[str, float], path: str) -> None:
+    """Refuse --param names that are not tunable parameters of the FMU."""
+    variables = {v.name: v for v in md.modelVariables}
+    settable = sorted(n for n, v in variables.items() if v.causality == "parameter")
+    for name in parameters:
+        var = variables.get(name)
+        if var is None:
+            raise ValueError(
+                f"--param {name}: {path!r} has no variable {name!r} "
+                f"(parameters: {', '.join(settable) or 'none'})"
+            )
+        if var.causality != "parameter":
+            raise ValueError(
+                f"--param {name}: {name!r} is an {var.causality} of {path!r}, not a "
+                f"parameter (parameters: {', '.join(settable) or 'none'})"
+            )
+
+
+def _check_grid(md, args: argparse.Namespace) -> None:
+    """Refuse a step longer than the stop time and a grid beyond the step limit."""
+    from ancf_core.limits import DEFAULT_LIMITS, SizeLimits
+
+    exp = md.defaultExperiment
+    stop = args.stop_time
+    if stop is None and exp is not None and exp.stopTime is not None:
+        stop = float(exp.stopTime)
+    step = args.step
+    if step is None and exp is not None and exp.stepSize is not None:
+        step = float(exp.stepSize)
+    if stop is None or step is None:
+        return
+    if step > stop:
+        raise ValueError(f"--step {step:g} s is longer than --stop-time {stop:g} s")
+    limits = SizeLimits.unlimited() if args.allow_large else DEFAULT_LIMITS
+    limits.check(
+        "max_steps",
+        stop / step,
+        f"--stop-time {stop:g} s at --step {step:g} s is "
+        f"{stop / step:.3g} communication steps, which",
+    )
 
 
 def _error(message: str) -> int:
@@ -82,8 +189,11 @@ def _build(args: argparse.Namespace) -> int:
     try:
         params = _parse_assignments(args.set, "--set")
         fmi_version = _fmi_version(args.fmi_version)
+        out = check_output_path(
+            f"{args.scene}.fmu" if args.output is None else args.output,
+            suffixes=(".fmu",),
+        )
         step_model = step_model_for_scene(args.scene, params)
-        out = args.output or f"{args.scene}.fmu"
         path = build_fmu(step_model, out, fmi_version=fmi_version)
     except (ValueError, RuntimeError, FileNotFoundError, OSError) as exc:
         return _error(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
@@ -97,6 +207,13 @@ def _check(args: argparse.Namespace) -> int:
 
     try:
         parameters = _parse_assignments(args.param, "--param")
+        if args.set and args.scene is None:
+            raise ValueError(
+                "--set needs --scene (the build options of the reference scene)"
+            )
+        md = _read_description(args.fmu)
+        _check_parameters(md, parameters, args.fmu)
+        _check_grid(md, args)
         _check_fmi_version(args.fmu, args.fmi_version)
         reference = None
         if args.scene is None and not args.set and _is_native_scene_fmu(args.fmu):
@@ -147,15 +264,13 @@ def _is_native_scene_fmu(path: str) -> bool:
 
 def _print_report(args: argparse.Namespace, report: dict) -> int:  # type: ignore[type-arg]
     if args.json:
-        print(
-            json.dumps(
-                {
-                    "problems": report["problems"],
-                    "max_relative_difference": report["max_relative_difference"],
-                    "fmi_version": report.get("fmi_version"),
-                    "verdict": report["verdict"],
-                }
-            )
+        emit_json(
+            {
+                "problems": report["problems"],
+                "max_relative_difference": report["max_relative_difference"],
+                "fmi_version": report.get("fmi_version"),
+                "verdict": report["verdict"],
+            }
         )
     else:
         for problem in report["problems"]:
@@ -243,9 +358,16 @@ def add_fmu_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
         help="FMU parameter value, SI units (repeatable)",
     )
     check.add_argument(
-        "--stop-time", type=float, metavar="S", help="simulated time [s]"
+        "--stop-time", type=positive_float, metavar="S", help="simulated time [s]"
     )
-    check.add_argument("--step", type=float, metavar="S", help="communication step [s]")
+    check.add_argument(
+        "--step", type=positive_float, metavar="S", help="communication step [s]"
+    )
+    check.add_argument(
+        "--allow-large",
+        action="store_true",
+        help="lift the limit on communication steps (ancf_core.limits)",
+    )
     check.add_argument(
         "--fmi-version",
         metavar="2|3",
