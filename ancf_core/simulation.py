@@ -27,10 +27,14 @@ from ancf_core.solvers.integrators import (
     GeneratedGeneralizedAlpha,
     Sundials,
 )
+from ancf_core.solvers.engine.integrator import CompiledAlpha
 from ancf_core.solvers.simulate import StepRecord, check_run_size, simulate
 
 #: Integrator names accepted by ``ancf simulate --integrator`` and their builders.
 INTEGRATORS: dict[str, Callable[..., Any]] = {
+    # the default of every scene: the compiled engine (modified Newton with a kept
+    # banded factorization, fixed or error-controlled steps; see ancf_core.solvers.engine)
+    "compiled_alpha": lambda rho_inf=0.8: CompiledAlpha(rho_inf=rho_inf),
     "generalized_alpha": lambda rho_inf=0.8: GeneralizedAlpha(rho_inf=rho_inf),
     "rk4": lambda **_: ExplicitRungeKutta(method="rk4"),
     "dopri5": lambda **_: ExplicitRungeKutta(method="dopri5"),
@@ -176,7 +180,8 @@ def simulate_scene(
                     limits=limits)
     return trajectory_dataset(sm, scene, traj,
                               {"t_end": t_end, "dt": dt, "rtol": rtol, "rho_inf": rho_inf
-                               if name in ("generalized_alpha", "generated_alpha")
+                               if name in ("compiled_alpha", "generalized_alpha",
+                                           "generated_alpha")
                                else None})
 
 

@@ -130,23 +130,52 @@ class Assembler:
         n_el = mesh.n_elements
         self.elem_dofs = mesh.element_dofs
         self._flat_dofs = self.elem_dofs.T.ravel(order="F")  # (n_dof, n_el) column-major
-        k = el.kernels
-        kernels = {"energy": k.energy, "force": k.force, "tangent": k.tangent}
-        if self.compiled:
-            # Compile the element kernel once per element type and map the compiled
-            # function: no recompilation per mesh size (the map loop runs in CasADi).
-            kernels = {key: compile_function(fn, cache_dir=cache_dir)
-                       for key, fn in kernels.items()}
-        tag = f"{el.cache_tag()}_x{n_el}"
-        maps = {
-            "energy": kernels["energy"].map(f"U_map_{tag}", "serial", n_el, [], [0]),
-            "force": kernels["force"].map(f"Q_map_{tag}", "serial", n_el, [], []),
-            "tangent": kernels["tangent"].map(f"K_map_{tag}", "serial", n_el, [], []),
-        }
-        self._energy_fn = maps["energy"]
-        self._force_fn = maps["force"]
-        self._tangent_fn = maps["tangent"]
+        self._cache_dir = cache_dir
+        self._tag = f"{el.cache_tag()}_x{n_el}"
+        self._maps: dict[str, ca.Function] = {}
         self.n = mesh.n_coordinates
+
+    def _mapped(self, key: str) -> ca.Function:
+        """Return the mapped element kernel ``key``, compiled on first use.
+
+        Compiling lazily keeps a model that only runs the compiled engine (which
+        generates its own C) from compiling kernels it never calls. A tangent kernel of
+        more than ``TANGENT_KERNEL_MAX_INSTRUCTIONS`` SX instructions (Beam3D: 130k, 6-7
+        min of gcc) is replaced by forward derivatives of the force kernel
+        (:func:`jacobian_by_forward`): the same numbers from a fraction of the C.
+        """
+        fn = self._maps.get(key)
+        if fn is not None:
+            return fn
+        from ancf_core.model.model import TANGENT_KERNEL_MAX_INSTRUCTIONS
+
+        k = self.mesh.element.kernels
+        kernel = {"energy": k.energy, "force": k.force, "tangent": k.tangent}[key]
+        if (key == "tangent" and kernel.is_a("SXFunction")
+                and kernel.n_instructions() > TANGENT_KERNEL_MAX_INSTRUCTIONS):
+            kernel = jacobian_by_forward(k.force, 0)
+        if self.compiled:
+            # compiled once per element type; the map loop runs in CasADi, so no
+            # recompilation per mesh size
+            kernel = compile_function(kernel, cache_dir=self._cache_dir)
+        n_el = self.mesh.n_elements
+        name = {"energy": "U", "force": "Q", "tangent": "K"}[key]
+        reduce = [0] if key == "energy" else []
+        fn = kernel.map(f"{name}_map_{self._tag}", "serial", n_el, [], reduce)
+        self._maps[key] = fn
+        return fn
+
+    @property
+    def _energy_fn(self) -> ca.Function:
+        return self._mapped("energy")
+
+    @property
+    def _force_fn(self) -> ca.Function:
+        return self._mapped("force")
+
+    @property
+    def _tangent_fn(self) -> ca.Function:
+        return self._mapped("tangent")
 
     # --------------------------------------------------------------- evaluation
     def element_coordinates(self, q: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -110,7 +110,7 @@ class SceneModel:
     dynamic_output_table: tuple[Output, ...] = ()
     t_end: float | None = None
     dt: float | None = None
-    integrator: str = "generalized_alpha"
+    integrator: str = "compiled_alpha"
     initial_state: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
 
 
