@@ -9,10 +9,14 @@ as ValueError: one line on stderr, exit code 2.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
+import zipfile
+from pathlib import Path
 
+from ancf_core.atomic import check_output_directory
+from ancf_core.cli import emit_json
 from ancf_core.cli_types import positive_int as _positive_int
+from ancf_core.limits import DEFAULT_LIMITS, SizeLimits
 from ancf_core.scenes.spec import parse_assignments
 
 
@@ -81,7 +85,7 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
         "-o",
         "--output",
         metavar="STORE",
-        help="store directory (task_*.nc per point, manifest.json, sweep.nc)",
+        help="store directory (tasks/task_*.npz per point, manifest.json, sweep.nc)",
     )
     p.add_argument(
         "--parameters",
@@ -94,8 +98,105 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
         help="print a JSON summary (points, completed, failed, store) on stdout",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--allow-large",
+        action="store_true",
+        help="lift the size limits (grid points, elements: ancf_core.limits)",
+    )
     p.set_defaults(func=sweep_cli)
     return p
+
+
+def _count_points(grid: list[str]) -> tuple[float, list[str]]:
+    """Return the number of grid points counted from the text, without building axes.
+
+    ``START:STOP:COUNT`` would otherwise allocate COUNT values before any check (a
+    grid of 1e9 points is 8 GB of axis values and a 23 MB manifest).
+    """
+    total = 1.0
+    named = []
+    for text in grid:
+        name, _, rhs = str(text).partition("=")
+        parts = rhs.split(":")
+        count = 1
+        if len(parts) in (3, 4):
+            try:
+                count = int(parts[2])
+            except ValueError:
+                continue  # parse_grid names the bad COUNT
+        elif ":" not in rhs:
+            count = len(rhs.split(","))
+        total *= max(count, 1)
+        named.append(f"{name.strip()}: {count}")
+    return total, named
+
+
+def _check_point_values(study: str, fixed: dict, grid: list[str], limits) -> None:
+    """Refuse grid values outside their parameter's range before any point runs.
+
+    A negative ``E`` or ``dt`` would otherwise be stored as a failed point; the scene's
+    parameter table (simulate) and the chain's parameters (helicoseir) know the ranges.
+    """
+    from ancf_core.limits import check_elements
+    from ancf_core.sweep import parse_grid
+
+    axes = [parse_grid(g) for g in grid]
+    positive = {"dt", "t_end", "rtol", "n_output", "stop_time", "step", "omega_max"}
+    for name, values in axes:
+        for v in values:
+            if name in positive and not v > 0:
+                raise ValueError(f"grid {name}: value {v:g} must be > 0")
+    if study == "simulate" and "scene" in fixed:
+        from ancf_core.scenes import get_scene
+
+        spec = get_scene(str(fixed["scene"]))
+        names = {p.name for p in spec.parameters}
+        for name, values in axes:
+            if name in names:
+                par = spec.parameter(name)
+                for v in values:
+                    par.convert(int(v) if par.kind == "int" and v == int(v) else v)
+        worst = spec.resolve({k: v for k, v in fixed.items() if k in names})
+        for name, values in axes:
+            if name in names:
+                worst[name] = max(values)
+        check_elements(worst, limits)
+    elif study == "helicoseir":
+        from helicoseir_study.chain import ChainParameters
+
+        chain_names = set(ChainParameters.names())
+        for name, values in axes:
+            if name in chain_names:
+                for v in values:
+                    ChainParameters.from_mapping(
+                        {name: int(v) if name == "n_elements" else v}
+                    )
+            if name == "n_elements":
+                check_elements({"n_elements": max(values)}, limits)
+
+
+def _check_scheduler(address: str | None) -> None:
+    """Refuse an unreachable tcp:// scheduler address in one line, within seconds."""
+    import socket
+    from urllib.parse import urlsplit
+
+    if address is None or not str(address).startswith("tcp://"):
+        return
+    parts = urlsplit(str(address))
+    try:
+        host, port = parts.hostname, parts.port
+    except ValueError:
+        host, port = None, None
+    if not host or port is None:
+        raise ValueError(f"--scheduler {address!r}: expected tcp://HOST:PORT")
+    try:
+        with socket.create_connection((host, port), timeout=5.0):
+            pass
+    except OSError as exc:
+        raise ValueError(
+            f"--scheduler {address!r}: cannot reach a Dask scheduler there "
+            f"({exc.strerror or type(exc).__name__})"
+        ) from None
 
 
 def sweep_cli(args: argparse.Namespace) -> int:
@@ -135,8 +236,20 @@ def sweep_cli(args: argparse.Namespace) -> int:
                 f"{par.name:<16} {unit:<10} {par.kind:<6} {default:<18} {par.long_name}"
             )
         return 0
-    if not args.output:
+    if args.output is None:
         raise ValueError("sweep: give the store directory with -o STORE")
+    check_output_directory(args.output, option="-o")
+    limits = SizeLimits.unlimited() if args.allow_large else DEFAULT_LIMITS
+    total, named = _count_points(args.grid)
+    limits.check(
+        "max_points", total, f"a grid of {total:.6g} points ({', '.join(named)})"
+    )
+    if study.name == "fmu" and "fmu" in fixed:
+        fmu_path = Path(str(fixed["fmu"]))
+        if fmu_path.is_file() and not zipfile.is_zipfile(fmu_path):
+            raise ValueError(f"FMU {str(fmu_path)!r} is not an FMU (not a zip archive)")
+    _check_point_values(study.name, fixed, args.grid, limits)
+    _check_scheduler(args.scheduler)
     bar: list[tqdm] = []
 
     def progress(event: SweepProgress) -> None:
@@ -184,7 +297,7 @@ def sweep_cli(args: argparse.Namespace) -> int:
         "store": str(ds.attrs["store"]),
     }
     if args.json:
-        sys.stdout.write(json.dumps(summary) + "\n")
+        emit_json(summary)
     elif not args.quiet:
         sys.stderr.write(
             f"sweep {args.study}: {summary['points']} points, {summary['completed']} "

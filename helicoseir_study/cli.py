@@ -8,11 +8,14 @@ on stderr (tqdm), write the Dataset and figures, print a JSON summary.  Errors r
 from __future__ import annotations
 
 import argparse
-import json
 import sys
+from pathlib import Path
 
+from ancf_core.atomic import check_output_path
+from ancf_core.cli import emit_json
 from ancf_core.cli_types import positive_float as _positive_float
 from ancf_core.cli_types import positive_int as _positive_int
+from ancf_core.limits import DEFAULT_LIMITS, SizeLimits, check_elements
 from ancf_core.scenes.spec import parse_assignments
 
 
@@ -123,8 +126,56 @@ def add_helicoseir_parser(subparsers) -> argparse.ArgumentParser:
         "(dims mode, point), --json prints them",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--allow-large",
+        action="store_true",
+        help="lift the size limits (elements: ancf_core.limits)",
+    )
     p.set_defaults(func=helicoseir_cli)
     return p
+
+
+#: Figure formats of --plot and --plot-shapes (matplotlib's Agg and vector backends).
+FIGURE_SUFFIXES = (".png", ".svg", ".pdf")
+
+
+def _model_values(args: argparse.Namespace) -> dict[str, str]:
+    """Return the --set values with --model merged in; refuse a conflicting pair."""
+    values = parse_assignments(args.set)
+    if args.model is not None:
+        if "model" in values and values["model"] != args.model:
+            raise ValueError(
+                f"--model {args.model} and --set model={values['model']} conflict: "
+                "give one of them"
+            )
+        values["model"] = args.model
+    return values
+
+
+def _check_size_and_outputs(args: argparse.Namespace, n_elements: int) -> None:
+    """Check the element count, -o, --plot and --plot-shapes before any work."""
+    from ancf_core.results import NETCDF_SUFFIXES
+
+    check_elements(
+        {"n_elements": n_elements},
+        SizeLimits.unlimited() if args.allow_large else DEFAULT_LIMITS,
+    )
+    check_output_path(args.output, option="-o", suffixes=NETCDF_SUFFIXES)
+    check_output_path(args.plot, option="--plot", suffixes=FIGURE_SUFFIXES)
+    check_output_path(args.plot_shapes, option="--plot-shapes", suffixes=FIGURE_SUFFIXES)
+    given = [
+        (o, p)
+        for o, p in (
+            ("-o", args.output),
+            ("--plot", args.plot),
+            ("--plot-shapes", args.plot_shapes),
+        )
+        if p
+    ]
+    for i, (o1, p1) in enumerate(given):
+        for o2, p2 in given[i + 1 :]:
+            if Path(p1).resolve() == Path(p2).resolve():
+                raise ValueError(f"{o1} and {o2} name the same file {p1!r}")
 
 
 def _two_parameter_cli(args: argparse.Namespace) -> int:
@@ -148,20 +199,20 @@ def _two_parameter_cli(args: argparse.Namespace) -> int:
     ):
         if used:
             raise ValueError(f"--two-parameter does not take {flag}")
-    values = parse_assignments(args.set)
+    values = _model_values(args)
     if options.name in values:
         raise ValueError(
             f"--two-parameter {options.name}=... and --set {options.name}=... "
             "conflict: give the range only"
         )
-    if args.model is not None:
-        values["model"] = args.model
-    ds = follow_branch_point_curves(ChainParameters.from_mapping(values), options)
+    params = ChainParameters.from_mapping(values)
+    _check_size_and_outputs(args, params.n_elements)
+    ds = follow_branch_point_curves(params, options)
     if args.output:
         write_dataset(ds, args.output)
     summary = curves_summary(ds)
     if args.json:
-        sys.stdout.write(json.dumps(summary) + "\n")
+        emit_json(summary)
     elif not args.quiet:
         for c in summary["curves"]:
             sys.stderr.write(
@@ -182,10 +233,8 @@ def helicoseir_cli(args: argparse.Namespace) -> int:
     from helicoseir_study.results import write_dataset
     from helicoseir_study.study import StudyOptions, run_study, study_summary
 
-    values = parse_assignments(args.set)
-    if args.model is not None:
-        values["model"] = args.model
-    params = ChainParameters.from_mapping(values)
+    params = ChainParameters.from_mapping(_model_values(args))
+    _check_size_and_outputs(args, params.n_elements)
     if args.frame == "inertial" and (args.method != "shooting" or params.model != "3d"):
         raise ValueError(
             "--frame inertial needs --method shooting and --model 3d "
@@ -226,7 +275,7 @@ def helicoseir_cli(args: argparse.Namespace) -> int:
         plot_shapes(ds, args.plot_shapes)
     summary = study_summary(ds)
     if args.json:
-        sys.stdout.write(json.dumps(summary) + "\n")
+        emit_json(summary)
     elif not args.quiet:
         w = ", ".join(f"{x:.6g}" for x in summary["bifurcation_omega"])
         sys.stderr.write(f"branch points omega_n [rad/s]: {w}\n")
