@@ -270,6 +270,20 @@ def _build_stepped_beam(params: Mapping[str, float]) -> StepModel:
     return stepped_beam_step_model(params)
 
 
+def _build_dc_motor(params: Mapping[str, float]) -> StepModel:
+    from fmu.motor import motor_step_model
+
+    unknown = sorted(set(params) - {"max_step"})
+    if unknown:
+        raise ValueError(
+            f"scene 'dc_motor' has no build option {unknown[0]!r} (allowed: "
+            "['max_step']; the motor's constants are FMU parameters)"
+        )
+    if "max_step" in params:
+        return motor_step_model(max_step=float(params["max_step"]))
+    return motor_step_model()
+
+
 # The one explicit table (STYLE.md: no self-registration). ANCF scenes are added here;
 # their builders (fmu.ancf_scenes) import ancf_core lazily.
 _SCENES: dict[str, Callable[[Mapping[str, float]], StepModel]] = {
@@ -277,6 +291,7 @@ _SCENES: dict[str, Callable[[Mapping[str, float]], StepModel]] = {
     "helicoseir": _build_helicoseir,
     "rotating_strip": _build_rotating_strip,
     "stepped_beam": _build_stepped_beam,
+    "dc_motor": _build_dc_motor,
 }
 # Scenes of the issue planned as FMUs; every ancf_core scene also counts as known.
 _SCENES_WITHOUT_FMU: tuple[str, ...] = ()
