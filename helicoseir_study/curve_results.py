@@ -7,7 +7,7 @@ physics.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -15,7 +15,7 @@ import xarray as xr
 from numpy.typing import NDArray
 from scipy.special import jn_zeros
 
-from ancf_core.results import _attr_value
+from helicoseir_study.results import chain_attrs
 
 if TYPE_CHECKING:
     from helicoseir_study.chain import ChainParameters
@@ -158,9 +158,7 @@ def build_curve_dataset(
             {"units": "1", "long_name": "point along the curve"},
         ),
     }
-    attrs: dict[str, Any] = {
-        f"chain_{k}": _attr_value(v) for k, v in asdict(params).items()
-    }
+    attrs: dict[str, Any] = chain_attrs(params)
     attrs.update(
         title="rotating chain (helicoseir): branch points as curves in (omega, "
         f"{name})",

@@ -39,6 +39,21 @@ class StudyBranch:
     message: str = ""
 
 
+#: Units of the dimensional chain parameters in the Dataset attrs (``chain_EA_units``).
+CHAIN_UNITS = {"length": "m", "mu": "kg m-1", "EA": "N", "EI": "N m2", "gravity": "m s-2"}
+
+
+def chain_attrs(params: Any) -> dict[str, Any]:
+    """Return the ``chain_*`` Dataset attrs of ChainParameters, with ``chain_*_units``
+    beside each dimensional one (as ``bifurcation_omega_units``)."""
+    attrs: dict[str, Any] = {}
+    for fld in dataclasses.fields(params):
+        attrs[f"chain_{fld.name}"] = _attr_value(getattr(params, fld.name))
+        if fld.name in CHAIN_UNITS:
+            attrs[f"chain_{fld.name}_units"] = CHAIN_UNITS[fld.name]
+    return attrs
+
+
 def build_dataset(
     chain: Any,
     results: list[tuple[StudyBranch, np.ndarray | None, list[dict] | None]],
@@ -314,9 +329,7 @@ def build_dataset(
             {"units": "1", "long_name": "eigenvalue index"},
         ),
     }
-    attrs: dict[str, Any] = {}
-    for fld in dataclasses.fields(params):
-        attrs[f"chain_{fld.name}"] = _attr_value(getattr(params, fld.name))
+    attrs: dict[str, Any] = chain_attrs(params)
     for fld in dataclasses.fields(options):
         attrs[f"study_{fld.name}"] = _attr_value(getattr(options, fld.name))
     kol = kolodner_omegas(params, max(len(bifurcation_omega), 3))
