@@ -41,6 +41,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
+from ancf_core.solvers.integrators.alpha_scheme import AlphaScheme
 from ancf_core.solvers.integrators.base import (
     AbstractIntegrator,
     IntegratorState,
@@ -225,29 +226,32 @@ class GeneralizedAlpha(AbstractIntegrator):
     control: StepControlOptions = StepControlOptions()
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.rho_inf, (int, float)) and 0.0 <= self.rho_inf <= 1.0):
-            raise ValueError(f"rho_inf={self.rho_inf!r} must lie in [0, 1]")
+        AlphaScheme(self.rho_inf)  # validates rho_inf
         if not isinstance(self.newton, NewtonOptions):
             raise TypeError(f"newton={self.newton!r} must be a NewtonOptions")
         if not isinstance(self.control, StepControlOptions):
             raise TypeError(f"control={self.control!r} must be a StepControlOptions")
 
-    # Parameters of [CH93] eqs. (17), (25).
+    # Parameters of [CH93] eqs. (17), (25): the one scheme of alpha_scheme.py
+    @property
+    def scheme(self) -> AlphaScheme:
+        return AlphaScheme(self.rho_inf)
+
     @property
     def alpha_m(self) -> float:
-        return (2.0 * self.rho_inf - 1.0) / (self.rho_inf + 1.0)
+        return self.scheme.alpha_m
 
     @property
     def alpha_f(self) -> float:
-        return self.rho_inf / (self.rho_inf + 1.0)
+        return self.scheme.alpha_f
 
     @property
     def gamma(self) -> float:
-        return 0.5 - self.alpha_m + self.alpha_f
+        return self.scheme.gamma
 
     @property
     def beta(self) -> float:
-        return 0.25 * (1.0 - self.alpha_m + self.alpha_f) ** 2
+        return self.scheme.beta
 
     @property
     def order(self) -> int:
@@ -256,7 +260,7 @@ class GeneralizedAlpha(AbstractIntegrator):
     @property
     def error_constant(self) -> float:
         """Return c of the local error estimate c h^2 (a_{n+1} - a_n) [1]."""
-        return 1.0 / 12.0 + 0.25 * (self.alpha_f - self.alpha_m) ** 2
+        return self.scheme.error_constant
 
     def init(
         self,
@@ -341,8 +345,9 @@ class GeneralizedAlpha(AbstractIntegrator):
                 continue
             q1, v1, a1 = outcome
             h_next = state.h
+            scheme = self.scheme
             if state.adaptive:
-                e = self.error_constant * h * h * (a1 - state.a)
+                e = scheme.local_error(h, state.a, a1)
                 err = error_norm(e, state.q, q1, state.rtol, state.atol)
                 if err > 1.0:
                     state.counters.rejected_steps += 1
@@ -361,8 +366,7 @@ class GeneralizedAlpha(AbstractIntegrator):
                 state.err_prev = err
                 if clipped:
                     h_next = max(h_next, state.h)
-            am, af = self.alpha_m, self.alpha_f
-            state.abar = ((1.0 - af) * a1 + af * state.a - am * state.abar) / (1.0 - am)
+            state.abar = scheme.abar_next(state.a, state.abar, a1)
             state.q, state.v, state.a = q1, v1, a1
             state.t = t_stop if clipped else state.t + h
             state.h = h_next
@@ -388,15 +392,12 @@ class GeneralizedAlpha(AbstractIntegrator):
         system = state.system
         assert state.mass is not None
         M = state.mass.M
-        am, af, beta, gamma = self.alpha_m, self.alpha_f, self.beta, self.gamma
+        scheme = self.scheme
         t1 = state.t + h
-        c_a = (1.0 - am) / (beta * h * h * (1.0 - af))  # da1/dq1
-        c_v = gamma / (beta * h)  # dv1/dq1
+        c_a, c_v = scheme.iteration_coefficients(h)  # da1/dq1, dv1/dq1
         # Predictor a1 = a_n: abar1 follows from the alpha recursion.
         a1 = state.a.copy()
-        abar1 = (a1 - am * state.abar) / (1.0 - am)
-        q1 = state.q + h * state.v + h * h * ((0.5 - beta) * state.abar + beta * abar1)
-        v1 = state.v + h * ((1.0 - gamma) * state.abar + gamma * abar1)
+        q1, v1, _ = scheme.predict(state.q, state.v, state.a, state.abar, h, a1)
         counters = state.counters
         fresh = False
 

@@ -298,11 +298,10 @@ def build_step_functions(
     )
 
     # one step, [AB07] eqs. (8)-(10), equation of motion at t + h
-    am, af, beta, gamma = method.alpha_m, method.alpha_f, method.beta, method.gamma
+    # the one scheme (alpha_scheme.AlphaScheme), here on symbols
+    scheme = method.scheme
     a1 = ca.MX.sym("a1", n)
-    abar1 = ((1 - af) * a1 + af * a - am * abar) / (1 - am)
-    q1 = q + h * v + h**2 * ((0.5 - beta) * abar + beta * abar1)
-    v1 = v + h * ((1 - gamma) * abar + gamma * abar1)
+    q1, v1, abar1 = scheme.predict(q, v, a, abar, h, a1)
     update = ca.Function("ga_update", [a1, x, h], [q1, v1, abar1])
     r = ca.mtimes(M_dm, a1) - f5(q1, v1, t + h, p, u)
     residual = ca.Function("ga_residual", [a1, x, u, p, t, h], [r])
@@ -310,8 +309,9 @@ def build_step_functions(
         J = ca.jacobian(r, a1)
     else:
         K, C = _tangent_with_inputs(tangent_fn, int(n_u), n)(q1, v1, t + h, p, u)
-        scale = (1 - af) / (1 - am)  # da1 -> dq1 = h^2 beta scale, dv1 = h gamma scale
-        J = M_dm + h**2 * beta * scale * K + h * gamma * scale * C
+        # on da1: dq1 = da1 / c_a, dv1 = c_v / c_a da1
+        c_a, c_v = scheme.iteration_coefficients(h)
+        J = M_dm + K / c_a + (c_v / c_a) * C
     res_jac = ca.Function("ga_residual_jac", [a1, x, u, p, t, h], [r, J])
     if solver == "newton":
         ak = a  # predictor a_{n+1} = a_n, as in the Python integrator
@@ -343,7 +343,7 @@ def build_step_functions(
     # round-off floor of res_norm (module docstring); max|J| over the stored entries.
     # As in the Python integrator it counts only once the last increment (in q units,
     # dq = da / c_a) is within the Newton increment tolerance; otherwise it is 0.
-    c_a = (1 - am) / (beta * h**2 * (1 - af))
+    c_a, _ = scheme.iteration_coefficients(h)
     q_norm = ca.norm_inf(q_next)
     floor = 1e3 * np.finfo(float).eps * c_a * ca.mmax(ca.fabs(Jk)) * q_norm
     newton_defaults = NewtonOptions()
