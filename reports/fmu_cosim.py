@@ -1,12 +1,15 @@
 """Co-simulation example: a DC motor spins the helicoseir chain FMU up from rest.
 
-Builds the helicoseir FMU (4 Cable3D elements, shaft frame; or takes ``--fmu PATH``),
-couples it through fmpy's low-level API to a DC motor (`fmu.motor`, exact over each
-communication step) at constant voltage: the motor speed is the FMU's ``shaft_speed``,
-the FMU's ``shaft_torque`` the motor's load (`fmu.cosim`, Jacobi coupling, zero-order
-hold). Writes ``fmu/cosim.png``, ``fmu/cosim.csv`` and ``fmu/cosim.nc``; prints the
-steady speed against the motor's steady state omega = (V - R T / k) / k for the mean
-chain torque of the last seconds. No physics here: the public functions do it.
+Builds the helicoseir FMU (4 Cable3D elements, shaft frame; or takes ``--fmu PATH``) and
+the DC motor FMU (``dc_motor``, `fmu.motor.motor_step_model`, by the same route), and runs
+the same Jacobi coupling (zero-order hold, 10 ms; `fmu.cosim`) under three masters: the
+Python motor (exact per step) with the chain through fmpy's low-level API, both FMUs under
+fmpy, and both FMUs connected in libcosim's fixed-step master (libcosimpy). Writes
+``fmu/cosim.png``, ``fmu/cosim.csv`` and ``fmu/cosim.nc`` (the Python master's run),
+``fmu/cosim_masters.csv`` (largest difference of each master from the Python master per
+variable); prints the steady speed against the motor's steady state
+omega = (V - R T / k) / k for the mean chain torque of the last seconds. No physics
+here: the public functions do it.
 """
 
 from __future__ import annotations
@@ -21,8 +24,13 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import HERE, plt, save_figure, write_sidecar  # noqa: E402
 
-from fmu.cosim import cosimulate_motor_drive  # noqa: E402
-from fmu.motor import DCMotor  # noqa: E402
+from ancf_core.atomic import atomic_path, write_text  # noqa: E402
+from fmu.cosim import (  # noqa: E402
+    MASTERS,
+    cosimulate_motor_drive,
+    cosimulate_motor_fmu_drive,
+)
+from fmu.motor import DCMotor, motor_step_model  # noqa: E402
 
 MOTOR = DCMotor(resistance=1.0, inductance=0.01, torque_constant=0.5, inertia=0.05)
 PARAGRAPH = (
@@ -30,7 +38,9 @@ PARAGRAPH = (
     "helicoseir FMU through fmpy's low-level API: speed into the chain, shaft torque "
     "out of it (Jacobi coupling, zero-order hold, 10 ms). The chain swings out while "
     "the motor approaches its no-load speed minus the drop R T / k^2 of the chain's "
-    "torque."
+    "torque. The same run with the motor as an FMU too, under fmpy and under "
+    "libcosim's master, differs from this one by round-off only "
+    "(fmu/cosim_masters.csv)."
 )
 VOLTAGE = 2.35  # [V]: no-load speed V / k = 4.7 rad/s = 1.5 sqrt(g / L)
 
@@ -49,20 +59,40 @@ def main() -> int:
     root = args.out
     args.out = root / "fmu"
     args.out.mkdir(parents=True, exist_ok=True)
+    from fmu.package import build_fmu
+
+    kw = dict(voltage=VOLTAGE, stop_time=args.stop_time, step=args.step)
     with tempfile.TemporaryDirectory() as tmp:
         path = args.fmu
         if path is None:
-            from fmu.package import build_fmu
             from fmu.scenes import step_model_for_scene
 
             path = build_fmu(
                 step_model_for_scene("helicoseir", {"n_elements": 4}),
                 Path(tmp) / "helicoseir.fmu",
             )
-        ds = cosimulate_motor_drive(
-            path, MOTOR, voltage=VOLTAGE, stop_time=args.stop_time, step=args.step
+        motor_fmu = build_fmu(motor_step_model(MOTOR), Path(tmp) / "dc_motor.fmu")
+        ds = cosimulate_motor_drive(path, MOTOR, **kw)
+        others = {
+            master: cosimulate_motor_fmu_drive(path, motor_fmu, MOTOR, master=master, **kw)
+            for master in MASTERS
+        }
+    compared = ["speed", "current", "load_torque", "fmu_free_end_radius", "chain_work"]
+    lines = ["master,status," + ",".join(f"max_abs_diff_{c}" for c in compared)]
+    for master, other in others.items():
+        diffs = [
+            float(np.max(np.abs(other[c].values - ds[c].values))) for c in compared
+        ]
+        lines.append(
+            f"{master},{other.attrs['status']}," + ",".join(f"{d:.3e}" for d in diffs)
         )
-    ds.to_netcdf(args.out / "cosim.nc")
+        print(
+            f"master {master}: status {other.attrs['status']}; largest difference from "
+            f"the Python master: speed {diffs[0]:.3g} rad/s, torque {diffs[2]:.3g} N m"
+        )
+    write_text(args.out / "cosim_masters.csv", "\n".join(lines) + "\n")
+    with atomic_path(args.out / "cosim.nc") as tmp_nc:  # no half-written file
+        ds.to_netcdf(tmp_nc)
     cols = [
         "speed",
         "current",
@@ -77,14 +107,15 @@ def main() -> int:
         "chain_work",
     ]
     table = np.column_stack([ds["time"].values] + [ds[c].values for c in cols])
-    np.savetxt(
-        args.out / "cosim.csv",
-        table,
-        delimiter=",",
-        fmt="%.10g",
-        header=",".join(["time"] + cols),
-        comments="",
-    )
+    with atomic_path(args.out / "cosim.csv") as tmp_csv:
+        np.savetxt(
+            tmp_csv,
+            table,
+            delimiter=",",
+            fmt="%.10g",
+            header=",".join(["time"] + cols),
+            comments="",
+        )
 
     t = ds["time"].values
     last = t >= t[-1] - 5.0
@@ -136,7 +167,8 @@ def main() -> int:
             }
         ],
     )
-    return 0 if ds.attrs["status"] == "ok" else 1
+    statuses = [ds.attrs["status"], *(o.attrs["status"] for o in others.values())]
+    return 0 if all(st == "ok" for st in statuses) else 1
 
 
 if __name__ == "__main__":
