@@ -9,13 +9,8 @@ library (generated code followed by ``engine.c``). It does not run steps
 
 from __future__ import annotations
 
-import hashlib
-import logging
 import os
 import resource
-import shutil
-import subprocess
-import sys
 import tempfile
 import time
 from dataclasses import dataclass
@@ -32,8 +27,6 @@ from ancf_core.solvers.integrators.alpha_scheme import AlphaScheme
 
 __all__ = ["EngineFunctions", "EngineLibrary", "build_engine_functions",
            "band_layout", "engine_source", "compile_engine"]
-
-log = logging.getLogger(__name__)
 
 ENGINE_CFLAGS = ("-O2", "-shared", "-fPIC", "-fvisibility=default")
 
@@ -178,69 +171,23 @@ class EngineLibrary:
     c_bytes: int
 
 
-def _find_compiler() -> str | None:
-    for cc in (os.environ.get("CC"), "gcc", "cc", "clang"):
-        if cc and shutil.which(cc):
-            return cc
-    return None
+def compile_engine(source: bytes, cache_dir: Path | None = None) -> EngineLibrary | None:
+    """Compile ``source`` to a cached, verified shared library; None without a compiler.
 
-
-def compile_engine(source: bytes, cache_dir: Path | None = None,
-                   announce: bool = True) -> EngineLibrary | None:
-    """Compile ``source`` to a cached shared library; None without a C compiler.
-
-    The library is keyed by the SHA-256 of source and flags; a cached library is used
-    only if its recorded hash (``.sha256`` beside it) matches its bytes, else rebuilt.
-    Compiling takes more than a second for large models: it is announced on stderr with
-    the size of the C.
+    The cache, its verification and the compiler call are ``ancf_core.compile``'s
+    (``compile_c_sources``); this adds the cost record: the compiler's wall and CPU
+    time, the CPU of the child process included (RUSAGE_CHILDREN), 0 when cached.
     """
-    from ancf_core.compile import default_cache_dir
+    from ancf_core.compile import compile_c_sources
 
-    cc = _find_compiler()
-    if cc is None:
-        return None
-    digest = hashlib.sha256(source + " ".join(ENGINE_CFLAGS).encode()).hexdigest()[:24]
-    cache = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    try:
-        cache.mkdir(parents=True, exist_ok=True)
-        probe = cache / f".probe.{os.getpid()}"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
-        log.warning("kernel cache %s unusable (%s); compiling into a temporary directory",
-                    cache, exc)
-        cache = Path(tempfile.mkdtemp(prefix="ancfkit-engine-"))
-    lib = cache / f"engine_{digest}.so"
-    stamp = lib.with_suffix(".sha256")
-    if lib.exists() and stamp.exists():
-        try:
-            ok = hashlib.sha256(lib.read_bytes()).hexdigest() == stamp.read_text().strip()
-        except OSError:
-            ok = False
-        if ok:
-            return EngineLibrary(lib, True, 0.0, 0.0, len(source))
-        log.warning("engine library %s does not match its recorded hash: rebuilding", lib)
-    src = cache / f"engine_{digest}.{os.getpid()}.c"
-    src.write_bytes(source)
-    tmp_lib = cache / f"engine_{digest}.{os.getpid()}.so.tmp"
-    if announce:
-        print(f"ancf: compiling the engine ({len(source) / 1e6:.1f} MB of C) ...",
-              file=sys.stderr, flush=True)
     ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     w0 = time.perf_counter()
-    proc = subprocess.run([cc, *ENGINE_CFLAGS, str(src), "-o", str(tmp_lib), "-lm"],
-                          capture_output=True, text=True)
+    path = compile_c_sources("engine", {"engine.c": source}, lambda lib: lib,
+                             cache_dir=cache_dir, flags=ENGINE_CFLAGS)
     wall = time.perf_counter() - w0
     ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)
-    src.unlink(missing_ok=True)
-    if proc.returncode != 0:
-        tmp_lib.unlink(missing_ok=True)
-        raise RuntimeError(f"engine: C compilation failed: {proc.stderr.strip()[:400]}")
-    if announce:
-        print(f"ancf: compiled in {wall:.1f} s", file=sys.stderr, flush=True)
-    stamp_tmp = stamp.with_suffix(f".{os.getpid()}.tmp")
-    stamp_tmp.write_text(hashlib.sha256(tmp_lib.read_bytes()).hexdigest())
-    os.replace(tmp_lib, lib)
-    os.replace(stamp_tmp, stamp)
-    return EngineLibrary(lib, False, wall, cpu, len(source))
+    if path is None:
+        return None
+    cached = cpu == 0.0
+    return EngineLibrary(Path(path), cached, 0.0 if cached else wall, cpu, len(source))
