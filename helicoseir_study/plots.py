@@ -117,20 +117,21 @@ def plot_bifurcation_diagram(
     kol = np.atleast_1d(ds.attrs["kolodner_omega"]) / scale
     xmax = float(np.nanmax(ds["omega"].values)) / scale
     for k, w in enumerate(kol[kol <= 1.02 * xmax]):
-        ax.axvline(w, ymin=0, ymax=0.04, color="k", lw=1.2)
+        # Kolodner's value as a tick on the axis, its label rotated above the tick so
+        # that it names the tick and not the located point beside it
+        ax.axvline(w, ymin=0, ymax=0.06, color="k", lw=1.2)
         ax.text(
             w,
-            0.05,
-            f"$j_{{0,{k + 1}}}/2$",
+            0.07,
+            f"$j_{{0,{k + 1}}}/2$ = {w:.2f}",
             transform=ax.get_xaxis_transform(),
             ha="center",
-            fontsize=8,
+            va="bottom",
+            rotation=90,
+            fontsize=7,
         )
-    kind = (
-        "3D, Floquet"
-        if str(ds.attrs.get("study_frame", "rotating")) == "inertial"
-        else "in plane"
-    )
+    inertial = str(ds.attrs.get("study_frame", "rotating")) == "inertial"
+    kind = "3D, Floquet" if inertial else "in plane"
     ax.plot([], [], "k-", label=f"stable ({kind})")
     ax.plot([], [], "k--", label=f"unstable ({kind})")
     ax.set_xlabel(r"$\omega / \sqrt{g/L}$")
@@ -138,11 +139,33 @@ def plot_bifurcation_diagram(
     ax.set_xlim(0, xmax * 1.02)
     ax.set_ylim(-0.03, 1.05)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="upper left")
+    # right of the rising first branch and below its plateau: the empty part of the plot
+    ax.legend(fontsize=7, loc="center right", framealpha=0.9)
+    if inertial:
+        # below the axes (saved with bbox_inches="tight"), not over the branches
+        ax.text(
+            0.0,
+            -0.17,
+            "Stability: Floquet multipliers of the 3D flow over one revolution "
+            "(gyroscopic coupling included); the rotating-frame figure's 'in plane'\n"
+            "criterion (planar stiffness only) is another notion and can differ, e.g. "
+            "for the straight chain. Each branch starts where shooting started it:\n"
+            "at a branch point the fixed-point problem is singular.",
+            transform=ax.transAxes,
+            ha="left",
+            va="top",
+            fontsize=7,
+            color="0.25",
+        )
     weight = ds.attrs["chain_mu"] * ds.attrs["chain_gravity"]
     ei_ratio = ds.attrs["chain_EI"] / (weight * L**3)
+    how = f"{ds.attrs.get('chain_model', '?')} model, {ds.attrs.get('study_method', '?')}"
+    if str(ds.attrs.get("study_method", "")) == "shooting":
+        how += f" ({ds.attrs.get('study_frame', 'rotating')} frame)"
+    if int(ds.attrs.get("study_stability_3d", 0)) and not inertial:
+        how += ", 3D stability"
     ax.set_title(
-        f"rotating chain: EI/(mu g L^3) = {ei_ratio:.1e}, "
+        f"rotating chain, {how}: EI/(mu g L^3) = {ei_ratio:.1e}, "
         f"{ds.attrs['chain_n_elements']} elements, top {ds.attrs['chain_top']}",
         fontsize=9,
     )
