@@ -106,6 +106,20 @@ def run_simulate(args: argparse.Namespace) -> int:
             bar.total = t_end
             bar.n = t
             bar.refresh()
+    elif not args.quiet:
+        # stderr piped or redirected: plain lines, one per tenth of the simulated time
+        import time
+
+        started = time.perf_counter()
+        next_tenth = [1]
+
+        def progress(t: float, t_end: float) -> None:
+            if t_end > 0 and t >= next_tenth[0] * t_end / 10 * (1 - 1e-12):
+                sys.stderr.write(f"ancf simulate: t = {t:.4g} of {t_end:.4g} s "
+                                 f"({100 * t / t_end:.0f}%), "
+                                 f"{time.perf_counter() - started:.1f} s wall\n")
+                sys.stderr.flush()
+                next_tenth[0] = int(10 * t / t_end * (1 + 1e-12)) + 1
 
     try:
         ds = simulate_scene(args.scene, values,
