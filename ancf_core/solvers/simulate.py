@@ -72,7 +72,14 @@ class StepRecord:
 
 @dataclass(frozen=True)
 class RunStats:
-    """Statistics of a run: work counters plus wall and CPU time [s]."""
+    """Statistics of a run: work counters plus wall and CPU time [s].
+
+    ``wall_time`` and ``cpu_time`` are those of the solve (the steps) alone;
+    ``setup_time`` / ``setup_cpu_time`` those of the integrator's ``init`` (building
+    Functions, loading or compiling code), of which ``compile_time`` is the C
+    compiler's wall time and ``compile_cpu_time`` its CPU (a child process, so not in
+    ``setup_cpu_time``); 0 when the library came from the cache or nothing compiles.
+    """
 
     steps: int
     rejected_steps: int
@@ -82,6 +89,10 @@ class RunStats:
     factorizations: int
     wall_time: float
     cpu_time: float
+    setup_time: float = 0.0
+    setup_cpu_time: float = 0.0
+    compile_time: float = 0.0
+    compile_cpu_time: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -224,6 +235,11 @@ def check_run_size(
         )
 
 
+#: Largest number of fixed steps per ``advance_fixed`` call: bounds the latency of a
+#: Ctrl-C (checked between calls) and the history buffer (FIXED_CHUNK x 4n doubles).
+FIXED_CHUNK = 256
+
+
 def iter_steps(
     system: MechanicalSystem,
     integrator: AbstractIntegrator,
@@ -235,6 +251,7 @@ def iter_steps(
     rtol: float | None = None,
     output_times: NDArray[np.float64] | None = None,
     stop_requested: Callable[[], bool] | None = None,
+    costs: dict[str, float] | None = None,
 ) -> Iterator[StepRecord]:
     """Yield the recorded points of a run, the initial state first.
 
@@ -254,6 +271,13 @@ def iter_steps(
     output_times : (m,) ndarray | None -- increasing times in [t0, t_end] [s]
     stop_requested : callable () -> bool | None -- checked before every step; True
         raises ``RunInterrupted`` (the state is then that of the last accepted step)
+    costs : dict | None -- receives ``setup_time``, ``setup_cpu_time`` [s] of the
+        integrator's init and, from integrators that compile, ``compile_time`` and
+        ``compile_cpu_time`` [s]
+
+    An integrator with ``advance_fixed`` (the compiled engine) takes runs of fixed
+    steps in one call of at most ``FIXED_CHUNK`` steps; the records of one call share
+    the work counters of its end.
 
     Raises
     ------
@@ -280,8 +304,25 @@ def iter_steps(
             f"initial_state shapes {q0.shape}, {v0.shape} do not match "
             f"n_dof={system.n_dof}"
         )
+    w0, c0 = time.perf_counter(), time.process_time()
     state = integrator.init(
         system, t0, q0, v0, t_end=t_end, dt=dt, rtol=rtol, output_times=grid
+    )
+    if costs is not None:
+        costs["setup_time"] = time.perf_counter() - w0
+        costs["setup_cpu_time"] = time.process_time() - c0
+        describe_costs = getattr(integrator, "describe_costs", None)
+        if callable(describe_costs):
+            extra = describe_costs(state)
+            costs["compile_time"] = float(extra.get("compile_time", 0.0))
+            costs["compile_cpu_time"] = float(extra.get("compile_cpu_time", 0.0))
+    batched = callable(getattr(integrator, "advance_fixed", None)) and not getattr(
+        state, "adaptive", True) and getattr(state, "fallback", None) is None
+    logger.info(
+        "integrating from t = %g to %g s (%s)",
+        t0,
+        t_end,
+        integrator.describe().get("integrator", type(integrator).__name__),
     )
 
     def record() -> StepRecord:
@@ -297,25 +338,48 @@ def iter_steps(
         if stop_requested is not None and stop_requested():
             raise RunInterrupted(f"stopped after t = {state.t:.10g} s")
 
+    def fail(status: Any) -> IntegratorError:
+        assert status.failure is not None
+        return error_from_status(status.failure, status.message, status.t)
+
+    def whole_steps(t_target: float) -> int:
+        # fixed steps that end before t_target (the last one lands by ``step``)
+        return max(0, math.ceil((t_target - state.t) / state.h * (1 - 1e-9)) - 1)
+
+    def batch_records(t_target: float) -> Iterator[StepRecord]:
+        n = state.q.size
+        while (k := min(whole_steps(t_target), FIXED_CHUNK)) > 0:
+            check_stop()
+            times, hist, status = integrator.advance_fixed(state, k)
+            counters = state.counters.snapshot()
+            for ti, xi in zip(times, hist):
+                yield StepRecord(float(ti), xi[:n].copy(), xi[n:2 * n].copy(),
+                                 xi[2 * n:3 * n].copy(), counters)
+            if not status.ok:
+                raise fail(status)
+
     yield record()
     if grid is None:
+        if batched:
+            yield from batch_records(t_end)
         while state.t < t_end:
             check_stop()
             status = integrator.step(state, t_end)
             if not status.ok:
-                assert status.failure is not None
-                raise error_from_status(status.failure, status.message, status.t)
+                raise fail(status)
             yield record()
         return
     for t_out in grid:
         if t_out <= t0:
             continue
+        if batched:
+            for _ in batch_records(float(t_out)):
+                pass  # steps between output times are not recorded
         while state.t < t_out:
             check_stop()
             status = integrator.step(state, float(t_out))
             if not status.ok:
-                assert status.failure is not None
-                raise error_from_status(status.failure, status.message, status.t)
+                raise fail(status)
         yield record()
 
 
@@ -376,6 +440,7 @@ def simulate(
     status: Status = "completed"
     message = ""
     wall0, cpu0 = time.perf_counter(), time.process_time()
+    costs: dict[str, float] = {}
 
     def interrupted_message() -> str:
         t_last = records[-1].t if records else float("nan")
@@ -394,6 +459,7 @@ def simulate(
                 rtol=rtol,
                 output_times=output_times,
                 stop_requested=lambda: sigint.requested,
+                costs=costs,
             ):
                 records.append(rec)
                 if progress is not None:
@@ -417,7 +483,13 @@ def simulate(
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
     n = system.n_dof
     counters = records[-1].counters if records else WorkCounters()
-    stats = RunStats(**asdict(counters), wall_time=wall, cpu_time=cpu)
+    setup_wall = costs.get("setup_time", 0.0)
+    setup_cpu = costs.get("setup_cpu_time", 0.0)
+    stats = RunStats(**asdict(counters), wall_time=wall - setup_wall,
+                     cpu_time=cpu - setup_cpu, setup_time=setup_wall,
+                     setup_cpu_time=setup_cpu,
+                     compile_time=costs.get("compile_time", 0.0),
+                     compile_cpu_time=costs.get("compile_cpu_time", 0.0))
 
     def stack(name: str) -> NDArray[np.float64]:
         if not records:
