@@ -42,6 +42,8 @@ class EngineFunctions:
     finish: ca.Function
     n: int
     n_p: int
+    pattern: ca.Sparsity  # of S = c_a M + c_v C + K
+    mass_values: NDArray[np.float64]  # M on that pattern (CCS order)
 
     def all(self) -> list[ca.Function]:
         return [self.predict, self.coef, self.res, self.mat, self.finish]
@@ -78,10 +80,13 @@ def build_engine_functions(
     else:
         f = f_fn(q1, v1, t1, p)
         K, C = -ca.jacobian(f, q1), -ca.jacobian(f, v1)
-    c_a, c_v, c_k = ca.MX.sym("c_a"), ca.MX.sym("c_v"), ca.MX.sym("c_k")
-    S = c_a * M + c_v * C + c_k * K
-    mat = ca.Function("eng_mat", [q1, v1, t1, p, c_a, c_v, c_k], [S],
-                      ["q1", "v1", "t1", "p", "c_a", "c_v", "c_k"], ["S"])
+    c_a, c_v = ca.MX.sym("c_a"), ca.MX.sym("c_v")
+    # the structural pattern of S; K and C are output on it, M's values are data
+    pattern = (c_a * M + c_v * C + K).sparsity()
+    mass_values = np.asarray(ca.DM(ca.project(M, pattern)).nonzeros(), dtype=float)
+    mat = ca.Function("eng_mat", [q1, v1, t1, p],
+                      [ca.project(K, pattern), ca.project(C, pattern)],
+                      ["q1", "v1", "t1", "p"], ["K", "C"])
     x = ca.MX.sym("x", 4 * n)
     h = ca.MX.sym("h")
     q, v, a, abar = (x[i * n:(i + 1) * n] for i in range(4))
@@ -94,7 +99,7 @@ def build_engine_functions(
     finish = ca.Function("eng_finish", [x, q1, v1, a1, h],
                          [x_next, scheme.local_error(h, a, a1)],
                          ["x", "q1", "v1", "a1", "h"], ["x_next", "e"])
-    return EngineFunctions(predict, coef, res, mat, finish, n, n_p)
+    return EngineFunctions(predict, coef, res, mat, finish, n, n_p, pattern, mass_values)
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,10 @@
  *   eng_predict: [x (4n), h]                         -> [q1, v1, a1]
  *   eng_coef   : [h]                                 -> [c_a, c_v]
  *   eng_res    : [q1, v1, a1, t1, p]                 -> [r = M a1 - f(q1, v1, t1), M a1]
- *   eng_mat    : [q1, v1, t1, p, c_a, c_v, c_k]      -> [S = c_a M + c_v C + c_k K] (sparse)
+ *   eng_mat    : [q1, v1, t1, p]                     -> [K, C] on the pattern of S
+ * (K = -df/dq, C = -df/dv; the mass matrix's values on that pattern are data given to
+ * eng_init), so that S = c_a M + c_v C + K is refactorized for a new step size without
+ * evaluating the tangent again.
  *   eng_finish : [x (4n), q1, v1, a1, h]             -> [x_next (4n), e (n)]
  * It knows nothing of the scheme beyond the increment directions dv1 = c_v dq1,
  * da1 = c_a dq1, and nothing of the model. Pure C99 with <math.h> only, so that the
@@ -17,10 +20,11 @@
  * (theta the contraction rate; ||dq|| itself at the first iteration), is within
  * atol + rtol ||q||_inf and the residual ||M a - f||_inf is within residual_rtol times
  * the force scale (or at its round-off floor 1e3 eps max|S| ||q||, or the increment is at
- * round-off / 1e-3 of its tolerance). Modified Newton keeps the factorization of S
- * across iterations and steps and refreshes it when the contraction rate exceeds
- * contraction_limit, when the step size changed by more than refresh_ratio, or when a
- * step failed on a stale matrix (then the step is retried once with a fresh one).
+ * round-off / 1e-3 of its tolerance). Modified Newton keeps the tangent K, C and the
+ * factorization of S across iterations and steps: a new step size only refactorizes
+ * (the banded LU is cheap next to a tangent evaluation); the tangent is evaluated again
+ * when the contraction rate exceeds contraction_limit, or when a step failed on a stale
+ * tangent (then the step is retried once with a fresh one).
  *
  * Linear algebra: S is scattered into LAPACK-style band storage in a bandwidth-reducing
  * ordering chosen in Python (reverse Cuthill-McKee) and factorized by banded LU with
@@ -41,7 +45,7 @@ typedef struct {
     long long n, np, nnz, kl, ku, ldab;
     /* options */
     long long max_iterations, modified;
-    double increment_rtol, increment_atol, residual_rtol, contraction_limit, refresh_ratio;
+    double increment_rtol, increment_atol, residual_rtol, contraction_limit;
     /* counters (cumulative) */
     long long steps, newton_iterations, rhs_evaluations, jacobian_evaluations,
         factorizations, failed_steps;
@@ -60,7 +64,9 @@ typedef struct {
     double* p;                 /* parameters, np (+1) */
     double* ab;                /* band storage ldab * n */
     casadi_int* piv;           /* n */
-    double *q1, *v1, *a1, *r, *ma, *dq, *b, *sval;
+    double *q1, *v1, *a1, *r, *ma, *dq, *b;
+    double *mval, *kval, *cval; /* M, K, C on the pattern of S, nnz each */
+    long long have_kc;          /* kval, cval hold a tangent */
     /* CasADi work arrays, sized for the largest Function */
     const casadi_real** arg;
     casadi_real** res;
@@ -91,7 +97,7 @@ long long eng_size(long long n, long long np, long long nnz, long long kl, long 
     casadi_int sa, sr, si, sw;
     long long ldab = 2 * kl + ku + 1;
     eng_work_size(&sa, &sr, &si, &sw);
-    return (long long)sizeof(Engine) + 8 * (np + 1 + ldab * n + n + 7 * n + nnz + 8) +
+    return (long long)sizeof(Engine) + 8 * (np + 1 + ldab * n + n + 7 * n + 3 * nnz + 16) +
            (long long)sizeof(void*) * (sa + sr + 2) + (long long)sizeof(casadi_int) * (si + 1) +
            8 * (sw + 1);
 }
@@ -100,7 +106,7 @@ long long eng_size(long long n, long long np, long long nnz, long long kl, long 
  * outlive it; p is copied. Returns the engine. */
 Engine* eng_init(void* mem, long long n, long long np, long long nnz, long long kl,
                  long long ku, const casadi_int* perm, const casadi_int* bandpos,
-                 const double* p) {
+                 const double* p, const double* mval) {
     Engine* e = (Engine*)mem;
     char* cur = (char*)mem + sizeof(Engine);
     casadi_int sa, sr, si, sw;
@@ -119,7 +125,6 @@ Engine* eng_init(void* mem, long long n, long long np, long long nnz, long long 
     e->info.increment_atol = 1e-12;
     e->info.residual_rtol = 1e-8;
     e->info.contraction_limit = 0.5;
-    e->info.refresh_ratio = 1.5;
     e->perm = perm;
     e->bandpos = bandpos;
 #define ENG_TAKE(ptr, type, count)        \
@@ -135,13 +140,16 @@ Engine* eng_init(void* mem, long long n, long long np, long long nnz, long long 
     ENG_TAKE(e->ma, double, n)
     ENG_TAKE(e->dq, double, n)
     ENG_TAKE(e->b, double, n)
-    ENG_TAKE(e->sval, double, nnz + 1)
+    ENG_TAKE(e->mval, double, nnz + 1)
+    ENG_TAKE(e->kval, double, nnz + 1)
+    ENG_TAKE(e->cval, double, nnz + 1)
     ENG_TAKE(e->arg, const casadi_real*, sa + 1)
     ENG_TAKE(e->res, casadi_real*, sr + 1)
     ENG_TAKE(e->iw, casadi_int, si + 1)
     ENG_TAKE(e->w, casadi_real, sw + 1)
 #undef ENG_TAKE
     for (i = 0; i < np; ++i) e->p[i] = p[i];
+    for (i = 0; i < nnz; ++i) e->mval[i] = mval[i];
     return e;
 }
 
@@ -151,9 +159,13 @@ void eng_set_parameters(Engine* e, const double* p) {
     long long i;
     for (i = 0; i < e->info.np; ++i) e->p[i] = p[i];
     e->info.have_lu = 0;
+    e->have_kc = 0;
 }
 
-void eng_invalidate(Engine* e) { e->info.have_lu = 0; }
+void eng_invalidate(Engine* e) {
+    e->info.have_lu = 0;
+    e->have_kc = 0;
+}
 
 static double norm_inf(const double* v, long long n) {
     double m = 0.0;
@@ -242,25 +254,31 @@ static int eval_res(Engine* e, double t1, int with_ma) {
     return eng_res(e->arg, e->res, e->iw, e->w, 0);
 }
 
-/* Evaluate S at (q1, v1, t1) and factorize it; returns ENG_OK or an error code. */
-static int refresh(Engine* e, double t1, double h, double c_a, double c_v) {
-    double c_k = 1.0;
-    long long k, nnz = e->info.nnz, n = e->info.n, ldab = e->info.ldab;
-    double smax = 0.0;
+/* Evaluate K, C at (q1, v1, t1); returns ENG_OK or an error code. */
+static int evaluate_tangent(Engine* e, double t1) {
+    long long k, nnz = e->info.nnz;
     e->arg[0] = e->q1;
     e->arg[1] = e->v1;
     e->arg[2] = &t1;
     e->arg[3] = e->p;
-    e->arg[4] = &c_a;
-    e->arg[5] = &c_v;
-    e->arg[6] = &c_k;
-    e->res[0] = e->sval;
+    e->res[0] = e->kval;
+    e->res[1] = e->cval;
     e->info.jacobian_evaluations++;
+    e->have_kc = 0;
     if (eng_mat(e->arg, e->res, e->iw, e->w, 0) != 0) return ENG_EVAL_FAILED;
+    for (k = 0; k < nnz; ++k)
+        if (!isfinite(e->kval[k]) || !isfinite(e->cval[k])) return ENG_NONFINITE;
+    e->have_kc = 1;
+    return ENG_OK;
+}
+
+/* Assemble S = c_a M + c_v C + K from the kept K, C and factorize it. */
+static int factorize(Engine* e, double h, double c_a, double c_v) {
+    long long k, nnz = e->info.nnz, n = e->info.n, ldab = e->info.ldab;
+    double smax = 0.0;
     memset(e->ab, 0, sizeof(double) * ldab * n);
     for (k = 0; k < nnz; ++k) {
-        double s = e->sval[k];
-        if (!isfinite(s)) return ENG_NONFINITE;
+        double s = c_a * e->mval[k] + c_v * e->cval[k] + e->kval[k];
         e->ab[e->bandpos[k]] += s;
         if (fabs(s) > smax) smax = fabs(s);
     }
@@ -303,9 +321,10 @@ static int newton(Engine* e, const double* x, double t, double h, int* fresh_out
     e->res[1] = e->v1;
     e->res[2] = e->a1;
     if (eng_predict(e->arg, e->res, e->iw, e->w, 0) != 0) return ENG_EVAL_FAILED;
-    if (!I->modified || !(I->lu_h > 0.0) || h > I->lu_h * I->refresh_ratio ||
-        h * I->refresh_ratio < I->lu_h)
-        I->have_lu = 0;
+    /* a new step size changes S's coefficients only: refactorize the kept K, C (no
+     * tangent evaluation) */
+    if (!I->modified) e->have_kc = 0;
+    if (I->have_lu && h != I->lu_h) I->have_lu = 0;
     I->last_iterations = 0;
     for (k = 0; k <= I->max_iterations; ++k) {
         double q_norm, inc_tol, theta, err_est;
@@ -333,10 +352,15 @@ static int newton(Engine* e, const double* x, double t, double h, int* fresh_out
             return ENG_OK;
         }
         if (k == I->max_iterations) break;
-        if (!I->have_lu) {
-            rc = refresh(e, t1, h, c_a, c_v);
+        if (!e->have_kc) {
+            rc = evaluate_tangent(e, t1);
             if (rc != ENG_OK) return rc;
+            I->have_lu = 0;
             fresh = 1;
+        }
+        if (!I->have_lu) {
+            rc = factorize(e, h, c_a, c_v);
+            if (rc != ENG_OK) return rc;
         }
         solve_increment(e);
         I->newton_iterations++;
@@ -355,9 +379,9 @@ static int newton(Engine* e, const double* x, double t, double h, int* fresh_out
         err_est = (theta > 0.0 && theta < 1.0) ? inc * theta / (1.0 - theta) : inc;
         inc_ok = err_est <= inc_tol;
         if (I->modified) {
-            if (theta > I->contraction_limit && !fresh) I->have_lu = 0;
+            if (theta > I->contraction_limit && !fresh) e->have_kc = 0;
         } else if (!inc_ok) {
-            I->have_lu = 0;
+            e->have_kc = 0;
         }
         if (fresh && k >= 3 && theta > 2.0 && inc > 1e3 * I->increment_atol) break;
     }
@@ -371,12 +395,12 @@ int eng_step(Engine* e, const double* x, double t, double h, double* x_next, dou
     int fresh = 0, rc;
     rc = newton(e, x, t, h, &fresh);
     if (rc != ENG_OK && e->info.modified && !fresh) {
-        /* the matrix came from an earlier step or size: retry once with a fresh one */
-        e->info.have_lu = 0;
+        /* the tangent came from an earlier state: retry once with a fresh one */
+        e->have_kc = 0;
         rc = newton(e, x, t, h, &fresh);
     }
     if (rc != ENG_OK) {
-        e->info.have_lu = 0;
+        e->have_kc = 0;
         e->info.failed_steps++;
         return rc;
     }

@@ -47,7 +47,7 @@ class EngineInfo(ctypes.Structure):
         *((name, _LL) for name in ("n", "np", "nnz", "kl", "ku", "ldab",
                                      "max_iterations", "modified")),
         *((name, _D) for name in ("increment_rtol", "increment_atol", "residual_rtol",
-                                    "contraction_limit", "refresh_ratio")),
+                                    "contraction_limit")),
         *((name, _LL) for name in ("steps", "newton_iterations", "rhs_evaluations",
                                      "jacobian_evaluations", "factorizations",
                                      "failed_steps")),
@@ -71,7 +71,8 @@ class Engine:
     """
 
     def __init__(self, library: EngineLibrary, layout: BandLayout, n: int,
-                 params: NDArray[np.float64], setup_time: float) -> None:
+                 params: NDArray[np.float64], mass_values: NDArray[np.float64],
+                 setup_time: float) -> None:
         self.library = library
         self.layout = layout
         self.n = n
@@ -82,7 +83,7 @@ class Engine:
         lib.eng_size.restype = _LL
         lib.eng_size.argtypes = [_LL] * 5
         lib.eng_init.restype = vp
-        lib.eng_init.argtypes = [vp, _LL, _LL, _LL, _LL, _LL, vp, vp, vp]
+        lib.eng_init.argtypes = [vp, _LL, _LL, _LL, _LL, _LL, vp, vp, vp, vp]
         lib.eng_info.restype = ctypes.POINTER(EngineInfo)
         lib.eng_info.argtypes = [vp]
         lib.eng_step.restype = ctypes.c_int
@@ -95,11 +96,15 @@ class Engine:
         self._bandpos = np.ascontiguousarray(layout.bandpos, dtype=np.int64)
         p = np.ascontiguousarray(params, dtype=float)
         self.n_p = p.size
+        self._mval = np.ascontiguousarray(mass_values, dtype=float)
+        if self._mval.shape != (layout.nnz,):
+            raise ValueError(f"mass values of shape {self._mval.shape}, expected "
+                             f"({layout.nnz},)")
         size = lib.eng_size(n, p.size, layout.nnz, layout.kl, layout.ku)
         self._mem = np.zeros(size // 8 + 2, dtype=np.float64)
         self._handle = lib.eng_init(_ptr(self._mem), n, p.size, layout.nnz, layout.kl,
                                     layout.ku, _ptr(self._perm), _ptr(self._bandpos),
-                                    _ptr(p) if p.size else None)
+                                    _ptr(p) if p.size else None, _ptr(self._mval))
         self.info = lib.eng_info(self._handle).contents
         self._err = np.zeros(n)
         self._xn = np.zeros(4 * n)
@@ -110,7 +115,7 @@ class Engine:
 
     def configure(self, *, max_iterations: int, increment_rtol: float,
                   increment_atol: float, residual_rtol: float, modified: bool,
-                  contraction_limit: float, refresh_ratio: float = 1.5) -> None:
+                  contraction_limit: float) -> None:
         """Write Newton options (ancf_core NewtonOptions fields) into the engine."""
         info = self.info
         info.max_iterations = int(max_iterations)
@@ -119,7 +124,6 @@ class Engine:
         info.residual_rtol = float(residual_rtol)
         info.modified = int(bool(modified))
         info.contraction_limit = float(contraction_limit)
-        info.refresh_ratio = float(refresh_ratio)
 
     def set_parameters(self, params: NDArray[np.float64]) -> None:
         """Replace the parameter vector p (invalidates the factorization)."""
@@ -177,10 +181,10 @@ def build_engine(system, scheme: AlphaScheme, *, element_tangent: str = "auto",
     """
     t0 = time.perf_counter()
     fns = build_engine_functions(system, scheme, element_tangent)
-    layout = band_layout(fns.mat.sparsity_out(0))
+    layout = band_layout(fns.pattern)
     source = engine_source(fns)
     setup = time.perf_counter() - t0
     lib = compile_engine(source, cache_dir)
     if lib is None:
         return None
-    return Engine(lib, layout, fns.n, system.parameter_vector(), setup)
+    return Engine(lib, layout, fns.n, system.parameter_vector(), fns.mass_values, setup)
