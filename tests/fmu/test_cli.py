@@ -65,7 +65,23 @@ def test_check_without_reference_prints_a_verdict(
     oscillator_fmu: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     assert main(["check", str(oscillator_fmu), "--stop-time", "0.2"]) == 0
-    assert "ok (0 problems, no reference)" in capsys.readouterr().out
+    assert "ok (FMI 2.0, 0 problems, no reference)" in capsys.readouterr().out
+
+
+def test_build_fmi3_and_check_reports_the_version(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "osc3.fmu"
+    assert _run(["fmu", "build", "oscillator", "--fmi-version", "3", "-o", str(out)]) == 0
+    assert fmpy.read_model_description(str(out)).fmiVersion == "3.0"
+    capsys.readouterr()
+    code = _run(
+        ["fmu", "check", str(out), "--json", "--scene", "oscillator", "--stop-time", "0.2"]
+    )
+    report = json.loads(capsys.readouterr().out)
+    assert code == 0 and report["fmi_version"] == "3.0" and report["problems"] == []
+    assert _run(["fmu", "check", str(out), "--fmi-version", "3", "--stop-time", "0.1"]) == 0
+    assert "ok (FMI 3.0," in capsys.readouterr().out
 
 
 @pytest.mark.parametrize(
@@ -80,6 +96,14 @@ def test_check_without_reference_prints_a_verdict(
         (["fmu", "check", "missing.fmu"], "does not exist"),
         (["fmu", "check", "missing.fmu", "--set", "a=1"], "--set needs --scene"),
         (["fmu"], "fmu needs a subcommand"),
+        (
+            ["fmu", "build", "oscillator", "--fmi-version", "4"],
+            "--fmi-version '4' is not supported (choose 2 or 3)",
+        ),
+        (
+            ["fmu", "build", "oscillator", "--fmi-version", "2.1"],
+            "--fmi-version '2.1' is not supported",
+        ),
     ],
 )
 def test_errors_are_one_line_on_stderr_with_exit_code_2(
@@ -93,3 +117,11 @@ def test_errors_are_one_line_on_stderr_with_exit_code_2(
     assert _run(argv) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and fragment in err
+
+
+def test_check_refuses_an_fmu_of_another_version_in_one_line(
+    oscillator_fmu: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert _run(["fmu", "check", str(oscillator_fmu), "--fmi-version", "3"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "is an FMI 2.0 FMU, not 3.0" in err

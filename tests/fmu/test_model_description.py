@@ -101,7 +101,8 @@ def test_value_reference_layout_is_documented_order(
 ) -> None:
     table = variable_table(oscillator_model)
     nu, np_, ny = oscillator_model.nu, oscillator_model.np, oscillator_model.ny
-    assert [v.value_reference for v in table] == list(range(nu + np_ + 2 + ny + 2))
+    nx = oscillator_model.nx
+    assert [v.value_reference for v in table] == list(range(nu + np_ + 2 + ny + 2 + nx))
     assert (
         table[nu + np_].name == "max_step"
         and table[nu + np_ + 1].name == "newton_tolerance"
@@ -109,8 +110,15 @@ def test_value_reference_layout_is_documented_order(
     assert [v.name for v in table[nu + np_ + 2 : nu + np_ + 2 + ny]] == [
         q.name for q in oscillator_model.outputs
     ]
-    assert [v.name for v in table[-2:]] == ["max_substep_halvings", "max_substeps"]
-    assert table[-1].type == table[-2].type == "Integer"
+    ints = table[nu + np_ + 2 + ny : nu + np_ + 4 + ny]
+    assert [v.name for v in ints] == ["max_substep_halvings", "max_substeps"]
+    assert ints[0].type == ints[1].type == "Integer"
+    # the opaque state, read-only
+    states = table[nu + np_ + 4 + ny :]
+    assert [v.name for v in states] == [f"state[{i + 1}]" for i in range(nx)]
+    assert {(v.causality, v.variability, v.initial) for v in states} == {
+        ("local", "continuous", "calculated")
+    }
     # FMI 3.0: the same rows, then the independent variable time
     table3 = variable_table(oscillator_model, 3)
     assert table3[:-1] == table

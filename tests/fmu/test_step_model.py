@@ -102,6 +102,7 @@ def test_step_model_is_frozen() -> None:
 
 def test_scene_table_knows_the_oscillator_and_explains_the_others() -> None:
     assert scene_names() == [
+        "dc_motor",
         "helicoseir",
         "oscillator",
         "rotating_strip",
