@@ -106,8 +106,19 @@ def save_figure(fig, path: Path) -> Path:
     return path
 
 
+def provenance_line() -> str:
+    """Return one Markdown line of :func:`provenance` for the head of a table file."""
+    p = provenance()
+    dirty = " with uncommitted code changes" if p["dirty"] else ""
+    return (f"Made by `{p['script_command']}` (run `{p['run_id']}`) at commit "
+            f"`{p['commit'][:10]}`{dirty}, {p['date']}, {p['cpu_count']} cores, load "
+            f"average {p['load_average_start']} at the start, {p['load_average_end']} at "
+            "the end.")
+
+
 def check(data: str, quantity: str, value: float, text: str | None = None,
-          rtol: float | None = None) -> dict:
+          rtol: float | None = None, reduce: str | None = None, t_from: float | None = None,
+          other: str | None = None, per: str | None = None) -> dict:
     """Return one sidecar check: the paragraph states ``value`` of ``quantity`` in ``data``.
 
     Parameters
@@ -119,8 +130,19 @@ def check(data: str, quantity: str, value: float, text: str | None = None,
     text : str, optional -- the value as printed in the paragraph (checked to occur there)
     rtol : float, optional -- relative tolerance of the comparison; default from the
         printed digits (half a unit of the last printed significant digit)
+    reduce : str, optional -- for a time series: ``min``, ``max``, ``mean``, ``last``,
+        ``absmax``; ``pin_to_tip_max`` (largest distance between the first and the last
+        node of ``position``); ``rel_diff_pct`` (largest difference from the same variable
+        in ``other``, in percent of its range there)
+    t_from : float, optional -- reduce only over time >= t_from [s]
+    other : str, optional -- the second data file of ``rel_diff_pct``
+    per : str, optional -- a quantity of the same data file the value is divided by
+        (e.g. ``attrs.omega_scale`` for omega / sqrt(g/L))
     """
     c = {"data": data, "quantity": quantity, "value": float(value)}
+    for k, v in (("reduce", reduce), ("t_from", t_from), ("other", other), ("per", per)):
+        if v is not None:
+            c[k] = v
     if text is not None:
         c["text"] = text
     if rtol is not None:

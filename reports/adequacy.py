@@ -16,10 +16,14 @@ Outputs of interest:
   the ANCF model with 8 + 32 elements;
 * ``rotating_strip``: the first two natural frequencies (flatwise, edgewise bending)
   about the straight strip;
-* ``helicoseir``: the lowest natural frequency of the hanging chain (about its static
-  equilibrium), 3D and 2D; 2D suffices if its frequency is within 1% of 3D's;
+* ``helicoseir``: the lowest natural frequencies of the hanging chain (about its static
+  equilibrium), 3D cable.  The planar 2D chain is not compared with the 3D cable chain:
+  in the plane both evaluate the same strain measures, so they agree to round-off by
+  construction (a check that cannot fail);
 * ``cantilever``: the static tip deflection under a tip force P = 3 N (P L^2 / EI = 3,
-  a large deflection) and the first frequency; 2D against the 3D cable element.
+  a large deflection) and the first frequency; the 2D beam against the 3D thin beam with
+  twist (``cantilever3d``, element ``beam3d``: a different element, 14 DOF with its own
+  axial measure and Gauss rules, so the two can differ).
 
 Static and modal models are evaluated with CasADi's VM (``compiled=False``): every new
 mesh size would otherwise compile a new mapped kernel, which costs more than the
@@ -37,7 +41,7 @@ from typing import Any
 
 import numpy as np
 import xarray as xr
-from _common import parse_args, write_sidecar
+from _common import check, parse_args, provenance_line, write_sidecar
 
 from ancf_core.analysis import modal_analysis, static_analysis
 from ancf_core.results import write_netcdf
@@ -98,15 +102,15 @@ def studies(quick: bool) -> list[Study]:
     if quick:
         return [
             Study("cantilever", "tip deflection (P L^2/EI = 3)", "n_elements",
-                  mesh("n_elements", (1, 2, 4), tip_force=3.0),
+                  mesh("n_elements", (1, 2, 4, 8), tip_force=3.0),
                   {"n_elements": 16, "tip_force": 3.0}, static_output("tip_w")),
             Study("stepped_beam", "tip_y under gravity, hybrid", "n_modes",
                   mesh("n_modes", (1, 2, 3), model="hybrid"),
                   {"model": "ancf", "n_elements_stiff": 4, "n_elements_thin": 16},
                   static_output("tip_y")),
-            Study("helicoseir", "f1 hanging, 2d", "n_elements",
-                  mesh("n_elements", (2, 4, 8), model="2d"),
-                  {"n_elements": 16, "model": "2d"}, frequency(1, "static")),
+            Study("helicoseir", "f1 hanging, 3d", "n_elements",
+                  mesh("n_elements", (2, 4, 8)), {"n_elements": 16},
+                  frequency(1, "static")),
         ]
     stepped_conv = {"model": "ancf", "n_elements_stiff": 8, "n_elements_thin": 32}
     out = [
@@ -135,17 +139,9 @@ def studies(quick: bool) -> list[Study]:
         Study("helicoseir", "f1 hanging, 3d", "n_elements",
               mesh("n_elements", (2, 3, 4, 6, 8, 12)), {"n_elements": 24},
               frequency(1, "static")),
-        Study("helicoseir", "f1 hanging, 2d", "n_elements",
-              mesh("n_elements", (2, 3, 4, 6, 8, 12), model="2d"),
-              {"n_elements": 24, "model": "2d"}, frequency(1, "static"),
-              "2D against 3D: below the table"),
         Study("helicoseir", "f3 hanging (third pendulum mode), 3d", "n_elements",
               mesh("n_elements", (2, 3, 4, 6, 8, 12)), {"n_elements": 24},
               frequency(5, "static"), "3D modes come in pairs: the 5th is the 3rd"),
-        Study("helicoseir", "f3 hanging (third pendulum mode), 2d", "n_elements",
-              mesh("n_elements", (2, 3, 4, 6, 8, 12), model="2d"),
-              {"n_elements": 24, "model": "2d"}, frequency(3, "static"),
-              "2D against 3D: below the table"),
         Study("cantilever", "tip deflection (P L^2/EI = 3)", "n_elements",
               mesh("n_elements", (1, 2, 3, 4, 6, 8), tip_force=3.0),
               {"n_elements": 32, "tip_force": 3.0}, static_output("tip_w")),
@@ -184,25 +180,28 @@ def main() -> None:
     args = parse_args(__doc__.splitlines()[0])
     cache: dict = {}
     rows = [run(s, cache) for s in studies(args.quick)]
-    # 2D against 3D for the chain at the 3D model's converged mesh
-    extra = []
-    for q in ("f1 hanging", "f3 hanging (third pendulum mode)"):
-        k2 = ("helicoseir", q, (("model", "2d"), ("n_elements", 12)))
-        k3 = ("helicoseir", q, (("n_elements", 12),))
-        if k2 in cache and k3 in cache:
-            d = abs(float(cache[k2][0]) / float(cache[k3][0]) - 1)
-            extra.append(f"helicoseir: 2D {q.split()[0]} at 12 elements is {d:.2e} relative "
-                         f"from 3D: 2D {'suffices' if d <= TOLERANCE else 'does not suffice'}"
-                         " for the planar modes (out-of-plane stability still needs 3D).")
+    # the 2D beam against the 3D thin beam with twist (a different element) on the
+    # planar large-deflection cantilever, at the same 8-element mesh
+    extra, checks, attrs = [], [], {"tolerance": TOLERANCE}
     k2 = ("cantilever", "tip deflection (P L^2/EI = 3)",
           (("n_elements", 8), ("tip_force", 3.0)))
     if k2 in cache:
-        w3 = float(static_analysis("cantilever3d", {"n_elements": 8, "tip_force": 3.0},
+        w3 = float(static_analysis("cantilever3d", {"element": "beam3d", "n_elements": 8,
+                                                    "tip_force": 3.0},
                                    compiled=False).tip_w)
         d = abs(float(cache[k2][0]) / w3 - 1)
-        extra.append(f"cantilever: the 2D beam's tip deflection at 8 elements is {d:.2e} "
-                     "relative from the 3D cable's (planar load): 2D "
-                     f"{'suffices' if d <= TOLERANCE else 'does not suffice'}.")
+        attrs.update(cantilever_tip_w_2d=float(cache[k2][0]), cantilever_tip_w_beam3d=w3,
+                     cantilever_2d_vs_beam3d=d)
+        text = f"{d:.2e}"
+        checks.append(check("adequacy/adequacy.nc", "attrs.cantilever_2d_vs_beam3d", d,
+                            text=text))
+        extra.append(f"cantilever: the 2D beam's tip deflection at 8 elements is {text} "
+                     "relative from the 3D thin beam's (Beam3D, planar load): 2D "
+                     f"{'suffices' if d <= TOLERANCE else 'does not suffice'} within "
+                     f"{100 * TOLERANCE:.0f}%.")
+    extra.append("The planar 2D chain is not compared with the 3D cable chain: in the plane "
+                 "both evaluate the same strain measures and agree to round-off by "
+                 "construction.")
     n = max(len(r["values"]) for r in rows)
     dev = np.full((len(rows), n), np.nan)
     ref = np.full((len(rows), n), -1)
@@ -223,7 +222,7 @@ def main() -> None:
                                  {"units": "1", "long_name": "output of interest"}),
          "refined": xr.Variable("study", [r["refined"] for r in rows],
                                 {"units": "1", "long_name": "refined parameter"})},
-        attrs={"tolerance": TOLERANCE})
+        attrs=attrs)
     write_netcdf(ds, args.out / "adequacy" / "adequacy.nc")
     with open(args.out / "adequacy.csv", "w", newline="") as f:
         w = csv.writer(f)
@@ -235,8 +234,8 @@ def main() -> None:
                         " ".join(f"{d:.3g}" for d in r["deviations"]),
                         r["fewest"], r["converged_model"], r["note"]])
     lines = ["# Model adequacy: fewest elements (modes) within 1% of the converged value",
-             "", "Regenerated by `python reports/adequacy.py`"
-             + (" --quick (reduced set)" if args.quick else "") + ".", "",
+             "", provenance_line() + (" Quick run (reduced set)." if args.quick else ""),
+             "",
              "| scene | output of interest | refined | fewest within 1% | deviations "
              "along the sequence | converged model | note |",
              "|---|---|---|---:|---|---|---|"]
@@ -253,7 +252,7 @@ def main() -> None:
         "file": "adequacy.md", "title": "Model adequacy: fewest elements per scene",
         "paragraph": "For each scene, the fewest elements (and modes for the hybrid "
                      "stepped beam) that keep the output of interest within 1% of a "
-                     "much finer model; " + " ".join(extra)}], order=42)
+                     "much finer model; " + " ".join(extra), "checks": checks}], order=42)
 
 
 if __name__ == "__main__":

@@ -11,7 +11,9 @@ import json
 import subprocess
 import sys
 
-from _common import parse_args, write_sidecar
+import numpy as np
+import xarray as xr
+from _common import check, parse_args, write_json, write_sidecar
 
 
 def main():
@@ -28,23 +30,45 @@ def main():
         sys.stderr.write(proc.stderr)
         raise SystemExit(proc.returncode)
     summary = json.loads(proc.stdout.strip().splitlines()[-1])
-    (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
-    w = summary["bifurcation_omega"]
-    k = summary.get("kolodner_omega", [])
-    scale = summary.get("omega_scale", 1.0)
-    pairs = ", ".join(f"{a / scale:.4f} (Kolodner {b / scale:.4f})"
-                      for a, b in zip(w, k, strict=False))
+    write_json(out / "summary.json", summary)
+    nc = "helicoseir/branches.nc"
+    with xr.open_dataset(out / "branches.nc") as ds:
+        w = np.atleast_1d(ds.attrs["bifurcation_omega"])
+        k = np.atleast_1d(ds.attrs["kolodner_omega"])
+        scale = float(ds.attrs["omega_scale"])
+        crossings = []
+        for b in range(ds.sizes["branch"]):
+            mode = int(ds["mode"].values[b])
+            n = int(ds["n_points"].values[b])
+            if mode > 0 and n > 0:
+                c = ds["n_axis_crossings"].values[b, :n]
+                crossings.append((mode, int(np.sum(c == mode - 1)), n))
+    checks, pairs = [], []
+    for i, (a, b) in enumerate(zip(w, k, strict=False)):
+        ta, tb = f"{a / scale:.4f}", f"{b / scale:.4f}"
+        pairs.append(f"{ta} (Kolodner {tb})")
+        checks += [check(nc, f"attrs.bifurcation_omega[{i}]", a / scale, text=ta,
+                         per="attrs.omega_scale"),
+                   check(nc, f"attrs.kolodner_omega[{i}]", b / scale, text=tb,
+                         per="attrs.omega_scale")]
+    agree = all(m == n for _, m, n in crossings)
+    counts = "; ".join(f"branch {mode}: {m} of {n} points with {mode - 1}"
+                       for mode, m, n in crossings)
+    shape_text = ("Chain shapes in the rotating plane along each nontrivial branch: "
+                  + ("every point of branch n has n - 1 crossings of the axis, as "
+                     "Kolodner's string" if agree else
+                     "not every point of branch n has Kolodner's n - 1 crossings of the "
+                     "axis") + f" ({counts}). Data: {nc}.")
     write_sidecar(args.out, "helicoseir_report", [
         {"file": "helicoseir/bifurcation.png", "title": "Helicoseir bifurcation diagram",
          "paragraph": "Free-end radius of the rotating chain's quasi-equilibria against "
                       "omega / sqrt(g/L): the straight chain (mode 0) and the planar "
                       "branches born at the located bifurcation points, stable solid, "
                       "unstable dashed; ticks mark Kolodner's string values "
-                      "(j0_n / 2). Located omega_n / sqrt(g/L): " + pairs + "."},
+                      "(j0_n / 2). Located omega_n / sqrt(g/L): " + ", ".join(pairs)
+                      + f". Data: {nc}.", "checks": checks},
         {"file": "helicoseir/shapes.png", "title": "Helicoseir shapes along each branch",
-         "paragraph": "Chain shapes in the rotating plane along each nontrivial branch: "
-                      "branch n has n - 1 crossings of the axis (Kolodner). Data: "
-                      "helicoseir/branches.nc."},
+         "paragraph": shape_text},
     ], order=10)
 
 

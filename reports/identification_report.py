@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
-from _common import HERE, parse_args, plt, save_figure, write_sidecar
+from _common import HERE, check, parse_args, plt, save_figure, write_json, write_sidecar
 
 from ancf_core.analysis import modal_analysis
 from ancf_core.identification import (
@@ -57,7 +57,7 @@ def main():
                                   about=about).frequency[1])
         result[f"E_{about}"] = E
         result[f"model_f2_{about}"] = f2
-    (out / "identification.json").write_text(json.dumps(result, indent=1) + "\n")
+    write_json(out / "identification.json", result)
 
     tau = t - t[0]
     yf = fitted_signal(fit, tau)
@@ -74,22 +74,38 @@ def main():
     axs[1].set_ylabel("residual [mm]")
     axs[1].set_xlabel("time [s]")
     f = save_figure(fig, out / "decay_fit.png")
+    data = "identification/identification.json"
+    # every number of the paragraph: (JSON key, value, format)
+    shown = [("frequency[0]", fit.frequency[0], ".5f"),
+             ("frequency_std[0]", fit.frequency_std[0], ".1e"),
+             ("damping_ratio[0]", fit.damping_ratio[0], ".5f"),
+             ("frequency[1]", fit.frequency[1], ".4f"),
+             ("damping_ratio[1]", fit.damping_ratio[1], ".5f"),
+             ("alpha", alpha, ".4f"), ("beta", beta, ".3e"),
+             ("E_reference", result["E_reference"], ".4g"),
+             ("model_f2_reference", result["model_f2_reference"], ".4f"),
+             ("E_static", result["E_static"], ".4g"),
+             ("model_f2_static", result["model_f2_static"], ".4f")]
+    txt = {k: format(float(v), f) for k, v, f in shown}
     paragraph = (
-        "Free decay of the stepped beam's tip (synthetic camera record, 500 frames/s, "
+        "Free decay of the stepped beam's tip (reports/data/stepped_beam_decay.csv: a "
+        "synthetic record made to look like the paper's camera record, 500 frames/s, "
         "0.1 mm noise, offset and drift). Two modes identified by a matrix pencil refined "
-        f"by nonlinear least squares: f1 = {fit.frequency[0]:.5f} +- "
-        f"{fit.frequency_std[0]:.1e} Hz, zeta1 = {fit.damping_ratio[0]:.5f}; f2 = "
-        f"{fit.frequency[1]:.4f} Hz, zeta2 = {fit.damping_ratio[1]:.5f}; Rayleigh "
-        f"(eq. 4) alpha = {alpha:.4f} 1/s, beta = {beta:.3e} s. Young's modulus matching "
-        f"f1: {result['E_reference']:.4g} Pa (linearized about the straight beam; the "
-        f"model's f2 is then {result['model_f2_reference']:.4f} Hz vs "
-        f"{fit.frequency[1]:.4f} measured) or {result['E_static']:.4g} Pa about the "
-        f"gravity-sagged state (f2 {result['model_f2_static']:.4f} Hz). The white "
-        "residual at the noise level says the two-mode model explains the record."
+        f"by nonlinear least squares: f1 = {txt['frequency[0]']} +- "
+        f"{txt['frequency_std[0]']} Hz, zeta1 = {txt['damping_ratio[0]']}; f2 = "
+        f"{txt['frequency[1]']} Hz, zeta2 = {txt['damping_ratio[1]']}; Rayleigh "
+        f"(eq. 4) alpha = {txt['alpha']} 1/s, beta = {txt['beta']} s. Young's modulus "
+        f"matching f1: {txt['E_reference']} Pa (linearized about the straight beam; the "
+        f"model's f2 is then {txt['model_f2_reference']} Hz vs "
+        f"{txt['frequency[1]']} measured) or {txt['E_static']} Pa about the "
+        f"gravity-sagged state (f2 {txt['model_f2_static']} Hz). Residual rms "
+        f"{1e3 * fit.residual_rms:.3f} mm."
     )
+    checks = [check(data, k, float(v), text=txt[k]) for k, v, _ in shown]
     write_sidecar(args.out, "identification_report",
                   [{"file": str(f.relative_to(args.out)), "title":
-                    "Identified stiffness and damping (stepped beam)", "paragraph": paragraph}],
+                    "Identified stiffness and damping (stepped beam)", "paragraph": paragraph,
+                    "checks": checks}],
                   order=40)
     print(json.dumps(result))
 

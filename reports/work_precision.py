@@ -22,6 +22,14 @@ status and are drawn as markers on the top edge of the plots.
 b_y(t) = 2 mm sin(2 pi 5 Hz t), starting straight and at rest under gravity (so it also
 drops under its own weight).
 
+Where Exudyn is installed (the optional ``bench`` extra), the pendulum also runs with
+Exudyn's generalized-alpha on the same mesh and steps (``reports/_exudyn_peer.py``), drawn
+beside ours; its element integrates bending with 3 Gauss points (ours 5), so only its
+error against the converged reference is meaningful, not against our same-mesh one.
+
+A reference that fails is recorded (the scene's caption says so) and the other scenes
+still run: every row of ``runs.nc`` comes from this script's own runs.
+
 Writes ``work_precision/runs.nc`` (every run), ``work_precision/reference_*.nc``,
 ``work_precision.csv`` and ``work_precision_<scene>.png``; figures and tables are made
 from the ``.nc`` files.  The runner functions are imported by ``bench_simulate.py``.
@@ -67,9 +75,15 @@ METHODS: dict[str, tuple[Callable[[], Any], str]] = {
     "cvodes": (lambda: Sundials(method="cvodes"), "rtol"),
 }
 
+#: Exudyn's generalized-alpha on the pendulum (fixed step), where Exudyn is installed.
+EXUDYN = "exudyn_generalized_alpha"
+
 COLORS = {"generalized_alpha": "C0", "generalized_alpha_adaptive": "C1",
           "generated_alpha": "C2", "rk4": "C3", "dopri5": "C4", "idas": "C5",
-          "cvodes": "C6"}
+          "cvodes": "C6", EXUDYN: "k"}
+
+#: Total-error targets of the captions ("what does accuracy X cost?").
+TARGETS = (1e-2, 1e-3, 1e-4)
 
 
 def base_motion(t):
@@ -99,19 +113,19 @@ class Case:
 
 
 def full_cases() -> list[Case]:
-    """Return the study of the full run (about 15 min on one core)."""
+    """Return the study of the full run (meshes refined toward 1e-4 total error)."""
     return [
-        Case("pendulum", {}, "n_elements", (4, 8, 16), 1.0,
-             {"generalized_alpha": (4e-3, 2e-3, 1e-3, 5e-4),
+        Case("pendulum", {}, "n_elements", (4, 8, 16, 32), 1.0,
+             {"generalized_alpha": (4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4),
               "generalized_alpha_adaptive": (1e-3, 1e-4, 1e-5),
               "generated_alpha": (4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4),
               "rk4": (1e-2, 4e-3, 2e-3, 1e-3),
               "dopri5": (1e-4, 1e-6, 1e-8),
               "idas": (1e-4, 1e-6, 1e-8),
               "cvodes": (1e-4, 1e-6, 1e-8)},
-             reference_mesh=32, reference_rtol=1e-8),
+             reference_mesh=64, reference_rtol=1e-8),
         Case("stepped_beam", {"model": "ancf", "n_elements_stiff": 2}, "n_elements_thin",
-             (3, 6), 0.4,
+             (3, 6, 12, 24), 0.4,
              {"generalized_alpha": (2e-3, 1e-3, 5e-4),
               "generalized_alpha_adaptive": (1e-3, 1e-4),
               "generated_alpha": (2e-3, 1e-3, 5e-4, 2.5e-4),
@@ -119,7 +133,7 @@ def full_cases() -> list[Case]:
               "dopri5": (1e-4,),
               "idas": (1e-4, 1e-6),
               "cvodes": (1e-4, 1e-6)},
-             reference_mesh=12, reference_rtol=0.0, reference_method="generalized_alpha",
+             reference_mesh=48, reference_rtol=0.0, reference_method="generalized_alpha",
              reference_dt=2.5e-5, options={"base_motion": base_motion}),
         Case("rotating_strip", {"t_end": 2.0}, "n_elements", (8, 16), 2.0,
              {"generalized_alpha": (4e-3, 2e-3, 1e-3),
@@ -266,7 +280,14 @@ def run_case(case: Case, out: Path, budget: float) -> list[dict[str, Any]]:
     Within a method, settings run from cheap to expensive; after a run hits the budget
     the more expensive settings of that method and mesh are skipped (recorded as such).
     """
-    ref = reference(case, out)
+    try:
+        ref = reference(case, out)
+    except RuntimeError as exc:  # recorded: the caption says the scene has no result
+        print(f"{case.scene}: {exc}", flush=True)
+        return [{"scene": case.scene, "n_elements": case.reference_mesh, "n_dof": 0,
+                 "method": "reference", "setting": "", "value": np.nan, "error": np.nan,
+                 "error_time": np.nan, "cpu_time": np.nan, "steps": 0,
+                 "status": "failed", "kind": "reference failed", "message": str(exc)}]
     rows = []
     for n_mesh in case.meshes:
         try:
@@ -301,6 +322,37 @@ def run_case(case: Case, out: Path, budget: float) -> list[dict[str, Any]]:
                 print(f"{case.scene:15s} n={n_mesh:3d} {method:27s} {kind}={value:8.2g} "
                       f"err={err:9.3g} (time {err_t:9.3g}) cpu={r['cpu_time']:7.2f} s {r['kind']}", flush=True)
                 skip = r["kind"] == "budget"
+        rows += exudyn_rows(case, n_mesh, ref)
+    return rows
+
+
+def exudyn_rows(case: Case, n_mesh: int, ref: np.ndarray) -> list[dict[str, Any]]:
+    """Run Exudyn's generalized-alpha on the pendulum at our fixed steps (if installed)."""
+    if case.scene != "pendulum" or case.params:
+        return []
+    try:
+        import _exudyn_peer as peer
+    except ImportError:  # Exudyn is the optional bench extra
+        return []
+    rows = []
+    for h in sorted(case.settings.get("generalized_alpha", ()), reverse=True):
+        row = {"scene": case.scene, "n_elements": n_mesh, "method": EXUDYN,
+               "setting": "dt", "value": h, "error_time": np.nan}
+        try:
+            r = peer.run_pendulum(n_mesh, h, case.t_end, rho_inf=0.8,
+                                  output_interval=case.t_end / case.n_output)
+        except (RuntimeError, ValueError) as exc:  # a failed Exudyn step raises
+            rows.append({**row, "n_dof": 0, "error": np.nan, "cpu_time": np.nan,
+                         "steps": 0, "status": "failed", "kind": "failed",
+                         "message": str(exc).splitlines()[0] if str(exc) else "failed"})
+            continue
+        tips = np.asarray(r["tip"])
+        err = relative_error(tips, ref) if tips.shape == ref.shape else np.nan
+        rows.append({**row, "n_dof": r["n_dof"], "error": err, "cpu_time": r["cpu_time"],
+                     "steps": r["steps"], "status": "completed", "kind": "ok",
+                     "message": f"exudyn {r['exudyn_version']}"})
+        print(f"{case.scene:15s} n={n_mesh:3d} {EXUDYN:27s} dt={h:8.2g} err={err:9.3g} "
+              f"cpu={r['cpu_time']:7.2f} s", flush=True)
     return rows
 
 
@@ -339,14 +391,15 @@ def plot_scene(ds: xr.Dataset, scene: str, path: Path) -> None:
     """Two panels: error against the converged reference, and against the same mesh."""
     sel = ds.isel(run=np.flatnonzero(ds.scene.values == scene))
     meshes = sorted({int(n) for n in sel.n_elements.values})
-    markers = ["o", "s", "^", "D"]
+    markers = ["o", "s", "^", "D", "v"]
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.4), sharex=True)
     ok = sel.kind.values == "ok"
     for ax, var, label in ((axes[0], "error", "against the converged reference"),
                            (axes[1], "error_time", "against the same mesh (time only)")):
+        written: set[tuple[str, str]] = set()
         vals = sel[var].values
-        top = np.nanmax(vals[ok]) * 3 if ok.any() else 1.0
-        for method in METHODS:
+        top = np.nanmax(vals[ok]) * 3 if ok.any() and np.isfinite(vals[ok]).any() else 1.0
+        for method in [*METHODS, EXUDYN]:
             for j, n in enumerate(meshes):
                 m = (sel.method.values == method) & (sel.n_elements.values == n)
                 if not m.any():
@@ -354,22 +407,29 @@ def plot_scene(ds: xr.Dataset, scene: str, path: Path) -> None:
                 good = m & ok
                 idx = np.argsort(sel.cpu_time.values[good])
                 ax.loglog(sel.cpu_time.values[good][idx], vals[good][idx],
-                          marker=markers[j % 4], color=COLORS[method], ms=4, lw=1,
+                          marker=markers[j % len(markers)], color=COLORS[method], ms=4, lw=1,
                           label=f"{method}, {n} el" if good.any() else None)
                 bad = m & ~ok & (sel.kind.values != "skipped")
+                # one row of failure marks per method above the dotted line, the kind
+                # written once per method and kind: legible where several fail
+                y = top * 1.6 ** (1 + list(COLORS).index(method))
                 for t, k in zip(sel.cpu_time.values[bad], sel.kind.values[bad],
                                 strict=True):
-                    ax.plot(max(t, 1e-3), top, marker="x", color=COLORS[method], ms=7,
-                            mew=1.5)
-                    ax.annotate(k, (max(t, 1e-3), top), fontsize=6, rotation=60,
-                                color=COLORS[method], xytext=(2, 3),
-                                textcoords="offset points")
+                    x = t if np.isfinite(t) and t > 0 else 1e-3
+                    ax.plot(x, y, marker="x", color=COLORS[method], ms=6, mew=1.5)
+                    if (method, k) not in written:
+                        written.add((method, k))
+                        ax.annotate(f"{method}: {k}", (x, y), fontsize=6,
+                                    color=COLORS[method], xytext=(4, -2),
+                                    textcoords="offset points")
         ax.axhline(top, color="k", lw=0.5, ls=":")
         ax.set_xlabel("CPU time [s]")
         ax.set_ylabel("relative tip-position error [1]")
         ax.set_title(f"{scene}: {label}", fontsize=8)
-    axes[0].legend(fontsize=5.5, ncol=2, loc="lower left")
-    fig.suptitle("x on the dotted line: failed run (kind annotated)", fontsize=8)
+    # beside the panels, not over the mesh floors in the lower left
+    axes[0].legend(fontsize=6, ncol=1, loc="upper left", bbox_to_anchor=(2.25, 1.0))
+    fig.suptitle("x above the dotted line: failed run (one row per method, kind "
+                 "annotated)", fontsize=8)
     save_figure(fig, path)
 
 
@@ -404,10 +464,21 @@ def main() -> None:
         name = f"work_precision_{case.scene}.png"
         plot_scene(ds, case.scene, args.out / name)
         best = "; ".join(f"total error {t:g}: {winners(ds, case.scene, t)}"
-                         for t in (1e-2, 1e-3))
+                         for t in TARGETS)
         best += "; " + "; ".join(
             f"time-integration error {t:g}: {winners(ds, case.scene, t, 'error_time')}"
             for t in (1e-3, 1e-5))
+        sel = ds.isel(run=np.flatnonzero(ds.scene.values == case.scene))
+        failed_ref = [str(m) for m, k in zip(sel.message.values, sel.kind.values,
+                                             strict=True) if k == "reference failed"]
+        ok = (sel.kind.values == "ok") & np.isfinite(sel.error.values)
+        lowest = (f" Lowest total error reached: {np.min(sel.error.values[ok]):.2g}."
+                  if ok.any() else "")
+        exu = (" Black: Exudyn's generalized-alpha on the same meshes and steps (its "
+               "element integrates bending with 3 Gauss points, ours 5; total error "
+               "only)." if (sel.method.values == EXUDYN).any() else "")
+        note = (f" The reference failed ({failed_ref[0]}): no runs." if failed_ref
+                else "")
         entries.append({
             "file": name,
             "title": f"Work-precision: {case.scene}",
@@ -416,9 +487,9 @@ def main() -> None:
                 f"{case.n_output} output intervals of {case.t_end:g} s against CPU time, "
                 f"per integrator and mesh ({case.mesh_key}); reference: "
                 f"{case.mesh_key} = {case.reference_mesh}, {reference_label(case)}; "
-                f"right: against the same mesh with the same reference integrator (time-integration error only). Crosses on the dotted line are failed runs "
+                f"right: against the same mesh with the same reference integrator (time-integration error only). Crosses above the dotted line are failed runs "
                 f"(blow-up, Newton divergence, step-size collapse, CPU budget). "
-                f"Cheapest run {best}. Table: work_precision.csv"
+                f"Cheapest run {best}.{lowest}{exu}{note} Table: work_precision.csv"
                 + (" (quick: reduced set)." if args.quick else ".")),
         })
     write_sidecar(args.out, "work_precision", entries, order=40)
