@@ -110,7 +110,7 @@ def caption_mismatches(root: Path, cars: list[dict]) -> list[str]:
 
 
 @pytest.mark.parametrize("text,half", [("0.142", 5e-4), ("13.3818", 5e-5), ("2", 0.5),
-                                       ("1.1e-05", 5e-8), ("0.14%", 5e-3)])
+                                       ("1.1e-05", 5e-7), ("0.14%", 5e-3)])
 def test_printed_half_unit(text, half):
     # by hand: the last printed digit of each text
     assert np.isclose(printed_half_unit(text), half, rtol=1e-12)
