@@ -8,23 +8,28 @@ processes by default, an existing scheduler when an address is given -- or, with
 ``scheduler="in-process"``, run one by one in this process (the reference a cluster run
 must equal bit for bit).
 
-The store is a directory:
+The store is a directory (:mod:`ancf_core.sweep_store` owns its files):
 
 - ``manifest.json`` -- the sweep's arguments (study, grid with units, fixed values)
   and their content key; a rerun with the same arguments resumes, others are refused;
-- ``tasks/task_NNNNNN.nc`` -- one netCDF file per finished point (flat index NNNNNN),
-  written the moment the task finishes (``.part`` then atomic rename) by the worker
-  when it sees the store, else by the client when the result arrives; it holds the
-  study's Dataset and attrs ``sweep_status`` ("completed", "partial", "failed"),
-  ``sweep_message``, ``sweep_wall_time`` and ``sweep_cpu_time`` [s]; a failed point is
-  a file without data;
+- ``sweep.lock`` -- locked by the sweep using the store for its whole run; a second
+  sweep on the same store is refused (:class:`StoreInUse`), and a crashed one leaves
+  no stale lock (the operating system drops it with the process);
+- ``tasks/task_NNNNNN.npz`` -- one file per finished point (flat index NNNNNN),
+  written the moment the task finishes (temporary file, then atomic rename) by the
+  worker when it sees the store, else by the client when the result arrives; it holds
+  the study's Dataset, the point's status ("completed", "partial", "failed"), message,
+  wall and CPU times [s], and a SHA-256 of its content recorded at write time; a failed
+  point is a file without data;
 - ``sweep.nc`` -- the combined Dataset, rewritten at the end of every run.
 
 An interrupted sweep keeps every written point; a rerun computes only the points without
-a file (and, with ``retry_failed``, the failed ones).  The combined Dataset is always
-built from the files, so a resumed sweep and an uninterrupted one give the same Dataset.
-This module owns the grid, the store and the scheduling; it computes no physics and
-knows no study beyond its name.
+a file, the *damaged* ones (whose content does not match its hash: recomputed, each
+reported by a warning, the damaged file kept as ``*.damaged``) and, with
+``retry_failed``, the failed ones.  The combined Dataset is always built from the files,
+so a resumed sweep and an uninterrupted one give the same Dataset.  This module owns the
+grid, the scheduling and the combination; it computes no physics and knows no study
+beyond its name.
 """
 
 from __future__ import annotations
@@ -45,15 +50,33 @@ import xarray as xr
 
 import ancf_core
 from ancf_core.results import write_netcdf
+from ancf_core.sweep_store import StoreInUse, SweepStore, TaskRecord
 from ancf_core.sweep_studies import SweepParameter, get_study
+
+__all__ = [
+    "IN_PROCESS",
+    "GridAxis",
+    "StoreInUse",
+    "SweepProgress",
+    "SweepSpec",
+    "SweepStore",
+    "TaskRecord",
+    "combine",
+    "make_spec",
+    "open_sweep",
+    "parse_grid",
+    "run_sweep",
+    "run_task",
+]
 
 logger = logging.getLogger(__name__)
 
 #: ``scheduler`` value that runs the points one by one in this process, without Dask.
 IN_PROCESS = "in-process"
 STORE_FORMAT = "ancfkit-sweep"
-STORE_FORMAT_VERSION = 1
-STATUSES = ("completed", "partial", "failed", "missing")
+#: 2: one ``.npz`` file per point with its content hash (1: netCDF, unverified).
+STORE_FORMAT_VERSION = 2
+STATUSES = ("completed", "partial", "failed", "damaged", "missing")
 
 
 @dataclass(frozen=True)
@@ -121,31 +144,6 @@ class SweepSpec:
             for g in manifest["grid"]
         )
         return cls(manifest["study"], axes, dict(manifest["fixed"]))
-
-
-@dataclass
-class TaskRecord:
-    """The outcome of one grid point.
-
-    Attributes
-    ----------
-    index : int -- flat point index
-    status : {"completed", "partial", "failed"}
-    message : str -- the error (failed) or the study's status (partial)
-    wall_time : float -- [s] spent in the study
-    dataset : xarray.Dataset or None -- the study's result (None when failed or stored)
-    stored : bool -- the worker has written the point's file
-    cpu_time : float -- [s] CPU time of the process spent in the study (with
-        ``wall_time``, it tells the study's work from waiting for a shared core)
-    """
-
-    index: int
-    status: str
-    message: str
-    wall_time: float
-    dataset: xr.Dataset | None = None
-    stored: bool = False
-    cpu_time: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -330,118 +328,6 @@ def run_task(
             st.write(record)
             record.dataset, record.stored = None, True
     return record
-
-
-class SweepStore:
-    """The store directory of one sweep (see the module docstring)."""
-
-    def __init__(self, path: str | Path, manifest: Mapping[str, Any]):
-        self.path = Path(path)
-        self.manifest = dict(manifest)
-        self.key = str(manifest["key"])
-
-    @classmethod
-    def create_or_resume(cls, path: str | Path, spec: SweepSpec) -> SweepStore:
-        """Return the store at ``path`` for ``spec``; refuse one of another sweep."""
-        path = Path(path)
-        manifest = spec.manifest()
-        mpath = path / "manifest.json"
-        if path.exists() and not path.is_dir():
-            raise ValueError(f"store {str(path)!r} is a file, expected a directory")
-        if mpath.is_file():
-            old = json.loads(mpath.read_text())
-            if old.get("key") != manifest["key"]:
-                raise ValueError(
-                    f"store {str(path)!r} holds another sweep "
-                    f"(study {old.get('study')}, "
-                    f"grid {[g['name'] for g in old.get('grid', [])]}, set "
-                    f"{old.get('fixed')}): use another -o or remove it"
-                )
-        elif path.is_dir() and any(path.iterdir()):
-            raise ValueError(
-                f"store {str(path)!r} is a non-empty directory without "
-                "manifest.json: not a sweep store"
-            )
-        else:
-            (path / "tasks").mkdir(parents=True, exist_ok=True)
-            tmp = mpath.with_name("manifest.json.part")
-            tmp.write_text(json.dumps(manifest, indent=1) + "\n")
-            tmp.replace(mpath)
-        (path / "tasks").mkdir(exist_ok=True)
-        return cls(path, manifest)
-
-    @classmethod
-    def open(cls, path: str | Path) -> SweepStore:
-        """Return an existing store."""
-        mpath = Path(path) / "manifest.json"
-        if not mpath.is_file():
-            raise FileNotFoundError(
-                f"{str(path)!r} is not a sweep store (no manifest.json)"
-            )
-        return cls(path, json.loads(mpath.read_text()))
-
-    def task_path(self, index: int) -> Path:
-        """Return the file of flat point ``index``."""
-        return self.path / "tasks" / f"task_{index:06d}.nc"
-
-    def write(self, record: TaskRecord) -> Path:
-        """Write one point's file (atomically)."""
-        import dask
-
-        ds = record.dataset.copy() if record.dataset is not None else xr.Dataset()
-        ds.attrs.update(
-            sweep_key=self.key,
-            sweep_index=record.index,
-            sweep_status=record.status,
-            sweep_message=record.message,
-            sweep_wall_time=record.wall_time,
-            sweep_cpu_time=record.cpu_time,
-        )
-        # Inside a worker or next to a Client, xarray would guard the write with a
-        # distributed Lock (a scheduler round trip per file, errors at shutdown).  Each
-        # file has exactly one writer, so the local lock of the synchronous scheduler
-        # is the right one.
-        with dask.config.set(scheduler="synchronous"):
-            return write_netcdf(ds, self.task_path(record.index))
-
-    def read(self, index: int) -> TaskRecord | None:
-        """Return the record of point ``index``, or None without a readable file."""
-        path = self.task_path(index)
-        if not path.is_file():
-            return None
-        try:
-            with xr.open_dataset(path, engine="h5netcdf") as f:
-                ds = f.load()
-        except (OSError, ValueError) as exc:  # e.g. a file truncated by a full disk
-            logger.warning("%s unreadable (%s): the point is recomputed", path, exc)
-            return None
-        attrs = ds.attrs
-        if attrs.get("sweep_key") != self.key or int(attrs["sweep_index"]) != index:
-            raise ValueError(f"{str(path)!r} belongs to another sweep or point")
-        status = str(attrs["sweep_status"])
-        record = TaskRecord(
-            index,
-            status,
-            str(attrs["sweep_message"]),
-            float(attrs["sweep_wall_time"]),
-            cpu_time=float(attrs.get("sweep_cpu_time", np.nan)),
-        )
-        if status != "failed":
-            for k in (
-                "sweep_key",
-                "sweep_index",
-                "sweep_status",
-                "sweep_message",
-                "sweep_wall_time",
-                "sweep_cpu_time",
-            ):
-                ds.attrs.pop(k, None)
-            record.dataset = ds
-        return record
-
-    def records(self) -> list[TaskRecord | None]:
-        """Return the record (or None) of every point, in flat order."""
-        return [self.read(i) for i in range(int(self.manifest["n_points"]))]
 
 
 # --- combining ---------------------------------------------------------------------
@@ -668,7 +554,13 @@ def run_sweep(
     Returns
     -------
     xarray.Dataset -- see :func:`combine`; attrs ``n_computed`` (points computed by
-    this run) and ``store``
+    this run), ``n_damaged_recomputed`` (points whose file failed its content hash,
+    recomputed by this run, each also logged as a warning) and ``store``
+
+    Raises
+    ------
+    StoreInUse -- another sweep is using ``store`` (a ValueError: one line)
+    ValueError -- a bad grid, parameter or store
 
     Examples
     --------
@@ -681,12 +573,40 @@ def run_sweep(
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers={workers!r}: must be an integer >= 1")
     spec = make_spec(study, grid, fixed)
-    st = SweepStore.create_or_resume(store, spec)
+    with SweepStore.locked(store, spec) as st:
+        return _run_locked(
+            spec, st, scheduler, workers, retry_failed=retry_failed, progress=progress
+        )
+
+
+def _run_locked(
+    spec: SweepSpec,
+    st: SweepStore,
+    scheduler: Any,
+    workers: int,
+    *,
+    retry_failed: bool,
+    progress: Callable[[SweepProgress], None] | None,
+) -> xr.Dataset:
+    """Run the sweep's missing points into the store ``st``, whose lock is held."""
+    study = spec.study
     existing = st.records()
+    damaged = [r for r in existing if r is not None and r.status == "damaged"]
+    for r in damaged:
+        aside = st.set_aside(r.index)
+        logger.warning(
+            "point %d (%s) is damaged (%s): recomputing it%s",
+            r.index,
+            ", ".join(f"{k}={v!r}" for k, v in spec.point(r.index).items()),
+            r.message,
+            f"; the damaged file is kept as {aside.name}" if aside else "",
+        )
     todo = [
         i
         for i, r in enumerate(existing)
-        if r is None or (retry_failed and r.status == "failed")
+        if r is None
+        or r.status == "damaged"
+        or (retry_failed and r.status == "failed")
     ]
     done = spec.n_points - len(todo)
     failed = sum(1 for r in existing if r is not None and r.status == "failed")
@@ -701,7 +621,8 @@ def run_sweep(
 
     def store_record(rec: TaskRecord, dashboard: str | None) -> None:
         nonlocal done, computed, failed
-        if retry_failed and existing[rec.index] is not None:
+        old = existing[rec.index]
+        if retry_failed and old is not None and old.status == "failed":
             failed -= 1
         if not rec.stored:
             st.write(rec)
@@ -758,5 +679,7 @@ def run_sweep(
                 client.cancel(list(futures))
     ds = combine(spec, st.records())
     write_netcdf(ds, st.path / "sweep.nc")
-    ds.attrs.update(n_computed=computed, store=str(st.path))
+    ds.attrs.update(
+        n_computed=computed, n_damaged_recomputed=len(damaged), store=str(st.path)
+    )
     return ds

@@ -172,7 +172,7 @@ def test_interrupted_sweep_resumes_missing_points_only(tmp_path, on_cluster):
 
     with pytest.raises(StopSweep):
         run_sweep("simulate", GRID, store, FIXED, workers=2, progress=stop_after_two)
-    files = sorted((store / "tasks").glob("task_*.nc"))
+    files = sorted((store / "tasks").glob("task_*.npz"))
     # Two points were stored when the sweep was cancelled; a task already running on
     # the other worker may still have finished and stored its point (never half a file).
     assert 2 <= len(files) < 6
@@ -192,7 +192,7 @@ def test_interrupted_sweep_resumes_missing_points_only(tmp_path, on_cluster):
         progress=lambda e: e.last is not None and computed.append(e.last.index),
     )
     assert ds.attrs["n_computed"] == 6 - len(files) == len(computed)
-    assert {f"task_{i:06d}.nc" for i in computed}.isdisjoint(stamps)
+    assert {f"task_{i:06d}.npz" for i in computed}.isdisjoint(stamps)
     assert {f.name: f.stat().st_mtime_ns for f in files} == stamps  # not rewritten
     xr.testing.assert_equal(ds, on_cluster)
     # A third run has nothing left to compute (no cluster is started).
@@ -245,6 +245,30 @@ def test_helicoseir_branch_points_and_negative_EI(tmp_path):
     again = run_sweep(*args, fixed, scheduler=IN_PROCESS, retry_failed=True)
     assert again.attrs["n_computed"] == 1 and again.attrs["n_failed"] == 1
     xr.testing.assert_equal(again, ds)
+
+
+def test_helicoseir_branches_equal_the_study_run_directly(tmp_path):
+    # Branch 1 of a 4-element chain up to 2 sqrt(g/L), no 3D stability (about 1 s).
+    # Reference: the study's own public function, run without the sweep; its
+    # per-branch status and message are renamed (the sweep's are per grid point).
+    from helicoseir_study.chain import ChainParameters
+    from helicoseir_study.study import StudyOptions, run_study
+
+    g = 9.81
+    fixed = {"branches": 1, "n_elements": 4, "stability_3d": False,
+             "omega_max": 2 * np.sqrt(g)}
+    ds = run_sweep("helicoseir", {"EI": [1e-3 * g]}, tmp_path / "h", fixed,
+                   scheduler=IN_PROCESS)
+    assert str(ds.status.values[0]) == "completed", ds.message.values
+    direct = run_study(
+        ChainParameters.from_mapping({"EI": 1e-3 * g, "n_elements": 4}),
+        StudyOptions(modes=(1,), omega_max=2 * np.sqrt(g), stability_3d=False),
+    )
+    point = ds.isel(EI=0)
+    np.testing.assert_array_equal(point.free_end_radius.values,
+                                  direct.free_end_radius.values)
+    assert list(point.branch_status.values) == list(direct.status.values)
+    assert list(point.branch_message.values) == list(direct.message.values)
 
 
 @pytest.mark.slow
@@ -316,13 +340,13 @@ def test_command_interrupted_then_rerun(tmp_path):
         argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
     deadline = time.monotonic() + 300
-    while len(list((store / "tasks").glob("task_*.nc"))) < 2:
+    while len(list((store / "tasks").glob("task_*.npz"))) < 2:
         assert proc.poll() is None and time.monotonic() < deadline
         time.sleep(0.1)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
-    n_stored = len(list((store / "tasks").glob("task_*.nc")))
+    n_stored = len(list((store / "tasks").glob("task_*.npz")))
     assert 2 <= n_stored < 8
     rerun = subprocess.run(
         argv + ["--json"], capture_output=True, text=True, timeout=300
