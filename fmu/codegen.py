@@ -5,11 +5,11 @@ CasADi `CodeGenerator` file with ``<model>_init``, ``<model>_step``, ``<model>_o
 ``<model>_output_fwd`` (forward-mode derivative of the outputs, for the directional
 derivatives) and ``<model>_reinit``; the configuration header written from the variable
 table of `fmu.model_description`; the wrapper: the version-independent core
-(``fmu/templates/fmu_core.c``, ``fmu_core.h``: instance, doStep, FMU state) plus one thin
-API file (``fmi2_api.c`` or ``fmi3_api.c``); the FMI headers of that version shipped with
-fmpy; for FMI 3.0 ``buildDescription.xml``. It checks the generated code by compiling it
-right away, because CasADi writes unsupported parts as ``#error`` lines instead of raising.
-It does not link or package (see `fmu.package`).
+(``fmu/templates/fmu_core.c``, ``fmu_core.h``: instance, doStep, FMU state) plus one
+thin API file (``fmi2_api.c`` or ``fmi3_api.c``); the FMI headers of that version
+shipped with fmpy; for FMI 3.0 ``buildDescription.xml``. It checks the generated code by
+compiling it right away, because CasADi writes unsupported parts as ``#error`` lines
+instead of raising. It does not link or package (see `fmu.package`).
 
 A future time-step engine plugs in at the step function: the core calls ``MODEL_STEP``
 (the model's ``<model>_step``) in one place (``eval_step`` in fmu_core.c), and extra C
@@ -118,7 +118,9 @@ def fmi_header_directory(fmi_version: int = 2) -> Path:
     directory = Path(fmpy.__file__).resolve().parent / "c-code"
     for h in FMI_HEADERS[version]:
         if not (directory / h).is_file():
-            raise FileNotFoundError(f"FMI {version}.0 header {h} not found in {directory}")
+            raise FileNotFoundError(
+                f"FMI {version}.0 header {h} not found in {directory}"
+            )
     return directory
 
 
@@ -141,8 +143,9 @@ def output_forward_function(step_model: StepModel) -> ca.Function:
     --------
     >>> from fmu.scenes import oscillator_step_model
     >>> fwd = output_forward_function(oscillator_step_model())
-    >>> float(fwd([0.1, 0, 0, 0], [0.0], [1, 0, 2, 0, 0, 0, 1], 0, [0] * 4, [1.0])[2])
-    1.0
+    >>> dq = [1.0, 0.0, 0.0, 0.0]  # seed on the position q: d(k q + k3 q^3)/dq = k
+    >>> float(fwd([0.1, 0, 0, 0], [0.0], [1, 0, 2, 0, 0, 0, 1], 0, dq, [0.0])[3])
+    2.0
     """
     fn = step_model.output_fn
     x, u, p, t = fn.mx_in()

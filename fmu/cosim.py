@@ -1,22 +1,24 @@
 """Co-simulation of a shaft-driven scene FMU with a DC motor: three masters.
 
-This module owns the coupling loops of the co-simulation example: a DC motor (`fmu.motor`)
-turns the shaft of a scene FMU (``helicoseir``: input ``shaft_speed``, output
-``shaft_torque``). Jacobi-type coupling with zero-order hold, as a master algorithm
-without iteration does: at each communication point t_k the scene gets the motor speed
-omega(t_k), the motor gets the scene's torque T(t_k) as its load, both advance to
-t_{k+1}. Three masters run the same coupling:
+This module owns the coupling loops of the co-simulation example: a DC motor
+(`fmu.motor`) turns the shaft of a scene FMU (``helicoseir``: input ``shaft_speed``,
+output ``shaft_torque``). Jacobi-type coupling with zero-order hold, as a master
+algorithm without iteration does: at each communication point t_k the scene gets the
+motor speed omega(t_k), the motor gets the scene's torque T(t_k) as its load, both
+advance to t_{k+1}. Three masters run the same coupling:
 
 - `cosimulate_motor_drive`: the motor as a Python slave (exact per step), the scene FMU
   through fmpy's low-level API (the original example);
 - `cosimulate_motor_fmu_drive(..., master="fmpy")`: the motor as an FMU too (built from
-  `fmu.motor.motor_step_model` like every scene), both FMUs through fmpy (FMI 2.0 or 3.0);
+  `fmu.motor.motor_step_model` like every scene), both FMUs through fmpy (FMI 2.0 or
+  3.0);
 - `cosimulate_motor_fmu_drive(..., master="libcosim")`: the same two FMUs connected in
   libcosim's fixed-step master (libcosimpy), speed -> shaft_speed and shaft_torque ->
   load_torque.
 
-The energy bookkeeping (electrical input, copper loss, rotor kinetic energy, work done on
-the chain) is recorded so that the coupling error can be judged. It does not build FMUs.
+The energy bookkeeping (electrical input, copper loss, rotor kinetic energy, work done
+on the chain) is recorded so that the coupling error can be judged. It does not build
+FMUs.
 """
 
 from __future__ import annotations
@@ -215,7 +217,6 @@ def _drive_dataset(
     return xr.Dataset(
         data, coords={"time": ("time", times, {"units": "s"})}, attrs=all_attrs
     )
-
 
 
 class _FmpySlave:

@@ -1,21 +1,22 @@
-"""The FMU's variable table and its modelDescription.xml (FMI 2.0 and 3.0 Co-Simulation).
+"""The FMU's variable table and modelDescription.xml (FMI 2.0 and 3.0 Co-Simulation).
 
-This module owns the single source of value references: `variable_table` lays out every
-scalar variable of an FMU built from a `StepModel`, and the XML (`model_description_xml`,
-`build_description_xml`) and the C wrapper's configuration (`fmu.codegen`) are written
-from that one table. It does not generate C or package files.
+This module owns the single source of value references: `variable_table` lays out
+every scalar variable of an FMU built from a `StepModel`, and the XML
+(`model_description_xml`, `build_description_xml`) and the C wrapper's configuration
+(`fmu.codegen`) are written from that one table. It does not generate C or package
+files.
 
 Layout of the value references (Real and Integer share one numbering, no reuse)::
 
-    Real    0 .. nu-1                inputs u              input, continuous
-    Real    nu .. nu+np-1            parameters p          parameter, tunable|fixed, exact
-    Real    nu+np                    max_step              parameter, tunable, exact [s]
-    Real    nu+np+1                  newton_tolerance      parameter, tunable, exact
-    Real    nu+np+2 .. nu+np+ny+1    outputs y             output, continuous, calculated
-    Integer nu+np+ny+2               max_substep_halvings  parameter, tunable, exact
-    Integer nu+np+ny+3               max_substeps          parameter, tunable, exact
-    Real    nu+np+ny+4 .. +nx        state[1] .. state[nx] local, continuous, calculated
-    Real    nu+np+ny+nx+4            time                  independent (FMI 3.0 only) [s]
+    Real    0 .. nu-1              inputs u              input, continuous
+    Real    nu .. nu+np-1          parameters p          parameter, tunable|fixed, exact
+    Real    nu+np                  max_step              parameter, tunable, exact [s]
+    Real    nu+np+1                newton_tolerance      parameter, tunable, exact
+    Real    nu+np+2 .. nu+np+ny+1  outputs y             output, continuous, calculated
+    Integer nu+np+ny+2             max_substep_halvings  parameter, tunable, exact
+    Integer nu+np+ny+3             max_substeps          parameter, tunable, exact
+    Real    nu+np+ny+4 .. +nx      state[1] .. state[nx] local, continuous, calculated
+    Real    nu+np+ny+nx+4          time                  independent (FMI 3.0) [s]
 
 FMI 3.0 writes the same rows with its types (Real -> Float64, Integer -> Int32) plus the
 independent variable ``time`` that FMI 3.0 requires; its source files are listed in
@@ -463,11 +464,14 @@ def model_description_xml(
         lines.append("    </Outputs>")
         lines.append("    <InitialUnknowns>")
         lines += [
-            f'      <Unknown index="{v.value_reference + 1}"/>' for v in initial_unknowns
+            f'      <Unknown index="{v.value_reference + 1}"/>'
+            for v in initial_unknowns
         ]
         lines.append("    </InitialUnknowns>")
     else:
-        lines += [f'    <Output valueReference="{v.value_reference}"/>' for v in outputs]
+        lines += [
+            f'    <Output valueReference="{v.value_reference}"/>' for v in outputs
+        ]
         lines += [
             f'    <InitialUnknown valueReference="{v.value_reference}"/>'
             for v in initial_unknowns
@@ -501,7 +505,8 @@ def build_description_xml(step_model: StepModel, source_files: tuple[str, ...]) 
     Examples
     --------
     >>> from fmu.scenes import oscillator_step_model
-    >>> "SourceFile name=\"a.c\"" in build_description_xml(oscillator_step_model(), ("a.c",))
+    >>> xml = build_description_xml(oscillator_step_model(), ("a.c",))
+    >>> '<SourceFile name="a.c"/>' in xml
     True
     """
     if not isinstance(step_model, StepModel):

@@ -1,25 +1,23 @@
 """A DC motor as a co-simulation slave: voltage in, speed out, load torque in.
 
 This module owns the motor model of the co-simulation example (`fmu.cosim`), as a Python
-slave (`MotorState`) and as a `StepModel` (`motor_step_model`) that becomes an FMU by the
-same route as every scene (``ancf fmu build dc_motor``):
+slave (`MotorState`) and as a `StepModel` (`motor_step_model`) that becomes an FMU by
+the same route as every scene (``ancf fmu build dc_motor``):
 
     L di/dt = V - R i - k omega,      J domega/dt = k i - b omega - T_load,
 
 armature inductance L, resistance R, torque (= back-emf) constant k, rotor inertia J,
-viscous friction b. Over a communication step with V and T_load held constant the
-linear ODE is integrated exactly (matrix exponential of the augmented system), so the
-motor adds no time-discretization error of its own; the coupling error is that of the
+viscous friction b. Over a communication step with V and T_load held constant the linear
+ODE is integrated exactly (matrix exponential of the augmented system), so the motor
+adds no time-discretization error of its own; the coupling error is that of the
 zero-order-held load torque. The FMU's step is the same exponential as a Taylor
 polynomial of degree 12 (Horner), exact to round-off while h ||A||_inf <= 1/2 (remainder
 below 0.5^13 / 13! ~ 2e-14); a larger substep reports res_norm > 0 and the FMU halves
-it. Steady state at constant load T (b = 0):
-omega = (V - R T / k) / k, the no-load speed V / k minus the load drop R T / k^2.
-It does not know the chain.
+it. Steady state at constant load T (b = 0): omega = (V - R T / k) / k, the no-load
+speed V / k minus the load drop R T / k^2. It does not know the chain.
 
-References
-----------
-K. Ogata, Modern Control Engineering, 5th ed., sec. 3-4 (armature-controlled DC motor).
+References ---------- K. Ogata, Modern Control Engineering, 5th ed., sec. 3-4
+(armature-controlled DC motor).
 """
 
 from __future__ import annotations
@@ -127,15 +125,18 @@ def _motor_matrix(p: ca.SX) -> ca.SX:
     )
 
 
-def motor_step_model(motor: DCMotor | None = None, *, max_step: float = 1e-3) -> StepModel:
+def motor_step_model(
+    motor: DCMotor | None = None, *, max_step: float = 1e-3
+) -> StepModel:
     """Build the DC motor as a `StepModel`: the motor FMU of the co-simulation example.
 
     Inputs ``voltage`` [V] and ``load_torque`` [N.m] (held over a step), outputs
     ``speed`` [rad/s] and ``current`` [A], tunable parameters ``resistance`` [ohm],
     ``inductance`` [H], ``torque_constant`` [N.m/A], ``inertia`` [kg.m2], ``friction``
     [N.m.s/rad] with the given motor's values as start values, fixed ``current0``,
-    ``speed0``. The state x = (i, omega) is advanced by exp(A h) (the `DCMotor.transition`
-    of the Python slave) as a Taylor polynomial of degree `MOTOR_TAYLOR_DEGREE`;
+    ``speed0``. The state x = (i, omega) is advanced by exp(A h) (the
+    `DCMotor.transition` of the Python slave) as a Taylor polynomial of degree
+    `MOTOR_TAYLOR_DEGREE`;
     res_norm = max(0, h ||A||_inf - 1/2), so that the FMU halves a substep too long for
     the polynomial.
 
@@ -165,7 +166,9 @@ def motor_step_model(motor: DCMotor | None = None, *, max_step: float = 1e-3) ->
     motor = DCMotor(1.0, 0.01, 0.5, 0.05) if motor is None else motor
     if not isinstance(motor, DCMotor):
         raise ValueError(f"motor must be a DCMotor, got {type(motor).__name__}")
-    if not (isinstance(max_step, int | float) and math.isfinite(max_step) and max_step > 0):
+    if not (
+        isinstance(max_step, int | float) and math.isfinite(max_step) and max_step > 0
+    ):
         raise ValueError(f"max_step={max_step!r} must be finite and > 0")
     x, u, p = ca.SX.sym("x", 2), ca.SX.sym("u", 2), ca.SX.sym("p", 7)
     t, h = ca.SX.sym("t"), ca.SX.sym("h")
@@ -201,8 +204,12 @@ def motor_step_model(motor: DCMotor | None = None, *, max_step: float = 1e-3) ->
             Quantity("load_torque", "N.m", "load torque on the rotor", 0.0),
         ),
         parameters=(
-            Quantity("resistance", "ohm", "armature resistance", motor.resistance, **positive),
-            Quantity("inductance", "H", "armature inductance", motor.inductance, **positive),
+            Quantity(
+                "resistance", "ohm", "armature resistance", motor.resistance, **positive
+            ),
+            Quantity(
+                "inductance", "H", "armature inductance", motor.inductance, **positive
+            ),
             Quantity(
                 "torque_constant",
                 "N.m/A",
@@ -211,7 +218,9 @@ def motor_step_model(motor: DCMotor | None = None, *, max_step: float = 1e-3) ->
                 **positive,
             ),
             Quantity("inertia", "kg.m2", "rotor inertia", motor.inertia, **positive),
-            Quantity("friction", "N.m.s/rad", "viscous friction", motor.friction, min=0.0),
+            Quantity(
+                "friction", "N.m.s/rad", "viscous friction", motor.friction, min=0.0
+            ),
             Quantity("current0", "A", "initial current", 0.0, tunable=False),
             Quantity("speed0", "rad/s", "initial speed", 0.0, tunable=False),
         ),

@@ -1,15 +1,16 @@
 """Compile, lay out and zip an FMI 2.0 or 3.0 co-simulation FMU from a `StepModel`.
 
 This module owns the build of the linux64 binary (gcc, hidden symbols except the fmi2* /
-fmi3* functions, libm linked) and the deterministic zip: sorted entries, fixed timestamps
-and permissions, so that identical input gives an identical ``.fmu``. It does not
-generate C (`fmu.codegen`) or validate (`fmu.check`).
+fmi3* functions, libm linked) and the deterministic zip: sorted entries, fixed
+timestamps and permissions, so that identical input gives an identical ``.fmu``. It does
+not generate C (`fmu.codegen`) or validate (`fmu.check`).
 
 FMU layout (FMI 2.0 | FMI 3.0)::
 
     modelDescription.xml
     binaries/linux64/<model>.so | binaries/x86_64-linux/<model>.so
-    sources/fmi2_api.c | sources/fmi3_api.c, sources/fmu_core.c, sources/<model>_casadi.c,
+    sources/fmi2_api.c | sources/fmi3_api.c, sources/fmu_core.c,
+    sources/<model>_casadi.c,
     sources/fmu_core.h, sources/model_config.h, the FMI headers of the version,
     FMI 3.0 only: sources/buildDescription.xml
 """
@@ -40,7 +41,9 @@ def binary_path(model_identifier: str, fmi_version: int) -> str:
     >>> binary_path("osc", 2), binary_path("osc", 3)
     ('binaries/linux64/osc.so', 'binaries/x86_64-linux/osc.so')
     """
-    return f"binaries/{_PLATFORM_DIR[check_fmi_version(fmi_version)]}/{model_identifier}.so"
+    platform = _PLATFORM_DIR[check_fmi_version(fmi_version)]
+    return f"binaries/{platform}/{model_identifier}.so"
+
 
 __all__ = ["build_fmu", "compile_binary", "binary_path", "COMPILE_FLAGS"]
 

@@ -2,11 +2,11 @@
 
 This module owns the Python twin of the wrapper's doStep algorithm
 (fmu/templates/fmu_core.c): the same substep count ceil(H / max_step - 1e-9), the same
-substep times, the same acceptance test (finite values, res_norm <= max(newton_tolerance,
-res_floor)), the same halving of failed substeps, the same budget of max_substeps step
-evaluations per communication step and the same reinit after a change of the inputs or
-parameters, evaluated with CasADi's own virtual machine instead of the generated C. It
-does not build FMUs.
+substep times, the same acceptance test (finite values, res_norm <=
+max(newton_tolerance, res_floor)), the same halving of failed substeps, the same budget
+of max_substeps step evaluations per communication step and the same reinit after a
+change of the inputs or parameters, evaluated with CasADi's own virtual machine instead
+of the generated C. It does not build FMUs.
 """
 
 from __future__ import annotations

@@ -1,15 +1,15 @@
 """Co-simulation example: a DC motor spins the helicoseir chain FMU up from rest.
 
 Builds the helicoseir FMU (4 Cable3D elements, shaft frame; or takes ``--fmu PATH``) and
-the DC motor FMU (``dc_motor``, `fmu.motor.motor_step_model`, by the same route), and runs
-the same Jacobi coupling (zero-order hold, 10 ms; `fmu.cosim`) under three masters: the
-Python motor (exact per step) with the chain through fmpy's low-level API, both FMUs under
-fmpy, and both FMUs connected in libcosim's fixed-step master (libcosimpy). Writes
+the DC motor FMU (``dc_motor``, `fmu.motor.motor_step_model`, by the same route), and
+runs the same Jacobi coupling (zero-order hold, 10 ms; `fmu.cosim`) under three masters:
+the Python motor (exact per step) with the chain through fmpy's low-level API, both FMUs
+under fmpy, and both FMUs connected in libcosim's fixed-step master (libcosimpy). Writes
 ``fmu/cosim.png``, ``fmu/cosim.csv`` and ``fmu/cosim.nc`` (the Python master's run),
 ``fmu/cosim_masters.csv`` (largest difference of each master from the Python master per
-variable); prints the steady speed against the motor's steady state
-omega = (V - R T / k) / k for the mean chain torque of the last seconds. No physics
-here: the public functions do it.
+variable); prints the steady speed against the motor's steady state omega = (V - R T /
+k) / k for the mean chain torque of the last seconds. No physics here: the public
+functions do it.
 """
 
 from __future__ import annotations
@@ -47,8 +47,12 @@ VOLTAGE = 2.35  # [V]: no-load speed V / k = 4.7 rad/s = 1.5 sqrt(g / L)
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=HERE,
-                    help="reports directory (files go to OUT/fmu/)")
+    ap.add_argument(
+        "--out",
+        type=Path,
+        default=HERE,
+        help="reports directory (files go to OUT/fmu/)",
+    )
     ap.add_argument("--quick", action="store_true", help="3 s of co-simulation")
     ap.add_argument("--fmu", type=Path, help="a helicoseir FMU (default: build one)")
     ap.add_argument("--stop-time", type=float, default=20.0, help="[s]")
@@ -74,7 +78,9 @@ def main() -> int:
         motor_fmu = build_fmu(motor_step_model(MOTOR), Path(tmp) / "dc_motor.fmu")
         ds = cosimulate_motor_drive(path, MOTOR, **kw)
         others = {
-            master: cosimulate_motor_fmu_drive(path, motor_fmu, MOTOR, master=master, **kw)
+            master: cosimulate_motor_fmu_drive(
+                path, motor_fmu, MOTOR, master=master, **kw
+            )
             for master in MASTERS
         }
     compared = ["speed", "current", "load_torque", "fmu_free_end_radius", "chain_work"]

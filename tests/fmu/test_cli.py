@@ -72,15 +72,29 @@ def test_build_fmi3_and_check_reports_the_version(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "osc3.fmu"
-    assert _run(["fmu", "build", "oscillator", "--fmi-version", "3", "-o", str(out)]) == 0
+    assert (
+        _run(["fmu", "build", "oscillator", "--fmi-version", "3", "-o", str(out)]) == 0
+    )
     assert fmpy.read_model_description(str(out)).fmiVersion == "3.0"
     capsys.readouterr()
     code = _run(
-        ["fmu", "check", str(out), "--json", "--scene", "oscillator", "--stop-time", "0.2"]
+        [
+            "fmu",
+            "check",
+            str(out),
+            "--json",
+            "--scene",
+            "oscillator",
+            "--stop-time",
+            "0.2",
+        ]
     )
     report = json.loads(capsys.readouterr().out)
     assert code == 0 and report["fmi_version"] == "3.0" and report["problems"] == []
-    assert _run(["fmu", "check", str(out), "--fmi-version", "3", "--stop-time", "0.1"]) == 0
+    assert (
+        _run(["fmu", "check", str(out), "--fmi-version", "3", "--stop-time", "0.1"])
+        == 0
+    )
     assert "ok (FMI 3.0," in capsys.readouterr().out
 
 

@@ -1,15 +1,15 @@
 """Co-simulation of shaft-driven FMUs with a DC motor (fmu.cosim, fmu.motor).
 
-References: the motor's exact step against the closed-form steady state
-omega = (V - R T / k) / k (Ogata, sec. 3-4); the motor FMU (Taylor polynomial of the same
-exponential) against the Python motor; three masters (Python motor + fmpy, both FMUs
-under fmpy, both FMUs connected in libcosim) against each other: the same Jacobi coupling
-of the same C, so round-off apart; a spring-damper load's closed-form coupled steady
-state omega = V k / (k^2 + R c) (Jacobi coupling has the coupled fixed point); in the
-chain run, the motor's equations averaged over a window (the mean speed equals the steady
-state of the mean chain torque up to the window's boundary terms R J d(omega) / k^2 and
-L d(i) / k) and the energy balance V i = R i^2 + d(J omega^2 / 2)/dt + T omega. Building
-chain FMUs takes 20 s (2 elements) to a minute (4), hence slow.
+References: the motor's exact step against the closed-form steady state omega = (V - R T
+/ k) / k (Ogata, sec. 3-4); the motor FMU (Taylor polynomial of the same exponential)
+against the Python motor; three masters (Python motor + fmpy, both FMUs under fmpy, both
+FMUs connected in libcosim) against each other: the same Jacobi coupling of the same C,
+so round-off apart; a spring-damper load's closed-form coupled steady state omega = V k
+/ (k^2 + R c) (Jacobi coupling has the coupled fixed point); in the chain run, the
+motor's equations averaged over a window (the mean speed equals the steady state of the
+mean chain torque up to the window's boundary terms R J d(omega) / k^2 and L d(i) / k)
+and the energy balance V i = R i^2 + d(J omega^2 / 2)/dt + T omega. Building chain FMUs
+takes 20 s (2 elements) to a minute (4), hence slow.
 """
 
 from __future__ import annotations
@@ -87,7 +87,7 @@ STIFFNESS = 0.05  # [N m/rad]: the load's torsional spring to ground
 
 
 def shaft_load_model() -> StepModel:
-    """A torsional spring-damper on the shaft: T = c omega + k_s theta, theta' = omega."""
+    """A torsional spring-damper on the shaft: T = c omega + k_s theta."""
     x, u, p = ca.SX.sym("x", 1), ca.SX.sym("u", 1), ca.SX.sym("p", 2)
     t, h = ca.SX.sym("t"), ca.SX.sym("h")
     c, k_s = p[0], p[1]
@@ -114,7 +114,9 @@ def shaft_load_model() -> StepModel:
 
 
 @pytest.fixture(scope="module")
-def drive_fmus(tmp_path_factory: pytest.TempPathFactory) -> dict[int, tuple[Path, Path]]:
+def drive_fmus(
+    tmp_path_factory: pytest.TempPathFactory,
+) -> dict[int, tuple[Path, Path]]:
     d = tmp_path_factory.mktemp("drive")
     return {
         v: (
@@ -178,7 +180,13 @@ def test_libcosim_master_refuses_fmi3_and_bad_arguments(drive_fmus) -> None:
     load3, motor3 = drive_fmus[3]
     with pytest.raises(ValueError, match="loads FMI 2.0 only"):
         cosimulate_motor_fmu_drive(
-            load3, motor3, MOTOR, voltage=1.0, stop_time=0.1, step=1e-2, master="libcosim"
+            load3,
+            motor3,
+            MOTOR,
+            voltage=1.0,
+            stop_time=0.1,
+            step=1e-2,
+            master="libcosim",
         )
     load2, motor2 = drive_fmus[2]
     with pytest.raises(ValueError, match="master='ssp' is not one of"):
@@ -187,7 +195,12 @@ def test_libcosim_master_refuses_fmi3_and_bad_arguments(drive_fmus) -> None:
         )
     with pytest.raises(ValueError, match="whole number of nanoseconds"):
         cosimulate_motor_fmu_drive(
-            load2, motor2, MOTOR, voltage=1.0, stop_time=1e-9, step=1e-10,
+            load2,
+            motor2,
+            MOTOR,
+            voltage=1.0,
+            stop_time=1e-9,
+            step=1e-10,
             master="libcosim",
         )
 

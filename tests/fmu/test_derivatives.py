@@ -193,7 +193,9 @@ def test_the_oscillator_spring_force_derivative_is_k_plus_3_k3_q2(
             fmu.doStep(currentCommunicationPoint=j * H, communicationStepSize=H)
         (q,) = fmu.getFloat64([vr["state[1]"]])
         d = fmu.getDirectionalDerivative(
-            [vr["spring_force"], vr["position"]], [vr["state[1]"], vr["force"]], [1.0, 1.0]
+            [vr["spring_force"], vr["position"]],
+            [vr["state[1]"], vr["force"]],
+            [1.0, 1.0],
         )
         # spring force k q + k3 q^3; position is q itself; no feedthrough of the force
         np.testing.assert_allclose(d, [k + 3 * k3 * q**2, 1.0], rtol=1e-14)

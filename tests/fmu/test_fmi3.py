@@ -86,7 +86,9 @@ def test_fmi3_check_reports_the_version_and_matches_the_step_model(
     assert report["max_relative_difference"] < 1e-8
 
 
-def test_only_fmi3_functions_are_exported(oscillator_fmu3: Path, tmp_path: Path) -> None:
+def test_only_fmi3_functions_are_exported(
+    oscillator_fmu3: Path, tmp_path: Path
+) -> None:
     header = Path(fmpy.__file__).parent / "c-code" / "fmi3Functions.h"
     declared = set(
         re.findall(r"^FMI3_Export\s+\w+TYPE\s+(fmi3\w+);", header.read_text(), re.M)
@@ -96,9 +98,14 @@ def test_only_fmi3_functions_are_exported(oscillator_fmu3: Path, tmp_path: Path)
     with zipfile.ZipFile(oscillator_fmu3) as zf:
         so.write_bytes(zf.read("binaries/x86_64-linux/oscillator.so"))
     out = subprocess.run(
-        ["nm", "-D", "--defined-only", str(so)], capture_output=True, text=True, check=True
+        ["nm", "-D", "--defined-only", str(so)],
+        capture_output=True,
+        text=True,
+        check=True,
     ).stdout
-    exported = {ln.split()[-1] for ln in out.splitlines() if re.search(r" [TDBRW] ", ln)}
+    exported = {
+        ln.split()[-1] for ln in out.splitlines() if re.search(r" [TDBRW] ", ln)
+    }
     assert exported == declared
 
 

@@ -1,8 +1,8 @@
 """Bounded doStep work and refused damaged states (issue 13 item 7), FMI 2.0 and 3.0.
 
 A doStep that would need more than ``max_substeps`` step evaluations stops with Discard
-(Terminated / terminateSimulation true, LastSuccessfulTime = the time reached) instead of
-running for days: before this, ``max_step=1e-9`` then ``doStep(0, 0.9)`` took 9e8
+(Terminated / terminateSimulation true, LastSuccessfulTime = the time reached) instead
+of running for days: before this, ``max_step=1e-9`` then ``doStep(0, 0.9)`` took 9e8
 substeps. References: the substep arithmetic n = ceil(H / max_step) of the wrapper's
 contract (fmu/README.md), the in-process twin `fmu.reference.simulate_in_process` for a
 budget used up half way through a step, and wall-clock bounds far above the microseconds
