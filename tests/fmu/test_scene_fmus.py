@@ -205,3 +205,25 @@ def test_stepped_beam_servo_table_matches_its_native_twin() -> None:
     np.testing.assert_allclose(
         ds["base_force"].values[-1], (0.1 + beam) * 9.81, rtol=0.05
     )
+
+
+def test_stepped_beam_fmi3_fmu_equals_the_fmi2_fmu_and_the_native_run(
+    scene_fmus: dict[str, Path], tmp_path: Path
+) -> None:
+    path3 = tmp_path / "stepped_beam3.fmu"
+    assert (
+        fmu_main(["build", "stepped_beam", "--fmi-version", "3", "-o", str(path3)]) == 0
+    )
+    assert fmpy.validation.validate_fmu(str(path3)) == []
+    times = np.arange(31) * 1e-2
+    inputs = (1e-3 * np.minimum(1.0, times / 0.1))[:, None]  # a ramp: reinit each step
+    r2, md = simulate_fmu_driven(scene_fmus["stepped_beam"], times, inputs)
+    r3, _ = simulate_fmu_driven(path3, times, inputs)
+    for v in md.modelVariables:
+        if v.causality == "output":
+            # the same C core and CasADi code behind another API: round-off at most
+            scale = max(float(np.max(np.abs(r2[v.name]))), 1e-300)
+            assert np.max(np.abs(r3[v.name] - r2[v.name])) <= 1e-14 * scale, v.name
+    report = check_against_native(path3, stop_time=0.3, step=1e-2)
+    assert report["problems"] == [] and report["fmi_version"] == "3.0"
+    assert report["max_relative_difference"] < 1e-8  # as for FMI 2.0 above
