@@ -9,7 +9,7 @@ and 7.
 from __future__ import annotations
 
 import numpy as np
-from _common import parse_args, plt, save_figure, write_sidecar
+from _common import check, parse_args, plt, save_figure, write_sidecar
 
 from ancf_core.results import write_netcdf
 from ancf_core.simulation import simulate_scene
@@ -20,37 +20,38 @@ RUNS = {
         {"n_elements": 8}, {"t_end": 1.0, "dt": 1e-3},
         {"n_elements": 4}, {"t_end": 0.5, "dt": 2e-3},
         ("tip_x", "tip_y"),
-        "Flexible pendulum of Berzeri and Shabana (2000): the very soft beam (E = 0.7 MPa) "
-        "released from the horizontal stretches and whips as it swings through the "
-        "vertical; generalized-alpha (rho_inf = 0.8).",
+        "Flexible pendulum of Berzeri and Shabana (2000): the very soft beam (E = "
+        "{E_MPa:.1f} MPa, L = {length:.1f} m) released from the horizontal; "
+        "generalized-alpha (rho_inf = 0.8).",
     ),
     "helicoseir": (
         {"n_elements": 12, "spin_up_time": 20.0, "omega": 4.7}, {"t_end": 30.0, "dt": 5e-3},
         {"n_elements": 6, "spin_up_time": 3.0, "omega": 4.7}, {"t_end": 4.0, "dt": 1e-2},
         ("free_end_x", "free_end_y", "free_end_radius"),
-        "Helicoseir: the chain driven from rest through a crank of radius 1 cm, spun up to "
-        "omega = 1.5 sqrt(g/L); it leaves the straight hanging state past the first "
-        "critical speed and settles into the first-mode whirl.",
+        "Helicoseir: the chain driven from rest through a crank of radius {crank_mm:.0f} mm, "
+        "spun up to omega = {omega_ratio:.2f} sqrt(g/L) over {spin_up:.0f} s.",
     ),
     "rotating_strip": (
         {"n_elements": 16}, {"t_end": 6.0, "rtol": 1e-4},
         {"n_elements": 6}, {"t_end": 1.0, "rtol": 1e-3},
         ("tip_x", "tip_y", "tip_z", "tip_twist"),
-        "Rotating paper strip (paper, section 5): 0.7 m x 15 mm x 0.1 mm, clamped "
-        "edgewise to a hub spun up to 5 rpm; gravity makes the edgewise strip tip over "
-        "sideways and twist (the two bending stiffnesses differ by 22500), the spin "
-        "bends it back in the hub frame. Adaptive generalized-alpha: the sideways "
-        "tip-over is too fast for a fixed step sized for the slow spin.",
+        "Rotating paper strip (paper, section 5): {length:.1f} m x {width_mm:.0f} mm x "
+        "{thickness_mm:.1f} mm, clamped edgewise to a hub spun up to {rpm:.0f} rpm (the "
+        "two bending stiffnesses differ by (b/h)^2 = {ratio:.0f}). Adaptive "
+        "generalized-alpha: the sideways tip-over is too fast for a fixed step sized for "
+        "the slow spin.",
     ),
     "plate_weight": (
         {"n_elements_length": 4, "n_elements_width": 2}, {"t_end": 2.0, "dt": 2e-3},
         {"n_elements_length": 2, "n_elements_width": 1}, {"t_end": 0.5, "dt": 5e-3},
         ("tip_x", "tip_y", "tip_z"),
-        "The paper's Figure 5: the 40 x 20.4 cm x 0.4 mm steel plate, clamped along one "
-        "short edge, swings a 260 g weight at a corner of its free edge after release "
-        "from flat; Kirchhoff ANCF plate elements, mass-proportional damping (zeta1 = 1%; "
-        "stiffness-proportional Rayleigh damping about the flat state would over-damp "
-        "the large rotation, see the scene's docstring).",
+        "The paper's Figure 5: the {length_cm:.0f} x {width_cm:.1f} cm x "
+        "{thickness_mm:.1f} mm steel plate, clamped along one short edge, with a "
+        "{mass_g:.0f} g weight at a corner of its free edge, released from flat; "
+        "Kirchhoff ANCF plate elements drawn as the surface through the nodes, "
+        "mass-proportional damping (zeta1 = {zeta1_pct:.0f}%; stiffness-proportional "
+        "Rayleigh damping about the flat state would over-damp the large rotation, see the "
+        "scene's docstring).",
     ),
 }
 
@@ -59,18 +60,129 @@ STEPPED = ({"base_amplitude": 0.02, "base_frequency": 2.0}, {"t_end": 4.0, "dt":
            {"base_amplitude": 0.02, "base_frequency": 2.0}, {"t_end": 1.0, "dt": 2e-3})
 
 
-def snapshots(ax, pos, n=8, points=False):
+#: A whirl has "settled" when the free end's radius varies by less than this fraction of
+#: its mean (peak to peak) over the last SETTLE_WINDOW of the run.
+SETTLE_RTOL = 0.05
+SETTLE_WINDOW = 0.2
+#: The strip is "bent back" by the spin when its final sag is below this fraction of its
+#: largest sag.
+BEND_BACK_FRACTION = 0.9
+#: Hybrid and ANCF differ "negligibly" (the paper's word) below this fraction of the tip
+#: excursion.
+NEGLIGIBLE = 0.01
+
+
+def param(ds, name):
+    return float(ds.attrs[f"param_{name}"])
+
+
+def window_check(nc, ds, var, reduce, t0, fmt):
+    """Return (value, formatted text, sidecar check) of ``reduce`` of ``var`` for t >= t0."""
+    x = ds[var].values[ds.time.values >= t0]
+    value = float({"min": np.min, "max": np.max, "mean": np.mean, "last": lambda a: a[-1],
+                   "absmax": lambda a: np.max(np.abs(a))}[reduce](x))
+    text = format(value, fmt)
+    return value, text, check(nc, var, value, text=text, reduce=reduce, t_from=float(t0))
+
+
+def outcome_pendulum(ds, nc):
+    L = param(ds, "length")
+    p = ds.position.values
+    stretch = np.linalg.norm(p[:, -1] - p[:, 0], axis=1)
+    ds = ds.assign(pin_to_tip=("time", stretch))
+    d, dt, c1 = window_check(nc, ds, "pin_to_tip", "max", 0.0, ".3f")
+    xmin, xt, c2 = window_check(nc, ds, "tip_x", "min", 0.0, ".3f")
+    swings = "swings through the vertical" if xmin < 0 else "does not reach the vertical"
+    text = (f" The pin-to-tip distance reaches {dt} m ({100 * (d / L - 1):.0f}% stretch of "
+            f"L); the tip {swings} (tip x down to {xt} m).")
+    c1.update(quantity="position", reduce="pin_to_tip_max")
+    return text, [c1, c2]
+
+
+def outcome_helicoseir(ds, nc):
+    t = ds.time.values
+    t0 = t[-1] - SETTLE_WINDOW * (t[-1] - t[0])
+    mean, mt, c1 = window_check(nc, ds, "free_end_radius", "mean", t0, ".3f")
+    lo, lt, c2 = window_check(nc, ds, "free_end_radius", "min", t0, ".3f")
+    hi, ht, c3 = window_check(nc, ds, "free_end_radius", "max", t0, ".3f")
+    crank = param(ds, "attachment_radius")
+    spread = (hi - lo) / mean
+    head = (f" Over the last {t[-1] - t0:.1f} s the free end's radius is {mt} m on average "
+            f"({mean / crank:.0f} times the crank radius), between {lt} and {ht} m: ")
+    if spread < SETTLE_RTOL:
+        tail = (f"it has settled into a steady whirl (spread {100 * spread:.1f}% < "
+                f"{100 * SETTLE_RTOL:.0f}% of the mean).")
+    else:
+        tail = (f"it has not settled into a steady whirl by t = {t[-1]:.0f} s (spread "
+                f"{100 * spread:.0f}% of the mean, settled means < {100 * SETTLE_RTOL:.0f}%).")
+    return head + tail, [c1, c2, c3]
+
+
+def outcome_rotating_strip(ds, nc):
+    zmin, zt, c1 = window_check(nc, ds, "tip_z", "min", 0.0, ".3f")
+    tw, twt, c2 = window_check(nc, ds, "tip_twist", "absmax", 0.0, ".2f")
+    zend, zet, c3 = window_check(nc, ds, "tip_z", "last", 0.0, ".3f")
+    text = (f" Gravity makes the edgewise strip tip over sideways (tip z down to {zt} m) "
+            f"and twist (tip twist up to {twt} rad); ")
+    t_end = float(ds.time.values[-1])
+    if abs(zend) < BEND_BACK_FRACTION * abs(zmin):
+        text += f"the spin then bends it back (tip z {zet} m at t = {t_end:.0f} s)."
+    else:
+        text += (f"by t = {t_end:.0f} s the spin has not bent it back (tip z {zet} m, at "
+                 f"least {100 * BEND_BACK_FRACTION:.0f}% of the largest sag).")
+    return text, [c1, c2, c3]
+
+
+def outcome_plate_weight(ds, nc):
+    zmin, zt, c1 = window_check(nc, ds, "tip_z", "min", 0.0, ".3f")
+    return f" The weight falls to z = {zt} m.", [c1]
+
+
+OUTCOMES = {"pendulum": outcome_pendulum, "helicoseir": outcome_helicoseir,
+            "rotating_strip": outcome_rotating_strip, "plate_weight": outcome_plate_weight}
+
+
+def fixed_text(scene, ds, text):
+    """Fill the scene's parameter placeholders from the Dataset's attrs (SI)."""
+    if scene == "helicoseir":
+        return text.format(crank_mm=1e3 * param(ds, "attachment_radius"),
+                           omega_ratio=param(ds, "omega") / np.sqrt(
+                               param(ds, "gravity") / param(ds, "length")),
+                           spin_up=param(ds, "spin_up_time"))
+    if scene == "rotating_strip":
+        return text.format(length=param(ds, "length"), width_mm=1e3 * param(ds, "width"),
+                           thickness_mm=1e3 * param(ds, "thickness"),
+                           rpm=param(ds, "omega") * 60 / (2 * np.pi),
+                           ratio=(param(ds, "width") / param(ds, "thickness")) ** 2)
+    if scene == "pendulum":
+        return text.format(E_MPa=1e-6 * param(ds, "E"), length=param(ds, "length"))
+    return text.format(length_cm=100 * param(ds, "length"), width_cm=100 * param(ds, "width"),
+                       thickness_mm=1e3 * param(ds, "thickness"),
+                       mass_g=1e3 * param(ds, "weight_mass"),
+                       zeta1_pct=100 * param(ds, "zeta1"))
+
+
+def snapshots(ax, ds, scene, n=6):
+    """Draw the deformed shape at ``n`` instants: curves through the nodes, for the plate
+    its surface (wireframe of the node grid) and the weight."""
+    pos = ds.position.values
     idx = np.linspace(0, pos.shape[0] - 1, n).astype(int)
     cmap = plt.get_cmap("viridis")
     for k, i in enumerate(idx):
         p = pos[i]
         c = cmap(k / max(n - 1, 1))
-        if points:  # a surface mesh: nodes, not a polyline
-            ax.scatter(p[:, 0], p[:, 1], p[:, 2], s=6, color=c)
+        label = f"t = {float(ds.time[i]):.2f} s"
+        if scene == "plate_weight":
+            nl = int(ds.attrs["param_n_elements_length"]) + 1
+            g = p.reshape(-1, nl, 3)
+            ax.plot_wireframe(g[..., 0], g[..., 1], g[..., 2], color=c, lw=0.8)
+            ax.scatter([ds.tip_x[i]], [ds.tip_y[i]], [ds.tip_z[i]], s=25, color=c,
+                       edgecolor="k", label=label)
         elif p.shape[1] == 3:
-            ax.plot(p[:, 0], p[:, 1], p[:, 2], "-o", ms=2, color=c)
+            ax.plot(p[:, 0], p[:, 1], p[:, 2], "-", lw=1.2, color=c, label=label)
         else:
-            ax.plot(p[:, 0], p[:, 1], "-o", ms=2, color=c)
+            ax.plot(p[:, 0], p[:, 1], "-", lw=1.2, color=c, label=label)
+    ax.legend(fontsize=6, loc="best")
 
 
 def main():
@@ -80,22 +192,28 @@ def main():
     for scene, (params, kw, qparams, qkw, outs, text) in RUNS.items():
         p, k = (qparams, qkw) if args.quick else (params, kw)
         ds = simulate_scene(scene, p, **k)
-        write_netcdf(ds, out / "scenes" / f"{scene}.nc")
+        nc = f"scenes/{scene}.nc"
+        write_netcdf(ds, out / nc)
         pos = ds.position.values
-        fig = plt.figure(figsize=(10, 4))
+        fig = plt.figure(figsize=(11, 4.5))
         if pos.shape[2] == 3:
             ax = fig.add_subplot(1, 2, 1, projection="3d")
-            ax.set_zlabel("z [m]")
+            ax.set_zlabel("z [m]", labelpad=6)
         else:
             ax = fig.add_subplot(1, 2, 1)
             ax.set_aspect("equal")
-        snapshots(ax, pos, points=scene.startswith("plate"))
+        snapshots(ax, ds, scene)
         if pos.shape[2] == 3:
+            from matplotlib.ticker import MaxNLocator
+
             span = np.ptp(pos.reshape(-1, 3), axis=0)
-            ax.set_box_aspect(np.maximum(span, 0.05 * span.max()))
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
-        ax.set_title(f"{scene}: shapes at 8 instants (dark: early)")
+            ax.set_box_aspect(np.maximum(span, 0.15 * span.max()))
+            ax.tick_params(labelsize=6, pad=1)
+            for axis in (ax.xaxis, ax.yaxis, ax.zaxis):  # few ticks: no overlapping
+                axis.set_major_locator(MaxNLocator(3))
+        ax.set_xlabel("x [m]", labelpad=6)
+        ax.set_ylabel("y [m]", labelpad=6)
+        ax.set_title(f"{scene}: shapes at 6 instants (dark: early)")
         ax2 = fig.add_subplot(1, 2, 2)
         for name in outs:
             ax2.plot(ds.time, ds[name], label=f"{name} [{ds[name].attrs['units']}]")
@@ -103,9 +221,17 @@ def main():
         ax2.legend(fontsize=7)
         ax2.set_title(f"status {ds.attrs['status']}, {ds.attrs['steps']} steps, "
                       f"CPU {ds.attrs['cpu_time']:.1f} s")
+        fig.subplots_adjust(wspace=0.45)
         f = save_figure(fig, out / "scenes" / f"{scene}.png")
+        outcome, checks = OUTCOMES[scene](ds, nc)
+        if ds.attrs["status"] != "completed":
+            outcome = (f" The run stopped at t = {float(ds.time[-1]):.3g} s of "
+                       f"{k['t_end']:g} s ({ds.attrs['status']}: "
+                       f"{ds.attrs.get('message', '')}); what follows is up to there."
+                       + outcome)
         entries.append({"file": str(f.relative_to(out)), "title": f"Scene: {scene}",
-                        "paragraph": text + f" Data: scenes/{scene}.nc."})
+                        "paragraph": fixed_text(scene, ds, text) + outcome
+                        + f" Data: {nc}.", "checks": checks})
     entries.append(stepped_beam_figure(out, args.quick))
     write_sidecar(out, "scenes_report", entries, order=20)
 
@@ -129,13 +255,23 @@ def stepped_beam_figure(out, quick):
     axs[1].set_xlabel("time [s]")
     f = save_figure(fig, out / "scenes" / "stepped_beam.png")
     rel = float(np.max(np.abs(diff)) / np.ptp(runs["ancf"].tip_y.values))
+    rel_text = f"{100 * rel:.2f}%"
+    verdict = (f"below {100 * NEGLIGIBLE:.0f}%, as the paper reports ('negligible "
+               "differences')" if rel < NEGLIGIBLE else
+               f"not below {100 * NEGLIGIBLE:.0f}%, unlike the paper's 'negligible "
+               "differences'")
     return {"file": str(f.relative_to(out)), "title": "Scene: stepped_beam (paper Fig. 3)",
-            "paragraph": "Tip of the stepped cantilever under a 2 cm, 2 Hz vertical base "
+            "paragraph": "Tip of the stepped cantilever under a "
+                         f"{100 * params['base_amplitude']:.0f} cm, "
+                         f"{params['base_frequency']:.0f} Hz vertical base "
                          "motion with the identified damping ratios: the hybrid model "
                          "(stiff part in modal coordinates plus static joint shapes) and "
                          "the full ANCF model differ by at most "
-                         f"{100 * rel:.2f}% of the tip excursion, as the paper reports "
-                         "('negligible differences'). Data: scenes/stepped_beam_*.nc."}
+                         f"{rel_text} of the tip excursion, {verdict}. "
+                         "Data: scenes/stepped_beam_*.nc.",
+            "checks": [check("scenes/stepped_beam_hybrid.nc", "tip_y", 100 * rel,
+                             text=rel_text, reduce="rel_diff_pct",
+                             other="scenes/stepped_beam_ancf.nc")]}
 
 
 if __name__ == "__main__":
