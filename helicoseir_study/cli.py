@@ -71,7 +71,9 @@ def add_helicoseir_parser(subparsers) -> argparse.ArgumentParser:
         help="shooting only: fixed point of the rotating-frame flow over any T "
         "(rotating, default), or of the unmodified 3D model over one revolution "
         "T = 2 pi/omega with a rotation phase condition (inertial; needs --model 3d; "
-        "stability = Floquet multipliers against all 3D motion)",
+        "stability = Floquet multipliers against all 3D motion; minutes per branch: "
+        "mode 1 to 2.5 sqrt(g/L) took 4 min on 20 elements, "
+        "reports/helicoseir/bench_frames.md)",
     )
     p.add_argument(
         "--inertial-steps",
