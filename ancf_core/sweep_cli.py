@@ -294,6 +294,7 @@ def sweep_cli(args: argparse.Namespace) -> int:
         "partial": int(ds.attrs["n_partial"]),
         "failed": int(ds.attrs["n_failed"]),
         "computed": int(ds.attrs["n_computed"]),
+        "damaged_recomputed": int(ds.attrs["n_damaged_recomputed"]),
         "store": str(ds.attrs["store"]),
     }
     if args.json:

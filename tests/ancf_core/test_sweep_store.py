@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from ancf_core.cli import main
 from ancf_core.simulation import simulate_scene
 from ancf_core.sweep import IN_PROCESS, StoreInUse, open_sweep, run_sweep
 from ancf_core.sweep_store import (
@@ -132,6 +133,23 @@ def test_changed_float_is_a_damaged_point_recomputed_and_reported(tmp_path, capl
     assert list(again.status.values) == ["completed"] * 3
 
 
+def test_command_reports_damaged_points(tmp_path, capsys):
+    # The same through `ancf sweep --json` (in process: a subprocess costs seconds).
+    store = tmp_path / "store"
+    argv = ["sweep", "simulate", "pendulum", "--grid", "n_elements=1:3:3",
+            "--set", "t_end=0.01", "--set", "dt=0.001", "-o", str(store),
+            "--scheduler", "in-process", "--quiet", "--json"]
+    assert main(argv) == 0
+    capsys.readouterr()
+    path = store / "tasks" / "task_000001.npz"
+    path.write_bytes(path.read_bytes()[:-100])  # a truncated file (full disk)
+    assert main(argv) == 0
+    captured = capsys.readouterr()
+    summary = json.loads(captured.out)
+    assert summary["damaged_recomputed"] == 1 and summary["computed"] == 1
+    assert summary["completed"] == 3
+
+
 def test_file_of_another_point_is_damaged(tmp_path):
     store = tmp_path / "store"
     run_sweep("simulate", GRID, store, FIXED, scheduler=IN_PROCESS)
@@ -233,7 +251,8 @@ def test_second_sweep_command_refused_and_killed_one_leaves_no_lock(tmp_path):
         timeout=300,
     )
     assert third.returncode == 0, third.stderr
-    assert json.loads(third.stdout)["completed"] == 3
+    summary = json.loads(third.stdout)
+    assert summary["completed"] == 3 and summary["damaged_recomputed"] == 0
     # Reference: one point run directly.
     direct = simulate_scene("pendulum", {"n_elements": 2}, t_end=0.05)
     np.testing.assert_array_equal(
@@ -285,3 +304,31 @@ def test_record_round_trip_through_store(tmp_path):
         None,
     )
     assert back.wall_time == 0.5 and np.isnan(back.cpu_time)
+
+
+def test_store_of_format_1_resumes_with_its_netcdf_points(tmp_path):
+    # A store written before the hash (netCDF points with sweep_* attrs, as
+    # reports/sweep_bifurcation/ holds): its points are used, not recomputed.
+    from ancf_core.results import write_netcdf
+
+    store = tmp_path / "store"
+    run_sweep("simulate", GRID, store, FIXED, scheduler=IN_PROCESS)
+    st = SweepStore.open(store)
+    rec = st.read(0)
+    legacy = rec.dataset.copy()
+    legacy.attrs.update(
+        sweep_key=st.key,
+        sweep_index=0,
+        sweep_status=rec.status,
+        sweep_message=rec.message,
+        sweep_wall_time=rec.wall_time,
+        sweep_cpu_time=rec.cpu_time,
+    )
+    write_netcdf(legacy, st.legacy_task_path(0))
+    st.task_path(0).unlink()
+    ds = run_sweep("simulate", GRID, store, FIXED, scheduler=IN_PROCESS)
+    assert ds.attrs["n_computed"] == 0 and ds.attrs["n_completed"] == 3
+    direct = simulate_scene("pendulum", {"n_elements": 1}, t_end=0.01, dt=1e-3)
+    np.testing.assert_array_equal(
+        ds.tip_y.sel(n_elements=1).values, direct.tip_y.values
+    )
