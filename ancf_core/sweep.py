@@ -35,7 +35,6 @@ beyond its name.
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import json
 import logging
 import math
@@ -50,7 +49,7 @@ import xarray as xr
 
 import ancf_core
 from ancf_core.results import write_netcdf
-from ancf_core.sweep_store import StoreInUse, SweepStore, TaskRecord
+from ancf_core.sweep_store import StoreInUse, SweepStore, TaskRecord, manifest_key
 from ancf_core.sweep_studies import SweepParameter, get_study
 
 __all__ = [
@@ -127,7 +126,7 @@ class SweepSpec:
             ],
             "fixed": dict(sorted(self.fixed.items())),
         }
-        key = hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
+        key = manifest_key(body)
         return {
             "format": STORE_FORMAT,
             "format_version": STORE_FORMAT_VERSION,
@@ -521,7 +520,20 @@ def _dashboard(client: Any) -> str | None:
         )
     except Exception:  # an old or restricted scheduler: say nothing rather than guess
         return None
-    return str(client.dashboard_link) if has_bokeh else None
+    if not has_bokeh:
+        return None
+    # A scheduler started without the dashboard (``dask scheduler --no-dashboard``)
+    # still serves HTTP on its port, but /status is a 404: ask the page itself (bokeh
+    # renders it in about 3 s on a loaded 2-core machine, hence the generous timeout).
+    import urllib.error
+    import urllib.request
+
+    link = str(client.dashboard_link)
+    try:
+        with urllib.request.urlopen(link, timeout=10.0) as response:
+            return link if response.status == 200 else None
+    except (urllib.error.URLError, OSError, ValueError):
+        return None
 
 
 def run_sweep(
