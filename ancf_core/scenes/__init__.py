@@ -90,7 +90,8 @@ def first_frequency(scene: str, *, E: float, about: str = "reference", **params)
     decay record (``reports/data/stepped_beam_decay.csv``) the reference linearization
     reproduces the second measured frequency too (within 0.02% with E fitted on the
     first), the sagged one does not (1.3% low; the numbers are in
-    ``reports/identification/identification.json``), so the reference is the default.  Used by ``ancf identify --scene`` to fit E.
+    ``reports/identification/identification.json``), so the reference is the default.
+    Used by ``ancf identify --scene`` to fit E.
     """
     from ancf_core.analysis import modal_analysis
 
