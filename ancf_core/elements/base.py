@@ -280,9 +280,9 @@ class AbstractElement(ABC):
         (Kelvin-Voigt) damping, whose dissipation 1/2 eta sum c |d strain/dt|^2
         vanishes for rigid motions only if every strain is itself invariant under
         them (scalars, or components in a frame that turns with the body; a spatial
-        vector such as Cable3D's curvature vector turns with the body and is not,
-        although its norm in U is: tests/ancf_core/test_kelvin_voigt.py).  Elements
-        that support it override this.
+        vector such as Cable3D's curvature vector turns with the body and is not, so
+        the cable gives its magnitude: tests/ancf_core/test_kelvin_voigt.py).
+        Elements that support it override this.
         """
         raise NotImplementedError(f"element {self.name} does not expose its strains")
 

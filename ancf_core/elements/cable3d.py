@@ -16,7 +16,12 @@ planar beam's energy exactly):
   geometric curvature k = (r' x r'') / |r'|^3.
 
 The energy uses |k|^2, no square root of |r' x r''|: smooth at zero curvature, so straight
-configurations and inflection points are regular.
+configurations and inflection points are regular.  The Kelvin-Voigt strains
+(``strain_terms``) are the axial strain and the curvature magnitude |k| (the vector k at
+straight points), whose rates a rigid motion leaves at zero; the vector k turns with the
+body and its rate would resist the rigid rotation of a curved cable
+(:mod:`ancf_core.elements.strains` says what this costs: the rate at which the bending
+plane turns about the tangent is not damped).
 
 The module also holds the centerline helpers shared by every Hermite line element in
 space (``centerline``, ``line_mass_matrix``, ``line_gravity_force``).  Forces and
@@ -140,8 +145,9 @@ class Cable3D(AbstractElement):
         )
 
     # ---------------------------------------------------------------- symbolic
-    def strain_terms(self, e: ca.SX, params: ca.SX) -> list[tuple[ca.SX, ca.SX]]:
-        """Axial strains and curvature vectors at the Gauss points (strains.py)."""
+    def _line_terms(
+        self, e: ca.SX, params: ca.SX, objective: bool
+    ) -> list[tuple[ca.SX, ca.SX]]:
         l, EA, EI = params[0], params[1], params[2]
         return line_strain_terms(
             lambda x, order: centerline(e, x, l, order, self.n_node_dof),
@@ -152,10 +158,22 @@ class Cable3D(AbstractElement):
             self.curvature,
             self.n_gauss_axial,
             self.n_gauss_bending,
+            objective=objective,
         )
 
+    def strain_terms(self, e: ca.SX, params: ca.SX) -> list[tuple[ca.SX, ca.SX]]:
+        """Axial strains and curvature magnitudes at the Gauss points (strains.py).
+
+        The curvature enters as |k| (the vector k at a straight point), not as the vector
+        k, which turns with the body: the Kelvin-Voigt damping built on these strains
+        does not resist rigid motion (:func:`~ancf_core.elements.strains.
+        objective_bending_strains`); 1/2 sum c |s|^2 is the strain energy.
+        """
+        return self._line_terms(e, params, objective=True)
+
     def strain_energy(self, e: ca.SX, params: ca.SX) -> ca.SX:
-        return energy_of_terms(self.strain_terms(e, params))
+        """Return U = 1/2 sum c |s|^2 with the vector curvature (smooth |k|^2)."""
+        return energy_of_terms(self._line_terms(e, params, objective=False))
 
     # ----------------------------------------------------------------- numeric
     def shape_matrix(self, x: float, l: float) -> NDArray[np.float64]:

@@ -17,9 +17,27 @@ gives the planar beam's energy exactly):
   k = (r' x r'') / |r'|^3.  In the plane r' x r'' is the scalar e3 . (r' x r'') (signed
   curvature), in space a vector with |k| the curvature.
 
+Strain-rate damping needs strains that a rigid motion leaves unchanged.  The axial
+strain and the planar (signed) curvature are such scalars; the spatial curvature vector k
+is not: it turns with the body (dk/dt = omega x k under a rigid rotation), so its rate
+resists the rigid rotation of a curved cable.  ``line_strain_terms(objective=True)`` (the
+cable's Kelvin-Voigt strains) therefore writes the spatial bending strain as its
+magnitude |k|, whose rate k . dk/dt / |k| vanishes for every rigid motion, with the same
+energy EI |k|^2.  At a straight configuration (|k| l below ``STRAIGHT_ANGLE``) it keeps
+the vector k instead, so that about a straight, stress-free cable the damping is still
+eta K0 (modal damping zeta_k = eta omega_k / 2).  The switch is not a choice of
+convenience: a dissipation that is continuous in q and objective cannot damp the bending
+of a straight cable without torsion at first order (the rigid rotation about the axis of
+a cable bent by epsilon delta has velocity epsilon W delta, so D(q0) W delta = 0 for
+every bending shape delta in the limit).  Consequences: planar motions are damped exactly
+as before (k stays normal to the plane, d|k|/dt = |dk/dt|); the rate at which the
+bending plane turns about the tangent is not damped (a rigid whirl of a bent shape must
+not be, and a torsion-free cable cannot tell it from deformation).
+
 References
 ----------
 Gerstmayr, Irschik, J. Sound Vib. 318 (2008) 461-487 (curvature measure).
+Truesdell, Noll, The Non-Linear Field Theories of Mechanics, sec. 19 (objectivity).
 """
 
 from __future__ import annotations
@@ -71,6 +89,27 @@ def curvature_vector(d1: ca.SX, d2: ca.SX, curvature: str) -> ca.SX:
     return _cross(d1, d2) / (n2 if curvature == "gerstmayr" else n2**1.5)
 
 
+#: |k| l below which a spatial curvature counts as straight [rad]: far above the
+#: round-off of a straight element's r'' (~1e-15 relative), far below any bending a
+#: simulation resolves; below it the damping is the non-objective vector rate, whose
+#: rigid-rotation force is then at most omega x k, i.e. 1e-8 of omega / l.
+STRAIGHT_ANGLE = 1e-8
+
+
+def objective_bending_strains(k: ca.SX, l: ca.SX) -> list[ca.SX]:
+    """Return strains (|k|, k_straight) with |k|^2 + |k_straight|^2 = |k|^2 exactly.
+
+    Curved (|k| l > ``STRAIGHT_ANGLE``): |k| and a zero vector, the rate of |k| vanishes
+    for rigid motions.  Straight: 0 and k, so the damping about a straight cable is the
+    full eta EI |dk/dt|^2 (module docstring).  The square root sees only its curved
+    branch (a guarded argument), so its derivatives are finite everywhere.
+    """
+    kk = ca.dot(k, k)
+    curved = kk * l**2 > STRAIGHT_ANGLE**2
+    magnitude = ca.if_else(curved, ca.sqrt(ca.if_else(curved, kk, 1)), 0)
+    return [magnitude, ca.if_else(curved, 0, 1) * k]
+
+
 def line_strain_terms(
     derivative: Callable[[float, int], ca.SX],
     l: ca.SX,
@@ -80,6 +119,7 @@ def line_strain_terms(
     curvature: str,
     n_gauss_axial: int,
     n_gauss_bending: int,
+    objective: bool = False,
 ) -> list[tuple[ca.SX, ca.SX]]:
     """Return the (strain, coefficient) pairs of a Hermite line element.
 
@@ -93,6 +133,9 @@ def line_strain_terms(
     l, EA, EI : SX -- length [m], axial [N] and bending [N m2] stiffness
     axial, curvature : str -- measures, see the module docstring
     n_gauss_axial, n_gauss_bending : int -- Gauss points per element
+    objective : bool -- write a spatial curvature vector as the two strains of
+        :func:`objective_bending_strains` (same U, rates invariant under rigid motion;
+        for Kelvin-Voigt damping).  A planar curvature is a scalar invariant already.
     """
     terms = []
     xs, ws = GaussRule(n_gauss_axial).points_weights
@@ -101,7 +144,10 @@ def line_strain_terms(
     xs, ws = GaussRule(n_gauss_bending).points_weights
     for x, w in zip(xs, ws, strict=True):
         k = curvature_vector(derivative(x, 1), derivative(x, 2), curvature)
-        terms.append((k, EI * w * l))
+        if objective and k.shape[0] == 3:
+            terms += [(s, EI * w * l) for s in objective_bending_strains(k, l)]
+        else:
+            terms.append((k, EI * w * l))
     return terms
 
 

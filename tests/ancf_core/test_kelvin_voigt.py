@@ -13,7 +13,10 @@ References (independent of the code under test):
 - the plate_weight scene's "kelvin_voigt" option: no dissipation on a rigid swing,
   where mass-proportional damping dissipates at exactly alpha and beta K0 far more;
 - strain terms: 1/2 sum c |s|^2 equals the strain energy the plate (with Poisson's
-  coupling) and the thin 3D beam write independently.
+  coupling), the thin 3D beam and the cable write independently;
+- the cable in planar motion: Beam2D's force (scalar curvature, objective in the
+  plane); a rigidly whirling bent cable: no dissipation, where the rate of the curvature
+  vector would dissipate 2 eta omega^2 U_bending.
 """
 
 from __future__ import annotations
@@ -106,22 +109,7 @@ def rigid_motion(el, e, omega, v_trans):
     return np.asarray(qs).ravel(), np.asarray(vs).ravel()
 
 
-CABLE_NOT_OBJECTIVE = pytest.mark.xfail(
-    strict=True,
-    reason="Cable3D's strain_terms use the curvature vector k = r' x r'' / |r'|^2, "
-    "which turns with the body (dk/dt = omega x k), so its Kelvin-Voigt force resists "
-    "rigid rotation of a curved cable in proportion to the curvature; the energy "
-    "(|k|^2) is objective.  Known, not fixed here.",
-)
-OBJECTIVITY_CASES = [
-    pytest.param(el, id=el.name, marks=CABLE_NOT_OBJECTIVE)
-    if isinstance(el, Cable3D)
-    else pytest.param(el, id=el.name)
-    for el in ELEMENTS
-]
-
-
-@pytest.mark.parametrize("el", OBJECTIVITY_CASES)
+@pytest.mark.parametrize("el", ELEMENTS, ids=IDS)
 def test_rigid_motion_gives_no_damping_force(el):
     """Translation plus rotation at constant omega in a deformed state: F = 0.
 
@@ -145,6 +133,64 @@ def test_rigid_motion_gives_no_damping_force(el):
         el.kernels.tangent(mesh.reference_coordinates()[mesh.element_dofs[0]], params)
     )
     assert np.linalg.norm(K0 @ v) > 1e-3 * np.linalg.norm(K0, 2) * np.linalg.norm(v)
+
+
+def test_planar_cable_motion_is_damped_as_the_planar_beam():
+    """A planar state and velocity of Cable3D give Beam2D's Kelvin-Voigt force.
+
+    Reference: Beam2D's strains are scalars (axial strain, signed curvature e3 . (r' x
+    r'') / |r'|^2), objective in the plane; in a planar motion the cable's curvature
+    vector stays normal to the plane, so the rate of |k| is the rate of the signed
+    curvature up to sign and the forces agree to round-off (1e-12 of the largest entry).
+    """
+    rng = np.random.default_rng(7)
+    _, e2, p = deformed_state(Beam2D(), seed=8)
+    v2 = rng.standard_normal(e2.size)
+    lift = np.zeros((12, 8))
+    for k in range(4):  # (x, y) of each planar vector into (x, y, 0)
+        lift[3 * k : 3 * k + 2, 2 * k : 2 * k + 2] = np.eye(2)
+    F2 = np.asarray(Beam2D().viscous_kernels.force(e2, v2, p)).ravel()
+    F3 = np.asarray(Cable3D().viscous_kernels.force(lift @ e2, lift @ v2, p)).ravel()
+    np.testing.assert_allclose(F3, lift @ F2, rtol=0, atol=1e-12 * np.abs(F2).max())
+
+
+def test_rigid_spin_of_a_bent_cable_dissipates_nothing():
+    """A cable bent into a planar arc in the x-z plane, spinning rigidly about z (the
+    helicoseir's whirl): P = -v . F = 0, where the vector curvature rate dissipated
+    P = eta omega^2 sum c |k|^2 = 2 eta omega^2 U_bending (dk/dt = omega x k with k
+    normal to the plane, so |dk/dt| = omega |k|; computed here from the vector strains
+    of strains.line_strain_terms, the test's reference that the state is not trivial).
+    Tolerance: round-off of the cancelling sums, 1e-12 of the vector-rate power
+    (measured: exactly 0; the vector rate gives 0.3016 W = 2 eta omega^2 U_b).
+    """
+    from ancf_core.elements.cable3d import centerline
+    from ancf_core.elements.strains import line_strain_terms
+
+    n_el, R, eta, omega = 6, 0.5, 0.02, 4.0
+    mesh = line_mesh(Cable3D(), [Segment(R * np.pi / 2, n_el, {"EA": 1e4, "EI": 0.3}, 1.0)])
+    s = np.linspace(0.0, np.pi / 2, n_el + 1)
+    nodes = np.column_stack(  # quarter circle r = R (sin s, 0, -cos s), unit slopes
+        [R * np.sin(s), 0 * s, -R * np.cos(s), np.cos(s), 0 * s, np.sin(s)]
+    )
+    q = nodes.ravel()
+    W = omega * np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    v = (q.reshape(-1, 3) @ W.T).ravel()
+    kv = KelvinVoigtDamping(mesh, eta, compiled=False)
+    P = -v @ kv.force(q, v, 0.0)
+    el = mesh.element
+    es, ps = ca.SX.sym("e", 12), ca.SX.sym("p", 3)
+    terms = line_strain_terms(
+        lambda x, order: centerline(es, x, ps[0], order, 6), ps[0], 0.0, ps[2],
+        el.axial, el.curvature, el.n_gauss_axial, el.n_gauss_bending,
+    )
+    bending = ca.Function("Ub", [es, ps], [sum(0.5 * c * ca.dot(k, k) for k, c in terms)])
+    U_b = sum(
+        float(bending(q[dofs], mesh.params[i])) for i, dofs in enumerate(mesh.element_dofs)
+    )
+    P_vector_rate = 2 * eta * omega**2 * U_b
+    # the arc's EI L / (2 R^2); cubic Hermite slopes on 15-degree elements: 6.5e-6
+    np.testing.assert_allclose(U_b, 0.3 * (R * np.pi / 2) / (2 * R**2), rtol=1e-4)
+    assert abs(P) <= 1e-12 * P_vector_rate
 
 
 def rigid_motion_planar(e, omega, v_trans):
@@ -225,11 +271,14 @@ def test_model_force_jacobians_match_central_differences_at_large_velocity():
     )
 
 
-@pytest.mark.parametrize("el", [Beam3D(), KirchhoffPlate()], ids=["beam3d", "plate"])
+@pytest.mark.parametrize(
+    "el", [Beam3D(), KirchhoffPlate(), Cable3D()], ids=["beam3d", "plate", "cable3d"]
+)
 def test_strain_terms_reproduce_the_strain_energy(el):
-    """1/2 sum c |s|^2 of ``strain_terms`` equals ``strain_energy``, which these two
-    elements write on their own (Beam2D and Cable3D build their energy from the terms,
-    so for them the identity holds by construction)."""
+    """1/2 sum c |s|^2 of ``strain_terms`` equals ``strain_energy``, which these three
+    elements write on their own (the cable's damping strains are the curvature
+    magnitudes |k|, its energy uses the vector k; Beam2D builds its energy from the
+    terms, so for it the identity holds by construction)."""
     _, e, params = deformed_state(el, seed=3)
     es, ps = ca.SX.sym("e", el.n_dof), ca.SX.sym("p", el.n_params)
     U = ca.Function("U", [es, ps], [energy_of_terms(el.strain_terms(es, ps))])
@@ -273,8 +322,19 @@ def cantilever_beam3d_kv(eta):
     )
 
 
+def cantilever_cable_kv(eta):
+    mesh = line_mesh(Cable3D(), [Segment(1.0, 6, {"EA": 1e5, "EI": 2.0}, 1.0)])
+    return Model(
+        mesh,
+        [NodeConstraint(0, "clamped")],
+        extra_forces=[KelvinVoigtDamping(mesh, eta)],
+    )
+
+
 @pytest.mark.parametrize(
-    "make", [cantilever_plate_kv, cantilever_beam3d_kv], ids=["plate", "beam3d"]
+    "make",
+    [cantilever_plate_kv, cantilever_beam3d_kv, cantilever_cable_kv],
+    ids=["plate", "beam3d", "cable3d"],
 )
 def test_modal_damping_ratios_are_eta_omega_over_two(make):
     """Complex eigenvalues of the linearized damped cantilever: zeta_k = eta omega_k / 2
@@ -282,6 +342,9 @@ def test_modal_damping_ratios_are_eta_omega_over_two(make):
     beta = eta.  The lowest 6 modes include bending in both planes and torsion (beam:
     EI2 / EI3 = 6.7, and the first torsion mode sqrt(GJ / rhoIp) / (4 L) = 5.6 Hz is the
     6th; plate: bending and twisting modes).
+
+    Cable: bending in both planes (equal pairs) and the straight reference, where its
+    damping strains are the curvature vectors (strains.objective_bending_strains).
 
     eta gives zeta_1 = 1 % (zeta_6 = 18 % on the beam, 27 % on the plate); proportional
     damping makes the relation exact for the discrete model, so the tolerance is that
@@ -298,7 +361,9 @@ def test_modal_damping_ratios_are_eta_omega_over_two(make):
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    "make", [cantilever_plate_kv, cantilever_beam3d_kv], ids=["plate", "beam3d"]
+    "make",
+    [cantilever_plate_kv, cantilever_beam3d_kv, cantilever_cable_kv],
+    ids=["plate", "beam3d", "cable3d"],
 )
 def test_free_vibration_decays_at_eta_omega_squared_over_two(make):
     """A small free vibration in mode 1 decays at zeta_1 omega_1 = eta omega_1^2 / 2.
@@ -307,7 +372,9 @@ def test_free_vibration_decays_at_eta_omega_squared_over_two(make):
     time-integrated nonlinear model (trapezoidal generalized-alpha, rho_inf = 1, no
     numerical damping), amplitude 1e-6 of the mode's largest entry (linear regime).
     The step T / 100 changes the discrete decay rate by O((omega h)^2) ~ 4e-4
-    (measured on both), hence 1 %.  Slow: ~20 s (beam) and ~50 s (plate).
+    (measured on both), hence 1 %.  Slow: ~20 s (beam) and ~50 s (plate).  The cable
+    passes through curved states, where its damping strains are |k| (planar mode: the
+    same rate as the vector k).
     """
     from ancf_core.solvers.integrators import GeneralizedAlpha
     from ancf_core.solvers.simulate import simulate
