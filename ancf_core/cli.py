@@ -151,12 +151,17 @@ def _cmd_spin_modes(args: argparse.Namespace) -> int:
     if args.json:
         emit_json({"frequency": freq, "growth_rate": [float(r) for r in
                                                       ds.growth_rate.values],
-                   "spin": float(args.spin), "n_dof": int(ds.attrs["n_dof"])})
+                   "spin": float(args.spin), "n_unstable": int(ds.attrs["n_unstable"]),
+                   "n_dof": int(ds.attrs["n_dof"])})
     else:
         for k, (f, r, bad) in enumerate(zip(freq, ds.growth_rate.values,
                                             ds.unstable.values, strict=True), 1):
             note = f" (unstable: growth rate {r:.4g} s-1)" if bad else ""
             print(f"mode {k}: {f:.10g} Hz{note}")
+    if int(ds.attrs["n_unstable"]):
+        sys.stderr.write(f"ancf modes: the relative equilibrium is unstable: "
+                         f"{int(ds.attrs['n_unstable'])} growing mode(s), largest growth "
+                         f"rate {float(ds.attrs['max_growth_rate']):.4g} s-1\n")
     return 0
 
 

@@ -80,7 +80,9 @@ def spin_modal_analysis(
     frame), ``growth_rate`` [s-1] (Re s), ``unstable`` [1], ``mode_shape_real`` /
     ``mode_shape_imag`` (mode, node, component) [1], ``position`` of the relative
     equilibrium [m]; attrs
-    ``spin`` [rad s-1], ``n_unstable``, ``linearized_about`` = "relative_equilibrium".
+    ``spin`` [rad s-1], ``n_unstable`` (growing modes in the whole spectrum, also
+    those beyond ``count``), ``max_growth_rate`` [s-1], ``linearized_about`` =
+    "relative_equilibrium".
 
     Raises
     ------
@@ -148,8 +150,7 @@ def spin_modal_analysis(
         "mode", np.arange(1, count + 1), {"units": "1", "long_name": "mode number"}
     )
     shape_dims = ("mode", "node", "component")
-    # Growth rates below 1e-8 |s| are round-off of the neutral (undamped) spectrum.
-    unstable = res.growth_rate > 1e-8 * np.maximum(np.abs(res.eigenvalues), 1e-12)
+    unstable = res.unstable
     data = {
         "frequency": xr.Variable(
             "mode",
@@ -167,7 +168,10 @@ def spin_modal_analysis(
         "unstable": xr.Variable(
             "mode",
             unstable.astype(np.int8),
-            {"units": "1", "long_name": "1 where Re s > 1e-8 |s| (grows), else 0"},
+            {
+                "units": "1",
+                "long_name": "1 where the mode grows (Re s above round-off)",
+            },
         ),
         "growth_rate": xr.Variable(
             "mode",
@@ -201,7 +205,8 @@ def spin_modal_analysis(
             "spin_units": "rad s-1",
             "frame": "co-rotating with the hub",
             "n_dof": model.n_dof,
-            "n_unstable": int(np.sum(unstable)),
+            "n_unstable": res.n_unstable,
+            "max_growth_rate": res.max_growth_rate,
             "load_steps": static.load_steps,
             "newton_iterations": static.newton_iterations,
             **info,

@@ -47,6 +47,11 @@ class GyroscopicModes:
     frequency : (k,) ndarray -- |Im s| / (2 pi) [Hz]
     growth_rate : (k,) ndarray -- Re s [s-1] (> 0: unstable)
     shapes : (n, k) complex ndarray -- phi, largest component real and 1
+    unstable : (k,) bool ndarray -- Re s > 1e-6 |s| + 1e-12 max |s| (round-off bound)
+    n_unstable : int -- unstable modes in the whole computed spectrum
+        (dense solve: all of it; an unstable mode of large |s| is counted even when it
+        is not among the ``count`` returned)
+    max_growth_rate : float -- largest Re s of the computed spectrum [s-1]
     """
 
     eigenvalues: NDArray[np.complex128]
@@ -54,6 +59,9 @@ class GyroscopicModes:
     frequency: NDArray[np.float64]
     growth_rate: NDArray[np.float64]
     shapes: NDArray[np.complex128]
+    unstable: NDArray[np.bool_]
+    n_unstable: int = 0
+    max_growth_rate: float = 0.0
 
 
 def split_velocity_jacobian(model, q: NDArray[np.float64], t: float = 0.0):
@@ -144,14 +152,24 @@ def solve_gyroscopic_modes(
     keep = (s.imag > tol) | (real & (s.real >= 0))
     s, vec = s[keep], vec[:n, keep]
     s = np.where(real[keep], s.real + 0j, s)
+    # Re s of a neutral mode carries the round-off of the 2n linearization: measured
+    # ~1e-8 |s| for the strip's bending modes when its axial modes reach |s| ~ 1e4
+    # (eps |s_max|^2 / |s|).  Growth below 1e-6 |s| + 1e-12 |s_max| (a time constant of
+    # more than 1e5 periods) is not counted as unstable.
+    s_max = float(np.max(np.abs(s))) if s.size else 0.0
+    growing = s.real > 1e-6 * np.abs(s) + 1e-12 * s_max
+    n_unstable = int(np.sum(growing))
+    max_growth = float(np.max(s.real)) if s.size else 0.0
     order = np.lexsort((-s.real, np.round(np.abs(s), 12)))
     if order.size < count:
         raise ValueError(
             f"solve_gyroscopic_modes: only {order.size} modes found, {count} requested"
         )
     order = order[:count]
-    s, vec = s[order], vec[:, order]
+    s, vec, growing = s[order], vec[:, order], growing[order]
     big = np.argmax(np.abs(vec), axis=0)
     vec = vec / vec[big, np.arange(vec.shape[1])]
     w = np.abs(s.imag)
-    return GyroscopicModes(s, w, w / (2 * np.pi), s.real.copy(), vec)
+    return GyroscopicModes(
+        s, w, w / (2 * np.pi), s.real.copy(), vec, growing, n_unstable, max_growth
+    )
