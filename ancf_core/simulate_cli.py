@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 
 from ancf_core.atomic import check_output_path
@@ -14,6 +15,7 @@ from ancf_core.cli import add_scene_arguments, emit_json
 from ancf_core.cli_types import positive_float as _positive_float
 from ancf_core.cli_types import positive_int as _positive_int
 from ancf_core.simulation import INTEGRATORS, make_integrator
+from ancf_core.solvers.simulate import DeferredInterrupt
 
 
 def add_simulate_parser(sub) -> None:
@@ -81,19 +83,15 @@ def _check_options(args: argparse.Namespace, values: dict[str, str]) -> None:
 
 
 def run_simulate(args: argparse.Namespace) -> int:
-    from ancf_core.limits import DEFAULT_LIMITS, SizeLimits
-    from ancf_core.results import NETCDF_SUFFIXES, write_netcdf
+    from ancf_core.results import NETCDF_SUFFIXES
     from ancf_core.scenes.spec import parse_assignments
-    from ancf_core.simulation import simulate_scene
 
     values = parse_assignments(args.set)
     _check_options(args, values)
     output = check_output_path(args.output, suffixes=NETCDF_SUFFIXES)
-    keep_old = output is not None and output.exists()
-    aside = None if output is None else partial_path(output)
-    if keep_old:
-        check_output_path(aside, suffixes=NETCDF_SUFFIXES)
-    checkpoint = aside if keep_old else output
+    files = _OutputFiles.of(output)
+    if files.keep_old:
+        check_output_path(files.aside, suffixes=NETCDF_SUFFIXES)
     bar = None
     progress = None
     if not args.quiet and sys.stderr.isatty():
@@ -121,13 +119,51 @@ def run_simulate(args: argparse.Namespace) -> int:
                 sys.stderr.flush()
                 next_tenth[0] = int(10 * t / t_end * (1 + 1e-12)) + 1
 
+    # Ctrl-C from here on stops the run after the current step and still writes the
+    # points computed so far; a second Ctrl-C aborts a step that does not return, but
+    # not the building and writing of the result.
+    with DeferredInterrupt(shield=True):
+        return _run_and_write(args, values, files, progress, bar)
+
+
+@dataclass(frozen=True)
+class _OutputFiles:
+    """Where a run goes: ``-o`` itself, or beside it when it exists and the run fails.
+
+    A checkpoint goes where a failed run would, so a killed run never replaces an
+    existing ``-o`` file either.
+    """
+
+    output: Path | None
+    keep_old: bool  # -o existed before the run (decided once, before any checkpoint)
+
+    @classmethod
+    def of(cls, output: Path | None) -> _OutputFiles:
+        return cls(output, output is not None and output.exists())
+
+    @property
+    def aside(self) -> Path | None:
+        return None if self.output is None else partial_path(self.output)
+
+    @property
+    def checkpoint(self) -> Path | None:
+        return self.aside if self.keep_old else self.output
+
+
+def _run_and_write(args: argparse.Namespace, values: dict[str, str],
+                   files: _OutputFiles, progress, bar) -> int:
+    """Run the simulation, write it as ``files`` says, print; return the exit code."""
+    from ancf_core.limits import DEFAULT_LIMITS, SizeLimits
+    from ancf_core.results import write_netcdf
+    from ancf_core.simulation import simulate_scene
+
     try:
         ds = simulate_scene(args.scene, values,
                             integrator=args.integrator,
                             rho_inf=0.8 if args.rho_inf is None else args.rho_inf,
                             dt=args.dt, rtol=args.rtol, t_end=args.t_end,
                             n_output=args.n_output, progress=progress,
-                            checkpoint=checkpoint,
+                            checkpoint=files.checkpoint,
                             limits=SizeLimits.unlimited() if args.allow_large
                             else DEFAULT_LIMITS)
     finally:
@@ -135,13 +171,14 @@ def run_simulate(args: argparse.Namespace) -> int:
             bar.close()
     status = ds.attrs["status"]
     written = None
+    keep_old, aside, output = files.keep_old, files.aside, files.output
     if output is not None:
         if status == "completed":
             written = write_netcdf(ds, output)
             if keep_old and aside is not None and aside.exists():
                 aside.unlink()  # a checkpoint of this run, now superseded
         else:
-            written = write_netcdf(ds, checkpoint)
+            written = write_netcdf(ds, files.checkpoint)
     final = {str(k): float(v.values[-1]) for k, v in ds.data_vars.items()
              if v.dims == ("time",) and v.size}
     stats = {k: ds.attrs.get(k) for k in ("steps", "rejected_steps", "newton_iterations",

@@ -38,6 +38,7 @@ from ancf_core.solvers.integrators.base import AbstractIntegrator, WorkCounters
 from ancf_core.solvers.protocol import MechanicalSystem, check_system
 
 __all__ = [
+    "DeferredInterrupt",
     "RunInterrupted",
     "RunStats",
     "StepRecord",
@@ -150,32 +151,67 @@ class RunInterrupted(Exception):
     """Raised by ``iter_steps`` between steps when its ``stop_requested()`` is True."""
 
 
-class _DeferredSigint:
-    """Context manager: SIGINT sets ``requested`` instead of raising KeyboardInterrupt.
+class DeferredInterrupt:
+    """Context manager: Ctrl-C (SIGINT) sets ``requested`` instead of raising.
 
-    Installed only from the main thread and only over Python's default handler (a
-    caller with its own SIGINT handling keeps it).  The first SIGINT restores the
-    previous handler, so a second one raises KeyboardInterrupt at once.
+    The first SIGINT only sets the flag, which the driver checks between steps; a
+    second one during a run raises KeyboardInterrupt at once (for a step that never
+    returns).  Installed only from the main thread and only over Python's default
+    handler (a caller with its own SIGINT handling keeps it).  Nested inside another
+    ``DeferredInterrupt``, it shares the outer flag and marks a run in progress.
+
+    Parameters
+    ----------
+    shield : bool -- outside nested runs (setting up, building and writing the
+        result), repeated Ctrl-C only set the flag, so that saving the points computed
+        so far is never cut short (the CLI's context; SIGQUIT, Ctrl-\\, still aborts)
+
+    Examples
+    --------
+    >>> with DeferredInterrupt() as sigint:
+    ...     sigint.requested
+    False
     """
 
-    def __init__(self) -> None:
-        self.requested = False
+    def __init__(self, *, shield: bool = False) -> None:
+        self.shield = bool(shield)
+        self._requested = False
         self._previous: Any = None
+        self._outer: DeferredInterrupt | None = None
+        self._runs = 0  # nested contexts (driver runs) active inside this one
+
+    @property
+    def requested(self) -> bool:
+        """Whether Ctrl-C was pressed since entering (here or in the outer one)."""
+        return self._requested or (self._outer is not None and self._outer.requested)
 
     def _handle(self, signum: int, frame: Any) -> None:
-        self.requested = True
-        signal.signal(signal.SIGINT, self._previous)
-        logger.info("interrupt requested: stopping after the current step")
+        if self._requested and (self._runs > 0 or not self.shield):
+            raise KeyboardInterrupt
+        if self._requested:
+            logger.warning("interrupt: saving the points computed so far")
+            return
+        self._requested = True
+        logger.warning(
+            "interrupt: stopping after the current step (Ctrl-C again to abort at once)"
+        )
 
-    def __enter__(self) -> _DeferredSigint:
-        if (
-            threading.current_thread() is threading.main_thread()
-            and signal.getsignal(signal.SIGINT) is signal.default_int_handler
-        ):
+    def __enter__(self) -> DeferredInterrupt:
+        if threading.current_thread() is not threading.main_thread():
+            return self
+        current = signal.getsignal(signal.SIGINT)
+        owner = getattr(current, "__self__", None)
+        if isinstance(owner, DeferredInterrupt):
+            self._outer = owner
+            owner._runs += 1
+        elif current is signal.default_int_handler:
             self._previous = signal.signal(signal.SIGINT, self._handle)
         return self
 
     def __exit__(self, *exc: object) -> None:
+        if self._outer is not None:
+            self._outer._runs -= 1
+            self._outer = None
         if self._previous is not None:
             signal.signal(signal.SIGINT, self._previous)
             self._previous = None
@@ -369,6 +405,29 @@ def iter_steps(
                 raise fail(status)
             yield record()
         return
+    if getattr(integrator, "dense_output", False) and getattr(state, "adaptive", False):
+        # error-controlled steps run free (an output time does not cut a step short,
+        # which would disturb the step-size sequence); the points between steps are
+        # interpolated (hermite_output)
+        t_prev, q_prev, v_prev, a_prev = state.t, state.q.copy(), state.v.copy(), \
+            state.a.copy()
+        for t_out in grid:
+            if t_out <= t0:
+                continue
+            while state.t < t_out:
+                check_stop()
+                t_prev, q_prev, v_prev, a_prev = state.t, state.q.copy(), \
+                    state.v.copy(), state.a.copy()
+                status = integrator.step(state, t_end)
+                if not status.ok:
+                    raise fail(status)
+            if t_out >= state.t:
+                yield record()
+            else:
+                q, v, a = hermite_output(t_prev, q_prev, v_prev, a_prev, state.t,
+                                         state.q, state.v, state.a, float(t_out))
+                yield StepRecord(float(t_out), q, v, a, state.counters.snapshot())
+        return
     for t_out in grid:
         if t_out <= t0:
             continue
@@ -381,6 +440,41 @@ def iter_steps(
             if not status.ok:
                 raise fail(status)
         yield record()
+
+
+def hermite_output(
+    t0: float,
+    q0: NDArray[np.float64],
+    v0: NDArray[np.float64],
+    a0: NDArray[np.float64],
+    t1: float,
+    q1: NDArray[np.float64],
+    v1: NDArray[np.float64],
+    a1: NDArray[np.float64],
+    t: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Return (q, v, a) at t in [t0, t1] interpolated within one step.
+
+    q: the cubic Hermite interpolant of (q, v) at both ends; v: that of (v, a); a:
+    linear. Each is exact for cubics (local error O(h^4), below the O(h^3) local
+    error of a second-order step), so the recorded points keep the method's order.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> z = np.zeros(1)
+    >>> q, v, a = hermite_output(0.0, z, z, 2 + z, 1.0, 1 + z, 2 + z, 2 + z, 0.5)
+    >>> float(q[0]), float(v[0]), float(a[0])
+    (0.25, 1.0, 2.0)
+    """
+    h = t1 - t0
+    s = (t - t0) / h
+    h00, h10 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s
+    h01, h11 = -2 * s**3 + 3 * s**2, s**3 - s**2
+    q = h00 * q0 + h * h10 * v0 + h01 * q1 + h * h11 * v1
+    v = h00 * v0 + h * h10 * a0 + h01 * v1 + h * h11 * a1
+    a = (1 - s) * a0 + s * a1
+    return q, v, a
 
 
 def simulate(
@@ -447,7 +541,7 @@ def simulate(
         logger.info("simulation interrupted at t = %g s", t_last)
         return f"interrupted by user after t = {t_last:.10g} s"
 
-    with _DeferredSigint() as sigint:
+    with DeferredInterrupt() as sigint:
         try:
             for rec in iter_steps(
                 system,
@@ -475,7 +569,7 @@ def simulate(
                     break
         except IntegratorError as exc:
             status, message = "failed", str(exc)
-            logger.warning("simulation failed: %s", exc)
+            logger.info("simulation failed: %s", exc)  # the status says so
         except (RunInterrupted, KeyboardInterrupt):
             # KeyboardInterrupt: a second Ctrl-C inside a step that did not return;
             # the recorded points are consistent copies, the state in flight is not.

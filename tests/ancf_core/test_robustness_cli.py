@@ -127,17 +127,29 @@ def test_sigint_during_simulate_keeps_consistent_points_and_exits_130(
     np.testing.assert_allclose(ref.tip_y.values, tip_y[:n], rtol=1e-9, atol=1e-12)
 
 
-def test_a_second_sigint_still_ends_with_the_recorded_points() -> None:
-    """The driver's handler restores the previous one: a second Ctrl-C is immediate."""
-    from ancf_core.solvers.simulate import _DeferredSigint
+def _sigint() -> None:
+    os.kill(os.getpid(), signal.SIGINT)
+    time.sleep(0.01)  # the handler runs between bytecodes of the main thread
 
-    with _DeferredSigint() as flag:
-        os.kill(os.getpid(), signal.SIGINT)
-        time.sleep(0.01)  # the handler runs between bytecodes of the main thread
+
+def test_a_second_sigint_aborts_a_run_but_not_the_saving() -> None:
+    from ancf_core.solvers.simulate import DeferredInterrupt
+
+    with DeferredInterrupt() as flag:  # the driver's own: first flags, second aborts
+        _sigint()
         assert flag.requested
         with pytest.raises(KeyboardInterrupt):
-            os.kill(os.getpid(), signal.SIGINT)
-            time.sleep(0.01)
+            _sigint()
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    with DeferredInterrupt(shield=True) as outer:  # the CLI's around a driver run
+        with DeferredInterrupt() as run:
+            _sigint()
+            assert run.requested and outer.requested
+            with pytest.raises(KeyboardInterrupt):  # a step that does not return
+                _sigint()
+        _sigint()  # building and writing the result: not cut short
+        _sigint()
+        assert outer.requested
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
