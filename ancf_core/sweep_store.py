@@ -284,6 +284,59 @@ def hold_lock(directory: Path) -> Iterator[None]:
 # --- the store -----------------------------------------------------------------------
 
 
+class DamagedManifest(ValueError):
+    """A store's manifest is unreadable or does not match its own key."""
+
+
+def manifest_key(body: Mapping[str, Any]) -> str:
+    """Return a sweep's content key: SHA-256 of its study, grid and fixed values."""
+    core = {k: body[k] for k in ("study", "grid", "fixed")}
+    return hashlib.sha256(json.dumps(core, sort_keys=True).encode()).hexdigest()
+
+
+def read_manifest(directory: Path) -> dict[str, Any]:
+    """Return the manifest of the store ``directory``, checked against its own key.
+
+    Raises
+    ------
+    FileNotFoundError -- no manifest
+    DamagedManifest -- not JSON, fields missing, or a key that its content does not
+        give (an edited or damaged file)
+    """
+    mpath = directory / MANIFEST_NAME
+    try:
+        manifest = json.loads(mpath.read_bytes())
+        key = manifest_key(manifest)
+        n_points = math.prod(len(g["values"]) for g in manifest["grid"])
+        ok = manifest["key"] == key and manifest["n_points"] == n_points
+    except FileNotFoundError:
+        raise
+    except OSError as exc:
+        raise DamagedManifest(f"unreadable ({exc.strerror})") from None
+    except (ValueError, KeyError, TypeError, AttributeError) as exc:
+        raise DamagedManifest(f"not a sweep manifest ({type(exc).__name__})") from None
+    if not ok:
+        raise DamagedManifest("its content does not match its key")
+    return manifest
+
+
+def _point_keys(directory: Path) -> set[str | None]:
+    """Return the sweep keys in the point files (None: unreadable or netCDF)."""
+    keys: set[str | None] = set()
+    for path in (directory / "tasks").glob("task_*"):
+        if path.suffix != ".npz":
+            keys.add(None if path.suffix == ".nc" else "")
+            continue
+        try:
+            with zipfile.ZipFile(path) as zf:
+                keys.add(json.loads(zf.read(_HEADER)).get("sweep_key"))
+        except (OSError, zipfile.BadZipFile, KeyError, ValueError, AttributeError):
+            keys.add(None)
+    keys.discard("")
+    return keys
+
+
+
 def _check_store_directory(path: Path, locked: bool = False) -> None:
     """Refuse a path that is a file or a non-empty directory of something else.
 
@@ -347,15 +400,35 @@ class SweepStore:
         mpath = path / MANIFEST_NAME
         _check_store_directory(path, locked=True)
         if mpath.is_file():
-            old = json.loads(mpath.read_text())
-            if old.get("key") != manifest["key"]:
-                raise ValueError(
-                    f"store {str(path)!r} holds another sweep "
-                    f"(study {old.get('study')}, "
-                    f"grid {[g['name'] for g in old.get('grid', [])]}, set "
-                    f"{old.get('fixed')}): use another -o or remove it"
+            try:
+                old = read_manifest(path)
+            except DamagedManifest as exc:
+                # The points carry the sweep's key: when all of them are of this
+                # sweep, the manifest is rewritten from its arguments; else refused.
+                keys = _point_keys(path)
+                if keys - {manifest["key"]}:
+                    raise ValueError(
+                        f"store {str(path)!r}: {MANIFEST_NAME} is damaged ({exc}) and "
+                        "the store holds points of another sweep: use another -o"
+                    ) from None
+                logger.warning(
+                    "store %s: %s is damaged (%s); rewritten from this sweep's "
+                    "arguments (its %d points are of this sweep)",
+                    path,
+                    MANIFEST_NAME,
+                    exc,
+                    len(list((path / "tasks").glob("task_*.npz"))),
                 )
-            manifest = old  # an older store keeps its format version
+                write_text(mpath, json.dumps(manifest, indent=1) + "\n")
+            else:
+                if old["key"] != manifest["key"]:
+                    raise ValueError(
+                        f"store {str(path)!r} holds another sweep "
+                        f"(study {old.get('study')}, "
+                        f"grid {[g['name'] for g in old.get('grid', [])]}, set "
+                        f"{old.get('fixed')}): use another -o or remove it"
+                    )
+                manifest = old  # an older store keeps its format version
         else:
             # The manifest first: a store interrupted here is still recognised as one.
             write_text(mpath, json.dumps(manifest, indent=1) + "\n")
@@ -370,7 +443,13 @@ class SweepStore:
             raise FileNotFoundError(
                 f"{str(path)!r} is not a sweep store (no {MANIFEST_NAME})"
             )
-        return cls(path, json.loads(mpath.read_text()))
+        try:
+            return cls(path, read_manifest(Path(path)))
+        except DamagedManifest as exc:
+            raise ValueError(
+                f"store {str(path)!r}: {MANIFEST_NAME} is damaged ({exc}); rerunning "
+                "the sweep with its arguments repairs it"
+            ) from None
 
     def task_path(self, index: int) -> Path:
         """Return the file of flat point ``index``."""

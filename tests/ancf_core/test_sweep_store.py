@@ -332,3 +332,38 @@ def test_store_of_format_1_resumes_with_its_netcdf_points(tmp_path):
     np.testing.assert_array_equal(
         ds.tip_y.sel(n_elements=1).values, direct.tip_y.values
     )
+
+
+def test_damaged_manifest_repaired_from_the_arguments(tmp_path, caplog):
+    # The manifest is checked against its own key.  Garbage in it: reading the store
+    # is refused in one line; a rerun with the sweep's arguments rewrites it (every
+    # point file carries the sweep's key) and recomputes nothing.
+    store = tmp_path / "store"
+    first = run_sweep("simulate", GRID, store, FIXED, scheduler=IN_PROCESS)
+    mpath = store / "manifest.json"
+    good = mpath.read_text()
+    mpath.write_bytes(b"\x00" * 40)
+    with pytest.raises(ValueError, match="manifest.json is damaged"):
+        open_sweep(store)
+    with caplog.at_level(logging.WARNING, logger="ancf_core.sweep_store"):
+        again = run_sweep("simulate", GRID, store, FIXED, scheduler=IN_PROCESS)
+    assert again.attrs["n_computed"] == 0
+    assert any("rewritten" in r.getMessage() for r in caplog.records)
+    assert json.loads(mpath.read_text()) == json.loads(good)
+    xr.testing.assert_equal(again.drop_attrs(), first.drop_attrs())
+
+
+def test_edited_manifest_refused(tmp_path):
+    # One grid value changed by hand: the coordinates of open_sweep would lie.
+    store = tmp_path / "store"
+    run_sweep("simulate", GRID, store, FIXED, scheduler=IN_PROCESS)
+    mpath = store / "manifest.json"
+    manifest = json.loads(mpath.read_text())
+    manifest["grid"][0]["values"][2] = 4
+    mpath.write_text(json.dumps(manifest))
+    with pytest.raises(ValueError, match="does not match its key"):
+        open_sweep(store)
+    # A rerun of another sweep cannot adopt the points of this one.
+    with pytest.raises(ValueError, match="points of another sweep"):
+        run_sweep("simulate", {"n_elements": [1, 2, 4]}, store, FIXED,
+                  scheduler=IN_PROCESS)
