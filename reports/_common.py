@@ -26,6 +26,8 @@ import matplotlib  # noqa: E402
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+from ancf_core.atomic import atomic_path, write_text  # noqa: E402
+
 HERE = Path(__file__).resolve().parent
 
 #: Environment variable by which ``ancf report`` hands its run id to the scripts it runs;
@@ -101,7 +103,8 @@ def save_figure(fig, path: Path) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     meta = {"Software": None} if path.suffix == ".png" else {"Date": None}
-    fig.savefig(path, metadata=meta, bbox_inches="tight")
+    with atomic_path(path) as tmp:  # no half-written figure (ancf_core.atomic)
+        fig.savefig(tmp, metadata=meta, bbox_inches="tight")
     plt.close(fig)
     return path
 
@@ -154,9 +157,7 @@ def write_json(path: Path, obj) -> Path:
     """Write ``obj`` as JSON atomically (temp file in the target's directory, os.replace)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(obj, indent=1, sort_keys=True) + "\n")
-    os.replace(tmp, path)
+    write_text(path, json.dumps(obj, indent=1, sort_keys=True) + "\n")  # fsync, rename
     return path
 
 
