@@ -44,6 +44,7 @@ import xarray as xr
 from _common import check, parse_args, provenance_line, write_sidecar
 
 from ancf_core.analysis import modal_analysis, static_analysis
+from ancf_core.atomic import atomic_path, write_text
 from ancf_core.results import write_netcdf
 from ancf_core.simulation import simulate_scene
 
@@ -224,7 +225,7 @@ def main() -> None:
                                 {"units": "1", "long_name": "refined parameter"})},
         attrs=attrs)
     write_netcdf(ds, args.out / "adequacy" / "adequacy.nc")
-    with open(args.out / "adequacy.csv", "w", newline="") as f:
+    with atomic_path(args.out / "adequacy.csv") as tmp_w, open(tmp_w, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["scene", "quantity", "refined", "values", "deviations", "fewest",
                     "converged_model", "note"])
@@ -247,7 +248,7 @@ def main() -> None:
         lines.append(f"| {r['scene']} | {r['quantity']} | {r['refined']} | {fewest} | "
                      f"{seq} | {conv} | {r['note']} |")
     lines += [""] + extra
-    (args.out / "adequacy.md").write_text("\n".join(lines) + "\n")
+    write_text(args.out / "adequacy.md", "\n".join(lines) + "\n")
     write_sidecar(args.out, "adequacy", [{
         "file": "adequacy.md", "title": "Model adequacy: fewest elements per scene",
         "paragraph": "For each scene, the fewest elements (and modes for the hybrid "

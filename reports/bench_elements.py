@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ancf_core.atomic import atomic_path, write_text
 from ancf_core.compile import compile_function
 from ancf_core.elements.beam2d import Beam2D
 from ancf_core.elements.beam3d import Beam3D
@@ -135,7 +136,7 @@ def run(n_el: int, repeat: int, compile_plate: bool) -> list[dict]:
 
 def write(rows: list[dict], stem: Path, n_el: int) -> None:
     keys = list(rows[0])
-    with open(stem.with_suffix(".csv"), "w", newline="") as f:
+    with atomic_path(stem.with_suffix(".csv")) as tmp_w, open(tmp_w, "w", newline="") as f:
         w = csv.DictWriter(f, keys)
         w.writeheader()
         w.writerows(rows)
@@ -168,7 +169,7 @@ def write(rows: list[dict], stem: Path, n_el: int) -> None:
         "test_plate.py).",
         "",
     ]
-    stem.with_suffix(".md").write_text("\n".join(lines))
+    write_text(stem.with_suffix(".md"), "\n".join(lines))
 
 
 def main() -> None:

@@ -35,6 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ancf_core.atomic import atomic_path, write_text
+
 HERE = Path(__file__).resolve().parent
 SCENES = {"helicoseir": "shaft_speed", "rotating_strip": "hub_speed"}
 
@@ -183,7 +185,7 @@ def main() -> int:
         )
         return _dostep_section(args, build_md)
     build_rows = build_cost()
-    with open(args.out / "bench_fmu_build.csv", "w") as fh:
+    with atomic_path(args.out / "bench_fmu_build.csv") as tmp_w, open(tmp_w, "w") as fh:
         keys = list(build_rows[0])
         fh.write(",".join(keys) + "\n")
         for r in build_rows:
@@ -192,7 +194,7 @@ def main() -> int:
     if args.build:
         # keep the doStep section of an earlier run, replace the build section
         old = md.read_text().split("## Build cost")[0] if md.exists() else ""
-        md.write_text(old.rstrip("\n") + "\n\n" + "\n".join(build_md))
+        write_text(md, old.rstrip("\n") + "\n\n" + "\n".join(build_md))
         return 0
     return _dostep_section(args, build_md)
 
@@ -257,7 +259,7 @@ def _dostep_section(args: argparse.Namespace, build_md: list[str]) -> int:
         "scene,doSteps,us_per_doStep_fmpy,us_per_doStep_ctypes,us_per_step_native,"
         "native_over_ctypes"
     )
-    with open(args.out / "bench_fmu.csv", "w") as fh:
+    with atomic_path(args.out / "bench_fmu.csv") as tmp_w, open(tmp_w, "w") as fh:
         fh.write(header + "\n")
         for r in rows:
             fh.write(f"{r[0]},{r[1]},{r[2]:.1f},{r[3]:.1f},{r[4]:.1f},{r[5]:.2f}\n")
@@ -279,7 +281,7 @@ def _dostep_section(args: argparse.Namespace, build_md: list[str]) -> int:
         f"| {r[0]} | {r[1]} | {r[2]:.0f} | {r[3]:.0f} | {r[4]:.0f} | {r[5]:.1f} |"
         for r in rows
     ]
-    (args.out / "bench_fmu.md").write_text(
+    write_text(args.out / "bench_fmu.md",
         "\n".join(lines) + "\n\n" + "\n".join(build_md)
     )
     return 0

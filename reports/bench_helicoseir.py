@@ -27,6 +27,8 @@ from pathlib import Path
 
 from _common import HERE
 
+from ancf_core.atomic import write_text
+
 from helicoseir_study.chain import ChainModel, ChainParameters
 from helicoseir_study.study import StudyOptions, run_study
 
@@ -94,7 +96,7 @@ def frames(out: Path, quick: bool) -> None:
             )
     meta = _meta()
     out.mkdir(parents=True, exist_ok=True)
-    (out / "bench_frames.json").write_text(
+    write_text(out / "bench_frames.json",
         json.dumps({"meta": meta, "cases": rows}, indent=1)
     )
     lines = [
@@ -125,7 +127,7 @@ def frames(out: Path, quick: bool) -> None:
             f"{1e3 * r['time_per_point']:.1f} | {r['time_per_point'] / base:.1f} | "
             f"{r['status']} |"
         )
-    (out / "bench_frames.md").write_text("\n".join(lines) + "\n")
+    write_text(out / "bench_frames.md", "\n".join(lines) + "\n")
 
 
 def main() -> None:
@@ -169,7 +171,7 @@ def main() -> None:
         )
     out.mkdir(parents=True, exist_ok=True)
     meta = _meta()
-    (out / "bench.json").write_text(json.dumps({"meta": meta, "cases": rows}, indent=1))
+    write_text(out / "bench.json", json.dumps({"meta": meta, "cases": rows}, indent=1))
     lines = [
         "# helicoseir benchmark",
         "",
@@ -188,7 +190,7 @@ def main() -> None:
             f"{r['points']} | "
             f"{1e3 * r['time_per_point']:.1f} |"
         )
-    (out / "bench.md").write_text("\n".join(lines) + "\n")
+    write_text(out / "bench.md", "\n".join(lines) + "\n")
 
 
 if __name__ == "__main__":

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ancf_core.atomic import atomic_path, write_text
 from ancf_core.scenes import get_scene
 from ancf_core.solvers.static import solve_static
 
@@ -61,7 +62,7 @@ def run(sizes, repeat=5):
 
 def write(rows, stem: Path):
     keys = list(rows[0])
-    with open(stem.with_suffix(".csv"), "w", newline="") as f:
+    with atomic_path(stem.with_suffix(".csv")) as tmp_w, open(tmp_w, "w", newline="") as f:
         w = csv.DictWriter(f, keys)
         w.writeheader()
         w.writerows(rows)
@@ -84,7 +85,7 @@ def write(rows, stem: Path):
             f"{1e3 * r['tangent_interpreted_s']:.3f} | {r['speedup_tangent']:.1f} | "
             f"{1e3 * r['static_compiled_s']:.1f} | {1e3 * r['static_interpreted_s']:.1f} | "
             f"{r['speedup_static']:.1f} | {r['tangent_per_element_us']:.2f} |")
-    stem.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    write_text(stem.with_suffix(".md"), "\n".join(lines) + "\n")
     print("\n".join(lines))
 
 

@@ -21,6 +21,8 @@ import json
 import numpy as np
 from _common import parse_args, plt, save_figure, write_sidecar
 
+from ancf_core.atomic import write_text
+
 from helicoseir_study.chain import ChainModel, ChainParameters
 from helicoseir_study.continuation import NewtonDidNotConverge, NewtonOptions, solve_at
 from helicoseir_study.inertial import InertialChainShooting
@@ -134,7 +136,7 @@ def main() -> None:
         "branch_points": n,
         "stable_points": int(np.sum(b["stable"].values[:n] == 1)),
     }
-    (out / "inertial.json").write_text(json.dumps(summary, indent=1) + "\n")
+    write_text(out / "inertial.json", json.dumps(summary, indent=1) + "\n")
     slope = np.polyfit(np.log(N), np.log([r["radius_error"] for r in conv["rows"]]), 1)
     write_sidecar(
         args.out,

@@ -34,6 +34,7 @@ import numpy as np
 import xarray as xr
 from _common import parse_args, plt, save_figure, write_sidecar
 
+from ancf_core.atomic import atomic_path, write_text
 from ancf_core.results import write_netcdf
 from ancf_core.scenes import get_scene
 from ancf_core.simulation import simulate_scene
@@ -282,7 +283,7 @@ def main() -> None:
         lim = d.load()
     with xr.open_dataset(out / "stability" / "energy_drift.nc", engine="h5netcdf") as d:
         drift = d.load()
-    with open(out / "stability.csv", "w", newline="") as f:
+    with atomic_path(out / "stability.csv") as tmp_w, open(tmp_w, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["method", "EA", "n_elements", "omega_max", "h_estimate", "h_measured",
                     "ratio"])
@@ -296,7 +297,7 @@ def main() -> None:
              "| method | dt [s] | status | message |", "|---|---:|---|---|"]
     lines += [f"| {r['method']} | {r['dt']:g} | {r['status']} | {r['message']} |"
               for r in fails]
-    (out / "stability_failures.md").write_text("\n".join(lines) + "\n")
+    write_text(out / "stability_failures.md", "\n".join(lines) + "\n")
     plot_limits(lim, out / "stability_limit.png")
     plot_energy(drift, out / "stability_energy.png")
     ratio = lim.h_measured.values[0] / lim.h_estimate.values
