@@ -121,7 +121,8 @@ def provenance_line() -> str:
 
 def check(data: str, quantity: str, value: float, text: str | None = None,
           rtol: float | None = None, reduce: str | None = None, t_from: float | None = None,
-          other: str | None = None, per: str | None = None) -> dict:
+          other: str | None = None, per: str | None = None, where: dict | None = None,
+          index: int | None = None) -> dict:
     """Return one sidecar check: the paragraph states ``value`` of ``quantity`` in ``data``.
 
     Parameters
@@ -141,9 +142,14 @@ def check(data: str, quantity: str, value: float, text: str | None = None,
     other : str, optional -- the second data file of ``rel_diff_pct``
     per : str, optional -- a quantity of the same data file the value is divided by
         (e.g. ``attrs.omega_scale`` for omega / sqrt(g/L))
+    where : dict, optional -- for a table Dataset (one dim): keep the rows whose
+        variables equal these values (e.g. ``{"scene": "pendulum", "kind": "ok"}``)
+        before ``reduce`` (which may then also be ``at``, with ``index`` into those rows)
+    index : int, optional -- the row of ``reduce="at"``
     """
     c = {"data": data, "quantity": quantity, "value": float(value)}
-    for k, v in (("reduce", reduce), ("t_from", t_from), ("other", other), ("per", per)):
+    for k, v in (("reduce", reduce), ("t_from", t_from), ("other", other), ("per", per),
+                 ("where", where), ("index", index)):
         if v is not None:
             c[k] = v
     if text is not None:

@@ -49,7 +49,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 import xarray as xr
-from _common import parse_args, plt, save_figure, write_sidecar
+from _common import check, parse_args, plt, save_figure, write_sidecar
 
 from ancf_core.results import write_netcdf
 from ancf_core.scenes import get_scene
@@ -81,6 +81,9 @@ EXUDYN = "exudyn_generalized_alpha"
 COLORS = {"generalized_alpha": "C0", "generalized_alpha_adaptive": "C1",
           "generated_alpha": "C2", "rk4": "C3", "dopri5": "C4", "idas": "C5",
           "cvodes": "C6", EXUDYN: "k"}
+
+#: The run table, relative to the output directory (the captions' data file).
+RUNS = "work_precision/runs.nc"
 
 #: Total-error targets of the captions ("what does accuracy X cost?").
 TARGETS = (1e-2, 1e-3, 1e-4)
@@ -433,17 +436,23 @@ def plot_scene(ds: xr.Dataset, scene: str, path: Path) -> None:
     save_figure(fig, path)
 
 
-def winners(ds: xr.Dataset, scene: str, target: float, var: str = "error") -> str:
-    """Return 'method (n el, setting): cpu' of the cheapest run reaching ``target``."""
+def winners(ds: xr.Dataset, scene: str, target: float, var: str = "error",
+            checks: list | None = None) -> str:
+    """Return 'method (n el, setting): cpu' of the cheapest run reaching ``target``;
+    append the sidecar check of its CPU time to ``checks``."""
+    where = {"scene": scene, "kind": "ok"}
     sel = ds.isel(run=np.flatnonzero((ds.scene.values == scene)
                                      & (ds.kind.values == "ok")))
     good = sel[var].values <= target
     if not good.any():
         return f"no run reached {target:g}"
-    i = np.flatnonzero(good)[np.argmin(sel.cpu_time.values[good])]
+    i = int(np.flatnonzero(good)[np.argmin(sel.cpu_time.values[good])])
+    cpu = f"{sel.cpu_time.values[i]:.3g}"
+    if checks is not None:
+        checks.append(check(RUNS, "cpu_time", float(sel.cpu_time.values[i]), text=cpu,
+                            reduce="at", where=where, index=i))
     return (f"{sel.method.values[i]} ({int(sel.n_elements.values[i])} el, "
-            f"{sel.setting.values[i]} = {sel.value.values[i]:g}): "
-            f"{sel.cpu_time.values[i]:.3g} s CPU")
+            f"{sel.setting.values[i]} = {sel.value.values[i]:g}): {cpu} s CPU")
 
 
 def main() -> None:
@@ -463,17 +472,22 @@ def main() -> None:
     for case in cases:
         name = f"work_precision_{case.scene}.png"
         plot_scene(ds, case.scene, args.out / name)
-        best = "; ".join(f"total error {t:g}: {winners(ds, case.scene, t)}"
+        checks: list[dict] = []
+        best = "; ".join(f"total error {t:g}: {winners(ds, case.scene, t, checks=checks)}"
                          for t in TARGETS)
         best += "; " + "; ".join(
-            f"time-integration error {t:g}: {winners(ds, case.scene, t, 'error_time')}"
-            for t in (1e-3, 1e-5))
+            f"time-integration error {t:g}: "
+            f"{winners(ds, case.scene, t, 'error_time', checks)}" for t in (1e-3, 1e-5))
         sel = ds.isel(run=np.flatnonzero(ds.scene.values == case.scene))
         failed_ref = [str(m) for m, k in zip(sel.message.values, sel.kind.values,
                                              strict=True) if k == "reference failed"]
         ok = (sel.kind.values == "ok") & np.isfinite(sel.error.values)
-        lowest = (f" Lowest total error reached: {np.min(sel.error.values[ok]):.2g}."
-                  if ok.any() else "")
+        lowest = ""
+        if ok.any():
+            low = float(np.min(sel.error.values[ok]))
+            lowest = f" Lowest total error reached: {low:.2g}."
+            checks.append(check(RUNS, "error", low, text=f"{low:.2g}", reduce="min",
+                                where={"scene": case.scene, "kind": "ok"}))
         exu = (" Black: Exudyn's generalized-alpha on the same meshes and steps (its "
                "element integrates bending with 3 Gauss points, ours 5; total error "
                "only)." if (sel.method.values == EXUDYN).any() else "")
@@ -491,6 +505,7 @@ def main() -> None:
                 f"(blow-up, Newton divergence, step-size collapse, CPU budget). "
                 f"Cheapest run {best}.{lowest}{exu}{note} Table: work_precision.csv"
                 + (" (quick: reduced set)." if args.quick else ".")),
+            "checks": checks,
         })
     write_sidecar(args.out, "work_precision", entries, order=40)
 

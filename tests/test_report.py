@@ -36,6 +36,12 @@ def _json_value(obj, path: str):
 
 def _series(ds: xr.Dataset, c: dict) -> np.ndarray:
     da = ds[c["quantity"]]
+    if "where" in c:  # rows of a table Dataset
+        dim = da.dims[0]
+        keep = np.ones(ds.sizes[dim], bool)
+        for name, value in c["where"].items():
+            keep &= ds[name].values.astype(str) == str(value)
+        da = da.isel({dim: np.flatnonzero(keep)})
     if "t_from" in c:
         da = da.where(ds.time >= c["t_from"] - 1e-12, drop=True)
     return np.asarray(da.values)
@@ -71,6 +77,10 @@ def _data_value(root: Path, c: dict) -> float:
             with xr.open_dataset(root / c["other"]) as other:
                 y = _series(other, c)
             return float(100 * np.max(np.abs(x - y)) / np.ptp(y))
+        if reduce == "at":
+            return float(x[c["index"]])
+        if "where" in c:
+            x = x[np.isfinite(x)]
         return float({"min": np.min, "max": np.max, "mean": np.mean,
                       "last": lambda a: a[-1], "absmax": lambda a: np.max(np.abs(a)),
                       "count": lambda a: np.count_nonzero(a)}[reduce](x))
