@@ -469,7 +469,11 @@ class SweepStore:
             "wall_time": _encode_value(float(record.wall_time)),
             "cpu_time": _encode_value(float(record.cpu_time)),
         }
-        data = encode_point(header, record.dataset)
+        try:
+            data = encode_point(header, record.dataset)
+        except ValueError as exc:  # a value no point file can hold: a failed point
+            header.update(status="failed", message=f"cannot store the result: {exc}")
+            data = encode_point(header, None)
         path = self.task_path(record.index)
         with atomic_path(path) as tmp:
             tmp.write_bytes(data)

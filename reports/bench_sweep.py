@@ -1,8 +1,8 @@
-"""Benchmark: a 12-point helicoseir sweep in process and on 1 and 2 Dask workers.
+"""Benchmark: a 16-point helicoseir sweep in process and on 1 and 2 Dask workers.
 
 The study at each point is the rotating-chain continuation (helicoseir: 14 elements,
 the straight chain and the first nontrivial branch, with the 3D stability of every
-point: about 5-7 s of CPU a point), the grid 12 bending stiffnesses EI / (mu g L^3)
+point: about 5-7 s of CPU a point), the grid 16 bending stiffnesses EI / (mu g L^3)
 from 1e-4 to 1e-2.  Three runs of the same sweep, each into a fresh store: one by one
 in this process (no Dask), on a LocalCluster of 1 worker and of 2 workers (cluster
 start-up included; it is also timed alone).  Speed-up = in-process wall time / sweep
@@ -116,10 +116,10 @@ def table(rows: list[dict]) -> list[str]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="4 small points instead of 12")
+    ap.add_argument("--quick", action="store_true", help="4 small points instead of 16")
     ap.add_argument("--out", type=Path, default=HERE)
     args = ap.parse_args()
-    n = 4 if args.quick else 12
+    n = 4 if args.quick else 16
     fixed = FIXED_QUICK if args.quick else FIXED
     grid = {"EI": [float(v) for v in np.geomspace(1e-4, 1e-2, n) * G]}
     # Warm-up: fills the compiled-kernel cache on disk, which the workers share.

@@ -304,6 +304,11 @@ def test_record_round_trip_through_store(tmp_path):
         None,
     )
     assert back.wall_time == 0.5 and np.isnan(back.cpu_time)
+    # A result no point file can hold (Python objects) is stored as a failed point.
+    odd = xr.Dataset({"a": ("x", np.array([None, 1.0], dtype=object))})
+    st.write(TaskRecord(0, "completed", "", 0.5, odd))
+    back = st.read(0)
+    assert back.status == "failed" and "'a' holds Python objects" in back.message
 
 
 def test_store_of_format_1_resumes_with_its_netcdf_points(tmp_path):
