@@ -25,7 +25,7 @@ import xarray as xr
 from ancf_core import __version__
 from ancf_core.atomic import check_output_path
 from ancf_core.cli import emit_json
-from ancf_core.cli_types import positive_int
+from ancf_core.cli_types import positive_float, positive_int
 from ancf_core.identification import (
     IdentificationOptions,
     ModalFit,
@@ -112,7 +112,7 @@ def add_identify_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument(
         "--E-start",
         dest="E_start",
-        type=float,
+        type=positive_float,
         default=NOMINAL_E,
         help=f"Young's modulus [Pa] the scene fit starts from (default {NOMINAL_E:g})",
     )

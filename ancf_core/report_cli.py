@@ -25,6 +25,7 @@ import uuid
 from pathlib import Path
 
 from ancf_core.atomic import check_output_directory, write_text
+from ancf_core.cli_types import positive_float
 
 #: Report scripts in run order: (file name, what it makes, part of the --quick set).  A
 #: missing script is listed as missing in the README, not silently dropped.  The quick
@@ -79,7 +80,7 @@ def add_report_parser(sub) -> None:
     p.add_argument("--out", type=Path, default=None,
                    help="output directory (default: the repository's reports/)")
     p.add_argument("--only", nargs="+", metavar="SCRIPT", help="run only these scripts")
-    p.add_argument("--timeout", type=float, default=3600.0,
+    p.add_argument("--timeout", type=positive_float, default=3600.0,
                    help="seconds allowed per script (default 3600)")
     p.add_argument("--scripts", type=Path, default=None, metavar="DIR",
                    help="directory of the report scripts (default: the checkout's reports/)")

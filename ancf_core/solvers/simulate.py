@@ -252,6 +252,12 @@ def check_run_size(
     """
     span = float(t_end) - float(t0)
     steps = None
+    if dt is not None and not dt > 4 * np.finfo(float).eps * max(abs(t0), abs(t_end)):
+        # not a size question: time would not advance (t + dt == t in floating point)
+        raise ValueError(
+            f"dt = {dt:.3g} s is below the floating-point resolution of time at "
+            f"t = {max(abs(t0), abs(t_end)):.6g} s: time would not advance"
+        )
     if dt is not None and rtol is None:
         steps = math.ceil(span / dt) if dt > 0 else math.inf
         limits.check(

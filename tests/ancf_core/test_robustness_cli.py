@@ -332,6 +332,30 @@ def test_runaway_sizes_are_refused_up_front(
     assert not (tmp_path / "S").exists()
 
 
+def test_a_step_below_the_time_resolution_is_refused_even_with_allow_large(
+    ancf, tmp_path: Path
+) -> None:
+    # 1 + 1e-300 == 1 in IEEE double: the run could never advance (was
+    # ZeroDivisionError); 2.2e-16 is the machine epsilon at t = 1 s
+    rc, _, err, seconds = ancf("simulate", "pendulum", "--set", "n_elements=2",
+                               "--integrator", "generalized_alpha", "--dt", "1e-300",
+                               "--allow-large")
+    assert rc == 2 and "would not advance" in _one_error_line(err)
+
+
+def test_warnings_are_one_line(capsys: pytest.CaptureFixture[str]) -> None:
+    import warnings
+
+    from ancf_core.cli import _show_warning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        warnings.showwarning = _show_warning
+        np.log(np.zeros(1))  # RuntimeWarning: divide by zero encountered in log
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("ancf: warning: RuntimeWarning: ")
+
+
 def test_limits_refuse_past_them_and_allow_below(tmp_path: Path) -> None:
     from ancf_core.limits import SizeLimits
     from ancf_core.simulation import simulate_scene
