@@ -151,7 +151,10 @@ def simulate_scene(
         if val is not None and not (np.isfinite(val) and val > 0):
             raise ValueError(f"{label}={val!r} must be positive")
     if dt is None and rtol is None:
-        dt = sm.dt
+        if sm.rtol is not None and getattr(integ, "supports_adaptive", True):
+            rtol = sm.rtol  # the scene asks for error control by default
+        else:
+            dt = sm.dt
     if getattr(integ, "supports_fixed_step", True) is False and rtol is None:
         rtol = 1e-6
     output_times = None

@@ -140,5 +140,8 @@ def rotating_strip(
               "rayleigh_beta": beta, "mode_frequencies_hz": w12 / (2 * np.pi),
               "frame": "hub frame rotating about z"},
         dynamic_outputs=dynamic_outputs, dynamic_output_table=DYNAMIC_OUTPUTS,
-        t_end=t_end, dt=2e-3,
+        # error-controlled steps by default: the edgewise strip's sag-and-buckle start
+        # needs ~3 ms steps, its steady spin 0.1 s (reports/bench_simulate.md measures
+        # cost and error of this default against a dt = 2e-4 s run)
+        t_end=t_end, dt=2e-3, rtol=1e-4,
     )

@@ -97,6 +97,8 @@ class SceneModel:
         that need rates or accelerations (reaction forces, drive torques)
     dynamic_output_table : tuple of Output -- their names, units, long names
     t_end, dt : float, optional -- the scene's default simulated time and step [s]
+    rtol : float, optional -- the scene's default relative tolerance [1]: error-controlled
+        steps by default (with an integrator that has them; else fixed steps of ``dt``)
     integrator : str -- the scene's default integrator name (``ancf simulate``)
     initial_state : (q0, v0), optional -- start of a simulation (default: model's)
     """
@@ -110,6 +112,7 @@ class SceneModel:
     dynamic_output_table: tuple[Output, ...] = ()
     t_end: float | None = None
     dt: float | None = None
+    rtol: float | None = None
     integrator: str = "compiled_alpha"
     initial_state: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
 

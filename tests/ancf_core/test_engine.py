@@ -178,7 +178,8 @@ def test_engine_failure_names_time_and_keeps_partial_result():
 
 def test_engine_newton_options_default_is_modified():
     assert ENGINE_NEWTON.modified
-    assert CompiledAlpha().newton == ENGINE_NEWTON
+    assert CompiledAlpha().newton is None
+    assert CompiledAlpha().python_reference().newton == ENGINE_NEWTON
     with pytest.raises(ValueError, match="rho_inf"):
         CompiledAlpha(rho_inf=1.5)
     with pytest.raises(ValueError, match="element_tangent"):
@@ -191,3 +192,23 @@ def test_python_reference_is_the_same_scheme():
     s = AlphaScheme(0.6)
     assert (ga.alpha_m, ga.alpha_f, ga.beta, ga.gamma) == pytest.approx(
         (s.alpha_m, s.alpha_f, s.beta, s.gamma), rel=1e-15)
+
+
+def test_adaptive_output_points_are_interpolated_to_the_method_accuracy():
+    # error-controlled steps run past output times; the recorded points come from
+    # the cubic Hermite interpolant (simulate.hermite_output) and must be as accurate
+    # as the steps themselves (global error within a few hundred rtol, as above)
+    system = two_dof_system()
+    grid = np.linspace(0.0, 2.0, 41)
+    rtol = 1e-5
+    traj = simulate(system, CompiledAlpha(rho_inf=0.9), 2.0, rtol=rtol,
+                    output_times=grid)
+    assert traj.status == "completed", traj.message
+    np.testing.assert_allclose(traj.t, grid, rtol=0, atol=1e-12)
+    q_ref, v_ref = system.exact(grid)
+    assert np.max(np.abs(traj.q - q_ref)) <= 300 * rtol
+    assert np.max(np.abs(traj.v - v_ref)) <= 3000 * rtol  # v ~ 10 |q| here
+    # the steps were not cut at the 40 output times: fewer steps than outputs + steps
+    free = simulate(system, CompiledAlpha(rho_inf=0.9), 2.0, rtol=rtol,
+                    output_times=[2.0])
+    assert traj.stats.steps <= free.stats.steps + 1

@@ -12,7 +12,7 @@ options. It does not own the loop over steps (``simulate.py``).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -44,8 +44,20 @@ __all__ = ["CompiledAlpha", "CompiledAlphaState", "ENGINE_NEWTON"]
 #: Newton options of the engine: modified Newton, a refresh whenever the contraction
 #: rate exceeds 0.1. Measured on the 64-element pendulum, h = 5e-4 s (one run): 126
 #: us/step at 0.1 against 157 at 0.2 and 164 at 0.5 (fewer iterations outweigh the
-#: cheap banded refactorizations); tip difference between them 2e-8 m.
+#: tangent evaluations, which cost about 2 residuals there); tip difference 2e-8 m.
 ENGINE_NEWTON = NewtonOptions(max_iterations=25, modified=True, contraction_limit=0.1)
+
+#: Where a tangent costs more than EXPENSIVE_TANGENT residual evaluations (Beam3D's
+#: forward-derivative tangents: about 40), the engine tolerates a slower contraction,
+#: EXPENSIVE_CONTRACTION_LIMIT, before evaluating it again. Measured on the 16-element
+#: rotating strip, rtol 1e-4, 10 s (one run): 0.50 s CPU at 0.3 against 0.56 s at 0.1.
+EXPENSIVE_TANGENT = 10.0
+EXPENSIVE_CONTRACTION_LIMIT = 0.3
+
+#: With error control, Newton stops at an increment of NEWTON_PER_LOCAL_ERROR times the
+#: local error tolerance (when that is looser than NewtonOptions.increment_rtol): its
+#: error then stays three decades below what the step-size control admits.
+NEWTON_PER_LOCAL_ERROR = 1e-3
 
 
 @dataclass
@@ -69,8 +81,11 @@ class CompiledAlpha(AbstractIntegrator):
     Parameters
     ----------
     rho_inf : float -- spectral radius at infinity in [0, 1] [1]
-    newton : NewtonOptions -- Newton iteration (modified Newton by default; the same
-        convergence test as ``GeneralizedAlpha``, evaluated in C)
+    newton : NewtonOptions | None -- Newton iteration (the same convergence test as
+        ``GeneralizedAlpha``, evaluated in C); None: ``ENGINE_NEWTON`` with the
+        contraction limit raised to ``EXPENSIVE_CONTRACTION_LIMIT`` where the measured
+        tangent costs more than ``EXPENSIVE_TANGENT`` residuals, and with error control
+        an increment tolerance of ``NEWTON_PER_LOCAL_ERROR`` rtol
     control : StepControlOptions -- error control (used when ``rtol`` is given)
     element_tangent : {"auto", "kernel", "forward"} -- element tangents of the
         iteration matrix (``Model.tangent_function``)
@@ -78,17 +93,20 @@ class CompiledAlpha(AbstractIntegrator):
     """
 
     name: ClassVar[str] = "compiled_alpha"
+    #: with error control, output times do not cut steps short (the driver
+    #: interpolates: ``simulate.hermite_output``)
+    dense_output: ClassVar[bool] = True
 
     rho_inf: float = 0.8
-    newton: NewtonOptions = ENGINE_NEWTON
+    newton: NewtonOptions | None = None
     control: StepControlOptions = StepControlOptions()
     element_tangent: str = "auto"
     cache_dir: str | None = None
 
     def __post_init__(self) -> None:
         AlphaScheme(self.rho_inf)  # validates rho_inf
-        if not isinstance(self.newton, NewtonOptions):
-            raise TypeError(f"newton={self.newton!r} must be a NewtonOptions")
+        if self.newton is not None and not isinstance(self.newton, NewtonOptions):
+            raise TypeError(f"newton={self.newton!r} must be a NewtonOptions or None")
         if not isinstance(self.control, StepControlOptions):
             raise TypeError(f"control={self.control!r} must be a StepControlOptions")
         if self.element_tangent not in ("auto", "kernel", "forward"):
@@ -105,7 +123,8 @@ class CompiledAlpha(AbstractIntegrator):
 
     def python_reference(self) -> GeneralizedAlpha:
         """Return the Python integrator with the same scheme and options."""
-        return GeneralizedAlpha(rho_inf=self.rho_inf, newton=self.newton,
+        return GeneralizedAlpha(rho_inf=self.rho_inf,
+                                newton=self.newton or ENGINE_NEWTON,
                                 control=self.control)
 
     def init(
@@ -138,6 +157,13 @@ class CompiledAlpha(AbstractIntegrator):
                                        counters=ref.counters)
             return state
         opts = self.newton
+        if opts is None:
+            opts = ENGINE_NEWTON
+            if engine.tangent_cost_ratio > EXPENSIVE_TANGENT:
+                opts = replace(opts, contraction_limit=EXPENSIVE_CONTRACTION_LIMIT)
+            if adaptive:
+                opts = replace(opts, increment_rtol=max(
+                    opts.increment_rtol, NEWTON_PER_LOCAL_ERROR * float(rtol)))
         engine.configure(max_iterations=opts.max_iterations,
                          increment_rtol=opts.increment_rtol,
                          increment_atol=opts.increment_atol,

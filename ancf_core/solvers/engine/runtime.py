@@ -77,6 +77,7 @@ class Engine:
         self.layout = layout
         self.n = n
         self.setup_time = setup_time
+        self.tangent_cost_ratio = float("nan")
         lib = ctypes.CDLL(str(library.path))
         self._lib = lib
         vp = ctypes.c_void_p
@@ -187,4 +188,35 @@ def build_engine(system, scheme: AlphaScheme, *, element_tangent: str = "auto",
     lib = compile_engine(source, cache_dir)
     if lib is None:
         return None
-    return Engine(lib, layout, fns.n, system.parameter_vector(), fns.mass_values, setup)
+    engine = Engine(lib, layout, fns.n, system.parameter_vector(), fns.mass_values, setup)
+    engine.tangent_cost_ratio = _tangent_cost_ratio(lib.path, fns, system)
+    return engine
+
+
+def _tangent_cost_ratio(path: Path, fns, system) -> float:
+    """Return CPU(tangent evaluation) / CPU(residual evaluation) of the compiled library.
+
+    Measured on the reference state through CasADi's external interface (best of
+    several calls each; the call overhead of ~10 us counts on both sides, so the ratio
+    is a lower bound for small models). Used to choose how slow a contraction is
+    tolerated before the tangent is evaluated again.
+    """
+    import casadi as ca
+
+    res = ca.external("eng_res", str(path))
+    mat = ca.external("eng_mat", str(path))
+    q, v = system.initial_state()
+    a = np.zeros(fns.n)
+    p = system.parameter_vector()
+
+    def best(call, reps: int) -> float:
+        out = np.inf
+        for _ in range(reps):
+            t0 = time.process_time()
+            call()
+            out = min(out, time.process_time() - t0)
+        return out
+
+    t_res = best(lambda: res(q, v, a, 0.0, p), 7)
+    t_mat = best(lambda: mat(q, v, 0.0, p), 3)
+    return float(t_mat / max(t_res, 1e-7))
