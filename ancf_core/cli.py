@@ -278,29 +278,51 @@ def main(argv: Sequence[str] | None = None) -> int:
         logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                             format="%(levelname)s %(name)s: %(message)s")
         return int(args.func(args) or 0)
-    except (CliError, ValueError, TypeError) as exc:
-        sys.stderr.write(f"ancf: error: {_one_line(exc)}\n")
-        return 2
-    except BrokenPipeError:  # stdout closed early (ancf scenes | head): quiet, as git
-        sys.stdout = None  # type: ignore[assignment]  # no second error at exit
-        return 141
-    except OSError as exc:  # unwritable or missing paths, a full disk, refused sockets
-        sys.stderr.write(f"ancf: error: {_os_error_text(exc)}\n")
-        return 2
-    except RuntimeError as exc:  # failed solves: StaticSolveFailed, NewtonDidNotConverge
-        sys.stderr.write(f"ancf: error: {_one_line(exc)}\n")
-        return 3
+    except Exception as exc:
+        if not _caused_by_interrupt(exc):
+            return _report_error(exc, verbose)
+        # Ctrl-C inside a C extension (CasADi) surfaces as SystemError or a SWIG
+        # TypeError whose context is the KeyboardInterrupt: an interrupt all the same
+        sys.stderr.write("ancf: interrupted\n")
+        return 130
     except KeyboardInterrupt:
         sys.stderr.write("ancf: interrupted\n")
         return 130
-    except Exception as exc:  # a bug: still one line, the traceback with -v
-        if verbose:
-            raise
-        sys.stderr.write(f"ancf: internal error (rerun with -v for the traceback): "
-                         f"{type(exc).__name__}: {_one_line(exc)}\n")
-        return 1
     finally:
         warnings.showwarning = previous_showwarning
+
+
+def _caused_by_interrupt(exc: BaseException) -> bool:
+    """Return True if a KeyboardInterrupt is in the exception's cause/context chain."""
+    seen: set[int] = set()
+    e: BaseException | None = exc
+    while e is not None and id(e) not in seen:
+        if isinstance(e, KeyboardInterrupt):
+            return True
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    return False
+
+
+def _report_error(exc: Exception, verbose: bool) -> int:
+    """Print ``exc`` as one line on stderr; return the exit code of its kind."""
+    if isinstance(exc, CliError | ValueError | TypeError):
+        sys.stderr.write(f"ancf: error: {_one_line(exc)}\n")
+        return 2
+    if isinstance(exc, BrokenPipeError):  # stdout closed early (ancf scenes | head)
+        sys.stdout = None  # type: ignore[assignment]  # no second error at exit
+        return 141
+    if isinstance(exc, OSError):  # unwritable or missing paths, full disk, sockets
+        sys.stderr.write(f"ancf: error: {_os_error_text(exc)}\n")
+        return 2
+    if isinstance(exc, RuntimeError):  # failed solves: StaticSolveFailed, Newton...
+        sys.stderr.write(f"ancf: error: {_one_line(exc)}\n")
+        return 3
+    if verbose:  # a bug: the traceback with -v
+        raise exc
+    sys.stderr.write(f"ancf: internal error (rerun with -v for the traceback): "
+                     f"{type(exc).__name__}: {_one_line(exc)}\n")
+    return 1
 
 
 #: NumPy 2 scalar reprs (``np.float64(0.0)``) inside messages, shown as plain numbers.

@@ -489,3 +489,47 @@ def test_messages_show_plain_numbers() -> None:
 
     msg = _one_line(ValueError("dt=np.float64(0.0) at step np.int64(3)\nsecond line"))
     assert msg == "dt=0.0 at step 3"
+
+
+def _main_running(monkeypatch: pytest.MonkeyPatch, func) -> int:
+    """Run ``main`` with a parser whose command is ``func`` (to raise a chosen error)."""
+    import argparse
+
+    import ancf_core.cli as cli
+
+    def build_parser(argv):
+        p = argparse.ArgumentParser()
+        p.add_argument("-v", dest="verbose", action="store_true")
+        p.set_defaults(func=func)
+        return p
+
+    monkeypatch.setattr(cli, "build_parser", build_parser)
+    return cli.main([])
+
+
+def test_an_interrupt_inside_a_c_extension_is_an_interrupt(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """CasADi turned a Ctrl-C into SystemError ('... returned a result with an
+    exception set'), whose context is the KeyboardInterrupt: exit 130, one line."""
+
+    def command(args):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt:
+            raise SystemError("<function DM.__array__> returned a result with an "
+                              "exception set") from None
+
+    # ``from None`` hides the cause from the traceback but keeps __context__
+    assert _main_running(monkeypatch, command) == 130
+    assert capsys.readouterr().err == "ancf: interrupted\n"
+
+
+def test_os_errors_name_the_file_in_one_line(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    def command(args):
+        raise OSError(28, "No space left on device", "/data/run.nc")
+
+    assert _main_running(monkeypatch, command) == 2
+    assert capsys.readouterr().err == "ancf: error: /data/run.nc: No space left on device\n"
