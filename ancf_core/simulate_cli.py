@@ -181,8 +181,14 @@ def _run_and_write(args: argparse.Namespace, values: dict[str, str],
             written = write_netcdf(ds, files.checkpoint)
     final = {str(k): float(v.values[-1]) for k, v in ds.data_vars.items()
              if v.dims == ("time",) and v.size}
+    # cpu_time / wall_time: the solve alone; setup_*: building and loading the model's
+    # code; compile_*: the C compiler (its CPU is a child process's) [s]
     stats = {k: ds.attrs.get(k) for k in ("steps", "rejected_steps", "newton_iterations",
-                                           "wall_time", "cpu_time", "status", "message")}
+                                           "jacobian_evaluations", "factorizations",
+                                           "wall_time", "cpu_time", "setup_time",
+                                           "setup_cpu_time", "compile_time",
+                                           "compile_cpu_time", "integrator", "status",
+                                           "message")}
     t_last = float(ds.time.values[-1]) if ds.time.size else float("nan")
     if args.json:
         emit_json({**final, "time": t_last, **stats})
