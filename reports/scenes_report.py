@@ -138,6 +138,13 @@ def outcome_plate_weight(ds, nc):
     return f" The weight falls to z = {zt} m.", [c1]
 
 
+def stopped_text(ds, t_end):
+    """Return the caption sentence of a run that stopped before ``t_end``."""
+    return (f" The run stopped at t = {float(ds.time[-1]):.3g} s of {t_end:g} s "
+            f"({ds.attrs['status']}: {ds.attrs.get('message', '')}): no outcome is "
+            "stated.")
+
+
 OUTCOMES = {"pendulum": outcome_pendulum, "helicoseir": outcome_helicoseir,
             "rotating_strip": outcome_rotating_strip, "plate_weight": outcome_plate_weight}
 
@@ -223,12 +230,10 @@ def main():
                       f"CPU {ds.attrs['cpu_time']:.1f} s")
         fig.subplots_adjust(wspace=0.45)
         f = save_figure(fig, out / "scenes" / f"{scene}.png")
-        outcome, checks = OUTCOMES[scene](ds, nc)
-        if ds.attrs["status"] != "completed":
-            outcome = (f" The run stopped at t = {float(ds.time[-1]):.3g} s of "
-                       f"{k['t_end']:g} s ({ds.attrs['status']}: "
-                       f"{ds.attrs.get('message', '')}); what follows is up to there."
-                       + outcome)
+        if ds.attrs["status"] == "completed":
+            outcome, checks = OUTCOMES[scene](ds, nc)
+        else:  # no outcome is claimed for a run that did not finish
+            outcome, checks = stopped_text(ds, k["t_end"]), []
         entries.append({"file": str(f.relative_to(out)), "title": f"Scene: {scene}",
                         "paragraph": fixed_text(scene, ds, text) + outcome
                         + f" Data: {nc}.", "checks": checks})
@@ -247,13 +252,23 @@ def stepped_beam_figure(out, quick):
         runs[model] = ds
         axs[0].plot(ds.time, 1e3 * ds.tip_y, label=f"{model}: {ds.attrs['n_dof']} DOF, "
                     f"CPU {ds.attrs['cpu_time']:.1f} s")
-    diff = runs["hybrid"].tip_y.values - runs["ancf"].tip_y.values
-    axs[1].plot(runs["ancf"].time, 1e3 * diff, color="C3")
+    n = min(runs["hybrid"].sizes["time"], runs["ancf"].sizes["time"])  # a run may stop
+    diff = runs["hybrid"].tip_y.values[:n] - runs["ancf"].tip_y.values[:n]
+    axs[1].plot(runs["ancf"].time[:n], 1e3 * diff, color="C3")
     axs[0].set_ylabel("tip y [mm]")
     axs[0].legend(fontsize=7)
     axs[1].set_ylabel("hybrid - ancf [mm]")
     axs[1].set_xlabel("time [s]")
     f = save_figure(fig, out / "scenes" / "stepped_beam.png")
+    failed = {m: ds for m, ds in runs.items() if ds.attrs["status"] != "completed"}
+    if failed:
+        return {"file": str(f.relative_to(out)),
+                "title": "Scene: stepped_beam (paper Fig. 3)",
+                "paragraph": "Tip of the stepped cantilever under base motion, hybrid and "
+                             "full ANCF model: " + "; ".join(
+                                 f"the {m} run" + stopped_text(ds, kw["t_end"])
+                                 for m, ds in failed.items())
+                             + " Data: scenes/stepped_beam_*.nc."}
     rel = float(np.max(np.abs(diff)) / np.ptp(runs["ancf"].tip_y.values))
     rel_text = f"{100 * rel:.2f}%"
     verdict = (f"below {100 * NEGLIGIBLE:.0f}%, as the paper reports ('negligible "
