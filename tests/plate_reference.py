@@ -18,9 +18,9 @@ Nothing here uses ancf_core.  Three references, each from its own theory:
   conforming element on a uniform mesh to an energy error h^min(Re lambda, p - 1) and a
   frequency error of twice that order (Babuska, Osborn, Handbook of Numerical Analysis
   II, 1991, sec. 8-10; Strang, Fix, An Analysis of the Finite Element Method, ch. 6).
-* ``cantilever_beam_lambdas``: the Euler-Bernoulli clamped-free roots cos(b) cosh(b) = -1,
-  lambda = b^2.  With nu = 0 a cantilever plate has these cylindrical-bending modes
-  exactly (w independent of y satisfies the plate equation and all its free-edge
+* ``cantilever_beam_lambdas``: the Euler-Bernoulli clamped-free roots of cos(b) cosh(b)
+  = -1, lambda = b^2.  With nu = 0 a cantilever plate has these cylindrical-bending
+  modes exactly (w independent of y satisfies the plate equation and all its free-edge
   conditions when nu = 0).
 
 All frequencies are returned as lambda = omega a^2 sqrt(rho h / D) [1], a the length of
@@ -49,14 +49,20 @@ def _basis_integrals(n: int, clamped: bool) -> dict[tuple[int, int], np.ndarray]
         p = Legendre.basis(i, domain=[0.0, 1.0])
         P = [p(x), p.deriv(1)(x), p.deriv(2)(x)]
         if clamped:  # product rule for xi^2 P
-            P = [x**2 * P[0], 2 * x * P[0] + x**2 * P[1], 2 * P[0] + 4 * x * P[1] + x**2 * P[2]]
+            P = [
+                x**2 * P[0],
+                2 * x * P[0] + x**2 * P[1],
+                2 * P[0] + 4 * x * P[1] + x**2 * P[2],
+            ]
         rows.append(P)
     D = np.array(rows)  # (n, 3, n_quad)
     return {(a, b): (D[:, a] * w) @ D[:, b].T for a in range(3) for b in range(3)}
 
 
 @functools.cache
-def cantilever_ritz(aspect: float, nu: float, n: int = 28, count: int = 6) -> np.ndarray:
+def cantilever_ritz(
+    aspect: float, nu: float, n: int = 28, count: int = 6
+) -> np.ndarray:
     """Return the ``count`` lowest lambda of the plate clamped along x = 0 (Ritz).
 
     Parameters
@@ -66,10 +72,10 @@ def cantilever_ritz(aspect: float, nu: float, n: int = 28, count: int = 6) -> np
     n : int -- Legendre terms per direction (n^2 unknowns)
 
     Energy in xi = x / a, eta = y / b, with r = a / b (Kirchhoff plate, Timoshenko and
-    Woinowsky-Krieger eq. 114): a^2 / D x U = 1/2 int [w_xixi^2 + r^4 w_etaeta^2 +
-    2 nu r^2 w_xixi w_etaeta + 2 (1 - nu) r^2 w_xieta^2], so lambda^2 are the eigenvalues
-    of that quadratic form against int w^2.  Measured convergence (aspect 2, nu = 0.3):
-    the first four lambda change by at most 7e-6 relative from n = 24 to 28 (the corner
+    Woinowsky-Krieger eq. 114): a^2 / D x U = 1/2 int [w_xixi^2 + r^4 w_etaeta^2 + 2 nu
+    r^2 w_xixi w_etaeta + 2 (1 - nu) r^2 w_xieta^2], so lambda^2 are the eigenvalues of
+    that quadratic form against int w^2.  Measured convergence (aspect 2, nu = 0.3): the
+    first four lambda change by at most 8e-6 relative from n = 24 to 28 (the corner
     singularity makes it algebraic, about n^-4); with nu = 0 the beam-like modes agree
     with ``cantilever_beam_lambdas`` to 1e-8.
     """
@@ -84,8 +90,11 @@ def cantilever_ritz(aspect: float, nu: float, n: int = 28, count: int = 6) -> np
     )
     M = np.kron(A[0, 0], B[0, 0])
     # The inverse pencil M x = mu K x: its largest mu = 1 / lambda^2 are accurate to
-    # round-off, while the direct one loses the low modes to cond(K) ~ n^8 (1e-5 at n = 28).
-    mu = la.eigh(M, K, eigvals_only=True, subset_by_index=[K.shape[0] - count, K.shape[0] - 1])
+    # round-off, while the direct one loses the low modes to cond(K) ~ n^8 (1e-5 at
+    # n = 28).
+    mu = la.eigh(
+        M, K, eigvals_only=True, subset_by_index=[K.shape[0] - count, K.shape[0] - 1]
+    )
     return np.sort(1.0 / np.sqrt(mu))
 
 
@@ -93,7 +102,9 @@ def simply_supported_lambdas(aspect: float, count: int) -> np.ndarray:
     """Return the ``count`` lowest lambda = pi^2 (m^2 + n^2 aspect^2) of the simply
     supported rectangle (Navier; see the module docstring)."""
     vals = sorted(
-        np.pi**2 * (m**2 + (k * aspect) ** 2) for m in range(1, 12) for k in range(1, 12)
+        np.pi**2 * (m**2 + (k * aspect) ** 2)
+        for m in range(1, 12)
+        for k in range(1, 12)
     )
     return np.array(vals[:count])
 
@@ -120,7 +131,12 @@ def _edge_rows(kind: str, lam: complex, nu: float, theta: float) -> np.ndarray:
     """
     a, b = lam + 1, lam - 1
     bb = b if abs(b) > 1e-12 else 1e-12
-    ca_, sa, cb, sb = np.cos(a * theta), np.sin(a * theta), np.cos(b * theta), np.sin(b * theta)
+    ca_, sa, cb, sb = (
+        np.cos(a * theta),
+        np.sin(a * theta),
+        np.cos(b * theta),
+        np.sin(b * theta),
+    )
     F = np.array(
         [
             [ca_, sa, cb, sb / bb],
@@ -144,16 +160,19 @@ def corner_exponent(
 ) -> complex:
     """Return the corner exponent lambda with the smallest non-integer real part > 0.5.
 
-    Roots of det(boundary conditions) = 0 by Newton from a grid of starts.  Integer roots
-    are left out: they give polynomial corner solutions (w = y^2 at a clamped-free corner
-    with nu = 0), which a bicubic field holds.  Values (right angle, clamped-free):
-    nu = 0.3: 1.0687 + 0.4386 i; nu = 0: 1.3523 (Williams 1952 gives the clamped-free
-    corner as regular up to about 95 degrees, i.e. Re lambda > 1 at 90 degrees).
+    Roots of det(boundary conditions) = 0 by Newton from a grid of starts.  Integer
+    roots are left out: they give polynomial corner solutions (w = y^2 at a clamped-free
+    corner with nu = 0), which a bicubic field holds.  Values (right angle,
+    clamped-free): nu = 0.3: 1.0687 + 0.4386 i; nu = 0: 1.3523 (Williams 1952 gives the
+    clamped-free corner as regular up to about 95 degrees, i.e. Re lambda > 1 at 90
+    degrees).
     """
 
     def det(z):
         return np.linalg.det(
-            np.vstack([_edge_rows(edges[0], z, nu, 0.0), _edge_rows(edges[1], z, nu, angle)])
+            np.vstack(
+                [_edge_rows(edges[0], z, nu, 0.0), _edge_rows(edges[1], z, nu, angle)]
+            )
         )
 
     found = []
@@ -173,5 +192,7 @@ def corner_exponent(
             if abs(det(z)) < 1e-9 and 0.5 < z.real and not on_integer:
                 found.append(complex(z.real, abs(z.imag)))
     if not found:
-        raise ValueError(f"corner_exponent: no root found for nu={nu!r}, edges={edges!r}")
+        raise ValueError(
+            f"corner_exponent: no root found for nu={nu!r}, edges={edges!r}"
+        )
     return min(found, key=lambda z: z.real)

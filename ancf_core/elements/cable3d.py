@@ -164,9 +164,9 @@ class Cable3D(AbstractElement):
     def strain_terms(self, e: ca.SX, params: ca.SX) -> list[tuple[ca.SX, ca.SX]]:
         """Axial strains and curvature magnitudes at the Gauss points (strains.py).
 
-        The curvature enters as |k| (the vector k at a straight point), not as the vector
-        k, which turns with the body: the Kelvin-Voigt damping built on these strains
-        does not resist rigid motion (:func:`~ancf_core.elements.strains.
+        The curvature enters as |k| (the vector k at a straight point), not as the
+        vector k, which turns with the body: the Kelvin-Voigt damping built on these
+        strains does not resist rigid motion (:func:`~ancf_core.elements.strains.
         objective_bending_strains`); 1/2 sum c |s|^2 is the strain energy.
         """
         return self._line_terms(e, params, objective=True)

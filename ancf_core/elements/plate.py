@@ -18,6 +18,19 @@ r_2| (second derivatives against the unit normal; exact for rigid motions: r_ij 
 e_ij = 0, so U = 0).  Mass per reference area rho h (``density`` of the mesh); M and the
 generalized gravity are constant.
 
+Convergence (tests/ancf_core/test_plate.py, references in tests/plate_reference.py): the
+element is conforming and its quadratures are exact for the linearized energies (bending
+integrand of degree 6 per direction, 5 points; mass, 4 points), so natural frequencies
+converge at h^4 where the exact modes are smooth (simply supported plate against Navier,
+the nu = 0 cantilever's beam modes).  A cantilevered plate with nu > 0 converges at
+about h^2.1 instead: its clamped-free corners carry the solutions w ~ r^(1 + lambda),
+lambda = 1.069 + 0.439 i at nu = 0.3 (Williams 1952), which bound every conforming
+element on a uniform mesh to a frequency error h^(2 Re lambda); only mesh grading
+towards those corners (or singular enrichment) recovers h^4.  Holding the in-plane
+components of r_1 and r_12 along a clamp (``clamped_dofs``) over-constrains the membrane
+only; the bending frequencies are the same to all printed digits with those four
+coordinates free.
+
 This module owns the element data and energy; structured meshes are in
 :mod:`ancf_core.model.plate_mesh`.
 

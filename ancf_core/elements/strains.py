@@ -18,10 +18,10 @@ gives the planar beam's energy exactly):
   curvature), in space a vector with |k| the curvature.
 
 Strain-rate damping needs strains that a rigid motion leaves unchanged.  The axial
-strain and the planar (signed) curvature are such scalars; the spatial curvature vector k
-is not: it turns with the body (dk/dt = omega x k under a rigid rotation), so its rate
-resists the rigid rotation of a curved cable.  ``line_strain_terms(objective=True)`` (the
-cable's Kelvin-Voigt strains) therefore writes the spatial bending strain as its
+strain and the planar (signed) curvature are such scalars; the spatial curvature vector
+k is not: it turns with the body (dk/dt = omega x k under a rigid rotation), so its rate
+resists the rigid rotation of a curved cable.  ``line_strain_terms(objective=True)``
+(the cable's Kelvin-Voigt strains) therefore writes the spatial bending strain as its
 magnitude |k|, whose rate k . dk/dt / |k| vanishes for every rigid motion, with the same
 energy EI |k|^2.  At a straight configuration (|k| l below ``STRAIGHT_ANGLE``) it keeps
 the vector k instead, so that about a straight, stress-free cable the damping is still
@@ -29,10 +29,10 @@ eta K0 (modal damping zeta_k = eta omega_k / 2).  The switch is not a choice of
 convenience: a dissipation that is continuous in q and objective cannot damp the bending
 of a straight cable without torsion at first order (the rigid rotation about the axis of
 a cable bent by epsilon delta has velocity epsilon W delta, so D(q0) W delta = 0 for
-every bending shape delta in the limit).  Consequences: planar motions are damped exactly
-as before (k stays normal to the plane, d|k|/dt = |dk/dt|); the rate at which the
-bending plane turns about the tangent is not damped (a rigid whirl of a bent shape must
-not be, and a torsion-free cable cannot tell it from deformation).
+every bending shape delta in the limit).  Consequences: planar motions are damped
+exactly as before (k stays normal to the plane, d|k|/dt = |dk/dt|); the rate at which
+the bending plane turns about the tangent is not damped (a rigid whirl of a bent shape
+must not be, and a torsion-free cable cannot tell it from deformation).
 
 References
 ----------

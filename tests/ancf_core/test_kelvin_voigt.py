@@ -167,7 +167,9 @@ def test_rigid_spin_of_a_bent_cable_dissipates_nothing():
     from ancf_core.elements.strains import line_strain_terms
 
     n_el, R, eta, omega = 6, 0.5, 0.02, 4.0
-    mesh = line_mesh(Cable3D(), [Segment(R * np.pi / 2, n_el, {"EA": 1e4, "EI": 0.3}, 1.0)])
+    mesh = line_mesh(
+        Cable3D(), [Segment(R * np.pi / 2, n_el, {"EA": 1e4, "EI": 0.3}, 1.0)]
+    )
     s = np.linspace(0.0, np.pi / 2, n_el + 1)
     nodes = np.column_stack(  # quarter circle r = R (sin s, 0, -cos s), unit slopes
         [R * np.sin(s), 0 * s, -R * np.cos(s), np.cos(s), 0 * s, np.sin(s)]
@@ -180,12 +182,21 @@ def test_rigid_spin_of_a_bent_cable_dissipates_nothing():
     el = mesh.element
     es, ps = ca.SX.sym("e", 12), ca.SX.sym("p", 3)
     terms = line_strain_terms(
-        lambda x, order: centerline(es, x, ps[0], order, 6), ps[0], 0.0, ps[2],
-        el.axial, el.curvature, el.n_gauss_axial, el.n_gauss_bending,
+        lambda x, order: centerline(es, x, ps[0], order, 6),
+        ps[0],
+        0.0,
+        ps[2],
+        el.axial,
+        el.curvature,
+        el.n_gauss_axial,
+        el.n_gauss_bending,
     )
-    bending = ca.Function("Ub", [es, ps], [sum(0.5 * c * ca.dot(k, k) for k, c in terms)])
+    bending = ca.Function(
+        "Ub", [es, ps], [sum(0.5 * c * ca.dot(k, k) for k, c in terms)]
+    )
     U_b = sum(
-        float(bending(q[dofs], mesh.params[i])) for i, dofs in enumerate(mesh.element_dofs)
+        float(bending(q[dofs], mesh.params[i]))
+        for i, dofs in enumerate(mesh.element_dofs)
     )
     P_vector_rate = 2 * eta * omega**2 * U_b
     # the arc's EI L / (2 R^2); cubic Hermite slopes on 15-degree elements: 6.5e-6

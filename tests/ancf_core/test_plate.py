@@ -2,15 +2,16 @@
 
 References, each computed or cited here: rigid-motion invariance and the constant mass
 (element contract, STYLE.md section 6); the membrane patch test (affine deformation,
-exact Green strains); small-deflection beam theory P L^3 / (3 EI) for the strip (nu = 0);
-the inextensible elastica at k = 4 for the large-deflection strip (Sze, Liu, Lo 2004,
-section 3.1, tabulates W = 6.698, U = 3.286; REFERENCES.md); cantilevered square plate
-frequencies from an independent Legendre-polynomial Ritz solution (tests/plate_reference.py,
-and Leissa's published 3.49, 8.53 within their spread); convergence orders in frequency
-against Navier's simply supported plate and the Euler-Bernoulli beam modes (h^4, smooth
-solutions) and against the Ritz solution of the clamped-free plate, whose corner
-singularity (Williams' exponent, computed in tests/plate_reference.py) limits every
-conforming element to 2 Re lambda = 2.14 at nu = 0.3.
+exact Green strains); small-deflection beam theory P L^3 / (3 EI) for the strip (nu =
+0); the inextensible elastica at k = 4 for the large-deflection strip (Sze, Liu, Lo
+2004, section 3.1, tabulates W = 6.698, U = 3.286; REFERENCES.md); cantilevered square
+plate frequencies from an independent Legendre-polynomial Ritz solution
+(tests/plate_reference.py, and Leissa's published 3.49, 8.53 within their spread);
+convergence orders in frequency against Navier's simply supported plate and the
+Euler-Bernoulli beam modes (h^4, smooth solutions) and against the Ritz solution of the
+clamped-free plate, whose corner singularity (Williams' exponent, computed in
+tests/plate_reference.py) limits every conforming element to 2 Re lambda = 2.14 at nu =
+0.3.
 """
 
 from __future__ import annotations
@@ -275,7 +276,11 @@ def test_strip_against_sze_table(P):
 
 
 def cantilever_lambdas(
-    n_length: int, n_width: int, nu: float, length: float = 0.4, width: float = 0.2,
+    n_length: int,
+    n_width: int,
+    nu: float,
+    length: float = 0.4,
+    width: float = 0.2,
     count: int = 4,
 ) -> np.ndarray:
     """Return lambda = omega a^2 sqrt(rho h / D) of the ``plate`` scene without weight
@@ -311,14 +316,18 @@ def observed_order(meshes, errors):
     """Return the slope of log(error) against log(h) (np.polyfit), per column."""
     h = 1.0 / np.asarray(meshes, dtype=float)
     err = np.asarray(errors)
-    return np.array([np.polyfit(np.log(h), np.log(err[:, k]), 1)[0] for k in range(err.shape[1])])
+    return np.array(
+        [np.polyfit(np.log(h), np.log(err[:, k]), 1)[0] for k in range(err.shape[1])]
+    )
 
 
 def test_ritz_reference_agrees_with_leissa():
     # Source: Leissa (1969/1973) via REFERENCES.md: 3.49 and 8.53 "about", published
     # values differ by a few tenths of a percent: 1% tolerance.  (The converged Ritz
     # values are 3.4711, 8.5070.)
-    np.testing.assert_allclose(cantilever_ritz(1.0, 0.3, 12, 5)[:2], [3.49, 8.53], rtol=1e-2)
+    np.testing.assert_allclose(
+        cantilever_ritz(1.0, 0.3, 12, 5)[:2], [3.49, 8.53], rtol=1e-2
+    )
 
 
 def test_ritz_reference_holds_the_beam_modes_without_poisson_coupling():
@@ -343,16 +352,19 @@ def test_corner_exponents_against_the_special_case_nu_zero():
 
 def simply_supported_lambdas_fe(n_length, n_width, nu=0.3, count=4):
     """Return lambda of the simply supported steel plate 0.4 x 0.2 x 4e-4 m: every
-    boundary node holds r and the derivative along its edge (w = 0 on the edges, in-plane
-    immovable), the normal slope and the twist r_12 free."""
+    boundary node holds r and the derivative along its edge (w = 0 on the edges,
+    in-plane immovable), the normal slope and the twist r_12 free."""
     E, h, rho, L = 2.06e11, 4e-4, 7850.0, 0.4
     mesh = rectangular_mesh(L, 0.2, n_length, n_width, PlateProperties(E, nu, h, rho))
     held: dict[int, set[int]] = {}
     for edge, along in (("x0", 6), ("x1", 6), ("y0", 3), ("y1", 3)):
         for node in edge_nodes(mesh, edge):
-            held.setdefault(int(node), set()).update((0, 1, 2, along, along + 1, along + 2))
+            held.setdefault(int(node), set()).update(
+                (0, 1, 2, along, along + 1, along + 2)
+            )
     model = Model(
-        mesh, [NodeConstraint(k, "dofs", tuple(sorted(v))) for k, v in held.items()],
+        mesh,
+        [NodeConstraint(k, "dofs", tuple(sorted(v))) for k, v in held.items()],
         compiled=False,
     )
     D = E * h**3 / (12 * (1 - nu**2))
@@ -362,10 +374,11 @@ def simply_supported_lambdas_fe(n_length, n_width, nu=0.3, count=4):
 def test_simply_supported_plate_converges_at_fourth_order():
     # Source: Navier's closed form pi^2 (m^2 + 4 n^2) for the simply supported 2:1
     # rectangle, modes (1,1), (2,1), (3,1), (1,2) (plate_reference), whose sin sin modes
-    # are smooth.  A conforming bicubic element (energy error h^2) converges in frequency
-    # at h^4: measured slopes 3.97, 3.98, 3.98, 4.4 (mode 4 is still pre-asymptotic at
-    # 4 x 2) and errors 1.1e-5 ... 2.3e-4 at 16 x 8.  The band 3.5 ... 5 fails for any
-    # quadrature, constraint or strain crime that spoils the rate (order 2 or worse).
+    # are smooth.  A conforming bicubic element (energy error h^2) converges in
+    # frequency at h^4: measured slopes 3.97, 3.98, 3.98, 4.4 (mode 4 is still
+    # pre-asymptotic at 4 x 2) and errors 1.1e-5 ... 2.3e-4 at 16 x 8.  The band 3.5 ...
+    # 5 fails for any quadrature, constraint or strain crime that spoils the rate (order
+    # 2 or worse).
     meshes = (4, 8, 16)
     ref = simply_supported_lambdas(2.0, 4)
     errors = [np.abs(simply_supported_lambdas_fe(n, n // 2) / ref - 1) for n in meshes]
@@ -381,8 +394,10 @@ def test_cantilever_plate_without_poisson_coupling_converges_at_fourth_order():
     # pre-asymptotic, hence 3.3 as the lower end of the band on these fast meshes.
     meshes = (2, 4, 8)
     ref = cantilever_beam_lambdas(2)
-    errors = [np.abs(cantilever_lambdas(n, n // 2 if n > 1 else 1, 0.0)[[0, 2]] / ref - 1)
-              for n in meshes]
+    errors = [
+        np.abs(cantilever_lambdas(n, n // 2 if n > 1 else 1, 0.0)[[0, 2]] / ref - 1)
+        for n in meshes
+    ]
     slopes = observed_order(meshes, errors)
     assert np.all(slopes > 3.3), slopes
 
@@ -403,7 +418,9 @@ def test_cantilever_plate_converges_at_the_corner_singularity_order(nu, modes):
     # (r^(0.44 i)) and the pre-asymptotic mode 4.
     meshes = (4, 8, 16)
     ref = cantilever_ritz(2.0, nu, 24, 4)[modes]
-    errors = [np.abs(cantilever_lambdas(n, n // 2, nu)[modes] / ref - 1) for n in meshes]
+    errors = [
+        np.abs(cantilever_lambdas(n, n // 2, nu)[modes] / ref - 1) for n in meshes
+    ]
     slopes = observed_order(meshes, errors)
     expected = 2 * corner_exponent(nu).real
     np.testing.assert_allclose(slopes, expected, rtol=0, atol=0.4)
