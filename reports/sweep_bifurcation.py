@@ -22,6 +22,31 @@ from ancf_core.sweep import run_sweep
 L, MU, G = 1.0, 1.0, 9.81  # [m], [kg m-1], [m s-2]
 
 
+#: Branch points "tend to" Kolodner's values when the softest chain's are within this
+#: relative distance of them.
+KOLODNER_RTOL = 0.01
+
+
+def trend_text(ds: xr.Dataset, x: np.ndarray, scale: float) -> str:
+    """Say, from the data, how far the branch points are from Kolodner's at the softest
+    and the stiffest chain, and which mode bending raises most."""
+    soft, stiff = int(np.argmin(x)), int(np.argmax(x))
+    rel_soft, rel_stiff = [], []
+    for n in (1, 2, 3):
+        w = ds.bifurcation_omega.sel(bifurcation=n).values / scale
+        kol = float(ds.kolodner_omega.sel(bifurcation=n).values[0]) / scale
+        rel_soft.append(w[soft] / kol - 1)
+        rel_stiff.append(w[stiff] / kol - 1)
+    soft_txt = ", ".join(f"{100 * r:+.2f}%" for r in rel_soft)
+    stiff_txt = ", ".join(f"{100 * r:+.1f}%" for r in rel_stiff)
+    tends = all(abs(r) < KOLODNER_RTOL for r in rel_soft)
+    order = np.all(np.diff(rel_stiff) > 0)
+    return (f"At EI / (mu g L^3) = {x[soft]:.0e} omega_1..3 are {soft_txt} from "
+            f"Kolodner's ({'within' if tends else 'not all within'} "
+            f"{100 * KOLODNER_RTOL:.0f}%); at {x[stiff]:.0e} {stiff_txt}"
+            + (": bending stiffness raises the higher modes more." if order else "."))
+
+
 def main() -> None:
     args = parse_args(__doc__.splitlines()[0])
     quick = args.quick
@@ -82,10 +107,9 @@ def main() -> None:
                     f"({fixed['n_elements']} ANCF elements, EA = 1e4 mu g L) for "
                     f"EI / (mu g L^3) from {ratios[0]:.0e} to {ratios[-1]:.0e} "
                     f"({ratios.size} points, one Dask task each, `ancf sweep "
-                    "helicoseir --set branches=0 --grid EI=...`). As EI -> 0 they tend "
-                    "to Kolodner's inextensible-string values (j0_n / 2) sqrt(g / L) "
-                    "(dashed); bending "
-                    "stiffness raises the higher modes first."
+                    "helicoseir --set branches=0 --grid EI=...`), against Kolodner's "
+                    "inextensible-string values (j0_n / 2) sqrt(g / L) (dashed). "
+                    + trend_text(ds, x, scale)
                 ),
             }
         ],
