@@ -19,7 +19,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
-from _common import parse_args, plt, save_figure, write_sidecar
+from _common import check, parse_args, plt, save_figure, write_sidecar
 
 from ancf_core.atomic import write_text
 
@@ -136,8 +136,19 @@ def main() -> None:
         "branch_points": n,
         "stable_points": int(np.sum(b["stable"].values[:n] == 1)),
     }
+    orders = {key: float(-np.polyfit(np.log(N), np.log([r[key] for r in conv["rows"]]),
+                                     1)[0])
+              for key in ("radius_error", "sigma", "trivial")}
+    summary["observed_order"] = orders
     write_text(out / "inertial.json", json.dumps(summary, indent=1) + "\n")
-    slope = np.polyfit(np.log(N), np.log([r["radius_error"] for r in conv["rows"]]), 1)
+    decreasing = all(np.all(np.diff([r[key] for r in conv["rows"]]) < 0)
+                     for key in ("sigma", "trivial"))
+    order_txt = {k: f"{v:.2f}" for k, v in orders.items()}
+    vanish = (f"sigma and the trivial multipliers' distance from 1 fall at every "
+              f"refinement (orders {order_txt['sigma']} and {order_txt['trivial']})"
+              if decreasing else
+              "sigma and the trivial multipliers' distance from 1 do not fall at every "
+              "refinement")
     write_sidecar(
         args.out,
         "helicoseir_inertial",
@@ -149,9 +160,12 @@ def main() -> None:
                 "point of the unmodified 3D chain's generalized-alpha flow over one "
                 "revolution T = 2 pi/omega (rotation phase condition, angular-momentum "
                 "unfolding sigma), against the rotating-frame static equilibrium of "
-                f"the same chain: observed order {-slope[0]:.2f} in the steps per "
-                "revolution; sigma and the trivial multipliers' distance from 1 vanish "
-                "with the step.",
+                f"the same chain: observed order {order_txt['radius_error']} in the "
+                f"steps per revolution; {vanish}.",
+                "checks": [check("helicoseir/inertial.json", f"observed_order.{k}",
+                                 orders[k], text=order_txt[k])
+                           for k in (("radius_error", "sigma", "trivial") if decreasing
+                                     else ("radius_error",))],
             },
             {
                 "file": "helicoseir/inertial_branch.png",
@@ -162,6 +176,11 @@ def main() -> None:
                 "pair: below 1 (the scheme's slight damping of the neutral modes) "
                 f"means stable; {summary['stable_points']} of {n} points are stable "
                 f"(status {summary['branch_status']}).",
+                "checks": [check("helicoseir/inertial.json", "stable_points",
+                                 summary["stable_points"],
+                                 text=str(summary["stable_points"])),
+                           check("helicoseir/inertial.json", "branch_points", n,
+                                 text=str(n))],
             },
         ],
         order=11,
