@@ -189,6 +189,34 @@ def load_matching(path: Path, coords: dict, attrs: dict) -> xr.Dataset | None:
         return ds.load()
 
 
+def mesh_order_text(lim: xr.Dataset) -> str:
+    """Say how RK4's measured limit falls with the mesh at the stiffest EA (fitted)."""
+    j = int(np.argmax(lim.EA.values))
+    n = lim.n_elements.values.astype(float)
+    h = lim.h_measured.values[0, j]
+    ok = np.isfinite(h)
+    if ok.sum() < 2:
+        return ""
+    p = -np.polyfit(np.log(n[ok]), np.log(h[ok]), 1)[0]
+    return (f"At EA = {lim.EA.values[j]:g} N it falls as n^-{p:.2f} over n = "
+            f"{int(n[ok][0])}..{int(n[ok][-1])} (n^-1 when the axial wave speed c / h_el "
+            "sets omega_max).")
+
+
+def energy_order_text(drift: xr.Dataset, dE: np.ndarray) -> str:
+    """Say how the largest energy error falls with the step, per rho_inf (fitted)."""
+    dt = drift.dt.values.astype(float)
+    parts = []
+    for i, r in enumerate(drift.rho_inf.values):
+        ok = np.isfinite(dE[i]) & (dE[i] > 0)
+        if ok.sum() >= 2:
+            q = np.polyfit(np.log(dt[ok]), np.log(dE[i][ok]), 1)[0]
+            parts.append(f"rho_inf {r:g}: dt^{q:.1f}")
+    return ("Fitted order of the largest energy error in the step: " + ", ".join(parts)
+            + " (O(h^2) for rho_inf = 1: bounded energy error that vanishes with the "
+            "step)." if parts else "")
+
+
 def dopri5_note(lim: xr.Dataset) -> str:
     """Explain the DOPRI5 limit: its stability polynomial leaves the unit disc early."""
     if "dopri5" not in list(lim.method.values):
@@ -316,8 +344,8 @@ def main() -> None:
              "Largest stable fixed step of RK4 (filled) and DOPRI5 (open, full run) on the "
              "gravity-free cantilever (L = 1 m, mu = 1 kg/m, EI = 1 N m2), bisected on the "
              "growth of a small random perturbation's energy, beside the estimate "
-             "2.83 / omega_max from the modal solver (dashed). The limit falls as 1 / n "
-             "with the axial wave speed c / h_el once EA dominates. Measured / estimated "
+             "2.83 / omega_max from the modal solver (dashed). " + mesh_order_text(lim)
+             + " Measured / estimated "
              f"for RK4: {np.nanmin(ratio):.3f} .. {np.nanmax(ratio):.3f}. "
              + dopri5_note(lim) + " Table: stability.csv.")},
         {"file": "stability_energy.png",
@@ -326,8 +354,7 @@ def main() -> None:
              "Total energy error (E - E0) / (m g L / 2) of generalized-alpha on the "
              "undamped pendulum (8 elements) for rho_inf = 1, 0.8, 0.5; right: its "
              f"maximum over the run against the step ({', '.join(f'{d:g}' for d in drift.dt.values)} s): "
-             f"{drift_txt}. rho_inf = 1 keeps the energy bounded; rho_inf < 1 "
-             "dissipates the high-frequency (axial) content. Where the methods fail "
+             f"{drift_txt}. " + energy_order_text(drift, dE) + " Where the methods fail "
              f"(stability_failures.md): {'; '.join(failed) or 'none in the scan'}.")},
         {"file": "stability_failures.md",
          "title": "Where each method fails (pendulum)",
