@@ -77,13 +77,15 @@ def _one_error_line(err: str) -> str:
 # --- item 1: Ctrl-C on ancf simulate ------------------------------------------------
 
 
-@pytest.mark.parametrize("integrator", ["generalized_alpha", "generated_alpha"])
+@pytest.mark.parametrize("integrator", [None, "generalized_alpha", "generated_alpha"])
 def test_sigint_during_simulate_keeps_consistent_points_and_exits_130(
-    tmp_path: Path, integrator: str
+    tmp_path: Path, integrator: str | None
 ) -> None:
+    """None: the scene's default (a compiled step running many steps per C call)."""
     out = tmp_path / "run.nc"
+    chosen = [] if integrator is None else ["--integrator", integrator]
     cmd = [PY, "-m", "ancf_core.cli", "-v", "simulate", "pendulum",
-           "--set", "n_elements=2", "--integrator", integrator, "--dt", "1e-3",
+           "--set", "n_elements=2", *chosen, "--dt", "1e-3",
            "--t-end", "1000", "--quiet", "-o", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
@@ -100,7 +102,9 @@ def test_sigint_during_simulate_keeps_consistent_points_and_exits_130(
         if not line and proc.poll() is not None:
             break
     assert started, "".join(lines)
-    time.sleep(0.3)  # inside the stepping (a 2-element step takes ~0.1-1 ms)
+    # inside the stepping: the Python step takes ~1 ms, the compiled ones ~10 us (few
+    # points to post-process keep the test short)
+    time.sleep(0.3 if integrator == "generalized_alpha" else 0.05)
     proc.send_signal(signal.SIGINT)
     stdout, rest = proc.communicate(timeout=60)
     err = "".join(lines) + rest
@@ -113,7 +117,7 @@ def test_sigint_during_simulate_keeps_consistent_points_and_exits_130(
         assert "interrupted by user" in ds.attrs["message"]
         t = ds.time.values
         tip_y = ds.tip_y.values
-    assert t.size > 10
+    assert t.size >= 3
     assert np.all(np.diff(t) > 0)
     # Reference: the same run, uninterrupted, to the last recorded time; a point
     # recorded from a state in flight (mid-Newton) would differ from it.
