@@ -78,7 +78,7 @@ def add_helicoseir_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument(
         "--inertial-steps",
         type=_positive_int,
-        default=64,
+        default=None,
         metavar="N",
         help="inertial frame: generalized-alpha steps per revolution (default 64; "
         "the shapes converge at second order in 1/N)",
@@ -86,7 +86,7 @@ def add_helicoseir_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument(
         "--segments",
         type=_positive_int,
-        default=1,
+        default=None,
         metavar="M",
         help="inertial frame: multiple-shooting segments per revolution (default 1)",
     )
@@ -242,14 +242,32 @@ def helicoseir_cli(args: argparse.Namespace) -> int:
             "--frame inertial needs --method shooting and --model 3d "
             f"(got --method {args.method}, model {params.model})"
         )
+    inertial = {
+        k: v
+        for k, v in (
+            ("inertial_steps", args.inertial_steps),
+            ("inertial_segments", args.segments),
+        )
+        if v is not None
+    }
+    if inertial and args.frame != "inertial":
+        given = [
+            f
+            for f, v in (
+                ("--inertial-steps", args.inertial_steps),
+                ("--segments", args.segments),
+            )
+            if v is not None
+        ]
+        verb = "apply" if len(given) > 1 else "applies"
+        raise ValueError(f"{' and '.join(given)} {verb} only with --frame inertial")
     options = StudyOptions(
         modes=tuple(args.modes),
         method=args.method,
         omega_max=args.omega_max,
         stability_3d=args.stability_3d,
         frame=args.frame,
-        inertial_steps=args.inertial_steps,
-        inertial_segments=args.segments,
+        **inertial,
     )
     bar = (
         None
