@@ -42,6 +42,11 @@ from helicoseir_study.continuation import (
     iter_branch,
     switch_branch,
 )
+from helicoseir_study.damped_stability import (
+    DampedChainStability,
+    DampingModels,
+    add_damped_stability,
+)
 from helicoseir_study.inertial import InertialChainShooting
 from helicoseir_study.results import StudyBranch, build_dataset
 
@@ -88,6 +93,10 @@ class StudyOptions:
     inertial_start : float -- the inertial branch starts at the first direct point
         with omega >= (1 + inertial_start) omega_n [1]: close to omega_n the discrete
         flow's O(h^2) shift of the branch point matters
+    damping : DampingModels, optional -- with ``stability_3d``, also the 3D stability
+        with these damping models (strain-rate: rotating frame; air drag: inertial),
+        :mod:`helicoseir_study.damped_stability`; the Dataset then holds
+        ``stable_damped`` and attrs ``stability_verdict`` (which stability applies)
     """
 
     modes: tuple[int, ...] = (1, 2, 3)
@@ -103,6 +112,7 @@ class StudyOptions:
     inertial_steps: int = 64
     inertial_segments: int = 1
     inertial_start: float = 0.02
+    damping: DampingModels | None = None
 
     def __post_init__(self) -> None:
         modes = tuple(self.modes)
@@ -152,6 +162,10 @@ class StudyOptions:
             raise ValueError(
                 f"StudyOptions: inertial_steps={self.inertial_steps} must be a "
                 f"multiple of inertial_segments={self.inertial_segments}"
+            )
+        if self.damping is not None and not isinstance(self.damping, DampingModels):
+            raise ValueError(
+                f"StudyOptions: damping must be DampingModels, got {self.damping!r}"
             )
         if not (math.isfinite(self.inertial_start) and 0 < self.inertial_start < 1):
             raise ValueError(
@@ -443,6 +457,12 @@ def run_study(
     t1 = time.perf_counter()
     results = []
     stability_interrupted = False
+    damped = (
+        DampedChainStability(chain3d, options.damping)
+        if options.damping is not None and chain3d is not None and options.stability_3d
+        else None
+    )
+    damped_results: dict[int, list[dict[str, Any]]] = {}
     for sb in branches:
         expand = to_full.get(sb.mode, lambda u: chain.model.expand(setup.to_q(u)))
         q_full = [expand(p.u) for p in sb.branch]
@@ -453,11 +473,14 @@ def run_study(
         gyroscopic = sb.mode not in to_full and (options.stability_3d or inertial)
         if chain3d is not None and gyroscopic and not interrupted:
             stab3 = []
+            damped_rows = []
             try:
                 for q, p in zip(q_full, sb.branch, strict=True):
                     q3 = chain.embed_3d(q) if chain.dim == 2 else q
                     free3 = chain3d.model.elim.free
                     stab3.append(gyroscopic_stability(chain3d, q3[free3], p.param))
+                    if damped is not None:
+                        damped_rows.append(damped.stability(q3[free3], p.param))
                     if progress is not None:
                         progress(f"3D stability, mode {sb.mode}", p)
             except KeyboardInterrupt:
@@ -480,11 +503,15 @@ def run_study(
             )
         if not options.stability_3d:
             stab3 = None
+        if damped is not None and stab3 is not None:
+            damped_results[len(results)] = damped_rows
         results.append((sb, np.array(q_full) if q_full else None, stab3))
     if options.stability_3d:
         stats["wall_time_stability_3d"] = time.perf_counter() - t1
     stats["wall_time"] = time.perf_counter() - t0
     ds = build_dataset(chain, results, bif, params, options, stats)
+    if damped is not None:
+        ds = add_damped_stability(ds, damped_results, options.damping)
     if stability_interrupted:
         ds.attrs["status"] = "partial: 3D stability interrupted"
     return ds
