@@ -36,11 +36,12 @@ MOTOR = DCMotor(resistance=1.0, inductance=0.01, torque_constant=0.5, inertia=0.
 PARAGRAPH = (
     "A DC motor at constant voltage (Python slave, exact per step) drives the "
     "helicoseir FMU through fmpy's low-level API: speed into the chain, shaft torque "
-    "out of it (Jacobi coupling, zero-order hold, 10 ms). The chain swings out while "
-    "the motor approaches its no-load speed minus the drop R T / k^2 of the chain's "
-    "torque. The same run with the motor as an FMU too, under fmpy and under "
-    "libcosim's master, differs from this one by round-off only "
-    "(fmu/cosim_masters.csv)."
+    "out of it (Jacobi coupling, zero-order hold, 10 ms). Over the last 5 s the shaft "
+    "torque averages {T_mean:.2g} N m and the motor speed {w_mean:.5g} rad/s, against "
+    "the motor's steady state (V - R T / k) / k = {w_ss:.5g} rad/s for that torque "
+    "(no-load {w_free:.5g} rad/s). The same run with the motor as an FMU too, under "
+    "fmpy and under libcosim's master, differs from this one by at most {diff:.1e} "
+    "rad/s in speed (fmu/cosim_masters.csv)."
 )
 VOLTAGE = 2.35  # [V]: no-load speed V / k = 4.7 rad/s = 1.5 sqrt(g / L)
 
@@ -85,10 +86,12 @@ def main() -> int:
         }
     compared = ["speed", "current", "load_torque", "fmu_free_end_radius", "chain_work"]
     lines = ["master,status," + ",".join(f"max_abs_diff_{c}" for c in compared)]
+    speed_diffs = []
     for master, other in others.items():
         diffs = [
             float(np.max(np.abs(other[c].values - ds[c].values))) for c in compared
         ]
+        speed_diffs.append(diffs[0])
         lines.append(
             f"{master},{other.attrs['status']}," + ",".join(f"{d:.3e}" for d in diffs)
         )
@@ -169,7 +172,13 @@ def main() -> int:
             {
                 "file": "fmu/cosim.png",
                 "title": "Co-simulation: DC motor + helicoseir chain FMU",
-                "paragraph": PARAGRAPH,
+                "paragraph": PARAGRAPH.format(
+                    T_mean=T_mean,
+                    w_mean=w_mean,
+                    w_ss=w_ss,
+                    w_free=VOLTAGE / MOTOR.torque_constant,
+                    diff=max(speed_diffs),
+                ),
             }
         ],
     )
