@@ -9,6 +9,7 @@ as ValueError: one line on stderr, exit code 2.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import zipfile
 from pathlib import Path
@@ -137,6 +138,15 @@ def _check_point_values(study: str, fixed: dict, grid: list[str], limits) -> Non
     A negative ``E`` or ``dt`` would otherwise be stored as a failed point; the scene's
     parameter table (simulate) and the chain's parameters (helicoseir) know the ranges.
     """
+    try:
+        _check_axis_values(study, fixed, grid, limits)
+    except ValueError as exc:
+        if str(exc).startswith("grid"):
+            raise
+        raise ValueError(f"grid: {exc}") from None
+
+
+def _check_axis_values(study: str, fixed: dict, grid: list[str], limits) -> None:
     from ancf_core.limits import check_elements
     from ancf_core.sweep import parse_grid
 
@@ -249,6 +259,13 @@ def sweep_cli(args: argparse.Namespace) -> int:
         if fmu_path.is_file() and not zipfile.is_zipfile(fmu_path):
             raise ValueError(f"FMU {str(fmu_path)!r} is not an FMU (not a zip archive)")
     _check_point_values(study.name, fixed, args.grid, limits)
+    # each worker is a process holding its own model and compiled kernels (~0.2-1 GB)
+    max_workers = 4 * (os.cpu_count() or 1)
+    if args.workers > max_workers and not args.allow_large:
+        raise ValueError(
+            f"--workers {args.workers}: more than 4 per core ({max_workers} here); "
+            "pass --allow-large to start them anyway"
+        )
     _check_scheduler(args.scheduler)
     bar: list[tqdm] = []
 

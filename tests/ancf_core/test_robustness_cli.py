@@ -317,7 +317,7 @@ def test_verbose_modes_matches_the_cantilever_frequency(
     [
         (["static", "cantilever", "--set", "n_elements=10000000"], "max_elements"),
         (["simulate", "pendulum", "--set", "n_elements=2",
-          "--integrator", "generalized_alpha", "--dt", "1e-300"], "max_steps"),
+          "--integrator", "generalized_alpha", "--dt", "1e-9"], "max_steps"),
         (["simulate", "pendulum", "--set", "n_elements=2",
           "--integrator", "generalized_alpha", "--dt", "1e-12"], "max_steps"),
         (["simulate", "pendulum", "--set", "n_elements=2",
