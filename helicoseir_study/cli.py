@@ -17,6 +17,7 @@ from ancf_core.cli_types import positive_float as _positive_float
 from ancf_core.cli_types import positive_int as _positive_int
 from ancf_core.limits import DEFAULT_LIMITS, SizeLimits, check_elements
 from ancf_core.scenes.spec import parse_assignments
+from ancf_core.solvers.simulate import DeferredInterrupt
 
 
 def add_helicoseir_parser(subparsers) -> argparse.ArgumentParser:
@@ -275,15 +276,23 @@ def helicoseir_cli(args: argparse.Namespace) -> int:
         else tqdm(desc="helicoseir", unit="pt", file=sys.stderr, dynamic_ncols=True)
     )
 
+    # Ctrl-C sets a flag, turned into KeyboardInterrupt at the next point (between
+    # solves, never inside a CasADi call); the study then keeps the points computed so
+    # far.  A second Ctrl-C interrupts at once (a stage without points).
+    sigint = DeferredInterrupt()
+
     def progress(label: str, point) -> None:
         if bar is not None:
             bar.set_postfix_str(
                 f"{label}, omega={point.param:.4g} rad/s", refresh=False
             )
             bar.update(1)
+        if sigint.requested:
+            raise KeyboardInterrupt
 
     try:
-        ds = run_study(params, options, progress=progress)
+        with sigint:
+            ds = run_study(params, options, progress=progress)
     finally:
         if bar is not None:
             bar.close()

@@ -193,7 +193,8 @@ class DeferredInterrupt:
             return
         self._requested = True
         logger.warning(
-            "interrupt: stopping after the current step (Ctrl-C again to abort at once)"
+            "interrupt: stopping at the next consistent point (Ctrl-C again to abort "
+            "at once)"
         )
 
     def __enter__(self) -> DeferredInterrupt:

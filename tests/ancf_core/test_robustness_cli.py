@@ -540,3 +540,31 @@ def test_os_errors_name_the_file_in_one_line(
 
     assert _main_running(monkeypatch, command) == 2
     assert capsys.readouterr().err == "ancf: error: /data/run.nc: No space left on device\n"
+
+
+def test_sigint_during_helicoseir_keeps_the_branches_so_far(tmp_path: Path) -> None:
+    """Ctrl-C in the study: flagged, raised between points; exit 130, points kept."""
+    out = tmp_path / "branches.nc"
+    log = tmp_path / "stderr.txt"
+    with open(log, "w") as err_file:
+        proc = subprocess.Popen(
+            [PY, "-m", "ancf_core.cli", "helicoseir", "--set", "n_elements=8",
+             "-o", str(out)], stdout=subprocess.DEVNULL, stderr=err_file, text=True)
+        deadline = time.monotonic() + 60
+        # tqdm's counter on stderr: wait until the first nontrivial branch runs
+        while "branch 1" not in log.read_text():
+            assert proc.poll() is None and time.monotonic() < deadline, log.read_text()
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=60) == 130, log.read_text()
+    assert "Traceback" not in log.read_text()
+    with xr.open_dataset(out) as ds:
+        status = [str(s) for s in ds["status"].values]
+        omega_1 = float(np.atleast_1d(ds.attrs["bifurcation_omega"])[0])
+        kolodner_1 = float(np.atleast_1d(ds.attrs["kolodner_omega"])[0])
+    assert status[0] == "completed" and status[1] == "interrupted"
+    assert set(status[2:]) <= {"not_run", "interrupted"}
+    # the points computed before the interrupt are right: Kolodner's first branch
+    # point (j0_1 / 2) sqrt(g / L) of the inextensible string, the chain's bending
+    # stiffness EI = 1e-4 mu g L^3 shifts it by about 5e-5 (measured 3.76626/3.76607)
+    assert omega_1 == pytest.approx(kolodner_1, rel=1e-3)
