@@ -86,7 +86,8 @@ def _cmd_scenes(args: argparse.Namespace) -> int:
         emit_json({
             name: {
                 "description": s.description,
-                "analyses": list(s.analyses) + (["fmu"] if name in fmu else []),
+                "analyses": list(s.analyses),
+                "fmu": name in fmu,
                 "parameters": {
                     p.name: {"default": p.default, "unit": p.unit,
                              "description": p.description,
