@@ -450,6 +450,10 @@ def test_a_failed_simulate_keeps_the_previous_output(ancf, tmp_path: Path) -> No
          "must be positive"),
         (["static", "cantilever", "--set", "n_elements=2", "--set", "n_elements=3"],
          "given twice"),
+        (["sweep", "fmu", "garbage.fmu", "--grid", "stiffness=1,2", "-o", "S"],
+         "not an FMU (not a zip archive)"),
+        (["sweep", "simulate", "pendulum", "--grid", "E=1e6", "--workers", "100000",
+          "-o", "S"], "more than 4 per core"),
     ],
 )
 def test_conflicting_or_bad_options_are_one_line(
@@ -458,6 +462,7 @@ def test_conflicting_or_bad_options_are_one_line(
     (tmp_path / "rec.csv").write_text("time,y\n" + "".join(
         f"{k * 1e-3},{math.exp(-k * 1e-3) * math.sin(60 * k * 1e-3)}\n"
         for k in range(2000)))
+    (tmp_path / "garbage.fmu").write_bytes(bytes(range(256)))
     rc, out, err, seconds = ancf(*command, cwd=tmp_path)
     assert rc == 2 and fragment in _one_error_line(err), err
     assert seconds < 20 and not (tmp_path / "S").exists()

@@ -90,3 +90,24 @@ def test_build_checks_its_output_before_building(
     assert main(["fmu", "build", "oscillator", "--set", "stiffness=1",
                  "--set", "stiffness=2", "-o", str(tmp_path / "o.fmu")]) == 2
     assert "given twice" in _error_line(capsys)
+
+
+def test_a_failed_fmu_write_keeps_the_previous_file(
+    oscillator_model, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The zip is written to a temporary file and renamed: a crash mid-write (here a
+    raised error after half the bytes) leaves the earlier FMU and no stray file."""
+    import fmu.package as package
+
+    target = tmp_path / "osc.fmu"
+    target.write_bytes(b"previous build")
+
+    def half_then_fail(path, files):
+        Path(path).write_bytes(b"PK half a zip")
+        raise OSError(28, "No space left on device", str(path))
+
+    monkeypatch.setattr(package, "_write_zip", half_then_fail)
+    with pytest.raises(OSError, match="No space left"):
+        package.build_fmu(oscillator_model, target)
+    assert target.read_bytes() == b"previous build"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["osc.fmu"]
