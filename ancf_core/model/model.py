@@ -274,12 +274,11 @@ class Model:
         t = ca.MX.sym("t")
         p = ca.MX.sym("p", self.params.size)
         d, vd, ad = self.elim.prescribed_fn(t)
-        Bf = to_dm(sp.csc_matrix((np.ones(nf), (free, np.arange(nf))), shape=(n, nf)))
         Bp = to_dm(sp.csc_matrix((np.ones(fixed.size), (fixed, np.arange(fixed.size))),
                                  shape=(n, fixed.size)))
         qp = ca.DM(self.elim.fixed_reference) + d if fixed.size else ca.DM.zeros(0)
-        qf = ca.mtimes(Bf, q) + (ca.mtimes(Bp, qp) if fixed.size else 0)
-        vf = ca.mtimes(Bf, v) + (ca.mtimes(Bp, vd) if fixed.size else 0)
+        qf = self._merge(q, qp)
+        vf = self._merge(v, vd)
         P = ca.reshape(p, self.params.shape[0], self.params.shape[1])
         F = ca.DM(self.F_const) - self.assembler.symbolic_force(qf, P)
         for ef in self.extra_forces:
@@ -288,8 +287,21 @@ class Model:
             F = F - ca.mtimes(to_dm(self.D_full), vf)
         if self.elim.has_motion:
             F = F - ca.mtimes(to_dm(self.M_full), ca.mtimes(Bp, ad))
-        f = ca.mtimes(Bf.T, F)
+        f = F[free.tolist()]
         return ca.Function("f", [q, v, t, p], [f], ["q", "v", "t", "p"], ["f"])
+
+    def _merge(self, x_free: ca.MX, x_fixed: ca.MX | ca.DM) -> ca.MX:
+        """Return the full coordinate vector from its free and fixed parts (MX).
+
+        An index gather, not a product with selection matrices: the generated code's
+        sparse products cost a sizeable part of a residual evaluation (measured with
+        perf on the engine: 16 % of its time before, 8 % after removing two of three).
+        """
+        free, fixed = self.elim.free, self.elim.fixed
+        if fixed.size == 0:
+            return x_free[np.argsort(free).tolist()]
+        order = np.concatenate([free, fixed])
+        return ca.vertcat(x_free, x_fixed)[np.argsort(order).tolist()]
 
     def tangent_function(self, element_tangent: str = "auto") -> ca.Function:
         """Return (K, C) = (-df/dq, -df/dv) as a CasADi Function 'tangent'(q, v, t, p).
@@ -317,12 +329,9 @@ class Model:
         p = ca.MX.sym("p", self.params.size)
         P = ca.reshape(p, self.params.shape[0], self.params.shape[1])
         d, vd, _ = self.elim.prescribed_fn(t)
-        Bf = to_dm(sp.csc_matrix((np.ones(nf), (free, np.arange(nf))), shape=(n, nf)))
-        Bp = to_dm(sp.csc_matrix((np.ones(fixed.size), (fixed, np.arange(fixed.size))),
-                                 shape=(n, fixed.size)))
         qp = ca.DM(self.elim.fixed_reference) + d if fixed.size else ca.DM.zeros(0)
-        qf = ca.mtimes(Bf, q) + (ca.mtimes(Bp, qp) if fixed.size else 0)
-        vf = ca.mtimes(Bf, v) + (ca.mtimes(Bp, vd) if fixed.size else 0)
+        qf = self._merge(q, qp)
+        vf = self._merge(v, vd)
         dofs = self.mesh.element_dofs
         n_el, n_dof = dofs.shape
         kernel = self.mesh.element.kernels.tangent
@@ -363,7 +372,7 @@ class Model:
             Fx = 0
             for ef in self.extra_forces:
                 Fx = Fx + ef.symbolic(qf, vf, t)
-            fx = ca.mtimes(Bf.T, Fx)
+            fx = Fx[free.tolist()]
             K = K - ca.jacobian(fx, q)
             C = C - ca.jacobian(fx, v)
         return ca.Function("tangent", [q, v, t, p], [K, C], ["q", "v", "t", "p"],

@@ -28,7 +28,27 @@ from ancf_core.solvers.integrators.alpha_scheme import AlphaScheme
 __all__ = ["EngineFunctions", "EngineLibrary", "build_engine_functions",
            "band_layout", "engine_source", "compile_engine"]
 
-ENGINE_CFLAGS = ("-O2", "-shared", "-fPIC", "-fvisibility=default")
+def _cpu_tag() -> str:
+    """Return a short hash of this machine's CPU model and flags (the cache key of
+    -march=native code: a library built for one CPU is never loaded on another)."""
+    import hashlib
+    import platform
+
+    text = platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
+            text += "".join(ln for ln in f if ln.startswith(("model name", "flags")))
+    except OSError:
+        pass
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+#: The engine is compiled for the machine it runs on (its cache is the user's):
+#: -O3 -march=native measured 8 % faster per step than -O2 on the 64-element pendulum
+#: (interleaved runs, one session); the CPU tag keys the cache. The FMU, which must run
+#: elsewhere, compiles the same source with portable flags.
+ENGINE_CFLAGS = ("-O3", "-march=native", f"-DANCF_CPU_{_cpu_tag()}", "-shared", "-fPIC",
+                 "-fvisibility=default")
 
 
 @dataclass(frozen=True)
@@ -71,9 +91,9 @@ def build_engine_functions(
     q1, v1, a1 = (ca.MX.sym(s, n) for s in ("q1", "v1", "a1"))
     t1 = ca.MX.sym("t1")
     p = ca.MX.sym("p", n_p)
-    Ma = ca.mtimes(M, a1)
-    res = ca.Function("eng_res", [q1, v1, a1, t1, p], [Ma - f_fn(q1, v1, t1, p), Ma],
-                      ["q1", "v1", "a1", "t1", "p"], ["r", "Ma"])
+    # the residual M a1 - f is formed in engine.c (M's values are data there)
+    res = ca.Function("eng_res", [q1, v1, t1, p], [f_fn(q1, v1, t1, p)],
+                      ["q1", "v1", "t1", "p"], ["f"])
     tangent = getattr(system, "tangent_function", None)
     if callable(tangent):
         K, C = tangent(element_tangent)(q1, v1, t1, p)
@@ -111,6 +131,7 @@ class BandLayout:
         LAPACK band storage of the permuted matrix
     kl, ku : int -- lower and upper bandwidth of the permuted matrix
     nnz : int -- structural nonzeros of S
+    colind, row : (n + 1,), (nnz,) int64 -- the CCS pattern of S (original order)
     """
 
     perm: NDArray[np.int64]
@@ -118,6 +139,8 @@ class BandLayout:
     kl: int
     ku: int
     nnz: int
+    colind: NDArray[np.int64]
+    row: NDArray[np.int64]
 
 
 def band_layout(sparsity: ca.Sparsity) -> BandLayout:
@@ -136,13 +159,19 @@ def band_layout(sparsity: ca.Sparsity) -> BandLayout:
     ku = int(max(0, (j - i).max(initial=0)))
     ldab = 2 * kl + ku + 1
     bandpos = (kl + ku + i - j + j * ldab).astype(np.int64)
-    return BandLayout(perm, bandpos, kl, ku, int(rows.size))
+    return BandLayout(perm, bandpos, kl, ku, int(rows.size), colind, rows)
 
 
-def engine_source(fns: EngineFunctions) -> bytes:
-    """Return the C of one library: the generated Functions followed by engine.c."""
+def engine_source(fns: EngineFunctions, extra_functions: tuple[ca.Function, ...] = (),
+                  extra_c: bytes = b"") -> bytes:
+    """Return the C of one library: the generated Functions followed by engine.c.
+
+    ``extra_functions`` are generated with the engine's own (e.g. the sensitivity
+    Functions of ``flow.py``) and ``extra_c`` is appended after engine.c, so that it
+    can use the Engine struct and its factorization.
+    """
     gen = ca.CodeGenerator("eng_gen.c", {"with_header": False, "casadi_int": "long long"})
-    for fn in fns.all():
+    for fn in (*fns.all(), *extra_functions):
         gen.add(fn)
     with tempfile.TemporaryDirectory() as tmp:
         cwd = os.getcwd()
@@ -155,7 +184,7 @@ def engine_source(fns: EngineFunctions) -> bytes:
     if b"#error" in generated:
         raise RuntimeError("engine: generated C contains #error (not code-generable)")
     engine = resources.files("ancf_core.solvers.engine").joinpath("engine.c").read_bytes()
-    return generated + b"\n/* ---- engine.c ---- */\n" + engine
+    return generated + b"\n/* ---- engine.c ---- */\n" + engine + extra_c
 
 
 @dataclass(frozen=True)

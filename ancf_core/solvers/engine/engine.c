@@ -5,7 +5,7 @@
  * force_function / tangent_function):
  *   eng_predict: [x (4n), h]                         -> [q1, v1, a1]
  *   eng_coef   : [h]                                 -> [c_a, c_v]
- *   eng_res    : [q1, v1, a1, t1, p]                 -> [r = M a1 - f(q1, v1, t1), M a1]
+ *   eng_res    : [q1, v1, t1, p]                     -> [f(q1, v1, t1)]
  *   eng_mat    : [q1, v1, t1, p]                     -> [K, C] on the pattern of S
  * (K = -df/dq, C = -df/dv; the mass matrix's values on that pattern are data given to
  * eng_init), so that S = c_a M + c_v C + K is refactorized for a new step size without
@@ -61,6 +61,8 @@ typedef struct {
     EngineInfo info;
     const casadi_int* perm;    /* new -> old index, n */
     const casadi_int* bandpos; /* position in band storage of each nonzero of S, nnz */
+    const casadi_int* colind;  /* CCS pattern of S: n + 1 column starts, nnz rows */
+    const casadi_int* row;
     double* p;                 /* parameters, np (+1) */
     double* ab;                /* band storage ldab * n */
     casadi_int* piv;           /* n */
@@ -102,11 +104,13 @@ long long eng_size(long long n, long long np, long long nnz, long long kl, long 
            8 * (sw + 1);
 }
 
-/* Lay out an engine in mem (eng_size bytes, 8-byte aligned). perm and bandpos must
- * outlive it; p is copied. Returns the engine. */
+/* Lay out an engine in mem (eng_size bytes, 8-byte aligned). perm, bandpos, colind and
+ * row (S's CCS pattern) must outlive it; p and mval (M's values on that pattern) are
+ * copied. Returns the engine. */
 Engine* eng_init(void* mem, long long n, long long np, long long nnz, long long kl,
                  long long ku, const casadi_int* perm, const casadi_int* bandpos,
-                 const double* p, const double* mval) {
+                 const casadi_int* colind, const casadi_int* row, const double* p,
+                 const double* mval) {
     Engine* e = (Engine*)mem;
     char* cur = (char*)mem + sizeof(Engine);
     casadi_int sa, sr, si, sw;
@@ -127,6 +131,8 @@ Engine* eng_init(void* mem, long long n, long long np, long long nnz, long long 
     e->info.contraction_limit = 0.5;
     e->perm = perm;
     e->bandpos = bandpos;
+    e->colind = colind;
+    e->row = row;
 #define ENG_TAKE(ptr, type, count)        \
     ptr = (type*)cur;                     \
     cur += 8 * ((sizeof(type) * (count) + 7) / 8);
@@ -242,16 +248,24 @@ static void band_solve(const double* ab, const casadi_int* piv, long long n, lon
     }
 }
 
-static int eval_res(Engine* e, double t1, int with_ma) {
+/* r = M a1 - f(q1, v1, t1) and ma = M a1 (M a sparse product here: the generated
+ * code's general sparse-sparse product cost half the element kernels, measured) */
+static int eval_res(Engine* e, double t1) {
+    long long j, k, n = e->info.n;
     e->arg[0] = e->q1;
     e->arg[1] = e->v1;
-    e->arg[2] = e->a1;
-    e->arg[3] = &t1;
-    e->arg[4] = e->p;
+    e->arg[2] = &t1;
+    e->arg[3] = e->p;
     e->res[0] = e->r;
-    e->res[1] = with_ma ? e->ma : 0;
     e->info.rhs_evaluations++;
-    return eng_res(e->arg, e->res, e->iw, e->w, 0);
+    if (eng_res(e->arg, e->res, e->iw, e->w, 0) != 0) return 1;
+    memset(e->ma, 0, sizeof(double) * n);
+    for (j = 0; j < n; ++j) {
+        double aj = e->a1[j];
+        for (k = e->colind[j]; k < e->colind[j + 1]; ++k) e->ma[e->row[k]] += e->mval[k] * aj;
+    }
+    for (j = 0; j < n; ++j) e->r[j] = e->ma[j] - e->r[j];
+    return 0;
 }
 
 /* Evaluate K, C at (q1, v1, t1); returns ENG_OK or an error code. */
@@ -328,7 +342,7 @@ static int newton(Engine* e, const double* x, double t, double h, int* fresh_out
     I->last_iterations = 0;
     for (k = 0; k <= I->max_iterations; ++k) {
         double q_norm, inc_tol, theta, err_est;
-        if (eval_res(e, t1, k == 0) != 0) return ENG_EVAL_FAILED;
+        if (eval_res(e, t1) != 0) return ENG_EVAL_FAILED;
         res = norm_inf(e->r, n);
         I->last_res = res;
         if (!isfinite(res)) return ENG_NONFINITE;

@@ -45,7 +45,11 @@ __all__ = ["CompiledAlpha", "CompiledAlphaState", "ENGINE_NEWTON"]
 #: rate exceeds 0.1. Measured on the 64-element pendulum, h = 5e-4 s (one run): 126
 #: us/step at 0.1 against 157 at 0.2 and 164 at 0.5 (fewer iterations outweigh the
 #: tangent evaluations, which cost about 2 residuals there); tip difference 2e-8 m.
-ENGINE_NEWTON = NewtonOptions(max_iterations=25, modified=True, contraction_limit=0.1)
+#: Increments to 1e-9 |q| (3.5 instead of 3.8 iterations per step there): a Newton
+#: error of ~1e-9 m against time-discretization errors of 1e-6..1e-3 m at the steps
+#: this package uses.
+ENGINE_NEWTON = NewtonOptions(max_iterations=25, modified=True, contraction_limit=0.1,
+                              increment_rtol=1e-9)
 
 #: Where a tangent costs more than EXPENSIVE_TANGENT residual evaluations (Beam3D's
 #: forward-derivative tangents: about 40), the engine tolerates a slower contraction,

@@ -84,7 +84,7 @@ class Engine:
         lib.eng_size.restype = _LL
         lib.eng_size.argtypes = [_LL] * 5
         lib.eng_init.restype = vp
-        lib.eng_init.argtypes = [vp, _LL, _LL, _LL, _LL, _LL, vp, vp, vp, vp]
+        lib.eng_init.argtypes = [vp, _LL, _LL, _LL, _LL, _LL, vp, vp, vp, vp, vp, vp]
         lib.eng_info.restype = ctypes.POINTER(EngineInfo)
         lib.eng_info.argtypes = [vp]
         lib.eng_step.restype = ctypes.c_int
@@ -95,6 +95,8 @@ class Engine:
         lib.eng_invalidate.argtypes = [vp]
         self._perm = np.ascontiguousarray(layout.perm, dtype=np.int64)
         self._bandpos = np.ascontiguousarray(layout.bandpos, dtype=np.int64)
+        self._colind = np.ascontiguousarray(layout.colind, dtype=np.int64)
+        self._row = np.ascontiguousarray(layout.row, dtype=np.int64)
         p = np.ascontiguousarray(params, dtype=float)
         self.n_p = p.size
         self._mval = np.ascontiguousarray(mass_values, dtype=float)
@@ -105,6 +107,7 @@ class Engine:
         self._mem = np.zeros(size // 8 + 2, dtype=np.float64)
         self._handle = lib.eng_init(_ptr(self._mem), n, p.size, layout.nnz, layout.kl,
                                     layout.ku, _ptr(self._perm), _ptr(self._bandpos),
+                                    _ptr(self._colind), _ptr(self._row),
                                     _ptr(p) if p.size else None, _ptr(self._mval))
         self.info = lib.eng_info(self._handle).contents
         self._err = np.zeros(n)
@@ -113,6 +116,16 @@ class Engine:
         self._status = ctypes.c_int(0)
         self._step = lib.eng_step
         self._run = lib.eng_run
+
+    @property
+    def handle(self) -> int:
+        """Return the address of the C Engine (for C code of the same library)."""
+        return int(self._handle)
+
+    @property
+    def cdll(self) -> ctypes.CDLL:
+        """Return the loaded library (its other symbols, e.g. sensitivity.c's)."""
+        return self._lib
 
     def configure(self, *, max_iterations: int, increment_rtol: float,
                   increment_atol: float, residual_rtol: float, modified: bool,
@@ -206,7 +219,6 @@ def _tangent_cost_ratio(path: Path, fns, system) -> float:
     res = ca.external("eng_res", str(path))
     mat = ca.external("eng_mat", str(path))
     q, v = system.initial_state()
-    a = np.zeros(fns.n)
     p = system.parameter_vector()
 
     def best(call, reps: int) -> float:
@@ -217,6 +229,6 @@ def _tangent_cost_ratio(path: Path, fns, system) -> float:
             out = min(out, time.process_time() - t0)
         return out
 
-    t_res = best(lambda: res(q, v, a, 0.0, p), 7)
+    t_res = best(lambda: res(q, v, 0.0, p), 7)
     t_mat = best(lambda: mat(q, v, 0.0, p), 3)
     return float(t_mat / max(t_res, 1e-7))
