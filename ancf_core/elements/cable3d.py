@@ -17,9 +17,9 @@ planar beam's energy exactly):
 
 The energy uses |k|^2, no square root of |r' x r''|: smooth at zero curvature, so straight
 configurations and inflection points are regular.  The Kelvin-Voigt strains
-(``strain_terms``) are the axial strain and the curvature magnitude |k| (the vector k at
-straight points), whose rates a rigid motion leaves at zero; the vector k turns with the
-body and its rate would resist the rigid rotation of a curved cable
+(``strain_terms``) are the axial strain and the curvature magnitude |k| (blended into
+the vector k where the element is nearly straight), whose rates a rigid motion leaves at
+zero; the vector k turns with the body and its rate would resist the rigid rotation of a curved cable
 (:mod:`ancf_core.elements.strains` says what this costs: the rate at which the bending
 plane turns about the tangent is not damped).
 
@@ -164,8 +164,9 @@ class Cable3D(AbstractElement):
     def strain_terms(self, e: ca.SX, params: ca.SX) -> list[tuple[ca.SX, ca.SX]]:
         """Axial strains and curvature magnitudes at the Gauss points (strains.py).
 
-        The curvature enters as |k| (the vector k at a straight point), not as the
-        vector k, which turns with the body: the Kelvin-Voigt damping built on these
+        The curvature enters as |k| (blended into the vector k where the element bends
+        by less than ``strains.STRAIGHT_ANGLE``), not as the vector k, which turns with
+        the body: the Kelvin-Voigt damping built on these
         strains does not resist rigid motion (:func:`~ancf_core.elements.strains.
         objective_bending_strains`); 1/2 sum c |s|^2 is the strain energy.
         """

@@ -21,18 +21,18 @@ Strain-rate damping needs strains that a rigid motion leaves unchanged.  The axi
 strain and the planar (signed) curvature are such scalars; the spatial curvature vector
 k is not: it turns with the body (dk/dt = omega x k under a rigid rotation), so its rate
 resists the rigid rotation of a curved cable.  ``line_strain_terms(objective=True)``
-(the cable's Kelvin-Voigt strains) therefore writes the spatial bending strain as its
-magnitude |k|, whose rate k . dk/dt / |k| vanishes for every rigid motion, with the same
-energy EI |k|^2.  At a straight configuration (|k| l below ``STRAIGHT_ANGLE``) it keeps
-the vector k instead, so that about a straight, stress-free cable the damping is still
-eta K0 (modal damping zeta_k = eta omega_k / 2).  The switch is not a choice of
-convenience: a dissipation that is continuous in q and objective cannot damp the bending
-of a straight cable without torsion at first order (the rigid rotation about the axis of
-a cable bent by epsilon delta has velocity epsilon W delta, so D(q0) W delta = 0 for
-every bending shape delta in the limit).  Consequences: planar motions are damped
-exactly as before (k stays normal to the plane, d|k|/dt = |dk/dt|); the rate at which
-the bending plane turns about the tangent is not damped (a rigid whirl of a bent shape
-must not be, and a torsion-free cable cannot tell it from deformation).
+(the cable's Kelvin-Voigt strains) therefore damps the rate of the magnitude |k| (zero
+for every rigid motion), with the same energy EI |k|^2, wherever the element bends by
+more than ``STRAIGHT_ANGLE``; towards a straight configuration it blends smoothly into
+the vector rate, so that about a straight, stress-free cable the damping is still eta K0
+(modal damping zeta_k = eta omega_k / 2).  The blend is not a choice of convenience: a
+dissipation that is continuous in q and objective cannot damp the bending of a straight
+cable without torsion at first order (the rigid rotation about the axis of a cable bent
+by epsilon delta has velocity epsilon W delta, so D(q0) W delta = 0 for every bending
+shape delta in the limit).  Consequences: planar motions are damped exactly as by the
+vector rate (k stays normal to the plane, d|k|/dt = |dk/dt|); once curved, the rate at
+which the bending plane turns about the tangent is not damped (a rigid whirl of a bent
+shape must not be, and a torsion-free cable cannot tell it from deformation).
 
 References
 ----------
@@ -89,25 +89,32 @@ def curvature_vector(d1: ca.SX, d2: ca.SX, curvature: str) -> ca.SX:
     return _cross(d1, d2) / (n2 if curvature == "gerstmayr" else n2**1.5)
 
 
-#: |k| l below which a spatial curvature counts as straight [rad]: far above the
-#: round-off of a straight element's r'' (~1e-15 relative), far below any bending a
-#: simulation resolves; below it the damping is the non-objective vector rate, whose
-#: rigid-rotation force is then at most omega x k, i.e. 1e-8 of omega / l.
-STRAIGHT_ANGLE = 1e-8
+#: |k| l [rad] below which a spatial curvature is blended towards the vector rate: far
+#: above the round-off of a straight element's r'' (~1e-15 relative), small against the
+#: bending a simulation resolves, large enough that the blend is smooth on Newton's
+#: scale (a switch at 1e-8 made the helicoseir's compiled step stall where the chain
+#: leaves the straight state).  Below it the rate of rigid rotation is damped by at most
+#: the weight w of the vector term, i.e. |omega x k| < omega STRAIGHT_ANGLE / l.
+STRAIGHT_ANGLE = 1e-3
 
 
-def objective_bending_strains(k: ca.SX, l: ca.SX) -> list[ca.SX]:
-    """Return strains (|k|, k_straight) with |k|^2 + |k_straight|^2 = |k|^2 exactly.
+def objective_bending_strains(k: ca.SX, l: ca.SX) -> list[tuple[ca.SX, ca.SX]]:
+    """Return [(k, w), (|k|, 1 - w)]: strains with weights of the bending coefficient.
 
-    Curved (|k| l > ``STRAIGHT_ANGLE``): |k| and a zero vector, the rate of |k| vanishes
-    for rigid motions.  Straight: 0 and k, so the damping about a straight cable is the
-    full eta EI |dk/dt|^2 (module docstring).  The square root sees only its curved
-    branch (a guarded argument), so its derivatives are finite everywhere.
+    w = (1 - u)^3 for u = |k|^2 l^2 / STRAIGHT_ANGLE^2 < 1, else 0 (C^2 in k).  The
+    energy is w |k|^2 + (1 - w) |k|^2 = |k|^2 exactly; the dissipation is
+    (k^ . dk/dt)^2 + w |dk/dt - (k^ . dk/dt) k^|^2 (k^ = k / |k|): the full rate in any
+    planar motion (dk/dt parallel to k), the rate of |k| alone, which vanishes for rigid
+    motions, once the element bends by more than STRAIGHT_ANGLE, and the full vector
+    rate about a straight cable (w = 1: eta K0).  The square root sees only a guarded
+    argument, so derivatives stay finite at k = 0 (where its weight is 0).
     """
     kk = ca.dot(k, k)
-    curved = kk * l**2 > STRAIGHT_ANGLE**2
-    magnitude = ca.if_else(curved, ca.sqrt(ca.if_else(curved, kk, 1)), 0)
-    return [magnitude, ca.if_else(curved, 0, 1) * k]
+    u = kk * l**2 / STRAIGHT_ANGLE**2
+    w = ca.if_else(u < 1, (1 - u) ** 3, 0)
+    nonzero = kk > 0
+    magnitude = ca.if_else(nonzero, ca.sqrt(ca.if_else(nonzero, kk, 1)), 0)
+    return [(k, w), (magnitude, 1 - w)]
 
 
 def line_strain_terms(
@@ -133,9 +140,10 @@ def line_strain_terms(
     l, EA, EI : SX -- length [m], axial [N] and bending [N m2] stiffness
     axial, curvature : str -- measures, see the module docstring
     n_gauss_axial, n_gauss_bending : int -- Gauss points per element
-    objective : bool -- write a spatial curvature vector as the two strains of
-        :func:`objective_bending_strains` (same U, rates invariant under rigid motion;
-        for Kelvin-Voigt damping).  A planar curvature is a scalar invariant already.
+    objective : bool -- write a spatial curvature vector as the two weighted strains
+        of :func:`objective_bending_strains` (same U, rates invariant under rigid motion
+        once curved; for Kelvin-Voigt damping; the coefficients then depend on e).  A
+        planar curvature is a scalar invariant already.
     """
     terms = []
     xs, ws = GaussRule(n_gauss_axial).points_weights
@@ -145,7 +153,7 @@ def line_strain_terms(
     for x, w in zip(xs, ws, strict=True):
         k = curvature_vector(derivative(x, 1), derivative(x, 2), curvature)
         if objective and k.shape[0] == 3:
-            terms += [(s, EI * w * l) for s in objective_bending_strains(k, l)]
+            terms += [(s, EI * w * l * f) for s, f in objective_bending_strains(k, l)]
         else:
             terms.append((k, EI * w * l))
     return terms

@@ -354,8 +354,9 @@ def test_modal_damping_ratios_are_eta_omega_over_two(make):
     EI2 / EI3 = 6.7, and the first torsion mode sqrt(GJ / rhoIp) / (4 L) = 5.6 Hz is the
     6th; plate: bending and twisting modes).
 
-    Cable: bending in both planes (equal pairs) and the straight reference, where its
-    damping strains are the curvature vectors (strains.objective_bending_strains).
+    Cable: bending in both planes (equal pairs) about the straight reference, where its
+    damping strains are the curvature vectors (weight w = 1 in
+    strains.objective_bending_strains).
 
     eta gives zeta_1 = 1 % (zeta_6 = 18 % on the beam, 27 % on the plate); proportional
     damping makes the relation exact for the discrete model, so the tolerance is that
@@ -383,9 +384,10 @@ def test_free_vibration_decays_at_eta_omega_squared_over_two(make):
     time-integrated nonlinear model (trapezoidal generalized-alpha, rho_inf = 1, no
     numerical damping), amplitude 1e-6 of the mode's largest entry (linear regime).
     The step T / 100 changes the discrete decay rate by O((omega h)^2) ~ 4e-4
-    (measured on both), hence 1 %.  Slow: ~20 s (beam) and ~50 s (plate).  The cable
-    passes through curved states, where its damping strains are |k| (planar mode: the
-    same rate as the vector k).
+    (measured on both), hence 1 %.  Slow: ~20 s (beam) and ~50 s (plate).  The cable's
+    amplitude keeps it in the straight band of strains.objective_bending_strains (the
+    vector rate); in a planar motion the blend gives that rate at every curvature
+    (test_planar_cable_motion_is_damped_as_the_planar_beam).
     """
     from ancf_core.solvers.integrators import GeneralizedAlpha
     from ancf_core.solvers.simulate import simulate
