@@ -147,8 +147,10 @@ def json_text(obj: Any, indent: int | None = None) -> str:
     return json.dumps(json_safe(obj), indent=indent, allow_nan=False)
 
 
-def write_json(target: str | os.PathLike[str], obj: Any, indent: int | None = 1) -> Path:
-    """Write ``obj`` as strict JSON (see :func:`json_safe`) atomically; return the path."""
+def write_json(
+    target: str | os.PathLike[str], obj: Any, indent: int | None = 1
+) -> Path:
+    """Write ``obj`` as strict JSON (:func:`json_safe`) atomically; return the path."""
     return write_text(target, json_text(obj, indent=indent) + "\n")
 
 

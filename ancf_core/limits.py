@@ -67,7 +67,9 @@ class SizeLimits:
 DEFAULT_LIMITS = SizeLimits()
 
 
-def check_elements(params: Mapping[str, Any], limits: SizeLimits = DEFAULT_LIMITS) -> None:
+def check_elements(
+    params: Mapping[str, Any], limits: SizeLimits = DEFAULT_LIMITS
+) -> None:
     """Refuse scene parameters asking for more elements than ``limits.max_elements``.
 
     Parameters
@@ -81,10 +83,10 @@ def check_elements(params: Mapping[str, Any], limits: SizeLimits = DEFAULT_LIMIT
     Examples
     --------
     >>> check_elements({"n_elements": 8})
-    >>> check_elements({"n_elements": 10**7})
+    >>> check_elements({"n_elements": 10**7})  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    ValueError: n_elements=10000000 gives about 1e+07 elements, which exceeds the limit max_elements=10000; pass --allow-large to lift the limit
+    ValueError: n_elements=10000000 gives about 1e+07 elements, ...max_elements=10000...
     """
     counts = {}
     for k, v in params.items():
@@ -98,4 +100,6 @@ def check_elements(params: Mapping[str, Any], limits: SizeLimits = DEFAULT_LIMIT
         return
     total = math.prod(max(c, 1.0) for c in counts.values())
     named = ", ".join(f"{k}={v:.10g}" for k, v in counts.items())
-    limits.check("max_elements", total, f"{named} gives about {total:.3g} elements, which")
+    limits.check(
+        "max_elements", total, f"{named} gives about {total:.3g} elements, which"
+    )

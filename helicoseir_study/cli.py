@@ -165,7 +165,9 @@ def _check_size_and_outputs(args: argparse.Namespace, n_elements: int) -> None:
     )
     check_output_path(args.output, option="-o", suffixes=NETCDF_SUFFIXES)
     check_output_path(args.plot, option="--plot", suffixes=FIGURE_SUFFIXES)
-    check_output_path(args.plot_shapes, option="--plot-shapes", suffixes=FIGURE_SUFFIXES)
+    check_output_path(
+        args.plot_shapes, option="--plot-shapes", suffixes=FIGURE_SUFFIXES
+    )
     given = [
         (o, p)
         for o, p in (

@@ -4,8 +4,8 @@ This module owns the loop over steps of any ``AbstractIntegrator``, the choice o
 steps are recorded, run statistics and the status of a run. It turns a failed step (a
 ``StepStatus`` value) into an exception (``NewtonDidNotConverge``,
 ``StepSizeCollapsed``,
-...) in ``iter_steps``; ``simulate`` catches it and returns the trajectory computed so far
-with ``status`` 'failed' or 'interrupted'. It does not build xarray Datasets or write
+...) in ``iter_steps``; ``simulate`` catches it and returns the trajectory computed so
+far with ``status`` 'failed' or 'interrupted'. It does not build xarray Datasets or write
 files (the scene/CLI layer does, from ``Trajectory.attrs()``).
 
 Ctrl-C: while ``simulate`` runs in the main thread, SIGINT only sets a flag, checked
@@ -246,10 +246,10 @@ def check_run_size(
     Examples
     --------
     >>> check_run_size(10, 1.0, dt=1e-3)
-    >>> check_run_size(10, 1.0, dt=1e-12)
+    >>> check_run_size(10, 1.0, dt=1e-12)  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    ValueError: t_end - t0 = 1 s at dt = 1e-12 s is 1e+12 steps, which exceeds the limit max_steps=1e+07; pass --allow-large to lift the limit
+    ValueError: t_end - t0 = 1 s at dt = 1e-12 s is 1e+12 steps, ... max_steps=1e+07;...
     """
     span = float(t_end) - float(t0)
     steps = None
@@ -266,7 +266,9 @@ def check_run_size(
             steps,
             f"t_end - t0 = {span:.6g} s at dt = {dt:.6g} s is {steps:.3g} steps, which",
         )
-    records = n_records if n_records is not None else (None if steps is None else steps + 1)
+    records = n_records
+    if records is None and steps is not None:
+        records = steps + 1
     if records is not None:
         # q, v, a and about as many nodal position components, 8 bytes each
         nbytes = float(records) * 4 * n_dof * 8

@@ -34,10 +34,12 @@ PY = sys.executable
 
 
 def _ancf_process(*args: str, timeout: float = 60.0):
-    """Run ``ancf ARGS`` in a subprocess; return (exit code, stdout, stderr, seconds)."""
+    """Run ``ancf ARGS`` in a subprocess; return (exit code, stdout, stderr, time)."""
     t0 = time.perf_counter()
     proc = subprocess.run(
-        [PY, "-m", "ancf_core.cli", *args], capture_output=True, text=True,
+        [PY, "-m", "ancf_core.cli", *args],
+        capture_output=True,
+        text=True,
         timeout=timeout,
     )
     return proc.returncode, proc.stdout, proc.stderr, time.perf_counter() - t0
@@ -84,11 +86,27 @@ def test_sigint_during_simulate_keeps_consistent_points_and_exits_130(
     """None: the scene's default (a compiled step running many steps per C call)."""
     out = tmp_path / "run.nc"
     chosen = [] if integrator is None else ["--integrator", integrator]
-    cmd = [PY, "-m", "ancf_core.cli", "-v", "simulate", "pendulum",
-           "--set", "n_elements=2", *chosen, "--dt", "1e-3",
-           "--t-end", "1000", "--quiet", "-o", str(out)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+    cmd = [
+        PY,
+        "-m",
+        "ancf_core.cli",
+        "-v",
+        "simulate",
+        "pendulum",
+        "--set",
+        "n_elements=2",
+        *chosen,
+        "--dt",
+        "1e-3",
+        "--t-end",
+        "1000",
+        "--quiet",
+        "-o",
+        str(out),
+    ]
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
     assert proc.stderr is not None
     started = False
     deadline = time.monotonic() + 60
@@ -124,8 +142,13 @@ def test_sigint_during_simulate_keeps_consistent_points_and_exits_130(
     from ancf_core.simulation import simulate_scene
 
     n = min(t.size, 200)
-    ref = simulate_scene("pendulum", {"n_elements": 2}, integrator=integrator,
-                         dt=1e-3, t_end=float(t[n - 1]))
+    ref = simulate_scene(
+        "pendulum",
+        {"n_elements": 2},
+        integrator=integrator,
+        dt=1e-3,
+        t_end=float(t[n - 1]),
+    )
     np.testing.assert_allclose(ref.time.values, t[:n], rtol=1e-12, atol=1e-12)
     # same steps, same arithmetic: equal to round-off (Newton tolerance 1e-10 relative)
     np.testing.assert_allclose(ref.tip_y.values, tip_y[:n], rtol=1e-9, atol=1e-12)
@@ -168,7 +191,8 @@ _KILL_DURING_WRITE = textwrap.dedent(
         assert os.path.getsize(src) > 0
         os.kill(os.getpid(), signal.SIGKILL)
     os.replace = kill_instead
-    ds = xr.Dataset({"x": ("n", np.full(100000, 2.0), {"units": "m", "long_name": "x"})})
+    x = ("n", np.full(100000, 2.0), {"units": "m", "long_name": "x"})
+    ds = xr.Dataset({"x": x})
     if sys.argv[2] == "helicoseir":
         from helicoseir_study.results import write_dataset as write
     else:
@@ -186,8 +210,12 @@ def test_sigkill_during_a_dataset_write_leaves_the_previous_file(
     old = xr.Dataset({"x": ("n", np.ones(3), {"units": "m", "long_name": "x"})})
     old.to_netcdf(target, engine="h5netcdf")
     before = target.read_bytes()
-    proc = subprocess.run([PY, "-c", _KILL_DURING_WRITE, str(target), writer],
-                          capture_output=True, text=True, timeout=60)
+    proc = subprocess.run(
+        [PY, "-c", _KILL_DURING_WRITE, str(target), writer],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert proc.returncode == -signal.SIGKILL, proc.stderr
     assert target.read_bytes() == before  # in-place writing left 0 bytes here
     with xr.open_dataset(target, engine="h5netcdf") as ds:
@@ -213,8 +241,10 @@ def _unwritable_paths(tmp_path: Path) -> list[tuple[str, str]]:
     """(path, fragment of the error) that nobody, root included, can write."""
     a_file = tmp_path / "a_file"
     a_file.write_text("x")
-    return [(str(a_file / "out.nc"), "is a file, not a directory"),
-            ("/proc/ancf_out.nc", "cannot create files in '/proc'")]
+    return [
+        (str(a_file / "out.nc"), "is a file, not a directory"),
+        ("/proc/ancf_out.nc", "cannot create files in '/proc'"),
+    ]
 
 
 @pytest.mark.parametrize(
@@ -245,32 +275,45 @@ def test_a_directory_as_output_file_is_refused(ancf, tmp_path: Path) -> None:
     assert rc == 2 and "is a directory" in _one_error_line(err)
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root ignores permission bits; the "
-                    "/proc and under-a-file cases above cover unwritable targets")
+@pytest.mark.skipif(
+    os.geteuid() == 0,
+    reason="root ignores permission bits; the "
+    "/proc and under-a-file cases above cover unwritable targets",
+)
 def test_read_only_directory_by_permissions(ancf, tmp_path: Path) -> None:
     ro = tmp_path / "ro"
     ro.mkdir()
     ro.chmod(0o500)
     try:
-        rc, _, err, _ = ancf("static", "cantilever", "--set", "n_elements=2",
-                              "-o", str(ro / "x.nc"))
+        rc, _, err, _ = ancf(
+            "static", "cantilever", "--set", "n_elements=2", "-o", str(ro / "x.nc")
+        )
         assert rc == 2 and "cannot create files" in _one_error_line(err)
     finally:
         ro.chmod(0o700)
 
 
 def test_sweep_and_report_refuse_unwritable_directories(ancf, tmp_path: Path) -> None:
-    rc, _, err, _ = ancf("sweep", "simulate", "pendulum", "--grid", "E=1e6,2e6",
-                          "-o", "/proc/ancf_store")
+    rc, _, err, _ = ancf(
+        "sweep", "simulate", "pendulum", "--grid", "E=1e6,2e6", "-o", "/proc/ancf_store"
+    )
     assert rc == 2 and "cannot create files in '/proc'" in _one_error_line(err)
     rc, _, err, _ = ancf("report", "--only", "stability.py", "--out", "/proc/ancf_rep")
     assert rc == 2 and "--out" in _one_error_line(err)
 
 
 def test_unreachable_scheduler_is_one_line(ancf, tmp_path: Path) -> None:
-    rc, _, err, seconds = ancf("sweep", "simulate", "pendulum", "--grid", "E=1e6",
-                                "--scheduler", "tcp://127.0.0.1:1",
-                                "-o", str(tmp_path / "s"))
+    rc, _, err, seconds = ancf(
+        "sweep",
+        "simulate",
+        "pendulum",
+        "--grid",
+        "E=1e6",
+        "--scheduler",
+        "tcp://127.0.0.1:1",
+        "-o",
+        str(tmp_path / "s"),
+    )
     assert rc == 2 and "cannot reach a Dask scheduler" in _one_error_line(err)
     assert not (tmp_path / "s").exists()
 
@@ -280,9 +323,14 @@ def test_unreachable_scheduler_is_one_line(ancf, tmp_path: Path) -> None:
 
 @pytest.mark.parametrize(
     ("command", "own_option"),
-    [("simulate", "--integrator"), ("identify", "--drift-degree"),
-     ("helicoseir", "--plot-shapes"), ("fmu", "build"), ("report", "--quick"),
-     ("sweep", "--grid")],
+    [
+        ("simulate", "--integrator"),
+        ("identify", "--drift-degree"),
+        ("helicoseir", "--plot-shapes"),
+        ("fmu", "build"),
+        ("report", "--quick"),
+        ("sweep", "--grid"),
+    ],
 )
 def test_verbose_before_every_subcommand(
     command: str, own_option: str, capsys: pytest.CaptureFixture[str]
@@ -316,14 +364,47 @@ def test_verbose_modes_matches_the_cantilever_frequency(
     ("command", "limit"),
     [
         (["static", "cantilever", "--set", "n_elements=10000000"], "max_elements"),
-        (["simulate", "pendulum", "--set", "n_elements=2",
-          "--integrator", "generalized_alpha", "--dt", "1e-9"], "max_steps"),
-        (["simulate", "pendulum", "--set", "n_elements=2",
-          "--integrator", "generalized_alpha", "--dt", "1e-12"], "max_steps"),
-        (["simulate", "pendulum", "--set", "n_elements=2",
-          "--n-output", "100000000"], "max_memory"),
-        (["sweep", "simulate", "pendulum", "--grid", "E=1:2:1000000000", "-o", "S"],
-         "max_points"),
+        (
+            [
+                "simulate",
+                "pendulum",
+                "--set",
+                "n_elements=2",
+                "--integrator",
+                "generalized_alpha",
+                "--dt",
+                "1e-9",
+            ],
+            "max_steps",
+        ),
+        (
+            [
+                "simulate",
+                "pendulum",
+                "--set",
+                "n_elements=2",
+                "--integrator",
+                "generalized_alpha",
+                "--dt",
+                "1e-12",
+            ],
+            "max_steps",
+        ),
+        (
+            [
+                "simulate",
+                "pendulum",
+                "--set",
+                "n_elements=2",
+                "--n-output",
+                "100000000",
+            ],
+            "max_memory",
+        ),
+        (
+            ["sweep", "simulate", "pendulum", "--grid", "E=1:2:1000000000", "-o", "S"],
+            "max_points",
+        ),
     ],
 )
 def test_runaway_sizes_are_refused_up_front(
@@ -341,9 +422,17 @@ def test_a_step_below_the_time_resolution_is_refused_even_with_allow_large(
 ) -> None:
     # 1 + 1e-300 == 1 in IEEE double: the run could never advance (was
     # ZeroDivisionError); 2.2e-16 is the machine epsilon at t = 1 s
-    rc, _, err, seconds = ancf("simulate", "pendulum", "--set", "n_elements=2",
-                               "--integrator", "generalized_alpha", "--dt", "1e-300",
-                               "--allow-large")
+    rc, _, err, seconds = ancf(
+        "simulate",
+        "pendulum",
+        "--set",
+        "n_elements=2",
+        "--integrator",
+        "generalized_alpha",
+        "--dt",
+        "1e-300",
+        "--allow-large",
+    )
     assert rc == 2 and "would not advance" in _one_error_line(err)
 
 
@@ -366,10 +455,22 @@ def test_limits_refuse_past_them_and_allow_below(tmp_path: Path) -> None:
 
     tight = SizeLimits(max_steps=50)
     with pytest.raises(ValueError, match="max_steps=50"):
-        simulate_scene("pendulum", {"n_elements": 2}, integrator="generalized_alpha",
-                       dt=1e-3, t_end=0.1, limits=tight)
-    ds = simulate_scene("pendulum", {"n_elements": 2}, integrator="generalized_alpha",
-                        dt=1e-3, t_end=0.04, limits=tight)
+        simulate_scene(
+            "pendulum",
+            {"n_elements": 2},
+            integrator="generalized_alpha",
+            dt=1e-3,
+            t_end=0.1,
+            limits=tight,
+        )
+    ds = simulate_scene(
+        "pendulum",
+        {"n_elements": 2},
+        integrator="generalized_alpha",
+        dt=1e-3,
+        t_end=0.04,
+        limits=tight,
+    )
     assert ds.attrs["status"] == "completed" and ds.time.size == 41
     # --allow-large passes SizeLimits.unlimited(): no limit refuses anything
     SizeLimits.unlimited().check("max_steps", 1e30, "anything")
@@ -378,26 +479,56 @@ def test_limits_refuse_past_them_and_allow_below(tmp_path: Path) -> None:
 # --- item 13: strict JSON ------------------------------------------------------------
 
 
-def test_json_emits_null_for_non_finite_values(capsys: pytest.CaptureFixture[str]) -> None:
+def test_json_emits_null_for_non_finite_values(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
     from ancf_core.cli import emit_json
 
-    emit_json({"a": float("nan"), "b": [np.inf, 1.5], "c": np.float64(-np.inf),
-               "d": np.array([np.nan, 2.0])})
+    emit_json(
+        {
+            "a": float("nan"),
+            "b": [np.inf, 1.5],
+            "c": np.float64(-np.inf),
+            "d": np.array([np.nan, 2.0]),
+        }
+    )
     text = capsys.readouterr().out
 
     def refuse(token: str) -> None:
         raise AssertionError(f"non-JSON token {token}")
 
     assert json.loads(text, parse_constant=refuse) == {
-        "a": None, "b": [None, 1.5], "c": None, "d": [None, 2.0]}
+        "a": None,
+        "b": [None, 1.5],
+        "c": None,
+        "d": [None, 2.0],
+    }
 
 
 def test_simulate_json_is_strict(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["simulate", "pendulum", "--set", "n_elements=2", "--t-end", "0.01",
-                 "--integrator", "generalized_alpha", "--json"]) == 0
-    out = json.loads(capsys.readouterr().out,
-                     parse_constant=lambda c: pytest.fail(f"non-JSON token {c}"))
-    assert out["status"] == "completed" and out["time"] == pytest.approx(0.01, rel=1e-12)
+    assert (
+        main(
+            [
+                "simulate",
+                "pendulum",
+                "--set",
+                "n_elements=2",
+                "--t-end",
+                "0.01",
+                "--integrator",
+                "generalized_alpha",
+                "--json",
+            ]
+        )
+        == 0
+    )
+    out = json.loads(
+        capsys.readouterr().out,
+        parse_constant=lambda c: pytest.fail(f"non-JSON token {c}"),
+    )
+    assert out["status"] == "completed" and out["time"] == pytest.approx(
+        0.01, rel=1e-12
+    )
 
 
 # --- items 6, 12, 14: inputs, failed runs, conflicting options ----------------------
@@ -414,15 +545,38 @@ def test_identify_refuses_to_overwrite_its_record(ancf, tmp_path: Path) -> None:
 
 def test_a_failed_simulate_keeps_the_previous_output(ancf, tmp_path: Path) -> None:
     out = tmp_path / "run.nc"
-    good = ["simulate", "pendulum", "--set", "n_elements=2", "--integrator",
-            "generalized_alpha", "--t-end", "0.01", "--quiet", "-o", str(out)]
+    good = [
+        "simulate",
+        "pendulum",
+        "--set",
+        "n_elements=2",
+        "--integrator",
+        "generalized_alpha",
+        "--t-end",
+        "0.01",
+        "--quiet",
+        "-o",
+        str(out),
+    ]
     rc, _, err, _ = ancf(*good)
     assert rc == 0, err
     before = out.read_bytes()
     # h = 0.2 s: Newton diverges at t = 1.2 s (measured), after a few recorded steps
-    rc, _, err, _ = ancf("simulate", "pendulum", "--set", "n_elements=2",
-                          "--integrator", "generalized_alpha", "--dt", "0.2",
-                          "--t-end", "3", "--quiet", "-o", str(out))
+    rc, _, err, _ = ancf(
+        "simulate",
+        "pendulum",
+        "--set",
+        "n_elements=2",
+        "--integrator",
+        "generalized_alpha",
+        "--dt",
+        "0.2",
+        "--t-end",
+        "3",
+        "--quiet",
+        "-o",
+        str(out),
+    )
     assert rc == 3
     assert out.read_bytes() == before
     aside = tmp_path / "run.partial.nc"
@@ -435,10 +589,14 @@ def test_a_failed_simulate_keeps_the_previous_output(ancf, tmp_path: Path) -> No
     ("command", "fragment"),
     [
         (["simulate", "pendulum", "--set", "t_end=1", "--t-end", "2"], "conflict"),
-        (["simulate", "pendulum", "--integrator", "idas", "--dt", "0.01"],
-         "chooses its own steps"),
-        (["simulate", "pendulum", "--integrator", "rk4", "--rho-inf", "0.5"],
-         "no spectral radius"),
+        (
+            ["simulate", "pendulum", "--integrator", "idas", "--dt", "0.01"],
+            "chooses its own steps",
+        ),
+        (
+            ["simulate", "pendulum", "--integrator", "rk4", "--rho-inf", "0.5"],
+            "no spectral radius",
+        ),
         (["helicoseir", "--set", "model=3d", "--model", "2d"], "conflict"),
         (["helicoseir", "-o", "b.txt"], "expected a file name ending in .nc"),
         (["helicoseir", "--inertial-steps", "32"], "only with --frame inertial"),
@@ -446,35 +604,64 @@ def test_a_failed_simulate_keeps_the_previous_output(ancf, tmp_path: Path) -> No
         (["helicoseir", "--plot", "f.png", "--plot-shapes", "f.png"], "same file"),
         (["static", "cantilever", "-o", ""], "empty output file name"),
         (["identify", "rec.csv", "--scene", "nosuch"], "unknown scene 'nosuch'"),
-        (["sweep", "simulate", "pendulum", "--grid", "E=-1,2e6", "-o", "S"],
-         "must be positive"),
-        (["static", "cantilever", "--set", "n_elements=2", "--set", "n_elements=3"],
-         "given twice"),
-        (["sweep", "fmu", "garbage.fmu", "--grid", "stiffness=1,2", "-o", "S"],
-         "not an FMU (not a zip archive)"),
-        (["sweep", "simulate", "pendulum", "--grid", "E=1e6", "--workers", "100000",
-          "-o", "S"], "more than 4 per core"),
+        (
+            ["sweep", "simulate", "pendulum", "--grid", "E=-1,2e6", "-o", "S"],
+            "must be positive",
+        ),
+        (
+            ["static", "cantilever", "--set", "n_elements=2", "--set", "n_elements=3"],
+            "given twice",
+        ),
+        (
+            ["sweep", "fmu", "garbage.fmu", "--grid", "stiffness=1,2", "-o", "S"],
+            "not an FMU (not a zip archive)",
+        ),
+        (
+            [
+                "sweep",
+                "simulate",
+                "pendulum",
+                "--grid",
+                "E=1e6",
+                "--workers",
+                "100000",
+                "-o",
+                "S",
+            ],
+            "more than 4 per core",
+        ),
     ],
 )
 def test_conflicting_or_bad_options_are_one_line(
     ancf, tmp_path: Path, command: list[str], fragment: str
 ) -> None:
-    (tmp_path / "rec.csv").write_text("time,y\n" + "".join(
-        f"{k * 1e-3},{math.exp(-k * 1e-3) * math.sin(60 * k * 1e-3)}\n"
-        for k in range(2000)))
+    (tmp_path / "rec.csv").write_text(
+        "time,y\n"
+        + "".join(
+            f"{k * 1e-3},{math.exp(-k * 1e-3) * math.sin(60 * k * 1e-3)}\n"
+            for k in range(2000)
+        )
+    )
     (tmp_path / "garbage.fmu").write_bytes(bytes(range(256)))
     rc, out, err, seconds = ancf(*command, cwd=tmp_path)
     assert rc == 2 and fragment in _one_error_line(err), err
     assert seconds < 20 and not (tmp_path / "S").exists()
 
 
-def test_identify_reads_a_byte_order_mark_and_names_bad_bytes(ancf, tmp_path: Path) -> None:
+def test_identify_reads_a_byte_order_mark_and_names_bad_bytes(
+    ancf, tmp_path: Path
+) -> None:
     t = np.arange(4000) * 1e-3
     # two modes of known frequency (3 Hz, 11 Hz) and damping ratio (1 %, 2 %)
-    y = sum(a * np.exp(-z * 2 * np.pi * f * t) * np.cos(2 * np.pi * f * np.sqrt(1 - z**2)
-                                                        * t)
-            for a, f, z in ((1e-2, 3.0, 0.01), (4e-3, 11.0, 0.02)))
-    body = "time,y\n" + "".join(f"{a:.17g},{b:.17g}\n" for a, b in zip(t, y, strict=True))
+    y = sum(
+        a
+        * np.exp(-z * 2 * np.pi * f * t)
+        * np.cos(2 * np.pi * f * np.sqrt(1 - z**2) * t)
+        for a, f, z in ((1e-2, 3.0, 0.01), (4e-3, 11.0, 0.02))
+    )
+    body = "time,y\n" + "".join(
+        f"{a:.17g},{b:.17g}\n" for a, b in zip(t, y, strict=True)
+    )
     bom = tmp_path / "bom.csv"
     bom.write_bytes(b"\xef\xbb\xbf" + body.encode())
     rc, out, err, _ = ancf("identify", str(bom), "--json")
@@ -491,8 +678,9 @@ def test_identify_reads_a_byte_order_mark_and_names_bad_bytes(ancf, tmp_path: Pa
 
 
 def test_errors_in_a_real_process_are_one_line() -> None:
-    rc, out, err, seconds = _ancf_process("static", "cantilever",
-                                          "--set", "n_elements=10000000")
+    rc, out, err, seconds = _ancf_process(
+        "static", "cantilever", "--set", "n_elements=10000000"
+    )
     assert rc == 2 and out == "" and "max_elements" in _one_error_line(err)
 
 
@@ -504,7 +692,7 @@ def test_messages_show_plain_numbers() -> None:
 
 
 def _main_running(monkeypatch: pytest.MonkeyPatch, func) -> int:
-    """Run ``main`` with a parser whose command is ``func`` (to raise a chosen error)."""
+    """Run ``main`` with a parser whose command is ``func`` (raising a chosen error)."""
     import argparse
 
     import ancf_core.cli as cli
@@ -529,8 +717,9 @@ def test_an_interrupt_inside_a_c_extension_is_an_interrupt(
         try:
             raise KeyboardInterrupt
         except KeyboardInterrupt:
-            raise SystemError("<function DM.__array__> returned a result with an "
-                              "exception set") from None
+            raise SystemError(
+                "<function DM.__array__> returned a result with an exception set"
+            ) from None
 
     # ``from None`` hides the cause from the traceback but keeps __context__
     assert _main_running(monkeypatch, command) == 130
@@ -544,7 +733,10 @@ def test_os_errors_name_the_file_in_one_line(
         raise OSError(28, "No space left on device", "/data/run.nc")
 
     assert _main_running(monkeypatch, command) == 2
-    assert capsys.readouterr().err == "ancf: error: /data/run.nc: No space left on device\n"
+    assert (
+        capsys.readouterr().err
+        == "ancf: error: /data/run.nc: No space left on device\n"
+    )
 
 
 def test_sigint_during_helicoseir_keeps_the_branches_so_far(tmp_path: Path) -> None:
@@ -553,8 +745,20 @@ def test_sigint_during_helicoseir_keeps_the_branches_so_far(tmp_path: Path) -> N
     log = tmp_path / "stderr.txt"
     with open(log, "w") as err_file:
         proc = subprocess.Popen(
-            [PY, "-m", "ancf_core.cli", "helicoseir", "--set", "n_elements=8",
-             "-o", str(out)], stdout=subprocess.DEVNULL, stderr=err_file, text=True)
+            [
+                PY,
+                "-m",
+                "ancf_core.cli",
+                "helicoseir",
+                "--set",
+                "n_elements=8",
+                "-o",
+                str(out),
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=err_file,
+            text=True,
+        )
         deadline = time.monotonic() + 60
         # tqdm's counter on stderr: wait until the first nontrivial branch runs
         while "branch 1" not in log.read_text():

@@ -18,7 +18,7 @@ from ancf_core.cli import main
 
 
 def _run(argv: list[str]) -> int:
-    """Return the exit code of ``ancf ARGV`` (argparse usage errors raise SystemExit)."""
+    """Return the exit code of ``ancf ARGV`` (argparse usage errors: SystemExit)."""
     try:
         return main(argv)
     except SystemExit as exc:
@@ -59,8 +59,20 @@ def test_check_refuses_bad_arguments(
 def test_check_of_a_valid_parameter_still_runs(
     oscillator_fmu: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    assert main(["fmu", "check", str(oscillator_fmu), "--param", "stiffness=2000",
-                 "--stop-time", "0.05"]) == 0
+    assert (
+        main(
+            [
+                "fmu",
+                "check",
+                str(oscillator_fmu),
+                "--param",
+                "stiffness=2000",
+                "--stop-time",
+                "0.05",
+            ]
+        )
+        == 0
+    )
     assert ": ok (" in capsys.readouterr().out
 
 
@@ -87,8 +99,22 @@ def test_build_checks_its_output_before_building(
     assert list(folder.iterdir()) == []  # nothing written inside it
     assert main(["fmu", "build", "oscillator", "-o", str(tmp_path / "x.zip")]) == 2
     assert "ending in .fmu" in _error_line(capsys)
-    assert main(["fmu", "build", "oscillator", "--set", "stiffness=1",
-                 "--set", "stiffness=2", "-o", str(tmp_path / "o.fmu")]) == 2
+    assert (
+        main(
+            [
+                "fmu",
+                "build",
+                "oscillator",
+                "--set",
+                "stiffness=1",
+                "--set",
+                "stiffness=2",
+                "-o",
+                str(tmp_path / "o.fmu"),
+            ]
+        )
+        == 2
+    )
     assert "given twice" in _error_line(capsys)
 
 
