@@ -197,3 +197,12 @@ def test_build_refuses_an_unknown_fmi_version(
 ) -> None:
     with pytest.raises(ValueError, match="fmi_version=4 is not one of"):
         build_fmu(oscillator_model, tmp_path / "x.fmu", fmi_version=4)
+
+
+def test_fmi3_build_is_deterministic(
+    oscillator_model: StepModel, oscillator_fmu3: Path, tmp_path: Path
+) -> None:
+    again = build_fmu(
+        oscillator_model, tmp_path / "x" / "oscillator3.fmu", fmi_version=3
+    )
+    assert again.read_bytes() == oscillator_fmu3.read_bytes()
