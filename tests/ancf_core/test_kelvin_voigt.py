@@ -253,6 +253,39 @@ def test_element_viscous_jacobians_match_central_differences(el):
     )
 
 
+def test_cable_viscous_jacobians_inside_the_straight_band():
+    """Cable3D's viscous Jacobians against central differences where the element bends
+    by 5e-4 rad (u = 0.25 in strains.objective_bending_strains: both weighted strains
+    active, the coefficients depending on e).
+
+    A planar arc of one element plus a seeded out-of-plane perturbation of 1e-5, random
+    velocities.  Step 1e-8: the blend varies on the curvature scale 1e-3 / l, so the
+    truncation error is ~(1e-8 * 6 / l^2 / 1.7e-3)^2 ~ 1e-9 relative, round-off ~1e-8;
+    hence 1e-6 of the largest entry.
+    """
+    el = Cable3D()
+    l, angle = 0.3, 5e-4  # element length [m], bending over the element [rad]
+    c, s = np.cos(angle / 2), np.sin(angle / 2)
+    R = l / angle
+    e = np.array(
+        [-R * s, R * (c - 1), 0.0, c, s, 0.0, R * s, R * (c - 1), 0.0, c, -s, 0.0]
+    )
+    rng = np.random.default_rng(12)
+    e = e + 1e-5 * rng.standard_normal(12)
+    ve = rng.standard_normal(12)
+    params = np.array([l, 1e5, 2.0])
+    vk = el.viscous_kernels
+    Kq, D = (np.asarray(m) for m in vk.jacobians(e, ve, params))
+
+    def force(e_, ve_):
+        return np.asarray(vk.force(e_, ve_, params)).ravel()
+
+    Kq_fd = -central_differences(lambda x: force(x, ve), e, 1e-8)
+    D_fd = -central_differences(lambda x: force(e, x), ve, 1e-8)
+    np.testing.assert_allclose(Kq, Kq_fd, rtol=0, atol=1e-6 * np.abs(Kq_fd).max())
+    np.testing.assert_allclose(D, D_fd, rtol=0, atol=1e-6 * np.abs(D_fd).max())
+
+
 def test_model_force_jacobians_match_central_differences_at_large_velocity():
     """Model.force_jacobians of a clamped Kelvin-Voigt beam against central differences
     of Model.force at a seeded state with |v| ~ 20 m/s.
