@@ -264,16 +264,16 @@ def test_cable_viscous_jacobians_inside_the_straight_band():
     hence 1e-6 of the largest entry.
     """
     el = Cable3D()
-    l, angle = 0.3, 5e-4  # element length [m], bending over the element [rad]
+    length, angle = 0.3, 5e-4  # element length [m], bending over the element [rad]
     c, s = np.cos(angle / 2), np.sin(angle / 2)
-    R = l / angle
+    R = length / angle
     e = np.array(
         [-R * s, R * (c - 1), 0.0, c, s, 0.0, R * s, R * (c - 1), 0.0, c, -s, 0.0]
     )
     rng = np.random.default_rng(12)
     e = e + 1e-5 * rng.standard_normal(12)
     ve = rng.standard_normal(12)
-    params = np.array([l, 1e5, 2.0])
+    params = np.array([length, 1e5, 2.0])
     vk = el.viscous_kernels
     Kq, D = (np.asarray(m) for m in vk.jacobians(e, ve, params))
 
