@@ -29,6 +29,7 @@ __all__ = [
     "check_output_path",
     "json_safe",
     "json_text",
+    "partial_path",
     "write_bytes",
     "write_json",
     "write_text",
@@ -152,6 +153,21 @@ def write_json(
 ) -> Path:
     """Write ``obj`` as strict JSON (:func:`json_safe`) atomically; return the path."""
     return write_text(target, json_text(obj, indent=indent) + "\n")
+
+
+def partial_path(path: str | os.PathLike[str]) -> Path:
+    """Return where an unfinished result goes when ``path`` holds an earlier one.
+
+    A failed or interrupted run never replaces an existing output file: it is written
+    beside it, ``RUN.partial.nc`` for ``RUN.nc``.
+
+    Examples
+    --------
+    >>> partial_path("out/run.nc").as_posix()
+    'out/run.partial.nc'
+    """
+    p = Path(path)
+    return p.with_name(f"{p.stem}.partial{p.suffix}")
 
 
 def _nearest_existing(path: Path) -> Path:

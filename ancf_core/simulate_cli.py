@@ -10,7 +10,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from ancf_core.atomic import check_output_path
+from ancf_core.atomic import check_output_path, partial_path
 from ancf_core.cli import add_scene_arguments, emit_json
 from ancf_core.cli_types import positive_float as _positive_float
 from ancf_core.cli_types import positive_int as _positive_int
@@ -47,11 +47,6 @@ def add_simulate_parser(sub) -> None:
     p.add_argument("--allow-large", action="store_true",
                    help="lift the size limits (elements, fixed steps, recorded memory)")
     p.set_defaults(func=run_simulate)
-
-
-def partial_path(output: Path) -> Path:
-    """Return where a failed or interrupted run goes when ``output`` exists already."""
-    return output.with_name(f"{output.stem}.partial{output.suffix}")
 
 
 def _check_options(args: argparse.Namespace, values: dict[str, str]) -> None:

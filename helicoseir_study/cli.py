@@ -11,7 +11,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ancf_core.atomic import check_output_path
+from ancf_core.atomic import check_output_path, partial_path
 from ancf_core.cli import emit_json
 from ancf_core.cli_types import positive_float as _positive_float
 from ancf_core.cli_types import positive_int as _positive_int
@@ -183,6 +183,20 @@ def _check_size_and_outputs(args: argparse.Namespace, n_elements: int) -> None:
                 raise ValueError(f"{o1} and {o2} name the same file {p1!r}")
 
 
+def _target(path: str, completed: bool) -> Path:
+    """Return where to write: ``path``, or beside it when it exists and the study did
+    not complete (an unfinished study never replaces an earlier result; it says so)."""
+    target = Path(path)
+    if completed or not target.exists():
+        return target
+    aside = partial_path(target)
+    sys.stderr.write(
+        f"helicoseir: study not completed: kept the previous {target}, this run goes "
+        f"to {aside}\n"
+    )
+    return aside
+
+
 def _two_parameter_cli(args: argparse.Namespace) -> int:
     """Run ``--two-parameter``: branch-point curves; return the exit code."""
     from helicoseir_study.chain import ChainParameters
@@ -298,12 +312,14 @@ def helicoseir_cli(args: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
+    completed = ds.attrs["status"] == "completed"
+    written = None
     if args.output:
-        write_dataset(ds, args.output)
+        written = write_dataset(ds, _target(args.output, completed))
     if args.plot:
-        plot_bifurcation_diagram(ds, args.plot)
+        plot_bifurcation_diagram(ds, _target(args.plot, completed))
     if args.plot_shapes:
-        plot_shapes(ds, args.plot_shapes)
+        plot_shapes(ds, _target(args.plot_shapes, completed))
     summary = study_summary(ds)
     if args.json:
         emit_json(summary)
@@ -319,7 +335,7 @@ def helicoseir_cli(args: argparse.Namespace) -> int:
     ):
         sys.stderr.write(
             "helicoseir: interrupted; the points computed so far were kept"
-            + (f" in {args.output}" if args.output else "")
+            + (f" in {written}" if written else "")
             + "\n"
         )
         return 130

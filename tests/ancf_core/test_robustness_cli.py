@@ -740,8 +740,10 @@ def test_os_errors_name_the_file_in_one_line(
 
 
 def test_sigint_during_helicoseir_keeps_the_branches_so_far(tmp_path: Path) -> None:
-    """Ctrl-C in the study: flagged, raised between points; exit 130, points kept."""
+    """Ctrl-C in the study: flagged, raised between points; exit 130, points kept
+    beside the earlier -o file, which stays as it was."""
     out = tmp_path / "branches.nc"
+    out.write_bytes(b"an earlier result")
     log = tmp_path / "stderr.txt"
     with open(log, "w") as err_file:
         proc = subprocess.Popen(
@@ -767,7 +769,8 @@ def test_sigint_during_helicoseir_keeps_the_branches_so_far(tmp_path: Path) -> N
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=60) == 130, log.read_text()
     assert "Traceback" not in log.read_text()
-    with xr.open_dataset(out) as ds:
+    assert out.read_bytes() == b"an earlier result"
+    with xr.open_dataset(tmp_path / "branches.partial.nc") as ds:
         status = [str(s) for s in ds["status"].values]
         omega_1 = float(np.atleast_1d(ds.attrs["bifurcation_omega"])[0])
         kolodner_1 = float(np.atleast_1d(ds.attrs["kolodner_omega"])[0])
