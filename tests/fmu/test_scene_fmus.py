@@ -227,3 +227,77 @@ def test_stepped_beam_fmi3_fmu_equals_the_fmi2_fmu_and_the_native_run(
     report = check_against_native(path3, stop_time=0.3, step=1e-2)
     assert report["problems"] == [] and report["fmi_version"] == "3.0"
     assert report["max_relative_difference"] < 1e-8  # as for FMI 2.0 above
+
+
+def test_stepped_beam_directional_derivatives_match_finite_differences(
+    scene_fmus: dict[str, Path], tmp_path: Path
+) -> None:
+    # Outputs w.r.t. the input (the servo force feeds the commanded displacement
+    # through: d base_force / d u = the servo stiffness) and w.r.t. every state,
+    # CasADi forward mode in the FMU against central differences through fmpy (the
+    # state perturbed in a serialized FMU state). Truncation ~ h^2 |y'''| and round-off
+    # eps |y| / h at h = 1e-7 m: 1e-6 of the derivative's scale covers both.
+    import struct
+
+    from fmpy.fmi2 import FMU2Slave
+
+    path = scene_fmus["stepped_beam"]
+    md = fmpy.read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    outs = [vr[v.name] for v in md.modelVariables if v.causality == "output"]
+    states = [v.name for v in md.modelVariables if v.name.startswith("state[")]
+    u_vr = vr["base_displacement"]
+    fmu = FMU2Slave(
+        guid=md.guid,
+        unzipDirectory=fmpy.extract(str(path), unzipdir=str(tmp_path / "u")),
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName="derivatives",
+    )
+    fmu.instantiate()
+    try:
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        for k in range(20):  # a ramp of the base: a deformed, moving beam
+            fmu.setReal([u_vr], [1e-3 * min(1.0, k / 10)])
+            fmu.doStep(currentCommunicationPoint=k * 1e-2, communicationStepSize=1e-2)
+        (u0,) = fmu.getReal([u_vr])
+        h = 1e-7
+        d = np.array(fmu.getDirectionalDerivative(outs, [u_vr], [1.0]))
+        fd = []
+        for sign in (1, -1):
+            fmu.setReal([u_vr], [u0 + sign * h])
+            fd.append(np.array(fmu.getReal(outs)))
+        fmu.setReal([u_vr], [u0])
+        assert d[-1] > 0  # the servo's stiffness: a nonzero feedthrough
+        np.testing.assert_allclose(
+            d, (fd[0] - fd[1]) / (2 * h), atol=1e-6 * max(abs(d))
+        )
+        x = np.array(fmu.getReal([vr[s] for s in states]))
+        blob = bytes(fmu.serializeFMUstate(fmu.getFMUstate()))
+        packed = struct.pack(f"<{x.size}d", *x)
+        assert blob.count(packed) == 1  # the state array, found by its values
+        jac = np.array(
+            [fmu.getDirectionalDerivative(outs, [vr[s]], [1.0]) for s in states]
+        ).T
+        checked = [i for i in range(x.size) if np.any(jac[:, i] != 0.0)]
+        assert len(checked) >= 3  # base, tip position (at least)
+        for i in checked:
+            fd = []
+            for sign in (1, -1):
+                xi = x.copy()
+                xi[i] += sign * h
+                state = fmu.deSerializeFMUstate(
+                    blob.replace(packed, struct.pack(f"<{x.size}d", *xi))
+                )
+                fmu.setFMUstate(state)
+                fmu.setReal([u_vr], [u0])  # outputs from the perturbed state
+                fd.append(np.array(fmu.getReal(outs)))
+            np.testing.assert_allclose(
+                jac[:, i],
+                (fd[0] - fd[1]) / (2 * h),
+                atol=1e-6 * max(np.max(np.abs(jac[:, i])), 1.0),
+                err_msg=states[i],
+            )
+    finally:
+        fmu.freeInstance()
