@@ -1,9 +1,10 @@
-"""FMI 2.0 co-simulation FMUs generated from the ancf_core models.
+"""FMI 2.0 and 3.0 co-simulation FMUs generated from the ancf_core models.
 
 Public API (imported lazily, so that ``import fmu`` stays cheap)::
 
     StepModel, Quantity                  fmu.step_model     what a scene hands over
-    build_fmu(step_model, path) -> Path  fmu.package        C generation, compile, zip
+    build_fmu(step_model, path, fmi_version=2|3) -> Path
+                                         fmu.package        C generation, compile, zip
     check_fmu(path, reference) -> dict   fmu.check          fmpy validation + simulation
     simulate_in_process(step_model, ...) fmu.reference      the FMU's Python twin
     step_model_for_scene(name, params)   fmu.scenes         the scene -> StepModel table
