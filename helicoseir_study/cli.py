@@ -184,14 +184,14 @@ def _check_size_and_outputs(args: argparse.Namespace, n_elements: int) -> None:
 
 
 def _target(path: str, completed: bool) -> Path:
-    """Return where to write: ``path``, or beside it when it exists and the study did
-    not complete (an unfinished study never replaces an earlier result; it says so)."""
+    """Return where to write: ``path``, or beside it when it exists and the study was
+    cut short (an unfinished study never replaces an earlier result; it says so)."""
     target = Path(path)
     if completed or not target.exists():
         return target
     aside = partial_path(target)
     sys.stderr.write(
-        f"helicoseir: study not completed: kept the previous {target}, this run goes "
+        f"helicoseir: study cut short: kept the previous {target}, this run goes "
         f"to {aside}\n"
     )
     return aside
@@ -312,7 +312,10 @@ def helicoseir_cli(args: argparse.Namespace) -> int:
     finally:
         if bar is not None:
             bar.close()
-    completed = ds.attrs["status"] == "completed"
+    # cut short by Ctrl-C or an error (not a branch that ends where the physics says)
+    branch_status = {str(s) for s in ds["status"].values.tolist()}
+    interrupted = "interrupted" in ds.attrs["status"] or "interrupted" in branch_status
+    completed = not (interrupted or "error" in branch_status)
     written = None
     if args.output:
         written = write_dataset(ds, _target(args.output, completed))
@@ -330,9 +333,7 @@ def helicoseir_cli(args: argparse.Namespace) -> int:
             sys.stderr.write(
                 f"  mode {b['mode']}: {b['status']}, {b['n_points']} points\n"
             )
-    if "interrupted" in ds.attrs["status"] or "interrupted" in set(
-        ds["status"].values.tolist()
-    ):
+    if interrupted:
         sys.stderr.write(
             "helicoseir: interrupted; the points computed so far were kept"
             + (f" in {written}" if written else "")
