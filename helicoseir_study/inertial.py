@@ -21,9 +21,14 @@ Two degeneracies of that fixed-point problem have to be removed:
   and sigma -> 0 with the step for the discrete one (generalized-alpha does not conserve
   L_z exactly).
 
-The flow is :class:`~helicoseir_study.alpha_flow.AlphaFlow` on the scheme's whole state
-(q, v, c a, c abar) (robust for the stiff, nearly inextensible chain), so its fixed
-point is a periodic orbit of the discrete scheme; it converges to the relative
+The flow is generalized-alpha on the scheme's whole state (q, v, c a, c abar) (robust
+for the stiff, nearly inextensible chain): by default the compiled engine's
+(:class:`~ancf_core.solvers.engine.flow.EngineFlow`: the same generated step as ``ancf
+simulate``, its banded factorization, exact discrete sensitivities in C), or with
+``flow="python"`` its independent Python implementation
+:class:`~helicoseir_study.alpha_flow.AlphaFlow` (the cross-check: the two agree to the
+Newton tolerance, tests/ancf_core/test_engine_flow.py). Its fixed point is a periodic
+orbit of the discrete scheme; it converges to the relative
 equilibrium at second order in the step (tests/helicoseir_study/test_inertial.py).  The
 Floquet multipliers are those of the 3D chain against all perturbations, Coriolis
 included: mu = exp(s T) with s the rotating-frame (gyroscopic) eigenvalues, two
@@ -36,13 +41,18 @@ This module owns the inertial-frame problem of the chain; the generic shooting l
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Sequence
+from typing import Literal
 
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from ancf_core.solvers.engine.flow import EngineFlow
+from ancf_core.solvers.errors import IntegratorError
+from ancf_core.solvers.integrators.alpha_scheme import AlphaScheme
 from helicoseir_study.alpha_flow import AlphaFlow
 from helicoseir_study.chain import ChainModel
 from helicoseir_study.continuation.protocol import NewtonDidNotConverge
@@ -50,6 +60,8 @@ from helicoseir_study.shooting import PhaseCondition, ShootingProblem
 from helicoseir_study.theta_flow import FlowDidNotConverge
 
 FloatArray = NDArray[np.float64]
+FlowKind = Literal["engine", "python"]
+logger = logging.getLogger(__name__)
 
 #: Default steps per revolution and spectral radius at infinity: 64 steps keep the
 #: shape within ~1e-3 L of the relative equilibrium (second order: 128 steps 3e-4),
@@ -111,11 +123,15 @@ class InertialChainShooting:
     n_segments : int -- multiple shooting: segments of n_steps / n_segments steps
     rho_inf : float -- spectral radius at infinity of the scheme, in [0, 1)
     multiplier_tol : float -- |mu| > 1 + tol counts as unstable [1]
+    flow : {"engine", "python"} -- the flow map: the compiled engine's
+        (``EngineFlow``, default; without a C compiler it falls back to "python" with
+        a warning) or the Python ``AlphaFlow`` (the independent cross-check)
 
     Attributes
     ----------
     problem : ShootingProblem -- unknowns (x_0, ..., x_{m-1}, sigma), param omega
     n : int -- free coordinates; the state has 4 n entries (q, v, c a, c abar)
+    flow_kind : {"engine", "python"} -- the flow map in use
     """
 
     def __init__(
@@ -128,7 +144,13 @@ class InertialChainShooting:
         n_segments: int = 1,
         rho_inf: float = RHO_INF_DEFAULT,
         multiplier_tol: float = 1e-6,
+        flow: FlowKind = "engine",
     ) -> None:
+        if flow not in ("engine", "python"):
+            raise ValueError(
+                "InertialChainShooting: flow must be 'engine' or 'python', "
+                f"got {flow!r}"
+            )
         if not isinstance(chain, ChainModel):
             raise TypeError(
                 f"InertialChainShooting: chain must be a ChainModel, got {chain!r}"
@@ -181,26 +203,49 @@ class InertialChainShooting:
                 )
             return 2.0 * math.pi / (m * omega), -2.0 * math.pi / (m * omega * omega)
 
-        def force(q, v, omega):
-            return chain.model.force(q, v, 0.0)
+        self.flow_kind: FlowKind = flow
+        self.flows: list = []
+        if flow == "engine":
+            if not (isinstance(rho_inf, int | float) and 0.0 <= rho_inf < 1.0):
+                raise ValueError(
+                    f"InertialChainShooting: rho_inf must be in [0, 1), got {rho_inf!r}"
+                )
+            try:
+                engine_flow = EngineFlow(
+                    chain.model,
+                    AlphaScheme(float(rho_inf)),
+                    steps,
+                    period=period,
+                    acceleration_scale=self.acceleration_scale,
+                )
+            except RuntimeError as exc:  # no C compiler: the Python flow
+                logger.warning("inertial shooting: %s; using the Python flow", exc)
+                self.flow_kind = "python"
+            else:
+                # one compiled flow serves every segment (the system is autonomous)
+                self.flows = [engine_flow] * m
+        if self.flow_kind == "python":
 
-        def jacobians(q, v, omega):
-            return chain.jacobians(q, v, 0.0)
+            def force(q, v, omega):
+                return chain.model.force(q, v, 0.0)
 
-        self.flows = [
-            AlphaFlow(
-                chain.M,
-                force,
-                jacobians,
-                None,
-                period,
-                n_steps=steps,
-                rho_inf=rho_inf,
-                state="full",
-                acceleration_scale=self.acceleration_scale,
-            )
-            for _ in range(m)
-        ]
+            def jacobians(q, v, omega):
+                return chain.jacobians(q, v, 0.0)
+
+            self.flows = [
+                AlphaFlow(
+                    chain.M,
+                    force,
+                    jacobians,
+                    None,
+                    period,
+                    n_steps=steps,
+                    rho_inf=rho_inf,
+                    state="full",
+                    acceleration_scale=self.acceleration_scale,
+                )
+                for _ in range(m)
+            ]
         A = (chain.M @ self.J).tocsc()
         Z = sp.csc_matrix((n, n))
         # grad L_z: d/dq = J^T M v = -A v (J skew, commuting with M), d/dv = A q.
@@ -237,7 +282,7 @@ class InertialChainShooting:
     def _guard(self, fn, u, param):
         try:
             return fn(u, param)
-        except FlowDidNotConverge as exc:
+        except (FlowDidNotConverge, IntegratorError) as exc:
             raise NewtonDidNotConverge(f"flow map failed: {exc}") from exc
 
     def residual(self, u: FloatArray, param: float) -> FloatArray:
