@@ -1,16 +1,17 @@
 """Benchmark: a 16-point helicoseir sweep in process and on 1 and 2 Dask workers.
 
-The study at each point is the rotating-chain continuation (helicoseir: 14 elements,
-the straight chain and the first nontrivial branch, with the 3D stability of every
-point: about 5-7 s of CPU a point), the grid 16 bending stiffnesses EI / (mu g L^3)
-from 1e-4 to 1e-2.  Three runs of the same sweep, each into a fresh store: one by one
-in this process (no Dask), on a LocalCluster of 1 worker and of 2 workers (cluster
-start-up included; it is also timed alone).  Speed-up = in-process wall time / sweep
-wall time; overhead per task = (wall time on 1 worker - start-up - in-process wall
-time) / tasks: serialization, scheduling, results travelling back and the workers'
-first imports.  Also checks that the three Datasets are equal, and times the store's
-per-point write and read (the ``.npz`` point files with their content hash) against
-the netCDF files of store format 1 for the same point.
+The study at each point is the rotating-chain continuation (helicoseir: 12 elements,
+the straight chain and the first three nontrivial branches, with the 3D stability of
+every point: about 5-8 s of CPU a point), the grid 16 bending stiffnesses
+EI / (mu g L^3) from 1e-4 to 1e-2.  Three runs of the same sweep, each into a fresh
+store: one by one in this process (no Dask), on a LocalCluster of 1 worker and of 2
+workers (cluster start-up included; it is also timed alone), all with one BLAS thread
+per process.  Speed-up = in-process wall time / sweep wall time; overhead per task =
+(wall time on 1 worker - start-up - in-process wall time) / tasks: serialization,
+scheduling, results travelling back and the workers' first imports.  Also checks that
+the three Datasets are equal, and times the store's per-point write and read (the
+``.npz`` point files with their content hash) against the netCDF files of store format
+1 for the same point.
 
 Prints the table and writes reports/bench_sweep.md and reports/bench_sweep.csv, with
 the commit, core count and load average.  The machine has 2 cores shared with other
@@ -22,24 +23,33 @@ Run: python reports/bench_sweep.py [--quick]   (quick: 4 points of 6 elements, n
 
 from __future__ import annotations
 
-import argparse
-import csv
 import os
-import tempfile
-import time
-from pathlib import Path
 
-import numpy as np
-import xarray as xr
-from _common import provenance
+# One BLAS thread in this process too, as Dask's nanny gives each worker
+# (distributed.nanny.pre-spawn-environ): the in-process reference and the workers then
+# do the same single-threaded work.  With OpenBLAS's default 2 threads on this shared
+# 2-core machine the in-process run spent twice the CPU (measured: 114 s against 63 s
+# for the same 16 points at a load of 10) and ran slower than one worker.
+for _name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_name] = "1"
 
-from ancf_core.atomic import atomic_path, write_text
-from ancf_core.results import write_netcdf
-from ancf_core.sweep import IN_PROCESS, SweepStore, run_sweep
+import argparse  # noqa: E402
+import csv  # noqa: E402
+import tempfile  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+import xarray as xr  # noqa: E402
+from _common import provenance  # noqa: E402
+
+from ancf_core.atomic import atomic_path, write_text  # noqa: E402
+from ancf_core.results import write_netcdf  # noqa: E402
+from ancf_core.sweep import IN_PROCESS, SweepStore, run_sweep  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 G = 9.81  # [m s-2]; mu = 1 kg/m, L = 1 m: EI [N m2] = ratio * mu g L^3
-FIXED = {"branches": 1, "n_elements": 14, "stability_3d": True}
+FIXED = {"branches": 3, "n_elements": 12, "stability_3d": True}
 FIXED_QUICK = {"branches": 1, "n_elements": 6, "stability_3d": False}
 
 
@@ -195,6 +205,8 @@ def main() -> None:
     n_vars = len(results["in-process"].data_vars)
     per_task = rows[0]["task_sum_s"] / n
     dirty = " with uncommitted code changes" if prov["dirty"] else ""
+    nb = fixed["branches"]
+    branches = "branch 1" if nb == 1 else f"branches 1-{nb}"
     lines = [
         "# Benchmark: a helicoseir sweep on Dask",
         "",
@@ -204,11 +216,12 @@ def main() -> None:
         "the end.",
         "",
         f"{n} grid points (EI / (mu g L^3) = 1e-4 ... 1e-2, helicoseir continuation "
-        f"with {fixed['n_elements']} elements, the straight chain and branch 1, "
+        f"with {fixed['n_elements']} elements, the straight chain and {branches}, "
         f"{'with' if fixed['stability_3d'] else 'no'} 3D stability: "
         f"{per_task:.1f} s a point in process), run in process and on a "
         "LocalCluster of 1 and 2 single-threaded worker processes on this 2-core "
-        "machine (shared with other users: see the load average). The three "
+        "machine (shared with other users: see the load average), one BLAS thread "
+        "per process everywhere (as Dask gives its workers). The three "
         "Datasets are equal (`xr.testing.assert_equal`).",
         "",
         *table(rows),
