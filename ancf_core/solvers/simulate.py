@@ -41,6 +41,7 @@ __all__ = [
     "DeferredInterrupt",
     "RunInterrupted",
     "RunStats",
+    "StepLimitExceeded",
     "StepRecord",
     "Trajectory",
     "check_run_size",
@@ -149,6 +150,10 @@ def _output_grid(
 
 class RunInterrupted(Exception):
     """Raised by ``iter_steps`` between steps when its ``stop_requested()`` is True."""
+
+
+class StepLimitExceeded(IntegratorError):
+    """A run took more steps than its limit (error-controlled steps shrinking away)."""
 
 
 class DeferredInterrupt:
@@ -297,6 +302,7 @@ def iter_steps(
     output_times: NDArray[np.float64] | None = None,
     stop_requested: Callable[[], bool] | None = None,
     costs: dict[str, float] | None = None,
+    max_steps: int | None = None,
 ) -> Iterator[StepRecord]:
     """Yield the recorded points of a run, the initial state first.
 
@@ -316,6 +322,8 @@ def iter_steps(
     output_times : (m,) ndarray | None -- increasing times in [t0, t_end] [s]
     stop_requested : callable () -> bool | None -- checked before every step; True
         raises ``RunInterrupted`` (the state is then that of the last accepted step)
+    max_steps : int | None -- accepted steps allowed; more raise ``StepLimitExceeded``
+        (fixed-step runs are refused up front by ``check_run_size`` instead)
     costs : dict | None -- receives ``setup_time``, ``setup_cpu_time`` [s] of the
         integrator's init and, from integrators that compile, ``compile_time`` and
         ``compile_cpu_time`` [s]
@@ -328,6 +336,8 @@ def iter_steps(
     ------
     RunInterrupted
         When ``stop_requested()`` turned True.
+    StepLimitExceeded
+        After ``max_steps`` accepted steps, before t_end.
     NewtonDidNotConverge, StepSizeCollapsed, SolutionBlewUp, SundialsFailure
         When a step fails, after every point before it has been yielded.
     ValueError, TypeError
@@ -382,6 +392,13 @@ def iter_steps(
     def check_stop() -> None:
         if stop_requested is not None and stop_requested():
             raise RunInterrupted(f"stopped after t = {state.t:.10g} s")
+        if max_steps is not None and state.counters.steps >= max_steps:
+            raise StepLimitExceeded(
+                f"{state.counters.steps} steps by t = {state.t:.10g} s reach the limit "
+                f"max_steps={max_steps:.6g} before t_end = {t_end:.6g} s (steps too "
+                "small for the tolerance?); pass --allow-large to lift the limit",
+                t=state.t,
+            )
 
     def fail(status: Any) -> IntegratorError:
         assert status.failure is not None
@@ -562,6 +579,7 @@ def simulate(
                 rtol=rtol,
                 output_times=output_times,
                 stop_requested=lambda: sigint.requested,
+                max_steps=None if limits.max_steps is None else int(limits.max_steps),
                 costs=costs,
             ):
                 records.append(rec)

@@ -472,6 +472,18 @@ def test_limits_refuse_past_them_and_allow_below(tmp_path: Path) -> None:
         limits=tight,
     )
     assert ds.attrs["status"] == "completed" and ds.time.size == 41
+    # error-controlled steps are counted during the run: DOPRI5 at rtol 1e-6 needs
+    # several hundred steps for 1 s of the pendulum (772 measured), so 50 stop it
+    ds = simulate_scene(
+        "pendulum",
+        {"n_elements": 2},
+        integrator="dopri5",
+        rtol=1e-6,
+        t_end=1.0,
+        limits=tight,
+    )
+    assert ds.attrs["status"] == "failed" and "max_steps=50" in ds.attrs["message"]
+    assert ds.attrs["steps"] == 50 and float(ds.time[-1]) < 1.0
     # --allow-large passes SizeLimits.unlimited(): no limit refuses anything
     SizeLimits.unlimited().check("max_steps", 1e30, "anything")
 
