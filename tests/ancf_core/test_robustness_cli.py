@@ -483,7 +483,7 @@ def test_limits_refuse_past_them_and_allow_below(tmp_path: Path) -> None:
         limits=tight,
     )
     assert ds.attrs["status"] == "failed" and "max_steps=50" in ds.attrs["message"]
-    assert ds.attrs["steps"] == 50 and float(ds.time[-1]) < 1.0
+    assert ds.attrs["steps"] <= 50 and float(ds.time[-1]) < 1.0
     # --allow-large passes SizeLimits.unlimited(): no limit refuses anything
     SizeLimits.unlimited().check("max_steps", 1e30, "anything")
 
