@@ -212,3 +212,53 @@ def test_adaptive_output_points_are_interpolated_to_the_method_accuracy():
     free = simulate(system, CompiledAlpha(rho_inf=0.9), 2.0, rtol=rtol,
                     output_times=[2.0])
     assert traj.stats.steps <= free.stats.steps + 1
+
+
+# Every scene that simulates, on a small mesh: the engine and the Python
+# generalized-alpha are two implementations of the same discrete method (same scheme,
+# Newton options and tolerance), so their trajectories agree to the Newton tolerance
+# (increments to 1e-9 |q|; accumulated over 20 steps: 1e-7 max|q| leaves room).
+SCENE_CASES = {
+    "pendulum": {"n_elements": 4},
+    "cantilever": {"n_elements": 4},
+    "helicoseir": {"n_elements": 3},
+    "stepped_beam": {"n_elements_thin": 2},
+    "rotating_strip": {"n_elements": 2},
+    "plate_weight": {"n_elements_length": 2, "n_elements_width": 1},
+}
+
+
+@pytest.mark.parametrize("scene", list(SCENE_CASES))
+def test_engine_equals_python_generalized_alpha_on_every_scene(scene):
+    from ancf_core.scenes import get_scene
+
+    sm = get_scene(scene).make(SCENE_CASES[scene])
+    dt = sm.dt or 1e-3
+    integ = CompiledAlpha(rho_inf=0.8)
+    # 2 x 1 plate elements: Newton stalls in both implementations at t = 0.038 s
+    # (h = 2e-3 s); the mesh is for this comparison only
+    t_end = (10 if scene == "plate_weight" else 20) * dt
+    a = simulate(sm.model, integ, t_end, dt=dt, initial_state=sm.initial_state)
+    b = simulate(sm.model, integ.python_reference(), t_end, dt=dt,
+                 initial_state=sm.initial_state)
+    assert a.status == b.status == "completed", (a.message, b.message)
+    scale = float(np.max(np.abs(b.q)))
+    np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-7 * scale)
+    np.testing.assert_allclose(a.t, b.t, rtol=0, atol=1e-12)
+
+
+def test_engine_tolerance_holds_on_a_fine_mesh_with_coarse_steps():
+    # issue 12: a residual tolerance relative to a nodal gravity load made modified
+    # Newton fail at 16+ elements with h = 2e-3 s; the engine's increment test does
+    # not depend on the mesh: 32 elements, h = 2e-3 s, same result as the Python
+    # integrator with full Newton (a different iteration, the same discrete solution)
+    from ancf_core.scenes import get_scene
+    from ancf_core.solvers.integrators import NewtonOptions
+
+    sm = get_scene("pendulum").make({"n_elements": 32})
+    a = simulate(sm.model, CompiledAlpha(rho_inf=0.8), 0.1, dt=2e-3)
+    b = simulate(sm.model, GeneralizedAlpha(rho_inf=0.8, newton=NewtonOptions()), 0.1,
+                 dt=2e-3)
+    assert a.status == b.status == "completed", (a.message, b.message)
+    assert a.stats.factorizations < b.stats.factorizations
+    np.testing.assert_allclose(a.q[-1], b.q[-1], rtol=0, atol=1e-7)
