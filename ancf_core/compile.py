@@ -88,7 +88,7 @@ def verified(lib: Path) -> bool:
 
 
 @functools.lru_cache(maxsize=None)
-def _fallback_cache_dir(unusable: Path, reason: str) -> Path | None:
+def _fallback_cache_dir(unusable: Path, reason: str, fallback: str) -> Path | None:
     """Return this process's temporary cache for ``unusable`` (warned about once).
 
     Cached per unusable directory: one warning and one temporary directory per process,
@@ -99,10 +99,11 @@ def _fallback_cache_dir(unusable: Path, reason: str) -> Path | None:
     except OSError as exc:
         log.warning(
             "kernel cache %s is unusable (%s) and no temporary directory can be made "
-            "(%s): using CasADi's evaluator",
+            "(%s): %s",
             unusable,
             reason,
             exc,
+            fallback,
         )
         return None
     atexit.register(shutil.rmtree, tmp, ignore_errors=True)
@@ -115,7 +116,7 @@ def _fallback_cache_dir(unusable: Path, reason: str) -> Path | None:
     return tmp
 
 
-def _usable_dir(cache: Path) -> Path | None:
+def _usable_dir(cache: Path, fallback: str) -> Path | None:
     """Return ``cache`` when it can be created and written, else the fallback."""
     try:
         cache.mkdir(parents=True, exist_ok=True)
@@ -124,7 +125,7 @@ def _usable_dir(cache: Path) -> Path | None:
         os.unlink(probe)
         return cache
     except OSError as exc:
-        return _fallback_cache_dir(cache, exc.strerror or type(exc).__name__)
+        return _fallback_cache_dir(cache, exc.strerror or type(exc).__name__, fallback)
 
 
 def _build(
@@ -198,6 +199,7 @@ def compile_c_sources(
     compiler: str | None = "auto",
     flags: tuple[str, ...] = CFLAGS,
     link: tuple[str, ...] = ("-lm",),
+    fallback: str = "not compiled",
 ) -> T | None:
     """Build (once, cached and verified) a shared library from C sources and load it.
 
@@ -213,6 +215,7 @@ def compile_c_sources(
         disables compilation
     flags, link : tuple of str -- compiler flags (part of the cache key) and link
         libraries
+    fallback : str -- what the caller does without the library, for the warnings
 
     Returns
     -------
@@ -246,13 +249,13 @@ def compile_c_sources(
         ok, result = _load(lib, loader, ": rebuilding it")
         if ok:
             return result
-    elif lib.exists():
+    elif lib.with_name(lib.name + HASH_SUFFIX).exists():
         log.warning(
-            "%s does not match the hash recorded when it was built (or has none): "
-            "rebuilding it",
-            lib,
+            "%s does not match the hash recorded when it was built: rebuilding it", lib
         )
-    cache = _usable_dir(requested)
+    elif lib.exists():  # a cache of an older ancfkit: no hash to verify, not damage
+        log.info("%s has no recorded hash: rebuilding it", lib)
+    cache = _usable_dir(requested, fallback)
     if cache is None:
         return None
     if cache != requested:
@@ -263,9 +266,9 @@ def compile_c_sources(
                 return result
     failure = _build(cc, lib, encoded, flags, link)
     if failure is not None:
-        log.warning("%s: %s; using CasADi's evaluator", name, failure)
+        log.warning("%s: %s; %s", name, failure, fallback)
         return None
-    ok, result = _load(lib, loader, " after a rebuild: using CasADi's evaluator")
+    ok, result = _load(lib, loader, f" after a rebuild: {fallback}")
     if not ok:
         _discard(lib)
     return result
@@ -312,5 +315,6 @@ def compile_function(
         lambda lib: ca.external(name, str(lib)),
         cache_dir=cache_dir,
         compiler=cc,
+        fallback="using CasADi's evaluator",
     )
     return fn if compiled is None else compiled

@@ -46,12 +46,13 @@ def test_compiled_and_interpreted_agree(tmp_path):
     P = mesh.params.T
     a_c = Assembler(mesh, compiled=True, cache_dir=tmp_path)
     a_i = Assembler(mesh, compiled=False)
-    assert any(p.suffix == ".so" for p in tmp_path.iterdir()), "nothing was compiled"
     # same arithmetic in C (-O2) and in the VM: a few ulps of the largest term
     np.testing.assert_allclose(a_c.force(q, P), a_i.force(q, P), rtol=1e-12, atol=1e-9)
     np.testing.assert_allclose(a_c.element_tangents(q, P), a_i.element_tangents(q, P),
                                rtol=1e-12, atol=1e-7)
     np.testing.assert_allclose(a_c.energy(q, P), a_i.energy(q, P), rtol=1e-12)
+    # kernels compile on first use: after the calls, their libraries are in the cache
+    assert any(p.suffix == ".so" for p in tmp_path.iterdir()), "nothing was compiled"
 
 
 def test_cache_reuses_library(tmp_path):
