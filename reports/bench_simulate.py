@@ -281,6 +281,44 @@ def strip_defaults(t_end, out_rows):
     return row
 
 
+def strip_mesh_study(meshes, reference_mesh, t_end, out_rows):
+    """Tip history of the default strip under mesh refinement against a finer mesh.
+
+    Error-controlled steps at rtol 1e-6 (time error far below the mesh error); the
+    error of each tip component is max over t of |r_n(t) - r_ref(t)|; the observed
+    order is the log-log slope against the element length.
+    """
+    from ancf_core.simulation import simulate_scene
+
+    def run(n):
+        return simulate_scene("rotating_strip", {"n_elements": n}, t_end=t_end,
+                              rtol=1e-6, n_output=200)
+
+    ref = run(reference_mesh)
+    rows = []
+    for n in meshes:
+        ds = run(n)
+        row = {"section": "rotating_strip_mesh", "n_elements": n, "t_end": t_end,
+               "reference_mesh": reference_mesh, "status": ds.attrs.get("status"),
+               "cpu_time": ds.attrs["cpu_time"],
+               "final_twist": float(ds.tip_twist.values[-1]),
+               "reference_final_twist": float(ref.tip_twist.values[-1])}
+        for k in ("tip_x", "tip_y", "tip_z"):
+            row[f"{k}_error"] = float(np.max(np.abs(ds[k].values - ref[k].values)))
+        rows.append(row)
+        print(f"strip mesh {n}: errors x {row['tip_x_error']:.2e} y "
+              f"{row['tip_y_error']:.2e} z {row['tip_z_error']:.2e} m, final twist "
+              f"{row['final_twist']:.3f} rad (reference {row['reference_final_twist']:.3f})",
+              flush=True)
+    h = 1.0 / np.array([r["n_elements"] for r in rows], float)
+    orders = {k: slope(h, [r[f"{k}_error"] for r in rows]) for k in ("tip_x", "tip_y",
+                                                                        "tip_z")}
+    for r in rows:
+        r.update({f"order_{k}": v for k, v in orders.items()})
+    out_rows.extend(rows)
+    return rows, orders
+
+
 def main() -> None:
     args = parse_args(__doc__.splitlines()[0])
     out = args.out
@@ -289,10 +327,12 @@ def main() -> None:
         pend = exudyn_comparison((16,), (5e-4,), 0.2, 1, rows)
         scal = per_step_scaling((16, 32), 5e-4, 0.05, 1, rows)
         strip = strip_defaults(0.5, rows)
+        mesh, orders = strip_mesh_study((2, 4), 8, 0.5, rows)
     else:
         pend = exudyn_comparison((32, 64), (5e-4, 2.5e-4), 1.0, 3, rows)
         scal = per_step_scaling((32, 64, 128, 256), 5e-4, 0.2, 3, rows)
         strip = strip_defaults(10.0, rows)
+        mesh, orders = strip_mesh_study((4, 8, 16, 24), 48, 10.0, rows)
     keys = sorted({k for r in rows for k in r})
     buf = io.StringIO()
     w = csv.DictWriter(buf, keys)
@@ -350,7 +390,25 @@ def main() -> None:
               f"fixed h = 2e-4 s: {strip['tip_error']:.2e} m "
               f"({strip['tip_error'] / strip['length']:.1e} of the length; that "
               f"reference costs {strip['reference_cpu_per_simulated']:.3f} CPU / "
-              "simulated)."]
+              "simulated).", "",
+              f"## rotating_strip under mesh refinement ({mesh[0]['t_end']:g} s, rtol "
+              "1e-6)", "",
+              f"Against {mesh[0]['reference_mesh']} elements; observed order of the tip "
+              f"error in the element length: x {orders['tip_x']:.2f}, y "
+              f"{orders['tip_y']:.2f}, z {orders['tip_z']:.2f}. The edgewise strip's "
+              "weight is about 2e4 times its lateral-torsional buckling load (cantilever "
+              "under distributed weight, q_cr L^3 = 12.85 sqrt(EI_weak GJ), Timoshenko and "
+              "Gere, Theory of Elastic Stability, ch. 6, lateral buckling): it flops over and twists "
+              "within the first second, and the side it falls to (the sign of the twist "
+              "and of tip_y) is set by round-off-size asymmetries; tip_x and tip_z "
+              "do not depend on that side.", "",
+              "| elements | tip_x error [m] | tip_y error [m] | tip_z error [m] | final "
+              "twist [rad] | CPU [s] |", "|---:|---:|---:|---:|---:|---:|"]
+    lines += [f"| {r['n_elements']} | {r['tip_x_error']:.2e} | {r['tip_y_error']:.2e} | "
+              f"{r['tip_z_error']:.2e} | {r['final_twist']:.3f} | {r['cpu_time']:.2f} |"
+              for r in mesh]
+    lines += [f"| {mesh[0]['reference_mesh']} (reference) | | | | "
+              f"{mesh[0]['reference_final_twist']:.3f} | |"]
     write_text(out / "bench_simulate.md", "\n".join(lines) + "\n")
     write_sidecar(out, "bench_simulate", [
         {"file": "bench_simulate.md", "title": "Time-integration benchmark",
