@@ -19,9 +19,9 @@ The energy uses |k|^2, no square root of |r' x r''|: smooth at zero curvature, s
 configurations and inflection points are regular.  The Kelvin-Voigt strains
 (``strain_terms``) are the axial strain and the curvature magnitude |k| (blended into
 the vector k where the element is nearly straight), whose rates a rigid motion leaves at
-zero; the vector k turns with the body and its rate would resist the rigid rotation of a curved cable
-(:mod:`ancf_core.elements.strains` says what this costs: the rate at which the bending
-plane turns about the tangent is not damped).
+zero; the vector k turns with the body and its rate would resist the rigid rotation of
+a curved cable (:mod:`ancf_core.elements.strains` says what this costs: the rate at
+which the bending plane turns about the tangent is not damped).
 
 The module also holds the centerline helpers shared by every Hermite line element in
 space (``centerline``, ``line_mass_matrix``, ``line_gravity_force``).  Forces and
@@ -166,8 +166,8 @@ class Cable3D(AbstractElement):
 
         The curvature enters as |k| (blended into the vector k where the element bends
         by less than ``strains.STRAIGHT_ANGLE``), not as the vector k, which turns with
-        the body: the Kelvin-Voigt damping built on these
-        strains does not resist rigid motion (:func:`~ancf_core.elements.strains.
+        the body: the Kelvin-Voigt damping built on these strains does not resist rigid
+        motion of a bent cable (:func:`~ancf_core.elements.strains.
         objective_bending_strains`); 1/2 sum c |s|^2 is the strain energy.
         """
         return self._line_terms(e, params, objective=True)

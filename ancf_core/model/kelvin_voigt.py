@@ -6,7 +6,11 @@ J = d strain / dq, and its exact Jacobians -dF/dq = d(D_v v)/dq and -dF/dv = D_v
 by CasADi AD of the element kernels (:class:`~ancf_core.elements.base.ViscousKernels`).
 Rigid translations and rotations leave every strain unchanged, so J v = 0 for them and
 a rigidly spinning body keeps its angular velocity; Rayleigh damping alpha M + beta K0
-does not (DESIGN.md, Constraints, loads, damping).
+does not (DESIGN.md, Constraints, loads, damping).  One qualification: a cable without
+torsion cannot have a smooth objective bending damping that also damps a straight
+cable's bending at first order, so Cable3D blends to the vector curvature rate where an
+element bends by less than ``strains.STRAIGHT_ANGLE`` (1e-3 rad) and is exactly
+objective beyond (:mod:`ancf_core.elements.strains`).
 
 About a stress-free state the tangent stiffness is K0 = sum c J^T J (the strains
 vanish), so D_v = eta K0 there: the linearized model has stiffness-proportional damping

@@ -14,10 +14,10 @@ shaft (angle theta(t), rate omega(t) of the smooth spin-up): the top is pinned a
 point (attachment_radius, 0, 0) of that frame and the frame's centrifugal, Coriolis and
 Euler forces act on the chain (:mod:`ancf_core.model.rotating_frame`); Kelvin-Voigt damping
 acts on the rates of the axial strain and of the curvature magnitude, which a rigid rotation
-leaves unchanged, so it is the same force in both frames (a rigidly whirling chain
-dissipates nothing; the rate at which a bent chain's bending plane turns about its tangent
-is not damped, see :mod:`ancf_core.elements.strains`).  Mathematically the 3d model, it is
-the formulation the
+leaves unchanged, so it is the same force in both frames wherever the chain bends by more
+than ``strains.STRAIGHT_ANGLE`` per element (a rigidly whirling bent chain dissipates
+nothing; the rate at which its bending plane turns about the tangent is not damped; see
+:mod:`ancf_core.elements.strains`).  Mathematically the 3d model, it is the formulation the
 helicoseir FMU generates (its shaft speed is an input there), so that the FMU can be
 compared with this native run like with like.  ``free_end_x/y/z`` are then shaft-frame
 coordinates; the dynamic outputs add the inertial ``free_end_x_inertial``,
