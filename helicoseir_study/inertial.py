@@ -49,6 +49,7 @@ from typing import Literal
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
+from threadpoolctl import threadpool_limits
 
 from ancf_core.solvers.engine.flow import EngineFlow
 from ancf_core.solvers.errors import IntegratorError
@@ -280,8 +281,12 @@ class InertialChainShooting:
 
     # ------------------------------------------------- ContinuationProblem
     def _guard(self, fn, u, param):
+        # Dense LAPACK on ~4 n = 500 unknowns (the Floquet eigenvalues): OpenBLAS's
+        # threads only add synchronization on 2 shared cores (measured at load 10:
+        # eigvals of 493 x 493 11.5 s wall with 2 threads, 0.5 s with one).
         try:
-            return fn(u, param)
+            with threadpool_limits(limits=1, user_api="blas"):
+                return fn(u, param)
         except (FlowDidNotConverge, IntegratorError) as exc:
             raise NewtonDidNotConverge(f"flow map failed: {exc}") from exc
 

@@ -4,6 +4,10 @@ References:
 
 * Derivatives of the generalized-alpha flow map: central finite differences of the
   same map (exact discrete sensitivities must agree to the FD truncation error).
+* Two implementations of the same discrete flow: the compiled engine's
+  (``EngineFlow``, the default of ``InertialChainShooting``) and the Python
+  ``AlphaFlow`` (dense LAPACK, its own Newton): the maps, their derivatives and the
+  shooting fixed points agree to the Newton tolerances.
 * Generalized-alpha (Chung & Hulbert, J. Appl. Mech. 60 (1993) 371-375): second-order
   accurate, so the multipliers of a harmonic oscillator over one period approach
   exp(+-i nu T) = 1 with error ratio 4 per halving of h; all roots tend to -rho_inf as
@@ -177,6 +181,33 @@ def test_rotation_generator_and_angular_momentum(mode1):
     np.testing.assert_allclose(grad @ d, fd, rtol=1e-8)
 
 
+def test_engine_flow_equals_the_python_flow_on_the_chain(mode1):
+    """The same scheme (rho_inf 0.7, 32 steps per revolution, state (q, v, c a, c
+    abar)) by the compiled engine and by AlphaFlow from the same state."""
+    c3, q3, omega, _ = mode1
+    engine = InertialChainShooting(c3, q3, omega, n_steps=32)
+    python = InertialChainShooting(c3, q3, omega, n_steps=32, flow="python")
+    assert engine.flow_kind == "engine" and python.flow_kind == "python"
+    x = engine.state(q3, omega)
+    np.testing.assert_allclose(python.state(q3, omega), x, rtol=1e-13, atol=1e-13)
+    a, b = engine.flows[0](x, omega), python.flows[0](x, omega)
+    # Newton stops at 1e-13 |q| (engine) and 1e-12 (AlphaFlow): positions ~1 m
+    np.testing.assert_allclose(a.state, b.state, rtol=0, atol=1e-10)
+    # the monodromy's entries reach ~1e3 (derivatives in the scaled accelerations);
+    # the two iterates' tolerances, amplified by the stiff axial terms, leave ~1e-9
+    # of that (measured 8e-10 at 64 steps)
+    scale = float(np.max(np.abs(b.monodromy)))
+    np.testing.assert_allclose(a.monodromy, b.monodromy, rtol=0, atol=1e-8 * scale)
+    np.testing.assert_allclose(
+        a.dparam, b.dparam, rtol=0, atol=1e-8 * float(np.max(np.abs(b.dparam)))
+    )
+    # the same discrete fixed-point problem: the same solution to the shooting
+    # Newton's tolerance (1e-10)
+    u_engine, u_python = _solve(engine, q3, omega), _solve(python, q3, omega)
+    n = c3.n_dof
+    np.testing.assert_allclose(u_engine[: 4 * n], u_python[: 4 * n], rtol=0, atol=1e-9)
+
+
 def test_inertial_shooting_converges_to_the_direct_equilibrium(mode1):
     """Free-end radius: error ratio 4 per doubling of the steps (second order), the
     Richardson extrapolation equals the direct solution; the unfolding sigma and the
@@ -262,6 +293,8 @@ def test_inertial_shooting_refuses_bad_input(mode1):
         InertialChainShooting(c3, q3, omega, n_steps=33, n_segments=2)
     with pytest.raises(ValueError, match="omega_ref"):
         InertialChainShooting(c3, q3, -1.0)
+    with pytest.raises(ValueError, match="flow must be"):
+        InertialChainShooting(c3, q3, omega, flow="fortran")
     planar = ChainModel(c3.params, planar=True)
     with pytest.raises(ValueError, match="planar"):
         rotation_generator(planar)
