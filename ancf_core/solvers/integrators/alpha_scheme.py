@@ -32,13 +32,19 @@ from typing import Any
 __all__ = ["AlphaScheme"]
 
 
+def _is_symbolic(value: Any) -> bool:
+    """True for a CasADi symbol or expression (checked without importing CasADi)."""
+    return type(value).__module__.startswith("casadi")
+
+
 @dataclass(frozen=True)
 class AlphaScheme:
     """Generalized-alpha parameters from the spectral radius at infinity.
 
     Parameters
     ----------
-    rho_inf : float -- spectral radius at omega h -> infinity, in [0, 1] [1]
+    rho_inf : float -- spectral radius at omega h -> infinity, in [0, 1] [1]; a CasADi
+        symbol is accepted too (generated code with a tunable rho_inf), unchecked
 
     Examples
     --------
@@ -50,6 +56,8 @@ class AlphaScheme:
     rho_inf: float = 1.0
 
     def __post_init__(self) -> None:
+        if _is_symbolic(self.rho_inf):
+            return  # a tunable rho_inf of generated code (an FMU parameter)
         ok = isinstance(self.rho_inf, (int, float)) and not isinstance(
             self.rho_inf, bool
         )
