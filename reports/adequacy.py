@@ -17,13 +17,13 @@ Outputs of interest:
 * ``rotating_strip``: the first two natural frequencies (flatwise, edgewise bending)
   about the straight strip;
 * ``helicoseir``: the lowest natural frequencies of the hanging chain (about its static
-  equilibrium), 3D cable.  The planar 2D chain is not compared with the 3D cable chain:
-  in the plane both evaluate the same strain measures, so they agree to round-off by
-  construction (a check that cannot fail);
+  equilibrium), 3D cable;
 * ``cantilever``: the static tip deflection under a tip force P = 3 N (P L^2 / EI = 3,
-  a large deflection) and the first frequency; the 2D beam against the 3D thin beam with
-  twist (``cantilever3d``, element ``beam3d``: a different element, 14 DOF with its own
-  axial measure and Gauss rules, so the two can differ).
+  a large deflection) and the first frequency.
+
+No 2D model is compared with a 3D one: in a planar case the 3D cable and the 3D thin beam
+evaluate the 2D beam's strain measures (tip deflections equal to 2e-16), so such a
+comparison agrees by construction and cannot fail.
 
 Static and modal models are evaluated with CasADi's VM (``compiled=False``): every new
 mesh size would otherwise compile a new mapped kernel, which costs more than the
@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 import xarray as xr
-from _common import check, parse_args, provenance_line, write_sidecar
+from _common import parse_args, provenance_line, write_sidecar
 
 from ancf_core.analysis import modal_analysis, static_analysis
 from ancf_core.atomic import atomic_path, write_text
@@ -103,7 +103,7 @@ def studies(quick: bool) -> list[Study]:
     if quick:
         return [
             Study("cantilever", "tip deflection (P L^2/EI = 3)", "n_elements",
-                  mesh("n_elements", (1, 2, 4, 8), tip_force=3.0),
+                  mesh("n_elements", (1, 2, 4), tip_force=3.0),
                   {"n_elements": 16, "tip_force": 3.0}, static_output("tip_w")),
             Study("stepped_beam", "tip_y under gravity, hybrid", "n_modes",
                   mesh("n_modes", (1, 2, 3), model="hybrid"),
@@ -181,28 +181,13 @@ def main() -> None:
     args = parse_args(__doc__.splitlines()[0])
     cache: dict = {}
     rows = [run(s, cache) for s in studies(args.quick)]
-    # the 2D beam against the 3D thin beam with twist (a different element) on the
-    # planar large-deflection cantilever, at the same 8-element mesh
+    # No 2D-against-3D rows: in a planar case the 3D cable and the 3D thin beam evaluate
+    # the 2D beam's strain measures (their tip deflections agreed with the 2D beam's to
+    # 2e-16), so such a row agrees by construction and cannot fail.
     extra, checks, attrs = [], [], {"tolerance": TOLERANCE}
-    k2 = ("cantilever", "tip deflection (P L^2/EI = 3)",
-          (("n_elements", 8), ("tip_force", 3.0)))
-    if k2 in cache:
-        w3 = float(static_analysis("cantilever3d", {"element": "beam3d", "n_elements": 8,
-                                                    "tip_force": 3.0},
-                                   compiled=False).tip_w)
-        d = abs(float(cache[k2][0]) / w3 - 1)
-        attrs.update(cantilever_tip_w_2d=float(cache[k2][0]), cantilever_tip_w_beam3d=w3,
-                     cantilever_2d_vs_beam3d=d)
-        text = f"{d:.2e}"
-        checks.append(check("adequacy/adequacy.nc", "attrs.cantilever_2d_vs_beam3d", d,
-                            text=text))
-        extra.append(f"cantilever: the 2D beam's tip deflection at 8 elements is {text} "
-                     "relative from the 3D thin beam's (Beam3D, planar load): 2D "
-                     f"{'suffices' if d <= TOLERANCE else 'does not suffice'} within "
-                     f"{100 * TOLERANCE:.0f}%.")
-    extra.append("The planar 2D chain is not compared with the 3D cable chain: in the plane "
-                 "both evaluate the same strain measures and agree to round-off by "
-                 "construction.")
+    extra.append("The planar 2D models are not compared with the 3D ones (cable, thin "
+                 "beam): in a planar case they evaluate the same strain measures and agree "
+                 "to round-off by construction.")
     n = max(len(r["values"]) for r in rows)
     dev = np.full((len(rows), n), np.nan)
     ref = np.full((len(rows), n), -1)
