@@ -238,7 +238,7 @@ def main() -> None:
         "file": "adequacy.md", "title": "Model adequacy: fewest elements per scene",
         "paragraph": "For each scene, the fewest elements (and modes for the hybrid "
                      "stepped beam) that keep the output of interest within 1% of a "
-                     "much finer model; " + " ".join(extra), "checks": checks}], order=42)
+                     "much finer model. " + " ".join(extra), "checks": checks}], order=42)
 
 
 if __name__ == "__main__":
