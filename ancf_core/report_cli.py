@@ -220,9 +220,14 @@ def write_readme(out: Path, cars: list[dict], results, run: dict, others: list[s
                       for c in cars})
     commit_text = ", ".join(f"`{sha[:10]}`" + (" (with uncommitted code changes)" if d else "")
                             for sha, d in commits) or "unknown"
+    if len({sha for sha, _ in commits}) > 1:
+        commit_text = ("commits " + commit_text + " (the checkout changed during the run: "
+                       "each section names its script's commit in its sidecar)")
+    else:
+        commit_text = "commit " + commit_text
     lines = ["# ancfkit reports", "",
              f"Every section below comes from one run of `{run.get('command', 'ancf report')}`"
-             f" (run `{run['run_id']}`, {run.get('date', '')}, commit {commit_text}, "
+             f" (run `{run['run_id']}`, {run.get('date', '')}, {commit_text}, "
              f"{run.get('cpu_count', '?')} cores). Each figure is made by the script named "
              "under it; its sidecar `<script>.figures.json` records the commit, command, "
              "load and date of the run.", ""]
