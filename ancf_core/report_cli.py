@@ -258,6 +258,8 @@ def write_readme(out: Path, cars: list[dict], results, run: dict, others: list[s
             lines += ["## Tables not rewritten by this run", "",
                       "Each says in its header how and when it was made.", ""] \
                 + [f"- [{t}]({t})" for t in stale] + [""]
+    if tables and results is None:  # --assemble: no run log to tell fresh from stale
+        lines += ["## Tables", ""] + [f"- [{t}]({t})" for t in tables] + [""]
     if results is not None:
         lines += ["## Run log", "", "| script | what | status | time [s] |",
                   "|---|---|---|---:|"]
