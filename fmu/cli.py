@@ -216,6 +216,17 @@ def _check(args: argparse.Namespace) -> int:
         _check_grid(md, args)
         _check_fmi_version(args.fmu, args.fmi_version)
         reference = None
+        if args.scene is None and not args.set and _is_engine_scene_fmu(args.fmu):
+            # an engine-backed scene FMU: compare with the native run of its scene
+            from fmu.engine_scenes import check_against_native_engine
+
+            report = check_against_native_engine(
+                args.fmu,
+                stop_time=args.stop_time,
+                step=args.step,
+                parameters=parameters,
+            )
+            return _print_report(args, report)
         if args.scene is None and not args.set and _is_native_scene_fmu(args.fmu):
             # an ANCF scene FMU: compare with the native `ancf simulate` run
             from fmu.native import check_against_native
@@ -245,6 +256,12 @@ def _check(args: argparse.Namespace) -> int:
     except (ValueError, RuntimeError, OSError) as exc:
         return _error(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
     return _print_report(args, report)
+
+
+def _is_engine_scene_fmu(path: str) -> bool:
+    from fmu.engine_scenes import is_engine_scene_fmu
+
+    return is_engine_scene_fmu(path)
 
 
 def _is_native_scene_fmu(path: str) -> bool:

@@ -232,6 +232,8 @@ def _config_header(
         )
         protos.append(f"#define MODEL_{role.upper()} {sym}")
         protos.append(f"#define MODEL_{role.upper()}_WORK {sym}_work")
+    # an engine-backed model (fmu.engine_scenes) adds HAS_ENGINE and its prototypes
+    protos += list(getattr(step_model, "config_lines", ()))
     time_rows = [v for v in table if v.role == "time"]
     int_index = {v.role: i for i, v in enumerate(integers)}
     values = {
@@ -371,12 +373,17 @@ def generate_sources(
     headers = fmi_header_directory(fmi_version)
     header_names = FMI_HEADERS[fmi_version]
     header_text = b"".join((headers / h).read_bytes() for h in header_names)
-    c_files = (api_file, CORE_C, casadi_file)
+    # extra C of the step model (fmu.engine_scenes: the compiled engine and its layout)
+    extra_sources = tuple(getattr(step_model, "extra_sources", ()))
+    for name, text in extra_sources:
+        (out / name).write_text(text)
+    c_files = (api_file, CORE_C, casadi_file, *(name for name, _ in extra_sources))
     # GUID: hash of everything that defines the binary's behaviour and the XML without
     # GUID.
     content = b"\0".join(
         [
             code.encode(),
+            *(text.encode() for _, text in extra_sources),
             *(templates[name].encode() for name in sorted(templates)),
             _config_header(step_model, "{}", casadi_file, fmi_version).encode(),
             model_description_xml(step_model, "{}", c_files, fmi_version).encode(),
@@ -399,6 +406,8 @@ def generate_sources(
         extra = (BUILD_DESCRIPTION_FILE,)
     _compile_check(out, CORE_C, compiler)
     _compile_check(out, api_file, compiler)
+    for name, _ in extra_sources:
+        _compile_check(out, name, compiler)
     xml = model_description_xml(step_model, guid, c_files, fmi_version)
     logger.info(
         "generated %s FMI %d.0 sources in %s (guid %s, sha256 %s)",

@@ -3,8 +3,8 @@
 This module owns the one explicit table of FMU-capable scenes and the toy scene
 ``oscillator`` that the FMU machinery is built and tested against. ``helicoseir`` and
 ``rotating_strip`` are built by `fmu.ancf_scenes` (their drive as the FMU input),
-``stepped_beam`` by `fmu.base_driven`; other ancf_core scenes answer with a clear
-error. It does not build ANCF models itself.
+``stepped_beam`` by `fmu.base_driven`; the other ancf_core scenes by the generic
+engine route `fmu.engine_scenes` from their interface table `fmu.scene_io`. It does not build ANCF models itself.
 """
 
 from __future__ import annotations
@@ -284,6 +284,15 @@ def _build_dc_motor(params: Mapping[str, float]) -> StepModel:
     return motor_step_model()
 
 
+def _engine_builder(scene: str) -> Callable[[Mapping[str, float]], StepModel]:
+    def build(params: Mapping[str, float]) -> StepModel:
+        from fmu.engine_scenes import engine_step_model
+
+        return engine_step_model(scene, params)
+
+    return build
+
+
 # The one explicit table (STYLE.md: no self-registration). ANCF scenes are added here;
 # their builders (fmu.ancf_scenes) import ancf_core lazily.
 _SCENES: dict[str, Callable[[Mapping[str, float]], StepModel]] = {
@@ -292,6 +301,13 @@ _SCENES: dict[str, Callable[[Mapping[str, float]], StepModel]] = {
     "rotating_strip": _build_rotating_strip,
     "stepped_beam": _build_stepped_beam,
     "dc_motor": _build_dc_motor,
+    # the scene's own Model + fmu.scene_io's declared inputs, the compiled engine inside
+    "cantilever": _engine_builder("cantilever"),
+    "cantilever3d": _engine_builder("cantilever3d"),
+    "pendulum": _engine_builder("pendulum"),
+    "plate_strip": _engine_builder("plate_strip"),
+    "plate": _engine_builder("plate"),
+    "plate_weight": _engine_builder("plate_weight"),
 }
 # Scenes of the issue planned as FMUs; every ancf_core scene also counts as known.
 _SCENES_WITHOUT_FMU: tuple[str, ...] = ()

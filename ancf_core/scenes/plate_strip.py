@@ -145,9 +145,13 @@ def plate_strip(
     tip_force: float,
     n_elements_length: int,
     n_elements_width: int,
+    density: float = 0.0,
     compiled: bool = True,
 ) -> SceneModel:
     """Build the cantilevered plate strip (parameters in SI, see ``PARAMETERS``).
+
+    ``density`` [kg m-3] is not in the parameter table: the benchmark is static (0);
+    the strip's FMU (fmu.scene_io) gives it a mass to integrate in time.
 
     Examples
     --------
@@ -166,6 +170,7 @@ def plate_strip(
         tip_force=tip_force,
         n_elements_length=n_elements_length,
         n_elements_width=n_elements_width,
+        density=density,
         compiled=compiled,
     )
     params = dict(

@@ -32,6 +32,15 @@
 #include <stdio.h>
 #include <string.h>
 
+/* HAS_ENGINE (model_config.h of fmu/engine_scenes.py): the substep is the compiled engine
+ * (engine.c: modified Newton, banded LU kept across substeps and doSteps in the instance)
+ * instead of the CasADi step; its kept tangent and factorization are dropped whenever the
+ * inputs or parameters change and when an FMU state is got or set, so that a replay from
+ * any state is bit-identical. */
+#ifndef HAS_ENGINE
+#define HAS_ENGINE 0
+#endif
+
 #define STATE_MAGIC 0x32554d4643464e41LL /* "ANCFCFMU2" little endian, version 2 */
 #define GUID_BYTES 48
 #define TIME_RTOL 1e-9
@@ -74,6 +83,7 @@ struct Instance {
     double res_norm;
     double res_floor;
     long long evaluations; /* step evaluations in the current doStep */
+    void* engine;          /* HAS_ENGINE: the engine's memory (MODEL_ENGINE_SIZE bytes) */
 };
 
 /* ---------------------------------------------------------------- logging */
@@ -142,7 +152,13 @@ static int eval_init(Instance* c, double* x_out) {
     c->arg[1] = c->s.r + VR_P;
     c->arg[2] = &c->s.time;
     c->res[0] = x_out;
-    return MODEL_INIT(c->arg, c->res, c->iw, c->w, 0) == 0 && all_finite(x_out, NX);
+    if (MODEL_INIT(c->arg, c->res, c->iw, c->w, 0) != 0) return 0;
+#if HAS_ENGINE
+    /* init gives q0, v0; the engine the consistent accelerations a = abar = M^-1 f */
+    MODEL_ENGINE_SET_INPUTS(c->engine, c->s.r + VR_U);
+    if (MODEL_ENGINE_CONSISTENT(c->engine, x_out, c->s.time) != 0) return 0;
+#endif
+    return all_finite(x_out, NX);
 }
 
 static int eval_output(Instance* c) {
@@ -160,6 +176,23 @@ static int eval_output(Instance* c) {
 /* The one call a future time-step engine replaces: x_trial, y_trial, res_norm, res_floor
  * from the state at t and a step h. */
 static int eval_step(Instance* c, double t, double h) {
+#if HAS_ENGINE
+    double t1 = t + h;
+    int rc;
+    c->evaluations += 1;
+    rc = MODEL_ENGINE_STEP(c->engine, c->s.x, t, h, c->s.r[VR_NEWTON_TOLERANCE], c->x_trial);
+    /* res_norm: the engine's failure code for the log (0: converged) */
+    c->res_norm = (double)rc;
+    c->res_floor = 0.0;
+    if (rc != 0 || !all_finite(c->x_trial, NX)) return 0;
+    c->arg[0] = c->x_trial;
+    c->arg[1] = c->s.r + VR_U;
+    c->arg[2] = c->s.r + VR_P;
+    c->arg[3] = &t1;
+    c->res[0] = c->y_trial;
+    if (MODEL_OUTPUT(c->arg, c->res, c->iw, c->w, 0) != 0) return 0;
+    return all_finite(c->y_trial, NY);
+#else
     c->arg[0] = c->s.x;
     c->arg[1] = c->s.r + VR_U;
     c->arg[2] = c->s.r + VR_P;
@@ -174,10 +207,18 @@ static int eval_step(Instance* c, double t, double h) {
     /* the same test as fmu/reference.py; a NaN floor compares false */
     return all_finite(c->x_trial, NX) && all_finite(c->y_trial, NY) && isfinite(c->res_norm) &&
            (c->res_norm <= c->s.r[VR_NEWTON_TOLERANCE] || c->res_norm <= c->res_floor);
+#endif
 }
 
 static int eval_reinit(Instance* c) {
-#if HAS_REINIT
+#if HAS_ENGINE
+    memcpy(c->x_trial, c->s.x, sizeof(double) * NX);
+    MODEL_ENGINE_SET_INPUTS(c->engine, c->s.r + VR_U);
+    if (MODEL_ENGINE_CONSISTENT(c->engine, c->x_trial, c->s.time) != 0 ||
+        !all_finite(c->x_trial, NX))
+        return 0;
+    memcpy(c->s.x, c->x_trial, sizeof(double) * NX);
+#elif HAS_REINIT
     c->arg[0] = c->s.x;
     c->arg[1] = c->s.r + VR_U;
     c->arg[2] = c->s.r + VR_P;
@@ -231,6 +272,7 @@ void core_free(Instance* c) {
     if (c->res) free_fn(c->res);
     if (c->iw) free_fn(c->iw);
     if (c->w) free_fn(c->w);
+    if (c->engine) free_fn(c->engine);
     if (c->name) free_fn(c->name);
     free_fn(c);
 }
@@ -273,6 +315,14 @@ Instance* core_new(const CoreHost* host, const char* name, int logging_on) {
         core_free(c);
         return NULL;
     }
+#if HAS_ENGINE
+    c->engine = alloc_zero(host, (size_t)MODEL_ENGINE_SIZE(), 1);
+    if (c->engine == NULL) {
+        core_free(c);
+        return NULL;
+    }
+    MODEL_ENGINE_NEW(c->engine);
+#endif
     set_start_values(c);
     return c;
 }
@@ -350,6 +400,9 @@ int core_terminate(Instance* c, const char* function) {
 int core_reset(Instance* c, const char* function) {
     (void)function;
     set_start_values(c);
+#if HAS_ENGINE
+    MODEL_ENGINE_INVALIDATE(c->engine);
+#endif
     return CORE_OK;
 }
 
@@ -714,12 +767,20 @@ int core_get_state(Instance* c, const char* function, void** state) {
     }
     memcpy(s, &c->s, sizeof(Snapshot));
     *state = s;
+#if HAS_ENGINE
+    MODEL_ENGINE_INVALIDATE(c->engine); /* continue as a restore of s would */
+#endif
     return CORE_OK;
 }
 
 int core_set_state(Instance* c, const char* function, const void* state) {
     if (!valid_snapshot(c, function, (const Snapshot*)state)) return CORE_ERROR;
     memcpy(&c->s, state, sizeof(Snapshot));
+#if HAS_ENGINE
+    /* the engine's p follows last_up (the values of the last init / reinit); this also
+     * drops the kept factorization */
+    MODEL_ENGINE_SET_INPUTS(c->engine, c->s.last_up);
+#endif
     return CORE_OK;
 }
 

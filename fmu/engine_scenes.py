@@ -1,0 +1,545 @@
+"""Engine-backed scene FMUs: any scene's own Model, its declared inputs, the compiled engine.
+
+This module owns the generic route from an ancf_core scene to an FMU whose substep is
+the compiled engine of ``ancf_core.solvers.engine`` (``engine.c``: modified Newton with a
+banded LU kept across iterations, substeps and doSteps), the very engine ``ancf
+simulate`` uses by default. From the scene's table in `fmu.scene_io` it builds the
+scene's ``Model`` with its load-driving parameters at zero, the load columns of those
+parameters and of the conjugate inputs (``ancf_core.model.inputs``), the engine's
+generated Functions and band layout for p = [model parameters; inputs], and the C of one
+extra FMU source file: the generated code, engine.c, the layout and M's values as static
+const data and a small adapter that `fmu/templates/fmu_core.c` calls when HAS_ENGINE is
+set. There is no formulation per scene here. It also runs the comparison with the native
+run (`check_against_native_engine`). It does not package (`fmu.package`).
+
+The StepModel's CasADi ``step`` is not the engine: it returns the state unchanged with
+res_norm = inf (the engine FMU's C never calls it; a CasADi twin of the engine step does
+not exist, so `fmu.reference.simulate_in_process` cannot run these FMUs). ``init`` gives
+q0, v0 and zero accelerations; the C fills a0 = M^-1 f(q0, v0, t0, p) (banded LU of M).
+The FMU parameter ``newton_tolerance`` is the engine's relative Newton increment
+tolerance [1] (default ENGINE_NEWTON.increment_rtol, as the native run).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from fmu.ancf_scenes import BUILD_TAG, describe, parse_build_options
+from fmu.scene_io import SCENE_IO, ParamInput, SceneIO
+from fmu.step_model import Quantity, StepModel
+
+__all__ = ["EngineStepModel", "engine_step_model", "engine_scene_names",
+           "is_engine_scene_fmu", "check_against_native_engine", "AFFINE_RTOL"]
+
+#: An output is affine in the coordinates when a second-order probe (a random
+#: displacement of 1e-3 of the coordinates' scale) matches the linear prediction within
+#: this fraction of the output's scale: far above the round-off of positions and means,
+#: far below the 1e-7 relative curvature of a tip angle under such a probe.
+AFFINE_RTOL = 1e-10
+
+
+def engine_scene_names() -> list[str]:
+    """Return the scenes built by this route (the keys of `fmu.scene_io.SCENE_IO`)."""
+    return sorted(SCENE_IO)
+
+
+@dataclass(frozen=True)
+class EngineStepModel(StepModel):
+    """A StepModel whose substep is the compiled engine (see the module docstring).
+
+    extra_sources : tuple of (file name, C text) -- added to the FMU's sources/
+    config_lines : tuple of str -- appended to model_config.h (HAS_ENGINE, prototypes)
+    """
+
+    extra_sources: tuple[tuple[str, str], ...] = ()
+    config_lines: tuple[str, ...] = ()
+
+
+def _split_options(scene: str, io: SceneIO, options: Mapping[str, float]
+                   ) -> tuple[dict[str, Any], float, float]:
+    from ancf_core.scenes import get_scene
+
+    spec = get_scene(scene)
+    driven = {i.name for i in io.inputs if isinstance(i, ParamInput)}
+    numeric = {p.name: p for p in spec.parameters if p.kind != "str"}
+    allowed = sorted((set(numeric) - driven) | {"max_step", "rho_inf"}
+                     | set(io.make_options))
+    opts: dict[str, Any] = {**io.build, **io.make_options}
+    max_step, rho_inf = io.max_step, 0.8
+    for name, value in options.items():
+        if name not in allowed:
+            why = (" (an FMU input or parameter: set it at run time)"
+                   if name in driven else "")
+            raise ValueError(f"scene {scene!r} has no build option {name!r}{why} "
+                             f"(allowed: {', '.join(allowed)})")
+        if name == "max_step":
+            max_step = float(value)
+            if not (math.isfinite(max_step) and max_step > 0):
+                raise ValueError(f"max_step={value!r} must be finite and > 0")
+        elif name == "rho_inf":
+            rho_inf = float(value)
+            if not 0.0 <= rho_inf <= 1.0:
+                raise ValueError(f"rho_inf={value!r} must be in [0, 1]")
+        elif name in io.make_options:
+            opts[name] = float(value)
+            if not (math.isfinite(opts[name]) and opts[name] >= 0):
+                raise ValueError(f"{name}={value!r} must be finite and >= 0")
+        else:
+            opts[name] = numeric[name].convert(value)
+    return opts, max_step, rho_inf
+
+
+def _make(spec, io: SceneIO, values: Mapping[str, Any]):
+    """Return spec.make with the make_options (scene-function keywords) split off."""
+    params = {k: v for k, v in values.items() if k not in io.make_options}
+    extra = {k: v for k, v in values.items() if k in io.make_options}
+    return spec.make(params, **extra)
+
+
+def _affine_outputs(sm, q_ref: NDArray[np.float64]
+                    ) -> tuple[list[Any], NDArray[np.float64], NDArray[np.float64]]:
+    """Return the affine entries of the scene's output table: (table rows, y_ref, G)."""
+    y0 = sm.outputs(q_ref)
+    names = [o.name for o in sm.output_table]
+    base = np.array([y0[n] for n in names], dtype=float)
+    scale = 1e-3 * max(1.0, float(np.abs(q_ref).max()))
+    G = np.empty((len(names), q_ref.size))
+    for j in range(q_ref.size):
+        dq = q_ref.copy()
+        dq[j] += scale
+        yj = sm.outputs(dq)
+        G[:, j] = (np.array([yj[n] for n in names]) - base) / scale
+    rng = np.random.default_rng(12)
+    d = scale * rng.standard_normal(q_ref.size)
+    yd = sm.outputs(q_ref + d)
+    pred = base + G @ d
+    keep = []
+    for i, n in enumerate(names):
+        y_scale = max(abs(base[i]), np.abs(G[i]).max() * scale, 1e-300)
+        if abs(yd[n] - pred[i]) <= AFFINE_RTOL * max(y_scale, abs(yd[n])):
+            keep.append(i)
+    return [sm.output_table[i] for i in keep], base[keep], G[keep]
+
+
+def _c_array(ctype: str, name: str, values: Any, fmt=repr) -> str:
+    vals = list(values)
+    body = ", ".join(fmt(v) for v in vals) if vals else "0"
+    return f"static const {ctype} {name}[{max(1, len(vals))}] = {{{body}}};\n"
+
+
+_ENGINE_PREAMBLE = """/* ancfkit engine of FMU "{prefix}": generated Functions + engine.c + layout.
+ * Written by fmu/engine_scenes.py from the scene's Model; do not edit. */
+#define CASADI_CODEGEN_PREFIX
+#define CODEGEN_PREFIX {prefix}_eg_
+#ifndef CASADI_SYMBOL_EXPORT
+#if defined(__GNUC__) && !defined(_WIN32) && !defined(__CYGWIN__)
+#define CASADI_SYMBOL_EXPORT __attribute__((visibility("hidden")))
+#else
+#define CASADI_SYMBOL_EXPORT
+#endif
+#endif
+"""
+
+# The adapter after engine.c (same translation unit: it uses the Engine struct and the
+# static helpers eval_res, band_factor, solve_increment).
+_ADAPTER = r"""
+/* ---- FMU adapter ---- */
+#if defined(__GNUC__) && !defined(_WIN32) && !defined(__CYGWIN__)
+#define ENG_FMU_API __attribute__((visibility("hidden")))
+#else
+#define ENG_FMU_API
+#endif
+#define ENG_N {n}LL
+#define ENG_NP {np}LL
+#define ENG_NP_MODEL {np_model}LL
+#define ENG_NC {nc}LL
+#define ENG_NNZ {nnz}LL
+#define ENG_KL {kl}LL
+#define ENG_KU {ku}LL
+{arrays}
+static long long eng_bytes(void) {{ return 8 * ((eng_size(ENG_N, ENG_NP, ENG_NNZ, ENG_KL, ENG_KU) + 7) / 8); }}
+
+/* Bytes of one engine plus its scratch (error vector, parameter vector). */
+ENG_FMU_API long long {prefix}_engine_size(void) {{ return eng_bytes() + 8 * (2 * ENG_N + ENG_NP + 2); }}
+
+static double* eng_scratch(void* mem) {{ return (double*)((char*)mem + eng_bytes()); }}
+
+/* Lay out the engine in mem (engine_size bytes, zeroed, 8-byte aligned). */
+ENG_FMU_API void {prefix}_engine_new(void* mem) {{
+    double* p = eng_scratch(mem) + 2 * ENG_N;
+    Engine* e;
+    long long i;
+    for (i = 0; i < ENG_NP_MODEL; ++i) p[i] = ENG_P_MODEL[i];
+    for (i = ENG_NP_MODEL; i < ENG_NP; ++i) p[i] = 0.0;
+    e = eng_init(mem, ENG_N, ENG_NP, ENG_NNZ, ENG_KL, ENG_KU, ENG_PERM, ENG_BANDPOS,
+                 ENG_COLIND, ENG_ROW, p, ENG_MVAL);
+    e->info.max_iterations = {max_iterations};
+    e->info.modified = {modified};
+    e->info.increment_rtol = {increment_rtol};
+    e->info.increment_atol = {increment_atol};
+    e->info.residual_rtol = {residual_rtol};
+    e->info.contraction_limit = {contraction_limit};
+}}
+
+/* The inputs and parameters of the FMU (r + VR_U: u then p) into the engine's p; the
+ * kept tangent and factorization are dropped (replay from any state is bit-identical). */
+ENG_FMU_API void {prefix}_engine_set_inputs(void* mem, const double* up) {{
+    double* p = eng_scratch(mem) + 2 * ENG_N;
+    long long i;
+    for (i = 0; i < ENG_NP_MODEL; ++i) p[i] = ENG_P_MODEL[i];
+    for (i = 0; i < ENG_NC; ++i) p[ENG_NP_MODEL + i] = up[ENG_C_FROM[i]];
+    eng_set_parameters((Engine*)mem, p);
+}}
+
+ENG_FMU_API void {prefix}_engine_invalidate(void* mem) {{ eng_invalidate((Engine*)mem); }}
+
+/* x (4n) = [q, v, a, abar]: a = abar = M^-1 f(q, v, t) (banded LU of M). Returns 0 on
+ * success. */
+ENG_FMU_API int {prefix}_engine_consistent(void* mem, double* x, double t) {{
+    Engine* e = (Engine*)mem;
+    long long k, i, n = ENG_N, ldab = e->info.ldab;
+    memcpy(e->q1, x, sizeof(double) * n);
+    memcpy(e->v1, x + n, sizeof(double) * n);
+    memset(e->a1, 0, sizeof(double) * n);
+    if (eval_res(e, t) != 0) return 1;
+    memset(e->ab, 0, sizeof(double) * ldab * n);
+    for (k = 0; k < ENG_NNZ; ++k) e->ab[e->bandpos[k]] += e->mval[k];
+    e->info.have_lu = 0; /* ab is about to hold M, not S */
+    if (band_factor(e->ab, e->piv, n, e->info.kl, e->info.ku, ldab) != 0) return 1;
+    solve_increment(e); /* dq = -M^-1 r = M^-1 f */
+    for (i = 0; i < n; ++i) {{
+        if (!isfinite(e->dq[i])) return 1;
+        x[2 * n + i] = e->dq[i];
+        x[3 * n + i] = e->dq[i];
+    }}
+    return 0;
+}}
+
+/* One engine step of size h from x at t into x_next with the relative Newton increment
+ * tolerance rtol; returns ENG_OK (0) or an ENG_* failure code. */
+ENG_FMU_API int {prefix}_engine_step(void* mem, const double* x, double t, double h,
+                                     double rtol, double* x_next) {{
+    Engine* e = (Engine*)mem;
+    e->info.increment_rtol = rtol;
+    return eng_step(e, x, t, h, x_next, eng_scratch(mem));
+}}
+
+ENG_FMU_API long long {prefix}_engine_iterations(void* mem) {{
+    return ((Engine*)mem)->info.last_iterations;
+}}
+"""
+
+_CONFIG = """/* the compiled engine replaces the CasADi step (fmu/engine_scenes.py) */
+#define HAS_ENGINE 1
+MODEL_HIDDEN long long {p}_engine_size(void);
+MODEL_HIDDEN void {p}_engine_new(void* mem);
+MODEL_HIDDEN void {p}_engine_set_inputs(void* mem, const double* up);
+MODEL_HIDDEN void {p}_engine_invalidate(void* mem);
+MODEL_HIDDEN int {p}_engine_consistent(void* mem, double* x, double t);
+MODEL_HIDDEN int {p}_engine_step(void* mem, const double* x, double t, double h,
+                                 double rtol, double* x_next);
+#define MODEL_ENGINE_SIZE {p}_engine_size
+#define MODEL_ENGINE_NEW {p}_engine_new
+#define MODEL_ENGINE_SET_INPUTS {p}_engine_set_inputs
+#define MODEL_ENGINE_INVALIDATE {p}_engine_invalidate
+#define MODEL_ENGINE_CONSISTENT {p}_engine_consistent
+#define MODEL_ENGINE_STEP {p}_engine_step"""
+
+
+def _engine_c(prefix: str, fns, layout, p_model, c_from, newton) -> str:
+    from ancf_core.solvers.engine.build import engine_source
+
+    src = engine_source(fns).decode()
+    # every engine symbol (generated Functions, engine.c's API) gets the model prefix,
+    # so that several FMUs in one process never clash, also in an importer's build
+    src = re.sub(r"\beng_", f"{prefix}_eng_", src)
+    idx = lambda v: f"{int(v)}LL"  # noqa: E731
+    arrays = "".join([
+        _c_array("casadi_int", "ENG_PERM", layout.perm, idx),
+        _c_array("casadi_int", "ENG_BANDPOS", layout.bandpos, idx),
+        _c_array("casadi_int", "ENG_COLIND", layout.colind, idx),
+        _c_array("casadi_int", "ENG_ROW", layout.row, idx),
+        _c_array("double", "ENG_MVAL", fns.mass_values, lambda v: repr(float(v))),
+        _c_array("double", "ENG_P_MODEL", p_model, lambda v: repr(float(v))),
+        _c_array("int", "ENG_C_FROM", c_from, lambda v: str(int(v))),
+    ])
+    adapter = _ADAPTER.format(
+        prefix=prefix, n=fns.n, np=fns.n_p, np_model=len(p_model), nc=len(c_from),
+        nnz=layout.nnz, kl=layout.kl, ku=layout.ku, arrays=arrays,
+        max_iterations=int(newton.max_iterations), modified=1 if newton.modified else 0,
+        increment_rtol=repr(float(newton.increment_rtol)),
+        increment_atol=repr(float(newton.increment_atol)),
+        residual_rtol=repr(float(newton.residual_rtol)),
+        contraction_limit=repr(float(newton.contraction_limit)))
+    adapter = re.sub(r"\beng_", f"{prefix}_eng_", adapter)
+    return _ENGINE_PREAMBLE.format(prefix=prefix) + src + adapter
+
+
+@dataclass
+class EngineScene:
+    """What the builder made (for the native comparison and the tests)."""
+
+    scene: str
+    options: dict[str, Any]
+    sm: Any  # SceneModel with the driven parameters at 0
+    system: Any  # InputDrivenSystem
+    outputs: list[Any]
+    io: SceneIO
+
+
+def build_engine_scene(scene: str, options: Mapping[str, float] | None = None
+                       ) -> tuple[EngineScene, float, float]:
+    """Return the scene's model with its inputs' load columns, max_step and rho_inf."""
+    from ancf_core.model.inputs import InputDrivenSystem, load_columns_of
+    from ancf_core.scenes import get_scene
+
+    if scene not in SCENE_IO:
+        raise ValueError(f"scene {scene!r} has no engine FMU "
+                         f"(engine scenes: {', '.join(engine_scene_names())})")
+    io = SCENE_IO[scene]
+    opts, max_step, rho_inf = _split_options(scene, io, dict(options or {}))
+    spec = get_scene(scene)
+    made: dict[tuple, Any] = {}
+
+    def make(values: Mapping[str, float]):
+        key = tuple(sorted(values.items()))
+        if key not in made:
+            made[key] = _make(spec, io, {**opts, **values})
+        return made[key]
+
+    pnames = [i.name for i in io.inputs if isinstance(i, ParamInput)]
+    model, cols = load_columns_of(lambda v: make(v).model, pnames)
+    sm = make({n: 0.0 for n in pnames})
+    if model.elim.has_motion:
+        raise ValueError(f"scene {scene!r}: prescribed motions are not supported by the "
+                         "engine FMU route")
+    table, y_ref, G = _affine_outputs(sm, model.q_ref)
+    if not table:
+        raise ValueError(f"scene {scene!r} has no output affine in the coordinates")
+    free = model.elim.free
+    out_names = [o.name for o in table]
+    B = np.zeros((model.n_dof, len(io.inputs)))
+    k = 0
+    for j, inp in enumerate(io.inputs):
+        if isinstance(inp, ParamInput):
+            B[:, j] = cols[:, k]
+            k += 1
+        else:
+            if inp.output not in out_names:
+                raise ValueError(f"scene {scene!r}: input {inp.name!r} is conjugate to "
+                                 f"{inp.output!r}, not an affine output ({out_names})")
+            B[:, j] = G[out_names.index(inp.output)][free]
+    system = InputDrivenSystem(model, B)
+    es = EngineScene(scene, opts, sm, system, table, io)
+    es.y_ref, es.G = y_ref, G  # type: ignore[attr-defined]
+    return es, max_step, rho_inf
+
+
+def engine_step_model(scene: str, options: Mapping[str, float] | None = None
+                      ) -> EngineStepModel:
+    """Build the engine-backed StepModel of ``scene`` (see the module docstring).
+
+    Parameters
+    ----------
+    scene : str -- a key of `fmu.scene_io.SCENE_IO`
+    options : mapping -- build options: the scene's numeric parameters other than the
+        inputs (mesh size, stiffness, ...), ``max_step`` [s], ``rho_inf`` [1]
+
+    Raises
+    ------
+    ValueError -- unknown scene or option, a declared input that does not drive a load
+    """
+    from ancf_core.scenes import get_scene
+    from ancf_core.solvers.engine.build import band_layout, build_engine_functions
+    from ancf_core.solvers.engine.integrator import ENGINE_NEWTON
+    from ancf_core.solvers.integrators.alpha_scheme import AlphaScheme
+
+    es, max_step, rho_inf = build_engine_scene(scene, options)
+    io, model, system = es.io, es.system.model, es.system
+    spec = get_scene(scene)
+    defaults = spec.resolve({k: v for k, v in es.options.items()
+                             if k not in io.make_options})
+    inputs, params, c_from_kind = [], [], []
+    for inp in io.inputs:
+        if isinstance(inp, ParamInput):
+            q = Quantity(inp.name, inp.unit, inp.description, float(defaults[inp.name]))
+            (params if inp.tunable else inputs).append(q)
+            c_from_kind.append(("p" if inp.tunable else "u", q.name))
+        else:
+            q = Quantity(inp.name, inp.unit, inp.description, 0.0)
+            inputs.append(q)
+            c_from_kind.append(("u", q.name))
+    u_names, p_names = [q.name for q in inputs], [q.name for q in params]
+    c_from = [u_names.index(n) if kind == "u" else len(u_names) + p_names.index(n)
+              for kind, n in c_from_kind]
+    outputs = tuple(Quantity(o.name, _fmi_unit(o.unit), o.long_name) for o in es.outputs)
+    fns = build_engine_functions(system, AlphaScheme(rho_inf))
+    layout = band_layout(fns.pattern)
+    n = fns.n
+    q0, v0 = es.sm.initial_state or model.initial_state()
+    free = model.elim.free
+    G_free = es.G[:, free]
+    x = ca.SX.sym("x", 4 * n)
+    u = ca.SX.sym("u", len(inputs))
+    p = ca.SX.sym("p", len(params))
+    t, h = ca.SX.sym("t"), ca.SX.sym("h")
+    y = ca.DM(es.y_ref) + ca.mtimes(ca.DM(G_free), x[:n] - ca.DM(model.q_ref[free]))
+    output_fn = ca.Function("output", [x, u, p, t], [y], ["x", "u", "p", "t"], ["y"])
+    x0 = ca.vertcat(ca.DM(q0), ca.DM(v0), ca.DM.zeros(2 * n))
+    init_fn = ca.Function("init", [u, p, t], [x0], ["u", "p", "t"], ["x0"])
+    step_fn = ca.Function("step", [x, u, p, t, h], [x, output_fn(x, u, p, t + h),
+                          ca.SX(math.inf), ca.SX(0.0)], ["x", "u", "p", "t", "h"],
+                          ["x_next", "y", "res_norm", "res_floor"])
+    prefix = scene
+    left_out = [o.name for o in es.sm.output_table if o not in es.outputs]
+    text = (f"{scene} (ancf_core scene, engine-backed: {spec.description})"
+            + (f"; not affine, left out: {', '.join(left_out)}" if left_out else ""))
+    build_opts = {k: float(v) for k, v in es.options.items()}
+    build_opts.update(max_step=max_step, rho_inf=rho_inf)
+    sm = EngineStepModel(
+        name=prefix, init_fn=init_fn, step_fn=step_fn, output_fn=output_fn,
+        inputs=tuple(inputs), parameters=tuple(params), outputs=outputs,
+        max_step=max_step, newton_tolerance=ENGINE_NEWTON.increment_rtol,
+        description=describe(text.replace('"', "'").replace("<", " ")
+                             .replace("&", "and"), build_opts),
+        stop_time=io.stop_time, communication_step=io.communication_step,
+        build_options=tuple(sorted(build_opts.items())),
+        extra_sources=((f"{prefix}_engine.c",
+                        _engine_c(prefix, fns, layout, system.model.parameter_vector(),
+                                  c_from, ENGINE_NEWTON)),),
+        config_lines=(_CONFIG.format(p=prefix),),
+    )
+    return sm
+
+
+def _fmi_unit(unit: str) -> str:
+    """Return a UDUNITS unit of the scene tables in the FMI spelling ("N m" -> "N.m")."""
+    return ".".join(unit.split()) if unit else "1"
+
+
+def is_engine_scene_fmu(path: str) -> bool:
+    """Return True if path is an FMU of this route (identifier and build options)."""
+    try:
+        import fmpy
+
+        md = fmpy.read_model_description(str(path))
+    except Exception:  # unreadable: check_fmu reports it
+        return False
+    ident = md.coSimulation.modelIdentifier if md.coSimulation else None
+    return (ident in SCENE_IO and BUILD_TAG in (md.description or "")
+            and "engine-backed" in (md.description or ""))
+
+
+#: Largest relative difference (per output, scaled by its largest magnitude) between an
+#: engine FMU and the native run at the same step: both run the same engine and Newton
+#: test (increments to 1e-9 |q|); they differ in round-off (B c against the scene's own
+#: load vector, M^-1 f by banded LU against a sparse LU) that each Newton stop passes on
+#: at up to its tolerance, so 1e-6 leaves a margin of a few hundred steps times 1e-9.
+NATIVE_RTOL = 1e-6
+
+
+def native_run(scene: str, options: Mapping[str, float], values: Mapping[str, float],
+               times: NDArray[np.float64], n_sub: int, rho_inf: float
+               ) -> dict[str, NDArray[np.float64]]:
+    """Return the native run's outputs on ``times`` (`simulate_scene` or, for scenes
+    without the simulate analysis, its driver on the same SceneModel)."""
+    from ancf_core.scenes import get_scene
+    from ancf_core.simulation import simulate_scene
+
+    params = {**options, **values}
+    h = float(times[1] - times[0]) / n_sub
+    t_end = float(times[-1])
+    spec = get_scene(scene)
+    io = SCENE_IO[scene]
+    if "simulate" in spec.analyses and not io.make_options:
+        ds = simulate_scene(scene, params, integrator="compiled_alpha", rho_inf=rho_inf,
+                            dt=h, t_end=t_end)
+    else:
+        from ancf_core.simulation import make_integrator, trajectory_dataset
+        from ancf_core.solvers.simulate import simulate
+
+        sm = _make(spec, io, params)
+        traj = simulate(sm.model, make_integrator("compiled_alpha", rho_inf), t_end,
+                        dt=h, initial_state=sm.initial_state)
+        ds = trajectory_dataset(sm, scene, traj, {"t_end": t_end, "dt": h})
+    expected = n_sub * (times.size - 1) + 1
+    if ds.sizes["time"] != expected:
+        raise ValueError(f"native run of {scene!r} (status {ds.attrs.get('status')!r}) "
+                         f"has {ds.sizes['time']} points, expected {expected}")
+    rows = np.arange(times.size) * n_sub
+    return {v: ds[v].values[rows] for v in ds.data_vars if ds[v].dims == ("time",)}
+
+
+def check_against_native_engine(path: str, *, stop_time: float | None = None,
+                                step: float | None = None,
+                                parameters: Mapping[str, float] | None = None
+                                ) -> dict[str, Any]:
+    """Check an engine scene FMU with fmpy against the native run of its scene.
+
+    The inputs are held at their declared check values (`fmu.scene_io`; conjugate
+    inputs at 0), the native scene gets the same values as its parameters; the step is
+    the FMU's substep. Returns the report of `fmu.check.check_fmu` plus ``scene``,
+    ``reference`` ('native') and ``inputs``.
+    """
+    import fmpy
+
+    from fmu.check import check_fmu
+    from fmu.reference import substep_count
+
+    md = fmpy.read_model_description(str(path))
+    scene = md.coSimulation.modelIdentifier
+    opts = parse_build_options(md.description or "")
+    if scene not in SCENE_IO or not opts:
+        raise ValueError(f"{path!r} is not an engine scene FMU with recorded build "
+                         "options")
+    io = SCENE_IO[scene]
+    max_step = float((parameters or {}).get("max_step", opts.pop("max_step")))
+    rho_inf = opts.pop("rho_inf")
+    from ancf_core.scenes import get_scene
+
+    spec = get_scene(scene)
+    kinds = {p.name: p for p in spec.parameters}
+    options = {k: v if k in io.make_options else kinds[k].convert(v)
+               for k, v in opts.items()}
+    exp = md.defaultExperiment
+    t_end = stop_time or float(exp.stopTime)
+    h = step or float(exp.stepSize)
+    n_steps = max(1, int(round(t_end / h)))
+    times = np.arange(n_steps + 1) * h
+    values: dict[str, float] = {}
+    u_row: list[float] = []
+    fmu_params = dict(parameters or {})
+    for inp in io.inputs:
+        if isinstance(inp, ParamInput):
+            v = float(fmu_params.get(inp.name, inp.check))
+            values[inp.name] = v
+            if inp.tunable:
+                fmu_params[inp.name] = v
+            else:
+                u_row.append(v)
+        else:
+            u_row.append(0.0)
+    inputs = np.tile(np.asarray(u_row, dtype=float), (times.size, 1))
+    n_sub = substep_count(h, max_step)
+    native = native_run(scene, options, values, times, n_sub, rho_inf)
+
+    def reference(ts, us):
+        return native
+
+    report = check_fmu(path, reference, stop_time=float(times[-1]), step=h,
+                       inputs=inputs, parameters=fmu_params)
+    report.update(scene=scene, reference="native", inputs=values)
+    diff = report.get("max_relative_difference")
+    if diff is not None and not (math.isfinite(diff) and diff <= NATIVE_RTOL):
+        report["problems"].append(f"max relative difference to the native run "
+                                  f"{diff:.3g} exceeds {NATIVE_RTOL:g}")
+        report["verdict"] = "failed"
+    return report
