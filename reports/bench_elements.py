@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from _common import provenance_line
+
 from ancf_core.atomic import atomic_path, write_text
 from ancf_core.compile import compile_function
 from ancf_core.elements.beam2d import Beam2D
@@ -169,6 +171,7 @@ def write(rows: list[dict], stem: Path, n_el: int) -> None:
         "test_plate.py).",
         "",
     ]
+    lines[1:1] = ["", provenance_line()]  # after the title
     write_text(stem.with_suffix(".md"), "\n".join(lines))
 
 

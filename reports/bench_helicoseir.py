@@ -25,7 +25,7 @@ import sys
 import time
 from pathlib import Path
 
-from _common import HERE
+from _common import HERE, provenance_line
 
 from ancf_core.atomic import write_text
 
@@ -102,6 +102,8 @@ def frames(out: Path, quick: bool) -> None:
     lines = [
         "# helicoseir: direct vs rotating-frame vs inertial-frame shooting",
         "",
+        provenance_line(),
+        "",
         f"{meta['date']}, {meta['cpus']} CPUs, Python {meta['python']}, one run "
         "(ratios within a mesh size are meaningful; the machine is shared).  3D "
         "cable, mode 1 (straight chain to 2.5 sqrt(g/L), branch from omega_1 to "
@@ -174,6 +176,8 @@ def main() -> None:
     write_text(out / "bench.json", json.dumps({"meta": meta, "cases": rows}, indent=1))
     lines = [
         "# helicoseir benchmark",
+        "",
+        provenance_line(),
         "",
         f"{meta['date']}, {meta['cpus']} CPUs, Python {meta['python']}.  Wall times "
         "exclude kernel compilation (cached).",

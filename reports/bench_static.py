@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from _common import provenance_line
+
 from ancf_core.atomic import atomic_path, write_text
 from ancf_core.scenes import get_scene
 from ancf_core.solvers.static import solve_static
@@ -70,6 +72,8 @@ def write(rows, stem: Path):
     slope = np.polyfit(np.log(ns), np.log([r["tangent_compiled_s"] for r in rows]), 1)[0]
     lines = [
         "# Static solve and tangent evaluation vs number of elements",
+        "",
+        provenance_line(),
         "",
         "Planar cantilever, k = P L^2 / EI = 10 (4 load steps), medians in one run.",
         f"Log-log slope of compiled tangent time vs n_elements: {slope:.2f} "
