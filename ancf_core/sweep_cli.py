@@ -9,6 +9,7 @@ as ValueError: one line on stderr, exit code 2.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 import zipfile
@@ -19,6 +20,7 @@ from ancf_core.cli import emit_json
 from ancf_core.cli_types import positive_int as _positive_int
 from ancf_core.limits import DEFAULT_LIMITS, SizeLimits
 from ancf_core.scenes.spec import parse_assignments
+from ancf_core.solvers.simulate import DeferredInterrupt
 
 
 def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
@@ -269,7 +271,17 @@ def sweep_cli(args: argparse.Namespace) -> int:
     _check_scheduler(args.scheduler)
     bar: list[tqdm] = []
 
+    # In process, the points' simulations run in this (main) thread: the driver used
+    # to swallow Ctrl-C (one point cut short, the sweep going on).  Now Ctrl-C lets the
+    # current point finish and cancels the sweep once it is stored; a second one
+    # interrupts at once.  With Dask the main thread only waits: unchanged.
+    sigint = (
+        DeferredInterrupt(stop_runs=False) if args.scheduler == "in-process" else None
+    )
+
     def progress(event: SweepProgress) -> None:
+        if sigint is not None and sigint.requested:
+            raise KeyboardInterrupt
         if not bar:
             if event.dashboard:
                 sys.stderr.write(f"Dask dashboard: {event.dashboard}\n")
@@ -292,16 +304,17 @@ def sweep_cli(args: argparse.Namespace) -> int:
             bar[0].update(1)
 
     try:
-        ds = run_sweep(
-            args.study,
-            args.grid,
-            args.output,
-            fixed,
-            scheduler=args.scheduler,
-            workers=args.workers,
-            retry_failed=args.retry_failed,
-            progress=progress,
-        )
+        with sigint if sigint is not None else contextlib.nullcontext():
+            ds = run_sweep(
+                args.study,
+                args.grid,
+                args.output,
+                fixed,
+                scheduler=args.scheduler,
+                workers=args.workers,
+                retry_failed=args.retry_failed,
+                progress=progress,
+            )
     finally:
         if bar and bar[0] is not None:
             bar[0].close()

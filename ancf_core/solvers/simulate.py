@@ -170,6 +170,8 @@ class DeferredInterrupt:
     shield : bool -- outside nested runs (setting up, building and writing the
         result), repeated Ctrl-C only set the flag, so that saving the points computed
         so far is never cut short (the CLI's context; SIGQUIT, Ctrl-\\, still aborts)
+    stop_runs : bool -- nested runs stop at the flag (default); False lets them finish
+        (a sweep stops between points, so that no point is stored cut short)
 
     Examples
     --------
@@ -178,8 +180,9 @@ class DeferredInterrupt:
     False
     """
 
-    def __init__(self, *, shield: bool = False) -> None:
+    def __init__(self, *, shield: bool = False, stop_runs: bool = True) -> None:
         self.shield = bool(shield)
+        self.stop_runs = bool(stop_runs)
         self._requested = False
         self._previous: Any = None
         self._outer: DeferredInterrupt | None = None
@@ -208,8 +211,9 @@ class DeferredInterrupt:
         current = signal.getsignal(signal.SIGINT)
         owner = getattr(current, "__self__", None)
         if isinstance(owner, DeferredInterrupt):
-            self._outer = owner
-            owner._runs += 1
+            if owner.stop_runs:
+                self._outer = owner
+                owner._runs += 1
         elif current is signal.default_int_handler:
             self._previous = signal.signal(signal.SIGINT, self._handle)
         return self

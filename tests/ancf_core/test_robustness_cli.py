@@ -792,3 +792,31 @@ def test_sigint_during_helicoseir_keeps_the_branches_so_far(tmp_path: Path) -> N
     # point (j0_1 / 2) sqrt(g / L) of the inextensible string, the chain's bending
     # stiffness EI = 1e-4 mu g L^3 shifts it by about 5e-5 (measured 3.76626/3.76607)
     assert omega_1 == pytest.approx(kolodner_1, rel=1e-3)
+
+
+def test_sigint_stops_an_in_process_sweep(tmp_path: Path) -> None:
+    """In process the points' runs are in the main thread: Ctrl-C used to stop only
+    the current point (the driver swallowed it) and the sweep went on."""
+    store = tmp_path / "store"
+    argv = [PY, "-m", "ancf_core.cli", "sweep", "simulate", "pendulum",
+            "--grid", "n_elements=1:6:6", "--set", "t_end=0.1",
+            "--set", "integrator=generalized_alpha", "--scheduler", "in-process",
+            "-o", str(store), "--quiet"]  # fmt: skip
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)  # fmt: skip
+    deadline = time.monotonic() + 120
+    while len(list((store / "tasks").glob("task_*"))) < 2:
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    n_stored = len(list((store / "tasks").glob("task_*")))
+    assert 2 <= n_stored < 6
+    # no point was stored cut short: the rerun computes the rest, all complete
+    rerun = subprocess.run([*argv, "--json"], capture_output=True, text=True,
+                           timeout=120)  # fmt: skip
+    assert rerun.returncode == 0, rerun.stderr
+    summary = json.loads(rerun.stdout)
+    assert summary["completed"] == 6 and summary["computed"] == 6 - n_stored
