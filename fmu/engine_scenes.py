@@ -318,9 +318,6 @@ def build_engine_scene(scene: str, options: Mapping[str, float] | None = None
     pnames = [i.name for i in io.inputs if isinstance(i, ParamInput)]
     model, cols = load_columns_of(lambda v: make(v).model, pnames)
     sm = make({n: 0.0 for n in pnames})
-    if model.elim.has_motion:
-        raise ValueError(f"scene {scene!r}: prescribed motions are not supported by the "
-                         "engine FMU route")
     table, y_ref, G = _affine_outputs(sm, model.q_ref)
     if not table:
         raise ValueError(f"scene {scene!r} has no output affine in the coordinates")
@@ -385,18 +382,22 @@ def engine_step_model(scene: str, options: Mapping[str, float] | None = None
     layout = band_layout(fns.pattern)
     n = fns.n
     q0, v0 = es.sm.initial_state or model.initial_state()
-    free = model.elim.free
-    G_free = es.G[:, free]
-    x = ca.SX.sym("x", 4 * n)
-    u = ca.SX.sym("u", len(inputs))
-    p = ca.SX.sym("p", len(params))
-    t, h = ca.SX.sym("t"), ca.SX.sym("h")
-    y = ca.DM(es.y_ref) + ca.mtimes(ca.DM(G_free), x[:n] - ca.DM(model.q_ref[free]))
+    free, fixed = model.elim.free, model.elim.fixed
+    x = ca.MX.sym("x", 4 * n)
+    u = ca.MX.sym("u", len(inputs))
+    p = ca.MX.sym("p", len(params))
+    t, h = ca.MX.sym("t"), ca.MX.sym("h")
+    y = ca.DM(es.y_ref) + ca.mtimes(ca.DM(es.G[:, free]),
+                                    x[:n] - ca.DM(model.q_ref[free]))
+    if fixed.size and np.any(es.G[:, fixed]) and model.elim.has_motion:
+        # outputs that read prescribed coordinates (a driven attachment) follow d(t)
+        d = model.elim.prescribed_fn(t)[0]
+        y = y + ca.mtimes(ca.DM(es.G[:, fixed]), d)
     output_fn = ca.Function("output", [x, u, p, t], [y], ["x", "u", "p", "t"], ["y"])
     x0 = ca.vertcat(ca.DM(q0), ca.DM(v0), ca.DM.zeros(2 * n))
     init_fn = ca.Function("init", [u, p, t], [x0], ["u", "p", "t"], ["x0"])
     step_fn = ca.Function("step", [x, u, p, t, h], [x, output_fn(x, u, p, t + h),
-                          ca.SX(math.inf), ca.SX(0.0)], ["x", "u", "p", "t", "h"],
+                          ca.MX(math.inf), ca.MX(0.0)], ["x", "u", "p", "t", "h"],
                           ["x_next", "y", "res_norm", "res_floor"])
     prefix = scene
     left_out = [o.name for o in es.sm.output_table if o not in es.outputs]

@@ -105,6 +105,19 @@ SCENE_IO: dict[str, SceneIO] = {
         stop_time=0.5,
         max_step=5e-4,
     ),
+    # the chain in the inertial frame, its attachment driven by the scene's own
+    # prescribed spin-up (omega, spin_up_time are build options); the FMU of
+    # fmu.ancf_scenes (input shaft_speed) stays the default, this one is built with
+    # --set engine=1
+    "helicoseir": SceneIO(
+        (ConjugateInput("free_end_force_x", "free_end_x", "N", "force on the free end, x"),
+         ConjugateInput("free_end_force_y", "free_end_y", "N", "force on the free end, y"),
+         ConjugateInput("free_end_force_z", "free_end_z", "N", "force on the free end, z"),
+         ParamInput("gravity", "m/s2", "gravitational acceleration (along -z)", 9.81,
+                    tunable=True)),
+        build={"n_elements": 4},
+        stop_time=1.0,
+    ),
     "plate_strip": SceneIO(
         (ParamInput("tip_force", "N", "total shear force on the free edge, along -z",
                     1.0),),

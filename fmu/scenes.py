@@ -255,6 +255,13 @@ def _build_oscillator(params: Mapping[str, float]) -> StepModel:
 def _build_helicoseir(params: Mapping[str, float]) -> StepModel:
     from fmu.ancf_scenes import helicoseir_step_model
 
+    if "engine" in params:  # --set engine=1: the engine route (fmu.engine_scenes)
+        rest = {k: v for k, v in params.items() if k != "engine"}
+        if float(params["engine"]) == 1.0:
+            return _engine_builder("helicoseir")(rest)
+        if float(params["engine"]) != 0.0:
+            raise ValueError(f"engine={params['engine']!r} must be 0 or 1")
+        params = rest
     return helicoseir_step_model(params)
 
 
