@@ -21,6 +21,16 @@ default) against AD of the whole assembled force graph (``kernel_tangent=0``, th
 old route): lines of the generated CasADi C and wall time of ``build_fmu`` (code
 generation plus gcc -O2), both variants in the same run, alternated.
 Writes ``bench_fmu_build.csv`` and the section in ``bench_fmu.md``.
+
+``--engine`` (also part of the default run): the engine-backed helicoseir FMU
+(``--set engine=1``: fmu.engine_scenes, the compiled engine of ``ancf simulate`` in the
+FMU: modified Newton with a banded LU kept across substeps and doSteps) at 4 and 8
+elements, 10 ms communication steps of 10 substeps of 1 ms, 2 s simulated (the scene's
+own spin-up of the attachment, constant zero inputs): CPU time (``time.process_time``)
+of ``fmpy.simulate_fmu`` per doStep and of the ctypes loop per doStep, and the cost of
+building it. The issue's target: <= 1 ms of CPU per doStep at 8 elements. Writes
+``bench_fmu_engine.csv`` and the section ``## Engine-backed`` in ``bench_fmu.md``
+(the other sections kept).
 """
 
 from __future__ import annotations
@@ -160,6 +170,99 @@ def build_lines(rows: list[dict[str, float | str]], load: float) -> list[str]:
     return lines + [""]
 
 
+ENGINE_MARK = "## Engine-backed helicoseir FMU"
+
+
+def _cpu_fmpy(path: Path, stop: float, h: float) -> float:
+    import fmpy
+
+    fmpy.simulate_fmu(str(path), stop_time=min(stop, 0.1), output_interval=h)  # warm
+    c0 = time.process_time()
+    fmpy.simulate_fmu(str(path), stop_time=stop, output_interval=h)
+    return time.process_time() - c0
+
+
+def _cpu_ctypes(path: Path, n: int, h: float) -> float:
+    import fmpy
+    from fmpy.fmi2 import FMU2Slave
+
+    md = fmpy.read_model_description(str(path))
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=fmpy.extract(str(path)),
+                      modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName="bench")
+    try:
+        slave.instantiate()
+        slave.setupExperiment(startTime=0.0)
+        slave.enterInitializationMode()
+        slave.exitInitializationMode()
+        do_step = slave.fmi2DoStep
+        c0 = time.process_time()
+        for k in range(n):
+            do_step(slave.component, k * h, h, 1)
+        return time.process_time() - c0
+    finally:
+        slave.freeInstance()
+
+
+def engine_section(out: Path, stop: float = 2.0) -> list[str]:
+    """Measure the engine-backed helicoseir FMU; return the markdown section."""
+    from fmu.package import build_fmu
+    from fmu.scenes import step_model_for_scene
+
+    h = 1e-2
+    n = int(round(stop / h))
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n_el in (4, 8):
+            w0 = time.perf_counter()
+            path = build_fmu(step_model_for_scene(
+                "helicoseir", {"engine": 1, "n_elements": n_el, "max_step": 1e-3}),
+                Path(tmp) / f"helicoseir{n_el}.fmu")
+            build = time.perf_counter() - w0
+            cpu_fmpy = _cpu_fmpy(path, stop, h)
+            cpu_ctypes = _cpu_ctypes(path, n, h)
+            rows.append((n_el, 4 * (6 * n_el + 3), n, 1e3 * cpu_fmpy / n,
+                         1e3 * cpu_ctypes / n, build))
+            print("engine helicoseir", rows[-1], file=sys.stderr)
+    with atomic_path(out / "bench_fmu_engine.csv") as tmp_w, open(tmp_w, "w") as fh:
+        fh.write("n_elements,states,doSteps,ms_cpu_per_doStep_fmpy,"
+                 "ms_cpu_per_doStep_ctypes,build_wall_s\n")
+        for r in rows:
+            fh.write(f"{r[0]},{r[1]},{r[2]},{r[3]:.4f},{r[4]:.4f},{r[5]:.1f}\n")
+    load = os.getloadavg()[0]
+    lines = [
+        ENGINE_MARK,
+        "",
+        "`ancf fmu build helicoseir --set engine=1`: the scene's own Model (3D cables in "
+        "the inertial frame, the attachment driven by its prescribed spin-up to omega = "
+        "4.7 rad/s) with the compiled engine inside (modified Newton, banded LU kept "
+        "across substeps and doSteps); 10 ms communication steps of 10 substeps of 1 ms, "
+        f"{stop:g} s simulated, zero inputs. CPU time (`time.process_time`) per doStep; "
+        "the issue's target is <= 1 ms at 8 elements (today's shaft-frame FMU of "
+        "fmu.ancf_scenes: 17 ms wall per doStep at 4 elements, table above). "
+        f"Load average during the run: {load:.1f} (shared 2-core machine). "
+        "`python reports/bench_fmu.py --engine`.",
+        "",
+        "| elements | states | doSteps | fmpy.simulate_fmu [ms CPU/doStep] | "
+        "ctypes loop [ms CPU/doStep] | build_fmu [s wall] |",
+        "|---:|---:|---:|---:|---:|---:|",
+    ]
+    lines += [f"| {r[0]} | {r[1]} | {r[2]} | {r[3]:.3f} | {r[4]:.3f} | {r[5]:.0f} |"
+              for r in rows]
+    return lines + [""]
+
+
+def _replace_engine_section(md: Path, section: list[str]) -> None:
+    text = md.read_text() if md.exists() else ""
+    head, _, tail = text.partition(ENGINE_MARK)
+    rest = ""
+    if tail:  # keep whatever section follows the engine one
+        nxt = tail.find("\n## ")
+        rest = tail[nxt + 1:] if nxt >= 0 else ""
+    write_text(md, head.rstrip("\n") + "\n\n" + "\n".join(section) + "\n"
+               + (("\n" + rest) if rest else ""))
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(
@@ -174,8 +277,13 @@ def main() -> int:
         action="store_true",
         help="only the doStep section (keep the build section of an earlier run)",
     )
+    ap.add_argument("--engine", action="store_true",
+                    help="only the engine-backed helicoseir section")
     args = ap.parse_args()
     md = args.out / "bench_fmu.md"
+    if args.engine:
+        _replace_engine_section(md, engine_section(args.out))
+        return 0
     if args.skip_build:
         text = md.read_text() if md.exists() else ""
         build_md = (
@@ -183,7 +291,9 @@ def main() -> int:
             if ("## Build cost" in text)
             else []
         )
-        return _dostep_section(args, build_md)
+        rc = _dostep_section(args, build_md)
+        _replace_engine_section(md, engine_section(args.out))
+        return rc
     build_rows = build_cost()
     with atomic_path(args.out / "bench_fmu_build.csv") as tmp_w, open(tmp_w, "w") as fh:
         keys = list(build_rows[0])
@@ -196,7 +306,9 @@ def main() -> int:
         old = md.read_text().split("## Build cost")[0] if md.exists() else ""
         write_text(md, old.rstrip("\n") + "\n\n" + "\n".join(build_md))
         return 0
-    return _dostep_section(args, build_md)
+    rc = _dostep_section(args, build_md)
+    _replace_engine_section(md, engine_section(args.out))
+    return rc
 
 
 def _dostep_section(args: argparse.Namespace, build_md: list[str]) -> int:

@@ -101,7 +101,7 @@ def test_build_fmi3_and_check_reports_the_version(
 @pytest.mark.parametrize(
     ("argv", "fragment"),
     [
-        (["fmu", "build", "pendulum"], "scene 'pendulum' has no FMU yet"),
+        (["fmu", "build", "nope"], "unknown scene 'nope'"),
         (["fmu", "build", "oscillator", "--set", "stiffness"], "expected NAME=VALUE"),
         (
             ["fmu", "build", "oscillator", "--set", "newton_iterations=many"],

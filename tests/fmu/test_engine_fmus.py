@@ -204,6 +204,7 @@ def test_bad_build_options_are_refused_in_one_line(options, fragment) -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize(("scene", "options", "stop_time"), [
     ("cantilever3d", {"n_elements": 2}, 0.2),
+    ("helicoseir", {"n_elements": 2}, 0.2),
     ("plate_strip", {}, 0.2),
     ("plate", {}, 0.1),
     ("plate_weight", {}, 0.1),

@@ -101,18 +101,13 @@ def test_step_model_is_frozen() -> None:
 
 
 def test_scene_table_knows_the_oscillator_and_explains_the_others() -> None:
-    assert scene_names() == [
-        "dc_motor",
-        "helicoseir",
-        "oscillator",
-        "rotating_strip",
-        "stepped_beam",
-    ]
+    # every ancf_core scene has an FMU (issue 12; the toy scenes besides)
+    from ancf_core.scenes import SCENES
+
+    assert set(scene_names()) == set(SCENES) | {"dc_motor", "oscillator"}
     assert step_model_for_scene(
         "oscillator", {"newton_iterations": 3}
     ).build_options == (("newton_iterations", 3.0),)
-    with pytest.raises(ValueError, match="scene 'pendulum' has no FMU yet"):
-        step_model_for_scene("pendulum")
     with pytest.raises(ValueError, match="unknown scene 'nope'"):
         step_model_for_scene("nope")
     with pytest.raises(ValueError, match="no build option 'stiffness'"):
