@@ -61,6 +61,8 @@ class EngineStepModel(StepModel):
 
     extra_sources: tuple[tuple[str, str], ...] = ()
     config_lines: tuple[str, ...] = ()
+    newton_tolerance_description: str = (
+        "Newton increment tolerance of the engine, relative to max|q|")
 
 
 def _split_options(scene: str, io: SceneIO, options: Mapping[str, float]

@@ -206,7 +206,9 @@ def variable_table(
         initial="exact",
         start=step_model.newton_tolerance,
         unit="",
-        description="largest accepted Newton residual norm of a substep",
+        # an engine-backed model (fmu.engine_scenes) says what its tolerance bounds
+        description=getattr(step_model, "newton_tolerance_description",
+                            "largest accepted Newton residual norm of a substep"),
         min=MIN_NEWTON_TOLERANCE,
         max=None,
         role="newton_tolerance",
