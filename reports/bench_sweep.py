@@ -1,9 +1,9 @@
 """Benchmark: a 16-point helicoseir sweep in process and on 1 and 2 Dask workers.
 
-The study at each point is the rotating-chain continuation (helicoseir: 12 elements,
-the straight chain and the first three nontrivial branches, with the 3D stability of
-every point: about 5-8 s of CPU a point), the grid 16 bending stiffnesses
-EI / (mu g L^3) from 1e-4 to 1e-2.  Three runs of the same sweep, each into a fresh
+The study at each point is the rotating-chain continuation (helicoseir: 40 elements,
+the straight chain and the first two nontrivial branches, with the 3D stability of
+every point: about 5-7 s of CPU a point, single-threaded), the grid 16 bending
+stiffnesses EI / (mu g L^3) from 1e-4 to 1e-2.  Three runs of the same sweep, each into a fresh
 store: one by one in this process (no Dask), on a LocalCluster of 1 worker and of 2
 workers (cluster start-up included; it is also timed alone), all with one BLAS thread
 per process.  Speed-up = in-process wall time / sweep wall time; overhead per task =
@@ -49,7 +49,7 @@ from ancf_core.sweep import IN_PROCESS, SweepStore, run_sweep  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 G = 9.81  # [m s-2]; mu = 1 kg/m, L = 1 m: EI [N m2] = ratio * mu g L^3
-FIXED = {"branches": 3, "n_elements": 12, "stability_3d": True}
+FIXED = {"branches": 2, "n_elements": 40, "stability_3d": True}
 FIXED_QUICK = {"branches": 1, "n_elements": 6, "stability_3d": False}
 
 
@@ -103,10 +103,11 @@ def store_io_times(store: SweepStore, repeat: int = 5) -> dict[str, float]:
 def table(rows: list[dict]) -> list[str]:
     """Return the Markdown table of the runs."""
     lines = [
-        "| run | tasks | wall [s] | cluster start [s] | sum of task times [s] | "
+        "| run | tasks | completed | wall [s] | cluster start [s] | "
+        "sum of task times [s] | "
         "sum of task CPU times [s] | task-time ratio | speed-up | "
         "speed-up without start | overhead per task [s] | load (1 min) start/end |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         oh = (
@@ -115,7 +116,8 @@ def table(rows: list[dict]) -> list[str]:
             else f"{r['overhead_per_task_s']:.3f}"
         )
         lines.append(
-            f"| {r['run']} | {r['tasks']} | {r['wall_s']:.2f} | {r['start_s']:.2f} | "
+            f"| {r['run']} | {r['tasks']} | {r['completed']} | {r['wall_s']:.2f} | "
+            f"{r['start_s']:.2f} | "
             f"{r['task_sum_s']:.2f} | {r['task_cpu_s']:.2f} | "
             f"{r['task_slowdown']:.2f} | {r['speedup']:.2f} | "
             f"{r['speedup_after_start']:.2f} | {oh} | "
