@@ -1,17 +1,17 @@
 """Benchmark: a 16-point helicoseir sweep in process and on 1 and 2 Dask workers.
 
-The study at each point is the rotating-chain continuation (helicoseir: 40 elements,
-the straight chain and the first two nontrivial branches, with the 3D stability of
-every point: about 5-7 s of CPU a point, single-threaded), the grid 16 bending
-stiffnesses EI / (mu g L^3) from 1e-4 to 1e-2.  Three runs of the same sweep, each into a fresh
-store: one by one in this process (no Dask), on a LocalCluster of 1 worker and of 2
-workers (cluster start-up included; it is also timed alone), all with one BLAS thread
-per process.  Speed-up = in-process wall time / sweep wall time; overhead per task =
-(wall time on 1 worker - start-up - in-process wall time) / tasks: serialization,
-scheduling, results travelling back and the workers' first imports.  Also checks that
-the three Datasets are equal, and times the store's per-point write and read (the
-``.npz`` point files with their content hash) against the netCDF files of store format
-1 for the same point.
+The study at each point is the rotating-chain continuation (helicoseir: 40 elements, the
+straight chain and the first two nontrivial branches, with the 3D stability of every
+point: about 5-7 s of CPU a point, single-threaded), the grid 16 bending stiffnesses EI
+/ (mu g L^3) from 1e-4 to 1e-2. Three runs of the same sweep, each into a fresh store:
+one by one in this process (no Dask), on a LocalCluster of 1 worker and of 2 workers
+(cluster start-up included; it is also timed alone), all with one BLAS thread per
+process. Speed-up = in-process wall time / sweep wall time; overhead per task = (wall
+time on 1 worker - start-up - in-process wall time) / tasks: serialization, scheduling,
+results travelling back and the workers' first imports. Also checks that the three
+Datasets are equal, and times the store's per-point write and read (the ``.npz`` point
+files with their content hash) against the netCDF files of store format 1 for the same
+point.
 
 Prints the table and writes reports/bench_sweep.md and reports/bench_sweep.csv, with
 the commit, core count and load average.  The machine has 2 cores shared with other
