@@ -332,9 +332,8 @@ def add_fmu_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
     build.add_argument(
         "scene",
         metavar="SCENE",
-        help="scene name: helicoseir, rotating_strip, stepped_beam (marked [fmu] by "
-        "`ancf scenes`) or oscillator (a toy Duffing oscillator of the FMU package); "
-        "see fmu/README.md",
+        help="scene name: a scene marked [fmu] by `ancf scenes`, which also names "
+        "the FMU package's own toy scenes (e.g. oscillator); see fmu/README.md",
     )
     build.add_argument(
         "--set",
