@@ -1,15 +1,18 @@
 """Flow maps on the compiled engine: N generalized-alpha steps and their sensitivities.
 
-This module owns ``EngineFlow``: the map x_0 -> x_N of N fixed steps of the compiled
-engine (``engine.c``'s ``eng_step``, the one scheme of ``alpha_scheme.py``) over a
-duration T(param), with the exact derivatives of that discrete map with respect to
-the whole state x_0 = (q, v, a, abar) (4 n) and a scalar parameter that sets T and
-may enter the force through the model's parameter vector p(param). The derivatives
-are propagated in C (``sensitivity.c``, appended to the engine's library) step by step
-through the same banded factorization the engine's Newton uses, refreshed with a
-tangent at each step's converged iterate; the derivatives of the predictor, the
-update and of the force in t and p are CasADi forward derivatives of the engine's own
-generated Functions (:func:`build_flow_functions`).
+This module owns ``EngineFlow``: the map x_0 -> x_N of N fixed steps of the one scheme
+of ``alpha_scheme.py`` over a duration T(param), computed in C with the compiled
+engine's generated Functions (``eng_predict``, ``eng_res``, ``eng_mat``,
+``eng_finish``), its tangent and its banded LU, and the exact derivatives of that
+discrete map with respect to the whole state x_0 = (q, v, a, abar) (4 n) and a scalar
+parameter that sets T and may enter the force through the model's parameter vector
+p(param). ``sensitivity.c`` (appended to the engine's library) solves each step by a
+Newton of its own (a fresh tangent per iteration, an extrapolated start and a line
+search: the engine's modified Newton, ``eng_step``, diverges on the large rotations of
+a stiff chain over a revolution) with engine.c's convergence test, then propagates the
+derivatives through the banded factorization of a tangent at the converged iterate;
+the derivatives of the predictor, the update and of the force in t and p are CasADi
+Jacobians of the engine's own generated Functions (:func:`build_flow_functions`).
 
 It does not know shooting or periodic orbits (``helicoseir_study.shooting`` turns a
 flow map into a fixed-point problem) and does not own the engine (``runtime.py``).

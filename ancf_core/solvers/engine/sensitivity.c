@@ -1,8 +1,10 @@
-/* ancfkit compiled engine: exact discrete sensitivities of the time step.
+/* ancfkit compiled engine: flow steps and their exact discrete sensitivities.
  *
  * Appended after engine.c (same translation unit: it uses the Engine struct, its
- * tangent evaluation and its banded LU) when flow.py builds a flow map. It needs the
- * generated Functions of flow.py besides engine.c's five:
+ * residual and tangent evaluations, its banded LU and convergence rule) when flow.py
+ * builds a flow map. eng_sens_run takes N steps (flow_step: a Newton of its own, see
+ * flow_newton, then eng_finish) and propagates derivatives after each (eng_sens_step).
+ * It needs the generated Functions of flow.py besides engine.c's five:
  *   eng_jpredict: [x (4n), h]             -> [d(q1, v1, a1)/dx (3n x 4n), .../dh (3n)]
  *   eng_dcoef   : [h]                     -> [dc_a/dh, dc_v/dh]
  *   eng_jfinish : [x, q1, v1, a1, h]      -> [dx_next/d(x, q1, v1, a1) (4n x 7n),
