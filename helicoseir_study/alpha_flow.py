@@ -25,7 +25,11 @@ being resolved (an explicit or a non-dissipative implicit scheme diverged there;
 with 2 n forward sensitivities was too slow).  Its Floquet multipliers approach exp(s T)
 of the resolved modes at second order.
 
-This module knows nothing about chains; it takes callables.
+This module knows nothing about chains; it takes callables.  It is the independent
+Python implementation of the flow that the inertial shooting runs on the compiled
+engine by default (``ancf_core.solvers.engine.flow.EngineFlow``, the same scheme and
+state): its cross-check in tests/helicoseir_study/test_inertial.py, and the fallback
+without a C compiler.
 
 References
 ----------
