@@ -108,8 +108,8 @@ def _cmd_scenes(args: argparse.Namespace) -> int:
     if fmu:
         only = [n for n in fmu if n not in SCENES]
         print(f"[fmu]: `ancf fmu build SCENE` builds {', '.join(fmu)} as FMI co-simulation "
-              "FMUs" + (f" ({', '.join(only)}: toy scenes of the FMU package, not in this list)"
-                        if only else "") + "; see fmu/README.md")
+              "FMUs" + (f" ({', '.join(only)}: toy scenes of the FMU package, not in "
+                        "this list)" if only else "") + "; see fmu/README.md")
     return 0
 
 
