@@ -1,8 +1,8 @@
-"""Engine-backed scene FMUs: any scene's own Model, its declared inputs, the compiled engine.
+"""Engine-backed scene FMUs: a scene's own Model, declared inputs, the compiled engine.
 
 This module owns the generic route from an ancf_core scene to an FMU whose substep is
-the compiled engine of ``ancf_core.solvers.engine`` (``engine.c``: modified Newton with a
-banded LU kept across iterations, substeps and doSteps), the very engine ``ancf
+the compiled engine of ``ancf_core.solvers.engine`` (``engine.c``: modified Newton
+with a banded LU kept across iterations, substeps and doSteps), the very engine ``ancf
 simulate`` uses by default. From the scene's table in `fmu.scene_io` it builds the
 scene's ``Model`` with its load-driving parameters at zero, the load columns of those
 parameters and of the conjugate inputs (``ancf_core.model.inputs``), the engine's
@@ -36,8 +36,14 @@ from fmu.ancf_scenes import BUILD_TAG, describe, parse_build_options
 from fmu.scene_io import SCENE_IO, ParamInput, SceneIO
 from fmu.step_model import Quantity, StepModel
 
-__all__ = ["EngineStepModel", "engine_step_model", "engine_scene_names",
-           "is_engine_scene_fmu", "check_against_native_engine", "AFFINE_RTOL"]
+__all__ = [
+    "EngineStepModel",
+    "engine_step_model",
+    "engine_scene_names",
+    "is_engine_scene_fmu",
+    "check_against_native_engine",
+    "AFFINE_RTOL",
+]
 
 #: An output is affine in the coordinates when a second-order probe (a random
 #: displacement of 1e-3 of the coordinates' scale) matches the linear prediction within
@@ -62,26 +68,34 @@ class EngineStepModel(StepModel):
     extra_sources: tuple[tuple[str, str], ...] = ()
     config_lines: tuple[str, ...] = ()
     newton_tolerance_description: str = (
-        "Newton increment tolerance of the engine, relative to max|q|")
+        "Newton increment tolerance of the engine, relative to max|q|"
+    )
 
 
-def _split_options(scene: str, io: SceneIO, options: Mapping[str, float]
-                   ) -> tuple[dict[str, Any], float, float]:
+def _split_options(
+    scene: str, io: SceneIO, options: Mapping[str, float]
+) -> tuple[dict[str, Any], float, float]:
     from ancf_core.scenes import get_scene
 
     spec = get_scene(scene)
     driven = {i.name for i in io.inputs if isinstance(i, ParamInput)}
     numeric = {p.name: p for p in spec.parameters if p.kind != "str"}
-    allowed = sorted((set(numeric) - driven) | {"max_step", "rho_inf"}
-                     | set(io.make_options))
+    allowed = sorted(
+        (set(numeric) - driven) | {"max_step", "rho_inf"} | set(io.make_options)
+    )
     opts: dict[str, Any] = {**io.build, **io.make_options}
     max_step, rho_inf = io.max_step, 0.8
     for name, value in options.items():
         if name not in allowed:
-            why = (" (an FMU input or parameter: set it at run time)"
-                   if name in driven else "")
-            raise ValueError(f"scene {scene!r} has no build option {name!r}{why} "
-                             f"(allowed: {', '.join(allowed)})")
+            why = (
+                " (an FMU input or parameter: set it at run time)"
+                if name in driven
+                else ""
+            )
+            raise ValueError(
+                f"scene {scene!r} has no build option {name!r}{why} "
+                f"(allowed: {', '.join(allowed)})"
+            )
         if name == "max_step":
             max_step = float(value)
             if not (math.isfinite(max_step) and max_step > 0):
@@ -106,8 +120,9 @@ def _make(spec, io: SceneIO, values: Mapping[str, Any]):
     return spec.make(params, **extra)
 
 
-def _affine_outputs(sm, q_ref: NDArray[np.float64]
-                    ) -> tuple[list[Any], NDArray[np.float64], NDArray[np.float64]]:
+def _affine_outputs(
+    sm, q_ref: NDArray[np.float64]
+) -> tuple[list[Any], NDArray[np.float64], NDArray[np.float64]]:
     """Return the affine entries of the scene's output table: (table rows, y_ref, G)."""
     y0 = sm.outputs(q_ref)
     names = [o.name for o in sm.output_table]
@@ -137,7 +152,8 @@ def _c_array(ctype: str, name: str, values: Any, fmt=repr) -> str:
     return f"static const {ctype} {name}[{max(1, len(vals))}] = {{{body}}};\n"
 
 
-_ENGINE_PREAMBLE = """/* ancfkit engine of FMU "{prefix}": generated Functions + engine.c + layout.
+_ENGINE_PREAMBLE = """/* ancfkit engine of FMU "{prefix}": generated Functions,
+ * engine.c, layout.
  * Written by fmu/engine_scenes.py from the scene's Model; do not edit. */
 #define CASADI_CODEGEN_PREFIX
 #define CODEGEN_PREFIX {prefix}_eg_
@@ -167,10 +183,14 @@ _ADAPTER = r"""
 #define ENG_KL {kl}LL
 #define ENG_KU {ku}LL
 {arrays}
-static long long eng_bytes(void) {{ return 8 * ((eng_size(ENG_N, ENG_NP, ENG_NNZ, ENG_KL, ENG_KU) + 7) / 8); }}
+static long long eng_bytes(void) {{
+    return 8 * ((eng_size(ENG_N, ENG_NP, ENG_NNZ, ENG_KL, ENG_KU) + 7) / 8);
+}}
 
 /* Bytes of one engine plus its scratch (error vector, parameter vector). */
-ENG_FMU_API long long {prefix}_engine_size(void) {{ return eng_bytes() + 8 * (2 * ENG_N + ENG_NP + 2); }}
+ENG_FMU_API long long {prefix}_engine_size(void) {{
+    return eng_bytes() + 8 * (2 * ENG_N + ENG_NP + 2);
+}}
 
 static double* eng_scratch(void* mem) {{ return (double*)((char*)mem + eng_bytes()); }}
 
@@ -192,7 +212,8 @@ ENG_FMU_API void {prefix}_engine_new(void* mem) {{
 }}
 
 /* The inputs and parameters of the FMU (r + VR_U: u then p) into the engine's p; the
- * kept tangent and factorization are dropped (replay from any state is bit-identical). */
+ * kept tangent and factorization are dropped (replay from any state is
+ * bit-identical). */
 ENG_FMU_API void {prefix}_engine_set_inputs(void* mem, const double* up) {{
     double* p = eng_scratch(mem) + 2 * ENG_N;
     long long i;
@@ -201,7 +222,9 @@ ENG_FMU_API void {prefix}_engine_set_inputs(void* mem, const double* up) {{
     eng_set_parameters((Engine*)mem, p);
 }}
 
-ENG_FMU_API void {prefix}_engine_invalidate(void* mem) {{ eng_invalidate((Engine*)mem); }}
+ENG_FMU_API void {prefix}_engine_invalidate(void* mem) {{
+    eng_invalidate((Engine*)mem);
+}}
 
 /* x (4n) = [q, v, a, abar]: a = abar = M^-1 f(q, v, t) (banded LU of M). Returns 0 on
  * success. */
@@ -264,23 +287,34 @@ def _engine_c(prefix: str, fns, layout, p_model, c_from, newton) -> str:
     # so that several FMUs in one process never clash, also in an importer's build
     src = re.sub(r"\beng_", f"{prefix}_eng_", src)
     idx = lambda v: f"{int(v)}LL"  # noqa: E731
-    arrays = "".join([
-        _c_array("casadi_int", "ENG_PERM", layout.perm, idx),
-        _c_array("casadi_int", "ENG_BANDPOS", layout.bandpos, idx),
-        _c_array("casadi_int", "ENG_COLIND", layout.colind, idx),
-        _c_array("casadi_int", "ENG_ROW", layout.row, idx),
-        _c_array("double", "ENG_MVAL", fns.mass_values, lambda v: repr(float(v))),
-        _c_array("double", "ENG_P_MODEL", p_model, lambda v: repr(float(v))),
-        _c_array("int", "ENG_C_FROM", c_from, lambda v: str(int(v))),
-    ])
+    arrays = "".join(
+        [
+            _c_array("casadi_int", "ENG_PERM", layout.perm, idx),
+            _c_array("casadi_int", "ENG_BANDPOS", layout.bandpos, idx),
+            _c_array("casadi_int", "ENG_COLIND", layout.colind, idx),
+            _c_array("casadi_int", "ENG_ROW", layout.row, idx),
+            _c_array("double", "ENG_MVAL", fns.mass_values, lambda v: repr(float(v))),
+            _c_array("double", "ENG_P_MODEL", p_model, lambda v: repr(float(v))),
+            _c_array("int", "ENG_C_FROM", c_from, lambda v: str(int(v))),
+        ]
+    )
     adapter = _ADAPTER.format(
-        prefix=prefix, n=fns.n, np=fns.n_p, np_model=len(p_model), nc=len(c_from),
-        nnz=layout.nnz, kl=layout.kl, ku=layout.ku, arrays=arrays,
-        max_iterations=int(newton.max_iterations), modified=1 if newton.modified else 0,
+        prefix=prefix,
+        n=fns.n,
+        np=fns.n_p,
+        np_model=len(p_model),
+        nc=len(c_from),
+        nnz=layout.nnz,
+        kl=layout.kl,
+        ku=layout.ku,
+        arrays=arrays,
+        max_iterations=int(newton.max_iterations),
+        modified=1 if newton.modified else 0,
         increment_rtol=repr(float(newton.increment_rtol)),
         increment_atol=repr(float(newton.increment_atol)),
         residual_rtol=repr(float(newton.residual_rtol)),
-        contraction_limit=repr(float(newton.contraction_limit)))
+        contraction_limit=repr(float(newton.contraction_limit)),
+    )
     adapter = re.sub(r"\beng_", f"{prefix}_eng_", adapter)
     return _ENGINE_PREAMBLE.format(prefix=prefix) + src + adapter
 
@@ -297,15 +331,18 @@ class EngineScene:
     io: SceneIO
 
 
-def build_engine_scene(scene: str, options: Mapping[str, float] | None = None
-                       ) -> tuple[EngineScene, float, float]:
+def build_engine_scene(
+    scene: str, options: Mapping[str, float] | None = None
+) -> tuple[EngineScene, float, float]:
     """Return the scene's model with its inputs' load columns, max_step and rho_inf."""
     from ancf_core.model.inputs import InputDrivenSystem, load_columns_of
     from ancf_core.scenes import get_scene
 
     if scene not in SCENE_IO:
-        raise ValueError(f"scene {scene!r} has no engine FMU "
-                         f"(engine scenes: {', '.join(engine_scene_names())})")
+        raise ValueError(
+            f"scene {scene!r} has no engine FMU "
+            f"(engine scenes: {', '.join(engine_scene_names())})"
+        )
     io = SCENE_IO[scene]
     opts, max_step, rho_inf = _split_options(scene, io, dict(options or {}))
     spec = get_scene(scene)
@@ -333,8 +370,10 @@ def build_engine_scene(scene: str, options: Mapping[str, float] | None = None
             k += 1
         else:
             if inp.output not in out_names:
-                raise ValueError(f"scene {scene!r}: input {inp.name!r} is conjugate to "
-                                 f"{inp.output!r}, not an affine output ({out_names})")
+                raise ValueError(
+                    f"scene {scene!r}: input {inp.name!r} is conjugate to "
+                    f"{inp.output!r}, not an affine output ({out_names})"
+                )
             B[:, j] = G[out_names.index(inp.output)][free]
     system = InputDrivenSystem(model, B)
     es = EngineScene(scene, opts, sm, system, table, io)
@@ -342,8 +381,9 @@ def build_engine_scene(scene: str, options: Mapping[str, float] | None = None
     return es, max_step, rho_inf
 
 
-def engine_step_model(scene: str, options: Mapping[str, float] | None = None
-                      ) -> EngineStepModel:
+def engine_step_model(
+    scene: str, options: Mapping[str, float] | None = None
+) -> EngineStepModel:
     """Build the engine-backed StepModel of ``scene`` (see the module docstring).
 
     Parameters
@@ -364,8 +404,9 @@ def engine_step_model(scene: str, options: Mapping[str, float] | None = None
     es, max_step, rho_inf = build_engine_scene(scene, options)
     io, model, system = es.io, es.system.model, es.system
     spec = get_scene(scene)
-    defaults = spec.resolve({k: v for k, v in es.options.items()
-                             if k not in io.make_options})
+    defaults = spec.resolve(
+        {k: v for k, v in es.options.items() if k not in io.make_options}
+    )
     inputs, params, c_from_kind = [], [], []
     for inp in io.inputs:
         if isinstance(inp, ParamInput):
@@ -377,9 +418,13 @@ def engine_step_model(scene: str, options: Mapping[str, float] | None = None
             inputs.append(q)
             c_from_kind.append(("u", q.name))
     u_names, p_names = [q.name for q in inputs], [q.name for q in params]
-    c_from = [u_names.index(n) if kind == "u" else len(u_names) + p_names.index(n)
-              for kind, n in c_from_kind]
-    outputs = tuple(Quantity(o.name, _fmi_unit(o.unit), o.long_name) for o in es.outputs)
+    c_from = [
+        u_names.index(n) if kind == "u" else len(u_names) + p_names.index(n)
+        for kind, n in c_from_kind
+    ]
+    outputs = tuple(
+        Quantity(o.name, _fmi_unit(o.unit), o.long_name) for o in es.outputs
+    )
     fns = build_engine_functions(system, AlphaScheme(rho_inf))
     layout = band_layout(fns.pattern)
     n = fns.n
@@ -389,8 +434,9 @@ def engine_step_model(scene: str, options: Mapping[str, float] | None = None
     u = ca.MX.sym("u", len(inputs))
     p = ca.MX.sym("p", len(params))
     t, h = ca.MX.sym("t"), ca.MX.sym("h")
-    y = ca.DM(es.y_ref) + ca.mtimes(ca.DM(es.G[:, free]),
-                                    x[:n] - ca.DM(model.q_ref[free]))
+    y = ca.DM(es.y_ref) + ca.mtimes(
+        ca.DM(es.G[:, free]), x[:n] - ca.DM(model.q_ref[free])
+    )
     if fixed.size and np.any(es.G[:, fixed]) and model.elim.has_motion:
         # outputs that read prescribed coordinates (a driven attachment) follow d(t)
         d = model.elim.prescribed_fn(t)[0]
@@ -398,33 +444,56 @@ def engine_step_model(scene: str, options: Mapping[str, float] | None = None
     output_fn = ca.Function("output", [x, u, p, t], [y], ["x", "u", "p", "t"], ["y"])
     x0 = ca.vertcat(ca.DM(q0), ca.DM(v0), ca.DM.zeros(2 * n))
     init_fn = ca.Function("init", [u, p, t], [x0], ["u", "p", "t"], ["x0"])
-    step_fn = ca.Function("step", [x, u, p, t, h], [x, output_fn(x, u, p, t + h),
-                          ca.MX(math.inf), ca.MX(0.0)], ["x", "u", "p", "t", "h"],
-                          ["x_next", "y", "res_norm", "res_floor"])
+    step_fn = ca.Function(
+        "step",
+        [x, u, p, t, h],
+        [x, output_fn(x, u, p, t + h), ca.MX(math.inf), ca.MX(0.0)],
+        ["x", "u", "p", "t", "h"],
+        ["x_next", "y", "res_norm", "res_floor"],
+    )
     prefix = scene
     left_out = [o.name for o in es.sm.output_table if o not in es.outputs]
-    text = (f"{scene} (ancf_core scene, engine-backed: {spec.description})"
-            + (f"; not affine, left out: {', '.join(left_out)}" if left_out else ""))
+    text = f"{scene} (ancf_core scene, engine-backed: {spec.description})" + (
+        f"; not affine, left out: {', '.join(left_out)}" if left_out else ""
+    )
     build_opts = {k: float(v) for k, v in es.options.items()}
     build_opts.update(max_step=max_step, rho_inf=rho_inf)
     sm = EngineStepModel(
-        name=prefix, init_fn=init_fn, step_fn=step_fn, output_fn=output_fn,
-        inputs=tuple(inputs), parameters=tuple(params), outputs=outputs,
-        max_step=max_step, newton_tolerance=ENGINE_NEWTON.increment_rtol,
-        description=describe(text.replace('"', "'").replace("<", " ")
-                             .replace("&", "and"), build_opts),
-        stop_time=io.stop_time, communication_step=io.communication_step,
+        name=prefix,
+        init_fn=init_fn,
+        step_fn=step_fn,
+        output_fn=output_fn,
+        inputs=tuple(inputs),
+        parameters=tuple(params),
+        outputs=outputs,
+        max_step=max_step,
+        newton_tolerance=ENGINE_NEWTON.increment_rtol,
+        description=describe(
+            text.replace('"', "'").replace("<", " ").replace("&", "and"), build_opts
+        ),
+        stop_time=io.stop_time,
+        communication_step=io.communication_step,
         build_options=tuple(sorted(build_opts.items())),
-        extra_sources=((f"{prefix}_engine.c",
-                        _engine_c(prefix, fns, layout, system.model.parameter_vector(),
-                                  c_from, ENGINE_NEWTON)),),
+        extra_sources=(
+            (
+                f"{prefix}_engine.c",
+                _engine_c(
+                    prefix,
+                    fns,
+                    layout,
+                    system.model.parameter_vector(),
+                    c_from,
+                    ENGINE_NEWTON,
+                ),
+            ),
+        ),
         config_lines=(_CONFIG.format(p=prefix),),
     )
     return sm
 
 
 def _fmi_unit(unit: str) -> str:
-    """Return a UDUNITS unit of the scene tables in the FMI spelling ("N m" -> "N.m")."""
+    """Return a UDUNITS unit in the FMI spelling ("N m" -> "N.m")."""
     return ".".join(unit.split()) if unit else "1"
 
 
@@ -437,8 +506,11 @@ def is_engine_scene_fmu(path: str) -> bool:
     except Exception:  # unreadable: check_fmu reports it
         return False
     ident = md.coSimulation.modelIdentifier if md.coSimulation else None
-    return (ident in SCENE_IO and BUILD_TAG in (md.description or "")
-            and "engine-backed" in (md.description or ""))
+    return (
+        ident in SCENE_IO
+        and BUILD_TAG in (md.description or "")
+        and "engine-backed" in (md.description or "")
+    )
 
 
 #: Largest relative difference (per output, scaled by its largest magnitude) between an
@@ -449,9 +521,14 @@ def is_engine_scene_fmu(path: str) -> bool:
 NATIVE_RTOL = 1e-6
 
 
-def native_run(scene: str, options: Mapping[str, float], values: Mapping[str, float],
-               times: NDArray[np.float64], n_sub: int, rho_inf: float
-               ) -> dict[str, NDArray[np.float64]]:
+def native_run(
+    scene: str,
+    options: Mapping[str, float],
+    values: Mapping[str, float],
+    times: NDArray[np.float64],
+    n_sub: int,
+    rho_inf: float,
+) -> dict[str, NDArray[np.float64]]:
     """Return the native run's outputs on ``times`` (`simulate_scene` or, for scenes
     without the simulate analysis, its driver on the same SceneModel)."""
     from ancf_core.scenes import get_scene
@@ -463,28 +540,44 @@ def native_run(scene: str, options: Mapping[str, float], values: Mapping[str, fl
     spec = get_scene(scene)
     io = SCENE_IO[scene]
     if "simulate" in spec.analyses and not io.make_options:
-        ds = simulate_scene(scene, params, integrator="compiled_alpha", rho_inf=rho_inf,
-                            dt=h, t_end=t_end)
+        ds = simulate_scene(
+            scene,
+            params,
+            integrator="compiled_alpha",
+            rho_inf=rho_inf,
+            dt=h,
+            t_end=t_end,
+        )
     else:
         from ancf_core.simulation import make_integrator, trajectory_dataset
         from ancf_core.solvers.simulate import simulate
 
         sm = _make(spec, io, params)
-        traj = simulate(sm.model, make_integrator("compiled_alpha", rho_inf), t_end,
-                        dt=h, initial_state=sm.initial_state)
+        traj = simulate(
+            sm.model,
+            make_integrator("compiled_alpha", rho_inf),
+            t_end,
+            dt=h,
+            initial_state=sm.initial_state,
+        )
         ds = trajectory_dataset(sm, scene, traj, {"t_end": t_end, "dt": h})
     expected = n_sub * (times.size - 1) + 1
     if ds.sizes["time"] != expected:
-        raise ValueError(f"native run of {scene!r} (status {ds.attrs.get('status')!r}) "
-                         f"has {ds.sizes['time']} points, expected {expected}")
+        raise ValueError(
+            f"native run of {scene!r} (status {ds.attrs.get('status')!r}) "
+            f"has {ds.sizes['time']} points, expected {expected}"
+        )
     rows = np.arange(times.size) * n_sub
     return {v: ds[v].values[rows] for v in ds.data_vars if ds[v].dims == ("time",)}
 
 
-def check_against_native_engine(path: str, *, stop_time: float | None = None,
-                                step: float | None = None,
-                                parameters: Mapping[str, float] | None = None
-                                ) -> dict[str, Any]:
+def check_against_native_engine(
+    path: str,
+    *,
+    stop_time: float | None = None,
+    step: float | None = None,
+    parameters: Mapping[str, float] | None = None,
+) -> dict[str, Any]:
     """Check an engine scene FMU with fmpy against the native run of its scene.
 
     The inputs are held at their declared check values (`fmu.scene_io`; conjugate
@@ -501,8 +594,9 @@ def check_against_native_engine(path: str, *, stop_time: float | None = None,
     scene = md.coSimulation.modelIdentifier
     opts = parse_build_options(md.description or "")
     if scene not in SCENE_IO or not opts:
-        raise ValueError(f"{path!r} is not an engine scene FMU with recorded build "
-                         "options")
+        raise ValueError(
+            f"{path!r} is not an engine scene FMU with recorded build options"
+        )
     io = SCENE_IO[scene]
     max_step = float((parameters or {}).get("max_step", opts.pop("max_step")))
     rho_inf = opts.pop("rho_inf")
@@ -510,8 +604,9 @@ def check_against_native_engine(path: str, *, stop_time: float | None = None,
 
     spec = get_scene(scene)
     kinds = {p.name: p for p in spec.parameters}
-    options = {k: v if k in io.make_options else kinds[k].convert(v)
-               for k, v in opts.items()}
+    options = {
+        k: v if k in io.make_options else kinds[k].convert(v) for k, v in opts.items()
+    }
     exp = md.defaultExperiment
     t_end = stop_time or float(exp.stopTime)
     h = step or float(exp.stepSize)
@@ -537,12 +632,20 @@ def check_against_native_engine(path: str, *, stop_time: float | None = None,
     def reference(ts, us):
         return native
 
-    report = check_fmu(path, reference, stop_time=float(times[-1]), step=h,
-                       inputs=inputs, parameters=fmu_params)
+    report = check_fmu(
+        path,
+        reference,
+        stop_time=float(times[-1]),
+        step=h,
+        inputs=inputs,
+        parameters=fmu_params,
+    )
     report.update(scene=scene, reference="native", inputs=values)
     diff = report.get("max_relative_difference")
     if diff is not None and not (math.isfinite(diff) and diff <= NATIVE_RTOL):
-        report["problems"].append(f"max relative difference to the native run "
-                                  f"{diff:.3g} exceeds {NATIVE_RTOL:g}")
+        report["problems"].append(
+            f"max relative difference to the native run "
+            f"{diff:.3g} exceeds {NATIVE_RTOL:g}"
+        )
         report["verdict"] = "failed"
     return report

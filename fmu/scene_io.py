@@ -78,29 +78,52 @@ class SceneIO:
     make_options: dict[str, float] = field(default_factory=dict)
 
 
-_TIP_FORCE_2D = ParamInput("tip_force", "N", "vertical tip force, downward positive", 1.0)
+_TIP_FORCE_2D = ParamInput(
+    "tip_force", "N", "vertical tip force, downward positive", 1.0
+)
 
 #: scene name -> its FMU interface (the scenes of ``ancf scenes``; helicoseir,
 #: rotating_strip and stepped_beam keep their hand-built FMUs of fmu.ancf_scenes and
 #: fmu.base_driven, whose variable names are a contract)
 SCENE_IO: dict[str, SceneIO] = {
     "cantilever": SceneIO(
-        (_TIP_FORCE_2D,
-         ParamInput("gravity", "m/s2", "gravitational acceleration, downward", 0.0,
-                    tunable=True)),
+        (
+            _TIP_FORCE_2D,
+            ParamInput(
+                "gravity",
+                "m/s2",
+                "gravitational acceleration, downward",
+                0.0,
+                tunable=True,
+            ),
+        ),
         build={"n_elements": 4},
     ),
     "cantilever3d": SceneIO(
-        (ParamInput("tip_force", "N", "tip force along the load direction", 1e-3),
-         ParamInput("gravity", "m/s2", "gravitational acceleration, load direction",
-                    0.0, tunable=True)),
+        (
+            ParamInput("tip_force", "N", "tip force along the load direction", 1e-3),
+            ParamInput(
+                "gravity",
+                "m/s2",
+                "gravitational acceleration, load direction",
+                0.0,
+                tunable=True,
+            ),
+        ),
         build={"n_elements": 4},
     ),
     "pendulum": SceneIO(
-        (ConjugateInput("tip_force_x", "tip_x", "N", "force on the tip along x"),
-         ConjugateInput("tip_force_y", "tip_y", "N", "force on the tip along y"),
-         ParamInput("gravity", "m/s2", "gravitational acceleration (along -y)", 9.81,
-                    tunable=True)),
+        (
+            ConjugateInput("tip_force_x", "tip_x", "N", "force on the tip along x"),
+            ConjugateInput("tip_force_y", "tip_y", "N", "force on the tip along y"),
+            ParamInput(
+                "gravity",
+                "m/s2",
+                "gravitational acceleration (along -y)",
+                9.81,
+                tunable=True,
+            ),
+        ),
         build={"n_elements": 4},
         stop_time=0.5,
         max_step=5e-4,
@@ -110,35 +133,62 @@ SCENE_IO: dict[str, SceneIO] = {
     # fmu.ancf_scenes (input shaft_speed) stays the default, this one is built with
     # --set engine=1
     "helicoseir": SceneIO(
-        (ConjugateInput("free_end_force_x", "free_end_x", "N", "force on the free end, x"),
-         ConjugateInput("free_end_force_y", "free_end_y", "N", "force on the free end, y"),
-         ConjugateInput("free_end_force_z", "free_end_z", "N", "force on the free end, z"),
-         ParamInput("gravity", "m/s2", "gravitational acceleration (along -z)", 9.81,
-                    tunable=True)),
+        (
+            ConjugateInput(
+                "free_end_force_x", "free_end_x", "N", "force on the free end, x"
+            ),
+            ConjugateInput(
+                "free_end_force_y", "free_end_y", "N", "force on the free end, y"
+            ),
+            ConjugateInput(
+                "free_end_force_z", "free_end_z", "N", "force on the free end, z"
+            ),
+            ParamInput(
+                "gravity",
+                "m/s2",
+                "gravitational acceleration (along -z)",
+                9.81,
+                tunable=True,
+            ),
+        ),
         build={"n_elements": 4},
         stop_time=1.0,
     ),
     "plate_strip": SceneIO(
-        (ParamInput("tip_force", "N", "total shear force on the free edge, along -z",
-                    1.0),),
+        (
+            ParamInput(
+                "tip_force", "N", "total shear force on the free edge, along -z", 1.0
+            ),
+        ),
         build={"n_elements_length": 2},
         # Sze et al.'s strip is a static benchmark without mass; 1000 kg m-3 gives it
         # a first bending mode of about 0.1 Hz (an FMU needs inertia)
         make_options={"density": 1000.0},
     ),
     "plate": SceneIO(
-        (ParamInput("tip_force", "N", "total shear force on the free edge, along -z",
-                    1.0),),
+        (
+            ParamInput(
+                "tip_force", "N", "total shear force on the free edge, along -z", 1.0
+            ),
+        ),
         build={"n_elements_length": 2, "n_elements_width": 2},
         # the steel plate's Newton fails at h = 1e-3 s near t = 0.12 s (native run too)
         max_step=5e-4,
         stop_time=0.2,
     ),
     "plate_weight": SceneIO(
-        (ConjugateInput("weight_force_z", "tip_z", "N",
-                        "vertical force on the weight (up)"),
-         ParamInput("gravity", "m/s2", "gravitational acceleration (along -z)", 9.81,
-                    tunable=True)),
+        (
+            ConjugateInput(
+                "weight_force_z", "tip_z", "N", "vertical force on the weight (up)"
+            ),
+            ParamInput(
+                "gravity",
+                "m/s2",
+                "gravitational acceleration (along -z)",
+                9.81,
+                tunable=True,
+            ),
+        ),
         # the scene's default mesh: coarser meshes, and this one at the scene's
         # default step of 2e-3 s, fail in Newton within 0.15 s (native runs too)
         build={"n_elements_length": 4, "n_elements_width": 2},

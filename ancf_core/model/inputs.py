@@ -43,19 +43,24 @@ class InputDrivenSystem:
     ValueError -- loads of the wrong shape or not finite, c of the wrong size
     """
 
-    def __init__(self, model, loads: NDArray[np.float64],
-                 c: Sequence[float] | None = None) -> None:
+    def __init__(
+        self, model, loads: NDArray[np.float64], c: Sequence[float] | None = None
+    ) -> None:
         B = np.asarray(loads, dtype=float)
         if B.ndim != 2 or B.shape[0] != model.n_dof or not np.all(np.isfinite(B)):
-            raise ValueError(f"InputDrivenSystem: loads must be a finite ({model.n_dof}, "
-                             f"k) array, got shape {B.shape}")
+            raise ValueError(
+                f"InputDrivenSystem: loads must be a finite ({model.n_dof}, "
+                f"k) array, got shape {B.shape}"
+            )
         self.model = model
         self.loads = B
         self.n_inputs = B.shape[1]
         c = np.zeros(self.n_inputs) if c is None else np.asarray(c, dtype=float)
         if c.shape != (self.n_inputs,) or not np.all(np.isfinite(c)):
-            raise ValueError(f"InputDrivenSystem: c must be {self.n_inputs} finite "
-                             f"numbers, got {c!r}")
+            raise ValueError(
+                f"InputDrivenSystem: c must be {self.n_inputs} finite "
+                f"numbers, got {c!r}"
+            )
         self.c = c
         self.n_model_params = int(np.asarray(model.parameter_vector()).size)
 
@@ -76,8 +81,9 @@ class InputDrivenSystem:
         """Return [model parameters; c]."""
         return np.concatenate([self.model.parameter_vector(), self.c])
 
-    def force(self, q: NDArray[np.float64], v: NDArray[np.float64],
-              t: float) -> NDArray[np.float64]:
+    def force(
+        self, q: NDArray[np.float64], v: NDArray[np.float64], t: float
+    ) -> NDArray[np.float64]:
         """Return f(q, v, t) + B c [N]."""
         return self.model.force(q, v, t) + self.loads @ self.c
 
@@ -86,22 +92,24 @@ class InputDrivenSystem:
         f_fn = self.model.force_function()
         q, v, t = (f_fn.mx_in(i) for i in range(3))
         pc = ca.MX.sym("p", self.n_model_params + self.n_inputs)
-        p, c = pc[:self.n_model_params], pc[self.n_model_params:]
+        p, c = pc[: self.n_model_params], pc[self.n_model_params :]
         f = f_fn(q, v, t, p) + ca.mtimes(ca.DM(self.loads), c)
         return ca.Function("f", [q, v, t, pc], [f], ["q", "v", "t", "p"], ["f"])
 
     def tangent_function(self, element_tangent: str = "auto") -> ca.Function:
-        """Return the model's (K, C) with the extended p (B c does not depend on q, v)."""
+        """Return the model's (K, C) with the extended p (B c is constant)."""
         k_fn = self.model.tangent_function(element_tangent)
         q, v, t = (k_fn.mx_in(i) for i in range(3))
         pc = ca.MX.sym("p", self.n_model_params + self.n_inputs)
-        K, C = k_fn(q, v, t, pc[:self.n_model_params])
-        return ca.Function("tangent", [q, v, t, pc], [K, C], ["q", "v", "t", "p"],
-                           ["K", "C"])
+        K, C = k_fn(q, v, t, pc[: self.n_model_params])
+        return ca.Function(
+            "tangent", [q, v, t, pc], [K, C], ["q", "v", "t", "p"], ["K", "C"]
+        )
 
 
-def load_columns_of(build: Callable[[dict[str, float]], object],
-                    names: Sequence[str]) -> tuple[object, NDArray[np.float64]]:
+def load_columns_of(
+    build: Callable[[dict[str, float]], object], names: Sequence[str]
+) -> tuple[object, NDArray[np.float64]]:
     """Return the model with ``names`` at zero and the load column of each name.
 
     ``build(values)`` returns a Model for scene parameters overriding its defaults
@@ -129,10 +137,14 @@ def load_columns_of(build: Callable[[dict[str, float]], object],
         if np.abs((F2 - F0) - 2.0 * col).max() > 1e-12 * scale:
             raise ValueError(f"parameter {name!r} does not enter the load linearly")
         for m in (one, two):
-            if (abs(m.mass_matrix() - base.mass_matrix()).max() > 0.0
-                    or not np.array_equal(m.parameter_vector(), base.parameter_vector())
-                    or m.n_dof != base.n_dof):
-                raise ValueError(f"parameter {name!r} changes more than the load "
-                                 "(mass, stiffness or constraints)")
+            if (
+                abs(m.mass_matrix() - base.mass_matrix()).max() > 0.0
+                or not np.array_equal(m.parameter_vector(), base.parameter_vector())
+                or m.n_dof != base.n_dof
+            ):
+                raise ValueError(
+                    f"parameter {name!r} changes more than the load "
+                    "(mass, stiffness or constraints)"
+                )
         cols.append(col)
     return base, np.column_stack(cols) if cols else np.zeros((base.n_dof, 0))

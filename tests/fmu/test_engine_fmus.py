@@ -18,9 +18,12 @@ import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
 
-from fmu.engine_scenes import NATIVE_RTOL, check_against_native_engine, engine_step_model
+from fmu.engine_scenes import (
+    NATIVE_RTOL,
+    check_against_native_engine,
+    engine_step_model,
+)
 from fmu.package import build_fmu
-
 
 
 class _Slaves:
@@ -32,15 +35,19 @@ class _Slaves:
         self._cls = FMU2Slave
         self.unzip_dir = fmpy.extract(str(path), unzipdir=str(tmp_path / path.stem))
         self.model_description = fmpy.read_model_description(str(path))
-        self.vr = {v.name: v.valueReference
-                   for v in self.model_description.modelVariables}
+        self.vr = {
+            v.name: v.valueReference for v in self.model_description.modelVariables
+        }
         self.slaves: list = []
 
     def new(self, name: str = "instance", *, initialize: bool = True):
         md = self.model_description
-        slave = self._cls(guid=md.guid, unzipDirectory=self.unzip_dir,
-                          modelIdentifier=md.coSimulation.modelIdentifier,
-                          instanceName=name)
+        slave = self._cls(
+            guid=md.guid,
+            unzipDirectory=self.unzip_dir,
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=name,
+        )
         slave.instantiate()
         self.slaves.append(slave)
         if initialize:
@@ -76,7 +83,9 @@ def _check(path: Path, stop_time: float) -> dict:
     return report
 
 
-def test_cantilever_fmu_validates_and_equals_the_native_run(cantilever_fmu: Path) -> None:
+def test_cantilever_fmu_validates_and_equals_the_native_run(
+    cantilever_fmu: Path,
+) -> None:
     assert validate_fmu(str(cantilever_fmu)) == []
     md = fmpy.read_model_description(str(cantilever_fmu))
     names = {v.name: v.causality for v in md.modelVariables}
@@ -89,8 +98,9 @@ def test_cantilever_fmu_validates_and_equals_the_native_run(cantilever_fmu: Path
     assert report["inputs"] == {"tip_force": 1.0, "gravity": 0.0}
 
 
-def test_initial_accelerations_are_m_inverse_f(cantilever_fmu: Path, tmp_path: Path
-                                               ) -> None:
+def test_initial_accelerations_are_m_inverse_f(
+    cantilever_fmu: Path, tmp_path: Path
+) -> None:
     """state[] in initialization mode: a0 = M^-1 f(q0, 0, 0) by scipy's sparse LU of
     the Model built natively with the same tip force and gravity (the C uses the
     engine's banded LU of M and the input-scaled load column)."""
@@ -103,24 +113,33 @@ def test_initial_accelerations_are_m_inverse_f(cantilever_fmu: Path, tmp_path: P
         fmu.setupExperiment(startTime=0.0)
         fmu.enterInitializationMode()
         fmu.setReal([factory.vr["tip_force"], factory.vr["gravity"]], [2.0, 3.0])
-        n4 = sum(1 for v in factory.model_description.modelVariables
-                 if v.name.startswith("state["))
+        n4 = sum(
+            1
+            for v in factory.model_description.modelVariables
+            if v.name.startswith("state[")
+        )
         x = np.array(factory.get(fmu, [f"state[{i + 1}]" for i in range(n4)]))
     finally:
         factory.close()
-    model = get_scene("cantilever").make(
-        {"n_elements": 2, "tip_force": 2.0, "gravity": 3.0}).model
+    model = (
+        get_scene("cantilever")
+        .make({"n_elements": 2, "tip_force": 2.0, "gravity": 3.0})
+        .model
+    )
     q, v = model.initial_state()
     a = MassSolver(model.mass_matrix()).solve(model.force(q, v, 0.0))
     n = q.size
     np.testing.assert_allclose(x[:n], q, rtol=0, atol=0)
     # two LU solves of the same M: round-off of its conditioning (mu l^3 scaled slopes)
-    np.testing.assert_allclose(x[2 * n:3 * n], a, rtol=1e-9, atol=1e-9 * np.abs(a).max())
-    np.testing.assert_array_equal(x[3 * n:], x[2 * n:3 * n])
+    np.testing.assert_allclose(
+        x[2 * n : 3 * n], a, rtol=1e-9, atol=1e-9 * np.abs(a).max()
+    )
+    np.testing.assert_array_equal(x[3 * n :], x[2 * n : 3 * n])
 
 
-def test_replay_and_input_changes_are_bit_identical(cantilever_fmu: Path,
-                                                    tmp_path: Path) -> None:
+def test_replay_and_input_changes_are_bit_identical(
+    cantilever_fmu: Path, tmp_path: Path
+) -> None:
     """The kept factorization is dropped on getFMUstate / setFMUstate and on an input
     change, so a replay from a saved state (also in a fresh instance) repeats the bits,
     and an input change takes effect (the tip moves the other way)."""
@@ -164,8 +183,9 @@ def test_pendulum_fmu_equals_the_native_run(tmp_path: Path) -> None:
     assert report["inputs"] == {"gravity": 9.81}
 
 
-def test_fmi3_variant_gives_the_fmi2_outputs(cantilever_fmu: Path, tmp_path: Path
-                                             ) -> None:
+def test_fmi3_variant_gives_the_fmi2_outputs(
+    cantilever_fmu: Path, tmp_path: Path
+) -> None:
     """Same C core and engine: the FMI 3.0 FMU's outputs equal the FMI 2.0 FMU's."""
     sm = engine_step_model("cantilever", {"n_elements": 2})
     path3 = build_fmu(sm, tmp_path / "cantilever3.fmu", fmi_version=3)
@@ -190,27 +210,34 @@ def test_cli_builds_and_checks_an_engine_fmu(tmp_path: Path, capsys) -> None:
     assert report["problems"] == [] and report["max_relative_difference"] <= NATIVE_RTOL
 
 
-@pytest.mark.parametrize(("options", "fragment"), [
-    ({"tip_force": 1.0}, "no build option 'tip_force' (an FMU input"),
-    ({"n_elements": 2.5}, "expected an integer"),
-    ({"max_step": -1.0}, "max_step=-1.0 must be finite and > 0"),
-    ({"bogus": 1.0}, "no build option 'bogus'"),
-])
+@pytest.mark.parametrize(
+    ("options", "fragment"),
+    [
+        ({"tip_force": 1.0}, "no build option 'tip_force' (an FMU input"),
+        ({"n_elements": 2.5}, "expected an integer"),
+        ({"max_step": -1.0}, "max_step=-1.0 must be finite and > 0"),
+        ({"bogus": 1.0}, "no build option 'bogus'"),
+    ],
+)
 def test_bad_build_options_are_refused_in_one_line(options, fragment) -> None:
     with pytest.raises(ValueError, match=fragment.replace("(", r"\(")):
         engine_step_model("cantilever", options)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("scene", "options", "stop_time"), [
-    ("cantilever3d", {"n_elements": 2}, 0.2),
-    ("helicoseir", {"n_elements": 2}, 0.2),
-    ("plate_strip", {}, 0.2),
-    ("plate", {}, 0.1),
-    ("plate_weight", {}, 0.1),
-])
-def test_slow_scene_fmus_equal_their_native_runs(scene, options, stop_time,
-                                                 tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    ("scene", "options", "stop_time"),
+    [
+        ("cantilever3d", {"n_elements": 2}, 0.2),
+        ("helicoseir", {"n_elements": 2}, 0.2),
+        ("plate_strip", {}, 0.2),
+        ("plate", {}, 0.1),
+        ("plate_weight", {}, 0.1),
+    ],
+)
+def test_slow_scene_fmus_equal_their_native_runs(
+    scene, options, stop_time, tmp_path: Path
+) -> None:
     path = build_fmu(engine_step_model(scene, options), tmp_path / f"{scene}.fmu")
     assert validate_fmu(str(path)) == []
     _check(path, stop_time)
