@@ -241,3 +241,35 @@ def test_slow_scene_fmus_equal_their_native_runs(
     path = build_fmu(engine_step_model(scene, options), tmp_path / f"{scene}.fmu")
     assert validate_fmu(str(path)) == []
     _check(path, stop_time)
+
+
+def test_load_columns_are_the_scene_loads_and_nonloads_are_refused() -> None:
+    """tip_force: a unit downward force on the tip's y coordinate (the scene's
+    NodalForce); gravity: the consistent load of mu g on the free coordinates, whose
+    y-position entries plus the clamp's share sum to -mu L (the weight per unit g)."""
+    from ancf_core.model.inputs import InputDrivenSystem, load_columns_of
+    from ancf_core.scenes import get_scene
+
+    spec = get_scene("cantilever")
+
+    def build(values):
+        return spec.make({"n_elements": 2, **values}).model
+
+    model, B = load_columns_of(build, ["tip_force", "gravity"])
+    full = np.zeros((model.elim.n, 2))
+    full[model.elim.free] = B
+    tip_y = model.mesh.node_dofs(2)[1]
+    expected = np.zeros(model.elim.n)
+    expected[tip_y] = -1.0
+    np.testing.assert_array_equal(full[:, 0], expected)
+    y_rows = [model.mesh.node_dofs(k)[1] for k in (1, 2)]
+    # mu = 1 kg/m, L = 1 m; each element's clamp-side y load is mu l / 2 = 0.25 N/(m/s2)
+    np.testing.assert_allclose(full[y_rows, 1].sum(), -(1.0 - 0.25), rtol=1e-12)
+    system = InputDrivenSystem(model, B, c=[2.0, 3.0])
+    q, v = model.initial_state()
+    native = build({"tip_force": 2.0, "gravity": 3.0})
+    np.testing.assert_allclose(system.force(q, v, 0.0), native.force(q, v, 0.0),
+                               rtol=0, atol=1e-12)
+    # initial_amplitude (without initial_mode) changes nothing of the model
+    with pytest.raises(ValueError, match="'initial_amplitude' does not change the"):
+        load_columns_of(build, ["initial_amplitude"])
