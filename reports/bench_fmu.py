@@ -171,6 +171,9 @@ def build_lines(rows: list[dict[str, float | str]], load: float) -> list[str]:
 
 
 ENGINE_MARK = "## Engine-backed helicoseir FMU"
+#: spin-up of the engine bench [s]: the scene's default of 30 s would leave the chain
+#: almost at rest over the run (omega(2 s) = 0.06 rad/s), an easy case for Newton
+SPIN_UP = 1.0
 
 
 def _cpu_fmpy(path: Path, stop: float, h: float) -> float:
@@ -216,7 +219,8 @@ def engine_section(out: Path, stop: float = 2.0) -> list[str]:
         for n_el in (4, 8):
             w0 = time.perf_counter()
             path = build_fmu(step_model_for_scene(
-                "helicoseir", {"engine": 1, "n_elements": n_el, "max_step": 1e-3}),
+                "helicoseir", {"engine": 1, "n_elements": n_el, "max_step": 1e-3,
+                               "spin_up_time": SPIN_UP}),
                 Path(tmp) / f"helicoseir{n_el}.fmu")
             build = time.perf_counter() - w0
             cpu_fmpy = _cpu_fmpy(path, stop, h)
@@ -235,7 +239,8 @@ def engine_section(out: Path, stop: float = 2.0) -> list[str]:
         "",
         "`ancf fmu build helicoseir --set engine=1`: the scene's own Model (3D cables in "
         "the inertial frame, the attachment driven by its prescribed spin-up to omega = "
-        "4.7 rad/s) with the compiled engine inside (modified Newton, banded LU kept "
+        f"4.7 rad/s within {SPIN_UP:g} s, build option spin_up_time; the chain swings "
+        "out) with the compiled engine inside (modified Newton, banded LU kept "
         "across substeps and doSteps); 10 ms communication steps of 10 substeps of 1 ms, "
         f"{stop:g} s simulated, zero inputs. CPU time (`time.process_time`) per doStep; "
         "the issue's target is <= 1 ms at 8 elements (today's shaft-frame FMU of "
