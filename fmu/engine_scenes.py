@@ -456,7 +456,8 @@ def engine_step_model(
     text = f"{scene} (ancf_core scene, engine-backed: {spec.description})" + (
         f"; not affine, left out: {', '.join(left_out)}" if left_out else ""
     )
-    build_opts = {k: float(v) for k, v in es.options.items()}
+    # string choices come from the table (fixed), numbers are recorded
+    build_opts = {k: float(v) for k, v in es.options.items() if not isinstance(v, str)}
     build_opts.update(max_step=max_step, rho_inf=rho_inf)
     sm = EngineStepModel(
         name=prefix,
@@ -604,9 +605,10 @@ def check_against_native_engine(
 
     spec = get_scene(scene)
     kinds = {p.name: p for p in spec.parameters}
-    options = {
-        k: v if k in io.make_options else kinds[k].convert(v) for k, v in opts.items()
-    }
+    options = {k: v for k, v in io.build.items() if isinstance(v, str)}
+    options.update(
+        {k: v if k in io.make_options else kinds[k].convert(v) for k, v in opts.items()}
+    )
     exp = md.defaultExperiment
     t_end = stop_time or float(exp.stopTime)
     h = step or float(exp.stepSize)

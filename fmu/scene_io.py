@@ -154,6 +154,37 @@ SCENE_IO: dict[str, SceneIO] = {
         build={"n_elements": 4},
         stop_time=1.0,
     ),
+    # the strip in the hub frame, spun up by the scene's own rate profile (omega,
+    # spin_up_time are build options); --set engine=1 (the hub_speed FMU of
+    # fmu.ancf_scenes stays the default)
+    "rotating_strip": SceneIO(
+        (
+            ConjugateInput("tip_force_z", "tip_z", "N", "vertical force on the tip"),
+            ParamInput(
+                "gravity",
+                "m/s2",
+                "gravitational acceleration (along -z)",
+                9.81,
+                tunable=True,
+            ),
+        ),
+        build={"n_elements": 4},
+        stop_time=0.5,
+        max_step=5e-4,
+    ),
+    # the ANCF beam (model=ancf) on its clamp with the scene's own prescribed sine base
+    # motion; --set engine=1 (the servo-table FMU of fmu.base_driven stays the default)
+    "stepped_beam": SceneIO(
+        (
+            ParamInput("tip_force", "N", "tip force along -y", 0.01),
+            ParamInput(
+                "gravity", "m/s2", "gravitational acceleration, along -y", 9.81,
+                tunable=True,
+            ),
+        ),
+        build={"model": "ancf", "n_elements_thin": 3},
+        stop_time=0.5,
+    ),
     "plate_strip": SceneIO(
         (
             ParamInput(

@@ -252,29 +252,38 @@ def _build_oscillator(params: Mapping[str, float]) -> StepModel:
     return oscillator_step_model(**kwargs)  # type: ignore[arg-type]
 
 
+def _engine_or(
+    scene: str, params: Mapping[str, float]
+) -> tuple[StepModel | None, dict[str, float]]:
+    """--set engine=1: the engine route (fmu.engine_scenes) of a scene with a
+    hand-built FMU; returns (its StepModel or None, the remaining options)."""
+    rest = {k: v for k, v in params.items() if k != "engine"}
+    if "engine" not in params or float(params["engine"]) == 0.0:
+        return None, rest
+    if float(params["engine"]) != 1.0:
+        raise ValueError(f"engine={params['engine']!r} must be 0 or 1")
+    return _engine_builder(scene)(rest), rest
+
+
 def _build_helicoseir(params: Mapping[str, float]) -> StepModel:
     from fmu.ancf_scenes import helicoseir_step_model
 
-    if "engine" in params:  # --set engine=1: the engine route (fmu.engine_scenes)
-        rest = {k: v for k, v in params.items() if k != "engine"}
-        if float(params["engine"]) == 1.0:
-            return _engine_builder("helicoseir")(rest)
-        if float(params["engine"]) != 0.0:
-            raise ValueError(f"engine={params['engine']!r} must be 0 or 1")
-        params = rest
-    return helicoseir_step_model(params)
+    sm, rest = _engine_or("helicoseir", params)
+    return sm or helicoseir_step_model(rest)
 
 
 def _build_rotating_strip(params: Mapping[str, float]) -> StepModel:
     from fmu.ancf_scenes import rotating_strip_step_model
 
-    return rotating_strip_step_model(params)
+    sm, rest = _engine_or("rotating_strip", params)
+    return sm or rotating_strip_step_model(rest)
 
 
 def _build_stepped_beam(params: Mapping[str, float]) -> StepModel:
     from fmu.base_driven import stepped_beam_step_model
 
-    return stepped_beam_step_model(params)
+    sm, rest = _engine_or("stepped_beam", params)
+    return sm or stepped_beam_step_model(rest)
 
 
 def _build_dc_motor(params: Mapping[str, float]) -> StepModel:
