@@ -229,7 +229,10 @@ def test_bad_build_options_are_refused_in_one_line(options, fragment) -> None:
     ("scene", "options", "stop_time"),
     [
         ("cantilever3d", {"n_elements": 2}, 0.2),
-        ("helicoseir", {"n_elements": 2}, 0.2),
+        # the scenes with a hand-built FMU: the engine route by --set engine=1
+        ("helicoseir", {"engine": 1, "n_elements": 2}, 0.2),
+        ("stepped_beam", {"engine": 1}, 0.2),
+        ("rotating_strip", {"engine": 1}, 0.1),
         ("plate_strip", {}, 0.2),
         ("plate", {}, 0.1),
         ("plate_weight", {}, 0.1),
@@ -238,7 +241,10 @@ def test_bad_build_options_are_refused_in_one_line(options, fragment) -> None:
 def test_slow_scene_fmus_equal_their_native_runs(
     scene, options, stop_time, tmp_path: Path
 ) -> None:
-    path = build_fmu(engine_step_model(scene, options), tmp_path / f"{scene}.fmu")
+    from fmu.scenes import step_model_for_scene
+
+    sm = step_model_for_scene(scene, options)
+    path = build_fmu(sm, tmp_path / f"{scene}.fmu")
     assert validate_fmu(str(path)) == []
     _check(path, stop_time)
 
