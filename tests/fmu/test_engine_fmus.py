@@ -274,8 +274,48 @@ def test_load_columns_are_the_scene_loads_and_nonloads_are_refused() -> None:
     system = InputDrivenSystem(model, B, c=[2.0, 3.0])
     q, v = model.initial_state()
     native = build({"tip_force": 2.0, "gravity": 3.0})
-    np.testing.assert_allclose(system.force(q, v, 0.0), native.force(q, v, 0.0),
-                               rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        system.force(q, v, 0.0), native.force(q, v, 0.0), rtol=0, atol=1e-12
+    )
     # initial_amplitude (without initial_mode) changes nothing of the model
     with pytest.raises(ValueError, match="'initial_amplitude' does not change the"):
         load_columns_of(build, ["initial_amplitude"])
+
+
+@pytest.mark.slow
+def test_engine_fmu_is_clean_under_asan_and_ubsan(tmp_path: Path) -> None:
+    """The engine adapter and the core's engine path under AddressSanitizer and UBSan
+    (tests/fmu/sanitizer_driver.c: two instances, 50 steps, state serialization into
+    the second, bad calls, reset, free)."""
+    import shutil
+    import subprocess
+
+    from fmu.codegen import generate_sources
+
+    driver = Path(__file__).with_name("sanitizer_driver.c")
+    sources = generate_sources(
+        engine_step_model("cantilever", {"n_elements": 2}), tmp_path
+    )
+    shutil.copy(driver, tmp_path / driver.name)
+    flags = [
+        "-std=c99",
+        "-g",
+        "-O1",
+        "-fsanitize=address,undefined",
+        "-fno-sanitize-recover=all",
+    ]
+    build = subprocess.run(
+        ["gcc", *flags, "-I.", driver.name, *sources.c_files, "-o", "driver", "-lm"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+    )
+    assert build.returncode == 0, build.stderr[-2000:]
+    run = subprocess.run(
+        ["./driver"], cwd=tmp_path, capture_output=True, text=True, timeout=300
+    )
+    assert run.returncode == 0 and "bad=0" in run.stdout, (
+        run.stdout,
+        run.stderr[-2000:],
+    )
+    assert "runtime error" not in run.stderr and "AddressSanitizer" not in run.stderr
