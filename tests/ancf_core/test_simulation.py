@@ -25,14 +25,19 @@ def zero_crossing_period(t, y):
 def test_small_free_vibration_matches_first_modal_frequency():
     """Released from a 1 mm first-mode shape, the tip oscillates at f1 within 0.1%.
 
-    Generalized-alpha (rho_inf = 1) with 200 steps per period has a period error of about
-    (omega h)^2 / 12 = 8e-5.
+    Generalized-alpha with 200 steps per period has a period error of about
+    (omega h)^2 / 12 = 8e-5 (measured 8.3e-5 at rho_inf = 0.9). rho_inf = 0.9, not 1: the
+    linear mode shape stretches the beam at second order (1e-6 strain at EA = 1e7 N:
+    10 N on the slopes, accelerations of 5e4 m/s^2), which rings in the axial modes
+    (omega h >> 1); undamped (rho_inf = 1) they make every Newton iteration start 2 m
+    off and both integrators fail after 2-3.5 s, while rho_inf = 0.9 removes them in a
+    few steps and leaves the first mode undamped to 1e-4 per period.
     """
     params = {"n_elements": 8, "initial_mode": 1, "initial_amplitude": 1e-3}
     f1 = float(modal_analysis("cantilever", {"n_elements": 8}, count=1).frequency[0])
     np.testing.assert_allclose(f1, BETA_L_CLAMPED_FREE[0] ** 2 / (2 * np.pi), rtol=1e-5)
     T = 1 / f1
-    ds = simulate_scene("cantilever", params, rho_inf=1.0, dt=T / 200, t_end=3 * T)
+    ds = simulate_scene("cantilever", params, rho_inf=0.9, dt=T / 200, t_end=3 * T)
     period = zero_crossing_period(ds.time.values, ds.tip_w.values)
     np.testing.assert_allclose(1 / period, f1, rtol=1e-3)
 

@@ -315,7 +315,8 @@ static void solve_increment(Engine* e) {
     for (i = 0; i < n; ++i) e->dq[e->perm[i]] = -e->b[i];
 }
 
-static int newton(Engine* e, const double* x, double t, double h, int* fresh_out) {
+static int newton(Engine* e, const double* x, double t, double h, int full,
+                  int* fresh_out) {
     EngineInfo* I = &e->info;
     long long n = I->n, i, k;
     double c[2], t1 = t + h, c_a, c_v;
@@ -337,7 +338,7 @@ static int newton(Engine* e, const double* x, double t, double h, int* fresh_out
     if (eng_predict(e->arg, e->res, e->iw, e->w, 0) != 0) return ENG_EVAL_FAILED;
     /* a new step size changes S's coefficients only: refactorize the kept K, C (no
      * tangent evaluation) */
-    if (!I->modified) e->have_kc = 0;
+    if (full) e->have_kc = 0;
     if (I->have_lu && h != I->lu_h) I->have_lu = 0;
     I->last_iterations = 0;
     for (k = 0; k <= I->max_iterations; ++k) {
@@ -392,8 +393,10 @@ static int newton(Engine* e, const double* x, double t, double h, int* fresh_out
         theta = (isfinite(inc_prev) && inc_prev > 0.0) ? inc / inc_prev : 0.0;
         err_est = (theta > 0.0 && theta < 1.0) ? inc * theta / (1.0 - theta) : inc;
         inc_ok = err_est <= inc_tol;
-        if (I->modified) {
-            if (theta > I->contraction_limit && !fresh) e->have_kc = 0;
+        if (!full) {
+            /* slow: a stale tangent, or one taken too far from the solution (then
+             * full Newton for the rest of the step) */
+            if (theta > I->contraction_limit) e->have_kc = 0;
         } else if (!inc_ok) {
             e->have_kc = 0;
         }
@@ -406,12 +409,21 @@ static int newton(Engine* e, const double* x, double t, double h, int* fresh_out
 /* One step of size h from state x (4n) at time t into x_next (4n) and the local error
  * vector err (n). Returns ENG_OK or an error code; x is never modified. */
 int eng_step(Engine* e, const double* x, double t, double h, double* x_next, double* err) {
-    int fresh = 0, rc;
-    rc = newton(e, x, t, h, &fresh);
-    if (rc != ENG_OK && e->info.modified && !fresh) {
-        /* the tangent came from an earlier state: retry once with a fresh one */
+    int fresh = 0, rc, modified = (int)e->info.modified;
+    int stale = modified && e->have_kc;
+    rc = newton(e, x, t, h, !modified, &fresh);
+    if (rc != ENG_OK && stale) {
+        /* started on a tangent from an earlier state (and any refresh was taken at
+         * iterates it had led astray): retry once from the predictor, fresh */
         e->have_kc = 0;
-        rc = newton(e, x, t, h, &fresh);
+        rc = newton(e, x, t, h, 0, &fresh);
+    }
+    if (rc != ENG_OK && modified) {
+        /* last resort, as robust as the full Newton of the Python reference: a fresh
+         * tangent at every iteration (stiff transients whose first correction moves
+         * far from where the tangent was taken) */
+        e->have_kc = 0;
+        rc = newton(e, x, t, h, 1, &fresh);
     }
     if (rc != ENG_OK) {
         e->have_kc = 0;

@@ -376,17 +376,25 @@ class GeneralizedAlpha(AbstractIntegrator):
     def _solve_step(self, state: GeneralizedAlphaState, h: float) -> _Solution | str:
         """Solve one step of size h by Newton; return (q1, v1, a1) or a failure message.
 
-        Modified Newton that failed on a tangent from an earlier step retries once with
-        a fresh tangent before the failure is reported.
+        Modified Newton that failed after starting on a tangent from an earlier step
+        retries once from the predictor with a fresh tangent (refreshes during the failed
+        attempt were taken at iterates the stale tangent had led astray), and then with
+        full Newton, before the failure is reported (the order of engine.c).
         """
-        outcome, fresh = self._newton(state, h)
-        if isinstance(outcome, str) and self.newton.modified and not fresh:
+        modified = self.newton.modified
+        stale = modified and state.lu is not None and state.lu_h == h
+        outcome, _ = self._newton(state, h, full=not modified)
+        if isinstance(outcome, str) and stale:
             state.lu = None
-            outcome, fresh = self._newton(state, h)
+            outcome, _ = self._newton(state, h, full=False)
+        if isinstance(outcome, str) and modified:
+            # last resort: a fresh tangent at every iteration (full Newton)
+            state.lu = None
+            outcome, _ = self._newton(state, h, full=True)
         return outcome
 
     def _newton(
-        self, state: GeneralizedAlphaState, h: float
+        self, state: GeneralizedAlphaState, h: float, full: bool
     ) -> tuple[_Solution | str, bool]:
         opts = self.newton
         system = state.system
@@ -405,7 +413,7 @@ class GeneralizedAlpha(AbstractIntegrator):
             state.lu = None
             return reason, fresh
 
-        if not opts.modified or state.lu_h != h:
+        if full or state.lu_h != h:
             state.lu = None
         inc_ok = False
         s_max = state.s_max
@@ -478,9 +486,11 @@ class GeneralizedAlpha(AbstractIntegrator):
             # the increment itself before a rate is known
             err_est = inc * theta / (1.0 - theta) if 0.0 < theta < 1.0 else inc
             inc_ok = err_est <= opts.increment_atol + opts.increment_rtol * q_norm
-            if opts.modified:
-                if theta > opts.contraction_limit and not fresh:
-                    state.lu = None  # stale tangent: refresh at the next iteration
+            if not full:
+                if theta > opts.contraction_limit:
+                    # slow: refresh at the next iteration (a stale tangent, or one
+                    # taken too far from the solution: then full Newton for the step)
+                    state.lu = None
             elif not inc_ok:
                 # full Newton; once the increment is within tolerance a stale tangent
                 # only perturbs the last (tiny) correction at second order
