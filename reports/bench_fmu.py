@@ -234,8 +234,12 @@ def engine_section(out: Path, stop: float = 2.0) -> list[str]:
         for r in rows:
             fh.write(f"{r[0]},{r[1]},{r[2]},{r[3]:.4f},{r[4]:.4f},{r[5]:.1f}\n")
     load = os.getloadavg()[0]
+    from _common import provenance_line
+
     lines = [
         ENGINE_MARK,
+        "",
+        provenance_line(),
         "",
         "`ancf fmu build helicoseir --set engine=1`: the scene's own Model (3D cables in "
         "the inertial frame, the attachment driven by its prescribed spin-up to omega = "
@@ -381,8 +385,12 @@ def _dostep_section(args: argparse.Namespace, build_md: list[str]) -> int:
         for r in rows:
             fh.write(f"{r[0]},{r[1]},{r[2]:.1f},{r[3]:.1f},{r[4]:.1f},{r[5]:.2f}\n")
     load = os.getloadavg()[0]
+    from _common import provenance_line
+
     lines = [
         "# Scene FMUs: microseconds per doStep",
+        "",
+        provenance_line(),
         "",
         f"4 elements, 10 ms communication step = 10 generalized-alpha substeps of 1 ms,"
         " "
