@@ -168,19 +168,21 @@ class DampedChainStability:
             return self.eigenvalues(q, omega, None)
 
     def stability(
-        self, q: np.ndarray, omega: float, count: int | None = 40
+        self, q: np.ndarray, omega: float, count: int | None = None
     ) -> dict[str, Any]:
         """Return n_unstable_damped, max_growth_rate_damped [s-1] and stable_damped.
 
-        ``count``: eigenvalues of smallest modulus examined (see :meth:`eigenvalues`).
+        ``count``: eigenvalues of smallest modulus examined (see :meth:`eigenvalues`);
+        default all (dense): on branch 2 of the 20-element chain the 40 of smallest
+        modulus missed growing modes at 21 of 40 points.
 
         The two eigenvalues nearest 0 of an off-axis shape (its rotated copy is an
         equilibrium too, also with these damping models) are removed first.  Growth
-        rates above round-off count: Re s > 1e-9 max |s| + 1e-12 sqrt(g / L) (the
-        undamped straight chain's Re s measure < 1e-10 s-1).  No larger floor is
-        applied: strain-rate damping of a nearly inextensible, flexible chain is
-        weak (modal 4e-5 s-1 for mode 1 at eta = 0.02 s), so its growth rates are
-        tiny but real; the returned ``max_growth_rate_damped`` says how slow.
+        rates above round-off count: Re s > 1e-9 |s| + 1e-10 sqrt(g / L) (the
+        undamped straight chain's Re s measure < 1e-10 s-1 on its soft modes).  No
+        larger floor is applied: strain-rate damping of a nearly inextensible,
+        flexible chain is weak (modal 4e-5 s-1 for mode 1 at eta = 0.02 s), so its
+        growth rates are tiny but real; ``max_growth_rate_damped`` says how slow.
         """
         s = self.eigenvalues(q, omega, count)
         pos = self.chain.node_positions(q)
@@ -189,7 +191,7 @@ class DampedChainStability:
         if radius > 1e-9 * self.chain.params.length:
             keep[np.argsort(np.abs(s), kind="stable")[:2]] = False
         s = s[keep]
-        tol = 1e-9 * float(np.max(np.abs(s))) + 1e-12 * self.chain.params.omega_scale
+        tol = 1e-9 * np.abs(s) + 1e-10 * self.chain.params.omega_scale
         growing = s.real > tol
         # a complex pair counts once
         n_unstable = int(np.sum(growing & (s.imag >= 0)))
