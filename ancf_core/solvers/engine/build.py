@@ -50,6 +50,12 @@ def _cpu_tag() -> str:
 ENGINE_CFLAGS = ("-O3", "-march=native", f"-DANCF_CPU_{_cpu_tag()}", "-shared", "-fPIC",
                  "-fvisibility=default")
 
+#: Sources above LARGE_SOURCE bytes compile at -O1: the 12-element helicoseir engine
+#: (2.9 MB of C) took 17.7 s of gcc CPU at -O1 against 29.8 s at -O3 and runs 47
+#: instead of 38 us per step (measured, one session): the cold start stays under 30 s.
+LARGE_SOURCE = 2_000_000
+ENGINE_CFLAGS_LARGE = ("-O1", *ENGINE_CFLAGS[1:])
+
 
 @dataclass(frozen=True)
 class EngineFunctions:
@@ -216,8 +222,9 @@ def compile_engine(source: bytes, cache_dir: Path | None = None) -> EngineLibrar
 
     ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     w0 = time.perf_counter()
+    flags = ENGINE_CFLAGS if len(source) <= LARGE_SOURCE else ENGINE_CFLAGS_LARGE
     path = compile_c_sources("engine", {"engine.c": source}, lambda lib: lib,
-                             cache_dir=cache_dir, flags=ENGINE_CFLAGS)
+                             cache_dir=cache_dir, flags=flags)
     wall = time.perf_counter() - w0
     ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (ru1.ru_utime - ru0.ru_utime) + (ru1.ru_stime - ru0.ru_stime)
