@@ -339,7 +339,8 @@ static int newton(Engine* e, const double* x, double t, double h, int full,
     /* a new step size changes S's coefficients only: refactorize the kept K, C (no
      * tangent evaluation) */
     if (full) e->have_kc = 0;
-    if (I->have_lu && h != I->lu_h) I->have_lu = 0;
+    /* (a step shortened by round-off to land on an output time is the same h) */
+    if (I->have_lu && fabs(h - I->lu_h) > 1e-10 * h) I->have_lu = 0;
     I->last_iterations = 0;
     for (k = 0; k <= I->max_iterations; ++k) {
         double q_norm, inc_tol, theta, err_est;

@@ -382,7 +382,8 @@ class GeneralizedAlpha(AbstractIntegrator):
         full Newton, before the failure is reported (the order of engine.c).
         """
         modified = self.newton.modified
-        stale = modified and state.lu is not None and state.lu_h == h
+        same_h = abs(h - state.lu_h) <= 1e-10 * h  # round-off landing on t_stop
+        stale = modified and state.lu is not None and same_h
         outcome, _ = self._newton(state, h, full=not modified)
         if isinstance(outcome, str) and stale:
             state.lu = None
@@ -413,7 +414,7 @@ class GeneralizedAlpha(AbstractIntegrator):
             state.lu = None
             return reason, fresh
 
-        if full or state.lu_h != h:
+        if full or not abs(h - state.lu_h) <= 1e-10 * h:
             state.lu = None
         inc_ok = False
         s_max = state.s_max
