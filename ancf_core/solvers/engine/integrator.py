@@ -24,7 +24,6 @@ from ancf_core.solvers.integrators.alpha_scheme import AlphaScheme
 from ancf_core.solvers.integrators.base import (
     AbstractIntegrator,
     IntegratorState,
-    MassSolver,
     StepStatus,
 )
 from ancf_core.solvers.integrators.generalized_alpha import (
@@ -34,7 +33,6 @@ from ancf_core.solvers.integrators.generalized_alpha import (
 from ancf_core.solvers.integrators.step_control import (
     StepControlOptions,
     error_norm,
-    initial_step_size,
     propose_step,
 )
 from ancf_core.solvers.protocol import MechanicalSystem
@@ -152,9 +150,11 @@ class CompiledAlpha(AbstractIntegrator):
         build_wall = time.perf_counter() - w0
         q = np.array(q0, dtype=float)
         v = np.array(v0, dtype=float)
+        # a0 = M^-1 f(q0, v0, t0), the tolerances and the first step: the Python
+        # reference's own init (one home for them)
+        ref = self.python_reference().init(system, t0, q, v, t_end=t_end, dt=dt,
+                                           rtol=rtol, output_times=output_times)
         if engine is None:  # no C compiler: the Python scheme with the same options
-            ref = self.python_reference().init(system, t0, q, v, t_end=t_end, dt=dt,
-                                               rtol=rtol, output_times=output_times)
             state = CompiledAlphaState(system=system, t=ref.t, q=ref.q, v=ref.v,
                                        a=ref.a, h=ref.h, adaptive=ref.adaptive,
                                        rtol=ref.rtol, atol=ref.atol, fallback=ref,
@@ -173,33 +173,17 @@ class CompiledAlpha(AbstractIntegrator):
                          increment_atol=opts.increment_atol,
                          residual_rtol=opts.residual_rtol, modified=opts.modified,
                          contraction_limit=opts.contraction_limit)
-        mass = MassSolver(system.mass_matrix())
-        a = mass.solve(system.force(q, v, t0))
-        atol = self.control.resolve_atol(rtol) if adaptive else 0.0
+        a = ref.a
         state = CompiledAlphaState(
-            system=system, t=float(t0), q=q, v=v, a=a, h=0.0, adaptive=adaptive,
-            rtol=float(rtol) if adaptive else 0.0, atol=atol,
+            system=system, t=float(t0), q=q, v=v, a=a, h=ref.h, adaptive=adaptive,
+            rtol=ref.rtol, atol=ref.atol,
             x=np.concatenate([q, v, a, a]), engine=engine,
             base_counters=engine.counters(),
             setup_time=build_wall - engine.library.compile_wall,
             compile_time=engine.library.compile_wall,
             compile_cpu_time=engine.library.compile_cpu,
         )
-        state.counters.rhs_evaluations += 1
-        if dt is not None:
-            state.h = float(dt)
-        else:
-            n = q.size
-
-            def rhs(t: float, y: NDArray[np.float64]) -> NDArray[np.float64]:
-                state.counters.rhs_evaluations += 1
-                return np.concatenate([y[n:], mass.solve(system.force(y[:n], y[n:], t))])
-
-            state.h = initial_step_size(rhs, t0, np.concatenate([q, v]),
-                                        np.concatenate([v, a]), 2, state.rtol, atol,
-                                        t_end - t0)
-        if adaptive:
-            state.h = min(max(state.h, self.control.h_min), self.control.h_max)
+        state.counters.rhs_evaluations = ref.counters.rhs_evaluations
         return state
 
     def describe_costs(self, state: IntegratorState) -> dict[str, float]:
