@@ -322,6 +322,11 @@ def strip_mesh_study(meshes, reference_mesh, t_end, out_rows):
 def main() -> None:
     args = parse_args(__doc__.splitlines()[0])
     out = args.out
+    try:
+        import exudyn  # noqa: F401  (the peer of this benchmark)
+    except ImportError:
+        raise SystemExit("bench_simulate.py runs Exudyn beside ancf: install the bench "
+                         "extra, python -m pip install -e \".[bench]\"") from None
     rows: list[dict] = []
     if args.quick:
         pend = exudyn_comparison((16,), (5e-4,), 0.2, 1, rows)
