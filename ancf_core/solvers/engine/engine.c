@@ -80,6 +80,7 @@ static void eng_work_size(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz
                           casadi_int* sz_w) {
     casadi_int a, r, i, w;
     *sz_arg = *sz_res = *sz_iw = *sz_w = 0;
+/* raise *sz_* to fn's work sizes (locals a, r, i, w); also used by sensitivity.c */
 #define ENG_MAXW(fn)                                  \
     fn##_work(&a, &r, &i, &w);                        \
     if (a > *sz_arg) *sz_arg = a;                     \
@@ -91,7 +92,6 @@ static void eng_work_size(casadi_int* sz_arg, casadi_int* sz_res, casadi_int* sz
     ENG_MAXW(eng_res)
     ENG_MAXW(eng_mat)
     ENG_MAXW(eng_finish)
-#undef ENG_MAXW
 }
 
 /* Bytes needed for an engine of these sizes (the caller owns the memory). */

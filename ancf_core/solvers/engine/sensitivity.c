@@ -76,19 +76,13 @@ static void eng_sens_work_size(casadi_int* sz_arg, casadi_int* sz_res, casadi_in
                                casadi_int* sz_w) {
     casadi_int a, r, i, w;
     *sz_arg = *sz_res = *sz_iw = *sz_w = 0;
-#define ENG_MAXW(fn)                                  \
-    fn##_work(&a, &r, &i, &w);                        \
-    if (a > *sz_arg) *sz_arg = a;                     \
-    if (r > *sz_res) *sz_res = r;                     \
-    if (i > *sz_iw) *sz_iw = i;                       \
-    if (w > *sz_w) *sz_w = w;
+    /* ENG_MAXW: engine.c's, this file follows it in the same translation unit */
     ENG_MAXW(eng_jpredict)
     ENG_MAXW(eng_dcoef)
     ENG_MAXW(eng_jfinish)
 #ifdef ENG_HAVE_DRES
     ENG_MAXW(eng_dres)
 #endif
-#undef ENG_MAXW
 }
 
 /* Bytes needed for the sensitivity workspace of an engine with n states, np params. */
