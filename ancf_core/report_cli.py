@@ -34,6 +34,8 @@ REPORT_SCRIPTS: tuple[tuple[str, str, bool], ...] = (
     ("helicoseir_report.py", "helicoseir bifurcation diagram and shapes", True),
     # minutes of 3D shooting: left out of the quick (CI) set like the benchmarks
     ("helicoseir_inertial.py", "helicoseir by inertial-frame shooting (3D Floquet)", False),
+    ("helicoseir_verdict.py", "helicoseir branches with damped 3D stability", True),
+    ("campbell.py", "Campbell diagrams of the rotating strip and the helicoseir", True),
     ("scenes_report.py", "the paper's scenes: snapshots and tip histories", True),
     ("work_precision.py", "work-precision of the integrators", True),
     ("stability.py", "stability limits and energy drift", True),
@@ -41,6 +43,8 @@ REPORT_SCRIPTS: tuple[tuple[str, str, bool], ...] = (
     ("identification_report.py", "stiffness and damping from the decay record", True),
     ("fmu_cosim.py", "FMU co-simulation with a DC motor", True),
     ("sweep_bifurcation.py", "bifurcation points vs bending stiffness (Dask sweep)", True),
+    # after the sweep: its full mode draws the sweep's studies on the curves
+    ("helicoseir_two_parameter.py", "branch-point curves against bending stiffness", True),
     ("bench_static.py", "static solve and tangent cost vs elements", False),
     ("bench_elements.py", "tangent cost per element type", False),
     ("bench_simulate.py", "time-integration cost and the paper's CPU ratio", False),
