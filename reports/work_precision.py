@@ -233,7 +233,9 @@ def reference(case: Case, out: Path, n_mesh: int | None = None) -> np.ndarray:
     ``n_mesh`` None: the converged reference (``reference_mesh``); otherwise the
     time-converged run of that mesh (same tolerance), which isolates the time-integration
     error.  CVODES first; IDAS if CVODES fails (IDAS' consistent-initialization line
-    search fails at chunk restarts at tight tolerances: IDA_LINESEARCH_FAIL).
+    search fails at chunk restarts at tight tolerances: IDA_LINESEARCH_FAIL); IDAS also
+    where CVODES refuses the model (its dense M^-1 above ``cvodes_max_dof``).  The method
+    used is the reference file's ``method`` attribute (:func:`reference_used`).
     """
     n_ref = case.reference_mesh if n_mesh is None else n_mesh
     path = out / "work_precision" / f"reference_{case.scene}_{n_ref}.nc"
@@ -250,8 +252,11 @@ def reference(case: Case, out: Path, n_mesh: int | None = None) -> np.ndarray:
                      dt=case.reference_dt)
     else:
         for method in ("cvodes", "idas"):
-            r = run_once(sm, Sundials(method=method), case.t_end, case.n_output,
-                         rtol=case.reference_rtol)
+            try:
+                r = run_once(sm, Sundials(method=method), case.t_end, case.n_output,
+                             rtol=case.reference_rtol)
+            except ValueError as exc:  # CVODES refuses a dense M^-1 of a large model
+                r = {"kind": "failed", "message": str(exc)}
             if r["kind"] == "ok":
                 break
     if r["kind"] != "ok":
@@ -268,6 +273,16 @@ def reference(case: Case, out: Path, n_mesh: int | None = None) -> np.ndarray:
                "settings": reference_label(case)})
     write_netcdf(ds, path)
     return r["tips"]
+
+
+def reference_used(case: Case, out: Path) -> str:
+    """Return the integrator that made the converged reference of ``case`` (its file's
+    ``method`` attribute), or '' when there is none."""
+    path = out / "work_precision" / f"reference_{case.scene}_{case.reference_mesh}.nc"
+    if not path.exists():
+        return ""
+    with xr.open_dataset(path, engine="h5netcdf") as ds:
+        return str(ds.attrs.get("method", ""))
 
 
 def reference_label(case: Case) -> str:
@@ -500,7 +515,9 @@ def main() -> None:
                 f"Relative tip-position error max_k|r - r_ref| / max_k|r_ref| over "
                 f"{case.n_output} output intervals of {case.t_end:g} s against CPU time, "
                 f"per integrator and mesh ({case.mesh_key}); reference: "
-                f"{case.mesh_key} = {case.reference_mesh}, {reference_label(case)}; "
+                f"{case.mesh_key} = {case.reference_mesh}, {reference_label(case)}"
+                + (f" (made by {used})" if (used := reference_used(case, args.out)) else "")
+                + "; "
                 f"right: against the same mesh with the same reference integrator (time-integration error only). Crosses above the dotted line are failed runs "
                 f"(blow-up, Newton divergence, step-size collapse, CPU budget). "
                 f"Cheapest run {best}.{lowest}{exu}{note} Table: work_precision.csv"
