@@ -233,9 +233,10 @@ def reference(case: Case, out: Path, n_mesh: int | None = None) -> np.ndarray:
     ``n_mesh`` None: the converged reference (``reference_mesh``); otherwise the
     time-converged run of that mesh (same tolerance), which isolates the time-integration
     error.  CVODES first; IDAS if CVODES fails (IDAS' consistent-initialization line
-    search fails at chunk restarts at tight tolerances: IDA_LINESEARCH_FAIL); IDAS also
-    where CVODES refuses the model (its dense M^-1 above ``cvodes_max_dof``).  The method
-    used is the reference file's ``method`` attribute (:func:`reference_used`).
+    search fails at chunk restarts at tight tolerances: IDA_LINESEARCH_FAIL, as on the
+    64-element pendulum at rtol 1e-8).  CVODES' dense M^-1 is allowed at the reference's
+    size (``cvodes_max_dof``).  The method used is the reference file's ``method``
+    attribute (:func:`reference_used`).
     """
     n_ref = case.reference_mesh if n_mesh is None else n_mesh
     path = out / "work_precision" / f"reference_{case.scene}_{n_ref}.nc"
@@ -252,11 +253,9 @@ def reference(case: Case, out: Path, n_mesh: int | None = None) -> np.ndarray:
                      dt=case.reference_dt)
     else:
         for method in ("cvodes", "idas"):
-            try:
-                r = run_once(sm, Sundials(method=method), case.t_end, case.n_output,
-                             rtol=case.reference_rtol)
-            except ValueError as exc:  # CVODES refuses a dense M^-1 of a large model
-                r = {"kind": "failed", "message": str(exc)}
+            # the reference's CVODES forms its dense M^-1 at any size (once per run)
+            integ = Sundials(method=method, cvodes_max_dof=max(200, sm.model.n_dof))
+            r = run_once(sm, integ, case.t_end, case.n_output, rtol=case.reference_rtol)
             if r["kind"] == "ok":
                 break
     if r["kind"] != "ok":
