@@ -28,10 +28,13 @@ from helicoseir_study.continuation import NewtonDidNotConverge, NewtonOptions, s
 from helicoseir_study.inertial import InertialChainShooting
 from helicoseir_study.study import StudyOptions, quasi_equilibria_at, run_study
 
+#: Speed of the convergence study, omega / sqrt(g / L) (on the mode-1 branch).
+OMEGA_RATIO = 1.5
+
 
 def convergence(n_elements: int, steps: list[int]) -> dict:
     p = ChainParameters(n_elements=n_elements)
-    omega = 1.5 * p.omega_scale
+    omega = OMEGA_RATIO * p.omega_scale
     shape = quasi_equilibria_at(p, 1, [omega], StudyOptions(stability_3d=False))[0]
     c2, c3 = ChainModel(p), ChainModel(p.with_model("3d"))
     q3 = c2.embed_3d(c2.model.expand(shape["q"]))[c3.model.elim.free]
@@ -80,22 +83,22 @@ def main() -> None:
     ax.loglog(N, ref, "k:", label="slope -2")
     ax.set_xlabel("generalized-alpha steps per revolution")
     ax.set_ylabel("error")
-    ax.set_title(f"inertial shooting, mode 1 at 1.5 sqrt(g/L), {n_el} elements")
+    ax.set_title(f"inertial shooting, mode 1 at {OMEGA_RATIO:g} sqrt(g/L), "
+                 f"{n_el} elements")
     ax.legend(fontsize=7)
     save_figure(fig, out / "inertial_convergence.png")
 
     p = ChainParameters(n_elements=n_el, model="3d")
     omega_max = (1.8 if args.quick else 2.5) * p.omega_scale
-    ds = run_study(
-        p,
-        StudyOptions(
-            modes=(1,),
-            method="shooting",
-            frame="inertial",
-            omega_max=omega_max,
-            stability_3d=False,
-        ),
+    shooting = StudyOptions(
+        modes=(1,),
+        method="shooting",
+        frame="inertial",
+        omega_max=omega_max,
+        stability_3d=False,
     )
+    per_rev = shooting.inertial_steps  # generalized-alpha steps per revolution
+    ds = run_study(p, shooting)
     direct = run_study(
         p.with_model("2d"),
         StudyOptions(modes=(1,), omega_max=omega_max, stability_3d=False, ds_max=0.05),
@@ -122,7 +125,7 @@ def main() -> None:
     ax1.plot(w, b["free_end_radius"].values[:n], "C0.-", label="inertial shooting (3D)")
     ax1.set_ylabel("free-end radius [m]")
     ax1.legend(fontsize=7)
-    ax1.set_title(f"mode 1, {n_el} elements, 64 steps per revolution")
+    ax1.set_title(f"mode 1, {n_el} elements, {per_rev} steps per revolution")
     ax2.plot(w, largest, "C1.-")
     ax2.axhline(1.0, color="k", lw=0.8)
     ax2.set_xlabel("omega / sqrt(g/L)")
@@ -144,6 +147,8 @@ def main() -> None:
     decreasing = all(np.all(np.diff([r[key] for r in conv["rows"]]) < 0)
                      for key in ("sigma", "trivial"))
     order_txt = {k: f"{v:.2f}" for k, v in orders.items()}
+    # "converges": the radius error falls at every refinement
+    converges = bool(np.all(np.diff([r["radius_error"] for r in conv["rows"]]) < 0))
     vanish = (f"sigma and the trivial multipliers' distance from 1 fall at every "
               f"refinement (orders {order_txt['sigma']} and {order_txt['trivial']})"
               if decreasing else
@@ -155,8 +160,11 @@ def main() -> None:
         [
             {
                 "file": "helicoseir/inertial_convergence.png",
-                "title": "Inertial-frame shooting converges to the direct equilibrium",
-                "paragraph": "The mode-1 quasi-equilibrium at 1.5 sqrt(g/L) as a fixed "
+                "title": ("Inertial-frame shooting converges to the direct equilibrium"
+                          if converges else
+                          "Inertial-frame shooting against the direct equilibrium"),
+                "paragraph": f"The mode-1 quasi-equilibrium at {OMEGA_RATIO:g} sqrt(g/L) "
+                "as a fixed "
                 "point of the unmodified 3D chain's generalized-alpha flow over one "
                 "revolution T = 2 pi/omega (rotation phase condition, angular-momentum "
                 "unfolding sigma), against the rotating-frame static equilibrium of "
@@ -171,7 +179,8 @@ def main() -> None:
                 "file": "helicoseir/inertial_branch.png",
                 "title": "Mode-1 branch by inertial shooting, Floquet stability",
                 "paragraph": "The mode-1 branch continued by inertial-frame shooting "
-                "(full 3D chain, 64 steps per revolution) over the direct branch; "
+                f"(full 3D chain, {per_rev} steps per revolution) over the direct "
+                "branch; "
                 "below, the largest Floquet multiplier modulus besides the trivial "
                 "pair: below 1 (the scheme's slight damping of the neutral modes) "
                 f"means stable; {summary['stable_points']} of {n} points are stable "
