@@ -100,7 +100,8 @@ def explicit_limits(meshes, EAs, methods, n_steps, iterations) -> xr.Dataset:
                 print(f"{method:6s} EA={EA:8.1e} n={n:3d} omega_max={omega_max[j, k]:10.4g}"
                       f" h={measured[i, j, k]:.4g} s, h*omega_max="
                       f"{measured[i, j, k] * omega_max[j, k]:.4f}", flush=True)
-    mu = 1.0
+    cp = spec.resolve({})
+    mu, length = float(cp["mu"]), float(cp["length"])
     return xr.Dataset(
         {"h_measured": xr.Variable(("method", "EA", "n_elements"), measured,
                                    {"units": "s", "long_name": "largest stable step"}),
@@ -111,7 +112,7 @@ def explicit_limits(meshes, EAs, methods, n_steps, iterations) -> xr.Dataset:
                                    {"units": "s", "long_name": "2.83 / omega_max"}),
          "axial_wave": xr.Variable(
              ("EA", "n_elements"),
-             np.sqrt(np.asarray(EAs)[:, None] / mu) * np.asarray(meshes)[None, :] / 1.0,
+             np.sqrt(np.asarray(EAs)[:, None] / mu) * np.asarray(meshes)[None, :] / length,
              {"units": "rad s-1", "long_name": "c / h_el = sqrt(EA / mu) n / L"})},
         coords={"method": xr.Variable("method", list(methods),
                                       {"units": "1", "long_name": "explicit method"}),
@@ -119,7 +120,8 @@ def explicit_limits(meshes, EAs, methods, n_steps, iterations) -> xr.Dataset:
                                   {"units": "N", "long_name": "axial stiffness"}),
                 "n_elements": xr.Variable("n_elements", np.asarray(meshes),
                                           {"units": "1", "long_name": "elements"})},
-        attrs={"scene": "cantilever (L = 1 m, mu = 1 kg/m, EI = 1 N m2, no gravity)",
+        attrs={"scene": f"cantilever (L = {length:g} m, mu = {mu:g} kg/m, EI = "
+                        f"{float(cp['EI']):g} N m2, gravity {float(cp['gravity']):g})",
                "n_steps": n_steps, "criterion": "perturbation energy grows > 10x"})
 
 
@@ -167,28 +169,6 @@ def failure_scan(t_end: float) -> list[dict]:
     return rows
 
 
-def load_matching(path: Path, coords: dict, attrs: dict) -> xr.Dataset | None:
-    """Return the stored Dataset at ``path`` if it holds exactly this study, else None.
-
-    So that a re-run with unchanged settings rebuilds figures and tables from the
-    ``.nc`` files instead of recomputing them.
-    """
-    if not path.exists():
-        return None
-    with xr.open_dataset(path, engine="h5netcdf") as ds:
-        for k, v in coords.items():
-            if k not in ds.coords or ds[k].size != len(v) or not np.allclose(
-                    np.asarray(ds[k].values, float) if k != "method" else 0,
-                    np.asarray(v, float) if k != "method" else 0):
-                return None
-        if "method" in coords and list(ds.method.values) != list(coords["method"]):
-            return None
-        for k, v in attrs.items():
-            if ds.attrs.get(k) != v:
-                return None
-        return ds.load()
-
-
 def mesh_order_text(lim: xr.Dataset) -> str:
     """Say how RK4's measured limit falls with the mesh at the stiffest EA (fitted)."""
     j = int(np.argmax(lim.EA.values))
@@ -213,23 +193,42 @@ def energy_order_text(drift: xr.Dataset, dE: np.ndarray) -> str:
             q = np.polyfit(np.log(dt[ok]), np.log(dE[i][ok]), 1)[0]
             parts.append(f"rho_inf {r:g}: dt^{q:.1f}")
     return ("Fitted order of the largest energy error in the step: " + ", ".join(parts)
-            + " (O(h^2) for rho_inf = 1: bounded energy error that vanishes with the "
-            "step)." if parts else "")
+            + " (generalized-alpha is second order in the step)." if parts else "")
+
+
+def dopri5_growth(y: np.ndarray) -> np.ndarray:
+    """Return |R(i y)| of DOPRI5's 5th-order solution, R(z) = sum_{k<=5} z^k / k! +
+    z^6 / 600 (Dormand and Prince 1980; Hairer, Norsett and Wanner, Solving ODEs I,
+    section II.4), on the imaginary axis."""
+    z = 1j * np.asarray(y, float)
+    r = sum(z**k / np.prod(np.arange(1, k + 1)) for k in range(6)) + z**6 / 600
+    return np.abs(r)
 
 
 def dopri5_note(lim: xr.Dataset) -> str:
-    """Explain the DOPRI5 limit: its stability polynomial leaves the unit disc early."""
+    """Explain the DOPRI5 limit: its stability polynomial leaves the unit disc early
+    (every number computed here from R, or measured)."""
     if "dopri5" not in list(lim.method.values):
         return ""
     i = list(lim.method.values).index("dopri5")
     y = lim.h_measured.values[i] * lim.omega_max.values
+    # the first y > 0 where |R(i y)| exceeds 1 (bisection on a fine bracket)
+    grid = np.linspace(0.5, 3.0, 25001)  # |R| - 1 ~ -y^6 / 3600 well above round-off
+    y0 = float(grid[np.argmax(dopri5_growth(grid) > 1.0)])
+    lo, hi = y0 - 1e-4, y0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if dopri5_growth(mid) <= 1.0 else (lo, mid)
+    y_lo, y_hi = float(np.nanmin(y)), float(np.nanmax(y))
+    g1 = float(dopri5_growth(1.0)) - 1.0
+    g_lo = float(dopri5_growth(y_lo)) - 1.0
     return (
         "DOPRI5 with a fixed step has no sharp limit on an undamped structure: its "
         "stability polynomial R(z) = sum_{k<=5} z^k / k! + z^6 / 600 has |R(i y)| > 1 "
-        "for y > 0.997 (growth 1.4e-6 per step at y = 1, 0.3% at 1.47), so the "
-        f"'limit' found in {int(lim.attrs['n_steps'])} steps, h omega_max = "
-        f"{np.nanmin(y):.2f} .. {np.nanmax(y):.2f}, is where the weak growth becomes "
-        "visible, and a longer run lowers it towards 0.997.")
+        f"for y > {hi:.3f} (growth {g1:.1e} per step at y = 1, {100 * g_lo:.1f}% at "
+        f"{y_lo:.2f}), so the 'limit' found in {int(lim.attrs['n_steps'])} steps, "
+        f"h omega_max = {y_lo:.2f} .. {y_hi:.2f}, is where the weak growth becomes "
+        f"visible, and a longer run lowers it towards {hi:.3f}.")
 
 
 def plot_limits(ds: xr.Dataset, path: Path) -> None:
@@ -295,17 +294,12 @@ def main() -> None:
                                                      (1e4, 1e5, 1e6, 1e7),
                                                      ("rk4", "dopri5"), 1000, 6)
         rhos, dts, t_end, t_fail = (1.0, 0.8, 0.5), (4e-3, 2e-3, 1e-3), 2.0, 1.0
-    lim = load_matching(out / "stability" / "explicit_limit.nc",
-                        {"n_elements": meshes, "EA": EAs, "method": methods},
-                        {"n_steps": n_steps})
-    if lim is None:
-        lim = explicit_limits(meshes, EAs, methods, n_steps, iterations)
-        write_netcdf(lim, out / "stability" / "explicit_limit.nc")
-    drift = load_matching(out / "stability" / "energy_drift.nc",
-                          {"rho_inf": rhos, "dt": dts}, {})
-    if drift is None or not np.isclose(float(drift.time[-1]), t_end):
-        drift = energy_drift(rhos, dts, t_end)
-        write_netcdf(drift, out / "stability" / "energy_drift.nc")
+    # computed afresh by every run (no reuse of an earlier run's files): the sidecar's
+    # provenance is that of the data
+    lim = explicit_limits(meshes, EAs, methods, n_steps, iterations)
+    write_netcdf(lim, out / "stability" / "explicit_limit.nc")
+    drift = energy_drift(rhos, dts, t_end)
+    write_netcdf(drift, out / "stability" / "energy_drift.nc")
     fails = failure_scan(t_fail)
     with xr.open_dataset(out / "stability" / "explicit_limit.nc", engine="h5netcdf") as d:
         lim = d.load()
@@ -341,8 +335,10 @@ def main() -> None:
         {"file": "stability_limit.png",
          "title": "Explicit stability limit against mesh and EA",
          "paragraph": (
-             "Largest stable fixed step of RK4 (filled) and DOPRI5 (open, full run) on the "
-             "gravity-free cantilever (L = 1 m, mu = 1 kg/m, EI = 1 N m2), bisected on the "
+             "Largest stable fixed step of "
+             + " and ".join(f"{m.upper()} ({'filled' if i == 0 else 'open'})"
+                            for i, m in enumerate(lim.method.values))
+             + f" on the {lim.attrs['scene']}, bisected on the "
              "growth of a small random perturbation's energy, beside the estimate "
              "2.83 / omega_max from the modal solver (dashed). " + mesh_order_text(lim)
              + " Measured / estimated "
@@ -352,7 +348,8 @@ def main() -> None:
          "title": "Energy drift of generalized-alpha on the undamped pendulum",
          "paragraph": (
              "Total energy error (E - E0) / (m g L / 2) of generalized-alpha on the "
-             "undamped pendulum (8 elements) for rho_inf = 1, 0.8, 0.5; right: its "
+             "undamped pendulum (8 elements) for rho_inf = "
+             + ", ".join(f"{r:g}" for r in drift.rho_inf.values) + "; right: its "
              f"maximum over the run against the step ({', '.join(f'{d:g}' for d in drift.dt.values)} s): "
              f"{drift_txt}. " + energy_order_text(drift, dE) + " Where the methods fail "
              f"(stability_failures.md): {'; '.join(failed) or 'none in the scan'}.")},
