@@ -57,18 +57,20 @@ def main() -> None:
         "length": L,
         "mu": MU,
         "gravity": G,
+        "EA": 1e4 * MU * G * L,  # [N]: the study's default, stated in the caption
         # Past omega_3 of the stiffest chain (about 7.6 sqrt(g / L) at 1e-3, more
         # at 1e-2): the continuation stops at omega_max.
         "omega_max": 12.0 * np.sqrt(G / L),
     }
     store = args.out / ("sweep_bifurcation_quick" if quick else "sweep_bifurcation")
-    run_sweep(
+    result = run_sweep(
         "helicoseir",
         {"EI": [float(r * MU * G * L**3) for r in ratios]},
         store,
         fixed,
         workers=2,
     )
+    computed = int(result.attrs["n_computed"])
     with xr.open_dataset(store / "sweep.nc", engine="h5netcdf") as f:
         ds = f.load()
     scale = np.sqrt(G / L)
@@ -104,9 +106,11 @@ def main() -> None:
                 "title": "Bifurcation points against bending stiffness (sweep on Dask)",
                 "paragraph": (
                     f"Branch points omega_1..3 of the straight hanging chain "
-                    f"({fixed['n_elements']} ANCF elements, EA = 1e4 mu g L) for "
+                    f"({fixed['n_elements']} ANCF elements, EA = "
+                    f"{fixed['EA'] / (MU * G * L):.0e} mu g L) for "
                     f"EI / (mu g L^3) from {ratios[0]:.0e} to {ratios[-1]:.0e} "
-                    f"({ratios.size} points, one Dask task each, `ancf sweep "
+                    f"({ratios.size} points, {computed} of them computed by this run, "
+                    "the others read from the store; one Dask task each, `ancf sweep "
                     "helicoseir --set branches=0 --grid EI=...`), against Kolodner's "
                     "inextensible-string values (j0_n / 2) sqrt(g / L) (dashed). "
                     + trend_text(ds, x, scale)
