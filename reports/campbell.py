@@ -20,6 +20,7 @@ import xarray as xr
 from _common import parse_args, plt, save_figure, write_sidecar
 
 from ancf_core.results import write_netcdf
+from ancf_core.scenes import get_scene
 from ancf_core.solvers.static import StaticSolveFailed
 from ancf_core.spin_analysis import spin_modal_analysis
 
@@ -121,27 +122,36 @@ def main() -> None:
         write_netcdf(ds, args.out / stem / f"{name}.nc")
     fig, axes = plt.subplots(1, 2, figsize=(10.0, 4.2))
     draw(axes[0], strip, "rotating strip (edgewise, gravity off)", PAPER_SPEED)
-    draw(axes[1], chain, "helicoseir chain (shaft frame, crank 0.01 m)")
+    crank = float(get_scene("helicoseir").parameter("attachment_radius").default)  # [m]
+    draw(axes[1], chain, f"helicoseir chain (shaft frame, crank {crank:g} m)")
     save_figure(fig, args.out / f"{stem}.png")
     strip_gravity = spin_modal_analysis("rotating_strip", {}, PAPER_SPEED, count=2)
+    n_grav = int(strip_gravity.attrs["n_unstable"])
     i5 = int(np.argmin(abs(strip.spin.values - PAPER_SPEED)))
     f_rest = strip.frequency.values[0, :2]
     f_fast = strip.frequency.values[-1, :2]
+    rises = [("rises" if b > a else "falls") for a, b in zip(f_rest, f_fast, strict=True)]
+    # speeds at which the chain's relative equilibrium has a growing mode (-1: none found)
+    grows = chain.spin.values[chain.n_unstable.values > 0]
+    chain_txt = (f"a growing mode (cross) at {grows.size} of the {chain.sizes['spin']} "
+                 "speeds (" + ", ".join(f"{w:.2f}" for w in grows) + " rad/s)"
+                 if grows.size else
+                 f"no growing mode at the {chain.sizes['spin']} speeds drawn")
+    none = int(np.sum(chain.n_unstable.values < 0))
+    if none:
+        chain_txt += f"; no relative equilibrium found at {none} speeds"
     paragraph = (
         "Frequencies of the gyroscopic eigenproblem about the relative equilibrium at "
         "hub speed OMEGA, in the co-rotating frame (`ancf modes SCENE --spin OMEGA`), "
         "with the 1x, 2x, 3x per-revolution lines. Rotating strip (scene defaults, "
-        "gravity off: edgewise under gravity the thin strip is far past "
-        "lateral-torsional buckling and its static equilibrium is unstable, "
-        f"{int(strip_gravity.attrs['n_unstable'])} growing modes at 5 rpm): "
+        "gravity off; with gravity the edgewise strip's static equilibrium has "
+        f"{n_grav} growing modes at 5 rpm): "
         f"the two lowest at rest {f_rest[0]:.4f} and {f_rest[1]:.4f} Hz, at "
         f"{strip.spin.values[-1]:.1f} rad/s {f_fast[0]:.4f} and {f_fast[1]:.4f} Hz "
-        "(centrifugal stiffening; in the rotation plane partly offset by the lateral "
-        f"centrifugal softening); nearest grid speed to the paper's 5 rpm: "
-        f"{strip.spin.values[i5]:.2f} rad/s, lowest "
-        f"{strip.frequency.values[i5, 0]:.4f} Hz. Helicoseir: the chain's co-rotating "
-        "frequencies start at the hanging "
-        "chain's and split by -+ OMEGA (the frame shift); crosses mark growing modes. "
+        f"(the lowest {rises[0]}, the second {rises[1]} with the speed); nearest grid "
+        f"speed to the paper's 5 rpm: {strip.spin.values[i5]:.2f} rad/s, lowest "
+        f"{strip.frequency.values[i5, 0]:.4f} Hz. Helicoseir (crank radius "
+        f"{crank:g} m): {chain_txt}. "
         "Verified in tests/ancf_core/test_spin_modes.py against the rotating "
         "Euler-Bernoulli beam under centrifugal tension (collocation)."
     )
