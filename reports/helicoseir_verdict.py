@@ -84,26 +84,30 @@ def main() -> None:
     n0 = int(straight.n_points)
     w1 = float(ds.attrs["bifurcation_omega"][0]) / scale
     table = "; ".join(f"{name}: {k} of {n} points stable" for name, k, n in counts)
-    above = straight.stable_damped.values[:n0][straight.omega.values[:n0] / scale > w1]
-    g = straight.max_growth_rate_damped.values[:n0]
     w = straight.omega.values[:n0] / scale
+    flags = straight.stable_damped.values[:n0]
+    below, above = flags[w < w1], flags[w > w1]
+    # the undamped 3D stability of the same points above omega_1 (gyroscopic)
+    undamped = straight.stable_3d.values[:n0][w > w1]
+    g = straight.max_growth_rate_damped.values[:n0]
     near = g[(w > 1.05 * w1) & (w < 1.2 * w1)]
+    near = near[np.isfinite(near)]
     paragraph = (
         "One verdict for the whole figure: the helicoseir scene damps by strain rate "
         f"(Kelvin-Voigt, eta = {eta:g} s), which acts in the rotating frame, so the "
         "3D stability that applies is the damped one, and gyroscopic stabilization "
         "does not count (Kelvin-Tait-Chetaev). "
-        f"{table}. The straight chain is stable below omega_1 = {w1:.4f} sqrt(g/L) "
-        f"and unstable at {int(np.sum(above == 0))} of its {above.size} points above "
-        "(its undamped 3D stability calls it gyroscopically stable there); the "
-        "growth is slow because strain-rate damping barely touches the nearly "
-        "inextensible, flexible chain's string modes: "
+        f"{table}. The straight chain is stable at {int(np.sum(below == 1))} of its "
+        f"{below.size} points below omega_1 = {w1:.4f} sqrt(g/L) and unstable at "
+        f"{int(np.sum(above == 0))} of its {above.size} points above, where its "
+        f"undamped 3D stability calls {int(np.sum(undamped == 1))} of them stable "
+        "(gyroscopic stabilization)"
         + (
-            f"{np.nanmin(near):.2g} to {np.nanmax(near):.2g} s-1 between 1.05 and 1.2 "
-            "omega_1 (the Jeffcott rotor's internal-damping instability, "
+            f"; growth rates {np.min(near):.2g} to {np.max(near):.2g} s-1 between 1.05 "
+            "and 1.2 omega_1 (the Jeffcott rotor's internal-damping instability, "
             "tests/helicoseir_study/test_damped_stability.py). "
             if near.size
-            else ""
+            else ". "
         )
         + "Air drag, damping in the inertial frame, would keep the gyroscopic "
         "stabilization (and with both, the straight chain holds up to "
