@@ -37,9 +37,8 @@ RUNS = {
         ("tip_x", "tip_y", "tip_z", "tip_twist"),
         "Rotating paper strip (paper, section 5): {length:.1f} m x {width_mm:.0f} mm x "
         "{thickness_mm:.1f} mm, clamped edgewise to a hub spun up to {rpm:.0f} rpm (the "
-        "two bending stiffnesses differ by (b/h)^2 = {ratio:.0f}). Adaptive "
-        "generalized-alpha: the sideways tip-over is too fast for a fixed step sized for "
-        "the slow spin.",
+        "two bending stiffnesses differ by (b/h)^2 = {ratio:.0f}); adaptive "
+        "generalized-alpha.",
     ),
     "plate_weight": (
         {"n_elements_length": 4, "n_elements_width": 2}, {"t_end": 2.0, "dt": 2e-3},
@@ -49,9 +48,8 @@ RUNS = {
         "{thickness_mm:.1f} mm steel plate, clamped along one short edge, with a "
         "{mass_g:.0f} g weight at a corner of its free edge, released from flat; "
         "Kirchhoff ANCF plate elements drawn as the surface through the nodes, "
-        "mass-proportional damping (zeta1 = {zeta1_pct:.0f}%; stiffness-proportional "
-        "Rayleigh damping about the flat state would over-damp the large rotation, see the "
-        "scene's docstring).",
+        "mass-proportional damping (zeta1 = {zeta1_pct:.0f}%; the scene's docstring says "
+        "why not stiffness-proportional).",
     ),
 }
 
@@ -122,8 +120,8 @@ def outcome_rotating_strip(ds, nc):
     zmin, zt, c1 = window_check(nc, ds, "tip_z", "min", 0.0, ".3f")
     tw, twt, c2 = window_check(nc, ds, "tip_twist", "absmax", 0.0, ".2f")
     zend, zet, c3 = window_check(nc, ds, "tip_z", "last", 0.0, ".3f")
-    text = (f" Gravity makes the edgewise strip tip over sideways (tip z down to {zt} m) "
-            f"and twist (tip twist up to {twt} rad); ")
+    text = (f" The edgewise strip tips over sideways under gravity (tip z down to {zt} m) "
+            f"and twists (tip twist up to {twt} rad); ")
     t_end = float(ds.time.values[-1])
     if abs(zend) < BEND_BACK_FRACTION * abs(zmin):
         text += f"the spin then bends it back (tip z {zet} m at t = {t_end:.0f} s)."
