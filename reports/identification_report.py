@@ -48,7 +48,9 @@ def main():
     result = {"frequency": fit.frequency.tolist(), "frequency_std": fit.frequency_std.tolist(),
               "damping_ratio": fit.damping_ratio.tolist(),
               "damping_ratio_std": fit.damping_ratio_std.tolist(),
-              "alpha": alpha, "beta": beta, "residual_rms": fit.residual_rms}
+              "alpha": alpha, "beta": beta, "residual_rms": fit.residual_rms,
+              "frame_rate": float(1.0 / np.median(np.diff(t))),
+              "duration": float(t[-1] - t[0])}
     for about in ("reference", "static"):
         E, f1 = match_youngs_modulus(
             float(fit.frequency[0]),
@@ -76,7 +78,9 @@ def main():
     f = save_figure(fig, out / "decay_fit.png")
     data = "identification/identification.json"
     # every number of the paragraph: (JSON key, value, format)
-    shown = [("frequency[0]", fit.frequency[0], ".5f"),
+    shown = [("frame_rate", result["frame_rate"], ".0f"),
+             ("duration", result["duration"], ".2f"),
+             ("frequency[0]", fit.frequency[0], ".5f"),
              ("frequency_std[0]", fit.frequency_std[0], ".1e"),
              ("damping_ratio[0]", fit.damping_ratio[0], ".5f"),
              ("frequency[1]", fit.frequency[1], ".4f"),
@@ -85,12 +89,14 @@ def main():
              ("E_reference", result["E_reference"], ".4g"),
              ("model_f2_reference", result["model_f2_reference"], ".4f"),
              ("E_static", result["E_static"], ".4g"),
-             ("model_f2_static", result["model_f2_static"], ".4f")]
+             ("model_f2_static", result["model_f2_static"], ".4f"),
+             ("residual_rms", fit.residual_rms, ".2e")]
     txt = {k: format(float(v), f) for k, v, f in shown}
     paragraph = (
         "Free decay of the stepped beam's tip (reports/data/stepped_beam_decay.csv: a "
-        "synthetic record made to look like the paper's camera record, 500 frames/s, "
-        "0.1 mm noise, offset and drift). Two modes identified by a matrix pencil refined "
+        f"synthetic record made to look like the paper's camera record, "
+        f"{txt['frame_rate']} frames/s over {txt['duration']} s, with noise, offset and "
+        "drift: reports/data/README.md). Two modes identified by a matrix pencil refined "
         f"by nonlinear least squares: f1 = {txt['frequency[0]']} +- "
         f"{txt['frequency_std[0]']} Hz, zeta1 = {txt['damping_ratio[0]']}; f2 = "
         f"{txt['frequency[1]']} Hz, zeta2 = {txt['damping_ratio[1]']}; Rayleigh "
@@ -99,7 +105,7 @@ def main():
         f"model's f2 is then {txt['model_f2_reference']} Hz vs "
         f"{txt['frequency[1]']} measured) or {txt['E_static']} Pa about the "
         f"gravity-sagged state (f2 {txt['model_f2_static']} Hz). Residual rms "
-        f"{1e3 * fit.residual_rms:.3f} mm."
+        f"{txt['residual_rms']} m."
     )
     checks = [check(data, k, float(v), text=txt[k]) for k, v, _ in shown]
     write_sidecar(args.out, "identification_report",
