@@ -88,6 +88,13 @@ RUNS = "work_precision/runs.nc"
 #: Total-error targets of the captions ("what does accuracy X cost?").
 TARGETS = (1e-2, 1e-3, 1e-4)
 
+#: CPU budget of one run [s] (full, quick): a run is stopped there and drawn as a
+#: failure mark, and the more expensive settings of its method and mesh are skipped.
+#: 10 s (not 30 s) so that the full study finishes in about an hour of a loaded 2-core
+#: machine: the runs it stops are the expensive corner of the charts, which the marks
+#: show.
+BUDGET = {"full": 10.0, "quick": 10.0}
+
 
 def base_motion(t):
     """Prescribed clamp translation of the stepped beam: 2 mm at 5 Hz, vertical [m]."""
@@ -374,7 +381,8 @@ def exudyn_rows(case: Case, n_mesh: int, ref: np.ndarray) -> list[dict[str, Any]
 
 
 # ---------------------------------------------------------------------------- output
-def rows_dataset(rows: list[dict[str, Any]], cases: list[Case]) -> xr.Dataset:
+def rows_dataset(rows: list[dict[str, Any]], cases: list[Case],
+                 budget: float) -> xr.Dataset:
     """Return the run table as a Dataset on dim ``run``."""
     def col(k):
         return np.array([r[k] for r in rows])
@@ -389,7 +397,8 @@ def rows_dataset(rows: list[dict[str, Any]], cases: list[Case]) -> xr.Dataset:
     refs = "; ".join(f"{c.scene}: {c.mesh_key}={c.reference_mesh}, "
                      f"{reference_label(c)}, t_end {c.t_end:g} s" for c in cases)
     return xr.Dataset(data, attrs={"references": refs,
-                                   "error": "max_k |r_tip - r_ref| / max_k |r_ref|"})
+                                   "error": "max_k |r_tip - r_ref| / max_k |r_ref|",
+                                   "cpu_budget": budget, "cpu_budget_units": "s"})
 
 
 def write_csv(ds: xr.Dataset, path: Path) -> None:
@@ -472,12 +481,12 @@ def winners(ds: xr.Dataset, scene: str, target: float, var: str = "error",
 def main() -> None:
     args = parse_args(__doc__.splitlines()[0])
     cases = quick_cases() if args.quick else full_cases()
-    budget = 10.0 if args.quick else 30.0
+    budget = BUDGET["quick" if args.quick else "full"]
     rows: list[dict[str, Any]] = []
     for i, case in enumerate(cases):
         rows += run_case(case, args.out, budget)
         # after every scene, so that a later failure keeps what was computed
-        ds = rows_dataset(rows, cases[: i + 1])
+        ds = rows_dataset(rows, cases[: i + 1], budget)
         write_netcdf(ds, args.out / "work_precision" / "runs.nc")
     with xr.open_dataset(args.out / "work_precision" / "runs.nc", engine="h5netcdf") as d:
         ds = d.load()
@@ -486,7 +495,7 @@ def main() -> None:
     for case in cases:
         name = f"work_precision_{case.scene}.png"
         plot_scene(ds, case.scene, args.out / name)
-        checks: list[dict] = []
+        checks: list[dict] = [check(RUNS, "attrs.cpu_budget", budget, text=f"{budget:g}")]
         best = "; ".join(f"total error {t:g}: {winners(ds, case.scene, t, checks=checks)}"
                          for t in TARGETS)
         best += "; " + "; ".join(
@@ -518,7 +527,8 @@ def main() -> None:
                 + (f" (made by {used})" if (used := reference_used(case, args.out)) else "")
                 + "; "
                 f"right: against the same mesh with the same reference integrator (time-integration error only). Crosses above the dotted line are failed runs "
-                f"(blow-up, Newton divergence, step-size collapse, CPU budget). "
+                f"(blow-up, Newton divergence, step-size collapse, the CPU budget of "
+                f"{budget:g} s per run). "
                 f"Cheapest run {best}.{lowest}{exu}{note} Table: work_precision.csv"
                 + (" (quick: reduced set)." if args.quick else ".")),
             "checks": checks,
