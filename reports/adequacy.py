@@ -201,7 +201,8 @@ def main() -> None:
                                    {"units": "1", "long_name": "elements or modes"}),
          "fewest": xr.Variable("study", [-1 if r["fewest"] is None else r["fewest"]
                                          for r in rows],
-                               {"units": "1", "long_name": "fewest within 1 % (-1: none)"}),
+                               {"units": "1", "long_name": f"fewest within "
+                                f"{100 * TOLERANCE:g} % (-1: none)"}),
          "scene": xr.Variable("study", [r["scene"] for r in rows],
                               {"units": "1", "long_name": "scene"}),
          "quantity": xr.Variable("study", [r["quantity"] for r in rows],
@@ -219,10 +220,12 @@ def main() -> None:
                         " ".join(map(str, r["values"])),
                         " ".join(f"{d:.3g}" for d in r["deviations"]),
                         r["fewest"], r["converged_model"], r["note"]])
-    lines = ["# Model adequacy: fewest elements (modes) within 1% of the converged value",
+    pct = f"{100 * TOLERANCE:g}%"
+    lines = [f"# Model adequacy: fewest elements (modes) within {pct} of the converged "
+             "value",
              "", provenance_line() + (" Quick run (reduced set)." if args.quick else ""),
              "",
-             "| scene | output of interest | refined | fewest within 1% | deviations "
+             f"| scene | output of interest | refined | fewest within {pct} | deviations "
              "along the sequence | converged model | note |",
              "|---|---|---|---:|---|---|---|"]
     for r in rows:
@@ -237,7 +240,7 @@ def main() -> None:
     write_sidecar(args.out, "adequacy", [{
         "file": "adequacy.md", "title": "Model adequacy: fewest elements per scene",
         "paragraph": "For each scene, the fewest elements (and modes for the hybrid "
-                     "stepped beam) that keep the output of interest within 1% of a "
+                     f"stepped beam) that keep the output of interest within {pct} of a "
                      "much finer model. " + " ".join(extra), "checks": checks}], order=42)
 
 
