@@ -319,6 +319,19 @@ def strip_mesh_study(meshes, reference_mesh, t_end, out_rows):
     return rows, orders
 
 
+def buckling_ratio() -> float:
+    """Return the rotating strip's weight per length over its lateral-torsional buckling
+    load q_cr = 12.85 sqrt(EI_weak GJ) / L^3 (cantilever under distributed load;
+    Timoshenko and Gere, Theory of Elastic Stability, ch. 6), from the scene's defaults:
+    EI_weak = E b h^3 / 12, GJ = G b h^3 / 3 (thin strip), G = E / (2 (1 + nu))."""
+    p = get_scene("rotating_strip").resolve({})
+    b, h, L, E = p["width"], p["thickness"], p["length"], p["E"]
+    ei_weak = E * b * h**3 / 12
+    gj = E / (2 * (1 + p["nu"])) * b * h**3 / 3
+    q = p["density"] * b * h * p["gravity"]  # [N m-1]
+    return float(q / (12.85 * np.sqrt(ei_weak * gj) / L**3))
+
+
 def main() -> None:
     args = parse_args(__doc__.splitlines()[0])
     out = args.out
@@ -401,7 +414,8 @@ def main() -> None:
               f"Against {mesh[0]['reference_mesh']} elements; observed order of the tip "
               f"error in the element length: x {orders['tip_x']:.2f}, y "
               f"{orders['tip_y']:.2f}, z {orders['tip_z']:.2f}. The edgewise strip's "
-              "weight is about 2e4 times its lateral-torsional buckling load (cantilever "
+              f"weight is {buckling_ratio():.1e} times its lateral-torsional buckling "
+              "load (cantilever "
               "under distributed weight, q_cr L^3 = 12.85 sqrt(EI_weak GJ), Timoshenko and "
               "Gere, Theory of Elastic Stability, ch. 6, lateral buckling): it flops over and twists "
               "within the first second, and the side it falls to (the sign of the twist "

@@ -243,9 +243,9 @@ def main() -> None:
         "variables): the store's `.npz` point file with its SHA-256, write "
         f"{io['write']:.4f} s, read and verify {io['read']:.4f} s; the same point as "
         f"a netCDF file (h5netcdf, store format 1): write {io['write_nc']:.3f} s, "
-        f"read {io['read_nc']:.3f} s. netCDF's cost is HDF5's per-variable object and "
-        "dimension-scale bookkeeping (about 10 ms a variable to write, 5 ms to read "
-        "on an idle core, measured with cProfile), not the data: a few kB a point.",
+        f"read {io['read_nc']:.3f} s, i.e. {1e3 * io['write_nc'] / n_vars:.0f} ms and "
+        f"{1e3 * io['read_nc'] / n_vars:.0f} ms a variable: netCDF's cost is HDF5's "
+        "per-variable object and dimension-scale bookkeeping, not the data.",
         "",
     ]
     write_text(out / "bench_sweep.md", "\n".join(lines))
