@@ -23,6 +23,14 @@ compared with this native run like with like.  ``free_end_x/y/z`` are then shaft
 coordinates; the dynamic outputs add the inertial ``free_end_x_inertial``,
 ``free_end_y_inertial`` and ``shaft_angle``.
 
+``drag`` (model 3d) adds linear air drag D = c M on the absolute velocity, damping in the
+inertial frame: unlike the strain-rate damping, which acts in the shaft frame and destroys
+the gyroscopic stabilization of the shapes with more half-waves (Kelvin-Tait-Chetaev, see
+:mod:`helicoseir_study.damped_stability`, whose ``DampingModels.drag`` is this c), it
+keeps it, and it removes angular momentum about the axis at the rate c L_z.
+``initial_mode`` / ``initial_amplitude`` start the chain in the straight chain's mode-n
+shape (:func:`mode_shape_state`), the perturbation that leads it to the n-th whirl.
+
 ``model="2d"``: the planar chain in the rotating vertical plane (rotating frame, centrifugal
 force only), for planar shapes; the top is pinned at (attachment_radius, 0).
 
@@ -35,13 +43,14 @@ from __future__ import annotations
 
 import casadi as ca
 import numpy as np
+from scipy.special import j0, j1, jn_zeros
 
 from ancf_core.elements.beam2d import Beam2D
 from ancf_core.elements.cable3d import Cable3D
 from ancf_core.model.constraints import NodeConstraint
 from ancf_core.model.kelvin_voigt import KelvinVoigtDamping
 from ancf_core.model.mesh import Segment, line_mesh
-from ancf_core.model.model import Model
+from ancf_core.model.model import Model, RayleighDamping
 from ancf_core.model.rotating_frame import RotatingFrameForces, smooth_spin_up
 from ancf_core.scenes.spec import Output, Parameter, SceneModel
 
@@ -68,6 +77,13 @@ PARAMETERS = (
               "axis, undriven", kind="str", choices=("attachment", "free")),
     Parameter("initial_angle", 0.0, "rad", "initial inclination of the straight chain"),
     Parameter("initial_spin", 0.0, "rad s-1", "initial rigid spin about the axis"),
+    Parameter("initial_mode", 0, "1", "initial shape: mode n of the straight hanging chain "
+              "(Bessel J0, n - 1 axis crossings below the top); 0: straight",
+              kind="int", bound="nonnegative"),
+    Parameter("initial_amplitude", 0.0, "m", "initial_mode's free-end offset from the "
+              "straight line (+: toward +x)"),
+    Parameter("drag", 0.0, "s-1", "linear air drag per unit mass c / mu on the absolute "
+              "velocity (inertial frame; model 3d only)", bound="nonnegative"),
     Parameter("t_end", 50.0, "s", "default simulated time", bound="positive"),
 )
 
@@ -92,6 +108,52 @@ DYNAMIC_OUTPUTS_3D_ROTATING = (
 )
 
 
+def mode_shape_state(mesh, element, q_ref: np.ndarray, mode: int, amplitude: float,
+                     length: float, angle: float) -> np.ndarray:
+    """Return full coordinates of the chain bent into the straight chain's mode ``mode``.
+
+    ``q_ref``: the straight chain's full coordinates (the top node's position is kept).
+
+    The linear modes of the heavy chain hanging from a point are u(h) = J0(j0_n
+    sqrt(h / L)), h = L - s the height above the free end (Kolodner 1955; the same
+    Bessel zeros j0_n give omega_n = (j0_n / 2) sqrt(g / L)): zero at the top, 1 at the
+    free end, n - 1 sign changes between.  The offset ``amplitude`` u(h) [m] is taken
+    normal to the line of inclination ``angle`` in the x-vertical plane, and the
+    coordinate along the line is the integral of sqrt(1 - u'^2), so the slopes are unit
+    vectors (the chain starts unstretched to the interpolation's accuracy).
+    """
+    k = float(jn_zeros(0, mode)[-1])
+
+    def du_ds(s):  # d/ds J0(k sqrt(h / L)) with dh/ds = -1; k^2 / (4 L) at the free end
+        h = np.maximum(length - s, 0.0)
+        x = k * np.sqrt(h / length)
+        ratio = np.where(x > 1e-8, j1(x) / np.where(x > 1e-8, x, 1.0), 0.5)
+        return amplitude * ratio * k**2 / (2.0 * length)
+
+    fine = np.linspace(0.0, length, 64 * mesh.n_nodes + 1)
+    slope_n = du_ds(fine)
+    if np.max(np.abs(slope_n)) >= 1.0:
+        raise ValueError(f"helicoseir: initial_amplitude={amplitude!r} is too large for "
+                         f"initial_mode={mode}: the shape would be longer than the chain "
+                         f"(largest slope {np.max(np.abs(slope_n)):.3g} >= 1)")
+    tang = np.sqrt(1.0 - slope_n**2)
+    along = np.concatenate([[0.0], np.cumsum(0.5 * (tang[1:] + tang[:-1]) * np.diff(fine))])
+    c, sn = np.cos(angle), np.sin(angle)
+    if element.dim == 3:
+        e_t, e_n = np.array([sn, 0.0, -c]), np.array([c, 0.0, sn])
+    else:
+        e_t, e_n = np.array([sn, -c]), np.array([c, sn])
+    full = np.array(q_ref, dtype=float)
+    top = full[mesh.node_dofs(0)[element.position_dofs()]]
+    for i, s in enumerate(np.linspace(0.0, length, mesh.n_nodes)):
+        u = amplitude * j0(k * np.sqrt(max(length - s, 0.0) / length))
+        un = float(du_ds(s))
+        dofs = mesh.node_dofs(i)
+        full[dofs[element.position_dofs()]] = top + u * e_n + np.interp(s, fine, along) * e_t
+        full[dofs[element.slope_dofs()]] = un * e_n + np.sqrt(1.0 - un**2) * e_t
+    return full
+
+
 def helicoseir(
     *,
     length: float,
@@ -109,16 +171,23 @@ def helicoseir(
     initial_angle: float,
     initial_spin: float,
     t_end: float,
+    initial_mode: int = 0,
+    initial_amplitude: float = 0.0,
+    drag: float = 0.0,
     compiled: bool = True,
 ) -> SceneModel:
     """Build the helicoseir scene (see module docstring)."""
     params = dict(length=length, mu=mu, EA=EA, EI=EI, n_elements=n_elements,
                   gravity=gravity, omega=omega, spin_up_time=spin_up_time,
                   attachment_radius=attachment_radius, eta=eta, model=model, drive=drive,
-                  initial_angle=initial_angle, initial_spin=initial_spin, t_end=t_end)
+                  initial_angle=initial_angle, initial_spin=initial_spin, t_end=t_end,
+                  initial_mode=initial_mode, initial_amplitude=initial_amplitude, drag=drag)
     if model == "3d_rotating" and drive == "free":
         raise ValueError("helicoseir: drive='free' needs model='3d' (an undriven top has no "
                          "shaft frame)")
+    if drag > 0 and model != "3d":
+        raise ValueError(f"helicoseir: drag={drag!r} needs model='3d' (air drag acts on the "
+                         f"absolute velocity; model={model!r} moves with the shaft)")
     omega_fn, theta_fn = smooth_spin_up(omega, spin_up_time)
     a = 0.0 if drive == "free" else attachment_radius
     segment = [Segment(length, n_elements, {"EA": EA, "EI": EI}, mu)]
@@ -134,6 +203,8 @@ def helicoseir(
         extra = [KelvinVoigtDamping(mesh, eta, compiled)] if eta > 0 else []
         m = Model(mesh, [top], gravity=(0.0, 0.0, -gravity), extra_forces=extra,
                   compiled=compiled)
+        if drag > 0:  # D = c M on the absolute (inertial-frame) velocity
+            m.set_damping(RayleighDamping(drag, 0.0))
         dyn_table = DYNAMIC_OUTPUTS_3D
     elif model == "3d_rotating":
         element = Cable3D()
@@ -202,9 +273,13 @@ def helicoseir(
         return out
 
     initial_state = None
-    if initial_spin != 0.0:
+    if initial_spin != 0.0 or initial_mode > 0:
         q0, v0 = m.initial_state()
         full = m.q_ref.copy()
+        if initial_mode > 0:
+            full = mode_shape_state(mesh, element, m.q_ref, initial_mode, initial_amplitude,
+                                    length, initial_angle)
+            q0 = full[m.elim.free]
         vf = np.zeros_like(full)
         if dim == 3:  # shaft frame: the spin relative to the frame's initial rate
             spin = initial_spin - (float(rate_fn(0.0)[0]) if model == "3d_rotating" else 0.0)
