@@ -157,7 +157,7 @@ def main() -> None:
     )
     write_sidecar(
         args.out,
-        stem,
+        "campbell",  # the script's name in both modes (ancf report looks for it)
         [{"file": f"{stem}.png", "title": "Campbell diagrams", "paragraph": paragraph}],
         order=62,
     )

@@ -153,7 +153,7 @@ def main() -> None:
         paragraph += " " + sweep_text(ds, modes, sweep, weight)
     write_sidecar(
         args.out,
-        name,
+        "helicoseir_two_parameter",  # the script's name in both modes (ancf report)
         [
             {
                 "file": f"{name}.png",

@@ -9,7 +9,7 @@ scene has no air drag.  One verdict for the whole figure, named with its reason 
 legend: solid where stable, dashed where a 3D mode grows; the lower panel gives the
 growth rates (how slowly the weak strain-rate damping destabilizes).  Writes
 helicoseir_verdict.png, helicoseir_verdict/branches.nc and the sidecar.
-Quick: 8 elements, modes 1-2.
+Quick (``ancf report --quick``, CI): 6 elements, mode 1 only.
 
 Run: python reports/helicoseir_verdict.py [--quick] [--out DIR]
 """
@@ -33,8 +33,8 @@ def main() -> None:
     quick = args.quick
     eta = float(get_scene("helicoseir").parameter("eta").default)  # [s]
     models = DampingModels(eta=eta)
-    params = ChainParameters(n_elements=8 if quick else 20)
-    options = StudyOptions(modes=(1, 2) if quick else (1, 2, 3), damping=models)
+    params = ChainParameters(n_elements=6 if quick else 20)
+    options = StudyOptions(modes=(1,) if quick else (1, 2, 3), damping=models)
     ds = run_study(params, options)
     stem = "helicoseir_verdict_quick" if quick else "helicoseir_verdict"
     write_dataset(ds, args.out / stem / "branches.nc")
@@ -115,7 +115,7 @@ def main() -> None:
     )
     write_sidecar(
         args.out,
-        stem,
+        "helicoseir_verdict",  # the script's name in both modes (ancf report)
         [
             {
                 "file": f"{stem}.png",
