@@ -24,6 +24,7 @@ from typing import Any, Literal
 import numpy as np
 import xarray as xr
 
+from ancf_core.solvers.newton import NewtonOptions
 from helicoseir_study.chain import (
     ChainEquilibrium,
     ChainModel,
@@ -36,7 +37,6 @@ from helicoseir_study.continuation import (
     BranchPoint,
     ContinuationError,
     ContinuationOptions,
-    NewtonOptions,
     PseudoArclength,
     collect,
     iter_branch,
@@ -271,7 +271,9 @@ def _setup(params: ChainParameters, options: StudyOptions) -> _Setup:
         # Branch points are located to 1e-9 in the dimensionless arclength, i.e. to
         # ~1e-9 sqrt(g / L) in omega on the straight chain.
         locate_tol=1e-9,
-        newton=NewtonOptions(tol=newton_tolerance(params, options), max_iter=12),
+        newton=NewtonOptions.continuation(
+            tol=newton_tolerance(params, options), max_iter=12
+        ),
     )
     algo = PseudoArclength(param_weight=1.0 / scale**2)
     return _Setup(chain, problem, to_q, algo, cont, omega_start, omega_max)
@@ -559,7 +561,6 @@ def quasi_equilibria_at(
     :meth:`ChainModel.observables` plus ``omega``, ``q`` (free coordinates) and
     ``positions`` ((n_nodes, dim) [m]).
     """
-    from ancf_core.solvers.newton import NewtonOptions as CoreNewtonOptions
     from ancf_core.solvers.newton import solve_newton
 
     omegas = np.atleast_1d(np.asarray(omegas, dtype=float))
@@ -606,7 +607,7 @@ def quasi_equilibria_at(
             lambda u, om=omega: setup.problem.residual(u, om),
             lambda u, om=omega: setup.problem.jacobian(u, om),
             guess,
-            CoreNewtonOptions(rtol=0.0, atol=tol, max_iter=30),
+            NewtonOptions.static(rtol=0.0, atol=tol, max_iter=30),
         )
         if not res.converged:
             raise RuntimeError(

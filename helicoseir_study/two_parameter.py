@@ -53,13 +53,13 @@ import scipy.sparse.linalg as spla
 import xarray as xr
 from numpy.typing import NDArray
 
+from ancf_core.solvers.newton import NewtonOptions
 from helicoseir_study.chain import ChainModel, ChainParameters
 from helicoseir_study.continuation import (
     Branch,
     BranchPoint,
     ContinuationError,
     ContinuationOptions,
-    NewtonOptions,
     PseudoArclength,
     collect,
     iter_branch,
@@ -507,7 +507,8 @@ def follow_branch_point_curves(
         detect_branch_points=False,
         detect_stability_changes=False,
         locate_tol=1e-9,
-        newton=NewtonOptions(tol=1.0, max_iter=12),  # replaced per mode below
+        # tol replaced per mode below
+        newton=NewtonOptions.continuation(tol=1.0, max_iter=12),
     )
     algo = PseudoArclength(param_weight=1.0)
     curves = []
@@ -521,7 +522,9 @@ def follow_branch_point_curves(
         K0 = pencil.tangent(pencil.straight_state(a0, b0), a0, b0)
         roundoff = 10 * np.finfo(float).eps * abs(K0).max() * np.max(np.abs(phi0))
         tol = options.newton_tol * w0 * w0 * Mphi + roundoff
-        mode_cont = replace(cont, newton=NewtonOptions(tol=tol, max_iter=12))
+        mode_cont = replace(
+            cont, newton=NewtonOptions.continuation(tol=tol, max_iter=12)
+        )
         u0 = np.append(phi0, w0)
         label = f"mode {mode}"
         report = None if progress is None else (lambda p, lb=label: progress(lb, p))

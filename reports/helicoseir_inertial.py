@@ -47,7 +47,7 @@ def convergence(n_elements: int, steps: list[int]) -> dict:
                 sh,
                 sh.initial_unknowns(q3, omega),
                 omega,
-                NewtonOptions(tol=1e-10, max_iter=20),
+                NewtonOptions.continuation(tol=1e-10, max_iter=20),
             )
         except NewtonDidNotConverge as exc:
             raise RuntimeError(f"inertial shooting, {n} steps: {exc}") from exc

@@ -4,7 +4,8 @@ This module owns the failure vocabulary of the integrators: an integrator report
 failed step as a value (:class:`ancf_core.solvers.integrators.base.StepStatus`), and the
 driver (:mod:`ancf_core.solvers.simulate`) turns that value into one of the exceptions
 below with :func:`error_from_status`. Every exception names the simulated time at which
-the failure happened (attribute ``t`` [s]).
+the failure happened (attribute ``t`` [s]); a Newton failure outside time stepping (the
+continuation corrector) has ``t`` None.
 """
 
 from __future__ import annotations
@@ -27,7 +28,17 @@ class IntegratorError(RuntimeError):
 
 
 class NewtonDidNotConverge(IntegratorError):
-    """The implicit step's Newton iteration diverged, stalled or produced NaN."""
+    """A Newton iteration diverged, stalled, met a singular system or produced NaN.
+
+    The one Newton failure of the package: an implicit time step's (``t`` [s] is where
+    it happened) and, through the subclass
+    ``helicoseir_study.continuation.NewtonDidNotConverge`` that is also a
+    ``ContinuationError``, the continuation corrector's (no time: ``t`` is None).
+    """
+
+    def __init__(self, message: str, *, t: float | None = None) -> None:
+        RuntimeError.__init__(self, message)
+        self.t = None if t is None else float(t)
 
 
 class StepSizeCollapsed(IntegratorError):

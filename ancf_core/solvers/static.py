@@ -40,7 +40,9 @@ class StaticOptions:
     initial_increment: float = 0.25
     min_increment: float = 1e-4
     max_increment: float = 1.0
-    newton: NewtonOptions = field(default_factory=lambda: NewtonOptions(max_iter=25))
+    newton: NewtonOptions = field(
+        default_factory=lambda: NewtonOptions.static(max_iter=25)
+    )
 
     def __post_init__(self) -> None:
         if not 0 < self.min_increment <= self.initial_increment <= 1:

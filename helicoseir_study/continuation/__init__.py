@@ -6,6 +6,7 @@ returns a `Branch` of `BranchPoint`s with folds, branch points and stability cha
 located; `continuation_from_branch_point` follows a bifurcating branch.
 """
 
+from ancf_core.solvers.newton import NewtonOptions
 from helicoseir_study.continuation.arclength import PseudoArclength
 from helicoseir_study.continuation.branch import (
     Branch,
@@ -16,7 +17,7 @@ from helicoseir_study.continuation.branch import (
 )
 from helicoseir_study.continuation.corrector import solve_at
 from helicoseir_study.continuation.natural import Natural
-from helicoseir_study.continuation.options import ContinuationOptions, NewtonOptions
+from helicoseir_study.continuation.options import ContinuationOptions
 from helicoseir_study.continuation.protocol import (
     CallableProblem,
     ContinuationError,

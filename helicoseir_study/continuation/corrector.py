@@ -20,7 +20,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from helicoseir_study.continuation.options import NewtonOptions
+from ancf_core.solvers.newton import NewtonOptions
 from helicoseir_study.continuation.protocol import (
     ContinuationProblem,
     FloatArray,
@@ -329,6 +329,6 @@ def solve_at(
         raise ValueError(f"u0 must be a finite 1-D array, got shape {u.shape}")
     if not np.isfinite(param):
         raise ValueError(f"param={param!r} must be finite")
-    opts = options if options is not None else NewtonOptions()
+    opts = options if options is not None else NewtonOptions.continuation()
     corr = correct(problem, u, float(param), np.zeros(u.size), 1.0, float(param), opts)
     return corr.u, corr.iterations

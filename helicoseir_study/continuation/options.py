@@ -1,7 +1,11 @@
 """Options of the continuation engine: frozen dataclasses validated on construction.
 
-Owns the numbers that steer Newton and the step-size control; not the algorithms
-themselves (`natural.py`, `arclength.py`).
+Owns the numbers that steer the step-size control; not the algorithms themselves
+(`natural.py`, `arclength.py`). The corrector's Newton options are the package's one
+`NewtonOptions` (`ancf_core.solvers.newton`, re-exported here): the corrector reads
+``max_iterations``, ``residual_atol`` (its test ||F||_inf <= residual_atol) and
+``divergence_factor``; `NewtonOptions.continuation(tol, max_iter, divergence_factor)`
+builds them with the corrector's defaults (1e-10, 10, 1e6).
 """
 
 from __future__ import annotations
@@ -9,46 +13,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from ancf_core.solvers.newton import NewtonOptions
+
+__all__ = ["ContinuationOptions", "NewtonOptions"]
+
 
 def _check(name: str, value: float, ok: bool, allowed: str) -> None:
     if not ok:
         raise ValueError(f"{name}={value!r} is invalid; allowed: {allowed}")
-
-
-@dataclass(frozen=True)
-class NewtonOptions:
-    """Newton corrector settings.
-
-    Parameters
-    ----------
-    tol : float
-        Converged when the infinity norm of the residual is at most `tol` [residual
-        units]. The default 1e-10 suits residuals of order one; scale it with the
-        problem.
-    max_iter : int
-        Newton iterations before the corrector gives up.
-    divergence_factor : float
-        Give up early when the residual norm exceeds this multiple of its initial value.
-    """
-
-    tol: float = 1e-10
-    max_iter: int = 10
-    divergence_factor: float = 1e6
-
-    def __post_init__(self) -> None:
-        _check("NewtonOptions.tol", self.tol, self.tol > 0, "tol > 0")
-        _check(
-            "NewtonOptions.max_iter",
-            self.max_iter,
-            isinstance(self.max_iter, int) and self.max_iter >= 1,
-            "integer >= 1",
-        )
-        _check(
-            "NewtonOptions.divergence_factor",
-            self.divergence_factor,
-            self.divergence_factor > 1,
-            "> 1",
-        )
 
 
 @dataclass(frozen=True)
@@ -82,6 +54,8 @@ class ContinuationOptions:
     u_norm_max : float
         The branch ends (status ``u_norm_bound``) when sqrt(inner(u, u)) exceeds it.
     newton : NewtonOptions
+        The corrector's Newton; default ``NewtonOptions.continuation()``. Its
+        ``residual_atol`` must be > 0 (the corrector has no relative residual test).
     """
 
     ds: float = 1e-2
@@ -100,7 +74,7 @@ class ContinuationOptions:
     detect_stability_changes: bool = True
     locate_tol: float = 1e-10
     u_norm_max: float = math.inf
-    newton: NewtonOptions = field(default_factory=NewtonOptions)
+    newton: NewtonOptions = field(default_factory=NewtonOptions.continuation)
 
     def __post_init__(self) -> None:
         _check("ds_min", self.ds_min, self.ds_min > 0, "ds_min > 0")
@@ -151,3 +125,9 @@ class ContinuationOptions:
         _check("u_norm_max", self.u_norm_max, self.u_norm_max > 0, "> 0")
         if not isinstance(self.newton, NewtonOptions):
             raise TypeError(f"newton={self.newton!r} must be a NewtonOptions")
+        _check(
+            "newton.residual_atol",
+            self.newton.residual_atol,
+            self.newton.residual_atol > 0,
+            "> 0 (the corrector's ||F||_inf tolerance: NewtonOptions.continuation(tol))",
+        )

@@ -15,6 +15,8 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from ancf_core.solvers.errors import NewtonDidNotConverge as _SolverNewtonDidNotConverge
+
 FloatArray = NDArray[np.float64]
 JacobianLike = FloatArray | sp.spmatrix | sp.sparray
 
@@ -58,8 +60,13 @@ class ContinuationError(RuntimeError):
     status = "error"
 
 
-class NewtonDidNotConverge(ContinuationError):
-    """Newton did not reach the residual tolerance (or met a singular system)."""
+class NewtonDidNotConverge(_SolverNewtonDidNotConverge, ContinuationError):
+    """Newton did not reach the residual tolerance (or met a singular system).
+
+    The package's one Newton failure, ``ancf_core.solvers.errors.NewtonDidNotConverge``
+    (``except`` on that catches this too), made a `ContinuationError` as well so that a
+    branch ends with status ``newton_failed``; ``t`` is None (no time here).
+    """
 
     status = "newton_failed"
 

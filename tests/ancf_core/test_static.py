@@ -107,7 +107,7 @@ def test_failed_static_solve_names_the_load_factor():
     from ancf_core.solvers.newton import NewtonOptions
 
     opts = StaticOptions(initial_increment=0.5, min_increment=0.1,
-                         newton=NewtonOptions(max_iter=2))
+                         newton=NewtonOptions.static(max_iter=2))
     with pytest.raises(StaticSolveFailed, match="load factor"):
         solve_static(model, opts)
 

@@ -27,7 +27,7 @@ from helicoseir_study.continuation import (
 
 # Newton tolerance 1e-13 on O(1) residuals: located parameters then carry at most ~1e-13
 # from Newton; the location itself is to an arclength interval of LOCATE (1e-10).
-NEWTON = NewtonOptions(tol=1e-13)
+NEWTON = NewtonOptions.continuation(tol=1e-13)
 LOCATE = 1e-10
 
 
@@ -377,7 +377,7 @@ def test_options_validation_names_the_field(kwargs, field):
 
 def test_input_validation():
     with pytest.raises(ValueError, match="tol="):
-        NewtonOptions(tol=-1.0)
+        NewtonOptions.continuation(tol=-1.0)
     with pytest.raises(ValueError, match="algorithm="):
         continuation(FOLD, "newton", options(), u0=[0.0], param0=0.0)
     with pytest.raises(ValueError, match="u0"):
@@ -498,7 +498,12 @@ def test_discrete_elastica_branch_points_and_buckled_branch():
         prob,
         bps[0],
         "arclength",
-        options(ds=0.1, ds_max=1.0, param_max=15.0, newton=NewtonOptions(tol=1e-10)),
+        options(
+            ds=0.1,
+            ds_max=1.0,
+            param_max=15.0,
+            newton=NewtonOptions.continuation(tol=1e-10),
+        ),
     )
     assert buckled.status == "completed", buckled.message
     # Supercritical: lambda grows with amplitude; one-signed shape; stable (no positive

@@ -147,7 +147,7 @@ def _solve(shooting, q, omega):
         shooting,
         shooting.initial_unknowns(q, omega),
         omega,
-        NewtonOptions(tol=1e-10, max_iter=20),
+        NewtonOptions.continuation(tol=1e-10, max_iter=20),
     )
     return u
 

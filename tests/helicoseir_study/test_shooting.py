@@ -191,7 +191,7 @@ def test_hopf_normal_form_periodic_orbit_branch(m):
         ds_max=0.2,
         param_min=0.1,
         param_max=1.0,
-        newton=NewtonOptions(tol=1e-10),
+        newton=NewtonOptions.continuation(tol=1e-10),
     )
     branch = continuation(prob, "arclength", opts, u0=u0, param0=0.2)
     assert branch.status == "completed", branch.message
@@ -217,7 +217,10 @@ def test_subcritical_orbit_is_unstable():
     mu = -0.05
     u0 = prob.initial_unknowns(np.array([math.sqrt(-mu) * 1.05, 0.0]), mu)
     opts = ContinuationOptions(
-        ds=0.01, ds_max=0.02, max_steps=2, newton=NewtonOptions(tol=1e-10)
+        ds=0.01,
+        ds_max=0.02,
+        max_steps=2,
+        newton=NewtonOptions.continuation(tol=1e-10),
     )
     branch = continuation(prob, "natural", opts, u0=u0, param0=mu)
     start = branch[0]
@@ -265,7 +268,7 @@ def test_time_shift_generator_callable():
     mu = 0.3
     u0 = prob.initial_unknowns(np.array([math.sqrt(mu) * 0.9, 0.0]), mu)
     opts = ContinuationOptions(
-        max_steps=1, newton=NewtonOptions(tol=1e-10, max_iter=20)
+        max_steps=1, newton=NewtonOptions.continuation(tol=1e-10, max_iter=20)
     )
     start = continuation(prob, "natural", opts, u0=u0, param0=mu)[0]
     np.testing.assert_allclose(start.u[:2], [math.sqrt(mu), 0.0], rtol=0, atol=1e-8)
@@ -290,7 +293,10 @@ def test_rotating_pendulum_pitchfork_through_shooting():
     )
     prob = ShootingProblem(CasadiFlowMap(rhs, 1.0), 2)
     opts = ContinuationOptions(
-        ds=0.1, ds_max=0.2, param_max=1.5, newton=NewtonOptions(tol=1e-11)
+        ds=0.1,
+        ds_max=0.2,
+        param_max=1.5,
+        newton=NewtonOptions.continuation(tol=1e-11),
     )
     straight = continuation(prob, "arclength", opts, u0=np.zeros(2), param0=0.5)
     assert straight.status == "completed", straight.message

@@ -259,7 +259,7 @@ def test_turning_points_of_a_closed_form_curve():
         param_max=2.0,
         max_steps=40,
         locate_tol=1e-10,
-        newton=NewtonOptions(tol=1e-13),
+        newton=NewtonOptions.continuation(tol=1e-13),
     )
     problem = _Circle()
     branch = continuation(problem, algo, cont, u0=[-math.sqrt(0.75)], param0=-0.5)

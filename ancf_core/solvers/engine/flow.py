@@ -30,7 +30,7 @@ import ctypes
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import NamedTuple
@@ -50,7 +50,7 @@ from ancf_core.solvers.engine.build import (
 from ancf_core.solvers.engine.runtime import ENGINE_STATUS, Engine
 from ancf_core.solvers.errors import NewtonDidNotConverge
 from ancf_core.solvers.integrators.alpha_scheme import AlphaScheme
-from ancf_core.solvers.integrators.generalized_alpha import NewtonOptions
+from ancf_core.solvers.newton import NewtonOptions
 
 __all__ = ["EngineFlow", "EngineFlowResult", "FLOW_NEWTON", "build_flow_functions"]
 
@@ -266,7 +266,7 @@ class EngineFlow:
             system, scheme, parameters is not None, element_tangent, cache_dir
         )
         engine = self._lib.engine
-        engine.configure(**{f.name: getattr(newton, f.name) for f in fields(newton)})
+        engine.configure(newton)
         self.n = engine.n
         self._p0 = np.ascontiguousarray(system.parameter_vector(), dtype=float)
         self._p_set = self._p0.copy()

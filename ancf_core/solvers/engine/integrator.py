@@ -26,15 +26,13 @@ from ancf_core.solvers.integrators.base import (
     IntegratorState,
     StepStatus,
 )
-from ancf_core.solvers.integrators.generalized_alpha import (
-    GeneralizedAlpha,
-    NewtonOptions,
-)
+from ancf_core.solvers.integrators.generalized_alpha import GeneralizedAlpha
 from ancf_core.solvers.integrators.step_control import (
     StepControlOptions,
     error_norm,
     propose_step,
 )
+from ancf_core.solvers.newton import NewtonOptions
 from ancf_core.solvers.protocol import MechanicalSystem
 
 __all__ = ["CompiledAlpha", "CompiledAlphaState", "ENGINE_NEWTON"]
@@ -109,6 +107,10 @@ class CompiledAlpha(AbstractIntegrator):
         AlphaScheme(self.rho_inf)  # validates rho_inf
         if self.newton is not None and not isinstance(self.newton, NewtonOptions):
             raise TypeError(f"newton={self.newton!r} must be a NewtonOptions or None")
+        if self.newton is not None and self.newton.residual_atol != 0:
+            raise ValueError(f"newton.residual_atol={self.newton.residual_atol!r}: "
+                             "the compiled engine has no absolute residual tolerance "
+                             "(must be 0)")
         if not isinstance(self.control, StepControlOptions):
             raise TypeError(f"control={self.control!r} must be a StepControlOptions")
         if self.element_tangent not in ("auto", "kernel", "forward"):
@@ -168,11 +170,7 @@ class CompiledAlpha(AbstractIntegrator):
             if adaptive:
                 opts = replace(opts, increment_rtol=max(
                     opts.increment_rtol, NEWTON_PER_LOCAL_ERROR * float(rtol)))
-        engine.configure(max_iterations=opts.max_iterations,
-                         increment_rtol=opts.increment_rtol,
-                         increment_atol=opts.increment_atol,
-                         residual_rtol=opts.residual_rtol, modified=opts.modified,
-                         contraction_limit=opts.contraction_limit)
+        engine.configure(opts)
         a = ref.a
         state = CompiledAlphaState(
             system=system, t=float(t0), q=q, v=v, a=a, h=ref.h, adaptive=adaptive,

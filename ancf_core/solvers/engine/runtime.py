@@ -24,6 +24,7 @@ from ancf_core.solvers.engine.build import (
     engine_source,
 )
 from ancf_core.solvers.integrators.alpha_scheme import AlphaScheme
+from ancf_core.solvers.newton import NewtonOptions
 
 __all__ = ["Engine", "EngineInfo", "ENGINE_STATUS", "build_engine"]
 
@@ -126,17 +127,27 @@ class Engine:
         """Return the loaded library (its other symbols, e.g. sensitivity.c's)."""
         return self._lib
 
-    def configure(self, *, max_iterations: int, increment_rtol: float,
-                  increment_atol: float, residual_rtol: float, modified: bool,
-                  contraction_limit: float) -> None:
-        """Write Newton options (ancf_core NewtonOptions fields) into the engine."""
+    def configure(self, newton: NewtonOptions) -> None:
+        """Write the Newton options the engine reads into it.
+
+        The engine's residual test is relative only (residual_rtol times the forces at
+        the predictor), so ``newton.residual_atol`` must be 0; ``divergence_factor``
+        (the continuation corrector's) is not read.
+        """
+        if not isinstance(newton, NewtonOptions):
+            raise TypeError(f"newton={newton!r} must be a NewtonOptions")
+        if newton.residual_atol != 0:
+            raise ValueError(
+                f"newton.residual_atol={newton.residual_atol!r}: the compiled engine "
+                "has no absolute residual tolerance (must be 0)"
+            )
         info = self.info
-        info.max_iterations = int(max_iterations)
-        info.increment_rtol = float(increment_rtol)
-        info.increment_atol = float(increment_atol)
-        info.residual_rtol = float(residual_rtol)
-        info.modified = int(bool(modified))
-        info.contraction_limit = float(contraction_limit)
+        info.max_iterations = int(newton.max_iterations)
+        info.increment_rtol = float(newton.increment_rtol)
+        info.increment_atol = float(newton.increment_atol)
+        info.residual_rtol = float(newton.residual_rtol)
+        info.modified = int(bool(newton.modified))
+        info.contraction_limit = float(newton.contraction_limit)
 
     def set_parameters(self, params: NDArray[np.float64]) -> None:
         """Replace the parameter vector p (invalidates the factorization)."""

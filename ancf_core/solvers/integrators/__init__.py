@@ -7,13 +7,11 @@ from ancf_core.solvers.integrators.base import (
     WorkCounters,
 )
 from ancf_core.solvers.integrators.explicit_rk import ExplicitRungeKutta
-from ancf_core.solvers.integrators.generalized_alpha import (
-    GeneralizedAlpha,
-    NewtonOptions,
-)
+from ancf_core.solvers.integrators.generalized_alpha import GeneralizedAlpha
 from ancf_core.solvers.integrators.generated_step import GeneratedGeneralizedAlpha
 from ancf_core.solvers.integrators.step_control import StepControlOptions
 from ancf_core.solvers.integrators.sundials import Sundials, build_flow_map
+from ancf_core.solvers.newton import NewtonOptions
 
 __all__ = [
     "AbstractIntegrator",

@@ -54,60 +54,15 @@ from ancf_core.solvers.integrators.step_control import (
     initial_step_size,
     propose_step,
 )
+from ancf_core.solvers.newton import NewtonOptions
 from ancf_core.solvers.protocol import MechanicalSystem
 
+# NewtonOptions lives in ancf_core.solvers.newton; re-exported here (the same class)
+# for the callers that imported it from this module.
 __all__ = ["GeneralizedAlpha", "GeneralizedAlphaState", "NewtonOptions"]
 
 _EPS = np.finfo(float).eps
 _Solution = tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]
-
-
-@dataclass(frozen=True)
-class NewtonOptions:
-    """Options of the Newton iteration of an implicit step.
-
-    Convergence needs both tests: the error left after the last increment,
-    estimated as theta / (1 - theta) ||dq||_inf with theta the observed contraction rate
-    (||dq||_inf itself at the first iteration), <= increment_atol + increment_rtol
-    ||q||_inf; and the residual
-    ||M a - f||_inf <= residual_rtol max(||f_pred||_inf, ||M a_n||_inf) (forces at the
-    predictor set the scale); the residual test is waived once the increment is at
-    round-off (10 eps ||q||), where no iteration can reduce it further.
-
-    Attributes
-    ----------
-    max_iterations : int -- iterations per step before the step fails
-    increment_rtol : float -- relative increment tolerance [1]; 1e-10 leaves the Newton
-        error far below any discretization error this package resolves
-    increment_atol : float -- absolute increment tolerance [units of q]
-    residual_rtol : float -- relative residual tolerance [1]
-    modified : bool -- reuse the factorized tangent across iterations and steps (same h)
-        until the contraction rate exceeds ``contraction_limit`` (modified Newton);
-        False: a fresh tangent at every iteration (full Newton)
-    contraction_limit : float -- ||dq_k|| / ||dq_{k-1}|| above which a stale tangent is
-        refreshed [1]
-    """
-
-    max_iterations: int = 15
-    increment_rtol: float = 1e-10
-    increment_atol: float = 1e-12
-    residual_rtol: float = 1e-8
-    modified: bool = False
-    contraction_limit: float = 0.5
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.max_iterations, int) or self.max_iterations < 1:
-            raise ValueError(
-                f"max_iterations={self.max_iterations!r} must be an int >= 1"
-            )
-        for name in ("increment_rtol", "increment_atol", "residual_rtol"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value >= 0):
-                raise ValueError(f"{name}={value!r} must be finite and >= 0")
-        if not 0 < self.contraction_limit < 1:
-            raise ValueError(
-                f"contraction_limit={self.contraction_limit!r} must lie in (0, 1)"
-            )
 
 
 class TangentAssembler:
@@ -199,14 +154,21 @@ class GeneralizedAlpha(AbstractIntegrator):
     rho_inf : float -- spectral radius at omega h -> infinity, in [0, 1] [1];
         1 is the undamped trapezoidal rule (Newmark average acceleration),
         0 annihilates the highest frequencies in one step
-    newton : NewtonOptions -- Newton iteration
+    newton : NewtonOptions -- Newton iteration (convergence test below)
     control : StepControlOptions -- error control (used when ``rtol`` is given)
 
     Notes
     -----
     Newton solves S dq = -(M a - f) with the tangent
     S = M (1 - alpha_m) / (beta h^2 (1 - alpha_f)) + C gamma / (beta h) + K
-    (K = -df/dq, C = -df/dv) by sparse LU. The adaptive step uses the local displacement
+    (K = -df/dq, C = -df/dv) by sparse LU. Convergence needs both tests of
+    ``newton``: the error left after the last increment, estimated as
+    theta / (1 - theta) ||dq||_inf with theta the observed contraction rate
+    (||dq||_inf itself at the first iteration), <= increment_atol + increment_rtol
+    ||q||_inf; and the residual ||M a - f||_inf <= residual_atol + residual_rtol
+    max(||f_pred||_inf, ||M a_n||_inf) (forces at the predictor set the scale); the
+    residual test is waived once the increment is at round-off (10 eps ||q||), where no
+    iteration can reduce it further. The adaptive step uses the local displacement
     error estimate e = c h^2 (a_{n+1} - a_n), c = 1/12 + (alpha_f - alpha_m)^2 / 4: the
     leading local error term of this scheme (by Taylor expansion with
     abar_n ~ a(t_n + (alpha_m - alpha_f) h)); for rho_inf = 1 it is the Zienkiewicz-Xie
@@ -444,7 +406,7 @@ class GeneralizedAlpha(AbstractIntegrator):
             # The floor is estimated as 1e3 eps max|S| |q| from the iteration matrix.
             inc_tol = opts.increment_atol + opts.increment_rtol * q_norm
             if inc_ok and (
-                res <= opts.residual_rtol * r_scale
+                res <= opts.residual_atol + opts.residual_rtol * r_scale
                 or res <= 1e3 * _EPS * s_max * q_norm
                 or inc <= 10.0 * _EPS * q_norm
                 or inc <= 1e-3 * inc_tol

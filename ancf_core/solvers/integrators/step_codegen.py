@@ -43,10 +43,8 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from ancf_core.solvers.integrators.generalized_alpha import (
-    GeneralizedAlpha,
-    NewtonOptions,
-)
+from ancf_core.solvers.integrators.generalized_alpha import GeneralizedAlpha
+from ancf_core.solvers.newton import NewtonOptions
 
 __all__ = ["StepFunctions", "build_multistep_function", "build_step_functions"]
 
