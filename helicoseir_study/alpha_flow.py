@@ -9,9 +9,12 @@ same scheme as ``ancf_core.solvers.integrators.generalized_alpha``)::
     (1 - alpha_m) abar1 + alpha_m abar = (1 - alpha_f) a1 + alpha_f a
     M a1 = f(q1, v1; param)
 
-started from the consistent acceleration a0 = abar0 = M^-1 f(q0, v0; param).  Each
-step is solved by Newton for a1 on M + h^2 beta' K + h gamma' C (beta' = beta (1 -
-alpha_f) / (1 - alpha_m), gamma' likewise; K = -df/dq, C = -df/dv), and the tangent of
+started from the consistent acceleration a0 = abar0 = M^-1 f(q0, v0; param).  The
+coefficients, the predictor and the alpha recursion are those of the package's one
+scheme, ``ancf_core.solvers.integrators.alpha_scheme.AlphaScheme``: q1 and v1 are
+affine in a1 with dq1/da1 = 1/c_a and dv1/da1 = c_v/c_a (``iteration_coefficients``).
+Each step is solved by Newton for a1 on M + K/c_a + C c_v/c_a (K = -df/dq, C =
+-df/dv; the scheme's iteration matrix divided by c_a), and the tangent of
 the whole map follows by the chain rule through every step with the factorization at
 the converged iterate: the derivatives are those of the discrete map, so Newton on
 Phi - x0 converges quadratically and the monodromy agrees with finite differences to
@@ -49,7 +52,7 @@ import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 from threadpoolctl import threadpool_limits
 
-from ancf_core.solvers.integrators.generalized_alpha import GeneralizedAlpha
+from ancf_core.solvers.integrators.alpha_scheme import AlphaScheme
 from helicoseir_study.shooting import FlowResult
 from helicoseir_study.theta_flow import FlowDidNotConverge, Period, period_at
 
@@ -146,14 +149,10 @@ class AlphaFlow:
         self.n_steps = int(n_steps)
         self.rho_inf = float(rho_inf)
         self.max_iter = int(max_iter)
-        # The scheme's parameters from the one place that defines them [CH93].
-        scheme = GeneralizedAlpha(rho_inf=self.rho_inf)
-        self.alpha_m, self.alpha_f = scheme.alpha_m, scheme.alpha_f
-        self.gamma, self.beta = scheme.gamma, scheme.beta
+        # The scheme's coefficients, predictor and recursion: the one place that
+        # defines them [CH93], [AB07].
+        self.scheme = AlphaScheme(self.rho_inf)
         self._mass_lu = spla.splu(self.M)
-        self._Md = self.M.toarray()
-        self._bq = self.beta * (1.0 - self.alpha_f) / (1.0 - self.alpha_m)
-        self._bv = self.gamma * (1.0 - self.alpha_f) / (1.0 - self.alpha_m)
         # Recent calls: (x0, param, accelerations a_k, their tangents), a first-order
         # predictor of every step for a nearby call (shooting Newton, FD); the nearest
         # of the last few is used (a rejected continuation step must not leave a far
@@ -170,9 +169,15 @@ class AlphaFlow:
             return None
         return np.asarray(self.dforce_dparam(q, v, param), dtype=float)
 
+    def _slopes(self, h: float) -> tuple[float, float]:
+        """Return (dq1/da1, dv1/da1) of the scheme at step h [s2, s]."""
+        c_a, c_v = self.scheme.iteration_coefficients(h)
+        return 1.0 / c_a, c_v / c_a
+
     def _residual(self, a1, q_base, v_base, h, param):
-        q1 = q_base + (h * h * self._bq) * a1
-        v1 = v_base + (h * self._bv) * a1
+        dq_da, dv_da = self._slopes(h)
+        q1 = q_base + dq_da * a1
+        v1 = v_base + dv_da * a1
         return q1, v1, self.M @ a1 - np.asarray(self.force(q1, v1, param), dtype=float)
 
     def _nearest(self, x0: FloatArray, param: float):
@@ -195,7 +200,8 @@ class AlphaFlow:
         """
         K, C = self.jacobians(q1, v1, param)
         K, C = sp.csr_matrix(K), sp.csr_matrix(C)
-        A = (self.M + (h * h * self._bq) * K + (h * self._bv) * C).toarray()
+        dq_da, dv_da = self._slopes(h)
+        A = (self.M + dq_da * K + dv_da * C).toarray()
         return K, C, sla.lu_factor(A)
 
     def _solve_step(self, q, v, a, abar, param, h, guess=None):
@@ -206,13 +212,9 @@ class AlphaFlow:
         inextensible chain into states where the tangent is indefinite.  Dense LAPACK
         factorizations: the sensitivities are dense n x (2 n + 1) blocks anyway.
         """
-        am, af, beta, gamma = self.alpha_m, self.alpha_f, self.beta, self.gamma
-        bq = self._bq
-        known = (af * a - am * abar) / (
-            1.0 - am
-        )  # abar1 = known + (1 - af) a1 / (1 - am)
-        q_base = q + h * v + h * h * ((0.5 - beta) * abar + beta * known)
-        v_base = v + h * ((1.0 - gamma) * abar + gamma * known)
+        # The predictor at a1 = 0: the parts of q1, v1 without a1 (affine in a1).
+        q_base, v_base, _ = self.scheme.predict(q, v, a, abar, h, 0.0)
+        dq_da, _ = self._slopes(h)
         a1 = a.copy() if guess is None else np.array(guess, dtype=float)
         q1, v1, r = self._residual(a1, q_base, v_base, h, param)
         scale = 1.0 + float(np.max(np.abs(q)))
@@ -222,10 +224,10 @@ class AlphaFlow:
             da = sla.lu_solve(lu, -r, check_finite=False)
             if not np.all(np.isfinite(da)):
                 break
-            # Increment test in position units (d q1 = h^2 beta' d a1): the residual's
+            # Increment test in position units (d q1 = d a1 / c_a): the residual's
             # round-off floor eps |K| |q| lies far above eps |f| for stiff chains, while
             # the increment converges quadratically to its own floor; stop there.
-            size = h * h * bq * float(np.max(np.abs(da)))
+            size = dq_da * float(np.max(np.abs(da)))
             if size <= 1e-12 * scale:
                 # The tangent at the iterate before this last increment differs from
                 # the one at the solution by O(size): keep it for the sensitivities.
@@ -274,8 +276,8 @@ class AlphaFlow:
         T, dT = self.duration(param)
         N = self.n_steps
         h, dh = T / N, dT / N
-        am, af, beta, gamma = self.alpha_m, self.alpha_f, self.beta, self.gamma
-        bq, bv = self._bq, self._bv
+        scheme = self.scheme
+        dq_da, dv_da = self._slopes(h)
         q, v = x0[:n].copy(), x0[n : 2 * n].copy()
         m = blocks * n
         k = m + 1  # directions: the state, then the parameter
@@ -329,13 +331,11 @@ class AlphaFlow:
                         raise
             q1, v1, a1, K, C, lu = out
             a_prev = a
-            known = (af * a - am * abar) / (1.0 - am)
-            S_known = (af * Sa - am * Sab) / (1.0 - am)
-            # Parts of d q1, d v1 without d a1 (h depends on param through T).
+            # Parts of d q1, d v1 without d a1: the predictor is linear in (q, v, a,
+            # abar), so it maps their derivatives too (h depends on param through T).
+            Pq, Pv, _ = scheme.predict(Sq, Sv, Sa, Sab, h, 0.0)
             dq_h = v + 2.0 * (q1 - q - h * v) / h  # d q1 / d h at fixed a1
             dv_h = (v1 - v) / h
-            Pq = Sq + h * Sv + h * h * ((0.5 - beta) * Sab + beta * S_known)
-            Pv = Sv + h * ((1.0 - gamma) * Sab + gamma * S_known)
             Pq += np.outer(dq_h, e_par) * dh
             Pv += np.outer(dv_h, e_par) * dh
             rhs = -(K @ Pq)
@@ -345,10 +345,10 @@ class AlphaFlow:
             if fp is not None:
                 rhs[:, -1] += fp
             Sa1 = sla.lu_solve(lu, rhs, check_finite=False)
-            Sq_new = Pq + h * h * bq * Sa1
-            Sv_new = Pv + h * bv * Sa1
-            Sab_new = S_known + (1.0 - af) / (1.0 - am) * Sa1
-            abar = known + (1.0 - af) / (1.0 - am) * a1
+            Sq_new = Pq + dq_da * Sa1
+            Sv_new = Pv + dv_da * Sa1
+            Sab_new = scheme.abar_next(Sa, Sab, Sa1)
+            abar = scheme.abar_next(a, abar, a1)
             q, v, a = q1, v1, a1
             Sq, Sv, Sa, Sab = Sq_new, Sv_new, Sa1, Sab_new
             accels.append(a1)
