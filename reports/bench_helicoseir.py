@@ -10,22 +10,44 @@ A second section compares, in one run, the three ways to the 3D mode-1 branch up
 inertial-frame shooting (full 3D over T = 2 pi / omega, Floquet stability), written to
 ``reports/helicoseir/bench_frames.json`` and ``.md``; ``--frames-only`` runs just it.
 
-Usage: ``python reports/bench_helicoseir.py [--out DIR] [--quick] [--frames-only]``.
-Compilation of the element kernels is cached; the first run of a new mesh size
-includes it (reported separately: a warm-up run builds every model first).
+A third section charts speed against accuracy: for omega_1..3 and for the mode-1
+free-end radius at 2 sqrt(g / L), the relative error against the independent continuum
+rod of tests/whirling_rod_reference.py (scipy solve_bvp, same EI, EA, mu, L) versus the
+CPU time (``time.process_time``) of the study call, over meshes and methods (2d / 3d,
+direct / rotating-frame shooting / inertial shooting), and names the cheapest setting
+for 1e-3 and 1e-5 relative error.  Writes ``reports/helicoseir/bench_accuracy.png``,
+``.md``, ``.csv``, ``.json`` and the sidecar ``reports/bench_helicoseir.figures.json``;
+``--accuracy-only`` runs just it.
+
+Usage: ``python reports/bench_helicoseir.py [--out DIR] [--quick] [--frames-only]
+[--accuracy-only]``.  Compilation of the element kernels is cached; the first run of a
+new mesh size includes it (reported separately: a warm-up run builds every model first).
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
+import io
 import json
+import math
 import os
 import platform
 import sys
 import time
 from pathlib import Path
 
-from _common import HERE, provenance_line
+import numpy as np
+from _common import (
+    HERE,
+    check,
+    plt,
+    provenance,
+    provenance_line,
+    save_figure,
+    write_json,
+    write_sidecar,
+)
 
 from ancf_core.atomic import write_text
 
@@ -132,13 +154,380 @@ def frames(out: Path, quick: bool) -> None:
     write_text(out / "bench_frames.md", "\n".join(lines) + "\n")
 
 
+# ------------------------------------------------------------ speed against accuracy
+#: omega_1..3 are located on the straight chain followed to MODES_OMEGA_MAX sqrt(g / L)
+#: (the default chain's omega_3 is 4.46 sqrt(g / L)); the mode-1 free-end radius is
+#: compared at RADIUS_OMEGA sqrt(g / L), where the study's branch ends (omega_max): its
+#: last point is corrected at exactly that omega.
+MODES_OMEGA_MAX = 4.6
+RADIUS_OMEGA = 2.0
+TARGETS = (1e-3, 1e-5)
+#: A study call under this many CPU seconds is timed up to 3 times, the least kept.
+REPEAT_BELOW = 2.0
+QUANTITIES = ("omega_1", "omega_2", "omega_3", "radius")
+QUANTITY_LABELS = {
+    "omega_1": "omega_1",
+    "omega_2": "omega_2",
+    "omega_3": "omega_3",
+    "radius": f"mode-1 free-end radius at {RADIUS_OMEGA:g} sqrt(g/L)",
+}
+
+
+def _accuracy_settings(quick: bool) -> list[dict]:
+    """The (model, method, frame, n_elements, inertial steps) settings of the chart."""
+    direct = (3, 4, 8) if quick else (2, 3, 4, 6, 8, 12, 16, 24, 32)
+    rotating = {"2d": (4,), "3d": (4,)} if quick else {"2d": (3, 4, 6, 8, 12),
+                                                       "3d": (3, 4, 6, 8)}
+    inertial = ((4, 32),) if quick else ((4, 32), (4, 64), (4, 128), (8, 64), (8, 128))
+    settings = []
+    for model in ("2d", "3d"):
+        settings += [dict(model=model, method="direct", frame="", n_elements=n,
+                          inertial_steps=0) for n in direct]
+    for model in ("2d", "3d"):
+        settings += [dict(model=model, method="shooting", frame="rotating",
+                          n_elements=n, inertial_steps=0) for n in rotating[model]]
+    settings += [dict(model="3d", method="shooting", frame="inertial", n_elements=n,
+                      inertial_steps=k) for n, k in inertial]
+    return settings
+
+
+def _series_label(r: dict) -> str:
+    """One line of the chart: a method over its mesh sweep."""
+    if r["method"] == "direct":
+        return f"{r['model']} direct"
+    if r["frame"] == "rotating":
+        return f"{r['model']} rotating-frame shooting"
+    return f"{r['model']} inertial shooting, {r['inertial_steps']} steps/rev"
+
+
+def _setting_label(r: dict) -> str:
+    return f"{_series_label(r)}, {r['n_elements']} elements"
+
+
+def _cpu() -> float:
+    """CPU seconds of this process and its finished children (the C compiler)."""
+    t = os.times()
+    return time.process_time() + t.children_user + t.children_system
+
+
+def _timed(fn, repeat_below: float = 0.0, repeats: int = 3):
+    """Return (fn(), CPU seconds of the call); a call under ``repeat_below`` CPU seconds
+    is repeated up to ``repeats`` times in all and the least CPU is returned (the load's
+    noise is one-sided)."""
+    c0 = _cpu()
+    out = fn()
+    cpu = _cpu() - c0
+    for _ in range(repeats - 1):
+        if cpu >= repeat_below:
+            break
+        c0 = _cpu()
+        fn()
+        cpu = min(cpu, _cpu() - c0)
+    return out, cpu
+
+
+def _rod_reference() -> dict:
+    """omega_1..3 and the mode-1 radius of the continuum rod with the chain's EI, EA,
+    mu, L (tests/whirling_rod_reference.py), and their change with solve_bvp's tol."""
+    sys.path.insert(0, str(HERE.parent / "tests"))
+    from whirling_rod_reference import Rod, linear_omegas, whirling_shape
+
+    p = ChainParameters()
+    rod = Rod(length=p.length, mu=p.mu, EA=p.EA, EI=p.EI, gravity=p.gravity, top=p.top)
+    omega = RADIUS_OMEGA * p.omega_scale
+    (omegas, radius), cpu = _timed(
+        lambda: (linear_omegas(rod, 3, tol=1e-8),
+                 whirling_shape(rod, omega, tol=1e-9)["free_end_radius"])
+    )
+    loose = np.append(linear_omegas(rod, 3, tol=1e-6),
+                      whirling_shape(rod, omega, tol=1e-8)["free_end_radius"])
+    values = np.append(omegas, radius)
+    return {
+        "source": "tests/whirling_rod_reference.py (scipy.integrate.solve_bvp)",
+        "EI": p.EI, "EA": p.EA, "mu": p.mu, "length": p.length, "gravity": p.gravity,
+        "top": p.top,
+        "omega_units": "rad s-1", "radius_units": "m",
+        **{f"omega_{i + 1}": float(omegas[i]) for i in range(3)},
+        "radius": float(radius),
+        "radius_omega": omega,
+        "tolerance_change": float(np.max(np.abs(loose / values - 1))),
+        "cpu": cpu,
+    }
+
+
+def _last_point(ds, mode: int, omega: float) -> tuple[float, str]:
+    """The free-end radius [m] of branch ``mode`` at its end ``omega`` [rad s-1]."""
+    b = int(np.flatnonzero(ds["mode"].values == mode)[0])
+    k = int(ds["n_points"].values[b]) - 1
+    status = str(ds["status"].values[b])
+    if k < 0:
+        return math.nan, f"branch {mode}: {status}"
+    end = float(ds["omega"].values[b, k])
+    if status != "completed" or abs(end / omega - 1) > 1e-9:
+        return math.nan, f"branch {mode}: {status}, ends at omega={end:.6g} rad/s"
+    return float(ds["free_end_radius"].values[b, k]), "ok"
+
+
+def _accuracy_case(setting: dict, ref: dict) -> dict:
+    """Run one setting: build, the omega_n study, the radius study; errors and CPU."""
+    params = ChainParameters(n_elements=setting["n_elements"], model=setting["model"])
+    scale = params.omega_scale
+    row = {**setting, "load": round(os.getloadavg()[0], 2)}
+    # build (or load) the kernels outside the timing; the inertial flow's compiled
+    # engine is built by a short inertial study to 1.1 omega_1
+    _, row["cpu_build"] = _timed(lambda: ChainModel(params))
+    inertial = setting["frame"] == "inertial"
+    extra = {"inertial_steps": setting["inertial_steps"]} if inertial else {}
+    frame = setting["frame"] or "rotating"
+    notes = []
+    if inertial:
+        warm = StudyOptions(modes=(1,), method="shooting", frame="inertial",
+                            omega_max=1.1 * ref["omega_1"], stability_3d=False, **extra)
+        try:
+            _, cpu = _timed(lambda: run_study(params, warm))
+            row["cpu_build"] += cpu
+        except Exception as exc:  # reported in the row; the timed study says more
+            notes.append(f"warm-up: {type(exc).__name__}: {exc}")
+    if inertial:  # its branch points are the direct method's (StudyOptions.frame)
+        for i in range(3):
+            row[f"omega_{i + 1}"] = row[f"err_omega_{i + 1}"] = math.nan
+        row["cpu_omega"] = math.nan
+    else:
+        opts = StudyOptions(modes=(3,), method=setting["method"], frame=frame,
+                            omega_max=MODES_OMEGA_MAX * scale, stability_3d=False)
+        try:
+            ds, row["cpu_omega"] = _timed(lambda: run_study(params, opts), REPEAT_BELOW)
+            w = np.asarray(ds.attrs["bifurcation_omega"], dtype=float)
+        except Exception as exc:  # a coarse mesh may fail: a row, not a crash
+            row["cpu_omega"], w = math.nan, np.array([])
+            notes.append(f"omega study: {type(exc).__name__}: {exc}")
+        for i in range(3):
+            v = float(w[i]) if i < w.size else math.nan
+            row[f"omega_{i + 1}"] = v
+            row[f"err_omega_{i + 1}"] = abs(v / ref[f"omega_{i + 1}"] - 1)
+        if w.size < 3:
+            notes.append(f"{w.size} branch points below {MODES_OMEGA_MAX:g} sqrt(g/L)")
+    opts = StudyOptions(modes=(1,), method=setting["method"], frame=frame,
+                        omega_max=RADIUS_OMEGA * scale, stability_3d=False, **extra)
+    try:
+        ds, row["cpu_radius"] = _timed(lambda: run_study(params, opts), REPEAT_BELOW)
+        row["radius"], msg = _last_point(ds, 1, RADIUS_OMEGA * scale)
+        if msg != "ok":
+            notes.append(msg)
+    except Exception as exc:
+        row["cpu_radius"], row["radius"] = math.nan, math.nan
+        notes.append(f"radius study: {type(exc).__name__}: {exc}")
+    row["err_radius"] = abs(row["radius"] / ref["radius"] - 1)
+    row["note"] = "; ".join(notes)
+    return row
+
+
+def _cpu_key(quantity: str) -> str:
+    return "cpu_radius" if quantity == "radius" else "cpu_omega"
+
+
+def cheapest(rows: list[dict], quantity: str, target: float) -> dict | None:
+    """The row of least CPU whose relative error of ``quantity`` is <= target."""
+    ok = [r for r in rows
+          if math.isfinite(r[f"err_{quantity}"]) and r[f"err_{quantity}"] <= target
+          and math.isfinite(r[_cpu_key(quantity)])]
+    return min(ok, key=lambda r: r[_cpu_key(quantity)]) if ok else None
+
+
+def _plot_accuracy(rows: list[dict], best: dict, path: Path) -> None:
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7.5))
+    series = list(dict.fromkeys(_series_label(r) for r in rows))
+    cmap = plt.get_cmap("tab10")
+    for ax, q in zip(axes.flat, QUANTITIES, strict=True):
+        for i, label in enumerate(series):
+            rs = [r for r in rows if _series_label(r) == label
+                  and math.isfinite(r[f"err_{q}"]) and math.isfinite(r[_cpu_key(q)])]
+            if not rs:
+                continue
+            rs.sort(key=lambda r: r["n_elements"])
+            x = [r[_cpu_key(q)] for r in rs]
+            y = [max(r[f"err_{q}"], 1e-12) for r in rs]
+            first = rs[0]
+            style = "-" if first["method"] == "direct" else (
+                "--" if first["frame"] == "rotating" else ":")
+            marker = {"2d": "o", "3d": "s"}[first["model"]] if first["frame"] != (
+                "inertial") else "^"
+            ax.loglog(x, y, style, marker=marker, color=cmap(i % 10), label=label, ms=4)
+            for r, xi, yi in zip(rs, x, y, strict=True):
+                ax.annotate(str(r["n_elements"]), (xi, yi), fontsize=6,
+                            xytext=(2, 2), textcoords="offset points")
+        for t in TARGETS:
+            ax.axhline(t, color="0.5", lw=0.8, ls="-.")
+            b = best[q][f"{t:.0e}"]
+            if b is not None:
+                ax.plot(b["cpu"], max(b["error"], 1e-12), "*", color="k", ms=11,
+                        mfc="none")
+        ax.set_title(QUANTITY_LABELS[q])
+        ax.set_xlabel("CPU time of the study call [s]")
+        ax.set_ylabel("relative error vs the rod (solve_bvp)")
+    handles = {}
+    for ax in axes.flat:
+        for h, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            handles.setdefault(label, h)
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    fig.legend(handles.values(), handles.keys(), loc="lower center", ncol=3, fontsize=7)
+    save_figure(fig, path)
+
+
+def accuracy(out: Path, quick: bool) -> None:
+    """Error against the independent rod versus CPU time, per quantity (module doc)."""
+    ref = _rod_reference()
+    print(f"accuracy: rod reference omega_n / sqrt(g/L) = "
+          f"{[round(ref[f'omega_{i}'] / ChainParameters().omega_scale, 8) for i in (1, 2, 3)]}"
+          f", radius {ref['radius']:.9f} m (tol change {ref['tolerance_change']:.1e}, "
+          f"{ref['cpu']:.1f} s CPU)", flush=True)
+    rows = []
+    for setting in _accuracy_settings(quick):
+        row = _accuracy_case(setting, ref)
+        rows.append(row)
+        errs = " ".join(f"{row[f'err_{q}']:.1e}" for q in QUANTITIES)
+        print(f"accuracy: {_setting_label(row):55s} build {row['cpu_build']:6.2f} s, "
+              f"omega {row['cpu_omega']:7.2f} s, radius {row['cpu_radius']:7.2f} s CPU; "
+              f"errors {errs} (load {row['load']}) {row['note']}", flush=True)
+    best: dict = {}
+    for q in QUANTITIES:
+        best[q] = {}
+        for t in TARGETS:
+            r = cheapest(rows, q, t)
+            best[q][f"{t:.0e}"] = None if r is None else {
+                "setting": _setting_label(r), "cpu": r[_cpu_key(q)],
+                "error": r[f"err_{q}"], "model": r["model"], "method": r["method"],
+                "frame": r["frame"], "n_elements": r["n_elements"],
+                "inertial_steps": r["inertial_steps"]}
+    out.mkdir(parents=True, exist_ok=True)
+    prov = provenance()
+    write_json(out / "bench_accuracy.json",
+               {"provenance": prov, "reference": ref, "targets": list(TARGETS),
+                "cpu_units": "s", "errors": "relative, |value / reference - 1|",
+                "rows": rows, "cheapest": best})
+    columns = ["model", "method", "frame", "n_elements", "inertial_steps", "load",
+               "cpu_build", "cpu_omega", "omega_1", "omega_2", "omega_3", "err_omega_1",
+               "err_omega_2", "err_omega_3", "cpu_radius", "radius", "err_radius", "note"]
+    buf = io.StringIO()
+    buf.write(f"# {provenance_line()}\n")
+    buf.write("# units: cpu_* s (time.process_time + children), omega_* rad s-1, "
+              "radius m, err_* relative to tests/whirling_rod_reference.py\n")
+    w = csv.DictWriter(buf, columns, extrasaction="ignore", lineterminator="\n")
+    w.writeheader()
+    w.writerows(rows)
+    write_text(out / "bench_accuracy.csv", buf.getvalue())
+    _plot_accuracy(rows, best, out / "bench_accuracy.png")
+
+    def fmt(x: float, spec: str) -> str:
+        return "-" if not math.isfinite(x) else format(x, spec)
+
+    scale = ChainParameters().omega_scale
+    lines = [
+        "# helicoseir: speed against accuracy",
+        "",
+        provenance_line(),
+        "",
+        "Relative error of the study's omega_1..3 and of the mode-1 free-end radius at "
+        f"{RADIUS_OMEGA:g} sqrt(g/L) against the continuum rod with the chain's EI, EA, mu, "
+        "L (tests/whirling_rod_reference.py: the linearized rod's eigenvalues and the "
+        "nonlinear rod's relative equilibrium by scipy.integrate.solve_bvp; changing its "
+        f"tolerance moves them by {ref['tolerance_change']:.1e}), versus the CPU time "
+        "(time.process_time of this process plus its children) of the study call, "
+        f"the least of up to 3 runs for calls under {REPEAT_BELOW:g} s, stability_3d off.  "
+        "3d direct and rotating-frame shooting follow the spatial cable restricted to "
+        "its plane: the 2d discretization, so the same errors at another cost.  omega_n: one study, modes=(3,), straight chain to "
+        f"{MODES_OMEGA_MAX:g} sqrt(g/L); the inertial study takes its branch points from "
+        "the direct method (StudyOptions.frame), so it has no omega_n of its own.  "
+        f"Radius: one study, modes=(1,), omega_max = {RADIUS_OMEGA:g} sqrt(g/L), its "
+        "last point.  Build: the CPU of ChainModel before the timed calls (kernel "
+        "generation and compilation, or the cache's load) plus, for inertial shooting, a "
+        "short inertial study to 1.1 omega_1 that builds its compiled flow.  Timings are "
+        "inflated by the load (column load: 1-minute average at the start of the row; "
+        "2 cores shared).",
+        "",
+        "Reference: omega_n / sqrt(g/L) = "
+        + ", ".join(f"{ref[f'omega_{i}'] / scale:.8f}" for i in (1, 2, 3))
+        + f"; free-end radius {ref['radius']:.9f} m.",
+        "",
+        "## Cheapest setting per target",
+        "",
+        "| quantity | target | setting | CPU [s] | error |",
+        "|---|---|---|---|---|",
+    ]
+    for q in QUANTITIES:
+        for t in TARGETS:
+            b = best[q][f"{t:.0e}"]
+            lines.append(
+                f"| {QUANTITY_LABELS[q]} | {t:.0e} | not reached | - | - |" if b is None
+                else f"| {QUANTITY_LABELS[q]} | {t:.0e} | {b['setting']} | "
+                f"{b['cpu']:.3g} | {b['error']:.2e} |")
+    lines += [
+        "",
+        "## All settings",
+        "",
+        "| model | method | frame | n | steps/rev | load | build CPU [s] | omega CPU [s] "
+        "| err omega_1 | err omega_2 | err omega_3 | radius CPU [s] | err radius | note |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['model']} | {r['method']} | {r['frame'] or '-'} | {r['n_elements']} | "
+            f"{r['inertial_steps'] or '-'} | {r['load']} | {r['cpu_build']:.2f} | "
+            f"{fmt(r['cpu_omega'], '.3g')} | {fmt(r['err_omega_1'], '.2e')} | "
+            f"{fmt(r['err_omega_2'], '.2e')} | {fmt(r['err_omega_3'], '.2e')} | "
+            f"{fmt(r['cpu_radius'], '.3g')} | {fmt(r['err_radius'], '.2e')} | "
+            f"{r['note']} |")
+    write_text(out / "bench_accuracy.md", "\n".join(lines) + "\n")
+    _accuracy_sidecar(out, best)
+
+
+def _accuracy_sidecar(out: Path, best: dict) -> None:
+    """``bench_helicoseir.figures.json`` beside ``out`` (the report's sidecar)."""
+    rel = out.name
+    parts, checks = [], []
+    for q in QUANTITIES:
+        said = []
+        for t in TARGETS:
+            b = best[q][f"{t:.0e}"]
+            if b is None:
+                said.append(f"{t:.0e}: not reached")
+                continue
+            text = f"{b['cpu']:.3g}"
+            said.append(f"{t:.0e}: {b['setting']} ({text} s CPU)")
+            checks.append(check(f"{rel}/bench_accuracy.json",
+                                f"cheapest.{q}.{t:.0e}.cpu", b["cpu"], text=text))
+        parts.append(f"{QUANTITY_LABELS[q]}: " + "; ".join(said))
+    paragraph = (
+        "Relative error of the helicoseir study against the independent continuum rod "
+        "(tests/whirling_rod_reference.py, solve_bvp) versus the CPU time of the study "
+        "call, over meshes (numbers at the markers: elements) and methods; stars: the "
+        "cheapest setting per target (dash-dotted: 1e-3 and 1e-5).  Cheapest per target: "
+        + ". ".join(parts) + ".  Timings on a shared 2-core machine: see the load in "
+        f"{rel}/bench_accuracy.md."
+    )
+    write_sidecar(out.parent, "bench_helicoseir", [
+        {"file": f"{rel}/bench_accuracy.png",
+         "title": "helicoseir study: speed against accuracy",
+         "paragraph": paragraph, "checks": checks},
+        {"file": f"{rel}/bench_accuracy.md",
+         "title": "helicoseir study: speed against accuracy (table)",
+         "paragraph": "Every setting's errors, CPU times and load; the cheapest setting "
+         "per quantity and target (computed from the table)."},
+    ], order=46)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", type=Path, default=HERE, help="output directory")
     ap.add_argument("--quick", action="store_true", help="reduced set for CI")
     ap.add_argument("--frames-only", action="store_true", help="only the frames table")
+    ap.add_argument("--accuracy-only", action="store_true",
+                    help="only the speed-against-accuracy chart")
     args = ap.parse_args(sys.argv[1:])
     out = Path(args.out) / "helicoseir"
+    if args.accuracy_only:
+        accuracy(out, args.quick)
+        return
     frames(out, args.quick)
     if args.frames_only:
         return
@@ -195,6 +584,7 @@ def main() -> None:
             f"{1e3 * r['time_per_point']:.1f} |"
         )
     write_text(out / "bench.md", "\n".join(lines) + "\n")
+    accuracy(out, args.quick)
 
 
 if __name__ == "__main__":
