@@ -67,6 +67,8 @@ PARAMETERS = (
     Parameter("omega", 4.7, "rad s-1", "final shaft speed (1.5 sqrt(g/L) for defaults)"),
     Parameter("spin_up_time", 30.0, "s", "duration of the smooth spin-up from rest",
               bound="nonnegative"),
+    Parameter("spin_up_start", 0.0, "rad s-1", "shaft speed at t = 0, from which the "
+              "spin-up goes to omega (0: from rest)"),
     Parameter("attachment_radius", 0.01, "m", "radius of the crank the chain hangs from",
               bound="nonnegative"),
     Parameter("eta", 0.02, "s", "Kelvin-Voigt retardation time (strain-rate damping)",
@@ -174,6 +176,7 @@ def helicoseir(
     initial_mode: int = 0,
     initial_amplitude: float = 0.0,
     drag: float = 0.0,
+    spin_up_start: float = 0.0,
     compiled: bool = True,
 ) -> SceneModel:
     """Build the helicoseir scene (see module docstring)."""
@@ -181,7 +184,8 @@ def helicoseir(
                   gravity=gravity, omega=omega, spin_up_time=spin_up_time,
                   attachment_radius=attachment_radius, eta=eta, model=model, drive=drive,
                   initial_angle=initial_angle, initial_spin=initial_spin, t_end=t_end,
-                  initial_mode=initial_mode, initial_amplitude=initial_amplitude, drag=drag)
+                  initial_mode=initial_mode, initial_amplitude=initial_amplitude, drag=drag,
+                  spin_up_start=spin_up_start)
     if model == "3d_rotating" and drive == "free":
         raise ValueError("helicoseir: drive='free' needs model='3d' (an undriven top has no "
                          "shaft frame)")
@@ -189,6 +193,17 @@ def helicoseir(
         raise ValueError(f"helicoseir: drag={drag!r} needs model='3d' (air drag acts on the "
                          f"absolute velocity; model={model!r} moves with the shaft)")
     omega_fn, theta_fn = smooth_spin_up(omega, spin_up_time)
+    if spin_up_start != 0.0:  # the smooth step from spin_up_start to omega
+        if not np.isfinite(spin_up_start):
+            raise ValueError(f"helicoseir: spin_up_start={spin_up_start!r} must be finite")
+        step_fn, step_theta = smooth_spin_up(omega - spin_up_start, spin_up_time)
+        w0 = float(spin_up_start)
+
+        def omega_fn(t, step_fn=step_fn):
+            return w0 + step_fn(t)
+
+        def theta_fn(t, step_theta=step_theta):
+            return w0 * t + step_theta(t)
     a = 0.0 if drive == "free" else attachment_radius
     segment = [Segment(length, n_elements, {"EA": EA, "EI": EI}, mu)]
     c, s = np.cos(initial_angle), np.sin(initial_angle)

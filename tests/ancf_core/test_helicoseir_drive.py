@@ -64,3 +64,19 @@ def test_bad_drive_options_are_refused():
         spec.make({"initial_mode": 2, "initial_amplitude": 0.5})
     with pytest.raises(ValueError, match="drag"):
         spec.make({"drag": -1.0})
+
+
+def test_spin_up_start_turns_the_crank_from_that_speed():
+    """spin_up_start w0 -> omega W over T: the crank angle is w0 t + (W - w0) T (x^3 -
+    x^4 / 2), x = t / T (integral of the smoothstep 3x^2 - 2x^3), so theta(T) = w0 T +
+    (W - w0) T / 2 and theta grows at W after T; the top node sits at a (cos, sin)."""
+    w0, W, T, a = 9.0, 12.0, 4.0, 0.01
+    sm = get_scene("helicoseir").make({"n_elements": 2, "spin_up_start": w0, "omega": W,
+                                       "spin_up_time": T, "attachment_radius": a})
+    q0 = sm.model.initial_state()[0]
+    for t in (0.3, T, T + 0.7):
+        x = min(t / T, 1.0)
+        theta = w0 * t + (W - w0) * T * (x**3 - 0.5 * x**4) + (W - w0) * max(t - T, 0.0)
+        top = sm.model.expand(q0, t)[:3]
+        np.testing.assert_allclose(top, [a * np.cos(theta), a * np.sin(theta), 0.0],
+                                   atol=1e-14)
