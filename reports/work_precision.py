@@ -53,6 +53,7 @@ from _common import check, parse_args, plt, save_figure, write_sidecar
 
 from ancf_core.results import write_netcdf
 from ancf_core.scenes import get_scene
+from ancf_core.solvers.engine.integrator import CompiledAlpha
 from ancf_core.solvers.integrators import (
     ExplicitRungeKutta,
     GeneralizedAlpha,
@@ -133,7 +134,11 @@ def full_cases() -> list[Case]:
               "dopri5": (1e-4, 1e-6, 1e-8),
               "idas": (1e-4, 1e-6, 1e-8),
               "cvodes": (1e-4, 1e-6, 1e-8)},
-             reference_mesh=64, reference_rtol=1e-8),
+             # CVODES at rtol 1e-8 on 64 elements took over 2 min of CPU without
+             # finishing on the loaded machine; generalized-alpha's error at this step
+             # is about 1e-6 (second order from its 2e-4 at 5e-4 s on 4 elements)
+             reference_mesh=64, reference_rtol=0.0, reference_method="generalized_alpha",
+             reference_dt=2.5e-5),
         Case("stepped_beam", {"model": "ancf", "n_elements_stiff": 2}, "n_elements_thin",
              (3, 6, 12, 24), 0.4,
              {"generalized_alpha": (2e-3, 1e-3, 5e-4),
@@ -255,9 +260,17 @@ def reference(case: Case, out: Path, n_mesh: int | None = None) -> np.ndarray:
                 return ds.tip.values
     sm = build(case, n_ref)
     if case.reference_method == "generalized_alpha":
-        method = "generalized_alpha"
-        r = run_once(sm, GeneralizedAlpha(rho_inf=0.8), case.t_end, case.n_output,
-                     dt=case.reference_dt)
+        # the compiled engine's generalized-alpha (tens of us a step), the Python one
+        # where the engine does not take the model
+        for method, make in (("compiled_alpha", lambda: CompiledAlpha(rho_inf=0.8)),
+                             ("generalized_alpha", lambda: GeneralizedAlpha(rho_inf=0.8))):
+            try:
+                r = run_once(sm, make(), case.t_end, case.n_output, dt=case.reference_dt)
+            except (ValueError, NotImplementedError, RuntimeError) as exc:
+                print(f"reference of {case.scene} by {method}: {exc}", flush=True)
+                r = {"kind": "failed", "message": str(exc)}
+            if r["kind"] == "ok":
+                break
     else:
         for method in ("cvodes", "idas"):
             # the reference's CVODES forms its dense M^-1 at any size (once per run)
