@@ -14,6 +14,7 @@ import os
 import sys
 import zipfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ancf_core.atomic import check_output_directory
 from ancf_core.cli import emit_json
@@ -21,6 +22,9 @@ from ancf_core.cli_types import positive_int as _positive_int
 from ancf_core.limits import DEFAULT_LIMITS, SizeLimits
 from ancf_core.scenes.spec import parse_assignments
 from ancf_core.solvers.simulate import DeferredInterrupt
+
+if TYPE_CHECKING:  # the sweep package loads xarray: imported when a sweep runs
+    from ancf_core.sweep import SweepProgress, SweepStudy
 
 
 def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
@@ -64,6 +68,13 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
         metavar="NAME=VALUE",
         help="fixed study parameter (SI; repeatable)",
     )
+    _add_run_options(p)
+    p.set_defaults(func=sweep_cli)
+    return p
+
+
+def _add_run_options(p: argparse.ArgumentParser) -> None:
+    """Add the options of where and how the sweep runs and what it prints."""
     p.add_argument(
         "--scheduler",
         metavar="ADDRESS",
@@ -106,8 +117,6 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
         action="store_true",
         help="lift the size limits (grid points, elements: ancf_core.limits)",
     )
-    p.set_defaults(func=sweep_cli)
-    return p
 
 
 def _count_points(grid: list[str]) -> tuple[float, list[str]]:
@@ -211,23 +220,23 @@ def _check_scheduler(address: str | None) -> None:
         ) from None
 
 
-def sweep_cli(args: argparse.Namespace) -> int:
-    """Run the sweep from parsed arguments; return the exit code (1: a point failed)."""
+def _quiet_distributed() -> None:
+    """Keep stderr to the bar, the dashboard address and errors (distributed's import
+    sets INFO on its loggers)."""
     import logging
 
-    from tqdm import tqdm
+    import distributed  # noqa: F401
 
-    from ancf_core.sweep import SweepProgress, run_sweep
-    from ancf_core.sweep_studies import get_study
+    for name in list(logging.root.manager.loggerDict):
+        if name == "distributed" or name.startswith("distributed."):
+            logging.getLogger(name).setLevel(logging.WARNING)
+    logging.getLogger("distributed").setLevel(logging.WARNING)
 
-    if not args.verbose:
-        import distributed  # noqa: F401 -- its import sets INFO on its loggers
 
-        # Keep stderr to the bar, the dashboard address and errors.
-        for name in list(logging.root.manager.loggerDict):
-            if name == "distributed" or name.startswith("distributed."):
-                logging.getLogger(name).setLevel(logging.WARNING)
-        logging.getLogger("distributed").setLevel(logging.WARNING)
+def _study_and_fixed(args: argparse.Namespace) -> tuple[SweepStudy, dict]:
+    """Return the study and its fixed values (``--set`` and the positional target)."""
+    from ancf_core.sweep_cli_studies import get_study
+
     study = get_study(args.study)
     fixed = parse_assignments(args.set)
     if args.target is not None:
@@ -240,14 +249,19 @@ def sweep_cli(args: argparse.Namespace) -> int:
                 f"{study.positional} given both as positional and by --set"
             )
         fixed[study.positional] = args.target
-    if args.parameters:
-        for par in study.parameters(fixed):
-            unit = f"[{par.unit}]" if par.unit else ""
-            default = "" if par.default is None else f"default {par.default!r}"
-            print(
-                f"{par.name:<16} {unit:<10} {par.kind:<6} {default:<18} {par.long_name}"
-            )
-        return 0
+    return study, fixed
+
+
+def _print_parameters(study: SweepStudy, fixed: dict) -> None:
+    """Print the study's parameters: name, unit, kind, default, long name."""
+    for par in study.parameters(fixed):
+        unit = f"[{par.unit}]" if par.unit else ""
+        default = "" if par.default is None else f"default {par.default!r}"
+        print(f"{par.name:<16} {unit:<10} {par.kind:<6} {default:<18} {par.long_name}")
+
+
+def _check_request(args: argparse.Namespace, study: SweepStudy, fixed: dict) -> None:
+    """Refuse a bad store, size, FMU, grid value, worker count or scheduler up front."""
     if args.output is None:
         raise ValueError("sweep: give the store directory with -o STORE")
     check_output_directory(args.output, option="-o")
@@ -269,27 +283,28 @@ def sweep_cli(args: argparse.Namespace) -> int:
             "pass --allow-large to start them anyway"
         )
     _check_scheduler(args.scheduler)
-    bar: list[tqdm] = []
 
-    # In process, the points' simulations run in this (main) thread: the driver used
-    # to swallow Ctrl-C (one point cut short, the sweep going on).  Now Ctrl-C lets the
-    # current point finish and cancels the sweep once it is stored; a second one
-    # interrupts at once.  With Dask the main thread only waits: unchanged.
-    sigint = (
-        DeferredInterrupt(stop_runs=False) if args.scheduler == "in-process" else None
-    )
 
-    def progress(event: SweepProgress) -> None:
-        if sigint is not None and sigint.requested:
+class _Bar:
+    """The progress callback: a tqdm bar on stderr (none with ``--quiet``), and the
+    dashboard address; with ``sigint``, a deferred Ctrl-C cancels the sweep."""
+
+    def __init__(self, quiet: bool, sigint: DeferredInterrupt | None):
+        self.quiet, self.sigint = quiet, sigint
+        self.started = False
+        self.bar = None
+
+    def __call__(self, event: SweepProgress) -> None:
+        from tqdm import tqdm
+
+        if self.sigint is not None and self.sigint.requested:
             raise KeyboardInterrupt
-        if not bar:
+        if not self.started:
+            self.started = True
             if event.dashboard:
                 sys.stderr.write(f"Dask dashboard: {event.dashboard}\n")
-            if args.quiet:
-                bar.append(None)  # type: ignore[arg-type]
-                return
-            bar.append(
-                tqdm(
+            if not self.quiet:
+                self.bar = tqdm(
                     total=event.total,
                     initial=event.done,
                     desc="sweep",
@@ -297,27 +312,19 @@ def sweep_cli(args: argparse.Namespace) -> int:
                     file=sys.stderr,
                     dynamic_ncols=True,
                 )
-            )
             return
-        if bar[0] is not None:
-            bar[0].set_postfix_str(f"failed {event.failed}", refresh=False)
-            bar[0].update(1)
+        if self.bar is not None:
+            self.bar.set_postfix_str(f"failed {event.failed}", refresh=False)
+            self.bar.update(1)
 
-    try:
-        with sigint if sigint is not None else contextlib.nullcontext():
-            ds = run_sweep(
-                args.study,
-                args.grid,
-                args.output,
-                fixed,
-                scheduler=args.scheduler,
-                workers=args.workers,
-                retry_failed=args.retry_failed,
-                progress=progress,
-            )
-    finally:
-        if bar and bar[0] is not None:
-            bar[0].close()
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _summarize(args: argparse.Namespace, ds) -> int:
+    """Print the summary (JSON or one line and the first failures); return the exit
+    code (1: a point is not completed)."""
     summary = {
         "points": int(ds.attrs["n_points"]),
         "completed": int(ds.attrs["n_completed"]),
@@ -339,3 +346,39 @@ def sweep_cli(args: argparse.Namespace) -> int:
         for msg in sorted(set(str(m) for m in failed.ravel()))[:5]:
             sys.stderr.write(f"  failed: {msg}\n")
     return 0 if summary["completed"] == summary["points"] else 1
+
+
+def sweep_cli(args: argparse.Namespace) -> int:
+    """Run the sweep from parsed arguments; return the exit code (1: a point failed)."""
+    from ancf_core.sweep import IN_PROCESS, run_sweep
+
+    if not args.verbose:
+        _quiet_distributed()
+    study, fixed = _study_and_fixed(args)
+    if args.parameters:
+        _print_parameters(study, fixed)
+        return 0
+    _check_request(args, study, fixed)
+    # In process, the points' simulations run in this (main) thread: the driver used
+    # to swallow Ctrl-C (one point cut short, the sweep going on).  Now Ctrl-C lets the
+    # current point finish and cancels the sweep once it is stored; a second one
+    # interrupts at once.  With Dask the main thread only waits: unchanged.
+    sigint = (
+        DeferredInterrupt(stop_runs=False) if args.scheduler == IN_PROCESS else None
+    )
+    bar = _Bar(args.quiet, sigint)
+    try:
+        with sigint if sigint is not None else contextlib.nullcontext():
+            ds = run_sweep(
+                study,
+                args.grid,
+                args.output,
+                fixed,
+                scheduler=args.scheduler,
+                workers=args.workers,
+                retry_failed=args.retry_failed,
+                progress=bar,
+            )
+    finally:
+        bar.close()
+    return _summarize(args, ds)

@@ -46,6 +46,7 @@ from _common import provenance  # noqa: E402
 from ancf_core.atomic import atomic_path, write_text  # noqa: E402
 from ancf_core.results import write_netcdf  # noqa: E402
 from ancf_core.sweep import IN_PROCESS, SweepStore, run_sweep  # noqa: E402
+from ancf_core.sweep_cli_studies import STUDIES  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 G = 9.81  # [m s-2]; mu = 1 kg/m, L = 1 m: EI [N m2] = ratio * mu g L^3
@@ -137,7 +138,7 @@ def main() -> None:
     # Warm-up: fills the compiled-kernel cache on disk, which the workers share.
     with tempfile.TemporaryDirectory() as tmp:
         run_sweep(
-            "helicoseir",
+            STUDIES["helicoseir"],
             {"EI": grid["EI"][:1]},
             Path(tmp) / "w",
             fixed,
@@ -154,7 +155,7 @@ def main() -> None:
             load = os.getloadavg()[0]
             t0 = time.perf_counter()
             ds = run_sweep(
-                "helicoseir", grid, Path(tmp) / label.replace(" ", "_"), fixed, **kwargs
+                STUDIES["helicoseir"], grid, Path(tmp) / label.replace(" ", "_"), fixed, **kwargs
             )
             wall = time.perf_counter() - t0
             results[label] = ds

@@ -18,6 +18,7 @@ import xarray as xr
 from _common import parse_args, plt, save_figure, write_sidecar
 
 from ancf_core.sweep import run_sweep
+from ancf_core.sweep_cli_studies import STUDIES
 
 L, MU, G = 1.0, 1.0, 9.81  # [m], [kg m-1], [m s-2]
 
@@ -64,7 +65,7 @@ def main() -> None:
     }
     store = args.out / ("sweep_bifurcation_quick" if quick else "sweep_bifurcation")
     result = run_sweep(
-        "helicoseir",
+        STUDIES["helicoseir"],
         {"EI": [float(r * MU * G * L**3) for r in ratios]},
         store,
         fixed,

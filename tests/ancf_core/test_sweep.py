@@ -26,6 +26,9 @@ from ancf_core.sweep import (
     parse_grid,
     run_sweep,
 )
+from ancf_core.sweep_cli_studies import STUDIES
+
+SIMULATE, HELICOSEIR, FMU = STUDIES["simulate"], STUDIES["helicoseir"], STUDIES["fmu"]
 
 FIXED = {"scene": "pendulum", "t_end": 0.01, "dt": 1e-3}
 # E = -1 Pa: an impossible material (negative bending stiffness EI = E I) at one point.
@@ -40,7 +43,7 @@ class StopSweep(Exception):
 def in_process(tmp_path_factory):
     """The grid run one point after the other in this process (no Dask)."""
     return run_sweep(
-        "simulate",
+        SIMULATE,
         GRID,
         tmp_path_factory.mktemp("ref") / "store",
         FIXED,
@@ -52,7 +55,7 @@ def in_process(tmp_path_factory):
 def on_cluster(tmp_path_factory):
     """The same grid on a new LocalCluster of 2 worker processes (the default path)."""
     return run_sweep(
-        "simulate", GRID, tmp_path_factory.mktemp("dask") / "store", FIXED, workers=2
+        SIMULATE, GRID, tmp_path_factory.mktemp("dask") / "store", FIXED, workers=2
     )
 
 
@@ -171,7 +174,7 @@ def test_interrupted_sweep_resumes_missing_points_only(tmp_path, on_cluster):
             raise StopSweep
 
     with pytest.raises(StopSweep):
-        run_sweep("simulate", GRID, store, FIXED, workers=2, progress=stop_after_two)
+        run_sweep(SIMULATE, GRID, store, FIXED, workers=2, progress=stop_after_two)
     files = sorted((store / "tasks").glob("task_*.npz"))
     # Two points were stored when the sweep was cancelled; a task already running on
     # the other worker may still have finished and stored its point (never half a file).
@@ -184,7 +187,7 @@ def test_interrupted_sweep_resumes_missing_points_only(tmp_path, on_cluster):
     # cluster-versus-in-process equality is the test above; this saves a cluster start.
     computed = []
     ds = run_sweep(
-        "simulate",
+        SIMULATE,
         GRID,
         store,
         FIXED,
@@ -196,25 +199,25 @@ def test_interrupted_sweep_resumes_missing_points_only(tmp_path, on_cluster):
     assert {f.name: f.stat().st_mtime_ns for f in files} == stamps  # not rewritten
     xr.testing.assert_equal(ds, on_cluster)
     # A third run has nothing left to compute (no cluster is started).
-    again = run_sweep("simulate", GRID, store, FIXED, scheduler="tcp://0.0.0.0:1")
+    again = run_sweep(SIMULATE, GRID, store, FIXED, scheduler="tcp://0.0.0.0:1")
     assert again.attrs["n_computed"] == 0
     xr.testing.assert_equal(again, on_cluster)
 
 
 def test_store_refuses_another_sweep(tmp_path, in_process):
     store = tmp_path / "store"
-    run_sweep("simulate", {"n_elements": [1]}, store, FIXED, scheduler=IN_PROCESS)
+    run_sweep(SIMULATE, {"n_elements": [1]}, store, FIXED, scheduler=IN_PROCESS)
     with pytest.raises(ValueError, match="holds another sweep"):
-        run_sweep("simulate", {"n_elements": [2]}, store, FIXED, scheduler=IN_PROCESS)
+        run_sweep(SIMULATE, {"n_elements": [2]}, store, FIXED, scheduler=IN_PROCESS)
     with pytest.raises(ValueError, match="holds another sweep"):
         run_sweep(
-            "simulate",
+            SIMULATE,
             {"n_elements": [1]},
             store,
             {**FIXED, "t_end": 0.02},
             scheduler=IN_PROCESS,
         )
-    spec = make_spec("simulate", {"n_elements": [1]}, FIXED)
+    spec = make_spec(SIMULATE, {"n_elements": [1]}, FIXED)
     assert SweepStore.open(store).key == spec.manifest()["key"]
 
 
@@ -224,7 +227,7 @@ def test_helicoseir_branch_points_and_negative_EI(tmp_path):
     # with j0_1 = 2.404826, j0_2 = 5.520078 (zeros of J0, Abramowitz-Stegun 9.5).
     g = 9.81
     ds = run_sweep(
-        "helicoseir",
+        HELICOSEIR,
         {"EI": [-1e-3, 1e-4 * g]},
         tmp_path / "h",
         {"branches": 0, "n_elements": 6},
@@ -239,7 +242,7 @@ def test_helicoseir_branch_points_and_negative_EI(tmp_path):
     assert ds.bifurcation_omega.attrs["units"] == "rad s-1"
     # A rerun recomputes nothing; with retry_failed only the failed point (and it fails
     # again: EI < 0 stays impossible).
-    args = ("helicoseir", {"EI": [-1e-3, 1e-4 * g]}, tmp_path / "h")
+    args = (HELICOSEIR, {"EI": [-1e-3, 1e-4 * g]}, tmp_path / "h")
     fixed = {"branches": 0, "n_elements": 6}
     assert run_sweep(*args, fixed, scheduler=IN_PROCESS).attrs["n_computed"] == 0
     again = run_sweep(*args, fixed, scheduler=IN_PROCESS, retry_failed=True)
@@ -257,7 +260,7 @@ def test_helicoseir_branches_equal_the_study_run_directly(tmp_path):
     g = 9.81
     fixed = {"branches": 1, "n_elements": 4, "stability_3d": False,
              "omega_max": 2 * np.sqrt(g)}
-    ds = run_sweep("helicoseir", {"EI": [1e-3 * g]}, tmp_path / "h", fixed,
+    ds = run_sweep(HELICOSEIR, {"EI": [1e-3 * g]}, tmp_path / "h", fixed,
                    scheduler=IN_PROCESS)
     assert str(ds.status.values[0]) == "completed", ds.message.values
     direct = run_study(
@@ -287,7 +290,7 @@ def test_fmu_ensemble_matches_in_process_reference(tmp_path):
     path = build_fmu(sm, tmp_path / "oscillator.fmu")
     k = [4.0 * np.pi**2, 16.0 * np.pi**2]
     ds = run_sweep(
-        "fmu",
+        FMU,
         {"stiffness": k, "mass": [-1.0, 1.0]},
         tmp_path / "s",
         {"fmu": str(path), "stop_time": 0.5, "step": 0.01},
@@ -355,7 +358,7 @@ def test_command_interrupted_then_rerun(tmp_path):
     summary = json.loads(rerun.stdout)
     assert summary["computed"] == 8 - n_stored and summary["completed"] == 8
     fresh = run_sweep(
-        "simulate",
+        SIMULATE,
         {"n_elements": list(range(1, 9))},
         tmp_path / "ref",
         {"scene": "pendulum", "t_end": 0.05},
@@ -373,9 +376,42 @@ def test_existing_scheduler_by_address(tmp_path, in_process):
         n_workers=1, threads_per_worker=1, processes=False, dashboard_address=":0"
     ) as cluster:
         ds = run_sweep(
-            "simulate", grid, tmp_path / "s", FIXED, scheduler=cluster.scheduler_address
+            SIMULATE, grid, tmp_path / "s", FIXED, scheduler=cluster.scheduler_address
         )
     xr.testing.assert_equal(
         ds.drop_vars(["n_elements"]).squeeze(drop=True),
         in_process.sel(n_elements=2).drop_vars("n_elements").dropna("node", how="all"),
     )
+
+
+def test_sweep_package_imports_no_application_package():
+    # Issue 15: the library's sweep package knows no study; the table of the command's
+    # studies (and so every import of helicoseir_study and fmu) is the CLI layer's.
+    import ast
+    from pathlib import Path
+
+    import ancf_core.sweep
+
+    banned = ("helicoseir_study", "fmu", "ancf_core.sweep_cli", "ancf_core.cli")
+    found = []
+    for path in sorted(Path(ancf_core.sweep.__file__).parent.glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                names = [node.module or ""]
+            else:
+                continue
+            found += [
+                f"{path.name}: {n}"
+                for n in names
+                if any(n == b or n.startswith(b + ".") for b in banned)
+                or n.startswith("ancf_core.sweep_cli")
+            ]
+    assert found == []
+
+
+def test_library_is_given_the_study_not_its_name(tmp_path):
+    with pytest.raises(ValueError, match="'simulate': expected a SweepStudy"):
+        run_sweep("simulate", GRID, tmp_path / "s", FIXED, scheduler=IN_PROCESS)
+    assert not (tmp_path / "s").exists()

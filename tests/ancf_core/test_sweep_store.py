@@ -1,4 +1,4 @@
-"""The sweep store (ancf_core.sweep_store): one lock per store, verified point files.
+"""The sweep store (ancf_core.sweep.store): one lock per store, verified point files.
 
 Reproduces issue 13 items 3 and 4: two sweeps on one store (the second is refused, a
 killed one leaves no stale lock), and a changed float in a point's file (a damaged
@@ -24,7 +24,7 @@ import xarray as xr
 from ancf_core.cli import main
 from ancf_core.simulation import simulate_scene
 from ancf_core.sweep import IN_PROCESS, StoreInUse, open_sweep, run_sweep
-from ancf_core.sweep_store import (
+from ancf_core.sweep.store import (
     LOCK_NAME,
     DamagedPoint,
     SweepStore,
@@ -33,6 +33,9 @@ from ancf_core.sweep_store import (
     encode_point,
     hold_lock,
 )
+from ancf_core.sweep_cli_studies import STUDIES
+
+SIMULATE = STUDIES["simulate"]
 
 FIXED = {"scene": "pendulum", "t_end": 0.01, "dt": 1e-3}
 GRID = {"n_elements": [1, 2, 3]}
@@ -109,7 +112,7 @@ def test_damaged_point_file_is_refused(damage):
 
 def test_changed_float_is_a_damaged_point_recomputed_and_reported(tmp_path, caplog):
     store = tmp_path / "store"
-    first = run_sweep("simulate", GRID, store, FIXED, scheduler=IN_PROCESS)
+    first = run_sweep(SIMULATE, GRID, store, FIXED, scheduler=IN_PROCESS)
     path = store / "tasks" / "task_000002.npz"
     data = path.read_bytes()
     tip = first.tip_y.sel(n_elements=3).values
@@ -122,7 +125,7 @@ def test_changed_float_is_a_damaged_point_recomputed_and_reported(tmp_path, capl
     assert "content hash mismatch" in str(seen.message.values[2])
     assert np.all(np.isnan(seen.tip_y.sel(n_elements=3).values))
     with caplog.at_level(logging.WARNING, logger="ancf_core.sweep"):
-        again = run_sweep("simulate", GRID, store, FIXED, scheduler=IN_PROCESS)
+        again = run_sweep(SIMULATE, GRID, store, FIXED, scheduler=IN_PROCESS)
     assert again.attrs["n_computed"] == 1 and again.attrs["n_damaged_recomputed"] == 1
     (warning,) = [r.getMessage() for r in caplog.records if "damaged" in r.getMessage()]
     assert "point 2 (n_elements=3)" in warning
@@ -152,7 +155,7 @@ def test_command_reports_damaged_points(tmp_path, capsys):
 
 def test_file_of_another_point_is_damaged(tmp_path):
     store = tmp_path / "store"
-    run_sweep("simulate", GRID, store, FIXED, scheduler=IN_PROCESS)
+    run_sweep(SIMULATE, GRID, store, FIXED, scheduler=IN_PROCESS)
     tasks = store / "tasks"
     (tasks / "task_000001.npz").write_bytes((tasks / "task_000000.npz").read_bytes())
     record = SweepStore.open(store).read(1)
@@ -166,9 +169,9 @@ def test_locked_store_refused_in_process(tmp_path):
     store.mkdir()
     with hold_lock(store):
         with pytest.raises(StoreInUse, match="in use by another sweep"):
-            run_sweep("simulate", GRID, store, FIXED, scheduler=IN_PROCESS)
+            run_sweep(SIMULATE, GRID, store, FIXED, scheduler=IN_PROCESS)
     # Released: the sweep runs.
-    ds = run_sweep("simulate", GRID, store, FIXED, scheduler=IN_PROCESS)
+    ds = run_sweep(SIMULATE, GRID, store, FIXED, scheduler=IN_PROCESS)
     assert ds.attrs["n_completed"] == 3
 
 
@@ -177,7 +180,7 @@ def test_store_of_something_else_gets_no_lock_file(tmp_path):
     other.mkdir()
     (other / "a.jpg").write_bytes(b"\xff\xd8")
     with pytest.raises(ValueError, match="not a sweep store"):
-        run_sweep("simulate", GRID, other, FIXED, scheduler=IN_PROCESS)
+        run_sweep(SIMULATE, GRID, other, FIXED, scheduler=IN_PROCESS)
     assert sorted(p.name for p in other.iterdir()) == ["a.jpg"]
 
 
@@ -294,7 +297,7 @@ def test_second_sweep_command_refused_while_first_runs_on_cluster(tmp_path):
 def test_record_round_trip_through_store(tmp_path):
     # A failed point is stored without data; its message and times come back.
     store = tmp_path / "store"
-    run_sweep("simulate", {"n_elements": [1]}, store, FIXED, scheduler=IN_PROCESS)
+    run_sweep(SIMULATE, {"n_elements": [1]}, store, FIXED, scheduler=IN_PROCESS)
     st = SweepStore.open(store)
     st.write(TaskRecord(0, "failed", "ValueError: E=-1.0: must be positive", 0.5))
     back = st.read(0)
@@ -317,7 +320,7 @@ def test_store_of_format_1_resumes_with_its_netcdf_points(tmp_path):
     from ancf_core.results import write_netcdf
 
     store = tmp_path / "store"
-    run_sweep("simulate", GRID, store, FIXED, scheduler=IN_PROCESS)
+    run_sweep(SIMULATE, GRID, store, FIXED, scheduler=IN_PROCESS)
     st = SweepStore.open(store)
     rec = st.read(0)
     legacy = rec.dataset.copy()
@@ -331,7 +334,7 @@ def test_store_of_format_1_resumes_with_its_netcdf_points(tmp_path):
     )
     write_netcdf(legacy, st.legacy_task_path(0))
     st.task_path(0).unlink()
-    ds = run_sweep("simulate", GRID, store, FIXED, scheduler=IN_PROCESS)
+    ds = run_sweep(SIMULATE, GRID, store, FIXED, scheduler=IN_PROCESS)
     assert ds.attrs["n_computed"] == 0 and ds.attrs["n_completed"] == 3
     direct = simulate_scene("pendulum", {"n_elements": 1}, t_end=0.01, dt=1e-3)
     np.testing.assert_array_equal(
@@ -344,14 +347,14 @@ def test_damaged_manifest_repaired_from_the_arguments(tmp_path, caplog):
     # is refused in one line; a rerun with the sweep's arguments rewrites it (every
     # point file carries the sweep's key) and recomputes nothing.
     store = tmp_path / "store"
-    first = run_sweep("simulate", GRID, store, FIXED, scheduler=IN_PROCESS)
+    first = run_sweep(SIMULATE, GRID, store, FIXED, scheduler=IN_PROCESS)
     mpath = store / "manifest.json"
     good = mpath.read_text()
     mpath.write_bytes(b"\x00" * 40)
     with pytest.raises(ValueError, match="manifest.json is damaged"):
         open_sweep(store)
     with caplog.at_level(logging.WARNING, logger="ancf_core.sweep_store"):
-        again = run_sweep("simulate", GRID, store, FIXED, scheduler=IN_PROCESS)
+        again = run_sweep(SIMULATE, GRID, store, FIXED, scheduler=IN_PROCESS)
     assert again.attrs["n_computed"] == 0
     assert any("rewritten" in r.getMessage() for r in caplog.records)
     assert json.loads(mpath.read_text()) == json.loads(good)
@@ -361,7 +364,7 @@ def test_damaged_manifest_repaired_from_the_arguments(tmp_path, caplog):
 def test_edited_manifest_refused(tmp_path):
     # One grid value changed by hand: the coordinates of open_sweep would lie.
     store = tmp_path / "store"
-    run_sweep("simulate", GRID, store, FIXED, scheduler=IN_PROCESS)
+    run_sweep(SIMULATE, GRID, store, FIXED, scheduler=IN_PROCESS)
     mpath = store / "manifest.json"
     manifest = json.loads(mpath.read_text())
     manifest["grid"][0]["values"][2] = 4
@@ -370,5 +373,5 @@ def test_edited_manifest_refused(tmp_path):
         open_sweep(store)
     # A rerun of another sweep cannot adopt the points of this one.
     with pytest.raises(ValueError, match="points of another sweep"):
-        run_sweep("simulate", {"n_elements": [1, 2, 4]}, store, FIXED,
+        run_sweep(SIMULATE, {"n_elements": [1, 2, 4]}, store, FIXED,
                   scheduler=IN_PROCESS)

@@ -1,6 +1,6 @@
 """A sweep's store directory: its lock, its manifest, one verified file per point.
 
-Layout (see also :mod:`ancf_core.sweep`):
+Layout (see also :mod:`ancf_core.sweep`, which runs the sweep):
 
 - ``manifest.json`` -- the sweep's arguments and their content key;
 - ``sweep.lock`` -- held (``fcntl.flock``, exclusive) by the one sweep that uses the
@@ -48,8 +48,12 @@ import xarray as xr
 
 from ancf_core.atomic import atomic_path, write_text
 
-logger = logging.getLogger(__name__)
+# The name its warnings have always carried on stderr ("WARNING ancf_core.sweep_store:").
+logger = logging.getLogger("ancf_core.sweep_store")
 
+STORE_FORMAT = "ancfkit-sweep"
+#: 2: one ``.npz`` file per point with its content hash (1: netCDF, unverified).
+STORE_FORMAT_VERSION = 2
 LOCK_NAME = "sweep.lock"
 MANIFEST_NAME = "manifest.json"
 POINT_FORMAT = "ancfkit-sweep-point"
