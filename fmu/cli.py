@@ -265,18 +265,10 @@ def _is_engine_scene_fmu(path: str) -> bool:
 
 
 def _is_native_scene_fmu(path: str) -> bool:
-    """Return True if path is an FMU of fmu.ancf_scenes (it records build options)."""
-    try:
-        import fmpy
+    """Return True if path is a drive-scene FMU (fmu.native: it records build options)."""
+    from fmu.native import is_drive_scene_fmu
 
-        from fmu.ancf_scenes import BUILD_TAG
-        from fmu.native import has_native_reference
-
-        md = fmpy.read_model_description(str(path))
-    except Exception:  # not readable here: check_fmu reports it as a problem
-        return False
-    ident = md.coSimulation.modelIdentifier if md.coSimulation else None
-    return has_native_reference(str(ident)) and BUILD_TAG in (md.description or "")
+    return is_drive_scene_fmu(path)
 
 
 def _print_report(args: argparse.Namespace, report: dict) -> int:  # type: ignore[type-arg]

@@ -32,8 +32,19 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from fmu.ancf_scenes import BUILD_TAG, describe, parse_build_options
-from fmu.scene_io import SCENE_IO, ParamInput, SceneIO
+from fmu.build_options import BUILD_TAG, describe, parse_build_options
+from fmu.scene_io import (
+    SCENE_IO,
+    ElementScale,
+    FrameRate,
+    KelvinVoigt,
+    Load,
+    MassScale,
+    ParamInput,
+    Rayleigh,
+    SceneIO,
+    Servo,
+)
 from fmu.step_model import Quantity, StepModel
 
 __all__ = [
@@ -182,6 +193,8 @@ _ADAPTER = r"""
 #define ENG_NNZ {nnz}LL
 #define ENG_KL {kl}LL
 #define ENG_KU {ku}LL
+#define ENG_NAUX {n_aux}
+#define ENG_AUX_RATE {aux_rate}LL
 {arrays}
 static long long eng_bytes(void) {{
     return 8 * ((eng_size(ENG_N, ENG_NP, ENG_NNZ, ENG_KL, ENG_KU) + 7) / 8);
@@ -253,9 +266,16 @@ ENG_FMU_API int {prefix}_engine_consistent(void* mem, double* x, double t) {{
 ENG_FMU_API int {prefix}_engine_step(void* mem, const double* x, double t, double h,
                                      double rtol, double* x_next) {{
     Engine* e = (Engine*)mem;
+    int rc;
     e->info.increment_rtol = rtol;
-    return eng_step(e, x, t, h, x_next, eng_scratch(mem));
+    rc = eng_step(e, x, t, h, x_next, eng_scratch(mem));
+#if ENG_NAUX
+    /* the frame angle: the integral of the held rate, exact */
+    x_next[4 * ENG_N] = x[4 * ENG_N] + h * eng_scratch(mem)[2 * ENG_N + ENG_NP_MODEL + ENG_AUX_RATE];
+#endif
+    return rc;
 }}
+{jump}
 
 ENG_FMU_API long long {prefix}_engine_iterations(void* mem) {{
     return ((Engine*)mem)->info.last_iterations;
@@ -279,7 +299,33 @@ MODEL_HIDDEN int {p}_engine_step(void* mem, const double* x, double t, double h,
 #define MODEL_ENGINE_STEP {p}_engine_step"""
 
 
-def _engine_c(prefix: str, fns, layout, p_model, c_from, newton) -> str:
+_JUMP = r"""
+/* A jump of the frame rate (input up[ENG_JUMP_UP]) keeps the inertial velocity of the
+ * free coordinates: v -= (w_new - w_old) (J q + j0), J = e_z x (.) on the nodal vectors. */
+ENG_FMU_API void {prefix}_engine_jump(void* mem, double* x, const double* up_old,
+                                      const double* up_new) {{
+    long long i, k;
+    double dw = up_new[ENG_JUMP_UP] - up_old[ENG_JUMP_UP];
+    (void)mem;
+    if (dw == 0.0) return;
+    for (i = 0; i < ENG_N; ++i) {{
+        double s = ENG_J0[i];
+        for (k = ENG_JP[i]; k < ENG_JP[i + 1]; ++k) s += ENG_JV[k] * x[ENG_JI[k]];
+        x[ENG_N + i] -= dw * s;
+    }}
+}}
+"""
+
+_CONFIG_JUMP = """
+MODEL_HIDDEN void {p}_engine_jump(void* mem, double* x, const double* up_old,
+                                  const double* up_new);
+#define MODEL_ENGINE_JUMP {p}_engine_jump"""
+
+
+def _engine_c(
+    prefix: str, fns, layout, p_model, c_from, newton, *, n_aux: int = 0,
+    aux_rate: int | None = None, jump=None,
+) -> str:
     from ancf_core.solvers.engine.build import engine_source
 
     src = engine_source(fns).decode()
@@ -298,6 +344,17 @@ def _engine_c(prefix: str, fns, layout, p_model, c_from, newton) -> str:
             _c_array("int", "ENG_C_FROM", c_from, lambda v: str(int(v))),
         ]
     )
+    jump_c = ""
+    if jump is not None:
+        J, j0, up_index = jump
+        arrays += "".join([
+            f"#define ENG_JUMP_UP {int(up_index)}\n",
+            _c_array("long long", "ENG_JP", J.indptr, idx),
+            _c_array("long long", "ENG_JI", J.indices, idx),
+            _c_array("double", "ENG_JV", J.data, lambda v: repr(float(v))),
+            _c_array("double", "ENG_J0", j0, lambda v: repr(float(v))),
+        ])
+        jump_c = _JUMP.format(prefix=prefix)
     adapter = _ADAPTER.format(
         prefix=prefix,
         n=fns.n,
@@ -314,6 +371,9 @@ def _engine_c(prefix: str, fns, layout, p_model, c_from, newton) -> str:
         increment_atol=repr(float(newton.increment_atol)),
         residual_rtol=repr(float(newton.residual_rtol)),
         contraction_limit=repr(float(newton.contraction_limit)),
+        n_aux=int(n_aux),
+        aux_rate=int(aux_rate or 0),
+        jump=jump_c,
     )
     adapter = re.sub(r"\beng_", f"{prefix}_eng_", adapter)
     return _ENGINE_PREAMBLE.format(prefix=prefix) + src + adapter
@@ -401,6 +461,8 @@ def engine_step_model(
     from ancf_core.solvers.engine.integrator import ENGINE_NEWTON
     from ancf_core.solvers.integrators.alpha_scheme import AlphaScheme
 
+    if scene in SCENE_IO and SCENE_IO[scene].variables:
+        return drive_step_model(scene, options)
     es, max_step, rho_inf = build_engine_scene(scene, options)
     io, model, system = es.io, es.system.model, es.system
     spec = get_scene(scene)
@@ -492,6 +554,331 @@ def engine_step_model(
     )
     return sm
 
+
+
+# ------------------------------------------------------------------ drive scenes
+@dataclass
+class DriveScene:
+    """What the builder of a drive scene made (module docstring of fmu.scene_io)."""
+
+    scene: str
+    options: dict[str, Any]  # scene parameters of the build (without fixed ones)
+    check: dict[str, float]  # build options of the native comparison (omega, ...)
+    sm: Any  # SceneModel as built for the FMU (drives at zero)
+    system: Any  # InputDrivenSystem, c = the FMU variables in declared order
+    io: SceneIO
+    starts: dict[str, float]  # start value per FMU variable
+    rate: int | None  # index of the FrameRate variable in c
+    servo: Any  # the scene's ServoSpring or None
+
+
+def _drive_options(
+    scene: str, io: SceneIO, options: Mapping[str, float]
+) -> tuple[dict[str, Any], dict[str, float], float, float]:
+    from ancf_core.scenes import get_scene
+
+    spec = get_scene(scene)
+    numeric = {p.name: p for p in spec.parameters if p.kind != "str"}
+    allowed = sorted(
+        (set(numeric) - set(io.fixed) - {"t_end"})
+        | {"max_step", "rho_inf"}
+        | set(io.check_options)
+    )
+    opts: dict[str, Any] = dict(io.build)
+    check = {k: float(d) for k, (_, d) in io.check_options.items()}
+    max_step, rho_inf = io.max_step, 0.8
+    for name, value in options.items():
+        if name not in allowed:
+            raise ValueError(
+                f"scene {scene!r} has no build option {name!r} "
+                f"(allowed: {', '.join(allowed)})"
+            )
+        if name == "max_step":
+            max_step = float(value)
+            if not (math.isfinite(max_step) and max_step > 0):
+                raise ValueError(f"max_step={value!r} must be finite and > 0")
+        elif name == "rho_inf":
+            rho_inf = float(value)
+            if not 0.0 <= rho_inf <= 1.0:
+                raise ValueError(f"rho_inf={value!r} must be in [0, 1]")
+        elif name in io.check_options:
+            check[name] = float(value)
+            if not math.isfinite(check[name]):
+                raise ValueError(f"{name}={value!r} must be finite")
+        else:
+            opts[name] = numeric[name].convert(value)
+    return opts, check, max_step, rho_inf
+
+
+def build_drive_scene(
+    scene: str, options: Mapping[str, float] | None = None
+) -> tuple[DriveScene, float, float]:
+    """Return the drive scene's input-driven system (see `fmu.scene_io`), max_step
+    and rho_inf."""
+    from ancf_core.model.inputs import (
+        InputDrivenSystem,
+        frame_rate_term,
+        kelvin_voigt_term,
+        load_columns_of,
+        rayleigh_term,
+    )
+    from ancf_core.model.rotating_frame import RotatingFrameForces
+    from ancf_core.scenes import get_scene
+
+    io = SCENE_IO[scene]
+    opts, check, max_step, rho_inf = _drive_options(scene, io, dict(options or {}))
+    spec = get_scene(scene)
+    pnames = {p.name for p in spec.parameters}
+    fixed_params = {k: v for k, v in io.fixed.items() if k in pnames}
+    keywords = {k: v for k, v in io.fixed.items() if k not in pnames}
+    made: dict[tuple, Any] = {}
+
+    def make(values: Mapping[str, float]):
+        key = tuple(sorted(values.items()))
+        if key not in made:
+            made[key] = spec.make({**opts, **fixed_params, **values}, **keywords)
+        return made[key]
+
+    names = [v.name for v in io.variables]
+    var = {v.name: v for v in io.variables}
+    load_vars = [r.var for r in io.roles if isinstance(r, Load)]
+    model, cols = load_columns_of(
+        lambda vals: make(vals).model, [var[n].param for n in load_vars], full=True
+    )
+    sm = make({var[n].param: 0.0 for n in load_vars})
+    resolved = spec.resolve(opts)
+    starts: dict[str, float] = {}
+    for v in io.variables:
+        if v.param.startswith("info:"):
+            starts[v.name] = float(sm.info[v.param[5:]])
+        elif v.param:
+            starts[v.name] = float(resolved[v.param])
+        else:
+            starts[v.name] = float(v.start or 0.0)
+    L_full = np.zeros((model.elim.n, len(names)))
+    for k, n in enumerate(load_vars):
+        L_full[:, names.index(n)] = cols[:, k]
+    ix = names.index
+
+    def ratio(name: str):
+        i, ref = ix(name), starts[name]
+        return lambda c: c[i] / ref
+
+    rows = list(model.element.param_names)
+    factors: dict[str, list] = {}
+    mass_factor = None
+    for r in io.roles:
+        if isinstance(r, ElementScale | MassScale):
+            for row in r.rows:
+                factors.setdefault(row, []).append(ratio(r.var))
+        if isinstance(r, MassScale):
+            mass_factor = ratio(r.var)
+    element_factors = None
+    if factors:
+        def element_factors(c):
+            out = []
+            for row in rows:
+                f = 1.0
+                for g in factors.get(row, ()):
+                    f = f * g(c)
+                out.append(f)
+            return ca.vertcat(*out)
+
+    terms, rate, servo = [], None, None
+    for r in io.roles:
+        if isinstance(r, FrameRate):
+            frames = [f for f in model.extra_forces if isinstance(f, RotatingFrameForces)]
+            if len(frames) != 1:
+                raise ValueError(f"scene {scene!r}: FrameRate needs one rotating frame")
+            fr = frames[0]
+            rate = ix(r.var)
+            terms.append(frame_rate_term(fr.mesh, fr.M_full, fr.axis, rate, mass_factor))
+        elif isinstance(r, KelvinVoigt):
+            terms.append(kelvin_voigt_term(model.mesh, ix(r.var), element_factors))
+        elif isinstance(r, Rayleigh):
+            w12 = 2 * np.pi * np.asarray(sm.info["mode_frequencies_hz"], float)[:2]
+            terms.append(rayleigh_term(
+                model, (float(w12[0]), float(w12[1])), (ix(r.zeta1), ix(r.zeta2)),
+                ratio(r.stiffness) if r.stiffness else None, mass_factor))
+        elif isinstance(r, Servo):
+            servos = [f for f in model.extra_forces if hasattr(f, "symbolic_with")]
+            if len(servos) != 1:
+                raise ValueError(f"scene {scene!r}: Servo needs one servo spring")
+            servo = servos[0]
+            i_u, i_k, i_c = ix(r.command), ix(r.stiffness), ix(r.damping)
+            terms.append(lambda qf, vf, t, c, s=servo, i=(i_u, i_k, i_c):
+                         s.symbolic_with(qf, vf, c[i[0]], c[i[1]], c[i[2]]))
+    system = InputDrivenSystem(
+        model, L_full[model.elim.free], [starts[n] for n in names], terms=terms,
+        element_factors=element_factors, mass_factor=mass_factor, loads_full=L_full,
+    )
+    ds = DriveScene(scene, opts, check, sm, system, io, starts, rate, servo)
+    return ds, max_step, rho_inf
+
+
+def _rotation(theta, x, y):
+    return ca.cos(theta) * x - ca.sin(theta) * y, ca.sin(theta) * x + ca.cos(theta) * y
+
+
+def _drive_outputs(ds: DriveScene, x, c, t):
+    """Return the FMU outputs (MX) of a drive scene from the state x = [q, v, a, abar,
+    (theta)] and the FMU variables c (declared order)."""
+    from ancf_core.model.inputs import axis_cross_matrix
+
+    system, model = ds.system, ds.system.model
+    n = model.n_dof
+    elim = model.elim
+    q, v, a = x[:n], x[n : 2 * n], x[2 * n : 3 * n]
+    theta = x[4 * n] if ds.rate is not None else ca.MX(0.0)
+    qf, vf = system.full_state(q, v)
+    af = system.full_state(q, a)[1]  # the free accelerations, zero on the held rows
+    sm = ds.sm
+    names = [o.name for o in sm.output_table]
+    y0 = sm.outputs(model.q_ref)
+    scale = 1e-3 * max(1.0, float(np.abs(model.q_ref).max()))
+    cache: dict[str, Any] = {}
+
+    def scene_out(name: str):
+        if name not in cache:
+            if name not in names:
+                raise ValueError(f"scene {ds.scene!r} has no output {name!r}")
+            g = np.empty(elim.n)
+            for j in range(elim.n):
+                dq = model.q_ref.copy()
+                dq[j] += scale
+                g[j] = (sm.outputs(dq)[name] - y0[name]) / scale
+            cache[name] = y0[name] + ca.dot(ca.DM(g), qf - ca.DM(model.q_ref))
+        return cache[name]
+
+    reaction = None
+
+    def R():
+        nonlocal reaction
+        if reaction is None:
+            pc = ca.vertcat(ca.DM(model.parameter_vector()), c)
+            F = system.full_force_function()(q, v, t, pc)
+            s = system._mass(c)
+            reaction = s * ca.mtimes(ca.DM(model.M_full), af) - F
+        return reaction
+
+    ys = []
+    for o in ds.io.outputs:
+        if o.kind == "scene":
+            ys.append(scene_out(o.args[0]))
+        elif o.kind in ("inertial_x", "inertial_y"):
+            X, Y = _rotation(theta, scene_out(o.args[0]), scene_out(o.args[1]))
+            ys.append(X if o.kind == "inertial_x" else Y)
+        elif o.kind == "radius":
+            X, Y = scene_out(o.args[0]), scene_out(o.args[1])
+            ys.append(ca.sqrt(X * X + Y * Y))
+        elif o.kind == "angle":
+            ys.append(theta)
+        elif o.kind == "reaction":
+            node, comp, frame = o.args
+            dofs = model.mesh.node_dofs(node)
+            if frame == "inertial":
+                X, Y = _rotation(theta, R()[int(dofs[0])], R()[int(dofs[1])])
+                ys.append(X if comp == 0 else Y)
+            else:
+                ys.append(R()[int(dofs[comp])])
+        elif o.kind == "axial_torque":
+            held = np.zeros(elim.n)
+            held[elim.fixed] = 1.0
+            J = ca.DM(axis_cross_matrix(model.mesh).tocsc())
+            ys.append(ca.dot(ca.mtimes(J, qf), R() * ca.DM(held)))
+        elif o.kind == "servo_force":
+            r = next(r for r in ds.io.roles if isinstance(r, Servo))
+            ix = [v.name for v in ds.io.variables].index
+            ys.append(ds.servo.value(qf, vf, c[ix(r.command)], c[ix(r.stiffness)],
+                                     c[ix(r.damping)]))
+        else:
+            raise ValueError(f"unknown output kind {o.kind!r}")
+    return ca.vertcat(*ys)
+
+
+def drive_step_model(
+    scene: str, options: Mapping[str, float] | None = None
+) -> EngineStepModel:
+    """Build the engine-backed StepModel of a drive scene (`fmu.scene_io`: helicoseir,
+    rotating_strip, stepped_beam): the scene's Model, its inputs in the engine's p."""
+    from ancf_core.model.inputs import axis_cross_matrix
+    from ancf_core.scenes import get_scene
+    from ancf_core.solvers.engine.build import band_layout, build_engine_functions
+    from ancf_core.solvers.engine.integrator import ENGINE_NEWTON
+    from ancf_core.solvers.integrators.alpha_scheme import AlphaScheme
+
+    ds, max_step, rho_inf = build_drive_scene(scene, options)
+    io, system, model = ds.io, ds.system, ds.system.model
+    inputs, params = [], []
+    for v in io.variables:
+        kw = {"min": v.min, "max": v.max}
+        q = Quantity(v.name, v.unit, v.description, ds.starts[v.name],
+                     **{k: x for k, x in kw.items() if x is not None})
+        (params if v.tunable else inputs).append(q)
+    up_names = [q.name for q in inputs] + [q.name for q in params]
+    c_from = [up_names.index(v.name) for v in io.variables]
+    fns = build_engine_functions(system, AlphaScheme(rho_inf))
+    layout = band_layout(fns.pattern)
+    n = fns.n
+    n_aux = 1 if ds.rate is not None else 0
+    q0, v0 = ds.sm.initial_state or model.initial_state()
+    x = ca.MX.sym("x", 4 * n + n_aux)
+    u = ca.MX.sym("u", len(inputs))
+    p = ca.MX.sym("p", len(params))
+    t, h = ca.MX.sym("t"), ca.MX.sym("h")
+    up = ca.vertcat(u, p)
+    c = ca.vertcat(*[up[k] for k in c_from])
+    y = _drive_outputs(ds, x, c, t)
+    output_fn = ca.Function("output", [x, u, p, t], [y], ["x", "u", "p", "t"], ["y"])
+    x0 = ca.vertcat(ca.DM(q0), ca.DM(v0), ca.DM.zeros(2 * n + n_aux))
+    init_fn = ca.Function("init", [u, p, t], [x0], ["u", "p", "t"], ["x0"])
+    step_fn = ca.Function(
+        "step",
+        [x, u, p, t, h],
+        [x, output_fn(x, u, p, t + h), ca.MX(math.inf), ca.MX(0.0)],
+        ["x", "u", "p", "t", "h"],
+        ["x_next", "y", "res_norm", "res_floor"],
+    )
+    jump = None
+    if ds.rate is not None:
+        # v_rel -= dw (e_z x e) on the free coordinates: the inertial velocity is kept
+        elim = model.elim
+        J = axis_cross_matrix(model.mesh)
+        ref = np.zeros(elim.n)
+        ref[elim.fixed] = elim.fixed_reference
+        Jf = J[elim.free]
+        jump = (Jf[:, elim.free].tocsr(), np.asarray(Jf @ ref).ravel(),
+                up_names.index(io.variables[ds.rate].name))
+    build_opts = {k: float(v) for k, v in ds.options.items() if not isinstance(v, str)}
+    build_opts.update(ds.check)
+    build_opts.update(max_step=max_step, rho_inf=rho_inf)
+    spec = get_scene(scene)
+    text = (f"{io.description}, {model.n_dof} free coordinates, compiled engine "
+            f"(drive-scene: {spec.description})")
+    return EngineStepModel(
+        name=scene,
+        init_fn=init_fn,
+        step_fn=step_fn,
+        output_fn=output_fn,
+        inputs=tuple(inputs),
+        parameters=tuple(params),
+        outputs=tuple(Quantity(o.name, o.unit, o.description) for o in io.outputs),
+        max_step=max_step,
+        newton_tolerance=ENGINE_NEWTON.increment_rtol,
+        description=describe(
+            text.replace('"', "'").replace("<", " ").replace("&", "and"), build_opts
+        ),
+        stop_time=io.stop_time,
+        communication_step=io.communication_step,
+        build_options=tuple(sorted(build_opts.items())),
+        extra_sources=(
+            (f"{scene}_engine.c",
+             _engine_c(scene, fns, layout, model.parameter_vector(), c_from,
+                       ENGINE_NEWTON, n_aux=n_aux, aux_rate=ds.rate, jump=jump)),
+        ),
+        config_lines=(_CONFIG.format(p=scene)
+                      + (_CONFIG_JUMP.format(p=scene) if jump else ""),),
+    )
 
 def _fmi_unit(unit: str) -> str:
     """Return a UDUNITS unit in the FMI spelling ("N m" -> "N.m")."""

@@ -1,10 +1,12 @@
 """Which scenes can become FMUs: the scene name -> `StepModel` table.
 
 This module owns the one explicit table of FMU-capable scenes and the toy scene
-``oscillator`` that the FMU machinery is built and tested against. ``helicoseir`` and
-``rotating_strip`` are built by `fmu.ancf_scenes` (their drive as the FMU input),
-``stepped_beam`` by `fmu.base_driven`; the other ancf_core scenes by the generic
-engine route `fmu.engine_scenes` from their interface table `fmu.scene_io`. It does not build ANCF models itself.
+``oscillator`` that the FMU machinery is built and tested against (its
+generalized-alpha coefficients from ``ancf_core.solvers.integrators.alpha_scheme``).
+Every ancf_core scene is built by the one engine route `fmu.engine_scenes` from its
+interface table `fmu.scene_io` (``helicoseir``, ``rotating_strip``, ``stepped_beam``
+with their drive as the FMU input); ``dc_motor`` by `fmu.motor`. It does not build ANCF
+models itself.
 """
 
 from __future__ import annotations
@@ -20,34 +22,7 @@ __all__ = [
     "step_model_for_scene",
     "scene_names",
     "oscillator_step_model",
-    "generalized_alpha_coefficients",
 ]
-
-
-def generalized_alpha_coefficients(rho_inf: ca.SX | float) -> dict[str, ca.SX | float]:
-    """Return the Chung-Hulbert generalized-alpha coefficients for a spectral radius.
-
-    Parameters
-    ----------
-    rho_inf : float or casadi.SX
-        High-frequency spectral radius in [0, 1] [1].
-
-    Returns
-    -------
-    dict
-        ``alpha_m``, ``alpha_f``, ``gamma``, ``beta`` [1].
-
-    References
-    ----------
-    J. Chung, G. M. Hulbert, J. Appl. Mech. 60 (1993) 371, eqs. (25), (17), (20);
-    M. Arnold, O. Bruels, Multibody Syst. Dyn. 18 (2007) 185 (the a / abar form used
-    here).
-    """
-    alpha_m = (2.0 * rho_inf - 1.0) / (rho_inf + 1.0)
-    alpha_f = rho_inf / (rho_inf + 1.0)
-    gamma = 0.5 + alpha_f - alpha_m
-    beta = 0.25 * (gamma + 0.5) ** 2
-    return {"alpha_m": alpha_m, "alpha_f": alpha_f, "gamma": gamma, "beta": beta}
 
 
 def oscillator_step_model(
@@ -145,7 +120,10 @@ def oscillator_step_model(
         return (f - c * v - spring(q)) / m
 
     q, v, a, abar = x[0], x[1], x[2], x[3]
-    co = generalized_alpha_coefficients(rho_inf)
+    from ancf_core.solvers.integrators.alpha_scheme import AlphaScheme
+
+    scheme = AlphaScheme(rho_inf)  # a symbol: the tunable rho_inf of the FMU
+    co = {k: getattr(scheme, k) for k in ("alpha_m", "alpha_f", "gamma", "beta")}
     a_new = ca.SX.sym("a_new")
 
     def update(a1: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
@@ -252,40 +230,6 @@ def _build_oscillator(params: Mapping[str, float]) -> StepModel:
     return oscillator_step_model(**kwargs)  # type: ignore[arg-type]
 
 
-def _engine_or(
-    scene: str, params: Mapping[str, float]
-) -> tuple[StepModel | None, dict[str, float]]:
-    """--set engine=1: the engine route (fmu.engine_scenes) of a scene with a
-    hand-built FMU; returns (its StepModel or None, the remaining options)."""
-    rest = {k: v for k, v in params.items() if k != "engine"}
-    if "engine" not in params or float(params["engine"]) == 0.0:
-        return None, rest
-    if float(params["engine"]) != 1.0:
-        raise ValueError(f"engine={params['engine']!r} must be 0 or 1")
-    return _engine_builder(scene)(rest), rest
-
-
-def _build_helicoseir(params: Mapping[str, float]) -> StepModel:
-    from fmu.ancf_scenes import helicoseir_step_model
-
-    sm, rest = _engine_or("helicoseir", params)
-    return sm or helicoseir_step_model(rest)
-
-
-def _build_rotating_strip(params: Mapping[str, float]) -> StepModel:
-    from fmu.ancf_scenes import rotating_strip_step_model
-
-    sm, rest = _engine_or("rotating_strip", params)
-    return sm or rotating_strip_step_model(rest)
-
-
-def _build_stepped_beam(params: Mapping[str, float]) -> StepModel:
-    from fmu.base_driven import stepped_beam_step_model
-
-    sm, rest = _engine_or("stepped_beam", params)
-    return sm or stepped_beam_step_model(rest)
-
-
 def _build_dc_motor(params: Mapping[str, float]) -> StepModel:
     from fmu.motor import motor_step_model
 
@@ -310,12 +254,12 @@ def _engine_builder(scene: str) -> Callable[[Mapping[str, float]], StepModel]:
 
 
 # The one explicit table (STYLE.md: no self-registration). ANCF scenes are added here;
-# their builders (fmu.ancf_scenes) import ancf_core lazily.
+# their builder (fmu.engine_scenes) imports ancf_core lazily.
 _SCENES: dict[str, Callable[[Mapping[str, float]], StepModel]] = {
     "oscillator": _build_oscillator,
-    "helicoseir": _build_helicoseir,
-    "rotating_strip": _build_rotating_strip,
-    "stepped_beam": _build_stepped_beam,
+    "helicoseir": _engine_builder("helicoseir"),
+    "rotating_strip": _engine_builder("rotating_strip"),
+    "stepped_beam": _engine_builder("stepped_beam"),
     "dc_motor": _build_dc_motor,
     # the scene's own Model + fmu.scene_io's declared inputs, the compiled engine inside
     "cantilever": _engine_builder("cantilever"),

@@ -21,7 +21,11 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from ancf_core.model.assembly import Assembler, to_dm
+from ancf_core.model.assembly import (
+    TANGENT_KERNEL_MAX_INSTRUCTIONS,
+    Assembler,
+    to_dm,
+)
 from ancf_core.model.constraints import Elimination, NodeConstraint
 from ancf_core.model.loads import (
     NodalForce,
@@ -79,12 +83,6 @@ class RayleighDamping:
                 raise ValueError(f"RayleighDamping: {name} must be finite, got {v!r}")
         if self.beta < 0:
             raise ValueError(f"RayleighDamping: beta must be >= 0, got {self.beta!r}")
-
-
-#: Element SX tangent kernels larger than this (instructions) are replaced by forward
-#: derivatives of the force kernel in ``Model.tangent_function(element_tangent="auto")``:
-#: Beam2D 4.2k, Cable3D 10.8k (kept: fast), Beam3D 130k (C compile of minutes).
-TANGENT_KERNEL_MAX_INSTRUCTIONS = 50_000
 
 
 class Model:
@@ -265,8 +263,15 @@ class Model:
         """Return the element parameters, column-major (n_params * n_el,)."""
         return self.params.ravel(order="F").copy()
 
-    def force_function(self) -> ca.Function:
-        """Return f as a CasADi Function 'f'(q, v, t, p) (MX graph, SX kernels mapped)."""
+    def force_function(self, full: bool = False) -> ca.Function:
+        """Return f as a CasADi Function 'f'(q, v, t, p) (MX graph, SX kernels mapped).
+
+        ``full=True``: the applied force on all mesh coordinates instead, F (n,) before
+        the selection of the free rows (the support reaction on the held rows is
+        R = M_full a_full - F there, a_full the free accelerations with zeros on the
+        held rows: F already holds -M_full a_p(t) of a prescribed motion; as
+        ``constraint_forces``).
+        """
         n, nf = self.elim.n, self.n_dof
         free, fixed = self.elim.free, self.elim.fixed
         q = ca.MX.sym("q", nf)
@@ -287,7 +292,7 @@ class Model:
             F = F - ca.mtimes(to_dm(self.D_full), vf)
         if self.elim.has_motion:
             F = F - ca.mtimes(to_dm(self.M_full), ca.mtimes(Bp, ad))
-        f = F[free.tolist()]
+        f = F if full else F[free.tolist()]
         return ca.Function("f", [q, v, t, p], [f], ["q", "v", "t", "p"], ["f"])
 
     def _merge(self, x_free: ca.MX, x_fixed: ca.MX | ca.DM) -> ca.MX:

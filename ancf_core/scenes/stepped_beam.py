@@ -10,6 +10,15 @@ along +x, gravity along -y.  Two models (parameter ``model``):
   moment), the thin part ANCF, tied at the joint
   (:class:`~ancf_core.model.hybrid.HybridBeam`), as in the paper.
 
+With ``base="servo"`` (model=ancf) the clamp sits on a shaker table instead: the table
+(mass ``base_mass`` at node 0, the clamp's x and slopes held, its y free) is pulled by a
+servo spring-damper (:class:`ServoSpring`, an AbstractForce of the Model) towards the
+commanded displacement ``base_command``, F = k (u - y_b) - c y_b' with k = m_b (2 pi
+f_s)^2, c = 2 m_b 2 pi f_s (bandwidth ``servo_frequency``, critically damped): a
+commanded displacement that jumps (a co-simulation input held over a step) enters
+smoothly, and the servo force (dynamic output ``base_force``) is what a shaker delivers.
+Rayleigh damping then uses the modes of the clamped beam.
+
 The clamp can carry a prescribed translation ``base_motion`` (keyword option, not a scene
 parameter): a callable t -> (b_x, b_y) [m] written with CasADi-compatible operations, e.g.
 ``lambda t: (0, 0.01 * casadi.sin(2 * pi * 2 * t))``.  In the ANCF model it becomes the
@@ -98,6 +107,13 @@ PARAMETERS = (
     Parameter("zeta2", 0.0045, "1", "damping ratio of mode 2 (identified)",
               bound="nonnegative"),
     Parameter("t_end", 4.0, "s", "simulate: default simulated time", bound="positive"),
+    Parameter("base", "clamp", "", "clamp: the clamp is fixed (or moves as base_excitation "
+              "prescribes); servo: on a servo-driven shaker table (model=ancf)",
+              kind="str", choices=("clamp", "servo")),
+    Parameter("base_mass", 0.1, "kg", "servo: shaker table mass", bound="positive"),
+    Parameter("servo_frequency", 50.0, "Hz", "servo: bandwidth of the shaker servo",
+              bound="positive"),
+    Parameter("base_command", 0.0, "m", "servo: commanded table displacement (y)"),
 )
 
 #: Duration of the smooth base step [s] (C2 ramp; a true jump has infinite acceleration).
@@ -127,6 +143,53 @@ OUTPUTS = (
     Output("tip_x", "m", "tip position, x"),
     Output("tip_y", "m", "tip position, y (gravity along -y)"),
 )
+SERVO_OUTPUTS = (Output("base_y", "m", "shaker table (clamp) position y"),)
+SERVO_DYNAMIC_OUTPUTS = (
+    Output("base_force", "N", "force the shaker servo delivers (y)"),
+)
+
+
+class ServoSpring:
+    """Servo spring-damper on one mesh coordinate towards a commanded value (an
+    AbstractForce): F_i = k (u - q_i) - c v_i [N].
+
+    Parameters
+    ----------
+    index : int -- the mesh coordinate; n : int -- number of mesh coordinates
+    command : float -- u [m]; stiffness : float -- k [N m-1]; damping : c [N s m-1]
+    """
+
+    def __init__(self, index: int, n: int, command: float, stiffness: float,
+                 damping: float) -> None:
+        self.index, self.n = int(index), int(n)
+        self.command, self.stiffness, self.damping = (
+            float(command), float(stiffness), float(damping))
+
+    def value(self, q, v, command, stiffness, damping):
+        """Return the servo force on its coordinate (numbers or CasADi)."""
+        return stiffness * (command - q[self.index]) - damping * v[self.index]
+
+    def force(self, q, v, t):
+        F = np.zeros(self.n)
+        F[self.index] = self.value(q, v, self.command, self.stiffness, self.damping)
+        return F
+
+    def jacobians(self, q, v, t):
+        import scipy.sparse as sp
+
+        e = sp.csc_matrix(([1.0], ([self.index], [self.index])), shape=(self.n, self.n))
+        return (self.stiffness * e).tocsc(), (self.damping * e).tocsc()
+
+    def symbolic_with(self, q, v, command, stiffness, damping):
+        """Return the force vector (MX) for symbolic command, stiffness, damping."""
+        import casadi as ca
+
+        e = np.zeros(self.n)
+        e[self.index] = 1.0
+        return ca.DM(e) * self.value(q, v, command, stiffness, damping)
+
+    def symbolic(self, q, v, t):
+        return self.symbolic_with(q, v, self.command, self.stiffness, self.damping)
 
 
 def _round_section(E: float, rho: float, d: float) -> dict[str, float]:
@@ -155,6 +218,11 @@ def stepped_beam(
     zeta1: float = 0.0,
     zeta2: float = 0.0,
     t_end: float = 4.0,
+    base: str = "clamp",
+    base_mass: float = 0.1,
+    servo_frequency: float = 50.0,
+    base_command: float = 0.0,
+    servo_scale: float = 1.0,
     base_motion: Callable[[object], Sequence[object]] | None = None,
     compiled: bool = True,
 ) -> SceneModel:
@@ -171,6 +239,13 @@ def stepped_beam(
     >>> sm.info["n_dof"]
     27
     """
+    if base not in ("clamp", "servo"):
+        raise ValueError(f"stepped_beam: base must be 'clamp' or 'servo', got {base!r}")
+    if base == "servo" and model != "ancf":
+        raise ValueError("stepped_beam: base='servo' needs model='ancf'")
+    if base == "servo" and (base_motion is not None or base_excitation != "none"):
+        raise ValueError("stepped_beam: base='servo' moves the table by base_command, "
+                         "not by base_excitation / base_motion (use base_excitation=none)")
     if base_motion is None:
         base_motion = base_excitation_motion(base_excitation, base_amplitude,
                                              base_frequency)
@@ -202,14 +277,31 @@ def stepped_beam(
                 bx, by = base_motion(t)
                 return (bx, by, 0.0, 0.0)
 
+        tip_load = [NodalForce(tip_node, (0.0, -tip_force))]
         system = Model(
             mesh,
             constraints=[NodeConstraint(0, "clamped", motion=motion)],
-            forces=[NodalForce(tip_node, (0.0, -tip_force))],
+            forces=tip_load,
             gravity=g,
             compiled=compiled,
         )
         tip = mesh.node_dofs(tip_node)[:2]
+        if base == "servo":
+            from ancf_core.model.loads import PointMass
+
+            clamped = system
+            ws = 2 * np.pi * servo_frequency
+            iy = int(mesh.node_dofs(0)[1])
+            k_servo, c_servo = base_mass * ws**2, 2.0 * base_mass * ws
+            # servo_scale (keyword, not a parameter): 0 builds the table without the
+            # servo's force (an FMU adds it with its command and gains as inputs)
+            servo = ServoSpring(iy, mesh.n_coordinates, base_command,
+                                servo_scale * k_servo, servo_scale * c_servo)
+            # Beam2D node coordinates (rx, ry, drx, dry): hold rx and the slope
+            table = dict(constraints=[NodeConstraint(0, "dofs", dofs=(0, 2, 3))],
+                         forces=tip_load, point_masses=[PointMass(0, base_mass)],
+                         gravity=g, compiled=compiled)
+            system = Model(mesh, extra_forces=[servo], **table)
     elif model == "hybrid":
         if modal_basis not in ("clamped_free", "augmented"):
             raise ValueError(
@@ -239,12 +331,19 @@ def stepped_beam(
         )
 
     alpha = beta = 0.0
+    w12 = None
+    if base == "servo":
+        from ancf_core.solvers.modal import solve_modes
+
+        # the servo table's modes: those of the clamped beam (the table follows)
+        w12 = solve_modes(clamped, count=2).omega
     if zeta1 > 0 or zeta2 > 0:
         from ancf_core.model.damping import rayleigh_coefficients
         from ancf_core.model.model import RayleighDamping
         from ancf_core.solvers.modal import solve_modes
 
-        w12 = solve_modes(system, count=2).omega
+        if w12 is None:
+            w12 = solve_modes(system, count=2).omega
         alpha, beta = rayleigh_coefficients(w12[0], w12[1], zeta1, zeta2)
         if model == "ancf":
             system.set_damping(RayleighDamping(alpha, beta))
@@ -255,12 +354,21 @@ def stepped_beam(
                 damping=RayleighDamping(alpha, beta), compiled=compiled)
 
     def outputs(q_full: np.ndarray) -> dict[str, float]:
-        return {"tip_x": float(q_full[tip[0]]), "tip_y": float(q_full[tip[1]])}
+        out = {"tip_x": float(q_full[tip[0]]), "tip_y": float(q_full[tip[1]])}
+        if base == "servo":
+            out["base_y"] = float(q_full[servo.index])
+        return out
+
+    dynamic_outputs = None
+    if base == "servo":
+        def dynamic_outputs(q, v, a, t) -> dict[str, float]:
+            qf, vf = system.expand(q, t), system.expand_velocity(v, t)
+            return {"base_force": float(servo.force(qf, vf, t)[servo.index])}
 
     return SceneModel(
         system,
         outputs,
-        OUTPUTS,
+        OUTPUTS + (SERVO_OUTPUTS if base == "servo" else ()),
         params=dict(
             model=model,
             E=E,
@@ -281,7 +389,13 @@ def stepped_beam(
             zeta1=zeta1,
             zeta2=zeta2,
             t_end=t_end,
+            base=base,
+            base_mass=base_mass,
+            servo_frequency=servo_frequency,
+            base_command=base_command,
         ),
+        dynamic_outputs=dynamic_outputs,
+        dynamic_output_table=SERVO_DYNAMIC_OUTPUTS if base == "servo" else (),
         t_end=t_end,
         dt=1e-3,
         info={
@@ -291,5 +405,8 @@ def stepped_beam(
             "base_motion": int(base_motion is not None),
             "rayleigh_alpha": alpha,
             "rayleigh_beta": beta,
+            **({"servo_stiffness": k_servo, "servo_damping": c_servo,
+                "mode_frequencies_hz": np.asarray(w12) / (2 * np.pi)}
+               if base == "servo" else {}),
         },
     )

@@ -213,6 +213,10 @@ static int eval_step(Instance* c, double t, double h) {
 static int eval_reinit(Instance* c) {
 #if HAS_ENGINE
     memcpy(c->x_trial, c->s.x, sizeof(double) * NX);
+#ifdef MODEL_ENGINE_JUMP
+    /* a jump of a frame rate: the inertial velocity kept (fmu/engine_scenes.py) */
+    MODEL_ENGINE_JUMP(c->engine, c->x_trial, c->s.last_up, c->s.r + VR_U);
+#endif
     MODEL_ENGINE_SET_INPUTS(c->engine, c->s.r + VR_U);
     if (MODEL_ENGINE_CONSISTENT(c->engine, c->x_trial, c->s.time) != 0 ||
         !all_finite(c->x_trial, NX))

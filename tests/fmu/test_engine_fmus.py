@@ -229,10 +229,6 @@ def test_bad_build_options_are_refused_in_one_line(options, fragment) -> None:
     ("scene", "options", "stop_time"),
     [
         ("cantilever3d", {"n_elements": 2}, 0.2),
-        # the scenes with a hand-built FMU: the engine route by --set engine=1
-        ("helicoseir", {"engine": 1, "n_elements": 2}, 0.2),
-        ("stepped_beam", {"engine": 1}, 0.2),
-        ("rotating_strip", {"engine": 1}, 0.1),
         ("plate_strip", {}, 0.2),
         ("plate", {}, 0.1),
         ("plate_weight", {}, 0.1),

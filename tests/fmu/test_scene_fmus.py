@@ -1,17 +1,17 @@
-"""The ANCF scene FMUs (helicoseir, rotating_strip, stepped_beam): valid, native-equal.
+"""The drive-scene FMUs (helicoseir, rotating_strip, stepped_beam): valid, native-equal.
 
-References: fmpy's validator; the native ``ancf simulate`` run of the same scene in
-the same (shaft / hub) frame, integrator, rho_inf and step (`fmu.native`), outputs
-from `Model.constraint_forces` and the Python generalized-alpha, a code path independent
-of the generated C; libcosimpy as a second importer; for the reinit after a jump of the
-shaft speed, the physical fact that the chain hanging at rest stays at rest in the
-inertial frame while only its top is moved.
+The FMUs are the engine route (fmu.engine_scenes: the scene's own Model, the drive as
+an input term of ancf_core.model.inputs, the compiled engine). References: fmpy's
+validator; the native run of the same scene (`fmu.native`): the scene's own forces
+(RotatingFrameForces at the constant rate, Kelvin-Voigt and Rayleigh damping, the
+ServoSpring), outputs from `Model.constraint_forces`, integrated by the Python
+generalized-alpha, a code path independent of the generated C and the input terms;
+libcosimpy as a second importer; for the reinit after a jump of the shaft speed, the
+physical fact that the chain hanging at rest stays at rest in the inertial frame while
+only its top is moved; the weight the shaker carries.
 
-The FMUs are built once per module through the CLI (``ancf fmu build``). Newton's
-matrix comes from the element force kernels' directional derivatives, mapped
-(reports/bench_fmu.md, build cost): the stepped beam and the chain build in seconds
-(measured 3 s and 10 s) and run in the default suite; the strip (about 30 s, the thin
-3D beam's kernel) stays slow.
+The FMUs are built once per module through the CLI (``ancf fmu build``); the strip
+(the thin 3D beam's kernels) stays slow.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ import pytest
 
 from fmu.check import simulate_fmu_driven
 from fmu.cli import main as fmu_main
-from fmu.native import check_against_native
+from fmu.native import NATIVE_RTOL, check_against_native, native_reference
 
 # the scenes whose FMU builds within the default suite's budget run there
 SCENE_PARAMS = [
@@ -67,16 +67,68 @@ def test_scene_fmu_validates(scene_fmus: dict[str, Path], scene: str) -> None:
     assert fmpy.validation.validate_fmu(str(scene_fmus[scene])) == []
 
 
+# the outputs that are positions (the others: reactions and torques, whose algorithmic
+# accelerations carry a Newton stop over beta h^2: fmu.native.NATIVE_RTOL)
+POSITIONS = {
+    "helicoseir": ("free_end_x", "free_end_y", "free_end_z", "free_end_radius"),
+    "rotating_strip": ("tip_x", "tip_y", "tip_z", "tip_x_inertial", "tip_y_inertial"),
+    "stepped_beam": ("tip_x", "tip_y", "base_y"),
+}
+
+
 @pytest.mark.parametrize("scene", SCENE_PARAMS)
 def test_scene_fmu_matches_the_native_run(
     scene_fmus: dict[str, Path], scene: str
 ) -> None:
     report = check_against_native(scene_fmus[scene], stop_time=0.3, step=1e-2)
     assert report["problems"] == []
-    # Same equations, integrator and step; C vs Python/scipy linear algebra: round-off
-    # times the conditioning of the Newton systems (measured ~1e-9 for the chain,
-    # whose axial stiffness EA = 1e4 N against forces of 10 N amplifies round-off).
-    assert report["max_relative_difference"] < 1e-8
+    assert report["max_relative_difference"] < NATIVE_RTOL
+    # positions: the two Newtons' stops (1e-12 of |q| per step) accumulated over 300
+    # steps, measured 2e-8 (chain), 1.5e-7 (the strip's small tangential lag tip_y),
+    # 4e-9 (shaker beam) of their scales
+    path = scene_fmus[scene]
+    md = fmpy.read_model_description(str(path))
+    from fmu.build_options import parse_build_options
+
+    options = parse_build_options(md.description)
+    times = np.arange(31) * 1e-2
+    name, speed = SCENES[scene]
+    values = {
+        v.name: float(v.start) for v in md.modelVariables
+        if v.causality == "parameter" and v.start is not None
+    }
+    values[name] = speed
+    ref = native_reference(scene, options, times, values, 1e-3)
+    result = fmpy.simulate_fmu(
+        str(path), stop_time=0.3, output_interval=1e-2,
+        start_values={name: speed, "newton_tolerance": 1e-12},
+    )
+    for out in POSITIONS[scene]:
+        scale = float(np.max(np.abs(ref[out])))
+        assert np.max(np.abs(result[out] - ref[out])) < 1e-6 * scale, out
+
+
+# tunable parameters away from their build values: the FMU scales element rows, mass,
+# damping in its input terms; the native scene is rebuilt at those values
+TUNED = {
+    "helicoseir": {"EA": 2e4, "EI": 2e-3, "mu": 1.5, "eta": 0.05, "gravity": 9.0},
+    "rotating_strip": {
+        "E": 2e7, "density": 900.0, "zeta1": 0.03, "zeta2": 0.01, "gravity": 9.0
+    },
+    "stepped_beam": {"E": 2.5e11, "zeta1": 0.02, "zeta2": 0.01, "gravity": 5.0},
+}
+
+
+@pytest.mark.parametrize("scene", SCENE_PARAMS)
+def test_tuned_parameters_match_the_native_scene_built_with_them(
+    scene_fmus: dict[str, Path], scene: str
+) -> None:
+    report = check_against_native(
+        scene_fmus[scene], stop_time=0.2, step=1e-2, parameters=TUNED[scene]
+    )
+    assert report["problems"] == []
+    # as above (measured 4e-6 chain, 7e-8 strip, 8e-9 beam)
+    assert report["max_relative_difference"] < NATIVE_RTOL
 
 
 def test_cli_check_compares_with_the_native_run(
@@ -88,7 +140,7 @@ def test_cli_check_compares_with_the_native_run(
     report = json.loads(capsys.readouterr().out)
     assert code == 0, report
     assert report["problems"] == []
-    assert report["max_relative_difference"] < 1e-8  # as above
+    assert report["max_relative_difference"] < NATIVE_RTOL  # as above
 
 
 @pytest.mark.parametrize("scene", SCENE_PARAMS)
@@ -162,49 +214,22 @@ def test_speed_jump_keeps_the_chain_at_rest_in_the_inertial_frame(
     )
 
 
-def test_torque_driven_shaft_accelerates_as_its_inertia_says() -> None:
-    # In process (CasADi VM), no C build. The chain hanging straight has an inertia
-    # about the axis of order mu L a^2 = 1e-4 kg m2 and its torque (~1e-6 N m here) is
-    # negligible against 0.01 N m, so omega = T t / J_s (shaft inertia 0.05 kg m2)
-    # up to that ratio.
-    from fmu.ancf_scenes import helicoseir_step_model
-    from fmu.reference import simulate_in_process
-
-    sm = helicoseir_step_model({"torque_input": 1, "n_elements": 2})
-    assert [q.name for q in sm.inputs] == ["drive_torque"]
-    times = np.arange(6) * 1e-2
-    ds = simulate_in_process(sm, times, np.full((6, 1), 0.01))
-    assert ds.attrs["status"] == "ok"
-    np.testing.assert_allclose(
-        ds["shaft_speed"].values, 0.01 * times / 0.05, rtol=1e-3, atol=1e-12
+def test_the_servo_carries_the_table_and_the_beam(
+    scene_fmus: dict[str, Path],
+) -> None:
+    # At a held command the servo holds the table + beam weight: (0.1 kg + beam mass) g,
+    # beam mass from the geometry rho pi/4 (d1^2 L1 + d2^2 L2); a few percent of
+    # dynamic swing after 0.3 s; the table sits below the command by the weight over
+    # the servo stiffness k = m_b (2 pi 50 Hz)^2 (static servo error).
+    result = fmpy.simulate_fmu(
+        str(scene_fmus["stepped_beam"]), stop_time=0.3, output_interval=1e-2,
+        start_values={"base_displacement": 1e-3},
     )
-    assert np.all(ds["shaft_torque"].values[1:] > 0)  # the crank pulls the chain along
-
-
-def test_stepped_beam_servo_table_matches_its_native_twin() -> None:
-    # In process (CasADi VM) against the same servo-table Model assembled by ancf_core
-    # and integrated by the Python generalized-alpha (fmu.base_driven); independent
-    # force and Newton code paths, same equations and step: round-off times the
-    # conditioning of the stiff wire (EA / (m g) ~ 1e5), measured ~1e-9.
-    from fmu.base_driven import (
-        STEPPED_BEAM_OPTIONS,
-        native_stepped_beam_run,
-        stepped_beam_step_model,
-    )
-    from fmu.check import max_relative_difference
-    from fmu.reference import simulate_in_process
-
-    sm = stepped_beam_step_model()
-    times = np.arange(6) * 1e-2
-    ds = simulate_in_process(sm, times, np.full((6, 1), 1e-3))
-    ref = native_stepped_beam_run(STEPPED_BEAM_OPTIONS, times)
-    assert max_relative_difference(ds, ref, list(ref)) < 1e-8
-    # the servo holds the table + beam weight: (0.1 kg + beam mass) g, beam mass from
-    # the geometry rho pi/4 (d1^2 L1 + d2^2 L2); a few percent of dynamic swing
     beam = 7850 * np.pi / 4 * (1.4e-3**2 * 0.2 + 0.6e-3**2 * 0.4)
-    np.testing.assert_allclose(
-        ds["base_force"].values[-1], (0.1 + beam) * 9.81, rtol=0.05
-    )
+    weight = (0.1 + beam) * 9.81
+    np.testing.assert_allclose(result["base_force"][-1], weight, rtol=0.05)
+    k = 0.1 * (2 * np.pi * 50) ** 2
+    np.testing.assert_allclose(result["base_y"][-1], 1e-3 - weight / k, rtol=0.05)
 
 
 def test_stepped_beam_fmi3_fmu_equals_the_fmi2_fmu_and_the_native_run(
@@ -226,7 +251,7 @@ def test_stepped_beam_fmi3_fmu_equals_the_fmi2_fmu_and_the_native_run(
             assert np.max(np.abs(r3[v.name] - r2[v.name])) <= 1e-14 * scale, v.name
     report = check_against_native(path3, stop_time=0.3, step=1e-2)
     assert report["problems"] == [] and report["fmi_version"] == "3.0"
-    assert report["max_relative_difference"] < 1e-8  # as for FMI 2.0 above
+    assert report["max_relative_difference"] < NATIVE_RTOL  # as for FMI 2.0 above
 
 
 def test_stepped_beam_directional_derivatives_match_finite_differences(
