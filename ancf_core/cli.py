@@ -118,8 +118,8 @@ def _scene_outputs(ds) -> dict:
 
 
 def _cmd_static(args: argparse.Namespace) -> int:
-    from ancf_core.analysis import static_analysis
     from ancf_core.results import write_netcdf
+    from ancf_core.scene_analysis import static_analysis
 
     ds = static_analysis(args.scene, _check_scene_request(args, "static"))
     if args.output:
@@ -167,8 +167,8 @@ def _cmd_spin_modes(args: argparse.Namespace) -> int:
 
 
 def _cmd_modes(args: argparse.Namespace) -> int:
-    from ancf_core.analysis import modal_analysis
     from ancf_core.results import write_netcdf
+    from ancf_core.scene_analysis import modal_analysis
 
     if args.spin is not None:
         return _cmd_spin_modes(args)

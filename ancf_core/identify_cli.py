@@ -4,9 +4,9 @@ record.
 This module owns the subcommand's arguments, its result (a dict for JSON, an xarray
 Dataset for ``-o``) and its error reporting. The estimator lives in
 ``ancf_core.identification``; the model frequency for the Young's modulus fit comes from
-``ancf_core.scenes.first_frequency``, looked up only when ``--scene`` is given. The main
-parser (``ancf_core/cli.py``) calls :func:`add_identify_parser` and dispatches to
-``args.func(args)``, which returns the exit code.
+``ancf_core.scene_analysis.first_frequency``, looked up only when ``--scene`` is given.
+The main parser (``ancf_core/cli.py``) calls :func:`add_identify_parser` and dispatches
+to ``args.func(args)``, which returns the exit code.
 """
 
 from __future__ import annotations
@@ -192,8 +192,8 @@ def identify_record(
     n_modes : int -- number of lowest modes, >= 2 for Rayleigh coefficients [1]
     column : str or None -- displacement column; None takes the first
     drift_degree : int -- degree of the jointly fitted polynomial drift [1]
-    scene : str or None -- scene name for ``ancf_core.scenes.first_frequency(scene,
-        E=...)``
+    scene : str or None -- scene name for
+        ``ancf_core.scene_analysis.first_frequency(scene, E=...)``
     E_start : float -- Young's modulus the scene fit starts from [Pa]
 
     Returns
@@ -266,13 +266,13 @@ def identify_record(
 def _scene_first_frequency(scene: str) -> Callable[[float], float]:
     """Return E -> the scene's first natural frequency [Hz]; say why if none."""
     try:
-        from ancf_core import scenes
+        from ancf_core import scene_analysis
     except ImportError as exc:
         raise ValueError(f"scene {scene!r} not available yet: {exc}") from None
-    first_frequency = getattr(scenes, "first_frequency", None)
+    first_frequency = getattr(scene_analysis, "first_frequency", None)
     if first_frequency is None:
         raise ValueError(
-            f"scene {scene!r} not available yet: ancf_core.scenes has no "
+            f"scene {scene!r} not available yet: ancf_core.scene_analysis has no "
             "first_frequency(scene, E=...)"
         )
 

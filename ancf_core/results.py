@@ -22,8 +22,17 @@ COMPONENTS = ("x", "y", "z")
 NETCDF_SUFFIXES = (".nc", ".nc4", ".netcdf")
 
 
-def _attr_value(v: Any) -> Any:
-    """Return a netCDF-serializable attribute value."""
+def attr_value(v: Any) -> Any:
+    """Return v as a netCDF-serializable attribute value.
+
+    bool -> int; numbers and strings unchanged; a numeric sequence -> ndarray, another
+    sequence -> its str(list); anything else -> str.
+
+    Examples
+    --------
+    >>> attr_value(True), attr_value((1.0, 2.0)).tolist(), attr_value(("a", "b"))
+    (1, [1.0, 2.0], "['a', 'b']")
+    """
     if isinstance(v, bool | np.bool_):
         return int(v)
     if isinstance(v, int | float | str | np.integer | np.floating):
@@ -47,9 +56,9 @@ def base_attrs(
         "Conventions": "CF-1.8",
     }
     for k, v in params.items():
-        attrs[f"param_{k}"] = _attr_value(v)
+        attrs[f"param_{k}"] = attr_value(v)
     for k, v in stats.items():
-        attrs[k] = _attr_value(v)
+        attrs[k] = attr_value(v)
     return attrs
 
 

@@ -1,6 +1,6 @@
 """``ancf simulate``: time-integrate a scene, with a progress bar and partial results.
 
-A thin layer over :func:`ancf_core.simulation.simulate_scene`.
+A thin layer over :func:`ancf_core.scene_simulation.simulate_scene`.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from ancf_core.atomic import check_output_path, partial_path
 from ancf_core.cli import add_scene_arguments, emit_json
 from ancf_core.cli_types import positive_float as _positive_float
 from ancf_core.cli_types import positive_int as _positive_int
-from ancf_core.simulation import INTEGRATORS, make_integrator
+from ancf_core.scene_simulation import INTEGRATORS, make_integrator
 from ancf_core.solvers.simulate import DeferredInterrupt
 
 
@@ -150,7 +150,7 @@ def _run_and_write(args: argparse.Namespace, values: dict[str, str],
     """Run the simulation, write it as ``files`` says, print; return the exit code."""
     from ancf_core.limits import DEFAULT_LIMITS, SizeLimits
     from ancf_core.results import write_netcdf
-    from ancf_core.simulation import simulate_scene
+    from ancf_core.scene_simulation import simulate_scene
 
     try:
         ds = simulate_scene(args.scene, values,

@@ -32,9 +32,9 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from ancf_core.analysis import build_scene
 from ancf_core.model.rotating_frame import RotatingFrameForces
 from ancf_core.results import base_attrs, node_coords, positions_variable
+from ancf_core.scene_analysis import build_scene
 from ancf_core.scenes import get_scene
 from ancf_core.solvers.gyroscopic import solve_gyroscopic_modes, split_velocity_jacobian
 from ancf_core.solvers.static import solve_static

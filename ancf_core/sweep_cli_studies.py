@@ -2,8 +2,8 @@
 
 This module belongs to the command line layer (with :mod:`ancf_core.sweep_cli`): it
 adapts the studies of the library and of the other packages -- a scene simulation
-(``ancf_core.simulation``), the helicoseir continuation (``helicoseir_study``), an FMU
-run (``fmu``) -- to :class:`ancf_core.sweep.SweepStudy`, which the command passes to
+(``ancf_core.scene_simulation``), the helicoseir continuation (``helicoseir_study``), an
+FMU run (``fmu``) -- to :class:`ancf_core.sweep.SweepStudy`, which the command passes to
 :func:`ancf_core.sweep.run_sweep`.  The sweep package itself imports none of them.
 
 Each ``run`` receives only the values the user gave (``--set`` plus one grid point),
@@ -28,7 +28,7 @@ from ancf_core.sweep.study import Kind, SweepParameter, SweepStudy
 __all__ = ["STUDIES", "get_study"]
 
 
-# --- simulate: a scene simulation (ancf_core.simulation.simulate_scene) -------------
+# --- simulate: a scene simulation (ancf_core.scene_simulation.simulate_scene) -------
 
 _SIMULATE_OPTIONS = (
     SweepParameter("scene", "", "scene name (ancf scenes)", "str"),
@@ -63,7 +63,7 @@ def _simulate_parameters(given: Mapping[str, Any]) -> tuple[SweepParameter, ...]
 
 
 def _run_simulate(values: Mapping[str, Any]) -> xr.Dataset:
-    from ancf_core.simulation import simulate_scene
+    from ancf_core.scene_simulation import simulate_scene
 
     options = {p.name for p in _SIMULATE_OPTIONS} - {"scene"}
     kwargs = {k: v for k, v in values.items() if k in options}

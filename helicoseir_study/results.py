@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from ancf_core.results import _attr_value, write_netcdf
+from ancf_core.results import attr_value, write_netcdf
 from helicoseir_study.continuation import Branch
 
 POINT_TYPES = ("regular", "endpoint", "branch_point", "fold", "stability_change")
@@ -48,7 +48,7 @@ def chain_attrs(params: Any) -> dict[str, Any]:
     beside each dimensional one (as ``bifurcation_omega_units``)."""
     attrs: dict[str, Any] = {}
     for fld in dataclasses.fields(params):
-        attrs[f"chain_{fld.name}"] = _attr_value(getattr(params, fld.name))
+        attrs[f"chain_{fld.name}"] = attr_value(getattr(params, fld.name))
         if fld.name in CHAIN_UNITS:
             attrs[f"chain_{fld.name}_units"] = CHAIN_UNITS[fld.name]
     return attrs
@@ -331,7 +331,7 @@ def build_dataset(
     }
     attrs: dict[str, Any] = chain_attrs(params)
     for fld in dataclasses.fields(options):
-        attrs[f"study_{fld.name}"] = _attr_value(getattr(options, fld.name))
+        attrs[f"study_{fld.name}"] = attr_value(getattr(options, fld.name))
     kol = kolodner_omegas(params, max(len(bifurcation_omega), 3))
     attrs.update(
         title="rotating chain (helicoseir): branches of quasi-equilibria",

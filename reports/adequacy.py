@@ -43,10 +43,10 @@ import numpy as np
 import xarray as xr
 from _common import parse_args, provenance_line, write_sidecar
 
-from ancf_core.analysis import modal_analysis, static_analysis
 from ancf_core.atomic import atomic_path, write_text
 from ancf_core.results import write_netcdf
-from ancf_core.simulation import simulate_scene
+from ancf_core.scene_analysis import modal_analysis, static_analysis
+from ancf_core.scene_simulation import simulate_scene
 
 TOLERANCE = 0.01
 

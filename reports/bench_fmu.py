@@ -6,7 +6,7 @@ rho_inf 0.8, substep 1 ms, communication step 10 ms, constant drive, 0.5 s simul
 - ``fmpy``: ``fmpy.simulate_fmu`` of the whole run, wall time / number of doSteps;
 - ``ctypes``: the FMU's own ``fmi2DoStep`` function pointer called in a plain loop
   (no fmpy wrapper between the steps), wall time / number of doSteps;
-- ``native``: ``ancf_core.simulation.simulate_scene`` of the same run (same
+- ``native``: ``ancf_core.scene_simulation.simulate_scene`` of the same run (same
   formulation, integrator and step; Python generalized-alpha with compiled kernels),
   wall time / number of communication steps;
 
@@ -347,7 +347,7 @@ def _dostep_section(args: argparse.Namespace, build_md: list[str]) -> int:
             value = float(options["omega"])
             t_ctypes = _ctypes_loop(path, input_name, value, n, h)
             t_fmpy = _fmpy_run(path, input_name, value, stop, h)
-            from ancf_core.simulation import simulate_scene
+            from ancf_core.scene_simulation import simulate_scene
 
             params_of, _ = NATIVE_SCENES[scene]
             simulate_scene(scene, params_of(options, {}), t_end=0.02, dt=1e-3)  # warm

@@ -255,7 +255,7 @@ def per_step_scaling(meshes, h, t_end, repeats, out_rows):
 
 def strip_defaults(t_end, out_rows):
     """``ancf simulate rotating_strip --t-end T`` with every default: CPU / simulated."""
-    from ancf_core.simulation import simulate_scene
+    from ancf_core.scene_simulation import simulate_scene
 
     simulate_scene("rotating_strip", t_end=min(t_end, 0.05))  # compile / load first
     ds = simulate_scene("rotating_strip", t_end=t_end)
@@ -288,7 +288,7 @@ def strip_mesh_study(meshes, reference_mesh, t_end, out_rows):
     error of each tip component is max over t of |r_n(t) - r_ref(t)|; the observed
     order is the log-log slope against the element length.
     """
-    from ancf_core.simulation import simulate_scene
+    from ancf_core.scene_simulation import simulate_scene
 
     def run(n):
         return simulate_scene("rotating_strip", {"n_elements": n}, t_end=t_end,

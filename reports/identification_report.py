@@ -14,14 +14,13 @@ import json
 import numpy as np
 from _common import HERE, check, parse_args, plt, save_figure, write_json, write_sidecar
 
-from ancf_core.analysis import modal_analysis
 from ancf_core.identification import (
     identify_modes,
     match_youngs_modulus,
     rayleigh_from_fit,
     read_decay_record,
 )
-from ancf_core.scenes import first_frequency
+from ancf_core.scene_analysis import first_frequency, modal_analysis
 
 #: The decay record (synthetic, made to look like the paper's camera record).
 RECORD = HERE / "data" / "stepped_beam_decay.csv"

@@ -12,7 +12,7 @@ import numpy as np
 from _common import check, parse_args, plt, save_figure, write_sidecar
 
 from ancf_core.results import write_netcdf
-from ancf_core.simulation import simulate_scene
+from ancf_core.scene_simulation import simulate_scene
 
 #: scene -> (params, simulate kwargs, quick params, quick kwargs, outputs to plot, text)
 RUNS = {

@@ -36,8 +36,8 @@ from _common import parse_args, plt, save_figure, write_sidecar
 
 from ancf_core.atomic import atomic_path, write_text
 from ancf_core.results import write_netcdf
+from ancf_core.scene_simulation import simulate_scene
 from ancf_core.scenes import get_scene
-from ancf_core.simulation import simulate_scene
 from ancf_core.solvers.integrators import ExplicitRungeKutta
 from ancf_core.solvers.modal import solve_modes
 from ancf_core.solvers.simulate import simulate

@@ -19,6 +19,12 @@ from ancf_core.compile import compile_function
 from ancf_core.model.mesh import Mesh
 
 
+#: Element SX tangent kernels larger than this (instructions) are replaced by forward
+#: derivatives of the force kernel in ``Model.tangent_function(element_tangent="auto")``:
+#: Beam2D 4.2k, Cable3D 10.8k (kept: fast), Beam3D 130k (C compile of minutes).
+TANGENT_KERNEL_MAX_INSTRUCTIONS = 50_000
+
+
 def to_dm(matrix) -> ca.DM:
     """Return a CasADi DM of a SciPy sparse matrix in canonical form.
 
@@ -147,8 +153,6 @@ class Assembler:
         fn = self._maps.get(key)
         if fn is not None:
             return fn
-        from ancf_core.model.model import TANGENT_KERNEL_MAX_INSTRUCTIONS
-
         k = self.mesh.element.kernels
         kernel = {"energy": k.energy, "force": k.force, "tangent": k.tangent}[key]
         if (key == "tangent" and kernel.is_a("SXFunction")

@@ -21,7 +21,11 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from ancf_core.model.assembly import Assembler, to_dm
+from ancf_core.model.assembly import (
+    TANGENT_KERNEL_MAX_INSTRUCTIONS,
+    Assembler,
+    to_dm,
+)
 from ancf_core.model.constraints import Elimination, NodeConstraint
 from ancf_core.model.loads import (
     NodalForce,
@@ -79,12 +83,6 @@ class RayleighDamping:
                 raise ValueError(f"RayleighDamping: {name} must be finite, got {v!r}")
         if self.beta < 0:
             raise ValueError(f"RayleighDamping: beta must be >= 0, got {self.beta!r}")
-
-
-#: Element SX tangent kernels larger than this (instructions) are replaced by forward
-#: derivatives of the force kernel in ``Model.tangent_function(element_tangent="auto")``:
-#: Beam2D 4.2k, Cable3D 10.8k (kept: fast), Beam3D 130k (C compile of minutes).
-TANGENT_KERNEL_MAX_INSTRUCTIONS = 50_000
 
 
 class Model:

@@ -82,25 +82,6 @@ SCENES: dict[str, SceneSpec] = {
 }
 
 
-def first_frequency(scene: str, *, E: float, about: str = "reference", **params) -> float:
-    """Return the lowest natural frequency [Hz] of ``scene`` with Young's modulus ``E``.
-
-    Linearized about the undeformed state by default; ``about="static"`` linearizes about
-    the static equilibrium under the scene's loads (gravity sag).  For the stepped beam's
-    decay record (``reports/data/stepped_beam_decay.csv``) the reference linearization
-    reproduces the second measured frequency too (within 0.02% with E fitted on the
-    first), the sagged one does not (1.3% low; the numbers are in
-    ``reports/identification/identification.json``), so the reference is the default.
-    Used by ``ancf identify --scene`` to fit E.
-    """
-    from ancf_core.analysis import modal_analysis
-
-    spec = get_scene(scene)
-    spec.parameter("E")  # the scene must have a Young's modulus to fit
-    ds = modal_analysis(scene, {**params, "E": E}, count=1, about=about)
-    return float(ds.frequency.values[0])
-
-
 def get_scene(name: str) -> SceneSpec:
     """Return the scene called ``name``; ValueError lists the known scenes otherwise."""
     if name not in SCENES:
@@ -108,5 +89,4 @@ def get_scene(name: str) -> SceneSpec:
     return SCENES[name]
 
 
-__all__ = ["SCENES", "Output", "Parameter", "SceneModel", "SceneSpec", "first_frequency",
-           "get_scene"]
+__all__ = ["SCENES", "Output", "Parameter", "SceneModel", "SceneSpec", "get_scene"]

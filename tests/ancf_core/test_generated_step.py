@@ -15,8 +15,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ancf_core.scene_simulation import simulate_scene
 from ancf_core.scenes import get_scene
-from ancf_core.simulation import simulate_scene
 from ancf_core.solvers.integrators import GeneralizedAlpha, GeneratedGeneralizedAlpha
 from ancf_core.solvers.integrators.step_codegen import build_step_functions
 from ancf_core.solvers.simulate import simulate

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from scipy.special import j0, jn_zeros
 
+from ancf_core.scene_simulation import simulate_scene
 from ancf_core.scenes import get_scene
-from ancf_core.simulation import simulate_scene
 
 
 def test_air_drag_removes_angular_momentum_at_rate_c():

@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 from scipy import optimize
 
-from ancf_core.analysis import modal_analysis, static_analysis
 from ancf_core.model.hybrid import HybridBeam, ModalSegment, clamped_free_roots
 from ancf_core.model.model import RayleighDamping
+from ancf_core.scene_analysis import modal_analysis, static_analysis
 from ancf_core.scenes import get_scene
 from ancf_core.solvers.protocol import check_system
 from ancf_core.solvers.static import solve_static

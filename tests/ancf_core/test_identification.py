@@ -19,7 +19,7 @@ import pytest
 import scipy.linalg
 import xarray as xr
 
-import ancf_core.scenes
+import ancf_core.scene_analysis
 from ancf_core.identification import (
     MIN_SAMPLES,
     IdentificationOptions,
@@ -576,7 +576,7 @@ def test_cli_bad_record_one_line_exit_2(tmp_path, capsys):
 
 
 def test_cli_scene_not_available(record, capsys, monkeypatch):
-    monkeypatch.delattr(ancf_core.scenes, "first_frequency", raising=False)
+    monkeypatch.delattr(ancf_core.scene_analysis, "first_frequency", raising=False)
     code, _, err = run_cli(
         ["identify", str(record[0]), "--scene", "stepped_beam"], capsys
     )
@@ -595,7 +595,7 @@ def test_cli_scene_youngs_modulus(record, capsys, monkeypatch):
         return cantilever_frequency(E, L=length)
 
     monkeypatch.setattr(
-        ancf_core.scenes, "first_frequency", first_frequency, raising=False
+        ancf_core.scene_analysis, "first_frequency", first_frequency, raising=False
     )
     code, out, err = run_cli(
         ["identify", str(record[0]), "--scene", "stepped_beam", "--json"], capsys

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from reference_solutions import BETA_L_CLAMPED_FREE
 
-from ancf_core.analysis import modal_analysis
+from ancf_core.scene_analysis import modal_analysis
 
 
 def exact_hz(n_modes, L=1.0, EI=1.0, mu=1.0):

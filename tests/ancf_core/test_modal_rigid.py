@@ -8,7 +8,7 @@ mode is a true zero, which the eigensolver returns as round-off (about 1e-8 Hz h
 import numpy as np
 import pytest
 
-from ancf_core.analysis import modal_analysis
+from ancf_core.scene_analysis import modal_analysis
 
 
 def test_pinned_pendulum_has_one_rigid_mode_at_zero():

@@ -6,7 +6,7 @@ support reactions equal the applied loads (equilibrium of the whole body).
 
 import numpy as np
 
-from ancf_core.analysis import build_scene
+from ancf_core.scene_analysis import build_scene
 from ancf_core.solvers.static import solve_static
 
 

@@ -29,7 +29,6 @@ from plate_reference import (
 from reference_solutions import elastica_tip as elastica  # elliptic integrals, SciPy
 from scipy.spatial.transform import Rotation
 
-from ancf_core.analysis import modal_analysis, static_analysis
 from ancf_core.elements.plate import KirchhoffPlate
 from ancf_core.model.constraints import NodeConstraint
 from ancf_core.model.model import Model
@@ -40,6 +39,7 @@ from ancf_core.model.plate_mesh import (
     edge_weights,
     rectangular_mesh,
 )
+from ancf_core.scene_analysis import modal_analysis, static_analysis
 from ancf_core.scenes import get_scene
 from ancf_core.solvers.modal import solve_modes
 

@@ -139,7 +139,7 @@ def test_sigint_during_simulate_keeps_consistent_points_and_exits_130(
     assert np.all(np.diff(t) > 0)
     # Reference: the same run, uninterrupted, to the last recorded time; a point
     # recorded from a state in flight (mid-Newton) would differ from it.
-    from ancf_core.simulation import simulate_scene
+    from ancf_core.scene_simulation import simulate_scene
 
     n = min(t.size, 200)
     ref = simulate_scene(
@@ -451,7 +451,7 @@ def test_warnings_are_one_line(capsys: pytest.CaptureFixture[str]) -> None:
 
 def test_limits_refuse_past_them_and_allow_below(tmp_path: Path) -> None:
     from ancf_core.limits import SizeLimits
-    from ancf_core.simulation import simulate_scene
+    from ancf_core.scene_simulation import simulate_scene
 
     tight = SizeLimits(max_steps=50)
     with pytest.raises(ValueError, match="max_steps=50"):

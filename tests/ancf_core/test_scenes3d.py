@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from scipy import integrate, optimize
 
-from ancf_core.analysis import modal_analysis, static_analysis
+from ancf_core.scene_analysis import modal_analysis, static_analysis
 from ancf_core.scenes import get_scene
 from ancf_core.solvers.static import solve_static
 

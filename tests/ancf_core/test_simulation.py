@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from reference_solutions import BETA_L_CLAMPED_FREE
 
-from ancf_core.analysis import modal_analysis
 from ancf_core.results import check_units
-from ancf_core.simulation import simulate_scene
+from ancf_core.scene_analysis import modal_analysis
+from ancf_core.scene_simulation import simulate_scene
 
 
 def zero_crossing_period(t, y):

@@ -30,8 +30,8 @@ import pytest
 import scipy.linalg as sla
 from reference_solutions import BETA_L_CLAMPED_FREE
 
-from ancf_core.analysis import modal_analysis
 from ancf_core.cli import main
+from ancf_core.scene_analysis import modal_analysis
 from ancf_core.scenes.rotating_strip import section_properties
 from ancf_core.solvers.gyroscopic import solve_gyroscopic_modes
 from ancf_core.spin_analysis import spin_modal_analysis

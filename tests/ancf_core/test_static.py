@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 from reference_solutions import elastica_tip
 
-from ancf_core.analysis import static_analysis
 from ancf_core.elements.beam2d import Beam2D
 from ancf_core.model.constraints import NodeConstraint
 from ancf_core.model.loads import NodalForce
 from ancf_core.model.mesh import Segment, line_mesh
 from ancf_core.model.model import Model
+from ancf_core.scene_analysis import static_analysis
 from ancf_core.solvers.static import StaticOptions, StaticSolveFailed, solve_static
 
 

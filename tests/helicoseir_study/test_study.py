@@ -220,7 +220,7 @@ def test_spin_up_simulation_settles_on_the_mode1_branch():
     and spun up smoothly over 30 s to omega = 4.7 rad/s = 1.5 sqrt(g/L), settles by
     t = 60 s within 2 % of the continuation's free-end radius (measured 0.05 %; the
     remaining transient decays with eta)."""
-    from ancf_core.simulation import simulate_scene
+    from ancf_core.scene_simulation import simulate_scene
 
     settings = {
         "model": "2d",
