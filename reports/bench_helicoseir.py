@@ -176,16 +176,16 @@ QUANTITY_LABELS = {
 def _accuracy_settings(quick: bool) -> list[dict]:
     """The (model, method, frame, n_elements, inertial steps) settings of the chart."""
     direct = (3, 4, 8) if quick else (2, 3, 4, 6, 8, 12, 16, 24, 32)
-    rotating = {"2d": (4,), "3d": (4,)} if quick else {"2d": (3, 4, 6, 8, 12),
-                                                       "3d": (3, 4, 6, 8)}
-    inertial = ((4, 32),) if quick else ((4, 32), (4, 64), (4, 128), (8, 64), (8, 128))
+    rotating = (4,) if quick else (3, 4, 6, 8, 12, 16)
+    inertial = ((4, 32),) if quick else (
+        (4, 32), (4, 64), (4, 128), (8, 64), (8, 128), (8, 256), (8, 512), (12, 256))
     settings = []
     for model in ("2d", "3d"):
         settings += [dict(model=model, method="direct", frame="", n_elements=n,
                           inertial_steps=0) for n in direct]
     for model in ("2d", "3d"):
         settings += [dict(model=model, method="shooting", frame="rotating",
-                          n_elements=n, inertial_steps=0) for n in rotating[model]]
+                          n_elements=n, inertial_steps=0) for n in rotating]
     settings += [dict(model="3d", method="shooting", frame="inertial", n_elements=n,
                       inertial_steps=k) for n, k in inertial]
     return settings
@@ -226,6 +226,48 @@ def _timed(fn, repeat_below: float = 0.0, repeats: int = 3):
     return out, cpu
 
 
+def _build_cpu(setting: dict, omega_max: float) -> float:
+    """CPU seconds (this process and the C compiler) of ChainModel and a short study of
+    the setting to ``omega_max`` [rad s-1]: the kernels compile (or load from the cache)
+    at their first use, the inertial flow's engine when the inertial branch starts."""
+    c0 = _cpu()
+    params = ChainParameters(n_elements=setting["n_elements"], model=setting["model"])
+    ChainModel(params)
+    inertial = {"inertial_steps": setting["inertial_steps"]} if setting[
+        "inertial_steps"] else {}
+    run_study(params, StudyOptions(modes=(1,), method=setting["method"],
+                                   frame=setting["frame"] or "rotating",
+                                   omega_max=omega_max, stability_3d=False, **inertial))
+    return _cpu() - c0
+
+
+def cold_builds(settings: list[dict], omega_max: float) -> list[dict]:
+    """Build CPU with an empty kernel cache, then again from that cache, per setting,
+    each in a fresh process (XDG_CACHE_HOME: a temporary directory)."""
+    import subprocess
+    import tempfile
+
+    rows = []
+    for st in settings:
+        code = ("import bench_helicoseir as b; "
+                f"print(b._build_cpu({st!r}, {omega_max!r}))")
+        row = {**st, "load": round(os.getloadavg()[0], 2)}
+        with tempfile.TemporaryDirectory(prefix="ancf-bench-cold-") as cache:
+            env = {**os.environ, "XDG_CACHE_HOME": cache}
+            for key in ("cold", "warm"):
+                proc = subprocess.run([sys.executable, "-c", code], cwd=HERE, env=env,
+                                      capture_output=True, text=True, timeout=3600)
+                if proc.returncode != 0:
+                    raise RuntimeError(f"cold build of {st}: {proc.stderr[-2000:]}")
+                row[f"cpu_build_{key}"] = float(proc.stdout.split()[-1])
+        row["cpu_compile"] = row["cpu_build_cold"] - row["cpu_build_warm"]
+        rows.append(row)
+        print(f"accuracy: cold build {_setting_label(row)}: "
+              f"{row['cpu_build_cold']:.1f} s CPU, from the cache "
+              f"{row['cpu_build_warm']:.2f} s (load {row['load']})", flush=True)
+    return rows
+
+
 def _rod_reference() -> dict:
     """omega_1..3 and the mode-1 radius of the continuum rod with the chain's EI, EA,
     mu, L (tests/whirling_rod_reference.py), and their change with solve_bvp's tol."""
@@ -259,11 +301,11 @@ def _last_point(ds, mode: int, omega: float) -> tuple[float, str]:
     """The free-end radius [m] of branch ``mode`` at its end ``omega`` [rad s-1]."""
     b = int(np.flatnonzero(ds["mode"].values == mode)[0])
     k = int(ds["n_points"].values[b]) - 1
-    status = str(ds["status"].values[b])
+    status = f"{ds['status'].values[b]} ({ds['message'].values[b]})"
     if k < 0:
         return math.nan, f"branch {mode}: {status}"
     end = float(ds["omega"].values[b, k])
-    if status != "completed" or abs(end / omega - 1) > 1e-9:
+    if str(ds["status"].values[b]) != "completed" or abs(end / omega - 1) > 1e-9:
         return math.nan, f"branch {mode}: {status}, ends at omega={end:.6g} rad/s"
     return float(ds["free_end_radius"].values[b, k]), "ok"
 
@@ -273,21 +315,16 @@ def _accuracy_case(setting: dict, ref: dict) -> dict:
     params = ChainParameters(n_elements=setting["n_elements"], model=setting["model"])
     scale = params.omega_scale
     row = {**setting, "load": round(os.getloadavg()[0], 2)}
-    # build (or load) the kernels outside the timing; the inertial flow's compiled
-    # engine is built by a short inertial study to 1.1 omega_1
-    _, row["cpu_build"] = _timed(lambda: ChainModel(params))
     inertial = setting["frame"] == "inertial"
     extra = {"inertial_steps": setting["inertial_steps"]} if inertial else {}
     frame = setting["frame"] or "rotating"
     notes = []
-    if inertial:
-        warm = StudyOptions(modes=(1,), method="shooting", frame="inertial",
-                            omega_max=1.1 * ref["omega_1"], stability_3d=False, **extra)
-        try:
-            _, cpu = _timed(lambda: run_study(params, warm))
-            row["cpu_build"] += cpu
-        except Exception as exc:  # reported in the row; the timed study says more
-            notes.append(f"warm-up: {type(exc).__name__}: {exc}")
+    # build (or load) the kernels outside the timing: a short study to 1.1 omega_1
+    try:
+        row["cpu_build"] = _build_cpu(setting, 1.1 * ref["omega_1"])
+    except Exception as exc:  # reported in the row; the timed study says more
+        row["cpu_build"] = math.nan
+        notes.append(f"build: {type(exc).__name__}: {exc}")
     if inertial:  # its branch points are the direct method's (StudyOptions.frame)
         for i in range(3):
             row[f"omega_{i + 1}"] = row[f"err_omega_{i + 1}"] = math.nan
@@ -320,6 +357,16 @@ def _accuracy_case(setting: dict, ref: dict) -> dict:
     row["err_radius"] = abs(row["radius"] / ref["radius"] - 1)
     row["note"] = "; ".join(notes)
     return row
+
+
+def _cold_settings(quick: bool) -> list[dict]:
+    """One mesh per kind of build: the 2d and 3d kernels, and the inertial flow."""
+    n = 4 if quick else 8
+    kinds = [("2d", "direct", "", 0)] if quick else [
+        ("2d", "direct", "", 0), ("3d", "direct", "", 0),
+        ("3d", "shooting", "inertial", 64)]
+    return [dict(model=m, method=me, frame=f, n_elements=n, inertial_steps=k)
+            for m, me, f, k in kinds]
 
 
 def _cpu_key(quantity: str) -> str:
@@ -377,9 +424,10 @@ def _plot_accuracy(rows: list[dict], best: dict, path: Path) -> None:
 def accuracy(out: Path, quick: bool) -> None:
     """Error against the independent rod versus CPU time, per quantity (module doc)."""
     ref = _rod_reference()
-    print(f"accuracy: rod reference omega_n / sqrt(g/L) = "
-          f"{[round(ref[f'omega_{i}'] / ChainParameters().omega_scale, 8) for i in (1, 2, 3)]}"
-          f", radius {ref['radius']:.9f} m (tol change {ref['tolerance_change']:.1e}, "
+    scale = ChainParameters().omega_scale
+    scaled = [round(ref[f"omega_{i}"] / scale, 8) for i in (1, 2, 3)]
+    print(f"accuracy: rod reference omega_n / sqrt(g/L) = {scaled}, radius "
+          f"{ref['radius']:.9f} m (tol change {ref['tolerance_change']:.1e}, "
           f"{ref['cpu']:.1f} s CPU)", flush=True)
     rows = []
     for setting in _accuracy_settings(quick):
@@ -387,8 +435,9 @@ def accuracy(out: Path, quick: bool) -> None:
         rows.append(row)
         errs = " ".join(f"{row[f'err_{q}']:.1e}" for q in QUANTITIES)
         print(f"accuracy: {_setting_label(row):55s} build {row['cpu_build']:6.2f} s, "
-              f"omega {row['cpu_omega']:7.2f} s, radius {row['cpu_radius']:7.2f} s CPU; "
-              f"errors {errs} (load {row['load']}) {row['note']}", flush=True)
+              f"omega {row['cpu_omega']:7.2f} s, radius {row['cpu_radius']:7.2f} s "
+              f"CPU; errors {errs} (load {row['load']}) {row['note']}", flush=True)
+    cold = cold_builds(_cold_settings(quick), 1.1 * ref["omega_1"])
     best: dict = {}
     for q in QUANTITIES:
         best[q] = {}
@@ -404,10 +453,11 @@ def accuracy(out: Path, quick: bool) -> None:
     write_json(out / "bench_accuracy.json",
                {"provenance": prov, "reference": ref, "targets": list(TARGETS),
                 "cpu_units": "s", "errors": "relative, |value / reference - 1|",
-                "rows": rows, "cheapest": best})
+                "rows": rows, "cold_builds": cold, "cheapest": best})
     columns = ["model", "method", "frame", "n_elements", "inertial_steps", "load",
-               "cpu_build", "cpu_omega", "omega_1", "omega_2", "omega_3", "err_omega_1",
-               "err_omega_2", "err_omega_3", "cpu_radius", "radius", "err_radius", "note"]
+               "cpu_build", "cpu_omega", "omega_1", "omega_2", "omega_3",
+               "err_omega_1", "err_omega_2", "err_omega_3", "cpu_radius", "radius",
+               "err_radius", "note"]
     buf = io.StringIO()
     buf.write(f"# {provenance_line()}\n")
     buf.write("# units: cpu_* s (time.process_time + children), omega_* rad s-1, "
@@ -421,29 +471,34 @@ def accuracy(out: Path, quick: bool) -> None:
     def fmt(x: float, spec: str) -> str:
         return "-" if not math.isfinite(x) else format(x, spec)
 
-    scale = ChainParameters().omega_scale
     lines = [
         "# helicoseir: speed against accuracy",
         "",
         provenance_line(),
         "",
-        "Relative error of the study's omega_1..3 and of the mode-1 free-end radius at "
-        f"{RADIUS_OMEGA:g} sqrt(g/L) against the continuum rod with the chain's EI, EA, mu, "
-        "L (tests/whirling_rod_reference.py: the linearized rod's eigenvalues and the "
-        "nonlinear rod's relative equilibrium by scipy.integrate.solve_bvp; changing its "
-        f"tolerance moves them by {ref['tolerance_change']:.1e}), versus the CPU time "
-        "(time.process_time of this process plus its children) of the study call, "
-        f"the least of up to 3 runs for calls under {REPEAT_BELOW:g} s, stability_3d off.  "
-        "3d direct and rotating-frame shooting follow the spatial cable restricted to "
-        "its plane: the 2d discretization, so the same errors at another cost.  omega_n: one study, modes=(3,), straight chain to "
-        f"{MODES_OMEGA_MAX:g} sqrt(g/L); the inertial study takes its branch points from "
-        "the direct method (StudyOptions.frame), so it has no omega_n of its own.  "
-        f"Radius: one study, modes=(1,), omega_max = {RADIUS_OMEGA:g} sqrt(g/L), its "
-        "last point.  Build: the CPU of ChainModel before the timed calls (kernel "
-        "generation and compilation, or the cache's load) plus, for inertial shooting, a "
-        "short inertial study to 1.1 omega_1 that builds its compiled flow.  Timings are "
-        "inflated by the load (column load: 1-minute average at the start of the row; "
-        "2 cores shared).",
+        " ".join([
+            "Relative error of the study's omega_1..3 and of the mode-1 free-end",
+            f"radius at {RADIUS_OMEGA:g} sqrt(g/L) against the continuum rod with the",
+            "chain's EI, EA, mu, L (tests/whirling_rod_reference.py: the linearized",
+            "rod's eigenvalues and the nonlinear rod's relative equilibrium by",
+            "scipy.integrate.solve_bvp; changing its tolerance moves them by",
+            f"{ref['tolerance_change']:.1e}), versus the CPU time (time.process_time",
+            "of this process plus its children) of the study call, the least of up to",
+            f"3 runs for calls under {REPEAT_BELOW:g} s, stability_3d off.  3d direct",
+            "and rotating-frame shooting follow the spatial cable restricted to its",
+            "plane: the 2d discretization, so the same errors at another cost.",
+            "omega_n: one study, modes=(3,), straight chain to",
+            f"{MODES_OMEGA_MAX:g} sqrt(g/L); the inertial study takes its branch",
+            "points from the direct method (StudyOptions.frame), so it has no",
+            "omega_n of its own.  Radius: one study, modes=(1,), omega_max =",
+            f"{RADIUS_OMEGA:g} sqrt(g/L), its last point.  Build: the CPU of",
+            "ChainModel and a short study of the same setting to 1.1 omega_1 before",
+            "the timed calls (the kernels and the inertial flow's engine compile at",
+            "their first use; from the kernel cache here, with an empty cache in the",
+            "last table), so the timed calls are warm.  Timings are inflated by the",
+            "load (column load: 1-minute average at the start of the row; 2 cores",
+            "shared).",
+        ]),
         "",
         "Reference: omega_n / sqrt(g/L) = "
         + ", ".join(f"{ref[f'omega_{i}'] / scale:.8f}" for i in (1, 2, 3))
@@ -465,18 +520,35 @@ def accuracy(out: Path, quick: bool) -> None:
         "",
         "## All settings",
         "",
-        "| model | method | frame | n | steps/rev | load | build CPU [s] | omega CPU [s] "
-        "| err omega_1 | err omega_2 | err omega_3 | radius CPU [s] | err radius | note |",
+        "| model | method | frame | n | steps/rev | load | build CPU [s] "
+        "| omega CPU [s] | err omega_1 | err omega_2 | err omega_3 | radius CPU [s] "
+        "| err radius | note |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
-            f"| {r['model']} | {r['method']} | {r['frame'] or '-'} | {r['n_elements']} | "
-            f"{r['inertial_steps'] or '-'} | {r['load']} | {r['cpu_build']:.2f} | "
+            f"| {r['model']} | {r['method']} | {r['frame'] or '-'} | "
+            f"{r['n_elements']} | {r['inertial_steps'] or '-'} | {r['load']} | "
+            f"{fmt(r['cpu_build'], '.2f')} | "
             f"{fmt(r['cpu_omega'], '.3g')} | {fmt(r['err_omega_1'], '.2e')} | "
             f"{fmt(r['err_omega_2'], '.2e')} | {fmt(r['err_omega_3'], '.2e')} | "
             f"{fmt(r['cpu_radius'], '.3g')} | {fmt(r['err_radius'], '.2e')} | "
             f"{r['note']} |")
+    lines += [
+        "",
+        "## Build with an empty kernel cache",
+        "",
+        "Each in a fresh process with XDG_CACHE_HOME a new temporary directory, then "
+        "again from that cache: the build column's ChainModel and short study to 1.1 "
+        "omega_1 (CPU of the process and the C compiler).",
+        "",
+        "| setting | load | cold build CPU [s] | from the cache [s] | compile [s] |",
+        "|---|---|---|---|---|",
+    ]
+    for r in cold:
+        lines.append(
+            f"| {_setting_label(r)} | {r['load']} | {r['cpu_build_cold']:.1f} | "
+            f"{r['cpu_build_warm']:.2f} | {r['cpu_compile']:.1f} |")
     write_text(out / "bench_accuracy.md", "\n".join(lines) + "\n")
     _accuracy_sidecar(out, best)
 
@@ -501,9 +573,9 @@ def _accuracy_sidecar(out: Path, best: dict) -> None:
         "Relative error of the helicoseir study against the independent continuum rod "
         "(tests/whirling_rod_reference.py, solve_bvp) versus the CPU time of the study "
         "call, over meshes (numbers at the markers: elements) and methods; stars: the "
-        "cheapest setting per target (dash-dotted: 1e-3 and 1e-5).  Cheapest per target: "
-        + ". ".join(parts) + ".  Timings on a shared 2-core machine: see the load in "
-        f"{rel}/bench_accuracy.md."
+        "cheapest setting per target (dash-dotted: 1e-3 and 1e-5).  Cheapest per "
+        "target: " + ". ".join(parts) + ".  Timings on a shared 2-core machine: see "
+        f"the load in {rel}/bench_accuracy.md."
     )
     write_sidecar(out.parent, "bench_helicoseir", [
         {"file": f"{rel}/bench_accuracy.png",
@@ -511,8 +583,8 @@ def _accuracy_sidecar(out: Path, best: dict) -> None:
          "paragraph": paragraph, "checks": checks},
         {"file": f"{rel}/bench_accuracy.md",
          "title": "helicoseir study: speed against accuracy (table)",
-         "paragraph": "Every setting's errors, CPU times and load; the cheapest setting "
-         "per quantity and target (computed from the table)."},
+         "paragraph": "Every setting's errors, CPU times and load; the cheapest "
+         "setting per quantity and target (computed from the table)."},
     ], order=46)
 
 
