@@ -195,6 +195,7 @@ _ADAPTER = r"""
 #define ENG_KU {ku}LL
 #define ENG_NAUX {n_aux}
 #define ENG_AUX_RATE {aux_rate}LL
+#define ENG_EXTRA_BYTES {extra_bytes}
 {arrays}
 static long long eng_bytes(void) {{
     return 8 * ((eng_size(ENG_N, ENG_NP, ENG_NNZ, ENG_KL, ENG_KU) + 7) / 8);
@@ -202,7 +203,7 @@ static long long eng_bytes(void) {{
 
 /* Bytes of one engine plus its scratch (error vector, parameter vector). */
 ENG_FMU_API long long {prefix}_engine_size(void) {{
-    return eng_bytes() + 8 * (2 * ENG_N + ENG_NP + 2);
+    return eng_bytes() + 8 * (2 * ENG_N + ENG_NP + 2) + ENG_EXTRA_BYTES;
 }}
 
 static double* eng_scratch(void* mem) {{ return (double*)((char*)mem + eng_bytes()); }}
@@ -231,7 +232,8 @@ ENG_FMU_API void {prefix}_engine_set_inputs(void* mem, const double* up) {{
     double* p = eng_scratch(mem) + 2 * ENG_N;
     long long i;
     for (i = 0; i < ENG_NP_MODEL; ++i) p[i] = ENG_P_MODEL[i];
-    for (i = 0; i < ENG_NC; ++i) p[ENG_NP_MODEL + i] = up[ENG_C_FROM[i]];
+    for (i = 0; i < ENG_NC; ++i)
+        if (ENG_C_FROM[i] >= 0) p[ENG_NP_MODEL + i] = up[ENG_C_FROM[i]];
     eng_set_parameters((Engine*)mem, p);
 }}
 
@@ -261,20 +263,7 @@ ENG_FMU_API int {prefix}_engine_consistent(void* mem, double* x, double t) {{
     return 0;
 }}
 
-/* One engine step of size h from x at t into x_next with the relative Newton increment
- * tolerance rtol; returns ENG_OK (0) or an ENG_* failure code. */
-ENG_FMU_API int {prefix}_engine_step(void* mem, const double* x, double t, double h,
-                                     double rtol, double* x_next) {{
-    Engine* e = (Engine*)mem;
-    int rc;
-    e->info.increment_rtol = rtol;
-    rc = eng_step(e, x, t, h, x_next, eng_scratch(mem));
-#if ENG_NAUX
-    /* the frame angle: the integral of the held rate, exact */
-    x_next[4 * ENG_N] = x[4 * ENG_N] + h * eng_scratch(mem)[2 * ENG_N + ENG_NP_MODEL + ENG_AUX_RATE];
-#endif
-    return rc;
-}}
+{step}
 {jump}
 
 ENG_FMU_API long long {prefix}_engine_iterations(void* mem) {{
@@ -299,6 +288,79 @@ MODEL_HIDDEN int {p}_engine_step(void* mem, const double* x, double t, double h,
 #define MODEL_ENGINE_STEP {p}_engine_step"""
 
 
+_STEP = r"""/* One engine step of size h from x at t into x_next with the relative Newton increment
+ * tolerance rtol; returns ENG_OK (0) or an ENG_* failure code. */
+ENG_FMU_API int {prefix}_engine_step(void* mem, const double* x, double t, double h,
+                                     double rtol, double* x_next) {{
+    Engine* e = (Engine*)mem;
+    int rc;
+    e->info.increment_rtol = rtol;
+    rc = eng_step(e, x, t, h, x_next, eng_scratch(mem));
+#if ENG_NAUX
+    /* the frame angle: the integral of the held rate, exact */
+    x_next[4 * ENG_N] = x[4 * ENG_N] + h * eng_scratch(mem)[2 * ENG_N + ENG_NP_MODEL + ENG_AUX_RATE];
+#endif
+    return rc;
+}}
+"""
+
+# The torque-driven variant's substep (fmu.engine_scenes.drive_step_model): the shaft
+# speed w = x[4n + 1] and its angle x[4n] are states; staggered shaft update, the
+# inertial velocity kept, a = abar = M^-1 f at the new rate, then the engine step.
+_TORQUE_STEP = r"""
+static double eng_tq_eval(void* mem, const double* x, double t, const double* p, int* rc) {{
+    char* base = (char*)eng_scratch(mem) + 8 * (2 * ENG_N + ENG_NP + 2 + 4 * ENG_N + 2);
+    casadi_int na, nr, ni, nw;
+    const casadi_real** arg;
+    casadi_real** res;
+    casadi_int* iw;
+    casadi_real* wk;
+    double out = 0.0;
+    eng_torque_work(&na, &nr, &ni, &nw);
+    arg = (const casadi_real**)base;
+    res = (casadi_real**)(base + sizeof(void*) * (na + 1));
+    iw = (casadi_int*)(base + sizeof(void*) * (na + nr + 2));
+    wk = (casadi_real*)((char*)iw + 8 * ((sizeof(casadi_int) * (ni + 1) + 7) / 8));
+    arg[0] = x;
+    arg[1] = &t;
+    arg[2] = p;
+    res[0] = &out;
+    *rc = eng_torque(arg, res, iw, wk, 0);
+    return out;
+}}
+
+ENG_FMU_API int {prefix}_engine_step(void* mem, const double* x, double t, double h,
+                                     double rtol, double* x_next) {{
+    Engine* e = (Engine*)mem;
+    double* scr = eng_scratch(mem);
+    double* p = scr + 2 * ENG_N;
+    double* xm = p + ENG_NP + 2;
+    long long i, k;
+    int rc = 0;
+    double w = x[4 * ENG_N + 1], tau, w1, dw;
+    p[ENG_NP_MODEL + ENG_TQ_RATE] = w;
+    tau = eng_tq_eval(mem, x, t, p, &rc);
+    if (rc != 0 || !isfinite(tau)) return 90;
+    w1 = w + h * (p[ENG_NP_MODEL + ENG_TQ_TORQUE] - tau) / p[ENG_NP_MODEL + ENG_TQ_INERTIA];
+    if (!isfinite(w1)) return 90;
+    dw = w1 - w;
+    memcpy(xm, x, sizeof(double) * (4 * ENG_N + 2));
+    for (i = 0; i < ENG_N; ++i) {{
+        double s = ENG_J0[i];
+        for (k = ENG_JP[i]; k < ENG_JP[i + 1]; ++k) s += ENG_JV[k] * x[ENG_JI[k]];
+        xm[ENG_N + i] -= dw * s;
+    }}
+    p[ENG_NP_MODEL + ENG_TQ_RATE] = w1;
+    eng_set_parameters(e, p);
+    if ({prefix}_engine_consistent(mem, xm, t) != 0) return 90;
+    e->info.increment_rtol = rtol;
+    rc = eng_step(e, xm, t, h, x_next, scr);
+    x_next[4 * ENG_N] = x[4 * ENG_N] + h * w1;
+    x_next[4 * ENG_N + 1] = w1;
+    return rc;
+}}
+"""
+
 _JUMP = r"""
 /* A jump of the frame rate (input up[ENG_JUMP_UP]) keeps the inertial velocity of the
  * free coordinates: v -= (w_new - w_old) (J q + j0), J = e_z x (.) on the nodal vectors. */
@@ -316,6 +378,16 @@ ENG_FMU_API void {prefix}_engine_jump(void* mem, double* x, const double* up_old
 }}
 """
 
+_TQ_BYTES = r"""
+/* 8-byte words of the torque Function's work arrays (after the engine's scratch) */
+static long long eng_torque_bytes(void) {
+    casadi_int na, nr, ni, nw;
+    eng_torque_work(&na, &nr, &ni, &nw);
+    return (long long)(na + nr + 2) + ((long long)sizeof(casadi_int) * (ni + 1) + 7) / 8 +
+           (long long)(nw + 1) + 8;
+}
+"""
+
 _CONFIG_JUMP = """
 MODEL_HIDDEN void {p}_engine_jump(void* mem, double* x, const double* up_old,
                                   const double* up_new);
@@ -324,11 +396,11 @@ MODEL_HIDDEN void {p}_engine_jump(void* mem, double* x, const double* up_old,
 
 def _engine_c(
     prefix: str, fns, layout, p_model, c_from, newton, *, n_aux: int = 0,
-    aux_rate: int | None = None, jump=None,
+    aux_rate: int | None = None, jump=None, extra_functions=(), torque=None,
 ) -> str:
     from ancf_core.solvers.engine.build import engine_source
 
-    src = engine_source(fns).decode()
+    src = engine_source(fns, tuple(extra_functions)).decode()
     # every engine symbol (generated Functions, engine.c's API) gets the model prefix,
     # so that several FMUs in one process never clash, also in an importer's build
     src = re.sub(r"\beng_", f"{prefix}_eng_", src)
@@ -354,7 +426,17 @@ def _engine_c(
             _c_array("double", "ENG_JV", J.data, lambda v: repr(float(v))),
             _c_array("double", "ENG_J0", j0, lambda v: repr(float(v))),
         ])
-        jump_c = _JUMP.format(prefix=prefix)
+        if up_index >= 0:
+            jump_c = _JUMP.format(prefix=prefix)
+    extra_bytes = "0"
+    if torque is not None:
+        i_rate, i_torque, i_inertia = torque
+        arrays += (f"#define ENG_TQ_RATE {int(i_rate)}LL\n"
+                   f"#define ENG_TQ_TORQUE {int(i_torque)}LL\n"
+                   f"#define ENG_TQ_INERTIA {int(i_inertia)}LL\n")
+        extra_bytes = ("(8 * (4 * ENG_N + 2) + 8 * eng_torque_bytes())")
+        arrays += _TQ_BYTES
+    step = (_TORQUE_STEP if torque is not None else _STEP).format(prefix=prefix)
     adapter = _ADAPTER.format(
         prefix=prefix,
         n=fns.n,
@@ -374,6 +456,8 @@ def _engine_c(
         n_aux=int(n_aux),
         aux_rate=int(aux_rate or 0),
         jump=jump_c,
+        step=step,
+        extra_bytes=extra_bytes,
     )
     adapter = re.sub(r"\beng_", f"{prefix}_eng_", adapter)
     return _ENGINE_PREAMBLE.format(prefix=prefix) + src + adapter
@@ -570,6 +654,8 @@ class DriveScene:
     starts: dict[str, float]  # start value per FMU variable
     rate: int | None  # index of the FrameRate variable in c
     servo: Any  # the scene's ServoSpring or None
+    variables: tuple = ()  # the FMU variables in c order (io.variables + torque's)
+    torque: Any = None  # TorqueDrive of the torque-driven variant, else None
 
 
 def _drive_options(
@@ -579,10 +665,12 @@ def _drive_options(
 
     spec = get_scene(scene)
     numeric = {p.name: p for p in spec.parameters if p.kind != "str"}
+    torque_opts = {"torque_input", io.torque.inertia.name} if io.torque else set()
     allowed = sorted(
         (set(numeric) - set(io.fixed) - {"t_end"})
         | {"max_step", "rho_inf"}
         | set(io.check_options)
+        | torque_opts
     )
     opts: dict[str, Any] = dict(io.build)
     check = {k: float(d) for k, (_, d) in io.check_options.items()}
@@ -601,6 +689,14 @@ def _drive_options(
             rho_inf = float(value)
             if not 0.0 <= rho_inf <= 1.0:
                 raise ValueError(f"rho_inf={value!r} must be in [0, 1]")
+        elif name == "torque_input":
+            if float(value) not in (0.0, 1.0):
+                raise ValueError(f"torque_input={value!r} must be 0 or 1")
+            check[name] = float(value)
+        elif name in torque_opts:
+            check[name] = float(value)
+            if not (math.isfinite(check[name]) and check[name] > 0):
+                raise ValueError(f"{name}={value!r} must be finite and > 0")
         elif name in io.check_options:
             check[name] = float(value)
             if not math.isfinite(check[name]):
@@ -639,8 +735,10 @@ def build_drive_scene(
             made[key] = spec.make({**opts, **fixed_params, **values}, **keywords)
         return made[key]
 
-    names = [v.name for v in io.variables]
-    var = {v.name: v for v in io.variables}
+    torque = io.torque if check.get("torque_input", 0.0) else None
+    variables = io.variables + ((torque.torque, torque.inertia) if torque else ())
+    names = [v.name for v in variables]
+    var = {v.name: v for v in variables}
     load_vars = [r.var for r in io.roles if isinstance(r, Load)]
     model, cols = load_columns_of(
         lambda vals: make(vals).model, [var[n].param for n in load_vars], full=True
@@ -648,7 +746,7 @@ def build_drive_scene(
     sm = make({var[n].param: 0.0 for n in load_vars})
     resolved = spec.resolve(opts)
     starts: dict[str, float] = {}
-    for v in io.variables:
+    for v in variables:
         if v.param.startswith("info:"):
             starts[v.name] = float(sm.info[v.param[5:]])
         elif v.param:
@@ -712,7 +810,14 @@ def build_drive_scene(
         model, L_full[model.elim.free], [starts[n] for n in names], terms=terms,
         element_factors=element_factors, mass_factor=mass_factor, loads_full=L_full,
     )
-    ds = DriveScene(scene, opts, check, sm, system, io, starts, rate, servo)
+    if torque:
+        starts[torque.inertia.name] = float(
+            check.get(torque.inertia.name, torque.inertia.start))
+        starts[torque.rate] = 0.0  # the shaft starts at rest
+        system.c[ix(torque.rate)] = 0.0
+        system.c[ix(torque.inertia.name)] = starts[torque.inertia.name]
+    ds = DriveScene(scene, opts, check, sm, system, io, starts, rate, servo,
+                    tuple(variables), torque)
     return ds, max_step, rho_inf
 
 
@@ -720,9 +825,10 @@ def _rotation(theta, x, y):
     return ca.cos(theta) * x - ca.sin(theta) * y, ca.sin(theta) * x + ca.cos(theta) * y
 
 
-def _drive_outputs(ds: DriveScene, x, c, t):
+def _drive_outputs(ds: DriveScene, x, c, t, outputs=None):
     """Return the FMU outputs (MX) of a drive scene from the state x = [q, v, a, abar,
-    (theta)] and the FMU variables c (declared order)."""
+    (theta, (shaft speed))] and the FMU variables c (declared order); ``outputs``:
+    the `fmu.scene_io.Out` rows (default: the scene's)."""
     from ancf_core.model.inputs import axis_cross_matrix
 
     system, model = ds.system, ds.system.model
@@ -762,7 +868,7 @@ def _drive_outputs(ds: DriveScene, x, c, t):
         return reaction
 
     ys = []
-    for o in ds.io.outputs:
+    for o in ds.io.outputs if outputs is None else outputs:
         if o.kind == "scene":
             ys.append(scene_out(o.args[0]))
         elif o.kind in ("inertial_x", "inertial_y"):
@@ -773,6 +879,8 @@ def _drive_outputs(ds: DriveScene, x, c, t):
             ys.append(ca.sqrt(X * X + Y * Y))
         elif o.kind == "angle":
             ys.append(theta)
+        elif o.kind == "rate":
+            ys.append(x[4 * n + 1])
         elif o.kind == "reaction":
             node, comp, frame = o.args
             dofs = model.mesh.node_dofs(node)
@@ -788,7 +896,7 @@ def _drive_outputs(ds: DriveScene, x, c, t):
             ys.append(ca.dot(ca.mtimes(J, qf), R() * ca.DM(held)))
         elif o.kind == "servo_force":
             r = next(r for r in ds.io.roles if isinstance(r, Servo))
-            ix = [v.name for v in ds.io.variables].index
+            ix = [v.name for v in ds.variables].index
             ys.append(ds.servo.value(qf, vf, c[ix(r.command)], c[ix(r.stiffness)],
                                      c[ix(r.damping)]))
         else:
@@ -800,7 +908,16 @@ def drive_step_model(
     scene: str, options: Mapping[str, float] | None = None
 ) -> EngineStepModel:
     """Build the engine-backed StepModel of a drive scene (`fmu.scene_io`: helicoseir,
-    rotating_strip, stepped_beam): the scene's Model, its inputs in the engine's p."""
+    rotating_strip, stepped_beam): the scene's Model, its inputs in the engine's p.
+
+    With ``torque_input=1`` (a scene with a `fmu.scene_io.TorqueDrive`) the frame rate
+    is the speed of a shaft of inertia J_s driven by the input torque T, staggered as
+    the former hand-written FMU (first order in the coupling, in the engine adapter's
+    substep): w_{n+1} = w_n + h (T - T_chain(x_n, w_n)) / J_s, then the inertial
+    velocities kept across the rate change and a = abar = M^-1 f at w_{n+1}, then the
+    engine step at w_{n+1}. Stable while J_s exceeds the tiny inertia the crank point
+    carries (its share of the consistent mass times a^2); the shaft starts at rest.
+    """
     from ancf_core.model.inputs import axis_cross_matrix
     from ancf_core.scenes import get_scene
     from ancf_core.solvers.engine.build import band_layout, build_engine_functions
@@ -809,26 +926,32 @@ def drive_step_model(
 
     ds, max_step, rho_inf = build_drive_scene(scene, options)
     io, system, model = ds.io, ds.system, ds.system.model
+    torque = ds.torque
     inputs, params = [], []
-    for v in io.variables:
+    for v in ds.variables:
+        if torque and v.name == torque.rate:
+            continue  # a state of the torque-driven variant
         kw = {"min": v.min, "max": v.max}
         q = Quantity(v.name, v.unit, v.description, ds.starts[v.name],
                      **{k: x for k, x in kw.items() if x is not None})
         (params if v.tunable else inputs).append(q)
     up_names = [q.name for q in inputs] + [q.name for q in params]
-    c_from = [up_names.index(v.name) for v in io.variables]
+    # -1: the shaft speed, from the state (torque variant)
+    c_from = [up_names.index(v.name) if v.name in up_names else -1
+              for v in ds.variables]
     fns = build_engine_functions(system, AlphaScheme(rho_inf))
     layout = band_layout(fns.pattern)
     n = fns.n
-    n_aux = 1 if ds.rate is not None else 0
+    n_aux = (1 if ds.rate is not None else 0) + (1 if torque else 0)
     q0, v0 = ds.sm.initial_state or model.initial_state()
     x = ca.MX.sym("x", 4 * n + n_aux)
     u = ca.MX.sym("u", len(inputs))
     p = ca.MX.sym("p", len(params))
     t, h = ca.MX.sym("t"), ca.MX.sym("h")
     up = ca.vertcat(u, p)
-    c = ca.vertcat(*[up[k] for k in c_from])
-    y = _drive_outputs(ds, x, c, t)
+    c = ca.vertcat(*[up[k] if k >= 0 else x[4 * n + 1] for k in c_from])
+    out_rows = io.outputs + ((torque.output,) if torque else ())
+    y = _drive_outputs(ds, x, c, t, out_rows)
     output_fn = ca.Function("output", [x, u, p, t], [y], ["x", "u", "p", "t"], ["y"])
     x0 = ca.vertcat(ca.DM(q0), ca.DM(v0), ca.DM.zeros(2 * n + n_aux))
     init_fn = ca.Function("init", [u, p, t], [x0], ["u", "p", "t"], ["x0"])
@@ -839,7 +962,7 @@ def drive_step_model(
         ["x", "u", "p", "t", "h"],
         ["x_next", "y", "res_norm", "res_floor"],
     )
-    jump = None
+    jump, extra_functions = None, ()
     if ds.rate is not None:
         # v_rel -= dw (e_z x e) on the free coordinates: the inertial velocity is kept
         elim = model.elim
@@ -847,22 +970,38 @@ def drive_step_model(
         ref = np.zeros(elim.n)
         ref[elim.fixed] = elim.fixed_reference
         Jf = J[elim.free]
-        jump = (Jf[:, elim.free].tocsr(), np.asarray(Jf @ ref).ravel(),
-                up_names.index(io.variables[ds.rate].name))
+        rate_up = -1 if torque else up_names.index(ds.variables[ds.rate].name)
+        jump = (Jf[:, elim.free].tocsr(), np.asarray(Jf @ ref).ravel(), rate_up)
+    torque_idx = None
+    if torque:
+        # T_chain(x, t, [p_model; c]) for the adapter's staggered shaft
+        xs, ts = ca.MX.sym("x", 4 * n + 2), ca.MX.sym("t")
+        pc = ca.MX.sym("p", fns.n_p)
+        n_pm = fns.n_p - len(ds.variables)
+        chain = next(o for o in io.outputs if o.kind == "axial_torque")
+        tq = _drive_outputs(ds, xs, pc[n_pm:], ts, (chain,))
+        extra_functions = (ca.Function("eng_torque", [xs, ts, pc], [tq]),)
+        names = [v.name for v in ds.variables]
+        torque_idx = (names.index(torque.rate), names.index(torque.torque.name),
+                      names.index(torque.inertia.name))
     build_opts = {k: float(v) for k, v in ds.options.items() if not isinstance(v, str)}
     build_opts.update(ds.check)
     build_opts.update(max_step=max_step, rho_inf=rho_inf)
     spec = get_scene(scene)
-    text = (f"{io.description}, {model.n_dof} free coordinates, compiled engine "
-            f"(drive-scene: {spec.description})")
+    name = f"{scene}_torque" if torque else scene
+    text = (f"{io.description}{', torque input' if torque else ''}, {model.n_dof} "
+            f"free coordinates, compiled engine (drive-scene: {spec.description})")
+    config = _CONFIG.format(p=name)
+    if jump and not torque:
+        config += _CONFIG_JUMP.format(p=name)
     return EngineStepModel(
-        name=scene,
+        name=name,
         init_fn=init_fn,
         step_fn=step_fn,
         output_fn=output_fn,
         inputs=tuple(inputs),
         parameters=tuple(params),
-        outputs=tuple(Quantity(o.name, o.unit, o.description) for o in io.outputs),
+        outputs=tuple(Quantity(o.name, o.unit, o.description) for o in out_rows),
         max_step=max_step,
         newton_tolerance=ENGINE_NEWTON.increment_rtol,
         description=describe(
@@ -872,13 +1011,14 @@ def drive_step_model(
         communication_step=io.communication_step,
         build_options=tuple(sorted(build_opts.items())),
         extra_sources=(
-            (f"{scene}_engine.c",
-             _engine_c(scene, fns, layout, model.parameter_vector(), c_from,
-                       ENGINE_NEWTON, n_aux=n_aux, aux_rate=ds.rate, jump=jump)),
+            (f"{name}_engine.c",
+             _engine_c(name, fns, layout, model.parameter_vector(), c_from,
+                       ENGINE_NEWTON, n_aux=n_aux, aux_rate=ds.rate, jump=jump,
+                       extra_functions=extra_functions, torque=torque_idx)),
         ),
-        config_lines=(_CONFIG.format(p=scene)
-                      + (_CONFIG_JUMP.format(p=scene) if jump else ""),),
+        config_lines=(config,),
     )
+
 
 def _fmi_unit(unit: str) -> str:
     """Return a UDUNITS unit in the FMI spelling ("N m" -> "N.m")."""

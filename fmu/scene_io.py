@@ -41,6 +41,7 @@ __all__ = [
     "KelvinVoigt",
     "Servo",
     "Out",
+    "TorqueDrive",
     "SceneIO",
     "SCENE_IO",
 ]
@@ -187,6 +188,20 @@ class Out:
 
 
 @dataclass(frozen=True)
+class TorqueDrive:
+    """The variant built with ``--set torque_input=1``: the FrameRate variable ``rate``
+    becomes a state, the speed of a shaft of inertia ``inertia`` (tunable, its start a
+    build option ``shaft_inertia``) driven by the input ``torque``, J_s w' = T - T_chain,
+    T_chain the ``axial_torque`` output; ``output`` (kind 'rate') reads the speed. The
+    FMU's model identifier gets the suffix ``_torque``."""
+
+    rate: str
+    torque: Var
+    inertia: Var
+    output: Out
+
+
+@dataclass(frozen=True)
 class SceneIO:
     """The FMU interface of one scene.
 
@@ -207,6 +222,7 @@ class SceneIO:
         value in the comparison run
     native_names : dict -- FMU output -> native Dataset variable where they differ
     description : str -- text of the FMU description
+    torque : TorqueDrive, optional -- the torque-driven variant
     """
 
     inputs: tuple[ParamInput | ConjugateInput, ...]
@@ -223,6 +239,7 @@ class SceneIO:
     native: dict[str, str] = field(default_factory=dict)
     native_names: dict[str, str] = field(default_factory=dict)
     description: str = ""
+    torque: TorqueDrive | None = None
 
 
 _TIP_FORCE_2D = ParamInput(
@@ -325,6 +342,14 @@ SCENE_IO: dict[str, SceneIO] = {
                       "free_end_y": "free_end_y_inertial"},
         stop_time=2.0,
         description="Helicoseir chain in the shaft frame",
+        torque=TorqueDrive(
+            "shaft_speed",
+            Var("drive_torque", "N.m", "torque applied to the shaft about z",
+                start=0.0),
+            Var("shaft_inertia", "kg.m2", "shaft inertia about z", start=0.05,
+                tunable=True, min=1e-12),
+            Out("shaft_speed", "rad/s", "angular speed of the shaft", "rate"),
+        ),
     ),
     # the strip in the hub frame, the hub speed its rate; native comparison: ancf
     # simulate rotating_strip at the constant speed omega from t = 0

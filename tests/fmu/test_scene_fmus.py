@@ -214,6 +214,38 @@ def test_speed_jump_keeps_the_chain_at_rest_in_the_inertial_frame(
     )
 
 
+@pytest.mark.slow
+def test_torque_driven_shaft_accelerates_as_its_inertia_says(tmp_path: Path) -> None:
+    # `--set torque_input=1` (build about 45 s of CPU, 2 elements). The chain hanging
+    # straight has an inertia about the axis of order mu L a^2 = 1e-4 kg m2 and its
+    # torque (~1e-7 N m here) is negligible against 0.01 N m, so omega = T t / J_s
+    # (shaft inertia 0.05 kg m2) up to that ratio.
+    path = tmp_path / "helicoseir_torque.fmu"
+    assert fmu_main(["build", "helicoseir", "--set", "torque_input=1",
+                     "--set", "n_elements=2", "-o", str(path)]) == 0
+    md = fmpy.read_model_description(str(path))
+    assert md.coSimulation.modelIdentifier == "helicoseir_torque"
+    assert [v.name for v in md.modelVariables if v.causality == "input"] == [
+        "drive_torque"
+    ]
+    assert fmpy.validation.validate_fmu(str(path)) == []
+    result = fmpy.simulate_fmu(
+        str(path), stop_time=0.05, output_interval=1e-2,
+        start_values={"drive_torque": 0.01},
+    )
+    times = result["time"]
+    np.testing.assert_allclose(
+        result["shaft_speed"], 0.01 * times / 0.05, rtol=1e-3, atol=1e-12
+    )
+    assert np.all(result["shaft_torque"][1:] > 0)  # the crank pulls the chain along
+    # the shaft angle integrates the speed of each substep: between the rectangle
+    # sums of omega = T t / J_s over the substeps
+    h = 1e-3
+    upper = 0.01 / 0.05 * h * h * np.cumsum(np.arange(1, 51))[9::10]
+    assert np.all(result["shaft_angle"][1:] <= upper * (1 + 1e-9))
+    assert np.all(result["shaft_angle"][1:] >= 0.99 * upper)
+
+
 def test_the_servo_carries_the_table_and_the_beam(
     scene_fmus: dict[str, Path],
 ) -> None:
