@@ -1,10 +1,10 @@
-"""The helicoseir scene's drive options for the higher whirls: air drag and a mode shape.
+"""The helicoseir scene's drive options for the higher whirls: drag, shape, spin-up.
 
-References: linear drag D = c M on the absolute velocity of a chain pinned on the axis
-removes angular momentum about the axis at exactly dL_z/dt = -c L_z (gravity is along the
-axis, the pin on it, internal and Kelvin-Voigt forces are torque-free), so L_z(t) = L_z(0)
-exp(-c t); the straight hanging chain's mode n is J0(j0_n sqrt(h / L)) (Kolodner 1955),
-with n - 1 sign changes below the top.
+References: linear drag D = c M on the absolute velocity of a chain pinned on the
+axis removes angular momentum about the axis at exactly dL_z/dt = -c L_z (gravity is
+along the axis, the pin on it, internal and Kelvin-Voigt forces are torque-free), so
+L_z(t) = L_z(0) exp(-c t); the straight hanging chain's mode n is J0(j0_n sqrt(h / L))
+(Kolodner 1955), with n - 1 sign changes below the top.
 """
 
 import numpy as np
@@ -16,15 +16,25 @@ from ancf_core.scenes import get_scene
 
 
 def test_air_drag_removes_angular_momentum_at_rate_c():
-    """drive=free, drag c = 0.5 s-1: L_z(t) / L_z(0) = exp(-c t) at t = 0.4 s; the
-    generalized-alpha step h = 2e-3 s gives an O((c h)^2) = 1e-6 relative rate error, the
-    tolerance 1e-4 covers the O(h^2) error of the whirling, swinging motion (the same as
-    the undamped conservation test in test_simulation.py)."""
+    """drive=free, drag c = 0.5 s-1: L_z(t) / L_z(0) = exp(-c t) up to t = 0.4 s; the
+    step h = 2e-3 s gives an O((c h)^2) = 1e-6 relative rate error, the tolerance 1e-4
+    covers the O(h^2) error of the whirling, swinging motion (as the undamped
+    conservation test in test_simulation.py)."""
     c = 0.5
-    ds = simulate_scene("helicoseir", {"drive": "free", "eta": 0.0, "n_elements": 4,
-                                       "initial_angle": 0.5, "initial_spin": 2.0,
-                                       "drag": c},
-                        rho_inf=1.0, dt=2e-3, t_end=0.4)
+    ds = simulate_scene(
+        "helicoseir",
+        {
+            "drive": "free",
+            "eta": 0.0,
+            "n_elements": 4,
+            "initial_angle": 0.5,
+            "initial_spin": 2.0,
+            "drag": c,
+        },
+        rho_inf=1.0,
+        dt=2e-3,
+        t_end=0.4,
+    )
     assert ds.attrs["status"] == "completed", ds.attrs["message"]
     L = ds.angular_momentum_z.values
     t = ds.time.values
@@ -38,8 +48,9 @@ def test_initial_mode_shape_is_the_bessel_mode_unstretched(mode):
     """Nodes on a*e_x + A J0(j0_n sqrt(h / L)) e_x + z e_z; n - 1 sign changes of the
     offset below the top; unit slopes (unstretched chain); the free end at offset A."""
     A, L, a = 0.04, 1.0, 0.01
-    sm = get_scene("helicoseir").make({"n_elements": 24, "initial_mode": mode,
-                                       "initial_amplitude": A})
+    sm = get_scene("helicoseir").make(
+        {"n_elements": 24, "initial_mode": mode, "initial_amplitude": A}
+    )
     qf = sm.model.expand(sm.initial_state[0], 0.0)
     pos = sm.model.node_positions(qf)
     s = np.linspace(0.0, L, pos.shape[0])
@@ -71,12 +82,20 @@ def test_spin_up_start_turns_the_crank_from_that_speed():
     x^4 / 2), x = t / T (integral of the smoothstep 3x^2 - 2x^3), so theta(T) = w0 T +
     (W - w0) T / 2 and theta grows at W after T; the top node sits at a (cos, sin)."""
     w0, W, T, a = 9.0, 12.0, 4.0, 0.01
-    sm = get_scene("helicoseir").make({"n_elements": 2, "spin_up_start": w0, "omega": W,
-                                       "spin_up_time": T, "attachment_radius": a})
+    sm = get_scene("helicoseir").make(
+        {
+            "n_elements": 2,
+            "spin_up_start": w0,
+            "omega": W,
+            "spin_up_time": T,
+            "attachment_radius": a,
+        }
+    )
     q0 = sm.model.initial_state()[0]
     for t in (0.3, T, T + 0.7):
         x = min(t / T, 1.0)
         theta = w0 * t + (W - w0) * T * (x**3 - 0.5 * x**4) + (W - w0) * max(t - T, 0.0)
         top = sm.model.expand(q0, t)[:3]
-        np.testing.assert_allclose(top, [a * np.cos(theta), a * np.sin(theta), 0.0],
-                                   atol=1e-14)
+        np.testing.assert_allclose(
+            top, [a * np.cos(theta), a * np.sin(theta), 0.0], atol=1e-14
+        )
