@@ -96,6 +96,30 @@ def run_task(
     return record
 
 
+#: Dask settings of the sweep's own LocalCluster (not of a scheduler given by address).
+#: Its workers run one long single-threaded task at a time, so Dask's defaults for
+#: data-heavy workloads cost CPU and buy nothing here (reports/bench_sweep.py compares
+#: both; one 6 s helicoseir point of 40 elements in a worker, measured at a load of 11:
+#: process CPU 8.8-9.8 s with the defaults, 6.5-7.1 s with these, 6.2-6.5 s in a plain
+#: process):
+#:
+#: - ``MALLOC_TRIM_THRESHOLD_`` unset: the nanny sets it to 64 kB, and setting it
+#:   turns off glibc's adaptive mmap threshold, so every array over 128 kB is a fresh
+#:   mmap whose pages fault in again (130 000-150 000 minor faults and 0.55 s of
+#:   system time a point, against 20 000-36 000 and 0.1 s);
+#: - no statistical profiler (a stack sample every 10 ms) and the system and memory
+#:   monitors every 5 s and 1 s instead of 0.5 s and 0.1 s: the worker's event loop
+#:   otherwise spends several per cent of every wall-clock second, more per point the
+#:   longer a point waits for a shared core (1.2-1.9 s a point, against 0.4-0.5 s;
+#:   the task's own thread spends the same CPU either way).
+LOCAL_CLUSTER_CONFIG: dict[str, Any] = {
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
+
+
 @contextlib.contextmanager
 def _dask_client(scheduler: Any, workers: int) -> Iterator[Any]:
     """Yield a Client: of ``scheduler`` (address or Client) or of a new LocalCluster."""
@@ -111,17 +135,22 @@ def _dask_client(scheduler: Any, workers: int) -> Iterator[Any]:
         finally:
             client.close()
         return
+    import dask
+
     # One thread per worker process: the study code is single-threaded Python/CasADi,
     # and threads would share the GIL.  ":0": a free port, never another user's 8787.
-    with LocalCluster(
-        n_workers=workers,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=":0",
-        silence_logs=logging.ERROR,
-    ) as cluster:
-        with Client(cluster) as client:
-            yield client
+    with (
+        dask.config.set(LOCAL_CLUSTER_CONFIG),
+        LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=":0",
+            silence_logs=logging.ERROR,
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        yield client
 
 
 def _dashboard(client: Any) -> str | None:
