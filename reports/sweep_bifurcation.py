@@ -110,8 +110,10 @@ def main() -> None:
                     f"({fixed['n_elements']} ANCF elements, EA = "
                     f"{fixed['EA'] / (MU * G * L):.0e} mu g L) for "
                     f"EI / (mu g L^3) from {ratios[0]:.0e} to {ratios[-1]:.0e} "
-                    f"({ratios.size} points, {computed} of them computed by this run, "
-                    "the others read from the store; one Dask task each, `ancf sweep "
+                    f"({ratios.size} points, "
+                    + ("all computed by this run" if computed == ratios.size else
+                       f"{computed} computed by this run, the others read from its store")
+                    + "; one Dask task each, `ancf sweep "
                     "helicoseir --set branches=0 --grid EI=...`), against Kolodner's "
                     "inextensible-string values (j0_n / 2) sqrt(g / L) (dashed). "
                     + trend_text(ds, x, scale)
