@@ -1,7 +1,7 @@
 """Parameter sweeps on Dask: a grid of study runs, one task per point, resumable.
 
 A sweep is a study (a :class:`SweepStudy`, passed in by the caller: the ``ancf sweep``
-command's table is :mod:`ancf_core.sweep_cli_studies`), fixed parameters (``--set``)
+command's table is the CLI layer's ``STUDIES``), fixed parameters (``--set``)
 and a grid: one axis per swept parameter, the points their Cartesian product (C order,
 the last axis fastest).  Each point is one task on a ``dask.distributed`` cluster, or,
 with ``scheduler="in-process"``, run one by one in this process (the reference a

@@ -157,7 +157,7 @@ def make_spec(
     Parameters
     ----------
     study : SweepStudy -- the study run at every point (the ``ancf sweep`` table:
-        ``ancf_core.sweep_cli_studies.STUDIES``)
+        ``STUDIES`` of the CLI layer)
     grid : sequence of ``NAME=...`` strings (see :func:`parse_grid`) or mapping
         name -> values, in axis order
     fixed : mapping name -> value, optional -- the ``--set`` values
@@ -168,8 +168,8 @@ def make_spec(
     """
     if not isinstance(study, SweepStudy):
         raise ValueError(
-            f"study {study!r}: expected a SweepStudy (the ancf sweep command's are "
-            "in ancf_core.sweep_cli_studies.STUDIES)"
+            f"study {study!r}: expected a SweepStudy, not a name (the ancf sweep "
+            "command's studies are the STUDIES table of its CLI layer)"
         )
     raw_fixed = dict(fixed or {})
     if isinstance(grid, Mapping):

@@ -200,7 +200,7 @@ def run_sweep(
     Parameters
     ----------
     study : SweepStudy -- the study run at every point (the ``ancf sweep`` command's:
-        ``ancf_core.sweep_cli_studies.STUDIES``: simulate, helicoseir, fmu)
+        ``STUDIES`` of the CLI layer: simulate, helicoseir, fmu)
     grid : sequence of ``NAME=...`` strings or mapping name -> values -- the axes
     store : path -- the store directory (created, or resumed with the same arguments)
     fixed : mapping, optional -- fixed study parameters (SI)
@@ -226,13 +226,19 @@ def run_sweep(
 
     Examples
     --------
+    A study of one parameter (in process: a Dask worker would need module-level
+    functions, which pickle by reference):
+
     >>> import tempfile
-    >>> from ancf_core.sweep_cli_studies import STUDIES
-    >>> ds = run_sweep(STUDIES["simulate"], ["n_elements=1,2"],
-    ...                tempfile.mkdtemp() + "/s",
-    ...                {"scene": "pendulum", "t_end": 0.002}, scheduler="in-process")
-    >>> ds.tip_y.dims, list(ds.status.values)
-    (('n_elements', 'time'), ['completed', 'completed'])
+    >>> from ancf_core.sweep import SweepParameter, SweepStudy
+    >>> area = SweepStudy(
+    ...     "area", "area of a square",
+    ...     lambda given: (SweepParameter("side", "m", "side of the square"),),
+    ...     lambda v: xr.Dataset({"area": ((), v["side"] ** 2, {"units": "m2"})}))
+    >>> ds = run_sweep(area, ["side=1:3:3"], tempfile.mkdtemp() + "/s",
+    ...                scheduler="in-process")
+    >>> ds.area.values.tolist(), list(ds.status.values)
+    ([1.0, 4.0, 9.0], ['completed', 'completed', 'completed'])
     """
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers={workers!r}: must be an integer >= 1")

@@ -9,7 +9,7 @@ by the study itself, inside the task: an impossible value (a negative EI) is a f
 grid point, not a refused sweep.
 
 The engine knows no study: the caller passes one in (the ``ancf sweep`` command's table
-is :mod:`ancf_core.sweep_cli_studies`).  On a Dask cluster the study travels to the
+is the CLI layer's ``STUDIES``).  On a Dask cluster the study travels to the
 workers by pickle, its functions by reference: they must be module-level functions of
 a module the workers can import.
 """

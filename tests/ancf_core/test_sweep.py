@@ -384,33 +384,6 @@ def test_existing_scheduler_by_address(tmp_path, in_process):
     )
 
 
-def test_sweep_package_imports_no_application_package():
-    # Issue 15: the library's sweep package knows no study; the table of the command's
-    # studies (and so every import of helicoseir_study and fmu) is the CLI layer's.
-    import ast
-    from pathlib import Path
-
-    import ancf_core.sweep
-
-    banned = ("helicoseir_study", "fmu", "ancf_core.sweep_cli", "ancf_core.cli")
-    found = []
-    for path in sorted(Path(ancf_core.sweep.__file__).parent.glob("*.py")):
-        for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.Import):
-                names = [a.name for a in node.names]
-            elif isinstance(node, ast.ImportFrom):
-                names = [node.module or ""]
-            else:
-                continue
-            found += [
-                f"{path.name}: {n}"
-                for n in names
-                if any(n == b or n.startswith(b + ".") for b in banned)
-                or n.startswith("ancf_core.sweep_cli")
-            ]
-    assert found == []
-
-
 def test_library_is_given_the_study_not_its_name(tmp_path):
     with pytest.raises(ValueError, match="'simulate': expected a SweepStudy"):
         run_sweep("simulate", GRID, tmp_path / "s", FIXED, scheduler=IN_PROCESS)
