@@ -49,7 +49,6 @@ from typing import Literal
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
-from threadpoolctl import threadpool_limits
 
 from ancf_core.solvers.engine.flow import EngineFlow
 from ancf_core.solvers.errors import IntegratorError
@@ -57,7 +56,7 @@ from ancf_core.solvers.integrators.alpha_scheme import AlphaScheme
 from helicoseir_study.alpha_flow import AlphaFlow
 from helicoseir_study.chain import ChainModel
 from helicoseir_study.continuation.protocol import NewtonDidNotConverge
-from helicoseir_study.shooting import PhaseCondition, ShootingProblem
+from helicoseir_study.shooting import PhaseCondition, ShootingProblem, one_blas_thread
 from helicoseir_study.theta_flow import FlowDidNotConverge
 
 FloatArray = NDArray[np.float64]
@@ -280,12 +279,17 @@ class InertialChainShooting:
         )
 
     # ------------------------------------------------- ContinuationProblem
+    #: The Jacobian (a flow with 4 n + 1 sensitivity columns) costs ~6 residuals (a
+    #: flow without them): the continuation corrects by chord iterations on the
+    #: previous point's Jacobian (``continuation.corrector.correct``).
+    reuse_jacobian = True
+
     def _guard(self, fn, u, param):
         # Dense LAPACK on ~4 n = 500 unknowns (the Floquet eigenvalues): OpenBLAS's
         # threads only add synchronization on 2 shared cores (measured at load 10:
         # eigvals of 493 x 493 11.5 s wall with 2 threads, 0.5 s with one).
         try:
-            with threadpool_limits(limits=1, user_api="blas"):
+            with one_blas_thread():
                 return fn(u, param)
         except (FlowDidNotConverge, IntegratorError) as exc:
             raise NewtonDidNotConverge(f"flow map failed: {exc}") from exc
@@ -300,10 +304,13 @@ class InertialChainShooting:
         return self._guard(self.problem.dresidual_dparam, u, param)
 
     def inner(self, a: FloatArray, b: FloatArray) -> float:
-        n = self.n
-        shape = float(np.dot(a[:n], b[:n]))
-        rest = float(np.dot(a[n:], b[n:]))
-        return (shape + 1e-6 * rest) / self.chain.n_nodes
+        return float(np.dot(self.metric_row(a), b))
+
+    def metric_row(self, a: FloatArray) -> FloatArray:
+        """Return the row r with r . b = inner(a, b) (the metric is diagonal)."""
+        row = np.asarray(a, dtype=float) * 1e-6
+        row[: self.n] = a[: self.n]
+        return row / self.chain.n_nodes
 
     def record(self, u: FloatArray, param: float) -> dict[str, float]:
         return self.problem.record(u, param)

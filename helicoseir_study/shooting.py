@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -34,8 +35,26 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
+from threadpoolctl import ThreadpoolController
 
 FloatArray = NDArray[np.float64]
+
+_BLAS: ThreadpoolController | None = None
+
+
+def one_blas_thread() -> AbstractContextManager:
+    """Return a context in which BLAS and LAPACK run on one thread.
+
+    Shooting's dense algebra is on a few hundred unknowns (monodromies, bordered
+    solves, Floquet eigenvalues): OpenBLAS's threads only add synchronization there,
+    and on a shared 2-core machine they made a 493 x 493 solve 15x slower in CPU
+    (measured: 0.108 s against 0.007 s at load 13). The libraries are found once (a
+    fresh ``threadpool_limits`` scans them at every call: 23 s of a study).
+    """
+    global _BLAS
+    if _BLAS is None:
+        _BLAS = ThreadpoolController()
+    return _BLAS.limit(limits=1, user_api="blas")
 
 
 class FlowResult(NamedTuple):
@@ -113,7 +132,9 @@ class ShootingProblem:
     ----------
     flow : FlowMap or sequence of m FlowMaps
         Segment flow `flow(x, param) -> (Phi(x), dPhi/dx, dPhi/dparam)`; one callable is
-        used for every segment (autonomous system, segment duration T / m).
+        used for every segment (autonomous system, segment duration T / m). A flow
+        with a method ``propagate(x, param) -> Phi(x)`` serves the residual without
+        derivatives.
     n_state : int -- n, the state dimension
     n_segments : int -- m >= 1
     phase_conditions : sequence of PhaseCondition
@@ -175,6 +196,8 @@ class ShootingProblem:
         self.n_unknowns = self.n_segments * self.n_state + len(self.phase_conditions)
         self._cache_key: tuple[bytes, float] | None = None
         self._cache_value: list[FlowResult] = []
+        self._state_key: tuple[bytes, float] | None = None
+        self._state_value: list[FloatArray] = []
 
     # --- unknowns ---
     def segment_states(self, u: FloatArray) -> FloatArray:
@@ -218,13 +241,33 @@ class ShootingProblem:
             self._cache_key, self._cache_value = key, results
         return self._cache_value
 
+    def _end_states(self, u: FloatArray, param: float) -> list[FloatArray]:
+        """Segment end states; without derivatives when every flow has
+        ``propagate(x, param) -> state`` (a residual then costs no sensitivities)."""
+        u = np.asarray(u, dtype=float)
+        key = (u.tobytes(), float(param))
+        if key == self._cache_key:
+            return [f.state for f in self._cache_value]
+        if key == self._state_key:
+            return self._state_value
+        if not all(hasattr(f, "propagate") for f in self.flows):
+            return [f.state for f in self._flows(u, param)]
+        if u.shape != (self.n_unknowns,):
+            raise ValueError(f"u has shape {u.shape}, expected ({self.n_unknowns},)")
+        states = [
+            np.asarray(flow.propagate(x, float(param)), dtype=float).ravel()
+            for flow, x in zip(self.flows, self.segment_states(u), strict=True)
+        ]
+        self._state_key, self._state_value = key, states
+        return states
+
     # --- ContinuationProblem ---
     def residual(self, u: FloatArray, param: float) -> FloatArray:
-        flows = self._flows(u, param)
+        ends = self._end_states(u, param)
         xs = self.segment_states(u)
         sigma = self.shifts(u)
         m = self.n_segments
-        parts = [flows[j].state - xs[(j + 1) % m] for j in range(m)]
+        parts = [ends[j] - xs[(j + 1) % m] for j in range(m)]
         for s, pc in zip(sigma, self.phase_conditions, strict=True):
             parts[-1] = parts[-1] + s * pc.generator_vector(xs[0], param)
         phase = [

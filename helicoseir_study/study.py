@@ -48,9 +48,20 @@ from helicoseir_study.damped_stability import (
     add_damped_stability,
 )
 from helicoseir_study.inertial import InertialChainShooting
+from helicoseir_study.shooting import one_blas_thread
 from helicoseir_study.results import StudyBranch, build_dataset
 
 logger = logging.getLogger(__name__)
+
+#: Corrector iterations of an inertial-frame point (chord iterations on the previous
+#: point's Jacobian, each a flow without sensitivities), and the count up to which a
+#: step counts as easy (the next step grows).
+INERTIAL_MAX_ITERATIONS = 20
+INERTIAL_EASY_ITERATIONS = 5
+#: Stability changes on an inertial branch are located to this dimensionless
+#: arclength (omega to ~1e-4 sqrt(g/L)): far below the scheme's O(h^2) shift of the
+#: branch (~1e-3 L at 64 steps per revolution), each bisection a corrected point.
+INERTIAL_LOCATE_TOL = 1e-4
 
 Method = Literal["direct", "shooting"]
 Frame = Literal["rotating", "inertial"]
@@ -181,6 +192,9 @@ class _ScaledProblem:
         self.problem = problem
         self.scale = 1.0 / length**2
         self.n_coordinates = n_coordinates
+        self.reuse_jacobian = bool(getattr(problem, "reuse_jacobian", False))
+        if n_coordinates is None and hasattr(problem, "metric_row"):
+            self.metric_row = lambda a: self.scale * problem.metric_row(a)
 
     def residual(self, u, param):
         return self.problem.residual(u, param)
@@ -355,7 +369,15 @@ def _follow_inertial(
     cont = replace(
         setup.cont,
         # The shooting residual is a state difference (m, m/s, m): newton_tol L.
-        newton=replace(setup.cont.newton, tol=options.newton_tol * length),
+        # The corrector's chord iterations (InertialChainShooting.reuse_jacobian)
+        # converge linearly: more of them, each a flow without sensitivities.
+        newton=NewtonOptions.continuation(
+            tol=options.newton_tol * length,
+            max_iter=INERTIAL_MAX_ITERATIONS,
+            divergence_factor=setup.cont.newton.divergence_factor,
+        ),
+        easy_iterations=INERTIAL_EASY_ITERATIONS,
+        locate_tol=INERTIAL_LOCATE_TOL,
     )
     branch = _collect(
         iter_branch(
@@ -404,6 +426,17 @@ def run_study(
     >>> int(ds.sizes["branch"]), round(float(ds.attrs["bifurcation_omega"][0]), 1)
     (2, 3.8)
     """
+    # Dense LAPACK on at most a few hundred unknowns throughout (bordered solves,
+    # gyroscopic and Floquet eigenvalues): one BLAS thread (see one_blas_thread).
+    with one_blas_thread():
+        return _run_study(params, options, progress)
+
+
+def _run_study(
+    params: ChainParameters | None,
+    options: StudyOptions | None,
+    progress: ProgressCallback | None,
+) -> xr.Dataset:
     params = ChainParameters() if params is None else params
     options = StudyOptions() if options is None else options
     if not isinstance(params, ChainParameters):

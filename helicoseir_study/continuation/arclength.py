@@ -81,7 +81,12 @@ class PseudoArclength:
         s: float,
         options: ContinuationOptions,
     ) -> PointState:
-        """Return the point at pseudo-arclength `s` from `state` along its tangent."""
+        """Return the point at pseudo-arclength `s` from `state` along its tangent.
+
+        A problem with a true attribute ``reuse_jacobian`` (a Jacobian far dearer than
+        a residual) is corrected by chord iterations on `state`'s Jacobian
+        (:func:`~helicoseir_study.continuation.corrector.correct`).
+        """
         t = state.tangent
         row_p = self.param_weight * t[-1]
         value = float(state.row_u @ state.u + row_p * state.param + s)
@@ -93,6 +98,9 @@ class PseudoArclength:
             row_p,
             value,
             options.newton,
+            jacobian=(state.jac, state.dparam)
+            if getattr(problem, "reuse_jacobian", False)
+            else None,
         )
         return make_state(problem, corr, t, self.param_weight)
 
