@@ -48,8 +48,8 @@ from helicoseir_study.damped_stability import (
     add_damped_stability,
 )
 from helicoseir_study.inertial import InertialChainShooting
-from helicoseir_study.shooting import one_blas_thread
 from helicoseir_study.results import StudyBranch, build_dataset
+from helicoseir_study.shooting import one_blas_thread
 
 logger = logging.getLogger(__name__)
 

@@ -149,7 +149,7 @@ class Correction:
 
 
 class _Factorized:
-    """An LU factorization of a bordered matrix, solved against many right-hand sides."""
+    """An LU factorization of a bordered matrix, for many right-hand sides."""
 
     def __init__(self, matrix: JacobianLike) -> None:
         try:
@@ -163,9 +163,7 @@ class _Factorized:
                     lu_piv = sla.lu_factor(
                         np.asarray(matrix, dtype=float), check_finite=False
                     )
-                if not np.all(np.isfinite(lu_piv[0])) or not np.all(
-                    np.diag(lu_piv[0])
-                ):
+                if not np.all(np.isfinite(lu_piv[0])) or not np.all(np.diag(lu_piv[0])):
                     raise np.linalg.LinAlgError("exactly singular or non-finite LU")
                 self._solve = lambda b: sla.lu_solve(lu_piv, b, check_finite=False)
         except (np.linalg.LinAlgError, RuntimeError, ValueError) as exc:
