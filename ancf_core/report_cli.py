@@ -25,7 +25,7 @@ import uuid
 from pathlib import Path
 
 from ancf_core.atomic import check_output_directory, write_text
-from ancf_core.cli_types import positive_float
+from ancf_core.cli.types import positive_float
 
 #: Report scripts in run order: (file name, what it makes, part of the --quick set).  A
 #: missing script is listed as missing in the README, not silently dropped.  The quick

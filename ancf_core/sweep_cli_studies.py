@@ -1,6 +1,6 @@
 """The ``ancf sweep`` command's studies: one explicit table from name to study.
 
-This module belongs to the command line layer (with :mod:`ancf_core.sweep_cli`): it
+This module belongs to the command line layer (with :mod:`ancf_core.cli.sweep`): it
 adapts the studies of the library and of the other packages -- a scene simulation
 (``ancf_core.scene_simulation``), the helicoseir continuation (``helicoseir_study``), an
 FMU run (``fmu``) -- to :class:`ancf_core.sweep.SweepStudy`, which the command passes to

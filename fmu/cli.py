@@ -1,6 +1,6 @@
 """``ancf fmu build`` and ``ancf fmu check``: argparse over `build_fmu`, `check_fmu`.
 
-The main ``ancf`` entry point (ancf_core/cli.py) calls `add_fmu_parser` on its
+The main ``ancf`` entry point (ancf_core/cli/) calls `add_fmu_parser` on its
 subparsers;
 each command is dispatched through ``set_defaults(func=...)`` to a callable taking the
 parsed
@@ -18,8 +18,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from ancf_core.atomic import check_output_path
-from ancf_core.cli import emit_json
-from ancf_core.cli_types import positive_float
+from ancf_core.cli.common import emit_json
+from ancf_core.cli.types import positive_float
 
 __all__ = ["add_fmu_parser", "main"]
 

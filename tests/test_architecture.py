@@ -30,13 +30,12 @@ APPLICATIONS = ("helicoseir_study", "fmu")
 MAX_LINES = 600
 
 #: ancf_core modules outside ancf_core.cli that still import an application package,
-#: with the reason. Only the sweep's study table is left: it is being moved to
-#: ancf_core/sweep/ and the CLI layer by the sweep work (issue 15); remove an entry when
-#: its module no longer imports upward (the test says so).
+#: with the reason; remove an entry when its module no longer imports upward (the test
+#: says so).
 UPWARD_ALLOWED: dict[str, str] = {
-    "ancf_core.sweep_cli": "the helicoseir sweep study's chain parameters (issue 15)",
-    "ancf_core.sweep_cli_studies": "the study table names helicoseir and fmu studies "
-    "(issue 15: to the CLI layer or the packages that own the studies)",
+    "ancf_core.sweep_cli_studies": "the sweep's study table (CLI layer) names the "
+    "helicoseir and fmu studies; to ancf_core/cli/ once the sweep work on "
+    "ancf_core/sweep/ (whose doctest imports it) has landed (issue 15)",
 }
 
 #: ancf_core's layers: module or package -> layer (the longest matching name wins).
@@ -58,12 +57,8 @@ LAYERS: dict[str, str] = {
     "ancf_core.identification": "identification",
     "ancf_core.sweep": "sweep",
     "ancf_core.cli": "cli",
-    "ancf_core.cli_types": "cli",
-    "ancf_core.simulate_cli": "cli",
-    "ancf_core.identify_cli": "cli",
-    "ancf_core.report_cli": "cli",
-    "ancf_core.sweep_cli": "cli",
-    "ancf_core.sweep_cli_studies": "cli",
+    "ancf_core.report_cli": "cli",  # to ancf_core/cli/ (issue 15)
+    "ancf_core.sweep_cli_studies": "cli",  # to ancf_core/cli/ (issue 15)
 }
 
 #: layer -> the other layers it may import (docs/ARCHITECTURE.md); "cli" may import all.

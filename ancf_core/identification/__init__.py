@@ -5,7 +5,7 @@ modes' natural frequencies and damping ratios with standard uncertainties, turni
 two lowest into Rayleigh coefficients (paper eq. 4), and scaling a model's Young's
 modulus so that its first frequency matches. It does not compute model frequencies
 (``ancf_core.solvers.modal`` and the scenes do), does not assemble damping matrices
-(``ancf_core.model``), and does not parse the command line (``ancf_core.identify_cli``).
+(``ancf_core.model``), and does not parse the command line (``ancf_core.cli.identify``).
 
 Method: a matrix pencil (Hua and Sarkar 1990, total-least-squares form) on the record
 minus a least-squares cubic gives candidate poles; strongly growing, over-damped,

@@ -1,5 +1,5 @@
 """Tests of modal identification (ancf_core.identification), Rayleigh damping relations
-(ancf_core.model.damping) and the ``ancf identify`` subcommand (ancf_core.identify_cli).
+(ancf_core.model.damping) and the ``ancf identify`` subcommand (ancf_core.cli.identify).
 
 References: synthetic free-decay records generated here with known modal parameters
 (seeded ``np.random.default_rng``), the Rayleigh relation zeta = alpha/(2 omega) + beta
@@ -31,7 +31,7 @@ from ancf_core.identification import (
     rayleigh_std_from_fit,
     read_decay_record,
 )
-from ancf_core.identify_cli import add_identify_parser, modal_fit_dataset
+from ancf_core.cli.identify import add_identify_parser, modal_fit_dataset
 from ancf_core.model.damping import modal_damping_ratio, rayleigh_coefficients
 
 # Reference record, like the shared stepped-beam record: 500 Hz camera, 8 s, first mode
@@ -613,7 +613,7 @@ def test_cli_scene_youngs_modulus(record, capsys, monkeypatch):
 
 def test_dataset_schema(record, tmp_path):
     path, _ = record
-    from ancf_core.identify_cli import identify_record
+    from ancf_core.cli.identify import identify_record
 
     result, fit = identify_record(path)
     ds = modal_fit_dataset(fit, result)
@@ -639,7 +639,7 @@ def test_cli_output_file(record, tmp_path, capsys, monkeypatch):
     def write_netcdf(ds, path):
         ds.to_netcdf(path, engine="scipy")
 
-    monkeypatch.setattr("ancf_core.identify_cli.write_netcdf", write_netcdf)
+    monkeypatch.setattr("ancf_core.cli.identify.write_netcdf", write_netcdf)
     out = tmp_path / "fit.nc"
     code, stdout, err = run_cli(
         ["identify", str(record[0]), "-o", str(out), "--json"], capsys

@@ -439,7 +439,7 @@ def test_a_step_below_the_time_resolution_is_refused_even_with_allow_large(
 def test_warnings_are_one_line(capsys: pytest.CaptureFixture[str]) -> None:
     import warnings
 
-    from ancf_core.cli import _show_warning
+    from ancf_core.cli.dispatch import _show_warning
 
     with warnings.catch_warnings():
         warnings.simplefilter("always")
@@ -494,7 +494,7 @@ def test_limits_refuse_past_them_and_allow_below(tmp_path: Path) -> None:
 def test_json_emits_null_for_non_finite_values(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
-    from ancf_core.cli import emit_json
+    from ancf_core.cli.common import emit_json
 
     emit_json(
         {
@@ -697,7 +697,7 @@ def test_errors_in_a_real_process_are_one_line() -> None:
 
 
 def test_messages_show_plain_numbers() -> None:
-    from ancf_core.cli import _one_line
+    from ancf_core.cli.dispatch import _one_line
 
     msg = _one_line(ValueError("dt=np.float64(0.0) at step np.int64(3)\nsecond line"))
     assert msg == "dt=0.0 at step 3"
@@ -707,7 +707,7 @@ def _main_running(monkeypatch: pytest.MonkeyPatch, func) -> int:
     """Run ``main`` with a parser whose command is ``func`` (raising a chosen error)."""
     import argparse
 
-    import ancf_core.cli as cli
+    import ancf_core.cli.dispatch as cli
 
     def build_parser(argv):
         p = argparse.ArgumentParser()

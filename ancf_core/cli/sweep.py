@@ -17,8 +17,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ancf_core.atomic import check_output_directory
-from ancf_core.cli import emit_json
-from ancf_core.cli_types import positive_int as _positive_int
+from ancf_core.cli.common import emit_json
+from ancf_core.cli.types import positive_int as _positive_int
 from ancf_core.limits import DEFAULT_LIMITS, SizeLimits
 from ancf_core.scenes.spec import parse_assignments
 from ancf_core.solvers.simulate import DeferredInterrupt

@@ -11,9 +11,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ancf_core.atomic import check_output_path, partial_path
-from ancf_core.cli import add_scene_arguments, emit_json
-from ancf_core.cli_types import positive_float as _positive_float
-from ancf_core.cli_types import positive_int as _positive_int
+from ancf_core.cli.common import add_scene_arguments, emit_json
+from ancf_core.cli.types import positive_float as _positive_float
+from ancf_core.cli.types import positive_int as _positive_int
 from ancf_core.scene_simulation import INTEGRATORS, make_integrator
 from ancf_core.solvers.simulate import DeferredInterrupt
 

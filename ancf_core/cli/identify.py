@@ -5,8 +5,8 @@ This module owns the subcommand's arguments, its result (a dict for JSON, an xar
 Dataset for ``-o``) and its error reporting. The estimator lives in
 ``ancf_core.identification``; the model frequency for the Young's modulus fit comes from
 ``ancf_core.scene_analysis.first_frequency``, looked up only when ``--scene`` is given.
-The main parser (``ancf_core/cli.py``) calls :func:`add_identify_parser` and dispatches
-to ``args.func(args)``, which returns the exit code.
+The main parser (``ancf_core.cli.dispatch``) calls :func:`add_identify_parser` and
+dispatches to ``args.func(args)``, which returns the exit code.
 """
 
 from __future__ import annotations
@@ -24,8 +24,8 @@ import xarray as xr
 
 from ancf_core import __version__
 from ancf_core.atomic import check_output_path
-from ancf_core.cli import emit_json
-from ancf_core.cli_types import positive_float, positive_int
+from ancf_core.cli.common import emit_json
+from ancf_core.cli.types import positive_float, positive_int
 from ancf_core.identification import (
     IdentificationOptions,
     ModalFit,
@@ -44,7 +44,8 @@ __all__ = [
     "modal_fit_dataset",
 ]
 
-logger = logging.getLogger(__name__)
+# the former module path: ``ancf -v identify`` names the logger in its lines
+logger = logging.getLogger("ancf_core.identify_cli")
 
 EXIT_USAGE = 2
 """Exit code of a refused input (bad record, too short or coarse, unknown scene)."""

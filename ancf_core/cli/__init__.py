@@ -1,0 +1,13 @@
+"""The ``ancf`` command line (entry point ``ancf = ancf_core.cli:main``).
+
+The command line layer: the only part of ``ancf_core`` that imports ``helicoseir_study``
+and ``fmu`` (lazily, when their subcommand is invoked). ``dispatch`` holds the parser,
+the dispatch and the error reporting; ``common`` and ``types`` what the subcommands
+share; one module per subcommand: ``scenes``, ``static``, ``modes``, ``simulate``,
+``identify``, ``sweep`` (``ancf report`` is ``ancf_core.report_cli``, the sweep's study
+table ``ancf_core.sweep_cli_studies``).
+"""
+
+from ancf_core.cli.dispatch import main
+
+__all__ = ["main"]
