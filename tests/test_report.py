@@ -182,10 +182,6 @@ def test_committed_sidecars_match_their_data():
             assert (REPORTS / e["file"]).exists(), e["file"]
 
 
-@pytest.mark.xfail(strict=False, reason="issue 14 open: the reports made before sidecars "
-                   "recorded provenance (helicoseir, scenes, identification, "
-                   "work_precision, stability, adequacy, sweep_bifurcation) await one full "
-                   "`ancf report` run")
 def test_committed_sidecars_record_their_provenance():
     cars = load_sidecars(REPORTS)
     missing = [c["name"] for c in cars if not PROVENANCE <= set(c.get("provenance", {}))]
