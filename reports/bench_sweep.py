@@ -53,10 +53,10 @@ import xarray as xr  # noqa: E402
 from _common import provenance  # noqa: E402
 
 from ancf_core.atomic import atomic_path, write_text  # noqa: E402
+from ancf_core.cli.sweep_studies import STUDIES  # noqa: E402
 from ancf_core.results import write_netcdf  # noqa: E402
 from ancf_core.sweep import IN_PROCESS, SweepStore, run_sweep  # noqa: E402
 from ancf_core.sweep.schedule import LOCAL_CLUSTER_CONFIG  # noqa: E402
-from ancf_core.sweep_cli_studies import STUDIES  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 G = 9.81  # [m s-2]; mu = 1 kg/m, L = 1 m: EI [N m2] = ratio * mu g L^3

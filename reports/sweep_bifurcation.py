@@ -17,8 +17,8 @@ import numpy as np
 import xarray as xr
 from _common import parse_args, plt, save_figure, write_sidecar
 
+from ancf_core.cli.sweep_studies import STUDIES
 from ancf_core.sweep import run_sweep
-from ancf_core.sweep_cli_studies import STUDIES
 
 L, MU, G = 1.0, 1.0, 9.81  # [m], [kg m-1], [m s-2]
 

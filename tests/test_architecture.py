@@ -32,11 +32,7 @@ MAX_LINES = 600
 #: ancf_core modules outside ancf_core.cli that still import an application package,
 #: with the reason; remove an entry when its module no longer imports upward (the test
 #: says so).
-UPWARD_ALLOWED: dict[str, str] = {
-    "ancf_core.sweep_cli_studies": "the sweep's study table (CLI layer) names the "
-    "helicoseir and fmu studies; to ancf_core/cli/ once the sweep work on "
-    "ancf_core/sweep/ (whose doctest imports it) has landed (issue 15)",
-}
+UPWARD_ALLOWED: dict[str, str] = {}
 
 #: ancf_core's layers: module or package -> layer (the longest matching name wins).
 LAYERS: dict[str, str] = {
@@ -58,7 +54,6 @@ LAYERS: dict[str, str] = {
     "ancf_core.sweep": "sweep",
     "ancf_core.cli": "cli",
     "ancf_core.report_cli": "cli",  # to ancf_core/cli/ (issue 15)
-    "ancf_core.sweep_cli_studies": "cli",  # to ancf_core/cli/ (issue 15)
 }
 
 #: layer -> the other layers it may import (docs/ARCHITECTURE.md); "cli" may import all.
@@ -88,8 +83,6 @@ LONG_MODULES: dict[str, str] = {
     "ancf_core/solvers/simulate.py": "time driver: step loop, interrupts, run-size "
     "checks, dense output; to split (issue 15)",
     "helicoseir_study/study.py": "the rotating-chain study's driver (issue 15)",
-    "fmu/engine_scenes.py": "the FMU scenes on the compiled engine, being ported "
-    "(issue 15: one chain builder, physics out of fmu/)",
 }
 
 #: Former module names kept as re-exports for code outside this repository.

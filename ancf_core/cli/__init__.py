@@ -4,8 +4,8 @@ The command line layer: the only part of ``ancf_core`` that imports ``helicoseir
 and ``fmu`` (lazily, when their subcommand is invoked). ``dispatch`` holds the parser,
 the dispatch and the error reporting; ``common`` and ``types`` what the subcommands
 share; one module per subcommand: ``scenes``, ``static``, ``modes``, ``simulate``,
-``identify``, ``sweep`` (``ancf report`` is ``ancf_core.report_cli``, the sweep's study
-table ``ancf_core.sweep_cli_studies``).
+``identify``, ``sweep`` with its study table ``sweep_studies`` (``ancf report`` is
+``ancf_core.report_cli``).
 """
 
 from ancf_core.cli.dispatch import main

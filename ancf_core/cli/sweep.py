@@ -235,7 +235,7 @@ def _quiet_distributed() -> None:
 
 def _study_and_fixed(args: argparse.Namespace) -> tuple[SweepStudy, dict]:
     """Return the study and its fixed values (``--set`` and the positional target)."""
-    from ancf_core.sweep_cli_studies import get_study
+    from ancf_core.cli.sweep_studies import get_study
 
     study = get_study(args.study)
     fixed = parse_assignments(args.set)

@@ -17,7 +17,8 @@ import pytest
 import xarray as xr
 
 from ancf_core.cli import main
-from ancf_core.simulation import simulate_scene
+from ancf_core.cli.sweep_studies import STUDIES
+from ancf_core.scene_simulation import simulate_scene
 from ancf_core.sweep import (
     IN_PROCESS,
     SweepStore,
@@ -26,7 +27,6 @@ from ancf_core.sweep import (
     parse_grid,
     run_sweep,
 )
-from ancf_core.sweep_cli_studies import STUDIES
 
 SIMULATE, HELICOSEIR, FMU = STUDIES["simulate"], STUDIES["helicoseir"], STUDIES["fmu"]
 

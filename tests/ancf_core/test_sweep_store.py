@@ -22,7 +22,8 @@ import pytest
 import xarray as xr
 
 from ancf_core.cli import main
-from ancf_core.simulation import simulate_scene
+from ancf_core.cli.sweep_studies import STUDIES
+from ancf_core.scene_simulation import simulate_scene
 from ancf_core.sweep import IN_PROCESS, StoreInUse, open_sweep, run_sweep
 from ancf_core.sweep.store import (
     LOCK_NAME,
@@ -33,7 +34,6 @@ from ancf_core.sweep.store import (
     encode_point,
     hold_lock,
 )
-from ancf_core.sweep_cli_studies import STUDIES
 
 SIMULATE = STUDIES["simulate"]
 
