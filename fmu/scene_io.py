@@ -335,7 +335,7 @@ SCENE_IO: dict[str, SceneIO] = {
         ),
         build={"n_elements": 4},
         fixed={"model": "3d_rotating", "drive": "attachment", "omega": 0.0,
-               "spin_up_time": 0.0, "eta": 0.0},
+               "spin_up_time": 0.0, "spin_up_start": 0.0, "eta": 0.0, "drag": 0.0},
         check_options={"omega": ("shaft_speed", 4.7)},
         native={"shaft_speed": "omega"},
         native_names={"free_end_x": "free_end_x_inertial",
