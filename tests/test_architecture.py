@@ -53,7 +53,6 @@ LAYERS: dict[str, str] = {
     "ancf_core.identification": "identification",
     "ancf_core.sweep": "sweep",
     "ancf_core.cli": "cli",
-    "ancf_core.report_cli": "cli",  # to ancf_core/cli/ (issue 15)
 }
 
 #: layer -> the other layers it may import (docs/ARCHITECTURE.md); "cli" may import all.

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from ancf_core.report_cli import REPORT_SCRIPTS, load_sidecars
+from ancf_core.cli.report import REPORT_SCRIPTS, load_sidecars
 
 REPORTS = Path(__file__).resolve().parent.parent / "reports"
 

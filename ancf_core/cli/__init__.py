@@ -4,8 +4,7 @@ The command line layer: the only part of ``ancf_core`` that imports ``helicoseir
 and ``fmu`` (lazily, when their subcommand is invoked). ``dispatch`` holds the parser,
 the dispatch and the error reporting; ``common`` and ``types`` what the subcommands
 share; one module per subcommand: ``scenes``, ``static``, ``modes``, ``simulate``,
-``identify``, ``sweep`` with its study table ``sweep_studies`` (``ancf report`` is
-``ancf_core.report_cli``).
+``identify``, ``report``, ``sweep`` with its study table ``sweep_studies``.
 """
 
 from ancf_core.cli.dispatch import main

@@ -34,7 +34,7 @@ EXTERNAL_COMMANDS: dict[str, tuple[str, str, str]] = {
     "helicoseir": ("helicoseir_study.cli", "add_helicoseir_parser",
                    "continuation of the rotating chain's quasi-equilibria"),
     "fmu": ("fmu.cli", "add_fmu_parser", "build and check FMI 2.0 co-simulation FMUs"),
-    "report": ("ancf_core.report_cli", "add_report_parser",
+    "report": ("ancf_core.cli.report", "add_report_parser",
                "regenerate the figures and tables under reports/"),
     "sweep": ("ancf_core.cli.sweep", "add_sweep_parser",
               "parameter sweeps and ensembles on Dask"),

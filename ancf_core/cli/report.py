@@ -67,7 +67,9 @@ def default_reports_dir() -> Path:
         When neither the checkout next to the installed package nor the current directory
         holds ``reports/`` with its scripts (a wheel install ships no report scripts).
     """
-    for cand in (Path(__file__).resolve().parent.parent / "reports", Path.cwd() / "reports"):
+    # this file is ancf_core/cli/report.py: the checkout is three levels up
+    checkout = Path(__file__).resolve().parents[2]
+    for cand in (checkout / "reports", Path.cwd() / "reports"):
         if (cand / "_common.py").is_file():
             return cand
     raise FileNotFoundError(
