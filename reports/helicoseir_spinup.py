@@ -51,7 +51,8 @@ from helicoseir_study.study import located_bifurcations, quasi_equilibria_at
 
 #: mode -> drive: start speed w0 (rigid spin, crank already turning) [rad s-1], final
 #: speed [rad s-1], ramp duration [s], initial mode-shape amplitude [m], run length [s],
-#: fixed step [s] ((omega h)^2 < 1e-3; mode 3's first step from its shape needs 1 ms).
+#: fixed step [s] ((omega h)^2 / 12 < 2e-4).  Mode 3 starts at 2 cm: from 3 and 4 cm
+#: the first steps' Newton fails (also at 1 ms; not without the strain-rate damping).
 DRIVES = {
     2: {
         "spin_up_start": 9.0,
@@ -65,9 +66,9 @@ DRIVES = {
         "spin_up_start": 14.5,
         "omega": 17.0,
         "spin_up_time": 40.0,
-        "initial_amplitude": 0.04,
+        "initial_amplitude": 0.02,
         "t_end": 100.0,
-        "dt": 1e-3,
+        "dt": 2.5e-3,
     },
 }
 QUICK_DRIVES = {
@@ -397,20 +398,17 @@ def draw_mode(axes, mode, drive, entry, ds, rho, ref, params) -> None:
     )
     ax.legend(fontsize=7)
     ax2.plot(ds.time, ds.free_end_radius, color="C0", lw=0.8, label="free-end radius")
-    ax2.axhline(
-        entry["branch_radius"],
-        color="k",
-        ls="--",
-        lw=1,
-        label=f"branch {mode}, top on the axis",
-    )
-    ax2.axhline(
-        entry["lag_branch_radius"],
-        color="C3",
-        ls=":",
-        lw=1.5,
-        label=f"branch {mode}, top on the crank",
-    )
+    for key, color, ls, where in (
+        ("branch_radius", "k", "--", "axis"),
+        ("lag_branch_radius", "C3", ":", "crank"),
+    ):
+        ax2.axhline(
+            entry[key],
+            color=color,
+            ls=ls,
+            lw=1.5,
+            label=f"branch {mode}, top on the {where}",
+        )
     ax2.axvspan(
         entry["settle_from"], entry["t_end"], color="0.9", label="settling window"
     )
