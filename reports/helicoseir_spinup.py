@@ -29,7 +29,7 @@ generalized-alpha's O((omega h)^2) error of a uniform rotation.  TOLERANCE bound
 
 Writes helicoseir_spinup.png, helicoseir_spinup/mode<n>.nc,
 helicoseir_spinup/summary.json and the sidecar.  Quick (``--quick``): mode 2 only, 6
-elements, shorter.
+elements, shorter, as helicoseir_spinup_quick*.
 
 Run: python reports/helicoseir_spinup.py [--quick] [--out DIR]
 """
@@ -239,7 +239,7 @@ def settled_reference(
     }
 
 
-def run_mode(out, mode, drive, chain_values, params, chain):
+def run_mode(out, mode, drive, chain_values, params, chain, stem="helicoseir_spinup"):
     """Simulate one drive, compare the settled whirl with the branch; return the entry
     of summary.json, the Dataset, the settled signed radius and the reference shapes."""
     spec = get_scene("helicoseir")
@@ -259,7 +259,7 @@ def run_mode(out, mode, drive, chain_values, params, chain):
         dt=drive["dt"],
         n_output=int(10 * drive["t_end"]),
     )
-    write_netcdf(ds, out / f"helicoseir_spinup/mode{mode}.nc")
+    write_netcdf(ds, out / stem / f"mode{mode}.nc")
     t = ds.time.values
     t0 = float(t[-1] - SETTLE_WINDOW * (t[-1] - t[0]))
     tail = ds.free_end_radius.values[t >= t0]
@@ -314,6 +314,7 @@ def main() -> None:
     out = args.out
     n_elements = 6 if args.quick else 12
     drives = QUICK_DRIVES if args.quick else DRIVES
+    stem = "helicoseir_spinup_quick" if args.quick else "helicoseir_spinup"
     chain_values, params = scene_chain(n_elements)
     chain = ChainModel(params, planar=True)
     w_bp = located_bifurcations(params, 1.05 * max(d["omega"] for d in drives.values()))
@@ -335,15 +336,17 @@ def main() -> None:
     )
     texts, checks = [], []
     for row, (mode, drive) in enumerate(drives.items()):
-        entry, ds, rho, ref = run_mode(out, mode, drive, chain_values, params, chain)
+        entry, ds, rho, ref = run_mode(
+            out, mode, drive, chain_values, params, chain, stem
+        )
         summary["modes"][str(mode)] = entry
         draw_mode(axs[row], mode, drive, entry, ds, rho, ref, params)
-        text, cks = caption(mode, entry, f"helicoseir_spinup/mode{mode}.nc")
+        text, cks = caption(mode, entry, stem)
         texts.append(text)
         checks.extend(cks)
     fig.tight_layout()
-    f = save_figure(fig, out / "helicoseir_spinup.png")
-    write_json(out / "helicoseir_spinup" / "summary.json", summary)
+    f = save_figure(fig, out / f"{stem}.png")
+    write_json(out / stem / "summary.json", summary)
     a = float(get_scene("helicoseir").parameter("attachment_radius").default)
     bp_t = ", ".join(f"{w / params.omega_scale:.3f}" for w in w_bp)
     head = (
@@ -360,7 +363,7 @@ def main() -> None:
     )
     write_sidecar(
         out,
-        "helicoseir_spinup",
+        stem,
         [
             {
                 "file": str(f.relative_to(out)),
@@ -368,7 +371,7 @@ def main() -> None:
                 "paragraph": head
                 + " "
                 + " ".join(texts)
-                + " Data: helicoseir_spinup/mode*.nc, helicoseir_spinup/summary.json.",
+                + f" Data: {stem}/mode*.nc, {stem}/summary.json.",
                 "checks": checks,
             }
         ],
@@ -426,10 +429,10 @@ def draw_mode(axes, mode, drive, entry, ds, rho, ref, params) -> None:
     ax2.set_title(f"CPU {entry['cpu_time']:.0f} s, {entry['steps']} steps", fontsize=9)
 
 
-def caption(mode: int, e: dict, nc: str) -> tuple[str, list]:
+def caption(mode: int, e: dict, stem: str) -> tuple[str, list]:
     """Return the caption sentences of one mode and their sidecar checks; every claim is
     tested here against the run."""
-    js = "helicoseir_spinup/summary.json"
+    js, nc = f"{stem}/summary.json", f"{stem}/mode{mode}.nc"
     key = f"modes.{mode}"
     if e["status"] != "completed":
         return (
