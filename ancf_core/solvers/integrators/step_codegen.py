@@ -43,6 +43,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from ancf_core.solvers.integrators.alpha_scheme import AlphaScheme
 from ancf_core.solvers.integrators.generalized_alpha import GeneralizedAlpha
 from ancf_core.solvers.newton import NewtonOptions
 
@@ -212,6 +213,47 @@ def build_step_functions(
     True
     """
     method = GeneralizedAlpha(rho_inf=rho_inf)  # validates rho_inf
+    _check_options(n_u, newton_iterations, solver, jacobian_updates)
+    f5 = _with_inputs(force_fn, int(n_u))
+    n = int(f5.size1_in(0))
+    sym = _StepSymbols.make(n, int(n_u), int(f5.size1_in(3) * f5.size2_in(3)))
+    M_dm = _mass_matrix_dm(M, n)
+    newton = _NewtonSetup(
+        iterations=int(newton_iterations),
+        solver=solver,
+        jacobian_updates=jacobian_updates,
+        tangent_fn=tangent_fn,
+    )
+    init_fn = _init_function(sym, f5, M_dm, q0, v0, initial_state_fn)
+    reinit_fn = _reinit_function(sym, f5, M_dm)
+    output_fn = _output_symbols_fn(sym, output_fn)
+    out_fn = ca.Function(
+        "output",
+        [sym.x, sym.u, sym.p, sym.t],
+        [output_fn(sym.q, sym.v, sym.a, sym.t, sym.p, sym.u)],
+        ["x", "u", "p", "t"],
+        ["y"],
+    )
+    step_fn = _step_function(sym, f5, M_dm, method.scheme, newton, output_fn)
+    return StepFunctions(
+        init=init_fn,
+        step=step_fn,
+        output=out_fn,
+        reinit=reinit_fn,
+        n_dof=n,
+        n_u=int(n_u),
+        n_p=sym.n_p,
+        n_y=int(output_fn.size1_out(0) * output_fn.size2_out(0)),
+        rho_inf=float(rho_inf),
+        solver=solver,
+        newton_iterations=int(newton_iterations),
+    )
+
+
+def _check_options(
+    n_u: int, newton_iterations: int, solver: str, jacobian_updates: int | None
+) -> None:
+    """Refuse a bad n_u, iteration count, solver or jacobian_updates (ValueError)."""
     if not isinstance(n_u, (int, np.integer)) or n_u < 0:
         raise ValueError(f"n_u={n_u!r} must be an int >= 0")
     if not isinstance(newton_iterations, (int, np.integer)) or newton_iterations < 1:
@@ -228,9 +270,48 @@ def build_step_functions(
             f"jacobian_updates={jacobian_updates!r} must be None or an int >= 1 "
             f"(solver='newton' only, got solver={solver!r})"
         )
-    f5 = _with_inputs(force_fn, int(n_u))
-    n = int(f5.size1_in(0))
-    n_p = int(f5.size1_in(3) * f5.size2_in(3))
+
+
+@dataclass(frozen=True)
+class _StepSymbols:
+    """The step Functions' symbolic inputs and the parts of x = [q, v, a, abar]."""
+
+    n: int
+    n_u: int
+    n_p: int
+    u: ca.MX
+    p: ca.MX
+    t: ca.MX
+    h: ca.MX
+    x: ca.MX
+    q: ca.MX
+    v: ca.MX
+    a: ca.MX
+    abar: ca.MX
+
+    @classmethod
+    def make(cls, n: int, n_u: int, n_p: int) -> _StepSymbols:
+        u = ca.MX.sym("u", n_u)
+        p = ca.MX.sym("p", n_p)
+        t = ca.MX.sym("t")
+        h = ca.MX.sym("h")
+        x = ca.MX.sym("x", 4 * n)
+        q, v, a, abar = ca.vertsplit(x, [0, n, 2 * n, 3 * n, 4 * n])
+        return cls(n, n_u, n_p, u, p, t, h, x, q, v, a, abar)
+
+
+@dataclass(frozen=True)
+class _NewtonSetup:
+    """The Newton iteration inside ``step`` (validated by ``_check_options``)."""
+
+    iterations: int
+    solver: str
+    jacobian_updates: int | None
+    tangent_fn: ca.Function | None
+
+
+def _mass_matrix_dm(M: sp.spmatrix | NDArray[np.float64], n: int) -> ca.DM:
+    """Return M as a CasADi DM, refusing a shape other than (n, n)."""
     if sp.issparse(M):
         M_csc = sp.csc_matrix(M, dtype=float, copy=True)
         M_csc.sum_duplicates()  # canonical CSC: CasADi aborts on unsorted indices
@@ -240,15 +321,19 @@ def build_step_functions(
         M_dm = ca.DM(np.asarray(M, dtype=float))
     if M_dm.shape != (n, n):
         raise ValueError(f"M has shape {M_dm.shape}, expected ({n}, {n}) from force_fn")
+    return M_dm
 
-    u = ca.MX.sym("u", n_u)
-    p = ca.MX.sym("p", n_p)
-    t = ca.MX.sym("t")
-    h = ca.MX.sym("h")
-    x = ca.MX.sym("x", 4 * n)
-    q, v, a, abar = ca.vertsplit(x, [0, n, 2 * n, 3 * n, 4 * n])
 
-    # initial state
+def _init_function(
+    sym: _StepSymbols,
+    f5: ca.Function,
+    M_dm: ca.DM,
+    q0: NDArray[np.float64] | None,
+    v0: NDArray[np.float64] | None,
+    initial_state_fn: ca.Function | None,
+) -> ca.Function:
+    """Return 'init': [u, p, t] -> [x0], a0 = abar0 = M^-1 f(q0, v0, t, p, u)."""
+    n, u, p, t = sym.n, sym.u, sym.p, sym.t
     if initial_state_fn is not None:
         q_init, v_init = initial_state_fn(u, p, t)
     else:
@@ -260,7 +345,7 @@ def build_step_functions(
             raise ValueError(f"q0, v0 shapes {q0.shape}, {v0.shape} must be ({n},)")
         q_init, v_init = ca.MX(ca.DM(q0)), ca.MX(ca.DM(v0))
     a_init = ca.solve(M_dm, f5(q_init, v_init, t, p, u), "qr")
-    init_fn = ca.Function(
+    return ca.Function(
         "init",
         [u, p, t],
         [ca.vertcat(q_init, v_init, a_init, a_init)],
@@ -268,107 +353,132 @@ def build_step_functions(
         ["x0"],
     )
 
+
+def _reinit_function(sym: _StepSymbols, f5: ca.Function, M_dm: ca.DM) -> ca.Function:
+    """Return 'reinit': [x, u, p, t] -> [x], a = abar = M^-1 f at unchanged q, v."""
+    q, v, u, p, t = sym.q, sym.v, sym.u, sym.p, sym.t
     a_re = ca.solve(M_dm, f5(q, v, t, p, u), "qr")
-    reinit_fn = ca.Function(
+    return ca.Function(
         "reinit",
-        [x, u, p, t],
+        [sym.x, u, p, t],
         [ca.vertcat(q, v, a_re, a_re)],
         ["x", "u", "p", "t"],
         ["x_reinit"],
     )
 
-    # outputs
+
+def _output_symbols_fn(sym: _StepSymbols, output_fn: ca.Function | None) -> ca.Function:
+    """Return the user's [q, v, a, t, p, u] -> [y] (y = q when None), checked."""
     if output_fn is None:
+        n = sym.n
         qs, vs, as_ = ca.MX.sym("q", n), ca.MX.sym("v", n), ca.MX.sym("a", n)
-        ts, ps, us = ca.MX.sym("t"), ca.MX.sym("p", n_p), ca.MX.sym("u", n_u)
+        ts, ps, us = ca.MX.sym("t"), ca.MX.sym("p", sym.n_p), ca.MX.sym("u", sym.n_u)
         output_fn = ca.Function("y", [qs, vs, as_, ts, ps, us], [qs])
     if output_fn.n_in() != 6:
         raise ValueError(
             f"output_fn has {output_fn.n_in()} inputs; expected (q, v, a, t, p, u)"
         )
-    n_y = int(output_fn.size1_out(0) * output_fn.size2_out(0))
-    out_fn = ca.Function(
-        "output",
-        [x, u, p, t],
-        [output_fn(q, v, a, t, p, u)],
-        ["x", "u", "p", "t"],
-        ["y"],
-    )
+    return output_fn
 
-    # one step, [AB07] eqs. (8)-(10), equation of motion at t + h
-    # the one scheme (alpha_scheme.AlphaScheme), here on symbols
-    scheme = method.scheme
-    a1 = ca.MX.sym("a1", n)
-    q1, v1, abar1 = scheme.predict(q, v, a, abar, h, a1)
+
+def _step_function(
+    sym: _StepSymbols,
+    f5: ca.Function,
+    M_dm: ca.DM,
+    scheme: AlphaScheme,
+    newton: _NewtonSetup,
+    output_fn: ca.Function,
+) -> ca.Function:
+    """Return 'step': [x, u, p, t, h] -> [x_next, y, res_norm, res_floor].
+
+    One step, [AB07] eqs. (8)-(10), equation of motion at t + h: the one scheme
+    (``alpha_scheme.AlphaScheme``), here on symbols.
+    """
+    x, u, p, t, h = sym.x, sym.u, sym.p, sym.t, sym.h
+    a1 = ca.MX.sym("a1", sym.n)
+    q1, v1, abar1 = scheme.predict(sym.q, sym.v, sym.a, sym.abar, h, a1)
     update = ca.Function("ga_update", [a1, x, h], [q1, v1, abar1])
     r = ca.mtimes(M_dm, a1) - f5(q1, v1, t + h, p, u)
     residual = ca.Function("ga_residual", [a1, x, u, p, t, h], [r])
-    if tangent_fn is None:
+    if newton.tangent_fn is None:
         J = ca.jacobian(r, a1)
     else:
-        K, C = _tangent_with_inputs(tangent_fn, int(n_u), n)(q1, v1, t + h, p, u)
+        tangent = _tangent_with_inputs(newton.tangent_fn, sym.n_u, sym.n)
+        K, C = tangent(q1, v1, t + h, p, u)
         # on da1: dq1 = da1 / c_a, dv1 = c_v / c_a da1
         c_a, c_v = scheme.iteration_coefficients(h)
         J = M_dm + K / c_a + (c_v / c_a) * C
     res_jac = ca.Function("ga_residual_jac", [a1, x, u, p, t, h], [r, J])
-    if solver == "newton":
-        ak = a  # predictor a_{n+1} = a_n, as in the Python integrator
-        for k in range(int(newton_iterations)):
-            if jacobian_updates is None or k < jacobian_updates:
-                rk, Jk = res_jac(ak, x, u, p, t, h)
-            else:  # modified Newton: the last evaluated matrix
-                rk = residual(ak, x, u, p, t, h)
-            dak = ca.solve(Jk, rk, "qr")
-            ak = ak - dak
-    else:
-        root = ca.rootfinder(
-            "ga_newton",
-            "fast_newton",
-            residual,
-            # abstol 0: always run max_iter iterations (a fixed, failure-free count)
-            {
-                "max_iter": int(newton_iterations),
-                "abstol": 0.0,
-                "abstolStep": 0.0,
-                "error_on_fail": False,
-            },
-        )
-        ak = root(a, x, u, p, t, h)
-        rk, Jk = res_jac(ak, x, u, p, t, h)  # only for the floor estimate
-        dak = ca.solve(Jk, rk, "qr")  # the increment Newton would take next
+    ak, Jk, dak = _newton_iterate(sym, residual, res_jac, newton)
     res_norm = ca.norm_inf(residual(ak, x, u, p, t, h))
     q_next, v_next, abar_next = update(ak, x, h)
-    # round-off floor of res_norm (module docstring); max|J| over the stored entries.
-    # As in the Python integrator it counts only once the last increment (in q units,
-    # dq = da / c_a) is within the Newton increment tolerance; otherwise it is 0.
-    c_a, _ = scheme.iteration_coefficients(h)
-    q_norm = ca.norm_inf(q_next)
-    floor = 1e3 * np.finfo(float).eps * c_a * ca.mmax(ca.fabs(Jk)) * q_norm
-    newton_defaults = NewtonOptions()
-    inc_tol = newton_defaults.increment_atol + newton_defaults.increment_rtol * q_norm
-    res_floor = ca.if_else(ca.norm_inf(dak) / c_a <= inc_tol, floor, 0.0)
+    res_floor = _residual_floor(scheme, h, Jk, dak, q_next)
     x_next = ca.vertcat(q_next, v_next, ak, abar_next)
     y_next = output_fn(q_next, v_next, ak, t + h, p, u)
-    step_fn = ca.Function(
+    return ca.Function(
         "step",
         [x, u, p, t, h],
         [x_next, y_next, res_norm, res_floor],
         ["x", "u", "p", "t", "h"],
         ["x_next", "y", "res_norm", "res_floor"],
     )
-    return StepFunctions(
-        init=init_fn,
-        step=step_fn,
-        output=out_fn,
-        reinit=reinit_fn,
-        n_dof=n,
-        n_u=int(n_u),
-        n_p=n_p,
-        n_y=n_y,
-        rho_inf=float(rho_inf),
-        solver=solver,
-        newton_iterations=int(newton_iterations),
+
+
+def _newton_iterate(
+    sym: _StepSymbols,
+    residual: ca.Function,
+    res_jac: ca.Function,
+    newton: _NewtonSetup,
+) -> tuple[ca.MX, ca.MX, ca.MX]:
+    """Return (a_{n+1}, the last Newton matrix J, the increment Newton would take).
+
+    A fixed number of iterations from the predictor a_{n+1} = a_n, as in the Python
+    integrator: unrolled (modified) Newton or CasADi's 'fast_newton' rootfinder.
+    """
+    args = (sym.x, sym.u, sym.p, sym.t, sym.h)
+    if newton.solver == "newton":
+        ak = sym.a
+        for k in range(newton.iterations):
+            if newton.jacobian_updates is None or k < newton.jacobian_updates:
+                rk, Jk = res_jac(ak, *args)
+            else:  # modified Newton: the last evaluated matrix
+                rk = residual(ak, *args)
+            dak = ca.solve(Jk, rk, "qr")
+            ak = ak - dak
+        return ak, Jk, dak
+    root = ca.rootfinder(
+        "ga_newton",
+        "fast_newton",
+        residual,
+        # abstol 0: always run max_iter iterations (a fixed, failure-free count)
+        {
+            "max_iter": newton.iterations,
+            "abstol": 0.0,
+            "abstolStep": 0.0,
+            "error_on_fail": False,
+        },
     )
+    ak = root(sym.a, *args)
+    rk, Jk = res_jac(ak, *args)  # only for the floor estimate
+    dak = ca.solve(Jk, rk, "qr")  # the increment Newton would take next
+    return ak, Jk, dak
+
+
+def _residual_floor(
+    scheme: AlphaScheme, h: ca.MX, Jk: ca.MX, dak: ca.MX, q_next: ca.MX
+) -> ca.MX:
+    """Return the round-off floor of res_norm (module docstring) [N].
+
+    max|J| over the stored entries. As in the Python integrator it counts only once
+    the last increment (in q units, dq = da / c_a) is within the Newton increment
+    tolerance; otherwise it is 0.
+    """
+    c_a, _ = scheme.iteration_coefficients(h)
+    q_norm = ca.norm_inf(q_next)
+    floor = 1e3 * np.finfo(float).eps * c_a * ca.mmax(ca.fabs(Jk)) * q_norm
+    newton_defaults = NewtonOptions()
+    inc_tol = newton_defaults.increment_atol + newton_defaults.increment_rtol * q_norm
+    return ca.if_else(ca.norm_inf(dak) / c_a <= inc_tol, floor, 0.0)
 
 
 def build_multistep_function(fns: StepFunctions, n_steps: int) -> ca.Function:
