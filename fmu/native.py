@@ -90,15 +90,22 @@ def native_parameters(
     io = SCENE_IO[scene]
     spec = get_scene(scene)
     kinds = {p.name: p for p in spec.parameters}
-    out: dict[str, Any] = {k: v for k, v in io.fixed.items() if k in kinds}
+    # the FMU's Model is built with its drives at zero (fixed); the native scene gets
+    # the variables' values instead: given, else their build values (options or the
+    # scene's defaults), the inputs' else the recorded check value
+    driven = {v.param for v in io.variables} | set(io.native.values())
+    out: dict[str, Any] = {
+        k: v for k, v in io.fixed.items() if k in kinds and k not in driven
+    }
     skip = {"max_step", "rho_inf", *io.check_options}
     out.update({k: kinds[k].convert(v) for k, v in options.items() if k not in skip})
+    checks = {u: (opt, d) for opt, (u, d) in io.check_options.items()}
     for v in io.variables:
-        if v.name not in values:
-            continue
         if v.name in io.native:
-            out[io.native[v.name]] = float(values[v.name])
-        elif v.param and not v.param.startswith("info:"):
+            opt, default = checks.get(v.name, ("", 0.0))
+            out[io.native[v.name]] = float(
+                values.get(v.name, options.get(opt, default)))
+        elif v.name in values and v.param and not v.param.startswith("info:"):
             out[v.param] = float(values[v.name])
     sm = spec.make(out, compiled=False) if any(
         v.param.startswith("info:") for v in io.variables) else None
