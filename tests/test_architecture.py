@@ -79,8 +79,6 @@ MAY_IMPORT: dict[str, set[str]] = {
 
 #: Modules over MAX_LINES lines, with the reason they are not split yet.
 LONG_MODULES: dict[str, str] = {
-    "ancf_core/solvers/simulate.py": "time driver: step loop, interrupts, run-size "
-    "checks, dense output; to split (issue 15)",
     "helicoseir_study/study.py": "the rotating-chain study's driver (issue 15)",
 }
 

@@ -1,33 +1,30 @@
 """The time-integration driver: ``iter_steps`` yields steps, ``simulate`` collects them.
 
 This module owns the loop over steps of any ``AbstractIntegrator``, the choice of which
-steps are recorded, run statistics and the status of a run. It turns a failed step (a
+steps are recorded, run statistics and the status of a run (their types, in
+``trajectory.py``, are re-exported here). It turns a failed step (a
 ``StepStatus`` value) into an exception (``NewtonDidNotConverge``,
-``StepSizeCollapsed``,
-...) in ``iter_steps``; ``simulate`` catches it and returns the trajectory computed so
-far with ``status`` 'failed' or 'interrupted'. It does not build xarray Datasets or write
-files (the scene/CLI layer does, from ``Trajectory.attrs()``).
+``StepSizeCollapsed``, ...) in ``iter_steps``; ``simulate`` catches it and returns the
+trajectory computed so far with ``status`` 'failed' or 'interrupted'. It does not build
+xarray Datasets or write files (the scene/CLI layer does, from ``Trajectory.attrs()``).
 
-Ctrl-C: while ``simulate`` runs in the main thread, SIGINT only sets a flag, checked
-between steps (a compiled integrator's call of several steps is one step here), so an
-interrupt never lands inside a CasADi call (where it used to surface as ``SystemError``
-or a garbled argument error and lose the run).  The run then stops at the last
-recorded point with ``status`` 'interrupted'.  A second Ctrl-C raises KeyboardInterrupt
-at once, for a step that never returns; it too is caught and the points recorded so far
-are returned.  Before the first step, ``simulate`` refuses a run whose fixed steps or
-recorded memory exceed ``ancf_core.limits.SizeLimits``.
+Ctrl-C: while ``simulate`` runs in the main thread, SIGINT only sets a flag
+(``ancf_core.solvers.interrupt.DeferredInterrupt``, re-exported here), checked between
+steps (a compiled integrator's call of several steps is one step here).  The run then
+stops at the last recorded point with ``status`` 'interrupted'.  A second Ctrl-C raises
+KeyboardInterrupt at once, for a step that never returns; it too is caught and the
+points recorded so far are returned.  Before the first step, ``simulate`` refuses a run
+whose fixed steps or recorded memory exceed ``ancf_core.limits.SizeLimits``.
 """
 
 from __future__ import annotations
 
 import logging
 import math
-import signal
-import threading
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import asdict, dataclass
-from typing import Any, Literal
+from dataclasses import asdict, dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,7 +32,9 @@ from numpy.typing import NDArray
 from ancf_core.limits import DEFAULT_LIMITS, SizeLimits
 from ancf_core.solvers.errors import IntegratorError, error_from_status
 from ancf_core.solvers.integrators.base import AbstractIntegrator, WorkCounters
+from ancf_core.solvers.interrupt import DeferredInterrupt
 from ancf_core.solvers.protocol import MechanicalSystem, check_system
+from ancf_core.solvers.trajectory import RunStats, Status, StepRecord, Trajectory
 
 __all__ = [
     "DeferredInterrupt",
@@ -50,82 +49,6 @@ __all__ = [
 ]
 
 logger = logging.getLogger(__name__)
-
-Status = Literal["completed", "failed", "interrupted"]
-
-
-@dataclass(frozen=True)
-class StepRecord:
-    """One recorded point of a run.
-
-    Attributes
-    ----------
-    t : float -- time [s]
-    q, v, a : (n,) ndarray -- coordinates, rates, accelerations (copies)
-    counters : WorkCounters -- cumulative work up to this point
-    """
-
-    t: float
-    q: NDArray[np.float64]
-    v: NDArray[np.float64]
-    a: NDArray[np.float64]
-    counters: WorkCounters
-
-
-@dataclass(frozen=True)
-class RunStats:
-    """Statistics of a run: work counters plus wall and CPU time [s].
-
-    ``wall_time`` and ``cpu_time`` are those of the solve (the steps) alone;
-    ``setup_time`` / ``setup_cpu_time`` those of the integrator's ``init`` (building
-    Functions, loading or compiling code), of which ``compile_time`` is the C
-    compiler's wall time and ``compile_cpu_time`` its CPU (a child process, so not in
-    ``setup_cpu_time``); 0 when the library came from the cache or nothing compiles.
-    """
-
-    steps: int
-    rejected_steps: int
-    newton_iterations: int
-    rhs_evaluations: int
-    jacobian_evaluations: int
-    factorizations: int
-    wall_time: float
-    cpu_time: float
-    setup_time: float = 0.0
-    setup_cpu_time: float = 0.0
-    compile_time: float = 0.0
-    compile_cpu_time: float = 0.0
-
-
-@dataclass(frozen=True)
-class Trajectory:
-    """Result of ``simulate``: recorded states, statistics and status.
-
-    Attributes
-    ----------
-    t : (N,) ndarray -- recorded times [s], first the initial time
-    q, v, a : (N, n) ndarray -- coordinates, rates and accelerations at ``t``
-    stats : RunStats
-    status : {'completed', 'failed', 'interrupted'}
-    message : str -- empty when completed; the failure (naming its time) otherwise
-    integrator : dict -- integrator name and options (``AbstractIntegrator.describe``)
-    """
-
-    t: NDArray[np.float64]
-    q: NDArray[np.float64]
-    v: NDArray[np.float64]
-    a: NDArray[np.float64]
-    stats: RunStats
-    status: Status
-    message: str
-    integrator: dict[str, Any]
-
-    def attrs(self) -> dict[str, Any]:
-        """Return status, message, statistics and integrator options as flat attrs."""
-        out: dict[str, Any] = {"status": self.status, "message": self.message}
-        out.update(asdict(self.stats))
-        out.update(self.integrator)
-        return out
 
 
 def _output_grid(
@@ -154,77 +77,6 @@ class RunInterrupted(Exception):
 
 class StepLimitExceeded(IntegratorError):
     """A run took more steps than its limit (error-controlled steps shrinking away)."""
-
-
-class DeferredInterrupt:
-    """Context manager: Ctrl-C (SIGINT) sets ``requested`` instead of raising.
-
-    The first SIGINT only sets the flag, which the driver checks between steps; a
-    second one during a run raises KeyboardInterrupt at once (for a step that never
-    returns).  Installed only from the main thread and only over Python's default
-    handler (a caller with its own SIGINT handling keeps it).  Nested inside another
-    ``DeferredInterrupt``, it shares the outer flag and marks a run in progress.
-
-    Parameters
-    ----------
-    shield : bool -- outside nested runs (setting up, building and writing the
-        result), repeated Ctrl-C only set the flag, so that saving the points computed
-        so far is never cut short (the CLI's context; SIGQUIT, Ctrl-\\, still aborts)
-    stop_runs : bool -- nested runs stop at the flag (default); False lets them finish
-        (a sweep stops between points, so that no point is stored cut short)
-
-    Examples
-    --------
-    >>> with DeferredInterrupt() as sigint:
-    ...     sigint.requested
-    False
-    """
-
-    def __init__(self, *, shield: bool = False, stop_runs: bool = True) -> None:
-        self.shield = bool(shield)
-        self.stop_runs = bool(stop_runs)
-        self._requested = False
-        self._previous: Any = None
-        self._outer: DeferredInterrupt | None = None
-        self._runs = 0  # nested contexts (driver runs) active inside this one
-
-    @property
-    def requested(self) -> bool:
-        """Whether Ctrl-C was pressed since entering (here or in the outer one)."""
-        return self._requested or (self._outer is not None and self._outer.requested)
-
-    def _handle(self, signum: int, frame: Any) -> None:
-        if self._requested and (self._runs > 0 or not self.shield):
-            raise KeyboardInterrupt
-        if self._requested:
-            logger.warning("interrupt: saving the points computed so far")
-            return
-        self._requested = True
-        logger.warning(
-            "interrupt: stopping at the next consistent point (Ctrl-C again to abort "
-            "at once)"
-        )
-
-    def __enter__(self) -> DeferredInterrupt:
-        if threading.current_thread() is not threading.main_thread():
-            return self
-        current = signal.getsignal(signal.SIGINT)
-        owner = getattr(current, "__self__", None)
-        if isinstance(owner, DeferredInterrupt):
-            if owner.stop_runs:
-                self._outer = owner
-                owner._runs += 1
-        elif current is signal.default_int_handler:
-            self._previous = signal.signal(signal.SIGINT, self._handle)
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        if self._outer is not None:
-            self._outer._runs -= 1
-            self._outer = None
-        if self._previous is not None:
-            signal.signal(signal.SIGINT, self._previous)
-            self._previous = None
 
 
 def check_run_size(
@@ -355,6 +207,36 @@ def iter_steps(
     if not (np.isfinite(t_end) and t_end > t0):
         raise ValueError(f"t_end={t_end!r} must be finite and greater than t0={t0!r}")
     grid = _output_grid(t0, t_end, output_times)
+    q0, v0 = _initial_state(system, initial_state)
+    w0, c0 = time.perf_counter(), time.process_time()
+    state = integrator.init(
+        system, t0, q0, v0, t_end=t_end, dt=dt, rtol=rtol, output_times=grid
+    )
+    if costs is not None:
+        _record_costs(costs, integrator, state, w0, c0)
+    run = _Run(integrator, state, t_end, stop_requested, max_steps)
+    logger.info(
+        "integrating from t = %g to %g s (%s)",
+        t0,
+        t_end,
+        integrator.describe().get("integrator", type(integrator).__name__),
+    )
+    yield run.record()
+    if grid is None:
+        yield from run.every_step()
+    elif getattr(integrator, "dense_output", False) and getattr(
+        state, "adaptive", False
+    ):
+        yield from run.interpolated_points(grid, t0)
+    else:
+        yield from run.grid_points(grid, t0)
+
+
+def _initial_state(
+    system: MechanicalSystem,
+    initial_state: tuple[NDArray[np.float64], NDArray[np.float64]] | None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Return (q0, v0): the given ones or the system's, refusing a wrong shape."""
     q0, v0 = system.initial_state() if initial_state is None else initial_state
     q0 = np.asarray(q0, dtype=float)
     v0 = np.asarray(v0, dtype=float)
@@ -363,28 +245,52 @@ def iter_steps(
             f"initial_state shapes {q0.shape}, {v0.shape} do not match "
             f"n_dof={system.n_dof}"
         )
-    w0, c0 = time.perf_counter(), time.process_time()
-    state = integrator.init(
-        system, t0, q0, v0, t_end=t_end, dt=dt, rtol=rtol, output_times=grid
-    )
-    if costs is not None:
-        costs["setup_time"] = time.perf_counter() - w0
-        costs["setup_cpu_time"] = time.process_time() - c0
-        describe_costs = getattr(integrator, "describe_costs", None)
-        if callable(describe_costs):
-            extra = describe_costs(state)
-            costs["compile_time"] = float(extra.get("compile_time", 0.0))
-            costs["compile_cpu_time"] = float(extra.get("compile_cpu_time", 0.0))
-    batched = callable(getattr(integrator, "advance_fixed", None)) and not getattr(
-        state, "adaptive", True) and getattr(state, "fallback", None) is None
-    logger.info(
-        "integrating from t = %g to %g s (%s)",
-        t0,
-        t_end,
-        integrator.describe().get("integrator", type(integrator).__name__),
-    )
+    return q0, v0
 
-    def record() -> StepRecord:
+
+def _record_costs(
+    costs: dict[str, float],
+    integrator: AbstractIntegrator,
+    state: Any,
+    wall0: float,
+    cpu0: float,
+) -> None:
+    """Store the integrator's init time [s] since (wall0, cpu0) and compile costs."""
+    costs["setup_time"] = time.perf_counter() - wall0
+    costs["setup_cpu_time"] = time.process_time() - cpu0
+    describe_costs = getattr(integrator, "describe_costs", None)
+    if callable(describe_costs):
+        extra = describe_costs(state)
+        costs["compile_time"] = float(extra.get("compile_time", 0.0))
+        costs["compile_cpu_time"] = float(extra.get("compile_cpu_time", 0.0))
+
+
+@dataclass
+class _Run:
+    """One run of ``iter_steps`` after init: its state, the steps and what they yield.
+
+    Every step is preceded by ``check_stop`` (``stop_requested``, ``max_steps``); a
+    failed step raises the error of its status after the points before it.
+    """
+
+    integrator: AbstractIntegrator
+    state: Any
+    t_end: float
+    stop_requested: Callable[[], bool] | None
+    max_steps: int | None
+    batched: bool = field(init=False)  # fixed steps in ``advance_fixed`` calls
+
+    def __post_init__(self) -> None:
+        # decided once, after init (a later fallback keeps the run's choice)
+        state = self.state
+        self.batched = (
+            callable(getattr(self.integrator, "advance_fixed", None))
+            and not getattr(state, "adaptive", True)
+            and getattr(state, "fallback", None) is None
+        )
+
+    def record(self) -> StepRecord:
+        state = self.state
         return StepRecord(
             state.t,
             state.q.copy(),
@@ -393,83 +299,98 @@ def iter_steps(
             state.counters.snapshot(),
         )
 
-    def check_stop() -> None:
-        if stop_requested is not None and stop_requested():
+    def check_stop(self) -> None:
+        state, max_steps = self.state, self.max_steps
+        if self.stop_requested is not None and self.stop_requested():
             raise RunInterrupted(f"stopped after t = {state.t:.10g} s")
         if max_steps is not None and state.counters.steps >= max_steps:
             raise StepLimitExceeded(
                 f"{state.counters.steps} steps by t = {state.t:.10g} s reach the limit "
-                f"max_steps={max_steps:.6g} before t_end = {t_end:.6g} s (steps too "
-                "small for the tolerance?); pass --allow-large to lift the limit",
+                f"max_steps={max_steps:.6g} before t_end = {self.t_end:.6g} s (steps "
+                "too small for the tolerance?); pass --allow-large to lift the limit",
                 t=state.t,
             )
 
-    def fail(status: Any) -> IntegratorError:
-        assert status.failure is not None
-        return error_from_status(status.failure, status.message, status.t)
+    def step(self, t_stop: float) -> None:
+        """Take one step that does not pass t_stop [s]; raise if it fails."""
+        self.check_stop()
+        status = self.integrator.step(self.state, t_stop)
+        if not status.ok:
+            raise _error(status)
 
-    def whole_steps(t_target: float) -> int:
+    def whole_steps(self, t_target: float) -> int:
         # fixed steps that end before t_target (the last one lands by ``step``)
+        state = self.state
         return max(0, math.ceil((t_target - state.t) / state.h * (1 - 1e-9)) - 1)
 
-    def batch_records(t_target: float) -> Iterator[StepRecord]:
+    def batch_records(self, t_target: float) -> Iterator[StepRecord]:
+        """Yield the fixed steps before t_target, FIXED_CHUNK per call at most."""
+        state = self.state
         n = state.q.size
-        while (k := min(whole_steps(t_target), FIXED_CHUNK)) > 0:
-            check_stop()
-            times, hist, status = integrator.advance_fixed(state, k)
+        while (k := min(self.whole_steps(t_target), FIXED_CHUNK)) > 0:
+            self.check_stop()
+            times, hist, status = self.integrator.advance_fixed(state, k)
             counters = state.counters.snapshot()
-            for ti, xi in zip(times, hist):
-                yield StepRecord(float(ti), xi[:n].copy(), xi[n:2 * n].copy(),
-                                 xi[2 * n:3 * n].copy(), counters)
+            for ti, xi in zip(times, hist, strict=False):
+                yield StepRecord(
+                    float(ti),
+                    xi[:n].copy(),
+                    xi[n : 2 * n].copy(),
+                    xi[2 * n : 3 * n].copy(),
+                    counters,
+                )
             if not status.ok:
-                raise fail(status)
+                raise _error(status)
 
-    yield record()
-    if grid is None:
-        if batched:
-            yield from batch_records(t_end)
-        while state.t < t_end:
-            check_stop()
-            status = integrator.step(state, t_end)
-            if not status.ok:
-                raise fail(status)
-            yield record()
-        return
-    if getattr(integrator, "dense_output", False) and getattr(state, "adaptive", False):
-        # error-controlled steps run free (an output time does not cut a step short,
-        # which would disturb the step-size sequence); the points between steps are
-        # interpolated (hermite_output)
-        t_prev, q_prev, v_prev, a_prev = state.t, state.q.copy(), state.v.copy(), \
-            state.a.copy()
+    def every_step(self) -> Iterator[StepRecord]:
+        """Yield every accepted step up to t_end."""
+        if self.batched:
+            yield from self.batch_records(self.t_end)
+        while self.state.t < self.t_end:
+            self.step(self.t_end)
+            yield self.record()
+
+    def interpolated_points(
+        self, grid: NDArray[np.float64], t0: float
+    ) -> Iterator[StepRecord]:
+        """Yield the grid's points interpolated within free error-controlled steps.
+
+        An output time does not cut a step short (that would disturb the step-size
+        sequence); the points between steps are interpolated (``hermite_output``).
+        """
+        state = self.state
+        prev = (state.t, state.q.copy(), state.v.copy(), state.a.copy())
         for t_out in grid:
             if t_out <= t0:
                 continue
             while state.t < t_out:
-                check_stop()
-                t_prev, q_prev, v_prev, a_prev = state.t, state.q.copy(), \
-                    state.v.copy(), state.a.copy()
-                status = integrator.step(state, t_end)
-                if not status.ok:
-                    raise fail(status)
+                prev = (state.t, state.q.copy(), state.v.copy(), state.a.copy())
+                self.step(self.t_end)
             if t_out >= state.t:
-                yield record()
+                yield self.record()
             else:
-                q, v, a = hermite_output(t_prev, q_prev, v_prev, a_prev, state.t,
-                                         state.q, state.v, state.a, float(t_out))
+                q, v, a = hermite_output(
+                    *prev, state.t, state.q, state.v, state.a, float(t_out)
+                )
                 yield StepRecord(float(t_out), q, v, a, state.counters.snapshot())
-        return
-    for t_out in grid:
-        if t_out <= t0:
-            continue
-        if batched:
-            for _ in batch_records(float(t_out)):
-                pass  # steps between output times are not recorded
-        while state.t < t_out:
-            check_stop()
-            status = integrator.step(state, float(t_out))
-            if not status.ok:
-                raise fail(status)
-        yield record()
+
+    def grid_points(self, grid: NDArray[np.float64], t0: float) -> Iterator[StepRecord]:
+        """Yield the grid's points, steps shortened to land on each."""
+        for t_out in grid:
+            if t_out <= t0:
+                continue
+            if self.batched:
+                for _ in self.batch_records(float(t_out)):
+                    pass  # steps between output times are not recorded
+            while self.state.t < t_out:
+                self.step(float(t_out))
+            yield self.record()
+
+
+def _error(status: Any) -> IntegratorError:
+    """Return the exception of a failed step's status."""
+    assert status.failure is not None
+    return error_from_status(status.failure, status.message, status.t)
 
 
 def hermite_output(
@@ -558,67 +479,41 @@ def simulate(
     # without output times every step is recorded: one per fixed step, unknown
     # up front for adaptive steps (then only the output grid's size is checked)
     n_records = None if output_times is None else int(np.size(output_times)) + 1
-    check_run_size(system.n_dof, float(t_end), t0=float(t0), dt=dt, rtol=rtol,
-                   n_records=n_records, limits=limits)
+    check_run_size(
+        system.n_dof,
+        float(t_end),
+        t0=float(t0),
+        dt=dt,
+        rtol=rtol,
+        n_records=n_records,
+        limits=limits,
+    )
     records: list[StepRecord] = []
-    status: Status = "completed"
-    message = ""
     wall0, cpu0 = time.perf_counter(), time.process_time()
     costs: dict[str, float] = {}
-
-    def interrupted_message() -> str:
-        t_last = records[-1].t if records else float("nan")
-        logger.info("simulation interrupted at t = %g s", t_last)
-        return f"interrupted by user after t = {t_last:.10g} s"
-
     with DeferredInterrupt() as sigint:
-        try:
-            for rec in iter_steps(
-                system,
-                integrator,
-                t_end,
-                t0=t0,
-                initial_state=initial_state,
-                dt=dt,
-                rtol=rtol,
-                output_times=output_times,
-                stop_requested=lambda: sigint.requested,
-                max_steps=None if limits.max_steps is None else int(limits.max_steps),
-                costs=costs,
-            ):
-                records.append(rec)
-                if progress is not None:
-                    progress(rec.t, float(t_end))
-                if callback is not None and callback(rec):
-                    status, message = (
-                        "interrupted",
-                        f"stopped by callback at t = {rec.t:.10g} s",
-                    )
-                    break
-                if sigint.requested:
-                    status, message = "interrupted", interrupted_message()
-                    break
-        except IntegratorError as exc:
-            status, message = "failed", str(exc)
-            logger.info("simulation failed: %s", exc)  # the status says so
-        except (RunInterrupted, KeyboardInterrupt):
-            # KeyboardInterrupt: a second Ctrl-C inside a step that did not return;
-            # the recorded points are consistent copies, the state in flight is not.
-            status, message = "interrupted", interrupted_message()
+        steps = iter_steps(
+            system,
+            integrator,
+            t_end,
+            t0=t0,
+            initial_state=initial_state,
+            dt=dt,
+            rtol=rtol,
+            output_times=output_times,
+            stop_requested=lambda: sigint.requested,
+            max_steps=None if limits.max_steps is None else int(limits.max_steps),
+            costs=costs,
+        )
+        status, message = _collect(
+            steps, records, float(t_end), sigint, callback, progress
+        )
     wall, cpu = time.perf_counter() - wall0, time.process_time() - cpu0
-    n = system.n_dof
     counters = records[-1].counters if records else WorkCounters()
-    setup_wall = costs.get("setup_time", 0.0)
-    setup_cpu = costs.get("setup_cpu_time", 0.0)
-    stats = RunStats(**asdict(counters), wall_time=wall - setup_wall,
-                     cpu_time=cpu - setup_cpu, setup_time=setup_wall,
-                     setup_cpu_time=setup_cpu,
-                     compile_time=costs.get("compile_time", 0.0),
-                     compile_cpu_time=costs.get("compile_cpu_time", 0.0))
 
     def stack(name: str) -> NDArray[np.float64]:
         if not records:
-            return np.zeros((0, n))
+            return np.zeros((0, system.n_dof))
         return np.array([getattr(r, name) for r in records])
 
     return Trajectory(
@@ -626,8 +521,63 @@ def simulate(
         q=stack("q"),
         v=stack("v"),
         a=stack("a"),
-        stats=stats,
+        stats=_run_stats(counters, wall, cpu, costs),
         status=status,
         message=message,
         integrator=integrator.describe(),
+    )
+
+
+def _collect(
+    steps: Iterator[StepRecord],
+    records: list[StepRecord],
+    t_end: float,
+    sigint: DeferredInterrupt,
+    callback: Callable[[StepRecord], bool | None] | None,
+    progress: Callable[[float, float], None] | None,
+) -> tuple[Status, str]:
+    """Append the run's records to ``records``; return its status and message.
+
+    A failed step, the callback's True, Ctrl-C (the flag or a second one raising
+    KeyboardInterrupt) end the collection; the points recorded so far stay.
+    """
+
+    def interrupted_message() -> str:
+        t_last = records[-1].t if records else float("nan")
+        logger.info("simulation interrupted at t = %g s", t_last)
+        return f"interrupted by user after t = {t_last:.10g} s"
+
+    try:
+        for rec in steps:
+            records.append(rec)
+            if progress is not None:
+                progress(rec.t, t_end)
+            if callback is not None and callback(rec):
+                return "interrupted", f"stopped by callback at t = {rec.t:.10g} s"
+            if sigint.requested:
+                return "interrupted", interrupted_message()
+    except IntegratorError as exc:
+        logger.info("simulation failed: %s", exc)  # the status says so
+        return "failed", str(exc)
+    except (RunInterrupted, KeyboardInterrupt):
+        # KeyboardInterrupt: a second Ctrl-C inside a step that did not return;
+        # the recorded points are consistent copies, the state in flight is not.
+        return "interrupted", interrupted_message()
+    return "completed", ""
+
+
+def _run_stats(
+    counters: WorkCounters, wall: float, cpu: float, costs: dict[str, float]
+) -> RunStats:
+    """Return the run's statistics: the solve's times [s] are the run's less setup."""
+    setup_wall = costs.get("setup_time", 0.0)
+    setup_cpu = costs.get("setup_cpu_time", 0.0)
+    return RunStats(
+        **asdict(counters),
+        wall_time=wall - setup_wall,
+        cpu_time=cpu - setup_cpu,
+        setup_time=setup_wall,
+        setup_cpu_time=setup_cpu,
+        compile_time=costs.get("compile_time", 0.0),
+        compile_cpu_time=costs.get("compile_cpu_time", 0.0),
     )
