@@ -9,6 +9,9 @@
   they hide a cycle, they do not remove it).
 - No private name (``_x``) is imported from a module of another package (directory).
 - No module over 600 lines (STYLE.md section 8) except the ones listed, with the reason.
+- No function over 80 lines of code (its docstring not counted: numpydoc Parameters
+  sections are documentation a reader skips, not code to hold at once) except the ones
+  listed, with the reason.
 - The former module names kept for outside imports are re-exports only, and nothing in
   ``ancf_core`` imports them.
 
@@ -28,6 +31,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("ancf_core", "helicoseir_study", "fmu")
 APPLICATIONS = ("helicoseir_study", "fmu")
 MAX_LINES = 600
+MAX_FUNCTION_LINES = 80
 
 #: ancf_core modules outside ancf_core.cli that still import an application package,
 #: with the reason; remove an entry when its module no longer imports upward (the test
@@ -80,6 +84,49 @@ MAY_IMPORT: dict[str, set[str]] = {
 #: Modules over MAX_LINES lines, with the reason they are not split yet.
 LONG_MODULES: dict[str, str] = {
     "helicoseir_study/study.py": "the rotating-chain study's driver (issue 15)",
+}
+
+#: Functions over MAX_FUNCTION_LINES lines of code ("path::Class.function"), with the
+#: reason they are not split yet; remove an entry when its function is split (the test
+#: says so).
+LONG_FUNCTIONS: dict[str, str] = {
+    # ancf_core: scene builders, one long recipe each (issue 15)
+    "ancf_core/scenes/stepped_beam.py::stepped_beam": "scene recipe; to split",
+    "ancf_core/scenes/helicoseir.py::helicoseir": "scene recipe; to split",
+    "ancf_core/scenes/cantilever3d.py::cantilever3d": "scene recipe; to split",
+    # ancf_core: drivers and solvers (issue 15)
+    "ancf_core/spin_analysis.py::spin_modal_analysis": "to split",
+    "ancf_core/solvers/integrators/generalized_alpha.py::GeneralizedAlpha._newton": (
+        "Newton loop with its stopping tests; to split"
+    ),
+    "ancf_core/model/hybrid.py::HybridBeam.__init__": "to split",
+    "ancf_core/solvers/engine/flow.py::EngineFlow.__init__": "to split",
+    # helicoseir_study: being reorganized under issue 15 (build_dataset is named there)
+    "helicoseir_study/results.py::build_dataset": "one Dataset in one function; issue "
+    "15 asks for a few functions that each build one part",
+    "helicoseir_study/curve_results.py::build_curve_dataset": "as build_dataset",
+    "helicoseir_study/inertial.py::InertialChainShooting.__init__": "issue 15",
+    "helicoseir_study/study.py::_run_study": "the study's driver (issue 15)",
+    "helicoseir_study/plots.py::plot_bifurcation_diagram": "one figure; issue 15",
+    "helicoseir_study/cli.py::add_helicoseir_parser": "argument table; issue 15",
+    "helicoseir_study/cli.py::helicoseir_cli": "issue 15",
+    "helicoseir_study/two_parameter.py::follow_branch_point_curves": "issue 15",
+    "helicoseir_study/alpha_flow.py::AlphaFlow._flow": "issue 15",
+    "helicoseir_study/continuation/corrector.py::correct": "issue 15",
+    "helicoseir_study/continuation/branch.py::iter_branch": "issue 15",
+    # fmu: being reorganized under issue 15 (physics out of fmu/, one schema)
+    "fmu/reference.py::simulate_in_process": "issue 15",
+    "fmu/model_description.py::variable_table": "the variable table; issue 15",
+    "fmu/model_description.py::model_description_xml": "issue 15",
+    "fmu/scenes.py::oscillator_step_model": "issue 15",
+    "fmu/drive_scenes.py::build_drive_scene": "issue 15",
+    "fmu/drive_scenes.py::drive_step_model": "issue 15",
+    "fmu/engine_scenes.py::engine_step_model": "issue 15",
+    "fmu/cosim.py::_run_libcosim_master": "issue 15",
+    "fmu/step_model.py::StepModel.__post_init__": "issue 15",
+    "fmu/codegen.py::generate_sources": "issue 15",
+    "fmu/codegen.py::_config_header": "C header text; issue 15",
+    "fmu/check.py::check_fmu": "issue 15",
 }
 
 #: Former module names kept as re-exports for code outside this repository.
@@ -299,6 +346,72 @@ def test_module_length():
     assert not long, f"modules over {MAX_LINES} lines (split them): {long}"
     stale = {p: lengths.get(p) for p in LONG_MODULES if lengths.get(p, 0) <= MAX_LINES}
     assert not stale, f"now within {MAX_LINES} lines, remove from LONG_MODULES: {stale}"
+
+
+def functions(tree: ast.Module) -> Iterator[tuple[str, ast.FunctionDef]]:
+    """Yield (qualified name, node) of every function of a module, nested ones too."""
+
+    def visit(node: ast.AST, prefix: str) -> Iterator[tuple[str, ast.FunctionDef]]:
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                yield prefix + child.name, child
+                yield from visit(child, f"{prefix}{child.name}.")
+            elif isinstance(child, ast.ClassDef):
+                yield from visit(child, f"{prefix}{child.name}.")
+            else:
+                yield from visit(child, prefix)
+
+    yield from visit(tree, "")
+
+
+def code_lines(node: ast.FunctionDef) -> int:
+    """Return a function's lines from ``def`` to its end, less its docstring."""
+    n = node.end_lineno - node.lineno + 1
+    first = node.body[0]
+    if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant):
+        if isinstance(first.value.value, str):
+            n -= first.end_lineno - first.lineno + 1
+    return n
+
+
+def function_lengths() -> dict[str, int]:
+    """Return "path::qualified name" -> code lines for every function of PACKAGES."""
+    out = {}
+    for path in MODULES.values():
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for name, node in functions(tree):
+            out[f"{path.relative_to(ROOT)}::{name}"] = code_lines(node)
+    return out
+
+
+def test_code_lines_counts_a_known_function():
+    # the checker itself: 1 def line + 3 docstring lines + 2 body lines -> 3; a method
+    # and a nested function get qualified names
+    source = 'class A:\n    def f(self):\n        """Doc.\n\n        More."""\n'
+    source += "        def g():\n            pass\n"
+    found = dict(functions(ast.parse(source)))
+    assert sorted(found) == ["A.f", "A.f.g"]
+    assert code_lines(found["A.f"]) == 3
+    assert code_lines(found["A.f.g"]) == 2
+
+
+def test_function_length():
+    lengths = function_lengths()
+    long = {
+        k: n
+        for k, n in lengths.items()
+        if n > MAX_FUNCTION_LINES and k not in LONG_FUNCTIONS
+    }
+    assert not long, f"functions over {MAX_FUNCTION_LINES} lines (split them): {long}"
+    stale = {
+        k: lengths.get(k)
+        for k in LONG_FUNCTIONS
+        if lengths.get(k, 0) <= MAX_FUNCTION_LINES
+    }
+    assert not stale, (
+        f"gone or now within {MAX_FUNCTION_LINES} lines, remove from LONG_FUNCTIONS: "
+        f"{stale}"
+    )
 
 
 @pytest.mark.parametrize("former", sorted(FORMER_NAMES))
