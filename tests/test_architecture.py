@@ -96,9 +96,6 @@ LONG_FUNCTIONS: dict[str, str] = {
     "ancf_core/scenes/cantilever3d.py::cantilever3d": "scene recipe; to split",
     # ancf_core: drivers and solvers (issue 15)
     "ancf_core/spin_analysis.py::spin_modal_analysis": "to split",
-    "ancf_core/solvers/integrators/generalized_alpha.py::GeneralizedAlpha._newton": (
-        "Newton loop with its stopping tests; to split"
-    ),
     "ancf_core/model/hybrid.py::HybridBeam.__init__": "to split",
     "ancf_core/solvers/engine/flow.py::EngineFlow.__init__": "to split",
     # helicoseir_study: being reorganized under issue 15 (build_dataset is named there)

@@ -339,9 +339,9 @@ class GeneralizedAlpha(AbstractIntegrator):
         """Solve one step of size h by Newton; return (q1, v1, a1) or a failure message.
 
         Modified Newton that failed after starting on a tangent from an earlier step
-        retries once from the predictor with a fresh tangent (refreshes during the failed
-        attempt were taken at iterates the stale tangent had led astray), and then with
-        full Newton, before the failure is reported (the order of engine.c).
+        retries once from the predictor with a fresh tangent (refreshes during the
+        failed attempt were taken at iterates the stale tangent had led astray), and
+        then with full Newton, before the failure is reported (the order of engine.c).
         """
         modified = self.newton.modified
         same_h = abs(h - state.lu_h) <= 1e-10 * h  # round-off landing on t_stop
@@ -359,6 +359,11 @@ class GeneralizedAlpha(AbstractIntegrator):
     def _newton(
         self, state: GeneralizedAlphaState, h: float, full: bool
     ) -> tuple[_Solution | str, bool]:
+        """Solve for a1 from the predictor a1 = a_n; return (outcome, fresh tangent).
+
+        ``full``: a fresh tangent at every iteration until the increment is within
+        tolerance; otherwise modified Newton (``_refresh_tangent``).
+        """
         opts = self.newton
         system = state.system
         assert state.mass is not None
@@ -379,7 +384,6 @@ class GeneralizedAlpha(AbstractIntegrator):
         if full or not abs(h - state.lu_h) <= 1e-10 * h:
             state.lu = None
         inc_ok = False
-        s_max = state.s_max
         inc = inc_prev = math.inf
         r_scale = 0.0
         res = math.inf
@@ -398,39 +402,14 @@ class GeneralizedAlpha(AbstractIntegrator):
                     float(np.max(np.abs(f))), float(np.max(np.abs(M @ state.a)))
                 )
             q_norm = float(np.max(np.abs(q1)))
-            # Converged: increment within tolerance and either the residual small or the
-            # increment far (1e3x) below its tolerance.  For stiff, light structures
-            # (steel wire: EA / l ~ 1e6 N/m, loads ~ mN) the residual's round-off floor
-            # eps |K| |q| exceeds residual_rtol |f|, while the increment shows that
-            # Newton has nothing left to correct.
-            # The floor is estimated as 1e3 eps max|S| |q| from the iteration matrix.
-            inc_tol = opts.increment_atol + opts.increment_rtol * q_norm
-            if inc_ok and (
-                res <= opts.residual_atol + opts.residual_rtol * r_scale
-                or res <= 1e3 * _EPS * s_max * q_norm
-                or inc <= 10.0 * _EPS * q_norm
-                or inc <= 1e-3 * inc_tol
-            ):
+            if inc_ok and self._converged(res, r_scale, inc, q_norm, state.s_max):
                 return (q1, v1, a1), fresh
             if k == opts.max_iterations:
                 break
             if state.lu is None:
-                K, C = system.force_jacobians(q1, v1, t1)
-                counters.jacobian_evaluations += 1
-                if state.tangent is None:
-                    state.tangent = TangentAssembler(M)
-                S = state.tangent.assemble(c_a, c_v, K, C)
-                s_max = float(abs(S).max()) if S.nnz else 0.0
-                state.s_max = s_max
-                try:
-                    state.lu = spla.splu(S)
-                except RuntimeError as exc:
-                    return (
-                        f"Newton did not converge at t = {t1:.10g} s (h = {h:.3g} s): "
-                        f"singular tangent ({exc})"
-                    )
-                state.lu_h = h
-                counters.factorizations += 1
+                failure = self._factorize(state, q1, v1, t1, h)
+                if failure is not None:
+                    return failure
                 fresh = True
             dq = -state.lu.solve(r)
             counters.newton_iterations += 1
@@ -449,15 +428,7 @@ class GeneralizedAlpha(AbstractIntegrator):
             # the increment itself before a rate is known
             err_est = inc * theta / (1.0 - theta) if 0.0 < theta < 1.0 else inc
             inc_ok = err_est <= opts.increment_atol + opts.increment_rtol * q_norm
-            if not full:
-                if theta > opts.contraction_limit:
-                    # slow: refresh at the next iteration (a stale tangent, or one
-                    # taken too far from the solution: then full Newton for the step)
-                    state.lu = None
-            elif not inc_ok:
-                # full Newton; once the increment is within tolerance a stale tangent
-                # only perturbs the last (tiny) correction at second order
-                state.lu = None
+            self._refresh_tangent(state, full, theta, inc_ok)
             if fresh and k >= 3 and theta > 2.0 and inc > 1e3 * opts.increment_atol:
                 return fail(
                     f"Newton did not converge at t = {t1:.10g} s (h = {h:.3g} s): "
@@ -469,3 +440,68 @@ class GeneralizedAlpha(AbstractIntegrator):
             f"{opts.max_iterations} iterations: residual {res:.3g} "
             f"(scale {r_scale:.3g}), last increment {inc:.3g}"
         )
+
+    def _converged(
+        self, res: float, r_scale: float, inc: float, q_norm: float, s_max: float
+    ) -> bool:
+        """Whether an iterate whose increment is within tolerance is converged.
+
+        Either the residual is small or the increment far (1e3x) below its tolerance.
+        For stiff, light structures (steel wire: EA / l ~ 1e6 N/m, loads ~ mN) the
+        residual's round-off floor eps |K| |q| exceeds residual_rtol |f|, while the
+        increment shows that Newton has nothing left to correct. The floor is estimated
+        as 1e3 eps max|S| |q| from the iteration matrix.
+        """
+        opts = self.newton
+        inc_tol = opts.increment_atol + opts.increment_rtol * q_norm
+        return (
+            res <= opts.residual_atol + opts.residual_rtol * r_scale
+            or res <= 1e3 * _EPS * s_max * q_norm
+            or inc <= 10.0 * _EPS * q_norm
+            or inc <= 1e-3 * inc_tol
+        )
+
+    def _factorize(
+        self,
+        state: GeneralizedAlphaState,
+        q1: NDArray[np.float64],
+        v1: NDArray[np.float64],
+        t1: float,
+        h: float,
+    ) -> str | None:
+        """Factorize the iteration matrix S at (q1, v1, t1) into ``state.lu``.
+
+        Returns the failure message if S is singular, else None.
+        """
+        assert state.mass is not None
+        c_a, c_v = self.scheme.iteration_coefficients(h)
+        K, C = state.system.force_jacobians(q1, v1, t1)
+        state.counters.jacobian_evaluations += 1
+        if state.tangent is None:
+            state.tangent = TangentAssembler(state.mass.M)
+        S = state.tangent.assemble(c_a, c_v, K, C)
+        state.s_max = float(abs(S).max()) if S.nnz else 0.0
+        try:
+            state.lu = spla.splu(S)
+        except RuntimeError as exc:
+            return (
+                f"Newton did not converge at t = {t1:.10g} s (h = {h:.3g} s): "
+                f"singular tangent ({exc})"
+            )
+        state.lu_h = h
+        state.counters.factorizations += 1
+        return None
+
+    def _refresh_tangent(
+        self, state: GeneralizedAlphaState, full: bool, theta: float, inc_ok: bool
+    ) -> None:
+        """Drop the factorized tangent when the next iteration needs a fresh one."""
+        if not full:
+            if theta > self.newton.contraction_limit:
+                # slow: refresh at the next iteration (a stale tangent, or one
+                # taken too far from the solution: then full Newton for the step)
+                state.lu = None
+        elif not inc_ok:
+            # full Newton; once the increment is within tolerance a stale tangent
+            # only perturbs the last (tiny) correction at second order
+            state.lu = None
