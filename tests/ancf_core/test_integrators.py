@@ -606,6 +606,22 @@ def test_newton_iteration_limit_raises():
         list(iter_steps(chain, integ, 1.0, dt=0.1))
 
 
+def test_singular_tangent_is_a_failed_step():
+    # q'' = c_a q with c_a = da1/dq1 of the step h: the iteration matrix
+    # S = c_a M + c_v C + K = c_a - c_a is exactly 0, so splu refuses it; the step must
+    # fail as a Newton failure naming the singular tangent (it used to raise
+    # "ValueError: too many values to unpack" from inside the integrator)
+    h = 0.1
+    integ = GeneralizedAlpha(rho_inf=0.8)
+    c_a, _ = integ.scheme.iteration_coefficients(h)
+    system = LinearSystem([[1.0]], [[0.0]], [[-c_a]], [0.0], 0.0, [1.0], [0.0])
+    traj = simulate(system, integ, 1.0, dt=h)
+    assert traj.status == "failed" and "singular tangent" in traj.message
+    assert traj.t.tolist() == [0.0]
+    with pytest.raises(NewtonDidNotConverge, match="singular tangent"):
+        list(iter_steps(system, integ, 1.0, dt=h))
+
+
 def test_adaptive_failure_is_step_size_collapse():
     system = FailingSystem(t_fail=0.5)
     integ = GeneralizedAlpha(control=StepControlOptions(h_min=1e-6))

@@ -409,7 +409,7 @@ class GeneralizedAlpha(AbstractIntegrator):
             if state.lu is None:
                 failure = self._factorize(state, q1, v1, t1, h)
                 if failure is not None:
-                    return failure
+                    return fail(failure)
                 fresh = True
             dq = -state.lu.solve(r)
             counters.newton_iterations += 1
