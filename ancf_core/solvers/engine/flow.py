@@ -70,6 +70,67 @@ Period = float | Callable[[float], tuple[float, float]]
 ParameterMap = Callable[[float], tuple[FloatArray, FloatArray]]
 
 
+def _check_options(
+    scheme: AlphaScheme,
+    n_steps: int,
+    period: Period,
+    parameters: ParameterMap | None,
+    t0: float,
+    acceleration_scale: float,
+    newton: NewtonOptions,
+    element_tangent: str,
+) -> float:
+    """Refuse a bad ``EngineFlow`` argument, naming it; return acceleration_scale."""
+    owner = "EngineFlow"
+    if not isinstance(scheme, AlphaScheme):
+        raise TypeError(f"{owner}: scheme must be an AlphaScheme, got {scheme!r}")
+    if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 1:
+        raise ValueError(f"{owner}: n_steps must be an integer >= 1, got {n_steps!r}")
+    if not callable(period):
+        _check_positive(owner, "period", period)
+    if parameters is not None and not callable(parameters):
+        raise TypeError(
+            f"{owner}: parameters must be callable or None, got {parameters!r}"
+        )
+    if not (isinstance(t0, int | float) and math.isfinite(t0)):
+        raise ValueError(f"{owner}: t0 must be a finite number, got {t0!r}")
+    scale = _check_positive(owner, "acceleration_scale", acceleration_scale)
+    if not isinstance(newton, NewtonOptions):
+        raise TypeError(f"{owner}: newton must be a NewtonOptions, got {newton!r}")
+    if element_tangent not in ("auto", "kernel", "forward"):
+        raise ValueError(
+            f"{owner}: element_tangent={element_tangent!r}; allowed: "
+            "'auto', 'kernel', 'forward'"
+        )
+    return scale
+
+
+def _declare_sensitivity_api(lib: ctypes.CDLL) -> None:
+    """Declare the ctypes signatures of the engine's eng_sens_* functions."""
+    vp, ll, d = ctypes.c_void_p, ctypes.c_longlong, ctypes.c_double
+    lib.eng_sens_size.restype = ll
+    lib.eng_sens_size.argtypes = [ll, ll]
+    lib.eng_sens_init.restype = vp
+    lib.eng_sens_init.argtypes = [vp, vp, vp, vp]
+    lib.eng_sens_run.restype = ll
+    lib.eng_sens_run.argtypes = [
+        vp,
+        vp,
+        d,
+        d,
+        ll,
+        vp,
+        ll,
+        vp,
+        vp,
+        vp,
+        vp,
+        ctypes.POINTER(ctypes.c_int),
+    ]
+    lib.eng_sens_block_size.restype = ll
+    lib.eng_sens_block_size.argtypes = [ll, ll]
+
+
 class EngineFlowResult(NamedTuple):
     """Flow map value and derivatives at (x0, param).
 
@@ -231,31 +292,16 @@ class EngineFlow:
         element_tangent: str = "auto",
         cache_dir: Path | None = None,
     ) -> None:
-        owner = "EngineFlow"
-        if not isinstance(scheme, AlphaScheme):
-            raise TypeError(f"{owner}: scheme must be an AlphaScheme, got {scheme!r}")
-        if isinstance(n_steps, bool) or not isinstance(n_steps, int) or n_steps < 1:
-            raise ValueError(
-                f"{owner}: n_steps must be an integer >= 1, got {n_steps!r}"
-            )
-        if not callable(period):
-            _check_positive(owner, "period", period)
-        if parameters is not None and not callable(parameters):
-            raise TypeError(
-                f"{owner}: parameters must be callable or None, got {parameters!r}"
-            )
-        if not (isinstance(t0, int | float) and math.isfinite(t0)):
-            raise ValueError(f"{owner}: t0 must be a finite number, got {t0!r}")
-        self.acceleration_scale = _check_positive(
-            owner, "acceleration_scale", acceleration_scale
+        self.acceleration_scale = _check_options(
+            scheme,
+            n_steps,
+            period,
+            parameters,
+            t0,
+            acceleration_scale,
+            newton,
+            element_tangent,
         )
-        if not isinstance(newton, NewtonOptions):
-            raise TypeError(f"{owner}: newton must be a NewtonOptions, got {newton!r}")
-        if element_tangent not in ("auto", "kernel", "forward"):
-            raise ValueError(
-                f"{owner}: element_tangent={element_tangent!r}; allowed: "
-                "'auto', 'kernel', 'forward'"
-            )
         self.scheme = scheme
         self.n_steps = n_steps
         self.period = period
@@ -272,28 +318,7 @@ class EngineFlow:
         self._p_set = self._p0.copy()
         self._mass_lu = spla.splu(system.mass_matrix().tocsc())
         lib = engine.cdll
-        vp, ll, d = ctypes.c_void_p, ctypes.c_longlong, ctypes.c_double
-        lib.eng_sens_size.restype = ll
-        lib.eng_sens_size.argtypes = [ll, ll]
-        lib.eng_sens_init.restype = vp
-        lib.eng_sens_init.argtypes = [vp, vp, vp, vp]
-        lib.eng_sens_run.restype = ll
-        lib.eng_sens_run.argtypes = [
-            vp,
-            vp,
-            d,
-            d,
-            ll,
-            vp,
-            ll,
-            vp,
-            vp,
-            vp,
-            vp,
-            ctypes.POINTER(ctypes.c_int),
-        ]
-        lib.eng_sens_block_size.restype = ll
-        lib.eng_sens_block_size.argtypes = [ll, ll]
+        _declare_sensitivity_api(lib)
         self._work = np.zeros(lib.eng_sens_block_size(self.n, 4 * self.n + 1))
         size = lib.eng_sens_size(self.n, engine.n_p)
         self._sens_mem = np.zeros(size // 8 + 2)
