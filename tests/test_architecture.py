@@ -96,7 +96,6 @@ LONG_FUNCTIONS: dict[str, str] = {
     "ancf_core/scenes/cantilever3d.py::cantilever3d": "scene recipe; to split",
     # ancf_core: drivers and solvers (issue 15)
     "ancf_core/spin_analysis.py::spin_modal_analysis": "to split",
-    "ancf_core/model/hybrid.py::HybridBeam.__init__": "to split",
     # helicoseir_study: being reorganized under issue 15 (build_dataset is named there)
     "helicoseir_study/results.py::build_dataset": "one Dataset in one function; issue "
     "15 asks for a few functions that each build one part",

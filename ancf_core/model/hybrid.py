@@ -205,6 +205,19 @@ class ModalSegment:
         return self._gram(V)
 
 
+def _base_function(
+    base_motion: Callable[[object], Sequence[object]] | None,
+) -> ca.Function:
+    """Return 'base': t -> (d, v, a), the prescribed base translation and its
+    derivatives by AD [m, m s-1, m s-2] (zero without base_motion)."""
+    t = ca.SX.sym("t")
+    d = ca.SX.zeros(2) if base_motion is None else ca.vertcat(*base_motion(t))
+    if d.numel() != 2:
+        raise ValueError(f"HybridBeam: base_motion must give 2 values, got {d.numel()}")
+    v = ca.jacobian(d, t)
+    return ca.Function("base", [t], [d, v, ca.jacobian(v, t)], ["t"], ["d", "v", "a"])
+
+
 class HybridBeam:
     """Planar stepped beam: modal stiff segment at a moving base, ANCF flexible segment.
 
@@ -263,10 +276,37 @@ class HybridBeam:
         self.assembler = self.inner.assembler
         self.gravity = self.inner.gravity
         self.base_origin = joint[:2] - np.array([modal.length, 0.0])
+        self._tie_joint(modal, mesh)
+        self._couple_masses(modal)
+        self.base_fn = _base_function(base_motion)
+        self.has_motion = base_motion is not None
+        self.z_ref = np.concatenate(
+            [np.zeros(self.n_modes), mesh.reference_coordinates()[self.mesh_free]]
+        )
+        self.q_ref = self.expand(self.z_ref, 0.0)
+        self.damping = damping
+        self.D = None
+        if damping is not None and (damping.alpha > 0 or damping.beta > 0):
+            K0m = self.inner.tangent_full(self.inner.q_ref)
+            self.D = (
+                damping.alpha * self.M + damping.beta * self.stiffness(self.q_ref)
+            ).tocsc()
+            self.D_zb = (
+                damping.alpha * self.M_zb + damping.beta * self.T.T @ K0m @ self.Tb
+            ).tocsc()
+
+    def _tie_joint(self, modal: ModalSegment, mesh: Mesh) -> None:
+        """Set T, T_b, c: mesh coordinates = T z + T_b b + c, z = (eta, free mesh).
+
+        The joint node's r_x, r_y and r'_y follow the modal segment's tip (its
+        position phi(L1) eta on the base b and its slope phi'(L1) eta); r'_x stays free.
+        """
+        joint = mesh.nodes[0]
         m = self.n_modes = modal.n_coordinates
         n_mesh = mesh.n_coordinates
         tied = np.array([0, 1, 3])  # r_x, r_y, r'_y of the joint node
         mesh_free = np.setdiff1d(np.arange(n_mesh), tied)
+        self.mesh_free = mesh_free
         self.n_dof = m + mesh_free.size
         phi_j = modal.shapes(np.array([modal.length]))[0]
         dphi_j = modal.shapes(np.array([modal.length]), 1)[0]
@@ -277,13 +317,16 @@ class HybridBeam:
         self.Tb = sp.csc_matrix(([1.0, 1.0], ([0, 1], [0, 1])), shape=(n_mesh, 2))
         self.c = np.zeros(n_mesh)  # joint reference position; r'_y is 0 at rest
         self.c[:2] = joint[:2]
-        # modal part and the coupled mass in (z, b)
+
+    def _couple_masses(self, modal: ModalSegment) -> None:
+        """Set the modal stiffness, the mass coupled in (z, b), the constant force."""
+        m = self.n_modes
         M_eta, K_eta, s = modal.matrices()
         self.K_eta = K_eta
         Mm = self.inner.M_full
         T, Tb = self.T, self.Tb
         pad = sp.block_diag(
-            [sp.csc_matrix(M_eta), sp.csc_matrix((mesh_free.size,) * 2)]
+            [sp.csc_matrix(M_eta), sp.csc_matrix((self.mesh_free.size,) * 2)]
         )
         self.M = (pad + T.T @ Mm @ T).tocsc()
         E = np.zeros((self.n_dof, 2))
@@ -295,33 +338,6 @@ class HybridBeam:
         Fz = T.T @ self.inner.F_const
         Fz[:m] += s * self.gravity[1]
         self.F_const = Fz
-        # prescribed base translation and its derivatives (AD)
-        t = ca.SX.sym("t")
-        d = ca.SX.zeros(2) if base_motion is None else ca.vertcat(*base_motion(t))
-        if d.numel() != 2:
-            raise ValueError(
-                f"HybridBeam: base_motion must give 2 values, got {d.numel()}"
-            )
-        v = ca.jacobian(d, t)
-        self.base_fn = ca.Function(
-            "base", [t], [d, v, ca.jacobian(v, t)], ["t"], ["d", "v", "a"]
-        )
-        self.has_motion = base_motion is not None
-        self.z_ref = np.concatenate(
-            [np.zeros(m), mesh.reference_coordinates()[mesh_free]]
-        )
-        self.mesh_free = mesh_free
-        self.q_ref = self.expand(self.z_ref, 0.0)
-        self.damping = damping
-        self.D = None
-        if damping is not None and (damping.alpha > 0 or damping.beta > 0):
-            K0m = self.inner.tangent_full(self.inner.q_ref)
-            self.D = (
-                damping.alpha * self.M + damping.beta * self.stiffness(self.q_ref)
-            ).tocsc()
-            self.D_zb = (
-                damping.alpha * self.M_zb + damping.beta * T.T @ K0m @ Tb
-            ).tocsc()
 
     # ------------------------------------------------------------ coordinates
     @property
