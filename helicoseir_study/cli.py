@@ -54,27 +54,27 @@ def add_helicoseir_parser(subparsers) -> argparse.ArgumentParser:
         "--model",
         choices=("2d", "3d"),
         default=None,
-        help="planar beam (2d, default) or spatial cable (3d): restricted to its "
-        "plane for the direct and rotating-frame continuation, unrestricted with "
-        "--frame inertial",
+        help="planar beam (2d) or spatial cable (3d): restricted to its plane for "
+        "the direct and rotating-frame continuation, unrestricted in the inertial "
+        "frame; default 3d with the inertial-frame shooting (the default), else 2d; "
+        "--model 2d alone runs the direct method",
     )
     p.add_argument(
         "--method",
         choices=("direct", "shooting"),
-        default="direct",
-        help="equilibrium in the rotating frame (direct, default) or fixed "
-        "point of a flow map (shooting; frame: see --frame)",
+        default=None,
+        help="fixed point of a flow map (shooting, default; frame: see --frame) or "
+        "equilibrium in the rotating frame (direct: the cross-check, seconds)",
     )
     p.add_argument(
         "--frame",
         choices=("rotating", "inertial"),
-        default="rotating",
-        help="shooting only: fixed point of the rotating-frame flow over any T "
-        "(rotating, default), or of the unmodified 3D model over one revolution "
-        "T = 2 pi/omega with a rotation phase condition (inertial; needs --model 3d; "
-        "stability = Floquet multipliers against all 3D motion; minutes per branch: "
-        "mode 1 to 2.5 sqrt(g/L) took 4 min on 20 elements, "
-        "reports/helicoseir/bench_frames.md)",
+        default=None,
+        help="shooting only: fixed point of the unmodified 3D model over one "
+        "revolution T = 2 pi/omega with a rotation phase condition (inertial, "
+        "default unless --model 2d; stability = Floquet multipliers against all 3D "
+        "motion; modes 1-3 on 20 elements take about a minute of CPU), or of the "
+        "rotating-frame flow over any T (rotating)",
     )
     p.add_argument(
         "--inertial-steps",
@@ -183,6 +183,24 @@ def _check_size_and_outputs(args: argparse.Namespace, n_elements: int) -> None:
                 raise ValueError(f"{o1} and {o2} name the same file {p1!r}")
 
 
+def _resolve_method(args: argparse.Namespace, values: dict[str, str]) -> None:
+    """Fill in the defaults of --method, --frame and --model (in ``values``).
+
+    The default is inertial-frame shooting of the 3D chain; ``--method direct`` (its
+    cross-check) keeps the planar beam, and so does ``--model 2d`` without --method or
+    --frame (the direct method: a planar beam has no inertial frame).
+    """
+    planar = values.get("model") == "2d"
+    if args.method is None:
+        args.method = "direct" if planar and args.frame is None else "shooting"
+    if args.frame is None:
+        args.frame = (
+            "inertial" if args.method == "shooting" and not planar else "rotating"
+        )
+    if args.frame == "inertial" and "model" not in values:
+        values["model"] = "3d"
+
+
 def _target(path: str, completed: bool) -> Path:
     """Return where to write: ``path``, or beside it when it exists and the study was
     cut short (an unfinished study never replaces an earlier result; it says so)."""
@@ -213,8 +231,8 @@ def _two_parameter_cli(args: argparse.Namespace) -> int:
     for flag, used in (
         ("--plot", args.plot),
         ("--plot-shapes", args.plot_shapes),
-        ("--method shooting", args.method != "direct"),
-        ("--frame inertial", args.frame != "rotating"),
+        ("--method shooting", args.method == "shooting"),
+        ("--frame inertial", args.frame == "inertial"),
     ):
         if used:
             raise ValueError(f"--two-parameter does not take {flag}")
@@ -252,7 +270,9 @@ def helicoseir_cli(args: argparse.Namespace) -> int:
     from helicoseir_study.results import write_dataset
     from helicoseir_study.study import StudyOptions, run_study, study_summary
 
-    params = ChainParameters.from_mapping(_model_values(args))
+    values = _model_values(args)
+    _resolve_method(args, values)
+    params = ChainParameters.from_mapping(values)
     _check_size_and_outputs(args, params.n_elements)
     if args.frame == "inertial" and (args.method != "shooting" or params.model != "3d"):
         raise ValueError(

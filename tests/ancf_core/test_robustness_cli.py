@@ -611,7 +611,10 @@ def test_a_failed_simulate_keeps_the_previous_output(ancf, tmp_path: Path) -> No
         ),
         (["helicoseir", "--set", "model=3d", "--model", "2d"], "conflict"),
         (["helicoseir", "-o", "b.txt"], "expected a file name ending in .nc"),
-        (["helicoseir", "--inertial-steps", "32"], "only with --frame inertial"),
+        (
+            ["helicoseir", "--method", "direct", "--inertial-steps", "32"],
+            "only with --frame inertial",
+        ),
         (["helicoseir", "-o", "h.nc", "--plot-shapes", "h.nc"], "ending in .png"),
         (["helicoseir", "--plot", "f.png", "--plot-shapes", "f.png"], "same file"),
         (["static", "cantilever", "-o", ""], "empty output file name"),

@@ -351,8 +351,58 @@ def test_inertial_study_follows_the_mode1_branch():
 def test_cli_refuses_the_inertial_frame_without_the_3d_shooting(capsys):
     from ancf_core.cli import main
 
-    code = main(["helicoseir", "--frame", "inertial", "--quiet"])
-    assert code == 2
-    err = capsys.readouterr().err
-    assert "--frame inertial needs --method shooting and --model 3d" in err
-    assert len(err.strip().splitlines()) == 1
+    for extra in (["--method", "direct"], ["--model", "2d"]):
+        code = main(["helicoseir", "--frame", "inertial", *extra, "--quiet"])
+        assert code == 2
+        err = capsys.readouterr().err
+        assert "--frame inertial needs --method shooting and --model 3d" in err
+        assert len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("mode, omega_scaled, steps", [(2, 3.6, 32), (3, 5.0, 64)])
+def test_inertial_shooting_of_modes_2_and_3_converges_to_the_direct_equilibrium(
+    mode, omega_scaled, steps
+):
+    """Modes 2 and 3 of the 6-element chain at 1.3 and 1.12 omega_n (Kolodner:
+    omega_2 = 2.76, omega_3 = 4.33 sqrt(g/L); this chain's 2.78 and 4.46): the
+    free-end radius of the inertial fixed point approaches the direct (rotating-frame)
+    equilibrium of the same chain at second order in the step (error ratio 4 per
+    doubling). Mode 3 starts at 64 steps per revolution (at 32 a step's Newton fails
+    on the faster shape); a Newton started from the direct shape at 5.4 sqrt(g/L)
+    diverges at every step count (the continuation reaches such speeds along the
+    branch)."""
+    p = ChainParameters(n_elements=6)
+    omega = omega_scaled * p.omega_scale
+    shape = quasi_equilibria_at(p, mode, [omega], StudyOptions(stability_3d=False))[0]
+    c2, c3 = ChainModel(p), ChainModel(p.with_model("3d"))
+    q3 = c2.embed_3d(c2.model.expand(shape["q"]))[c3.model.elim.free]
+    assert shape["n_axis_crossings"] == mode - 1  # the mode's shape, not another
+    err = []
+    for n_steps in (steps, 2 * steps, 4 * steps):
+        shooting = InertialChainShooting(c3, q3, omega, n_steps=n_steps)
+        rec = shooting.problem.record(_solve(shooting, q3, omega), omega)
+        err.append(abs(rec["free_end_radius"] - shape["free_end_radius"]))
+    np.testing.assert_allclose(np.array(err[:-1]) / np.array(err[1:]), 4.0, rtol=0.15)
+    assert err[1] < 1e-2 * shape["free_end_radius"]
+
+
+@pytest.mark.parametrize(
+    "given, values, expected",
+    [
+        ({}, {}, ("shooting", "inertial", "3d")),  # the default
+        ({"method": "direct"}, {}, ("direct", "rotating", None)),  # its cross-check
+        ({}, {"model": "2d"}, ("direct", "rotating", "2d")),
+        ({"method": "shooting"}, {"model": "2d"}, ("shooting", "rotating", "2d")),
+        ({"frame": "rotating"}, {}, ("shooting", "rotating", None)),
+        ({"method": "shooting"}, {"model": "3d"}, ("shooting", "inertial", "3d")),
+    ],
+)
+def test_cli_defaults_to_inertial_shooting(given, values, expected):
+    import argparse
+
+    from helicoseir_study.cli import _resolve_method
+
+    args = argparse.Namespace(**{"method": None, "frame": None, **given})
+    values = dict(values)
+    _resolve_method(args, values)
+    assert (args.method, args.frame, values.get("model")) == expected
