@@ -91,7 +91,6 @@ LONG_MODULES: dict[str, str] = {
 #: says so).
 LONG_FUNCTIONS: dict[str, str] = {
     # ancf_core: scene builders, one long recipe each (issue 15)
-    "ancf_core/scenes/stepped_beam.py::stepped_beam": "scene recipe; to split",
     "ancf_core/scenes/helicoseir.py::helicoseir": "scene recipe; to split",
     "ancf_core/scenes/cantilever3d.py::cantilever3d": "scene recipe; to split",
     # ancf_core: drivers and solvers (issue 15)

@@ -29,6 +29,7 @@ modal frame.  Outputs: ``tip_x``, ``tip_y``, the tip position [m].
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -36,8 +37,8 @@ from ancf_core.elements.beam2d import Beam2D
 from ancf_core.model.constraints import NodeConstraint
 from ancf_core.model.hybrid import HybridBeam, ModalSegment
 from ancf_core.model.loads import NodalForce
-from ancf_core.model.mesh import Segment, line_mesh
-from ancf_core.model.model import Model
+from ancf_core.model.mesh import Mesh, Segment, line_mesh
+from ancf_core.model.model import Model, RayleighDamping
 from ancf_core.scenes.spec import Output, Parameter, SceneModel
 
 PARAMETERS = (
@@ -236,131 +237,217 @@ def stepped_beam(
     --------
     >>> from ancf_core.scenes import get_scene
     >>> sm = get_scene("stepped_beam").make({"model": "hybrid"}, compiled=False)
-    >>> sm.info["n_dof"]
-    27
+    >>> sm.info["n_dof"]  # 2 modes + 2 static shapes, 7 nodes x 4 - 3 tied at the joint
+    29
     """
+    _check_choices(base, model, modal_basis, base_motion, base_excitation)
+    if base_motion is None:
+        base_motion = base_excitation_motion(
+            base_excitation, base_amplitude, base_frequency
+        )
+    element = Beam2D()
+    stiff_seg = _round_segment(E, density, diameter_stiff, length_stiff,
+                               n_elements_stiff)
+    thin_seg = _round_segment(E, density, diameter_thin, length_thin, n_elements_thin)
+    loads = _Loads((0.0, -gravity), tip_force, base_motion, compiled)
+    if model == "ancf":
+        beam = _ancf_beam(element, [stiff_seg, thin_seg], loads)
+        if base == "servo":
+            beam = _servo_table(beam, loads, base_mass, base_command,
+                                servo_frequency, servo_scale)
+    elif model == "hybrid":
+        mesh = line_mesh(element, [thin_seg], origin=(length_stiff, 0.0))
+        modal = ModalSegment(length_stiff, stiff_seg.properties["EI"],
+                             stiff_seg.density, n_modes,
+                             static_modes=modal_basis == "augmented")
+        beam = _hybrid_beam(modal, mesh, loads)
+    else:
+        raise ValueError(
+            f"stepped_beam: model must be 'ancf' or 'hybrid', got {model!r}"
+        )
+    beam, alpha, beta, w12 = _with_rayleigh(beam, loads, zeta1, zeta2)
+    params = dict(
+        model=model, E=E, density=density, length_stiff=length_stiff,
+        diameter_stiff=diameter_stiff, length_thin=length_thin,
+        diameter_thin=diameter_thin, n_elements_stiff=n_elements_stiff,
+        n_elements_thin=n_elements_thin, n_modes=n_modes, modal_basis=modal_basis,
+        gravity=gravity, tip_force=tip_force, base_excitation=base_excitation,
+        base_amplitude=base_amplitude, base_frequency=base_frequency, zeta1=zeta1,
+        zeta2=zeta2, t_end=t_end, base=base, base_mass=base_mass,
+        servo_frequency=servo_frequency, base_command=base_command,
+    )  # fmt: skip
+    info = {
+        "n_dof": beam.system.n_dof,
+        "element": element.name,
+        "model": model,
+        "base_motion": int(base_motion is not None),
+        "rayleigh_alpha": alpha,
+        "rayleigh_beta": beta,
+    }
+    if beam.servo_gains is not None:
+        k_servo, c_servo = beam.servo_gains
+        info.update(servo_stiffness=k_servo, servo_damping=c_servo,
+                    mode_frequencies_hz=np.asarray(w12) / (2 * np.pi))
+    return _scene_model(beam, params, info, t_end)
+
+
+def _round_segment(E: float, rho: float, d: float, length: float,
+                   n_elements: int) -> Segment:
+    """Return a segment of round section d [m]: EA, EI and mass per length."""
+    section = _round_section(E, rho, d)
+    return Segment(length, n_elements, {"EA": section["EA"], "EI": section["EI"]},
+                   section["mu"])
+
+
+def _check_choices(base: str, model: str, modal_basis: str, base_motion: object,
+                   base_excitation: str) -> None:
+    """Refuse a base or modal basis the model cannot carry (ValueError naming it)."""
     if base not in ("clamp", "servo"):
         raise ValueError(f"stepped_beam: base must be 'clamp' or 'servo', got {base!r}")
     if base == "servo" and model != "ancf":
         raise ValueError("stepped_beam: base='servo' needs model='ancf'")
     if base == "servo" and (base_motion is not None or base_excitation != "none"):
-        raise ValueError("stepped_beam: base='servo' moves the table by base_command, "
-                         "not by base_excitation / base_motion (use base_excitation=none)")
-    if base_motion is None:
-        base_motion = base_excitation_motion(base_excitation, base_amplitude,
-                                             base_frequency)
-    stiff = _round_section(E, density, diameter_stiff)
-    thin = _round_section(E, density, diameter_thin)
-    element = Beam2D()
-    thin_seg = Segment(
-        length_thin, n_elements_thin, {"EA": thin["EA"], "EI": thin["EI"]}, thin["mu"]
-    )
-    g = (0.0, -gravity)
-    if model == "ancf":
-        mesh = line_mesh(
-            element,
-            [
-                Segment(
-                    length_stiff,
-                    n_elements_stiff,
-                    {"EA": stiff["EA"], "EI": stiff["EI"]},
-                    stiff["mu"],
-                ),
-                thin_seg,
-            ],
-        )
-        tip_node = mesh.n_nodes - 1
-        motion = None
-        if base_motion is not None:
-
-            def motion(t):
-                bx, by = base_motion(t)
-                return (bx, by, 0.0, 0.0)
-
-        tip_load = [NodalForce(tip_node, (0.0, -tip_force))]
-        system = Model(
-            mesh,
-            constraints=[NodeConstraint(0, "clamped", motion=motion)],
-            forces=tip_load,
-            gravity=g,
-            compiled=compiled,
-        )
-        tip = mesh.node_dofs(tip_node)[:2]
-        if base == "servo":
-            from ancf_core.model.loads import PointMass
-
-            clamped = system
-            ws = 2 * np.pi * servo_frequency
-            iy = int(mesh.node_dofs(0)[1])
-            k_servo, c_servo = base_mass * ws**2, 2.0 * base_mass * ws
-            # servo_scale (keyword, not a parameter): 0 builds the table without the
-            # servo's force (an FMU adds it with its command and gains as inputs)
-            servo = ServoSpring(iy, mesh.n_coordinates, base_command,
-                                servo_scale * k_servo, servo_scale * c_servo)
-            # Beam2D node coordinates (rx, ry, drx, dry): hold rx and the slope
-            table = dict(constraints=[NodeConstraint(0, "dofs", dofs=(0, 2, 3))],
-                         forces=tip_load, point_masses=[PointMass(0, base_mass)],
-                         gravity=g, compiled=compiled)
-            system = Model(mesh, extra_forces=[servo], **table)
-    elif model == "hybrid":
-        if modal_basis not in ("clamped_free", "augmented"):
-            raise ValueError(
-                f"stepped_beam: modal_basis must be 'clamped_free' or "
-                f"'augmented', got {modal_basis!r}"
-            )
-        mesh = line_mesh(element, [thin_seg], origin=(length_stiff, 0.0))
-        tip_node = mesh.n_nodes - 1
-        system = HybridBeam(
-            ModalSegment(
-                length_stiff,
-                stiff["EI"],
-                stiff["mu"],
-                n_modes,
-                static_modes=modal_basis == "augmented",
-            ),
-            mesh,
-            forces=[NodalForce(tip_node, (0.0, -tip_force))],
-            gravity=g,
-            base_motion=base_motion,
-            compiled=compiled,
-        )
-        tip = 2 + system.n_modes + mesh.node_dofs(tip_node)[:2]
-    else:
         raise ValueError(
-            f"stepped_beam: model must be 'ancf' or 'hybrid', got {model!r}"
+            "stepped_beam: base='servo' moves the table by base_command, not by "
+            "base_excitation / base_motion (use base_excitation=none)"
+        )
+    if model == "hybrid" and modal_basis not in ("clamped_free", "augmented"):
+        raise ValueError(
+            f"stepped_beam: modal_basis must be 'clamped_free' or "
+            f"'augmented', got {modal_basis!r}"
         )
 
+
+@dataclass(frozen=True)
+class _Loads:
+    """What every variant of the beam carries: gravity, tip load, base motion."""
+
+    g: tuple[float, float]  # gravitational acceleration [m s-2]
+    tip_force: float  # along -y [N]
+    base_motion: Callable[[object], Sequence[object]] | None
+    compiled: bool
+
+
+@dataclass(frozen=True)
+class _Beam:
+    """One built variant: the system, its mesh, the tip and (servo) the table."""
+
+    system: Model | HybridBeam
+    mesh: Mesh
+    tip_node: int
+    tip: np.ndarray  # the tip's x, y coordinates in the full coordinates
+    clamped: Model | None = None  # servo: the beam clamped (its modes: Rayleigh)
+    servo: ServoSpring | None = None
+    servo_gains: tuple[float, float] | None = None  # servo: k [N m-1], c [N s m-1]
+
+
+def _ancf_beam(element: Beam2D, segments: list[Segment], loads: _Loads) -> _Beam:
+    """Return both parts as one ANCF line mesh, clamped at node 0 (which may move)."""
+    mesh = line_mesh(element, segments)
+    tip_node = mesh.n_nodes - 1
+    motion = None
+    base_motion = loads.base_motion
+    if base_motion is not None:
+
+        def motion(t):
+            bx, by = base_motion(t)
+            return (bx, by, 0.0, 0.0)
+
+    system = Model(
+        mesh,
+        constraints=[NodeConstraint(0, "clamped", motion=motion)],
+        forces=[NodalForce(tip_node, (0.0, -loads.tip_force))],
+        gravity=loads.g,
+        compiled=loads.compiled,
+    )
+    return _Beam(system, mesh, tip_node, mesh.node_dofs(tip_node)[:2])
+
+
+def _servo_table(beam: _Beam, loads: _Loads, base_mass: float, base_command: float,
+                 servo_frequency: float, servo_scale: float) -> _Beam:
+    """Return the ANCF beam on a shaker table (node 0's y free, pulled by a servo).
+
+    The servo is critically damped at bandwidth servo_frequency [Hz] on the table
+    mass: k = m_b (2 pi f_s)^2, c = 2 m_b 2 pi f_s.
+    """
+    from ancf_core.model.loads import PointMass
+
+    mesh = beam.mesh
+    ws = 2 * np.pi * servo_frequency
+    iy = int(mesh.node_dofs(0)[1])
+    k_servo, c_servo = base_mass * ws**2, 2.0 * base_mass * ws
+    # servo_scale (keyword, not a parameter): 0 builds the table without the
+    # servo's force (an FMU adds it with its command and gains as inputs)
+    servo = ServoSpring(iy, mesh.n_coordinates, base_command,
+                        servo_scale * k_servo, servo_scale * c_servo)
+    # Beam2D node coordinates (rx, ry, drx, dry): hold rx and the slope
+    table = dict(constraints=[NodeConstraint(0, "dofs", dofs=(0, 2, 3))],
+                 forces=[NodalForce(beam.tip_node, (0.0, -loads.tip_force))],
+                 point_masses=[PointMass(0, base_mass)],
+                 gravity=loads.g, compiled=loads.compiled)
+    system = Model(mesh, extra_forces=[servo], **table)
+    return _Beam(system, mesh, beam.tip_node, beam.tip, clamped=beam.system,
+                 servo=servo, servo_gains=(k_servo, c_servo))
+
+
+def _hybrid_beam(modal: ModalSegment, mesh: Mesh, loads: _Loads,
+                 damping: RayleighDamping | None = None) -> _Beam:
+    """Return the stiff part in modal coordinates tied to the ANCF thin part."""
+    tip_node = mesh.n_nodes - 1
+    system = HybridBeam(
+        modal,
+        mesh,
+        forces=[NodalForce(tip_node, (0.0, -loads.tip_force))],
+        gravity=loads.g,
+        base_motion=loads.base_motion,
+        damping=damping,
+        compiled=loads.compiled,
+    )
+    tip = 2 + system.n_modes + mesh.node_dofs(tip_node)[:2]
+    return _Beam(system, mesh, tip_node, tip)
+
+
+def _with_rayleigh(
+    beam: _Beam, loads: _Loads, zeta1: float, zeta2: float
+) -> tuple[_Beam, float, float, np.ndarray | None]:
+    """Return (beam, alpha, beta, w12) with Rayleigh damping of modes 1, 2 at zeta1, 2.
+
+    w12 [rad/s]: the first two modes' angular frequencies (None when not needed); a
+    servo table's are those of the clamped beam (the table follows).
+    """
     alpha = beta = 0.0
     w12 = None
-    if base == "servo":
+    if beam.servo is not None:
         from ancf_core.solvers.modal import solve_modes
 
-        # the servo table's modes: those of the clamped beam (the table follows)
-        w12 = solve_modes(clamped, count=2).omega
+        w12 = solve_modes(beam.clamped, count=2).omega
     if zeta1 > 0 or zeta2 > 0:
         from ancf_core.model.damping import rayleigh_coefficients
-        from ancf_core.model.model import RayleighDamping
         from ancf_core.solvers.modal import solve_modes
 
         if w12 is None:
-            w12 = solve_modes(system, count=2).omega
+            w12 = solve_modes(beam.system, count=2).omega
         alpha, beta = rayleigh_coefficients(w12[0], w12[1], zeta1, zeta2)
-        if model == "ancf":
-            system.set_damping(RayleighDamping(alpha, beta))
+        if isinstance(beam.system, Model):
+            beam.system.set_damping(RayleighDamping(alpha, beta))
         else:
-            system = HybridBeam(
-                system.modal, mesh, forces=[NodalForce(tip_node, (0.0, -tip_force))],
-                gravity=g, base_motion=base_motion,
-                damping=RayleighDamping(alpha, beta), compiled=compiled)
+            beam = _hybrid_beam(beam.system.modal, beam.mesh, loads,
+                                damping=RayleighDamping(alpha, beta))
+    return beam, alpha, beta, w12
+
+
+def _scene_model(beam: _Beam, params: dict, info: dict, t_end: float) -> SceneModel:
+    """Return the SceneModel: tip outputs (servo: the table's position and force)."""
+    system, servo, tip = beam.system, beam.servo, beam.tip
 
     def outputs(q_full: np.ndarray) -> dict[str, float]:
         out = {"tip_x": float(q_full[tip[0]]), "tip_y": float(q_full[tip[1]])}
-        if base == "servo":
+        if servo is not None:
             out["base_y"] = float(q_full[servo.index])
         return out
 
     dynamic_outputs = None
-    if base == "servo":
+    if servo is not None:
         def dynamic_outputs(q, v, a, t) -> dict[str, float]:
             qf, vf = system.expand(q, t), system.expand_velocity(v, t)
             return {"base_force": float(servo.force(qf, vf, t)[servo.index])}
@@ -368,45 +455,11 @@ def stepped_beam(
     return SceneModel(
         system,
         outputs,
-        OUTPUTS + (SERVO_OUTPUTS if base == "servo" else ()),
-        params=dict(
-            model=model,
-            E=E,
-            density=density,
-            length_stiff=length_stiff,
-            diameter_stiff=diameter_stiff,
-            length_thin=length_thin,
-            diameter_thin=diameter_thin,
-            n_elements_stiff=n_elements_stiff,
-            n_elements_thin=n_elements_thin,
-            n_modes=n_modes,
-            modal_basis=modal_basis,
-            gravity=gravity,
-            tip_force=tip_force,
-            base_excitation=base_excitation,
-            base_amplitude=base_amplitude,
-            base_frequency=base_frequency,
-            zeta1=zeta1,
-            zeta2=zeta2,
-            t_end=t_end,
-            base=base,
-            base_mass=base_mass,
-            servo_frequency=servo_frequency,
-            base_command=base_command,
-        ),
+        OUTPUTS + (SERVO_OUTPUTS if servo is not None else ()),
+        params=params,
         dynamic_outputs=dynamic_outputs,
-        dynamic_output_table=SERVO_DYNAMIC_OUTPUTS if base == "servo" else (),
+        dynamic_output_table=SERVO_DYNAMIC_OUTPUTS if servo is not None else (),
         t_end=t_end,
         dt=1e-3,
-        info={
-            "n_dof": system.n_dof,
-            "element": element.name,
-            "model": model,
-            "base_motion": int(base_motion is not None),
-            "rayleigh_alpha": alpha,
-            "rayleigh_beta": beta,
-            **({"servo_stiffness": k_servo, "servo_damping": c_servo,
-                "mode_frequencies_hz": np.asarray(w12) / (2 * np.pi)}
-               if base == "servo" else {}),
-        },
+        info=info,
     )
