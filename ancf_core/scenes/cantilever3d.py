@@ -22,7 +22,7 @@ from ancf_core.elements.beam3d import Beam3D
 from ancf_core.elements.cable3d import Cable3D
 from ancf_core.model.constraints import NodeConstraint
 from ancf_core.model.loads import NodalForce
-from ancf_core.model.mesh import Segment, line_mesh
+from ancf_core.model.mesh import Mesh, Segment, line_mesh
 from ancf_core.model.model import Model
 from ancf_core.scenes.cantilever import AXIAL_GAUSS
 from ancf_core.scenes.spec import Output, Parameter, SceneModel
@@ -138,39 +138,23 @@ def cantilever3d(
     >>> sm.model.n_dof
     12
     """
-    if axial_quadrature not in AXIAL_GAUSS:
-        raise ValueError(
-            f"cantilever3d: axial_quadrature must be 'reduced' or 'full', "
-            f"got {axial_quadrature!r}"
-        )
-    n_ax = AXIAL_GAUSS[axial_quadrature]
-    if element == "cable":
-        el = Cable3D(axial=axial, curvature=curvature, n_gauss_axial=n_ax)
-        props = {"EA": EA, "EI": EI}
-    elif element == "beam3d":
-        if curvature != "gerstmayr" or axial != "norm":
-            raise ValueError(
-                f"cantilever3d: element='beam3d' supports curvature='gerstmayr' and "
-                f"axial='norm' only, got curvature={curvature!r}, axial={axial!r}"
-            )
-        el = Beam3D(n_gauss_axial=n_ax)
-        props = {"EA": EA, "EI2": EI_out, "EI3": EI, "GJ": GJ, "rhoIp": rhoIp}
-    else:
-        raise ValueError(
-            f"cantilever3d: element must be 'cable' or 'beam3d', got {element!r}"
-        )
+    el, props = _element(
+        element,
+        curvature,
+        axial,
+        axial_quadrature,
+        EA=EA,
+        EI=EI,
+        EI_out=EI_out,
+        GJ=GJ,
+        rhoIp=rhoIp,
+    )
     mesh = line_mesh(el, [Segment(length, n_elements, props, mu)])
     f_dir = np.array([0.0, -np.cos(load_angle), -np.sin(load_angle)])
     n_dir = np.array([0.0, np.sin(load_angle), -np.cos(load_angle)])
     forces = [NodalForce(n_elements, tuple(tip_force * f_dir))]
     if distributed_load != 0.0:
-        # Consistent nodal loads of a uniform load per length: int S^T w dp.
-        pos_slope = np.concatenate([el.position_dofs(), el.slope_dofs()])
-        for i in range(mesh.n_elements):
-            Fe = el.gravity_force(mesh.params[i], 1.0, distributed_load * f_dir)
-            for k, node in enumerate(mesh.connectivity[i]):
-                Fn = Fe[k * el.n_node_dof : (k + 1) * el.n_node_dof][pos_slope]
-                forces.append(NodalForce(int(node), tuple(Fn), dofs=tuple(pos_slope)))
+        forces += _distributed_load(mesh, distributed_load * f_dir)
     model = Model(
         mesh,
         constraints=[NodeConstraint(0, "clamped")],
@@ -214,3 +198,57 @@ def cantilever3d(
         ),
         info={"n_dof": model.n_dof, "element": el.name},
     )
+
+
+def _element(
+    element: str,
+    curvature: str,
+    axial: str,
+    axial_quadrature: str,
+    **stiffness: float,
+) -> tuple[Cable3D | Beam3D, dict[str, float]]:
+    """Return the element and its segment properties (EA, EI, EI_out, GJ, rhoIp SI).
+
+    Raises ValueError on an unknown element or quadrature, or a strain measure
+    ``beam3d`` does not have.
+    """
+    if axial_quadrature not in AXIAL_GAUSS:
+        raise ValueError(
+            f"cantilever3d: axial_quadrature must be 'reduced' or 'full', "
+            f"got {axial_quadrature!r}"
+        )
+    n_ax = AXIAL_GAUSS[axial_quadrature]
+    EA, EI = stiffness["EA"], stiffness["EI"]
+    if element == "cable":
+        el = Cable3D(axial=axial, curvature=curvature, n_gauss_axial=n_ax)
+        return el, {"EA": EA, "EI": EI}
+    if element == "beam3d":
+        if curvature != "gerstmayr" or axial != "norm":
+            raise ValueError(
+                f"cantilever3d: element='beam3d' supports curvature='gerstmayr' and "
+                f"axial='norm' only, got curvature={curvature!r}, axial={axial!r}"
+            )
+        el = Beam3D(n_gauss_axial=n_ax)
+        return el, {
+            "EA": EA,
+            "EI2": stiffness["EI_out"],
+            "EI3": EI,
+            "GJ": stiffness["GJ"],
+            "rhoIp": stiffness["rhoIp"],
+        }
+    raise ValueError(
+        f"cantilever3d: element must be 'cable' or 'beam3d', got {element!r}"
+    )
+
+
+def _distributed_load(mesh: Mesh, w: np.ndarray) -> list[NodalForce]:
+    """Return the consistent nodal loads int S^T w dp of a uniform load w [N m-1]."""
+    el = mesh.element
+    pos_slope = np.concatenate([el.position_dofs(), el.slope_dofs()])
+    forces = []
+    for i in range(mesh.n_elements):
+        Fe = el.gravity_force(mesh.params[i], 1.0, w)
+        for k, node in enumerate(mesh.connectivity[i]):
+            Fn = Fe[k * el.n_node_dof : (k + 1) * el.n_node_dof][pos_slope]
+            forces.append(NodalForce(int(node), tuple(Fn), dofs=tuple(pos_slope)))
+    return forces
