@@ -97,6 +97,56 @@ def spin_modal_analysis(
     >>> ds.frequency.attrs["units"], float(ds.attrs["spin"])
     ('Hz', 0.5)
     """
+    values = _spin_values(scene, params, spin)
+    sm = build_scene(scene, values, "modes", compiled=compiled)
+    model = sm.model
+    if not any(isinstance(f, RotatingFrameForces) for f in model.extra_forces):
+        raise ValueError(
+            f"--spin: scene {scene!r} with {values} is not written in a rotating frame"
+        )
+    static = solve_static(model)
+    # The spin-up is instantaneous (spin_up_time = 0): omega(t) = spin for all t >= 0.
+    K, G, _ = split_velocity_jacobian(model, static.q, 0.0)
+    res = solve_gyroscopic_modes(model.mass_matrix(), G, K, count=count)
+    pos = model.node_positions(static.q_full)
+    n_nodes, dim = pos.shape
+    coords = node_coords(n_nodes, dim)
+    coords["mode"] = xr.Variable(
+        "mode", np.arange(1, count + 1), {"units": "1", "long_name": "mode number"}
+    )
+    data = _mode_variables(res, _complex_shapes(model, static.q_full, res, count))
+    data["position"] = positions_variable(pos)
+    # the scene's own at-rest frequencies would be mistaken for these
+    info = {k: v for k, v in sm.info.items() if k != "mode_frequencies_hz"}
+    attrs = base_attrs(
+        "modes",
+        scene,
+        sm.params,
+        {
+            "linearized_about": "relative_equilibrium",
+            "spin": float(spin),
+            "spin_units": "rad s-1",
+            "frame": "co-rotating with the hub",
+            "n_dof": model.n_dof,
+            "n_unstable": res.n_unstable,
+            "max_growth_rate": res.max_growth_rate,
+            "load_steps": static.load_steps,
+            "newton_iterations": static.newton_iterations,
+            **info,
+        },
+    )
+    return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def _spin_values(
+    scene: str, params: Mapping[str, Any] | None, spin: float
+) -> dict[str, Any]:
+    """Return the scene parameters at constant hub speed ``spin`` [rad s-1].
+
+    Refuses a scene without a hub speed, a bad spin, the hub-speed or spin-up
+    parameter in ``params`` and a refused choice (``SPIN_SCENES``); substitutes the
+    rotating-frame formulation.
+    """
     if scene not in SPIN_SCENES:
         raise ValueError(
             f"--spin: scene {scene!r} has no hub speed; rotating scenes: "
@@ -122,22 +172,18 @@ def spin_modal_analysis(
         values[key] = mapping.get(current, current)
     values[entry["speed"]] = float(spin)
     values[entry["spin_up"]] = 0.0
-    sm = build_scene(scene, values, "modes", compiled=compiled)
-    model = sm.model
-    if not any(isinstance(f, RotatingFrameForces) for f in model.extra_forces):
-        raise ValueError(
-            f"--spin: scene {scene!r} with {values} is not written in a rotating frame"
-        )
-    static = solve_static(model)
-    # The spin-up is instantaneous (spin_up_time = 0): omega(t) = spin for all t >= 0.
-    K, G, _ = split_velocity_jacobian(model, static.q, 0.0)
-    res = solve_gyroscopic_modes(model.mass_matrix(), G, K, count=count)
-    q_full = static.q_full
+    return values
+
+
+def _complex_shapes(model: Any, q_full: np.ndarray, res: Any, count: int) -> np.ndarray:
+    """Return the complex mode shapes as nodal positions, (count, node, component) [1].
+
+    Node positions are affine in the coordinates, so a complex mode's shape is the
+    position change along its real part plus i times that along its imaginary part.
+    """
     pos = model.node_positions(q_full)
-    n_nodes, dim = pos.shape
-    shapes = np.zeros((count, n_nodes, dim), dtype=complex)
+    shapes = np.zeros((count, *pos.shape), dtype=complex)
     for k in range(count):
-        # node positions are affine in the coordinates: the shape of the complex mode
         re = model.node_positions(
             q_full + model.expand_displacement(res.shapes[:, k].real)
         )
@@ -145,13 +191,13 @@ def spin_modal_analysis(
             q_full + model.expand_displacement(res.shapes[:, k].imag)
         )
         shapes[k] = (re - pos) + 1j * (im - pos)
-    coords = node_coords(n_nodes, dim)
-    coords["mode"] = xr.Variable(
-        "mode", np.arange(1, count + 1), {"units": "1", "long_name": "mode number"}
-    )
+    return shapes
+
+
+def _mode_variables(res: Any, shapes: np.ndarray) -> dict[str, xr.Variable]:
+    """Return the per-mode variables: frequencies, growth, stability and shapes."""
     shape_dims = ("mode", "node", "component")
-    unstable = res.unstable
-    data = {
+    return {
         "frequency": xr.Variable(
             "mode",
             res.frequency,
@@ -167,7 +213,7 @@ def spin_modal_analysis(
         ),
         "unstable": xr.Variable(
             "mode",
-            unstable.astype(np.int8),
+            res.unstable.astype(np.int8),
             {
                 "units": "1",
                 "long_name": "1 where the mode grows (Re s above round-off)",
@@ -191,25 +237,4 @@ def spin_modal_analysis(
             shapes.imag,
             {"units": "1", "long_name": "complex mode shape, imaginary part"},
         ),
-        "position": positions_variable(pos),
     }
-    # the scene's own at-rest frequencies would be mistaken for these
-    info = {k: v for k, v in sm.info.items() if k != "mode_frequencies_hz"}
-    attrs = base_attrs(
-        "modes",
-        scene,
-        sm.params,
-        {
-            "linearized_about": "relative_equilibrium",
-            "spin": float(spin),
-            "spin_units": "rad s-1",
-            "frame": "co-rotating with the hub",
-            "n_dof": model.n_dof,
-            "n_unstable": res.n_unstable,
-            "max_growth_rate": res.max_growth_rate,
-            "load_steps": static.load_steps,
-            "newton_iterations": static.newton_iterations,
-            **info,
-        },
-    )
-    return xr.Dataset(data, coords=coords, attrs=attrs)
