@@ -145,7 +145,9 @@ def full_cases() -> list[Case]:
               "generalized_alpha_adaptive": (1e-3, 1e-4),
               "generated_alpha": (2e-3, 1e-3, 5e-4, 2.5e-4),
               "rk4": (1e-5, 3.5e-6),
-              "dopri5": (1e-4,),
+              # no dopri5: on the stiff steel beam its stability-limited steps run for
+              # minutes past the CPU budget, which is checked only at output points
+              # (the error-controlled explicit method yields no record in between)
               "idas": (1e-4, 1e-6),
               "cvodes": (1e-4, 1e-6)},
              reference_mesh=48, reference_rtol=0.0, reference_method="generalized_alpha",
