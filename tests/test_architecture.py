@@ -90,9 +90,6 @@ LONG_MODULES: dict[str, str] = {
 #: reason they are not split yet; remove an entry when its function is split (the test
 #: says so).
 LONG_FUNCTIONS: dict[str, str] = {
-    # ancf_core: scene builders, one long recipe each (issue 15)
-    "ancf_core/scenes/helicoseir.py::helicoseir": "scene recipe; to split",
-    # ancf_core: drivers and solvers (issue 15)
     # helicoseir_study: being reorganized under issue 15 (build_dataset is named there)
     "helicoseir_study/results.py::build_dataset": "one Dataset in one function; issue "
     "15 asks for a few functions that each build one part",

@@ -186,12 +186,73 @@ def helicoseir(
                   initial_angle=initial_angle, initial_spin=initial_spin, t_end=t_end,
                   initial_mode=initial_mode, initial_amplitude=initial_amplitude, drag=drag,
                   spin_up_start=spin_up_start)
+    _check_choices(model, drive, drag)
+    omega_fn, theta_fn = _shaft_rate(omega, spin_up_time, spin_up_start)
+    a = 0.0 if drive == "free" else attachment_radius
+    segment = [Segment(length, n_elements, {"EA": EA, "EI": EI}, mu)]
+    c, s = np.cos(initial_angle), np.sin(initial_angle)
+    if model == "3d":
+        mesh = line_mesh(Cable3D(), segment, origin=(a, 0.0, 0.0),
+                         direction=(s, 0.0, -c))
+        m = _inertial_chain(mesh, drive, a, theta_fn, eta, gravity, drag, compiled)
+        dyn_table = DYNAMIC_OUTPUTS_3D
+    elif model == "3d_rotating":
+        mesh = line_mesh(Cable3D(), segment, origin=(a, 0.0, 0.0),
+                         direction=(s, 0.0, -c))
+        m = _rotating_chain(mesh, [NodeConstraint(0, "pinned")], (0.0, 0.0, -gravity),
+                            omega_fn, 2, eta, compiled)
+        dyn_table = DYNAMIC_OUTPUTS_3D_ROTATING
+    else:
+        mesh = line_mesh(Beam2D(), segment, origin=(a, 0.0), direction=(s, -c))
+        m = _rotating_chain(mesh, [NodeConstraint(0, "pinned")], (0.0, -gravity),
+                            omega_fn, 1, eta, compiled)
+        dyn_table = ()
+    element = mesh.element
+    end = mesh.node_dofs(n_elements)
+    dim = element.dim
+    t_sym = ca.SX.sym("t")
+    rate_fn = ca.Function("rate", [t_sym], [omega_fn(t_sym), theta_fn(t_sym)])
+    cross_z = _cross_z(mesh)
+    initial_state = None
+    if initial_spin != 0.0 or initial_mode > 0:
+        q0, v0 = m.initial_state()
+        full = m.q_ref.copy()
+        if initial_mode > 0:
+            full = mode_shape_state(mesh, element, m.q_ref, initial_mode, initial_amplitude,
+                                    length, initial_angle)
+            q0 = full[m.elim.free]
+        vf = np.zeros_like(full)
+        if dim == 3:  # shaft frame: the spin relative to the frame's initial rate
+            spin = initial_spin - (float(rate_fn(0.0)[0]) if model == "3d_rotating" else 0.0)
+            vf = spin * cross_z(full)
+        initial_state = (q0, vf[m.elim.free])
+
+    return SceneModel(
+        m, _free_end_outputs(end, dim), OUTPUTS, params=params,
+        info={"n_dof": m.n_dof, "element": element.name,
+              "drive_note": _drive_note(model, drive, dim)},
+        dynamic_outputs=(_dynamic_outputs(m, model, end, rate_fn, cross_z)
+                         if dim == 3 else None),
+        dynamic_output_table=dyn_table, t_end=t_end, dt=5e-3,
+        initial_state=initial_state,
+    )
+
+
+def _check_choices(model: str, drive: str, drag: float) -> None:
+    """Refuse a drive or drag the formulation cannot carry (ValueError naming it)."""
     if model == "3d_rotating" and drive == "free":
         raise ValueError("helicoseir: drive='free' needs model='3d' (an undriven top has no "
                          "shaft frame)")
     if drag > 0 and model != "3d":
         raise ValueError(f"helicoseir: drag={drag!r} needs model='3d' (air drag acts on the "
                          f"absolute velocity; model={model!r} moves with the shaft)")
+
+
+def _shaft_rate(omega: float, spin_up_time: float, spin_up_start: float):
+    """Return (omega(t) [rad s-1], theta(t) [rad]) of the smooth spin-up (CasADi-safe).
+
+    From rest, or with spin_up_start != 0 the smooth step from that speed to omega.
+    """
     omega_fn, theta_fn = smooth_spin_up(omega, spin_up_time)
     if spin_up_start != 0.0:  # the smooth step from spin_up_start to omega
         if not np.isfinite(spin_up_start):
@@ -204,47 +265,40 @@ def helicoseir(
 
         def theta_fn(t, step_theta=step_theta):
             return w0 * t + step_theta(t)
-    a = 0.0 if drive == "free" else attachment_radius
-    segment = [Segment(length, n_elements, {"EA": EA, "EI": EI}, mu)]
-    c, s = np.cos(initial_angle), np.sin(initial_angle)
-    if model == "3d":
-        element = Cable3D()
-        mesh = line_mesh(element, segment, origin=(a, 0.0, 0.0), direction=(s, 0.0, -c))
-        if drive == "free":
-            top = NodeConstraint(0, "pinned")
-        else:
-            top = NodeConstraint(0, "pinned", motion=lambda t: (
-                a * ca.cos(theta_fn(t)) - a, a * ca.sin(theta_fn(t)), 0 * t))
-        extra = [KelvinVoigtDamping(mesh, eta, compiled)] if eta > 0 else []
-        m = Model(mesh, [top], gravity=(0.0, 0.0, -gravity), extra_forces=extra,
-                  compiled=compiled)
-        if drag > 0:  # D = c M on the absolute (inertial-frame) velocity
-            m.set_damping(RayleighDamping(drag, 0.0))
-        dyn_table = DYNAMIC_OUTPUTS_3D
-    elif model == "3d_rotating":
-        element = Cable3D()
-        mesh = line_mesh(element, segment, origin=(a, 0.0, 0.0), direction=(s, 0.0, -c))
-        top = [NodeConstraint(0, "pinned")]
-        m0 = Model(mesh, top, gravity=(0.0, 0.0, -gravity), compiled=compiled)
-        extra = [RotatingFrameForces(mesh, m0.M_full, omega_fn, axis=2)]
-        if eta > 0:
-            extra.append(KelvinVoigtDamping(mesh, eta, compiled))
-        m = Model(mesh, top, gravity=(0.0, 0.0, -gravity), extra_forces=extra,
-                  compiled=compiled)
-        dyn_table = DYNAMIC_OUTPUTS_3D_ROTATING
+    return omega_fn, theta_fn
+
+
+def _inertial_chain(mesh, drive: str, a: float, theta_fn, eta: float, gravity: float,
+                    drag: float, compiled: bool) -> Model:
+    """Return the 3d chain in the inertial frame, its top on the crank (or free)."""
+    if drive == "free":
+        top = NodeConstraint(0, "pinned")
     else:
-        element = Beam2D()
-        mesh = line_mesh(element, segment, origin=(a, 0.0), direction=(s, -c))
-        m0 = Model(mesh, [NodeConstraint(0, "pinned")], gravity=(0.0, -gravity),
-                   compiled=compiled)
-        extra = [RotatingFrameForces(mesh, m0.M_full, omega_fn, axis=1)]
-        if eta > 0:
-            extra.append(KelvinVoigtDamping(mesh, eta, compiled))
-        m = Model(mesh, [NodeConstraint(0, "pinned")], gravity=(0.0, -gravity),
-                  extra_forces=extra, compiled=compiled)
-        dyn_table = ()
-    end = mesh.node_dofs(n_elements)
-    dim = element.dim
+        top = NodeConstraint(0, "pinned", motion=lambda t: (
+            a * ca.cos(theta_fn(t)) - a, a * ca.sin(theta_fn(t)), 0 * t))
+    extra = [KelvinVoigtDamping(mesh, eta, compiled)] if eta > 0 else []
+    m = Model(mesh, [top], gravity=(0.0, 0.0, -gravity), extra_forces=extra,
+              compiled=compiled)
+    if drag > 0:  # D = c M on the absolute (inertial-frame) velocity
+        m.set_damping(RayleighDamping(drag, 0.0))
+    return m
+
+
+def _rotating_chain(mesh, top: list[NodeConstraint], g: tuple[float, ...], omega_fn,
+                    axis: int, eta: float, compiled: bool) -> Model:
+    """Return the chain in the frame turning about ``axis`` at omega_fn(t).
+
+    Its frame forces need the mass matrix, taken from the chain without them.
+    """
+    m0 = Model(mesh, top, gravity=g, compiled=compiled)
+    extra = [RotatingFrameForces(mesh, m0.M_full, omega_fn, axis=axis)]
+    if eta > 0:
+        extra.append(KelvinVoigtDamping(mesh, eta, compiled))
+    return Model(mesh, top, gravity=g, extra_forces=extra, compiled=compiled)
+
+
+def _free_end_outputs(end: np.ndarray, dim: int):
+    """Return q_full -> the free end's position and radius [m] (``OUTPUTS``)."""
 
     def outputs(q_full: np.ndarray) -> dict[str, float]:
         r = q_full[end[:dim]]
@@ -254,16 +308,26 @@ def helicoseir(
         return {"free_end_x": float(r[0]), "free_end_y": float(r[1]),
                 "free_end_z": float(r[2]), "free_end_radius": float(np.hypot(r[0], r[1]))}
 
-    comp = np.tile(element.vector_components(), mesh.n_nodes)
-    t_sym = ca.SX.sym("t")
-    rate_fn = ca.Function("rate", [t_sym], [omega_fn(t_sym), theta_fn(t_sym)])
+    return outputs
+
+
+def _cross_z(mesh):
+    """Return e_z x (.) applied to every nodal vector of full coordinates."""
+    comp = np.tile(mesh.element.vector_components(), mesh.n_nodes)
 
     def cross_z(vec: np.ndarray) -> np.ndarray:
-        """e_z x (.) applied to every nodal vector of full coordinates."""
         out = np.zeros_like(vec)
         out[comp == 0] = -vec[comp == 1]
         out[comp == 1] = vec[comp == 0]
         return out
+
+    return cross_z
+
+
+def _dynamic_outputs(m: Model, model: str, end: np.ndarray, rate_fn: ca.Function,
+                     cross_z):
+    """Return the 3d chain's dynamic outputs (q, v, acc, t) -> dict (top force, torque,
+    angular momentum; shaft frame: also the inertial free end and the shaft angle)."""
 
     def dynamic_outputs(q, v, acc, t) -> dict[str, float]:
         F = m.constraint_forces(q, v, acc, t)  # on the pinned position (x, y, z)
@@ -287,32 +351,17 @@ def helicoseir(
                        shaft_angle=th)
         return out
 
-    initial_state = None
-    if initial_spin != 0.0 or initial_mode > 0:
-        q0, v0 = m.initial_state()
-        full = m.q_ref.copy()
-        if initial_mode > 0:
-            full = mode_shape_state(mesh, element, m.q_ref, initial_mode, initial_amplitude,
-                                    length, initial_angle)
-            q0 = full[m.elim.free]
-        vf = np.zeros_like(full)
-        if dim == 3:  # shaft frame: the spin relative to the frame's initial rate
-            spin = initial_spin - (float(rate_fn(0.0)[0]) if model == "3d_rotating" else 0.0)
-            vf = spin * cross_z(full)
-        initial_state = (q0, vf[m.elim.free])
+    return dynamic_outputs
 
-    return SceneModel(
-        m, outputs, OUTPUTS, params=params,
-        info={"n_dof": m.n_dof, "element": element.name,
-              "drive_note": "shaft frame: top pinned at (attachment_radius, 0, 0), "
-                            "centrifugal, Coriolis and Euler forces"
-                            if model == "3d_rotating" else
-                            "top pinned to a crank of radius attachment_radius turning "
-                            "with the shaft" if drive == "attachment" and dim == 3 else
-                            "top pinned, undriven" if dim == 3 else
-                            "planar chain in the rotating frame"},
-        dynamic_outputs=dynamic_outputs if dim == 3 else None,
-        dynamic_output_table=dyn_table, t_end=t_end, dt=5e-3,
-        initial_state=initial_state,
-    )
 
+def _drive_note(model: str, drive: str, dim: int) -> str:
+    """Return the scene's info note on how the shaft drives the chain."""
+    if model == "3d_rotating":
+        return ("shaft frame: top pinned at (attachment_radius, 0, 0), centrifugal, "
+                "Coriolis and Euler forces")
+    if drive == "attachment" and dim == 3:
+        return ("top pinned to a crank of radius attachment_radius turning "
+                "with the shaft")
+    if dim == 3:
+        return "top pinned, undriven"
+    return "planar chain in the rotating frame"
