@@ -10,6 +10,11 @@ Two figures under ``helicoseir/``:
 * ``inertial_branch.png``: the mode-1 branch followed by inertial shooting with the full
   3D chain (Floquet stability), over the direct branch, and the largest non-trivial
   multiplier modulus along it.
+* ``inertial_modes.png``: modes 1, 2 and 3 (quick: 1 and 2) by inertial shooting at N
+  and 2 N steps per revolution against the direct branch of the same chain (the 3D
+  cable restricted to its plane), and per branch the largest relative free-end-radius
+  difference beyond 1.15 omega_n (or on the outer half of a shorter branch) at both:
+  the ratio 4 of the scheme's O(h^2).
 
 Usage: ``python reports/helicoseir_inertial.py [--out DIR] [--quick]``.
 """
@@ -62,6 +67,52 @@ def convergence(n_elements: int, steps: list[int]) -> dict:
             }
         )
     return {"n_elements": n_elements, "radius": shape["free_end_radius"], "rows": rows}
+
+
+def mode_agreement(n_elements: int, modes: tuple[int, ...], steps: int) -> dict:
+    """Inertial branches at `steps` and 2 `steps` against the direct branches."""
+    p = ChainParameters(n_elements=n_elements, model="3d")
+    direct = run_study(p, StudyOptions(modes=modes, stability_3d=False, ds_max=0.02))
+    runs = {
+        n: run_study(
+            p,
+            StudyOptions(
+                modes=modes,
+                method="shooting",
+                frame="inertial",
+                stability_3d=False,
+                inertial_steps=n,
+            ),
+        )
+        for n in (steps, 2 * steps)
+    }
+    bif = np.atleast_1d(direct.attrs["bifurcation_omega"])
+    rows = []
+    curves = {}
+    for k, mode in enumerate(modes):
+        d = direct.isel(branch=k + 1)
+        m = int(d["n_points"])
+        wd, rd = d["omega"].values[:m], d["free_end_radius"].values[:m]
+        row = {"mode": mode, "omega_n": float(bif[mode - 1])}
+        curves[mode] = {"direct": (wd, rd)}
+        for n, ds in runs.items():
+            b = ds.isel(branch=k + 1)
+            nb = int(b["n_points"])
+            w, r = b["omega"].values[:nb], b["free_end_radius"].values[:nb]
+            # beyond 1.15 omega_n (near omega_n the O(h^2) shift of the branch point
+            # dominates the radius), or the outer half of a branch that ends sooner
+            start = min(1.15 * bif[mode - 1], 0.5 * (bif[mode - 1] + w[-1]))
+            far = (w > start) & (w <= wd[-1])
+            row[f"from_omega_{n}"] = float(start)
+            rel = np.abs(r[far] - np.interp(w[far], wd, rd)) / np.interp(w[far], wd, rd)
+            row[f"status_{n}"] = str(b["status"].values)
+            row[f"points_{n}"] = nb
+            row[f"max_rel_diff_{n}"] = float(np.max(rel)) if rel.size else float("nan")
+            row[f"unstable_points_{n}"] = int(np.sum(b["stable"].values[:nb] == 0))
+            curves[mode][n] = (w, r)
+        row["ratio"] = row[f"max_rel_diff_{steps}"] / row[f"max_rel_diff_{2 * steps}"]
+        rows.append(row)
+    return {"n_elements": n_elements, "steps": steps, "rows": rows, "curves": curves}
 
 
 def main() -> None:
@@ -132,7 +183,28 @@ def main() -> None:
     ax2.set_ylabel("largest non-trivial |mu|")
     save_figure(fig, out / "inertial_branch.png")
 
+    modes = (1, 2) if args.quick else (1, 2, 3)
+    n_modes_el = 6 if args.quick else 20
+    agree = mode_agreement(n_modes_el, modes, 64)
+    curves = agree.pop("curves")
+    fig, axes = plt.subplots(1, len(modes), figsize=(4.0 * len(modes), 3.6))
+    for ax, row in zip(np.atleast_1d(axes), agree["rows"], strict=True):
+        c = curves[row["mode"]]
+        scale = p.omega_scale
+        ax.plot(c["direct"][0] / scale, c["direct"][1], "k-", lw=2.5, alpha=0.35,
+                label="direct (rotating frame)")
+        for n, mark in ((64, "C0."), (128, "C1x")):
+            ax.plot(c[n][0] / scale, c[n][1], mark, ms=4,
+                    label=f"inertial, {n} steps: max rel. diff "
+                    f"{row[f'max_rel_diff_{n}']:.1e}")
+        ax.set_title(f"mode {row['mode']}: ratio {row['ratio']:.2f}")
+        ax.set_xlabel("omega / sqrt(g/L)")
+        ax.legend(fontsize=6)
+    np.atleast_1d(axes)[0].set_ylabel("free-end radius [m]")
+    save_figure(fig, out / "inertial_modes.png")
+
     summary = {
+        "modes": agree,
         "convergence": conv,
         "branch_status": str(b["status"].values),
         "branch_message": str(b["message"].values),
@@ -190,6 +262,26 @@ def main() -> None:
                                  text=str(summary["stable_points"])),
                            check("helicoseir/inertial.json", "branch_points", n,
                                  text=str(n))],
+            },
+            {
+                "file": "helicoseir/inertial_modes.png",
+                "title": "Modes 1-3 by inertial shooting against the direct branches",
+                "paragraph": "Each branch followed by inertial-frame shooting of the "
+                f"{agree['n_elements']}-element 3D chain at 64 and 128 steps per "
+                "revolution over the direct branch of the same chain (restricted to "
+                "its plane). Largest relative free-end-radius difference beyond 1.15 "
+                "omega_n (mode 3, whose branch ends at 1.12 omega_3: its outer half): "
+                + "; ".join(
+                    f"mode {r['mode']} {r['max_rel_diff_64']:.1e} at 64, "
+                    f"{r['max_rel_diff_128']:.1e} at 128 steps (ratio {r['ratio']:.2f})"
+                    for r in agree["rows"]
+                )
+                + ": the scheme's O(h^2) when the ratio is near 4.",
+                "checks": [
+                    check("helicoseir/inertial.json", f"modes.rows[{i}].ratio",
+                          r["ratio"], text=f"{r['ratio']:.2f}")
+                    for i, r in enumerate(agree["rows"])
+                ],
             },
         ],
         order=11,
