@@ -43,6 +43,7 @@ LAYERS: dict[str, str] = {
     "ancf_core": "base",  # the package itself: __version__
     "ancf_core.atomic": "base",
     "ancf_core.limits": "base",
+    "ancf_core.parameters": "base",  # the one parameter schema
     "ancf_core.compile": "base",
     "ancf_core.results": "base",
     "ancf_core.elements": "elements",

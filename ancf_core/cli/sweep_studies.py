@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from ancf_core.sweep.study import Kind, SweepParameter, SweepStudy
+from ancf_core.sweep.study import SweepParameter, SweepStudy
 
 __all__ = ["STUDIES", "get_study"]
 
@@ -43,7 +43,6 @@ _SIMULATE_OPTIONS = (
     ),
     SweepParameter("n_output", "1", "uniform output intervals", "int"),
 )
-_SCENE_KINDS: dict[str, Kind] = {"float": "float", "int": "int", "str": "str"}
 
 
 def _simulate_parameters(given: Mapping[str, Any]) -> tuple[SweepParameter, ...]:
@@ -55,8 +54,10 @@ def _simulate_parameters(given: Mapping[str, Any]) -> tuple[SweepParameter, ...]
     spec = get_scene(str(scene))
     if "simulate" not in spec.analyses:
         raise ValueError(f"scene {scene!r} cannot be simulated")
+    # the scene's schema without its bounds and choices: ranges are checked by the
+    # scene, inside the task (a failed grid point, not a refused sweep)
     own = tuple(
-        SweepParameter(p.name, p.unit, p.description, _SCENE_KINDS[p.kind], p.default)
+        SweepParameter(p.name, p.unit, p.description, p.kind, p.default)
         for p in spec.parameters
     )
     return _SIMULATE_OPTIONS + own

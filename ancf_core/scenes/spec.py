@@ -1,76 +1,32 @@
 """Scene specifications: named SI parameters with units, defaults and validation.
 
 A scene is a function of keyword-only SI parameters returning a :class:`SceneModel` (the
-assembled model plus its outputs of interest).  This module owns the parameter table and
-its validation (the one place that turns ``--set NAME=VALUE`` strings into checked values);
-the scene table itself is the explicit dict in :mod:`ancf_core.scenes`.
+assembled model plus its outputs of interest).  This module owns the scene's parameter
+table (:class:`SceneSpec`: names, defaults, resolution of ``--set NAME=VALUE``); each
+entry is the library's one parameter schema, :class:`ancf_core.parameters.Parameter`
+(re-exported here), whose ``convert`` is the one check of a value.  The scene table
+itself is the explicit dict in :mod:`ancf_core.scenes`.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-Kind = Literal["float", "int", "str"]
-Bound = Literal["any", "positive", "nonnegative"]
+from ancf_core.parameters import Bounds, Parameter
 
-
-@dataclass(frozen=True)
-class Parameter:
-    """One scene parameter.
-
-    Parameters
-    ----------
-    name : str
-    default : float, int or str
-    unit : str -- UDUNITS string ("m", "N m2", "1", "" for choices)
-    description : str
-    kind : {"float", "int", "str"}
-    bound : {"any", "positive", "nonnegative"} -- for numbers
-    choices : tuple of str -- allowed values (kind "str")
-    """
-
-    name: str
-    default: Any
-    unit: str
-    description: str
-    kind: Kind = "float"
-    bound: Bound = "any"
-    choices: tuple[str, ...] = ()
-
-    def convert(self, value: Any) -> Any:
-        """Return ``value`` converted and checked, or raise ValueError naming it."""
-        if self.kind == "str":
-            v = str(value)
-            if self.choices and v not in self.choices:
-                raise ValueError(
-                    f"parameter {self.name}={v!r}: must be one of {', '.join(self.choices)}"
-                )
-            return v
-        if isinstance(value, bool):
-            raise ValueError(f"parameter {self.name}={value!r}: expected a number")
-        try:
-            x = float(value)
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"parameter {self.name}={value!r}: expected a number"
-            ) from None
-        if not math.isfinite(x):
-            raise ValueError(f"parameter {self.name}={value!r}: must be finite (not NaN/inf)")
-        if self.kind == "int":
-            if x != int(x):
-                raise ValueError(f"parameter {self.name}={value!r}: expected an integer")
-            x = int(x)
-        if self.bound == "positive" and not x > 0:
-            raise ValueError(f"parameter {self.name}={value!r}: must be positive")
-        if self.bound == "nonnegative" and not x >= 0:
-            raise ValueError(f"parameter {self.name}={value!r}: must be >= 0")
-        return x
+__all__ = [
+    "Bounds",
+    "Output",
+    "Parameter",
+    "SceneModel",
+    "SceneSpec",
+    "parse_assignments",
+]
 
 
 @dataclass(frozen=True)

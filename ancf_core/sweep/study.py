@@ -16,83 +16,56 @@ a module the workers can import.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
-import numpy as np
 import xarray as xr
+
+from ancf_core.parameters import Bound, Bounds, Kind, Parameter
 
 __all__ = ["Kind", "SweepParameter", "SweepStudy"]
 
-Kind = Literal["float", "int", "str", "bool", "path"]
 
-_TRUE = ("1", "true", "yes", "on")
-_FALSE = ("0", "false", "no", "off")
+class SweepParameter(Parameter):
+    """One parameter of a sweepable study: the library's :class:`Parameter` schema.
 
-
-@dataclass(frozen=True)
-class SweepParameter:
-    """One parameter of a sweepable study.
+    Only the argument order differs (the sweep's tables read name, unit, long name,
+    kind, default) and the bounds default to none: ranges are the study's business, in
+    the task; :meth:`Parameter.convert` checks the kind (and bounds or choices given).
 
     Parameters
     ----------
     name : str
     unit : str -- UDUNITS ("m", "N m2", "1"; "" for strings)
-    long_name : str
+    long_name : str -- the schema's description
     kind : {"float", "int", "str", "bool", "path"} -- "float" and "int" can be swept
     default : any -- what the study uses when the parameter is not given (informative)
+    bound, choices : see :class:`ancf_core.parameters.Parameter`
+
+    Examples
+    --------
+    >>> SweepParameter("n_elements", "1", "elements", "int", 20).convert("8")
+    8
     """
 
-    name: str
-    unit: str
-    long_name: str
-    kind: Kind = "float"
-    default: Any = None
+    def __init__(
+        self,
+        name: str,
+        unit: str,
+        long_name: str,
+        kind: Kind = "float",
+        default: Any = None,
+        *,
+        bound: Bound | Bounds = "any",
+        choices: tuple[str, ...] = (),
+    ) -> None:
+        super().__init__(name, default, unit, long_name, kind, bound, choices)
 
     @property
-    def numeric(self) -> bool:
-        """Whether the parameter can be a grid axis."""
-        return self.kind in ("float", "int")
-
-    def convert(self, value: Any) -> Any:
-        """Return ``value`` as this parameter's kind; ValueError names the parameter.
-
-        Only the type is checked here; ranges are the study's business (in the task).
-        """
-        if self.kind in ("str", "path"):
-            text = str(value).strip()
-            if not text:
-                raise ValueError(f"parameter {self.name}: empty value")
-            return str(Path(text).resolve()) if self.kind == "path" else text
-        if self.kind == "bool":
-            if isinstance(value, bool | np.bool_):
-                return bool(value)
-            text = str(value).strip().lower()
-            if text in _TRUE:
-                return True
-            if text in _FALSE:
-                return False
-            raise ValueError(f"parameter {self.name}={value!r}: expected true or false")
-        if isinstance(value, bool | np.bool_):
-            raise ValueError(f"parameter {self.name}={value!r}: expected a number")
-        try:
-            x = float(value)
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"parameter {self.name}={value!r}: expected a number"
-            ) from None
-        if not math.isfinite(x):
-            raise ValueError(f"parameter {self.name}={value!r}: must be finite")
-        if self.kind == "int":
-            if x != int(x):
-                raise ValueError(
-                    f"parameter {self.name}={value!r}: expected an integer"
-                )
-            return int(x)
-        return x
+    def long_name(self) -> str:
+        """The description (the sweep's and the Dataset's name for it)."""
+        return self.description
 
 
 @dataclass(frozen=True)
