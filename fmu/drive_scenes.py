@@ -21,9 +21,10 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from fmu.build_options import describe
+from ancf_core.parameters import Parameter
+from fmu.build_options import MAX_STEP, RHO_INF, TORQUE_INPUT, build_option, describe
 from fmu.engine_c import _CONFIG, _CONFIG_JUMP, _engine_c
-from fmu.engine_scenes import EngineStepModel, _integrator_option
+from fmu.engine_scenes import EngineStepModel
 from fmu.scene_io import (
     SCENE_IO,
     ElementScale,
@@ -57,6 +58,25 @@ class DriveScene:
     torque: Any = None  # TorqueDrive of the torque-driven variant, else None
 
 
+def _own_options(io: SceneIO) -> dict[str, Parameter]:
+    """The schema of the drive scene's build options that are no scene parameters:
+    the native comparison's constant inputs and the torque-driven variant's."""
+    own: dict[str, Parameter] = {}
+    units = {v.name: v.unit for v in io.variables}
+    for name, (var, default) in io.check_options.items():
+        own[name] = Parameter(
+            name, default, units.get(var, ""), f"constant {var} of the native check"
+        )
+    if io.torque is not None:
+        inertia = io.torque.inertia
+        own[TORQUE_INPUT.name] = TORQUE_INPUT
+        own[inertia.name] = Parameter(
+            inertia.name, inertia.start, inertia.unit, inertia.description,
+            bound="positive",
+        )
+    return own
+
+
 def _drive_options(
     scene: str, io: SceneIO, options: Mapping[str, float]
 ) -> tuple[dict[str, Any], dict[str, float], float, float]:
@@ -64,6 +84,7 @@ def _drive_options(
 
     spec = get_scene(scene)
     numeric = {p.name: p for p in spec.parameters if p.kind != "str"}
+    own = _own_options(io)
     torque_opts = {"torque_input", io.torque.inertia.name} if io.torque else set()
     # a variable's scene parameter is a build option too: its start value
     starts = {v.param for v in io.variables if v.param in numeric}
@@ -82,23 +103,12 @@ def _drive_options(
                 f"scene {scene!r} has no build option {name!r} "
                 f"(allowed: {', '.join(allowed)})"
             )
-        if name in ("max_step", "rho_inf"):
-            if name == "max_step":
-                max_step = _integrator_option(name, value)
-            else:
-                rho_inf = _integrator_option(name, value)
-        elif name == "torque_input":
-            if float(value) not in (0.0, 1.0):
-                raise ValueError(f"torque_input={value!r} must be 0 or 1")
-            check[name] = float(value)
-        elif name in torque_opts:
-            check[name] = float(value)
-            if not (math.isfinite(check[name]) and check[name] > 0):
-                raise ValueError(f"{name}={value!r} must be finite and > 0")
-        elif name in io.check_options:
-            check[name] = float(value)
-            if not math.isfinite(check[name]):
-                raise ValueError(f"{name}={value!r} must be finite")
+        if name == "max_step":
+            max_step = build_option(MAX_STEP, value)
+        elif name == "rho_inf":
+            rho_inf = build_option(RHO_INF, value)
+        elif name in own:
+            check[name] = float(build_option(own[name], value))
         else:
             opts[name] = numeric[name].convert(value)
     return opts, check, max_step, rho_inf

@@ -33,7 +33,15 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from fmu.build_options import BUILD_TAG, describe, parse_build_options
+from ancf_core.parameters import Parameter
+from fmu.build_options import (
+    BUILD_TAG,
+    MAX_STEP,
+    RHO_INF,
+    build_option,
+    describe,
+    parse_build_options,
+)
 from fmu.engine_c import _CONFIG, _engine_c
 from fmu.scene_io import SCENE_IO, ParamInput, SceneIO
 from fmu.step_model import Quantity, StepModel
@@ -74,14 +82,11 @@ class EngineStepModel(StepModel):
     )
 
 
-def _integrator_option(name: str, value: float) -> float:
-    """Return a checked max_step [s] (finite, > 0) or rho_inf [1] (in [0, 1])."""
-    x = float(value)
-    if name == "max_step" and not (math.isfinite(x) and x > 0):
-        raise ValueError(f"max_step={value!r} must be finite and > 0")
-    if name == "rho_inf" and not 0.0 <= x <= 1.0:
-        raise ValueError(f"rho_inf={value!r} must be in [0, 1]")
-    return x
+def _make_option(name: str, default: float) -> Parameter:
+    """The schema of a make option (a scene-function keyword beyond its table)."""
+    return Parameter(
+        name, default, "", "scene keyword of the FMU build (SI)", bound="nonnegative"
+    )
 
 
 def _split_options(
@@ -108,15 +113,12 @@ def _split_options(
                 f"scene {scene!r} has no build option {name!r}{why} "
                 f"(allowed: {', '.join(allowed)})"
             )
-        if name in ("max_step", "rho_inf"):
-            if name == "max_step":
-                max_step = _integrator_option(name, value)
-            else:
-                rho_inf = _integrator_option(name, value)
+        if name == "max_step":
+            max_step = build_option(MAX_STEP, value)
+        elif name == "rho_inf":
+            rho_inf = build_option(RHO_INF, value)
         elif name in io.make_options:
-            opts[name] = float(value)
-            if not (math.isfinite(opts[name]) and opts[name] >= 0):
-                raise ValueError(f"{name}={value!r} must be finite and >= 0")
+            opts[name] = build_option(_make_option(name, io.make_options[name]), value)
         else:
             opts[name] = numeric[name].convert(value)
     return opts, max_step, rho_inf

@@ -16,6 +16,7 @@ from collections.abc import Callable, Mapping
 
 import casadi as ca
 
+from fmu.build_options import MAX_STEP, NEWTON_ITERATIONS, build_option
 from fmu.step_model import Quantity, StepModel
 
 __all__ = [
@@ -65,18 +66,13 @@ def oscillator_step_model(
     >>> (sm.nx, sm.nu, sm.np, sm.ny)
     (4, 1, 7, 4)
     """
-    if (
-        isinstance(newton_iterations, bool)
-        or not isinstance(newton_iterations, int)
-        or not 1 <= newton_iterations <= 1000
-    ):
+    if isinstance(newton_iterations, bool) or not isinstance(newton_iterations, int):
         raise ValueError(
-            f"newton_iterations={newton_iterations!r} must be an int in [1, 1000]"
+            f"newton_iterations={newton_iterations!r} must be "
+            f"{NEWTON_ITERATIONS.requirement}"
         )
-    if not (
-        isinstance(max_step, int | float) and math.isfinite(max_step) and max_step > 0
-    ):
-        raise ValueError(f"max_step={max_step!r} must be finite and > 0")
+    newton_iterations = build_option(NEWTON_ITERATIONS, newton_iterations)
+    max_step = build_option(MAX_STEP, max_step)
 
     inputs = (Quantity("force", "N", "drive force on the mass", 0.0),)
     parameters = (
@@ -217,17 +213,9 @@ def _build_oscillator(params: Mapping[str, float]) -> StepModel:
             f"scene 'oscillator' has no build option {unknown[0]!r} "
             f"(allowed: {sorted(allowed)})"
         )
-    kwargs: dict[str, float | int] = {}
-    if "newton_iterations" in params:
-        n = float(params["newton_iterations"])
-        if not n.is_integer():
-            raise ValueError(
-                f"newton_iterations={params['newton_iterations']!r} must be an integer"
-            )
-        kwargs["newton_iterations"] = int(n)
-    if "max_step" in params:
-        kwargs["max_step"] = float(params["max_step"])
-    return oscillator_step_model(**kwargs)  # type: ignore[arg-type]
+    schema = {p.name: p for p in (NEWTON_ITERATIONS, MAX_STEP)}
+    kwargs = {k: build_option(schema[k], v) for k, v in params.items()}
+    return oscillator_step_model(**kwargs)
 
 
 def _build_dc_motor(params: Mapping[str, float]) -> StepModel:
@@ -240,7 +228,7 @@ def _build_dc_motor(params: Mapping[str, float]) -> StepModel:
             "['max_step']; the motor's constants are FMU parameters)"
         )
     if "max_step" in params:
-        return motor_step_model(max_step=float(params["max_step"]))
+        return motor_step_model(max_step=build_option(MAX_STEP, params["max_step"]))
     return motor_step_model()
 
 

@@ -1,5 +1,6 @@
-"""The one parameter schema (ancf_core.parameters): its checks, and that scenes, sweeps,
-FMU build options and the chain refuse a value through it (issue 15)."""
+"""The one parameter schema (ancf_core.parameters): its checks, and that scenes and
+sweeps refuse a value through it (issue 15; the FMU build options:
+tests/fmu/test_build_options.py)."""
 
 from __future__ import annotations
 
