@@ -351,27 +351,27 @@ def complex_damping_ratios(model, count):
     return np.abs(lam), -lam.real / np.abs(lam)
 
 
-def cantilever_plate_kv(eta):
+def cantilever_plate_kv(eta, compiled=False):
     mesh = rectangular_mesh(0.4, 0.2, 4, 2, PlateProperties(2.06e11, 0.3, 4e-4, 7850.0))
     clamp = [NodeConstraint(int(n), "clamped") for n in edge_nodes(mesh, "x0")]
-    return Model(mesh, clamp, extra_forces=[KelvinVoigtDamping(mesh, eta)])
+    return Model(mesh, clamp, extra_forces=[KelvinVoigtDamping(mesh, eta, compiled=compiled)])
 
 
-def cantilever_beam3d_kv(eta):
+def cantilever_beam3d_kv(eta, compiled=False):
     mesh = line_mesh(Beam3D(), [Segment(1.0, 6, BEAM3D_PROPS, 1.0)])
     return Model(
         mesh,
         [NodeConstraint(0, "clamped")],
-        extra_forces=[KelvinVoigtDamping(mesh, eta)],
+        extra_forces=[KelvinVoigtDamping(mesh, eta, compiled=compiled)],
     )
 
 
-def cantilever_cable_kv(eta):
+def cantilever_cable_kv(eta, compiled=False):
     mesh = line_mesh(Cable3D(), [Segment(1.0, 6, {"EA": 1e5, "EI": 2.0}, 1.0)])
     return Model(
         mesh,
         [NodeConstraint(0, "clamped")],
-        extra_forces=[KelvinVoigtDamping(mesh, eta)],
+        extra_forces=[KelvinVoigtDamping(mesh, eta, compiled=compiled)],
     )
 
 
@@ -428,7 +428,7 @@ def test_free_vibration_decays_at_eta_omega_squared_over_two(make):
     modes = solve_modes(make(0.0), count=1)
     w1 = modes.omega[0]
     eta = 2 * 0.01 / w1
-    model = make(eta)
+    model = make(eta, compiled=True)  # C kernels for the time integration
     phi = modes.shapes[:, 0]
     k = int(np.argmax(np.abs(phi)))
     q_rest = model.initial_state()[0]
