@@ -62,12 +62,20 @@ def solve_modes(model, q_full=None, count: int = 6, dense_limit: int = 1500) -> 
     # with EA >> EI the stiffness is ill-conditioned (cond ~ EA L^2 n^2 / EI) and the
     # direct problem loses the low frequencies to round-off (about 1e-5 relative at 64
     # elements, EA / EI = 1e7); the inverse one keeps them to ~1e-12.
+    # K is shifted by s M (s > 0, relative 1e-8 of the diagonals' ratio): a model with a
+    # rigid-body mode (a pinned pendulum) has a singular K, whose Cholesky factorization
+    # can succeed on round-off and then give wrong frequencies (3 % at 32 elements,
+    # tests/ancf_core/test_modal_rigid.py); K + s M is positive definite there, and the
+    # shift leaves the eigenvectors unchanged and moves every eigenvalue by s exactly.
     if n <= dense_limit or count >= n - 1:
         Kd, Md = K.toarray(), M.toarray()
+        shift = 1e-8 * float(np.max(np.abs(np.diag(Kd)))) / float(
+            max(np.max(np.abs(np.diag(Md))), 1e-300)
+        )
         try:
-            mu, phi = la.eigh(Md, Kd, subset_by_index=[n - count, n - 1])
-            lam, phi = 1.0 / mu[::-1], phi[:, ::-1]
-        except la.LinAlgError:  # K not positive definite: free body or unstable state
+            mu, phi = la.eigh(Md, Kd + shift * Md, subset_by_index=[n - count, n - 1])
+            lam, phi = 1.0 / mu[::-1] - shift, phi[:, ::-1]
+        except la.LinAlgError:  # K + s M not positive definite: an unstable state
             lam, phi = la.eigh(Kd, Md, subset_by_index=[0, count - 1])
     else:
         lam, phi = spla.eigsh(K, k=count, M=M, sigma=0.0, which="LM")
