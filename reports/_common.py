@@ -39,26 +39,89 @@ _LOAD_AT_START = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan
 _STARTED = time.time()
 
 
-def git_commit(path: Path = HERE) -> dict:
-    """Return ``{"commit": sha or "unknown", "dirty": bool}`` of the checkout at ``path``.
+#: Where a report script's inputs live inside the reports directory: the scripts
+#: themselves (``*.py``) and the shipped data they read (``data/``).  Every other file
+#: under the reports directory is a report output and leaves the checkout clean.
+REPORT_INPUT_DIRS = ("data/",)
 
-    ``dirty`` is true when tracked files other than report outputs differ from the commit,
-    i.e. when the code that made the figures is not exactly the committed code.
+
+def _inside(rel: str, prefix: str | None) -> bool:
+    """True if ``rel`` (relative to the checkout) lies in its directory ``prefix``."""
+    return prefix is not None and (not prefix or rel.startswith(prefix + "/"))
+
+
+def _is_report_output(rel: str, prefix: str | None) -> bool:
+    """True if ``rel`` (a path relative to the checkout) is an output of the report
+    scripts in the checkout's directory ``prefix`` (None: the scripts lie outside)."""
+    if not _inside(rel, prefix):
+        return False
+    inner = rel[len(prefix) + 1:] if prefix else rel
+    return not (inner.endswith(".py") or inner.startswith(REPORT_INPUT_DIRS))
+
+
+def _status_paths(porcelain_z: str) -> list[tuple[str, str]]:
+    """Return (XY, path) of ``git status --porcelain=v1 -z`` output; a rename or copy
+    gives two entries, its new and its original path."""
+    out, tokens = [], porcelain_z.split("\0")
+    i = 0
+    while i < len(tokens):
+        tok = tokens[i]
+        i += 1
+        if len(tok) < 4:
+            continue
+        xy, rel = tok[:2], tok[3:]
+        out.append((xy, rel))
+        if xy[0] in "RC" and i < len(tokens):  # the original path follows
+            out.append((xy, tokens[i]))
+            i += 1
+    return out
+
+
+def git_commit(path: Path = HERE) -> dict:
+    """Return ``{"commit": sha or "unknown", "dirty": bool, "dirty_paths": list}``
+    of the checkout holding the report scripts' directory ``path``.
+
+    ``dirty`` is true when the code that made the figures is not exactly the
+    committed code: a tracked file anywhere in the checkout differs from the commit
+    (modified, staged, deleted, renamed), or an untracked report script (``*.py``)
+    or data file (``data/``) lies in ``path``.  Report outputs (the other files
+    under ``path``) do not count, so a report run does not make its checkout dirty.
+    ``dirty_paths``: the paths that make it dirty (relative to the checkout, at
+    most 20).
     """
-    def git(*a):
-        return subprocess.run(["git", "-C", str(path), *a], capture_output=True, text=True,
-                              timeout=30)
+    path = Path(path).resolve()
+
+    def git(*a, cwd=path):
+        return subprocess.run(["git", "-C", str(cwd), *a], capture_output=True,
+                              text=True, timeout=30)
+    unknown = {"commit": "unknown", "dirty": False, "dirty_paths": []}
     try:
         head = git("rev-parse", "HEAD")
-        if head.returncode != 0:
-            return {"commit": "unknown", "dirty": False}
-        changed = git("status", "--porcelain", "--untracked-files=no", "--", ".",
-                      ":(exclude)reports/**")
-        code_changed = [ln for ln in changed.stdout.splitlines()
-                        if ln.strip() and not ln[3:].startswith("reports/")]
-        return {"commit": head.stdout.strip(), "dirty": bool(code_changed)}
+        top = git("rev-parse", "--show-toplevel")
+        if head.returncode != 0 or top.returncode != 0:
+            return unknown
+        root = Path(top.stdout.strip()).resolve()
+        try:
+            prefix = path.relative_to(root).as_posix()
+            prefix = "" if prefix == "." else prefix
+        except ValueError:  # the scripts are not in this checkout
+            prefix = None
+        status = git("status", "--porcelain=v1", "-z", "--untracked-files=all",
+                     "--ignored=no", cwd=root)
+        if status.returncode != 0:
+            return unknown
+        dirty = []
+        for xy, rel in _status_paths(status.stdout):
+            if _is_report_output(rel, prefix):
+                continue
+            if xy == "??" and not _inside(rel, prefix):  # not code that ran
+                continue
+            if rel not in dirty:
+                dirty.append(rel)
+        return {"commit": head.stdout.strip(), "dirty": bool(dirty),
+                "dirty_paths": dirty[:20]}
     except (OSError, subprocess.SubprocessError):
-        return {"commit": "unknown", "dirty": False}
+        return unknown
 
 
 def provenance() -> dict:
@@ -112,7 +175,8 @@ def save_figure(fig, path: Path) -> Path:
 def provenance_line() -> str:
     """Return one Markdown line of :func:`provenance` for the head of a table file."""
     p = provenance()
-    dirty = " with uncommitted code changes" if p["dirty"] else ""
+    dirty = (" with uncommitted code changes (" + ", ".join(p["dirty_paths"]) + ")"
+             if p["dirty"] else "")
     return (f"Made by `{p['script_command']}` (run `{p['run_id']}`) at commit "
             f"`{p['commit'][:10]}`{dirty}, {p['date']}, {p['cpu_count']} cores, load "
             f"average {p['load_average_start']} at the start, {p['load_average_end']} at "
