@@ -48,7 +48,10 @@ class Beam2D(AbstractElement):
         Bending strain measure.
     n_gauss_axial, n_gauss_bending : int
         Gauss points per element.  The energy integrands are rational in x; with the
-        default 5 points (exact for degree 9, as Exudyn's ANCFCable2D), raising either
+        default 5 points (exact for degree 9; Exudyn's ANCFCable2D, by default, integrates
+        the axial term at order 9 (5 points) and bending at order 5 (3 points; its
+        ``useReducedOrderIntegration``): ``n_gauss_bending=3`` compares one to one, as
+        reports/bench_simulate.py does), raising either
         order changes Q by round-off only for elements of a mesh fine enough to be
         accurate (tests/ancf_core/test_elements.py).  ``n_gauss_axial=2`` is selective
         reduced integration: free of membrane locking for slender beams, but with a
