@@ -35,6 +35,10 @@ REPORT_SCRIPTS: tuple[tuple[str, str, bool], ...] = (
     # minutes of 3D shooting: left out of the quick (CI) set like the benchmarks
     ("helicoseir_inertial.py", "helicoseir by inertial-frame shooting (3D Floquet)", False),
     ("helicoseir_verdict.py", "helicoseir branches with damped 3D stability", True),
+    # its quick mode (one 60 s spin-up, 6 elements) took 43 s CPU (2026-12-22, load 4-5):
+    # over the quick set's ~20 s, so full runs only
+    ("helicoseir_spinup.py", "driven chain settling on the whirls of modes 2 and 3",
+     False),
     ("campbell.py", "Campbell diagrams of the rotating strip and the helicoseir", True),
     ("scenes_report.py", "the paper's scenes: snapshots and tip histories", True),
     ("work_precision.py", "work-precision of the integrators", True),
