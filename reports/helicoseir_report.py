@@ -2,18 +2,26 @@
 
 Runs ``ancf helicoseir`` (continuation of the quasi-equilibria versus omega, branch
 switching at the located bifurcation points, stability) and writes the Dataset and the
-two figures under ``helicoseir/``; quick mode uses a coarser chain and two modes.
+two figures under ``helicoseir/``.  Full mode runs the command's default
+(inertial-frame shooting of the 3D chain, minutes of CPU); quick mode (``--quick``, CI)
+adds ``QUICK_ARGS``: the direct method (the default's cross-check, seconds) on a coarser
+chain and two modes.  The caption names the method, model, mesh and modes from the
+Dataset's attributes.
 """
 
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 
 import numpy as np
 import xarray as xr
 from _common import check, parse_args, write_json, write_sidecar
+
+#: ``ancf helicoseir`` arguments of the quick (CI) run: seconds instead of minutes
+QUICK_ARGS = ("--method", "direct", "--modes", "1", "2", "--set", "n_elements=10")
 
 
 def main():
@@ -24,7 +32,7 @@ def main():
            "-o", str(out / "branches.nc"), "--plot", str(out / "bifurcation.png"),
            "--plot-shapes", str(out / "shapes.png")]
     if args.quick:
-        cmd += ["--modes", "1", "2", "--set", "n_elements=10"]
+        cmd += list(QUICK_ARGS)
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         sys.stderr.write(proc.stderr)
@@ -36,6 +44,8 @@ def main():
         w = np.atleast_1d(ds.attrs["bifurcation_omega"])
         k = np.atleast_1d(ds.attrs["kolodner_omega"])
         scale = float(ds.attrs["omega_scale"])
+        how = method_text(ds.attrs, ds["stable"].attrs.get("long_name", "stable"),
+                          "stable_3d" in ds, args.quick)
         crossings = []
         for b in range(ds.sizes["branch"]):
             mode = int(ds["mode"].values[b])
@@ -58,7 +68,7 @@ def main():
                   + ("every point of branch n has n - 1 crossings of the axis, as "
                      "Kolodner's string" if agree else
                      "not every point of branch n has Kolodner's n - 1 crossings of the "
-                     "axis") + f" ({counts}). Data: {nc}.")
+                     "axis") + f" ({counts}). {how} Data: {nc}.")
     write_sidecar(args.out, "helicoseir_report", [
         {"file": "helicoseir/bifurcation.png", "title": "Helicoseir bifurcation diagram",
          "paragraph": "Free-end radius of the rotating chain's quasi-equilibria against "
@@ -66,10 +76,38 @@ def main():
                       "branches born at the located bifurcation points, stable solid, "
                       "unstable dashed; ticks mark Kolodner's string values "
                       "(j0_n / 2). Located omega_n / sqrt(g/L): " + ", ".join(pairs)
-                      + f". Data: {nc}.", "checks": checks},
+                      + f". {how} Data: {nc}.", "checks": checks},
         {"file": "helicoseir/shapes.png", "title": "Helicoseir shapes along each branch",
          "paragraph": shape_text},
     ], order=10)
+
+
+def method_text(attrs, stable_name: str, crosses_3d: bool, quick: bool) -> str:
+    """Return the caption's sentence naming the study's method, model, mesh and modes
+    (the Dataset's attributes ``study_method``, ``study_frame``, ``chain_model``,
+    ``chain_n_elements``, ``study_modes``) and what "stable" means there (the long
+    name of ``stable`` without its flag values; ``crosses_3d``: the Dataset has
+    ``stable_3d``, drawn as crosses on the points unstable in 3D)."""
+    method, frame = attrs.get("study_method"), attrs.get("study_frame")
+    if method == "shooting" and frame == "inertial":
+        how = ("inertial-frame shooting of the unmodified 3D chain over one "
+               "revolution (the default of `ancf helicoseir`; branch points located "
+               "by the direct method)")
+    elif method == "shooting":
+        how = "shooting of the rotating-frame flow (`--frame rotating`)"
+    else:
+        how = ("the direct method (equilibria in the rotating frame, `--method "
+               "direct`: the default's cross-check)")
+    modes = ", ".join(str(int(m)) for m in np.atleast_1d(attrs.get("study_modes", [])))
+    stable_name = re.sub(r"\s*\(1\) or not \(0\)$", "", stable_name)
+    text = (f"Method: {how}; {attrs.get('chain_model')} model, "
+            f"{int(attrs.get('chain_n_elements'))} elements, modes {modes}; solid: "
+            f"{stable_name}" + ("; crosses: unstable in 3D (gyroscopic)" if crosses_3d
+                                else "") + ".")
+    if quick:
+        text += (f" Quick run (`--quick`: `{' '.join(QUICK_ARGS)}`), seconds; the "
+                 "full run takes the default, minutes.")
+    return text
 
 
 if __name__ == "__main__":
