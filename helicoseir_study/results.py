@@ -40,7 +40,13 @@ class StudyBranch:
 
 
 #: Units of the dimensional chain parameters in the Dataset attrs (``chain_EA_units``).
-CHAIN_UNITS = {"length": "m", "mu": "kg m-1", "EA": "N", "EI": "N m2", "gravity": "m s-2"}
+CHAIN_UNITS = {
+    "length": "m",
+    "mu": "kg m-1",
+    "EA": "N",
+    "EI": "N m2",
+    "gravity": "m s-2",
+}
 
 
 def chain_attrs(params: Any) -> dict[str, Any]:
@@ -73,105 +79,149 @@ def build_dataset(
     params : ChainParameters; options : StudyOptions
     stats : wall times [s]
     """
-    from helicoseir_study.chain import kolodner_omegas
+    table = _point_table(chain, results)
+    labels = _eigen_labels(options)
+    data = {
+        **_scalar_variables(table, params),
+        **_stability_variables(table, labels),
+        **_shape_and_status_variables(table),
+    }
+    if any(s3 is not None for _, _, s3 in results):
+        data.update(_stability_3d_variables(table))
+    attrs = _dataset_attrs(table, bifurcation_omega, params, options, stats)
+    ds = xr.Dataset(
+        {k: (v[0], v[1], v[2]) for k, v in data.items()},
+        coords={k: (v[0], v[1], v[2]) for k, v in _coordinates(table, chain).items()},
+        attrs=attrs,
+    )
+    if math.isnan(attrs.get("wall_time", 0.0)):
+        raise ValueError("build_dataset: wall_time is NaN")
+    return ds
 
+
+Variable = tuple[Any, np.ndarray, dict[str, Any]]
+
+
+def _rotating_plane(r: np.ndarray) -> np.ndarray:
+    """Return (n_node, 2) (radial, vertical) positions of (n_node, 2 or 3) ones."""
+    if r.shape[1] != 3:
+        return r
+    # (radial, vertical): the distance from the axis, signed by x (planar shapes lie
+    # in the x-z plane; the inertial-frame ones up to the phase condition's round-off)
+    rho = np.hypot(r[:, 0], r[:, 1]) * np.where(r[:, 0] < 0, -1, 1)
+    return np.column_stack([rho, r[:, 2]])
+
+
+def _point_table(
+    chain: Any,
+    results: list[tuple[StudyBranch, np.ndarray | None, list[dict] | None]],
+) -> dict[str, Any]:
+    """Return the per-branch and per-point arrays (NaN / -1 padded) of the results."""
     n_branch = len(results)
     n_point = max([len(sb.branch) for sb, _, _ in results] + [1])
-    n_node = chain.n_nodes
     shape = (n_branch, n_point)
-    f = {k: np.full(shape, np.nan) for k in ("omega", *SCALARS)}
-    crossings = np.full(shape, -1, dtype=np.int64)
-    stable = np.full(shape, -1, dtype=np.int8)
-    n_unstable = np.full(shape, -1, dtype=np.int64)
-    ptype = np.full(shape, -1, dtype=np.int8)
-    newton = np.full(shape, -1, dtype=np.int64)
-    eig = np.full((n_branch, n_point, N_EIGEN), np.nan, dtype=complex)
-    pos = np.full((n_branch, n_point, n_node, 2), np.nan)
-    with_3d = any(s3 is not None for _, _, s3 in results)
-    stable3 = np.full(shape, -1, dtype=np.int8)
-    n_unst3 = np.full(shape, -1, dtype=np.int64)
-    n_neg3 = np.full(shape, -1, dtype=np.int64)
-    eig3 = np.full((n_branch, n_point, N_EIGEN), np.nan, dtype=complex)
-    n_points = np.zeros(n_branch, dtype=np.int64)
-    modes = np.zeros(n_branch, dtype=np.int64)
-    status = []
-    messages = []
+    t: dict[str, Any] = {k: np.full(shape, np.nan) for k in ("omega", *SCALARS)}
+    for k in ("crossings", "n_unstable", "newton", "n_unst3", "n_neg3"):
+        t[k] = np.full(shape, -1, dtype=np.int64)
+    for k in ("stable", "ptype", "stable3"):
+        t[k] = np.full(shape, -1, dtype=np.int8)
+    for k in ("eig", "eig3"):
+        t[k] = np.full((n_branch, n_point, N_EIGEN), np.nan, dtype=complex)
+    t["pos"] = np.full((n_branch, n_point, chain.n_nodes, 2), np.nan)
+    t["n_points"] = np.zeros(n_branch, dtype=np.int64)
+    t["modes"] = np.zeros(n_branch, dtype=np.int64)
+    t["status"], t["messages"] = [], []
     for b, (sb, q_full, stab3) in enumerate(results):
-        modes[b] = sb.mode
-        status.append(sb.branch.status)
-        messages.append(sb.branch.message or sb.message)
-        n_points[b] = len(sb.branch)
+        t["modes"][b] = sb.mode
+        t["status"].append(sb.branch.status)
+        t["messages"].append(sb.branch.message or sb.message)
+        t["n_points"][b] = len(sb.branch)
         for i, p in enumerate(sb.branch):
-            f["omega"][b, i] = p.param
+            t["omega"][b, i] = p.param
             for k in SCALARS:
-                f[k][b, i] = p.record.get(k, np.nan)
-            crossings[b, i] = int(p.record.get("n_axis_crossings", -1))
+                t[k][b, i] = p.record.get(k, np.nan)
+            t["crossings"][b, i] = int(p.record.get("n_axis_crossings", -1))
             if p.n_unstable is not None:
-                n_unstable[b, i] = p.n_unstable
-                stable[b, i] = int(p.n_unstable == 0)
-            ptype[b, i] = POINT_TYPES.index(p.point_type)
-            newton[b, i] = p.newton_iterations
+                t["n_unstable"][b, i] = p.n_unstable
+                t["stable"][b, i] = int(p.n_unstable == 0)
+            t["ptype"][b, i] = POINT_TYPES.index(p.point_type)
+            t["newton"][b, i] = p.newton_iterations
             if p.eigenvalues is not None:
                 ev = np.ravel(p.eigenvalues)[:N_EIGEN]
-                eig[b, i, : ev.size] = ev
+                t["eig"][b, i, : ev.size] = ev
             if q_full is not None:
-                r = chain.model.node_positions(q_full[i])
-                if r.shape[1] == 3:
-                    # (radial, vertical): the distance from the axis, signed by x
-                    # (planar shapes lie in the x-z plane; the inertial-frame ones
-                    # up to the phase condition's round-off)
-                    rho = np.hypot(r[:, 0], r[:, 1]) * np.where(r[:, 0] < 0, -1, 1)
-                    r = np.column_stack([rho, r[:, 2]])
-                pos[b, i] = r
+                t["pos"][b, i] = _rotating_plane(chain.model.node_positions(q_full[i]))
             if stab3 is not None:
                 s3 = stab3[i]
-                n_unst3[b, i] = s3["n_unstable"]
-                n_neg3[b, i] = s3["n_negative"]
-                stable3[b, i] = int(s3["n_unstable"] == 0)
+                t["n_unst3"][b, i] = s3["n_unstable"]
+                t["n_neg3"][b, i] = s3["n_negative"]
+                t["stable3"][b, i] = int(s3["n_unstable"] == 0)
                 ev = np.ravel(s3["eigenvalues"])[:N_EIGEN]
-                eig3[b, i, : ev.size] = ev
-    bp = ("branch", "point")
+                t["eig3"][b, i, : ev.size] = ev
+    return t
+
+
+def _eigen_labels(options: Any) -> dict[str, str]:
+    """Return what the stored eigenvalues are (``name``, ``units``) and the kind of
+    perturbation the stability is against (``kind``), by method and frame."""
     shooting = getattr(options, "method", "direct") == "shooting"
     inertial = getattr(options, "frame", "rotating") == "inertial"
     if inertial:
-        eig_name = (
+        name = (
             "Floquet multipliers over T = 2 pi / omega against all 3D perturbations "
             "(largest modulus): of the inertial-frame shooting map on the nontrivial "
             "branches, exp(s T) of the gyroscopic eigenvalues s on the straight chain"
         )
     elif shooting:
-        eig_name = (
+        name = (
             "Floquet multipliers of the rotating-frame shooting map (largest modulus)"
         )
     else:
-        eig_name = (
-            "in-plane linearized eigenvalues s = sqrt(-k), k of (K_eff, M) lowest"
-        )
-    eig_units = "1" if shooting else "rad s-1"
-    kind = "all 3D" if inertial else "in-plane"
-    data = {
-        "omega": (bp, f["omega"], {"units": "rad s-1", "long_name": "angular speed"}),
+        name = "in-plane linearized eigenvalues s = sqrt(-k), k of (K_eff, M) lowest"
+    return {
+        "name": name,
+        "units": "1" if shooting else "rad s-1",
+        "kind": "all 3D" if inertial else "in-plane",
+    }
+
+
+def _scalar_variables(t: dict[str, Any], params: Any) -> dict[str, Variable]:
+    """Return omega, its scaled form and the recorded observables per point."""
+    bp = ("branch", "point")
+    return {
+        "omega": (bp, t["omega"], {"units": "rad s-1", "long_name": "angular speed"}),
         "omega_scaled": (
             bp,
-            f["omega"] / params.omega_scale,
+            t["omega"] / params.omega_scale,
             {"units": "1", "long_name": "omega / sqrt(g / L)"},
         ),
         **{
-            k: (bp, f[k], {"units": u, "long_name": ln})
+            k: (bp, t[k], {"units": u, "long_name": ln})
             for k, (u, ln) in SCALARS.items()
         },
         "n_axis_crossings": (
             bp,
-            crossings,
+            t["crossings"],
             {
                 "units": "1",
                 "long_name": "sign changes of the radial coordinate along the chain",
                 "comment": "-1 where absent",
             },
         ),
+    }
+
+
+def _stability_variables(
+    t: dict[str, Any], labels: dict[str, str]
+) -> dict[str, Variable]:
+    """Return the stability of the continuation (flags, counts, eigenvalues), the
+    point types and the corrector's iterations per point."""
+    bp = ("branch", "point")
+    kind, eig_name, eig_units = labels["kind"], labels["name"], labels["units"]
+    return {
         "stable": (
             bp,
-            stable,
+            t["stable"],
             {
                 "units": "1",
                 "long_name": f"stable against {kind} perturbations (1) or not (0)",
@@ -182,7 +232,7 @@ def build_dataset(
         ),
         "n_unstable": (
             bp,
-            n_unstable,
+            t["n_unstable"],
             {
                 "units": "1",
                 "long_name": f"number of unstable {kind} eigenvalues or multipliers",
@@ -191,7 +241,7 @@ def build_dataset(
         ),
         "point_type": (
             bp,
-            ptype,
+            t["ptype"],
             {
                 "units": "1",
                 "long_name": "kind of branch point",
@@ -202,7 +252,7 @@ def build_dataset(
         ),
         "newton_iterations": (
             bp,
-            newton,
+            t["newton"],
             {
                 "units": "1",
                 "long_name": "Newton iterations of the corrector",
@@ -211,17 +261,23 @@ def build_dataset(
         ),
         "eigenvalue_real": (
             ("branch", "point", "eigen"),
-            eig.real,
+            t["eig"].real,
             {"units": eig_units, "long_name": f"real part of the {eig_name}"},
         ),
         "eigenvalue_imag": (
             ("branch", "point", "eigen"),
-            eig.imag,
+            t["eig"].imag,
             {"units": eig_units, "long_name": f"imaginary part of the {eig_name}"},
         ),
+    }
+
+
+def _shape_and_status_variables(t: dict[str, Any]) -> dict[str, Variable]:
+    """Return the node positions per point and the per-branch counts and statuses."""
+    return {
         "position": (
             ("branch", "point", "node", "component"),
-            pos,
+            t["pos"],
             {
                 "units": "m",
                 "long_name": "node positions in the rotating plane (top at 0)",
@@ -229,74 +285,82 @@ def build_dataset(
         ),
         "n_points": (
             "branch",
-            n_points,
+            t["n_points"],
             {"units": "1", "long_name": "points on the branch"},
         ),
         "status": (
             "branch",
-            np.array(status, dtype=object).astype(str),
+            np.array(t["status"], dtype=object).astype(str),
             {"long_name": "how the branch ended (continuation status)"},
         ),
         "message": (
             "branch",
-            np.array(messages, dtype=object).astype(str),
+            np.array(t["messages"], dtype=object).astype(str),
             {"long_name": "why the branch ended (continuation message)"},
         ),
     }
-    if with_3d:
-        data.update(
+
+
+def _stability_3d_variables(t: dict[str, Any]) -> dict[str, Variable]:
+    """Return the gyroscopic (undamped 3D) stability of the planar shapes."""
+    bp = ("branch", "point")
+    return {
+        "stable_3d": (
+            bp,
+            t["stable3"],
             {
-                "stable_3d": (
-                    bp,
-                    stable3,
-                    {
-                        "units": "1",
-                        "long_name": "stable against all 3D motion, undamped "
-                        "(gyroscopic eigenproblem of the 3D cable model)",
-                        "flag_values": np.array([0, 1], dtype=np.int8),
-                        "flag_meanings": "unstable stable",
-                        "comment": "-1 where absent",
-                    },
-                ),
-                "n_unstable_3d": (
-                    bp,
-                    n_unst3,
-                    {
-                        "units": "1",
-                        "long_name": "eigenvalues with positive real part (3D, "
-                        "Coriolis included, symmetry zeros removed)",
-                        "comment": "-1 where absent",
-                    },
-                ),
-                "n_negative_3d": (
-                    bp,
-                    n_neg3,
-                    {
-                        "units": "1",
-                        "long_name": "negative eigenvalues of the 3D effective "
-                        "stiffness K - omega^2 M P (unstable with rotating damping)",
-                        "comment": "-1 where absent",
-                    },
-                ),
-                "eigenvalue_3d_real": (
-                    ("branch", "point", "eigen"),
-                    eig3.real,
-                    {
-                        "units": "rad s-1",
-                        "long_name": "real part of the 3D gyroscopic eigenvalues",
-                    },
-                ),
-                "eigenvalue_3d_imag": (
-                    ("branch", "point", "eigen"),
-                    eig3.imag,
-                    {
-                        "units": "rad s-1",
-                        "long_name": "imaginary part of the 3D gyroscopic eigenvalues",
-                    },
-                ),
-            }
-        )
-    coords = {
+                "units": "1",
+                "long_name": "stable against all 3D motion, undamped "
+                "(gyroscopic eigenproblem of the 3D cable model)",
+                "flag_values": np.array([0, 1], dtype=np.int8),
+                "flag_meanings": "unstable stable",
+                "comment": "-1 where absent",
+            },
+        ),
+        "n_unstable_3d": (
+            bp,
+            t["n_unst3"],
+            {
+                "units": "1",
+                "long_name": "eigenvalues with positive real part (3D, "
+                "Coriolis included, symmetry zeros removed)",
+                "comment": "-1 where absent",
+            },
+        ),
+        "n_negative_3d": (
+            bp,
+            t["n_neg3"],
+            {
+                "units": "1",
+                "long_name": "negative eigenvalues of the 3D effective "
+                "stiffness K - omega^2 M P (unstable with rotating damping)",
+                "comment": "-1 where absent",
+            },
+        ),
+        "eigenvalue_3d_real": (
+            ("branch", "point", "eigen"),
+            t["eig3"].real,
+            {
+                "units": "rad s-1",
+                "long_name": "real part of the 3D gyroscopic eigenvalues",
+            },
+        ),
+        "eigenvalue_3d_imag": (
+            ("branch", "point", "eigen"),
+            t["eig3"].imag,
+            {
+                "units": "rad s-1",
+                "long_name": "imaginary part of the 3D gyroscopic eigenvalues",
+            },
+        ),
+    }
+
+
+def _coordinates(t: dict[str, Any], chain: Any) -> dict[str, Variable]:
+    """Return the coordinates (branch, mode, point, node, arclength, component,
+    eigen)."""
+    n_branch, n_point = t["omega"].shape
+    return {
         "branch": (
             "branch",
             np.arange(n_branch),
@@ -304,7 +368,7 @@ def build_dataset(
         ),
         "mode": (
             "branch",
-            modes,
+            t["modes"],
             {"units": "1", "long_name": "0: straight chain; n: branch born at omega_n"},
         ),
         "point": (
@@ -312,7 +376,11 @@ def build_dataset(
             np.arange(n_point),
             {"units": "1", "long_name": "point along the branch"},
         ),
-        "node": ("node", np.arange(n_node), {"units": "1", "long_name": "node index"}),
+        "node": (
+            "node",
+            np.arange(chain.n_nodes),
+            {"units": "1", "long_name": "node index"},
+        ),
         "arclength": (
             "node",
             chain.arclength,
@@ -329,10 +397,24 @@ def build_dataset(
             {"units": "1", "long_name": "eigenvalue index"},
         ),
     }
+
+
+def _dataset_attrs(
+    t: dict[str, Any],
+    bifurcation_omega: np.ndarray,
+    params: Any,
+    options: Any,
+    stats: dict[str, float],
+) -> dict[str, Any]:
+    """Return the Dataset attrs: chain parameters, study options, the located and
+    Kolodner's branch points, the overall status, wall times and the package."""
+    from helicoseir_study.chain import kolodner_omegas
+
     attrs: dict[str, Any] = chain_attrs(params)
     for fld in dataclasses.fields(options):
         attrs[f"study_{fld.name}"] = attr_value(getattr(options, fld.name))
     kol = kolodner_omegas(params, max(len(bifurcation_omega), 3))
+    status = t["status"]
     attrs.update(
         title="rotating chain (helicoseir): branches of quasi-equilibria",
         bifurcation_omega=np.asarray(bifurcation_omega, dtype=float),
@@ -343,7 +425,9 @@ def build_dataset(
         status="completed"
         if all(s == "completed" for s in status)
         else "partial: "
-        + ", ".join(f"mode {m}: {s}" for m, s in zip(modes, status, strict=True)),
+        + ", ".join(
+            f"mode {m}: {s}" for m, s in zip(t["modes"], status, strict=True)
+        ),
         **{k: float(v) for k, v in stats.items()},
         package="ancfkit",
     )
@@ -353,14 +437,7 @@ def build_dataset(
         attrs["package_version"] = version("ancfkit")
     except Exception:  # not installed: metadata is optional
         attrs["package_version"] = "unknown"
-    ds = xr.Dataset(
-        {k: (v[0], v[1], v[2]) for k, v in data.items()},
-        coords={k: (v[0], v[1], v[2]) for k, v in coords.items()},
-        attrs=attrs,
-    )
-    if math.isnan(attrs.get("wall_time", 0.0)):
-        raise ValueError("build_dataset: wall_time is NaN")
-    return ds
+    return attrs
 
 
 def write_dataset(ds: xr.Dataset, path: str | Path) -> Path:
