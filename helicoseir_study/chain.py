@@ -18,9 +18,11 @@ Coordinates: the 2D model lives in the rotating plane, (x radial, y vertical up)
 model uses (x, y horizontal, z vertical up).  The top is the origin; the chain hangs
 along -vertical in the reference configuration.
 
-This module owns the chain's parameters (:class:`ChainParameters`), the chain model
-with the rotating-frame forces of ``ancf_core.model.rotating_frame`` and its
-outputs of interest (:class:`ChainModel`), the direct equilibrium problem
+This module owns the chain's parameters (:class:`ChainParameters`, the entries of
+``ancf_core.scenes.helicoseir.CHAIN_PARAMETERS``), the chain model (the helicoseir
+scene's one chain builder, ``ancf_core.scenes.helicoseir.chain_model``, with the
+rotating-frame forces of ``ancf_core.model.rotating_frame`` taken out as functions of
+omega) and its outputs of interest (:class:`ChainModel`), the direct equilibrium problem
 (:class:`ChainEquilibrium`, a ``ContinuationProblem``), the rotating-frame shooting
 problem (:func:`chain_shooting_problem`) and the linear stability analyses (in-plane and
 gyroscopic).  It does not run a study (see :mod:`helicoseir_study.study`).
@@ -36,7 +38,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields, replace
+from dataclasses import asdict, dataclass, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -45,12 +47,14 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
-from ancf_core.elements.beam2d import Beam2D
-from ancf_core.elements.cable3d import Cable3D
-from ancf_core.model.constraints import NodeConstraint
-from ancf_core.model.mesh import Segment, line_mesh
-from ancf_core.model.model import Model
 from ancf_core.model.rotating_frame import RotatingFrameForces
+from ancf_core.parameters import Parameter
+from ancf_core.scenes.helicoseir import (
+    CHAIN_PARAMETERS,
+    chain_model,
+    frame_forces,
+    study_stiffness,
+)
 from helicoseir_study.shooting import ShootingProblem
 from helicoseir_study.theta_flow import ThetaFlow
 
@@ -58,25 +62,32 @@ FloatArray = NDArray[np.float64]
 ModelKind = Literal["2d", "3d"]
 TopKind = Literal["pinned", "clamped"]
 
-#: Default gravity [m s-2] and the default stiffness ratios: EA / (mu g L) = 1e4 (top
-#: strain 1e-4: nearly inextensible) and EI / (mu g L^3) = 1e-4 (nearly flexible; the
-#: bending boundary layer sqrt(EI / (mu g L)) = 0.01 L is a fifth of an element of the
-#: default 20-element mesh, and shifts omega_3 up by about 3 % from Kolodner's value).
-G_DEFAULT = 9.81
-EA_RATIO_DEFAULT = 1e4
-EI_RATIO_DEFAULT = 1e-4
+#: The chain's parameter table (``ancf_core.scenes.helicoseir.CHAIN_PARAMETERS``, the
+#: one table of names, units, defaults, bounds and descriptions) by name.
+PARAMETERS: dict[str, Parameter] = {p.name: p for p in CHAIN_PARAMETERS}
+_DEFAULT_EA, _DEFAULT_EI = study_stiffness(
+    PARAMETERS["length"].default,
+    PARAMETERS["mu"].default,
+    PARAMETERS["gravity"].default,
+)
 
 
 @dataclass(frozen=True)
 class ChainParameters:
     """Physical and discretization parameters of the rotating chain (SI).
 
+    The fields are the entries of `PARAMETERS` (names, units, defaults, bounds,
+    descriptions; EA and EI default to ``study_stiffness`` of the chain), and every
+    value is checked by its entry's ``Parameter.convert``.
+
     Parameters
     ----------
     length : float -- L [m], > 0
     mu : float -- mass per length [kg m-1], > 0
-    EA : float -- axial stiffness [N], > 0 (default 1e4 mu g L: nearly inextensible)
-    EI : float -- bending stiffness [N m2], > 0 (default 1e-4 mu g L^3: nearly flexible)
+    EA : float -- axial stiffness [N], > 0 (default 1e4 mu g x 1 m: nearly
+        inextensible; 1e4 mu g L for L = 1 m)
+    EI : float -- bending stiffness [N m2], > 0 (default 1e-4 mu g L^2 x 1 m: nearly
+        flexible; 1e-4 mu g L^3 for L = 1 m)
     n_elements : int -- ANCF elements along the chain, >= 1
     gravity : float -- g [m s-2], > 0
     model : {"2d", "3d"} -- planar beam in the rotating plane, or spatial cable
@@ -90,46 +101,37 @@ class ChainParameters:
     (8, 'clamped', 0.000981)
     """
 
-    length: float = 1.0
-    mu: float = 1.0
-    EA: float = EA_RATIO_DEFAULT * 1.0 * G_DEFAULT * 1.0
-    EI: float = EI_RATIO_DEFAULT * 1.0 * G_DEFAULT * 1.0
-    n_elements: int = 20
-    gravity: float = G_DEFAULT
-    model: ModelKind = "2d"
-    top: TopKind = "pinned"
+    length: float = PARAMETERS["length"].default
+    mu: float = PARAMETERS["mu"].default
+    EA: float = _DEFAULT_EA
+    EI: float = _DEFAULT_EI
+    n_elements: int = PARAMETERS["n_elements"].default
+    gravity: float = PARAMETERS["gravity"].default
+    model: ModelKind = PARAMETERS["model"].default
+    top: TopKind = PARAMETERS["top"].default
 
     def __post_init__(self) -> None:
-        for name in ("length", "mu", "EA", "EI", "gravity"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(
+        for par in CHAIN_PARAMETERS:
+            value = getattr(self, par.name)
+            number = not isinstance(value, bool) and isinstance(
                 value, int | float | np.number
-            ):
+            )
+            if par.kind == "float" and not number:
                 raise ValueError(
-                    f"ChainParameters: {name} must be a number, got {value!r}"
+                    f"ChainParameters: {par.name} must be a number, got {value!r}"
                 )
-            if not (math.isfinite(value) and value > 0):
+            integer = number and isinstance(value, int | np.integer)
+            typed = par.kind != "int" or integer
+            if not (typed and _accepts(par, value)):
                 raise ValueError(
-                    f"ChainParameters: {name} must be finite and > 0, got {value!r}"
+                    f"ChainParameters: {par.name} must be {par.requirement}, "
+                    f"got {value!r}"
                 )
-        n = self.n_elements
-        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
-            raise ValueError(
-                f"ChainParameters: n_elements must be an integer >= 1, got {n!r}"
-            )
-        if self.model not in ("2d", "3d"):
-            raise ValueError(
-                f"ChainParameters: model must be '2d' or '3d', got {self.model!r}"
-            )
-        if self.top not in ("pinned", "clamped"):
-            raise ValueError(
-                f"ChainParameters: top must be 'pinned' or 'clamped', got {self.top!r}"
-            )
 
     @classmethod
     def names(cls) -> tuple[str, ...]:
-        """Return the parameter names."""
-        return tuple(f.name for f in fields(cls))
+        """Return the parameter names (the fields, in the order of `PARAMETERS`)."""
+        return tuple(PARAMETERS)
 
     @classmethod
     def from_mapping(
@@ -137,13 +139,15 @@ class ChainParameters:
     ) -> ChainParameters:
         """Return parameters from ``base`` (default: defaults) with ``values`` replaced.
 
-        Values may be strings (from ``--set NAME=VALUE``); they are converted to the
-        field's type.  The default EA and EI follow ``mu``, ``gravity`` and ``length``
-        when those are given and EA / EI are not.
+        Values may be strings (from ``--set NAME=VALUE``); each is converted and
+        checked by its `PARAMETERS` entry (``Parameter.convert``).  The default EA and
+        EI follow ``mu``, ``gravity`` and ``length`` (``study_stiffness``) when those
+        are given and EA / EI are not.
 
         Raises
         ------
-        ValueError -- an unknown name or a value that does not convert.
+        ValueError -- an unknown name, or a value its entry refuses: one line,
+        ``chain parameter NAME must be REQUIREMENT, got VALUE``.
         """
         base = cls() if base is None else base
         known = cls.names()
@@ -154,29 +158,20 @@ class ChainParameters:
             )
         converted: dict[str, Any] = {}
         for key, raw in values.items():
-            if key in ("model", "top"):
-                converted[key] = str(raw)
-            elif key == "n_elements":
-                try:
-                    converted[key] = int(raw)
-                except (TypeError, ValueError):
-                    raise ValueError(
-                        f"chain parameter n_elements must be an integer, got {raw!r}"
-                    ) from None
-            else:
-                try:
-                    converted[key] = float(raw)
-                except (TypeError, ValueError):
-                    raise ValueError(
-                        f"chain parameter {key} must be a number, got {raw!r}"
-                    ) from None
+            par = PARAMETERS[key]
+            try:
+                converted[key] = par.convert(raw)
+            except ValueError:
+                raise ValueError(
+                    f"chain parameter {key} must be {par.requirement}, got {raw!r}"
+                ) from None
         merged = {**asdict(base), **converted}
         if base == cls():  # stiffness defaults scale with the chain unless given
-            weight = merged["mu"] * merged["gravity"]
+            EA, EI = study_stiffness(merged["length"], merged["mu"], merged["gravity"])
             if "EA" not in converted:
-                merged["EA"] = EA_RATIO_DEFAULT * weight * 1.0
+                merged["EA"] = EA
             if "EI" not in converted:
-                merged["EI"] = EI_RATIO_DEFAULT * weight * merged["length"] ** 2
+                merged["EI"] = EI
         return cls(**merged)
 
     @property
@@ -187,6 +182,15 @@ class ChainParameters:
     def with_model(self, model: ModelKind) -> ChainParameters:
         """Return a copy with another ``model``."""
         return replace(self, model=model)
+
+
+def _accepts(par: Parameter, value: Any) -> bool:
+    """Return whether ``par.convert`` takes ``value`` (the schema's one check)."""
+    try:
+        par.convert(value)
+    except ValueError:
+        return False
+    return True
 
 
 def kolodner_omegas(params: ChainParameters, count: int) -> FloatArray:
@@ -231,28 +235,22 @@ class ChainModel:
             )
         self.params = params
         self.dim = 2 if params.model == "2d" else 3
-        element = Beam2D() if self.dim == 2 else Cable3D()
-        down = -np.eye(self.dim)[self.dim - 1]
-        seg = Segment(
-            params.length,
-            params.n_elements,
-            {"EA": params.EA, "EI": params.EI},
-            params.mu,
-        )
-        mesh = line_mesh(element, [seg], direction=down)
-        constraints = [NodeConstraint(0, params.top)]
         self.planar = bool(planar and self.dim == 3)
-        if self.planar:
-            # y and y' of every node (local indices 1 and 4); the top's y is already
-            # held by the pin or clamp.
-            held = set(constraints[0].local_dofs(mesh).tolist())
-            for node in range(mesh.n_nodes):
-                dofs = tuple(d for d in (1, 4) if node > 0 or d not in held)
-                if dofs:
-                    constraints.append(NodeConstraint(node, "dofs", dofs=dofs))
-        gravity = params.gravity * down
-        self.model = Model(mesh, constraints, gravity=gravity, compiled=compiled)
-        self._axis = self.dim - 1
+        # The one chain builder (the helicoseir scene's), without frame forces: the
+        # rotating-frame forces enter below with omega as the study's parameter.
+        self.model = chain_model(
+            length=params.length,
+            mu=params.mu,
+            EA=params.EA,
+            EI=params.EI,
+            n_elements=params.n_elements,
+            gravity=params.gravity,
+            dim=self.dim,
+            top=params.top,
+            planar=self.planar,
+            compiled=compiled,
+        )
+        mesh = self.model.mesh
         # The rotating-frame forces are linear in omega^2 and omega: their matrices
         # from the forces at omega = 1 rad/s, M P = -dF/dq and 2 M E = -dF/dv.
         unit = self.rotation_force(1.0)
@@ -282,9 +280,7 @@ class ChainModel:
 
     def rotation_force(self, omega: float) -> RotatingFrameForces:
         """Return the rotating-frame forces at constant ``omega`` (an AbstractForce)."""
-        return RotatingFrameForces(
-            self.model.mesh, self.model.M_full, float(omega), axis=self._axis
-        )
+        return frame_forces(self.model.mesh, self.model.M_full, float(omega))
 
     # --------------------------------------------- forces in the rotating frame
     def force(self, q: FloatArray, v: FloatArray, omega: float) -> FloatArray:

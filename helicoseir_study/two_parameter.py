@@ -54,7 +54,7 @@ import xarray as xr
 from numpy.typing import NDArray
 
 from ancf_core.solvers.newton import NewtonOptions
-from helicoseir_study.chain import ChainModel, ChainParameters
+from helicoseir_study.chain import PARAMETERS, ChainModel, ChainParameters
 from helicoseir_study.continuation import (
     Branch,
     BranchPoint,
@@ -69,14 +69,13 @@ from helicoseir_study.curve_results import ModeCurve, build_curve_dataset
 
 FloatArray = NDArray[np.float64]
 
-#: Parameters a branch-point curve can follow: unit, and the exponents (alpha_a,
-#: alpha_b, alpha_g) with which a = EA/(mu g L), b = EI/(mu g L^3) and sqrt(g/L) vary
-#: as s^alpha.
+#: Parameters a branch-point curve can follow: unit (from the chain's parameter table,
+#: ``helicoseir_study.chain.PARAMETERS``), and the exponents (alpha_a, alpha_b, alpha_g)
+#: with which a = EA/(mu g L), b = EI/(mu g L^3) and sqrt(g/L) vary as s^alpha.
 CURVE_PARAMETERS: dict[str, tuple[str, tuple[float, float, float]]] = {
-    "EI": ("N m2", (0.0, 1.0, 0.0)),
-    "EA": ("N", (1.0, 0.0, 0.0)),
-    "length": ("m", (-1.0, -3.0, -0.5)),
-    "mu": ("kg m-1", (-1.0, -1.0, 0.0)),
+    name: (PARAMETERS[name].unit, alphas)
+    for name, alphas in (("EI", (0.0, 1.0, 0.0)), ("EA", (1.0, 0.0, 0.0)),
+                         ("length", (-1.0, -3.0, -0.5)), ("mu", (-1.0, -1.0, 0.0)))
 }
 
 

@@ -37,6 +37,12 @@ force only), for planar shapes; the top is pinned at (attachment_radius, 0).
 Outputs: free-end position ``free_end_x``, ``free_end_y``, ``free_end_z`` [m] and radius;
 dynamic outputs: the force of the attachment on the chain ``top_force_x/y/z`` [N] and the
 shaft torque about the axis ``shaft_torque`` [N m] (3d).
+
+The chain itself has one builder, :func:`chain_model` (mesh, top joint, gravity, frame
+forces, damping): this scene, the continuation study (``helicoseir_study.chain``, the
+chain with a pinned or clamped top and omega as its parameter) and the helicoseir FMU
+(built from this scene) all take their chain from it.  `CHAIN_PARAMETERS` is the study's
+parameter table (its defaults differ from this scene's in EA, EI and n_elements).
 """
 
 from __future__ import annotations
@@ -49,19 +55,76 @@ from ancf_core.elements.beam2d import Beam2D
 from ancf_core.elements.cable3d import Cable3D
 from ancf_core.model.constraints import NodeConstraint
 from ancf_core.model.kelvin_voigt import KelvinVoigtDamping
+from ancf_core.model.loads import assemble_mass
 from ancf_core.model.mesh import Segment, line_mesh
 from ancf_core.model.model import Model, RayleighDamping
 from ancf_core.model.rotating_frame import RotatingFrameForces, smooth_spin_up
+from ancf_core.parameters import Bounds
 from ancf_core.scenes.spec import Output, Parameter, SceneModel
 
+#: The chain's length and mass per length: the same entries in the scene's table and in
+#: the study's (`CHAIN_PARAMETERS`).
+LENGTH = Parameter("length", 1.0, "m", "chain length", bound="positive")
+MU = Parameter("mu", 1.0, "kg m-1", "mass per length", bound="positive")
+
+#: The study's stiffness ratios (``ancf helicoseir``): EA = 1e4 mu g (1 m),
+#: top strain 1e-4 of a 1 m chain (nearly inextensible), and EI = 1e-4 mu g L^2 (1 m),
+#: the bending boundary layer sqrt(EI / (mu g L)) = 0.01 L of a 1 m chain a fifth of an
+#: element of the default 20-element mesh (it shifts omega_3 up by about 3 % from
+#: Kolodner's value); see :func:`study_stiffness`.
+STUDY_EA_RATIO = 1e4
+STUDY_EI_RATIO = 1e-4
+
+
+def study_stiffness(length: float, mu: float, gravity: float) -> tuple[float, float]:
+    """Return the study's default (EA [N], EI [N m2]) of a chain (length, mu, g).
+
+    EA = 1e4 mu g x (1 m) and EI = 1e-4 mu g L^2 x (1 m): the stated regime
+    EA / (mu g L) = 1e4, EI / (mu g L^3) = 1e-4 for the default L = 1 m (the study's
+    defaults have always been these products; for L != 1 m they are not the ratios).
+
+    Examples
+    --------
+    >>> study_stiffness(1.0, 1.0, 9.81)
+    (98100.0, 0.000981)
+    """
+    weight = mu * gravity
+    return STUDY_EA_RATIO * weight * 1.0, STUDY_EI_RATIO * weight * length**2
+
+
+#: The chain of the continuation study (``ancf helicoseir``,
+#: ``helicoseir_study.chain.ChainParameters``): the one table of its names, units,
+#: defaults, bounds and descriptions.  EA and EI default to :func:`study_stiffness` of
+#: the chain (default None: derived); EA, EI and n_elements differ from the scene's
+#: defaults (`PARAMETERS`, whose descriptions say so).
+CHAIN_PARAMETERS = (
+    LENGTH,
+    MU,
+    Parameter("EA", None, "N", "axial stiffness (default 1e4 mu g x 1 m: nearly "
+              "inextensible)", bound="positive"),
+    Parameter("EI", None, "N m2", "bending stiffness (default 1e-4 mu g L^2 x 1 m: "
+              "nearly flexible)", bound="positive"),
+    Parameter("n_elements", 20, "1", "ANCF elements along the chain", kind="int",
+              bound=Bounds(1)),
+    Parameter("gravity", 9.81, "m s-2", "gravitational acceleration (along -vertical)",
+              bound="positive"),
+    Parameter("model", "2d", "", "2d: planar beam in the rotating plane; 3d: spatial "
+              "cable", kind="str", choices=("2d", "3d")),
+    Parameter("top", "pinned", "", "the top joint holds the position (pinned) or also "
+              "the tangent along the axis (clamped)", kind="str",
+              choices=("pinned", "clamped")),
+)
+_STUDY = {p.name: p for p in CHAIN_PARAMETERS}
+_STUDY_EA = study_stiffness(LENGTH.default, MU.default, _STUDY["gravity"].default)[0]
+
 PARAMETERS = (
-    Parameter("length", 1.0, "m", "chain length", bound="positive"),
-    Parameter("mu", 1.0, "kg m-1", "mass per length", bound="positive"),
+    LENGTH,
+    MU,
     Parameter("EA", 1e4, "N", "axial stiffness (differs from the study, `ancf "
-              "helicoseir`: EA = 1e4 mu g L = 98100 N)", bound="positive"),
+              f"helicoseir`: EA = 1e4 mu g L = {_STUDY_EA:g} N)", bound="positive"),
     Parameter("EI", 1e-3, "N m2", "bending stiffness", bound="positive"),
     Parameter("n_elements", 12, "1", "number of elements (the study, `ancf helicoseir`: "
-              "20)", kind="int", bound="positive"),
+              f"{_STUDY['n_elements'].default})", kind="int", bound="positive"),
     Parameter("gravity", 9.81, "m s-2", "gravitational acceleration (along -z)",
               bound="nonnegative"),
     Parameter("omega", 4.7, "rad s-1", "final shaft speed (1.5 sqrt(g/L) for defaults)"),
@@ -156,6 +219,107 @@ def mode_shape_state(mesh, element, q_ref: np.ndarray, mode: int, amplitude: flo
     return full
 
 
+def chain_model(
+    *,
+    length: float,
+    mu: float,
+    EA: float,
+    EI: float,
+    n_elements: int,
+    gravity: float,
+    dim: int,
+    top: str = "pinned",
+    attachment_radius: float = 0.0,
+    initial_angle: float = 0.0,
+    top_motion=None,
+    frame_rate=None,
+    eta: float = 0.0,
+    drag: float = 0.0,
+    planar: bool = False,
+    compiled: bool = True,
+) -> Model:
+    """Return the chain's Model: the one builder of the helicoseir's chain.
+
+    The scene (:func:`helicoseir`, all its models), the continuation study
+    (``helicoseir_study.chain.ChainModel``) and the helicoseir FMU (built from the
+    scene) take their chain from here.  ``n_elements`` ANCF elements of one segment
+    (``length`` [m], ``mu`` [kg m-1], ``EA`` [N], ``EI`` [N m2]) hang from the top node
+    at (attachment_radius, 0[, 0]) [m], inclined by ``initial_angle`` [rad] from the
+    downward vertical in the x-vertical plane, under ``gravity`` [m s-2] downward.
+
+    Parameters
+    ----------
+    dim : {2, 3} -- 2: Beam2D in the vertical plane (x radial, y up); 3: Cable3D
+        (x, y horizontal, z up)
+    top : {"pinned", "clamped"} -- the top node holds its position, or also its slope
+    top_motion : callable t -> displacement of the held top coordinates, optional
+        (CasADi-safe; :class:`~ancf_core.model.constraints.NodeConstraint`)
+    frame_rate : float or callable t -> omega [rad s-1], optional -- the chain in the
+        frame turning at that rate about the vertical axis, its centrifugal (3D also
+        Coriolis and Euler) forces part of the Model (:func:`frame_forces`); None: no
+        frame forces (the inertial frame, or a caller that adds them with omega as its
+        own parameter, as the study does)
+    eta : float -- Kelvin-Voigt retardation time [s] (0: none)
+    drag : float -- Rayleigh mass damping D = c M on the absolute velocity [s-1]
+        (needs ``frame_rate=None``: the velocity must be the inertial one)
+    planar : bool -- 3D only: also hold y and y' of every node (the invariant plane
+        y = 0, the planar problem with the spatial element)
+    compiled : bool -- compile the element kernels to C (cached)
+    """
+    if dim not in (2, 3):
+        raise ValueError(f"chain_model: dim={dim!r} must be 2 or 3")
+    if planar and dim != 3:
+        raise ValueError("chain_model: planar=True needs dim=3 (2D is planar)")
+    if drag > 0 and frame_rate is not None:
+        raise ValueError(f"chain_model: drag={drag!r} needs frame_rate=None (air drag "
+                         "acts on the absolute velocity)")
+    segment = [Segment(length, n_elements, {"EA": EA, "EI": EI}, mu)]
+    c, s = np.cos(initial_angle), np.sin(initial_angle)
+    a = attachment_radius
+    if dim == 3:
+        mesh = line_mesh(Cable3D(), segment, origin=(a, 0.0, 0.0),
+                         direction=(s, 0.0, -c))
+        g = (0.0, 0.0, -gravity)
+    else:
+        mesh = line_mesh(Beam2D(), segment, origin=(a, 0.0), direction=(s, -c))
+        g = (0.0, -gravity)
+    constraints = [NodeConstraint(0, top, motion=top_motion)]
+    if planar:
+        constraints += _held_in_plane(mesh, constraints[0])
+    extra = []
+    if frame_rate is not None:
+        extra.append(frame_forces(mesh, assemble_mass(mesh, []), frame_rate))
+    if eta > 0:
+        extra.append(KelvinVoigtDamping(mesh, eta, compiled))
+    m = Model(mesh, constraints, gravity=g, extra_forces=extra, compiled=compiled)
+    if drag > 0:
+        m.set_damping(RayleighDamping(drag, 0.0))
+    return m
+
+
+def frame_forces(mesh, M_full, omega) -> RotatingFrameForces:
+    """Return the forces of the frame turning about the chain's vertical axis.
+
+    ``omega``: a float [rad s-1] or a callable t -> omega (CasADi-safe); ``M_full``:
+    the chain's mass matrix on all mesh coordinates.  The vertical axis is the last
+    component (2D: y, 3D: z).
+    """
+    return RotatingFrameForces(mesh, M_full, omega, axis=mesh.element.dim - 1)
+
+
+def _held_in_plane(mesh, top: NodeConstraint) -> list[NodeConstraint]:
+    """Return the constraints holding the y coordinates (position and slope) of every
+    node, less those the top constraint already holds."""
+    y = tuple(int(i) for i in np.flatnonzero(mesh.element.vector_components() == 1))
+    held = set(top.local_dofs(mesh).tolist())
+    out = []
+    for node in range(mesh.n_nodes):
+        dofs = tuple(d for d in y if node > 0 or d not in held)
+        if dofs:
+            out.append(NodeConstraint(node, "dofs", dofs=dofs))
+    return out
+
+
 def helicoseir(
     *,
     length: float,
@@ -189,24 +353,20 @@ def helicoseir(
     _check_choices(model, drive, drag)
     omega_fn, theta_fn = _shaft_rate(omega, spin_up_time, spin_up_start)
     a = 0.0 if drive == "free" else attachment_radius
-    segment = [Segment(length, n_elements, {"EA": EA, "EI": EI}, mu)]
-    c, s = np.cos(initial_angle), np.sin(initial_angle)
+    chain = dict(length=length, mu=mu, EA=EA, EI=EI, n_elements=n_elements,
+                 gravity=gravity, attachment_radius=a, initial_angle=initial_angle,
+                 eta=eta, compiled=compiled)
     if model == "3d":
-        mesh = line_mesh(Cable3D(), segment, origin=(a, 0.0, 0.0),
-                         direction=(s, 0.0, -c))
-        m = _inertial_chain(mesh, drive, a, theta_fn, eta, gravity, drag, compiled)
+        crank = None if drive == "free" else _crank(a, theta_fn)
+        m = chain_model(**chain, dim=3, top_motion=crank, drag=drag)
         dyn_table = DYNAMIC_OUTPUTS_3D
     elif model == "3d_rotating":
-        mesh = line_mesh(Cable3D(), segment, origin=(a, 0.0, 0.0),
-                         direction=(s, 0.0, -c))
-        m = _rotating_chain(mesh, [NodeConstraint(0, "pinned")], (0.0, 0.0, -gravity),
-                            omega_fn, 2, eta, compiled)
+        m = chain_model(**chain, dim=3, frame_rate=omega_fn)
         dyn_table = DYNAMIC_OUTPUTS_3D_ROTATING
     else:
-        mesh = line_mesh(Beam2D(), segment, origin=(a, 0.0), direction=(s, -c))
-        m = _rotating_chain(mesh, [NodeConstraint(0, "pinned")], (0.0, -gravity),
-                            omega_fn, 1, eta, compiled)
+        m = chain_model(**chain, dim=2, frame_rate=omega_fn)
         dyn_table = ()
+    mesh = m.mesh
     element = mesh.element
     end = mesh.node_dofs(n_elements)
     dim = element.dim
@@ -268,33 +428,10 @@ def _shaft_rate(omega: float, spin_up_time: float, spin_up_start: float):
     return omega_fn, theta_fn
 
 
-def _inertial_chain(mesh, drive: str, a: float, theta_fn, eta: float, gravity: float,
-                    drag: float, compiled: bool) -> Model:
-    """Return the 3d chain in the inertial frame, its top on the crank (or free)."""
-    if drive == "free":
-        top = NodeConstraint(0, "pinned")
-    else:
-        top = NodeConstraint(0, "pinned", motion=lambda t: (
-            a * ca.cos(theta_fn(t)) - a, a * ca.sin(theta_fn(t)), 0 * t))
-    extra = [KelvinVoigtDamping(mesh, eta, compiled)] if eta > 0 else []
-    m = Model(mesh, [top], gravity=(0.0, 0.0, -gravity), extra_forces=extra,
-              compiled=compiled)
-    if drag > 0:  # D = c M on the absolute (inertial-frame) velocity
-        m.set_damping(RayleighDamping(drag, 0.0))
-    return m
-
-
-def _rotating_chain(mesh, top: list[NodeConstraint], g: tuple[float, ...], omega_fn,
-                    axis: int, eta: float, compiled: bool) -> Model:
-    """Return the chain in the frame turning about ``axis`` at omega_fn(t).
-
-    Its frame forces need the mass matrix, taken from the chain without them.
-    """
-    m0 = Model(mesh, top, gravity=g, compiled=compiled)
-    extra = [RotatingFrameForces(mesh, m0.M_full, omega_fn, axis=axis)]
-    if eta > 0:
-        extra.append(KelvinVoigtDamping(mesh, eta, compiled))
-    return Model(mesh, top, gravity=g, extra_forces=extra, compiled=compiled)
+def _crank(a: float, theta_fn):
+    """Return t -> the displacement of the top pinned to a crank of radius ``a`` turning
+    with the shaft angle theta(t) [m] (CasADi-safe)."""
+    return lambda t: (a * ca.cos(theta_fn(t)) - a, a * ca.sin(theta_fn(t)), 0 * t)
 
 
 def _free_end_outputs(end: np.ndarray, dim: int):
