@@ -4,12 +4,13 @@ The study's ChainModel takes its Model from the helicoseir scene's builder
 (``ancf_core.scenes.helicoseir.chain_model``) and its parameters from the scene module's
 ``CHAIN_PARAMETERS``.  References:
 
-* The rotating-frame force on a chain turning at a constant rate omega (Kane and
-  Levinson, Dynamics, 1985, ch. 2): F = omega^2 M P q - 2 omega M J v, with no Euler
-  term once d omega / dt = 0.  The scene carries it inside its Model with the rate as a
-  function of time (after the smooth spin-up, omega(t) = omega); the study applies it
-  outside the Model as omega^2 and omega times matrices taken at 1 rad/s.  The two
-  implementations agree to round-off on the same chain.
+* The rotating-frame force on a chain turning at a constant rate omega, from the
+  kinetic energy T = 1/2 int mu |r' + Omega x r|^2 (ancf_core.model.rotating_frame):
+  F = omega^2 M P q - 2 omega M J v, with no Euler term once d omega / dt = 0.  The
+  scene carries it inside its Model with the rate as a function of time (after the
+  smooth spin-up, omega(t) = omega); the study applies it outside the Model as omega^2
+  and omega times matrices taken at 1 rad/s.  The two implementations agree to
+  round-off on the same chain.
 * The study's stated defaults (ChainParameters docstring, the scene's descriptions):
   L = 1 m, mu = 1 kg/m, g = 9.81 m/s^2, EA = 1e4 mu g L = 98100 N,
   EI = 1e-4 mu g L^3 = 9.81e-4 N m^2, 20 elements.
