@@ -45,7 +45,7 @@ def main():
         k = np.atleast_1d(ds.attrs["kolodner_omega"])
         scale = float(ds.attrs["omega_scale"])
         how = method_text(ds.attrs, ds["stable"].attrs.get("long_name", "stable"),
-                          "stable_3d" in ds, args.quick)
+                          unstable_3d_points(ds), args.quick)
         crossings = []
         for b in range(ds.sizes["branch"]):
             mode = int(ds["mode"].values[b])
@@ -82,12 +82,22 @@ def main():
     ], order=10)
 
 
-def method_text(attrs, stable_name: str, crosses_3d: bool, quick: bool) -> str:
+def unstable_3d_points(ds) -> int:
+    """Return how many points of the nontrivial branches ``stable_3d`` marks unstable in
+    3D (the crosses of the bifurcation diagram; 0 without ``stable_3d``)."""
+    if "stable_3d" not in ds:
+        return 0
+    n = ds["n_points"].values
+    return int(sum(np.sum(ds["stable_3d"].values[b, :int(n[b])] == 0)
+                   for b in range(ds.sizes["branch"]) if int(ds["mode"].values[b]) > 0))
+
+
+def method_text(attrs, stable_name: str, crosses_3d: int, quick: bool) -> str:
     """Return the caption's sentence naming the study's method, model, mesh and modes
     (the Dataset's attributes ``study_method``, ``study_frame``, ``chain_model``,
     ``chain_n_elements``, ``study_modes``) and what "stable" means there (the long
-    name of ``stable`` without its flag values; ``crosses_3d``: the Dataset has
-    ``stable_3d``, drawn as crosses on the points unstable in 3D)."""
+    name of ``stable`` without its flag values; ``crosses_3d``: the number of points
+    drawn as crosses, unstable in 3D by ``stable_3d``)."""
     method, frame = attrs.get("study_method"), attrs.get("study_frame")
     if method == "shooting" and frame == "inertial":
         how = ("inertial-frame shooting of the unmodified 3D chain over one "
@@ -102,8 +112,8 @@ def method_text(attrs, stable_name: str, crosses_3d: bool, quick: bool) -> str:
     stable_name = re.sub(r"\s*\(1\) or not \(0\)$", "", stable_name)
     text = (f"Method: {how}; {attrs.get('chain_model')} model, "
             f"{int(attrs.get('chain_n_elements'))} elements, modes {modes}; solid: "
-            f"{stable_name}" + ("; crosses: unstable in 3D (gyroscopic)" if crosses_3d
-                                else "") + ".")
+            f"{stable_name}" + (f"; crosses: the {crosses_3d} points unstable in 3D "
+                                "(gyroscopic, undamped)" if crosses_3d else "") + ".")
     if quick:
         text += (f" Quick run (`--quick`: `{' '.join(QUICK_ARGS)}`), seconds; the "
                  "full run takes the default, minutes.")
