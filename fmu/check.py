@@ -65,6 +65,18 @@ def default_input(
     return np.stack(cols, axis=1) if cols else np.zeros((t.size, 0))
 
 
+def _default_input_of(
+    ins: list[Any], times: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Return `default_input` for fmpy's input variables (their start, min, max)."""
+    return default_input(
+        times,
+        [float(v.start) for v in ins],
+        [None if v.min is None else float(v.min) for v in ins],
+        [None if v.max is None else float(v.max) for v in ins],
+    )
+
+
 def simulate_fmu_driven(
     path: str | os.PathLike[str],
     times: NDArray[np.float64],
@@ -96,12 +108,7 @@ def simulate_fmu_driven(
     ins = [v for v in md.modelVariables if v.causality == "input"]
     t = np.asarray(times, dtype=float)
     if inputs is None:
-        inputs = default_input(
-            t,
-            [float(v.start) for v in ins],
-            [None if v.min is None else float(v.min) for v in ins],
-            [None if v.max is None else float(v.max) for v in ins],
-        )
+        inputs = _default_input_of(ins, t)
     signal = None
     if ins:
         signal = np.zeros(
@@ -258,20 +265,11 @@ def check_fmu(
 
     md = fmpy.read_model_description(str(fmu_path))
     report["fmi_version"] = md.fmiVersion
-    exp = md.defaultExperiment
-    t_end = stop_time or (float(exp.stopTime) if exp and exp.stopTime else 1.0)
-    h = step or (float(exp.stepSize) if exp and exp.stepSize else t_end / 100)
-    n_steps = max(1, int(round(t_end / h)))
-    times = np.arange(n_steps + 1) * h
+    times, h, n_steps = _grid(md, stop_time, step)
     out_names = [v.name for v in md.modelVariables if v.causality == "output"]
     ins = [v for v in md.modelVariables if v.causality == "input"]
     if inputs is None:
-        inputs = default_input(
-            times,
-            [float(v.start) for v in ins],
-            [None if v.min is None else float(v.min) for v in ins],
-            [None if v.max is None else float(v.max) for v in ins],
-        )
+        inputs = _default_input_of(ins, times)
     report.update(
         stop_time=float(times[-1]), step=h, n_steps=n_steps, outputs=out_names
     )
@@ -282,29 +280,9 @@ def check_fmu(
         report["verdict"] = "failed"
         return report
     report["final_time"] = float(result["time"][-1])
-    if not math.isclose(report["final_time"], times[-1], rel_tol=1e-9, abs_tol=1e-12):
-        problems.append(
-            f"the simulation stopped at t = {report['final_time']} before {times[-1]}"
-        )
-    for name in out_names:
-        if not np.all(np.isfinite(result[name])):
-            problems.append(f"output {name} is not finite")
+    problems += _simulation_problems(result, times, out_names)
     if reference is not None and not problems:
-        if isinstance(reference, StepModel):
-            from fmu.reference import simulate_in_process
-
-            ref: Mapping[str, Any] = simulate_in_process(
-                reference, times, inputs, parameters=parameters
-            )
-        elif isinstance(reference, xr.Dataset):
-            ref = reference
-        elif callable(reference):
-            ref = reference(times, inputs)
-        else:
-            raise ValueError(
-                "reference must be a StepModel, Dataset or callable, "
-                f"got {type(reference).__name__}"
-            )
+        ref = _reference_outputs(reference, times, inputs, parameters)
         missing = [n for n in out_names if n not in ref]
         if missing:
             problems.append(f"the reference lacks outputs {missing}")
@@ -316,3 +294,54 @@ def check_fmu(
             )
     report["verdict"] = "ok" if not problems else "failed"
     return report
+
+
+def _grid(
+    md: Any, stop_time: float | None, step: float | None
+) -> tuple[NDArray[np.float64], float, int]:
+    """Return the grid 0, h, ..., the step h and the number of steps.
+
+    stop_time and step default to the DefaultExperiment (1 s and stop / 100 without).
+    """
+    exp = md.defaultExperiment
+    t_end = stop_time or (float(exp.stopTime) if exp and exp.stopTime else 1.0)
+    h = step or (float(exp.stepSize) if exp and exp.stepSize else t_end / 100)
+    n_steps = max(1, int(round(t_end / h)))
+    return np.arange(n_steps + 1) * h, h, n_steps
+
+
+def _simulation_problems(
+    result: np.ndarray, times: NDArray[np.float64], out_names: list[str]
+) -> list[str]:
+    """Return what is wrong with a finished simulation (early stop, non-finite)."""
+    problems = []
+    final_time = float(result["time"][-1])
+    if not math.isclose(final_time, times[-1], rel_tol=1e-9, abs_tol=1e-12):
+        problems.append(
+            f"the simulation stopped at t = {final_time} before {times[-1]}"
+        )
+    for name in out_names:
+        if not np.all(np.isfinite(result[name])):
+            problems.append(f"output {name} is not finite")
+    return problems
+
+
+def _reference_outputs(
+    reference: Reference,
+    times: NDArray[np.float64],
+    inputs: NDArray[np.float64],
+    parameters: Mapping[str, float] | None,
+) -> Mapping[str, Any]:
+    """Return the reference's outputs on the grid under the same input."""
+    if isinstance(reference, StepModel):
+        from fmu.reference import simulate_in_process
+
+        return simulate_in_process(reference, times, inputs, parameters=parameters)
+    if isinstance(reference, xr.Dataset):
+        return reference
+    if callable(reference):
+        return reference(times, inputs)
+    raise ValueError(
+        "reference must be a StepModel, Dataset or callable, "
+        f"got {type(reference).__name__}"
+    )

@@ -265,6 +265,12 @@ class StepModel:
     build_options: tuple[tuple[str, float], ...] = field(default=())
 
     def __post_init__(self) -> None:
+        self._check_variables()
+        self._check_functions()
+        self._check_defaults()
+
+    def _check_variables(self) -> None:
+        """Check the name and the variables (Quantity tuples, unique, not reserved)."""
         if (
             not isinstance(self.name, str)
             or not _IDENT_RE.match(self.name)
@@ -294,6 +300,11 @@ class StepModel:
         for q in self.inputs + self.parameters:
             q.check_start_in_range()
 
+    def _check_functions(self) -> None:
+        """Check the step functions' signatures against the variables.
+
+        A 3-output step_fn gets res_floor = 0; no Function may have free variables.
+        """
         if not isinstance(self.init_fn, ca.Function):
             raise ValueError(
                 f"init_fn must be a casadi.Function, got {type(self.init_fn).__name__}"
@@ -326,6 +337,8 @@ class StepModel:
                     f"Function {fn.name()!r} has free variables {fn.get_free()}"
                 )
 
+    def _check_defaults(self) -> None:
+        """Check and convert the wrapper defaults, the experiment and build options."""
         for label in ("max_step", "newton_tolerance", "stop_time"):
             value = float(getattr(self, label))
             if not (math.isfinite(value) and value > 0.0):
