@@ -31,6 +31,7 @@ import casadi as ca
 
 from fmu.model_description import (
     LOG_CATEGORIES,
+    ScalarVariable,
     build_description_xml,
     check_fmi_version,
     guid_from_content,
@@ -187,15 +188,33 @@ def _functions(step_model: StepModel) -> dict[str, ca.Function]:
 def _config_header(
     step_model: StepModel, guid: str, casadi_file: str, fmi_version: int
 ) -> str:
+    """Return model_config.h: the variable table and step functions for the wrapper."""
     table = variable_table(step_model, fmi_version)
-    reals = [v for v in table if v.type == "Real" and v.role != "time"]
-    integers = [v for v in table if v.type == "Integer"]
-    kinds = {"input": "KIND_INPUT", "output": "KIND_OUTPUT"}
+    values = {
+        "model": step_model.name,
+        "guid": guid,
+        "fmi_version": fmi_version,
+        "nx": step_model.nx,
+        "nu": step_model.nu,
+        "np": step_model.np,
+        "ny": step_model.ny,
+        **_value_references(step_model, table),
+        **_integer_arrays(table),
+        **_real_arrays(table),
+        "n_categories": len(LOG_CATEGORIES),
+        "category_names": ", ".join(_c_string(n) for n, _ in LOG_CATEGORIES),
+        "casadi_file": casadi_file,
+        "has_reinit": 1 if step_model.reinit_fn is not None else 0,
+        "prototypes": "\n".join(_prototypes(step_model)),
+    }
+    template = Template((TEMPLATE_DIR / "model_config.h.tmpl").read_text())
+    return template.substitute(values)
 
-    def kind(v: object) -> str:
-        if v.causality in kinds:  # type: ignore[attr-defined]
-            return kinds[v.causality]  # type: ignore[attr-defined]
-        return "KIND_TUNABLE" if v.variability == "tunable" else "KIND_FIXED"  # type: ignore[attr-defined]
+
+def _value_references(
+    step_model: StepModel, table: tuple[ScalarVariable, ...]
+) -> dict[str, int]:
+    """Return the first value reference of each role block (and of time, if any)."""
 
     def vr_of(role: str) -> int:
         rows = [v for v in table if v.role == role]
@@ -211,6 +230,57 @@ def _config_header(
             )
         )
 
+    time_rows = [v for v in table if v.role == "time"]
+    return {
+        "vr_u": vr_of("input"),
+        "vr_p": vr_of("parameter") if step_model.np else vr_of("max_step"),
+        "vr_max_step": vr_of("max_step"),
+        "vr_newton_tolerance": vr_of("newton_tolerance"),
+        "vr_y": vr_of("output"),
+        "vr_x0": next(v.value_reference for v in table if v.role == "state"),
+        "has_time": 1 if time_rows else 0,
+        "vr_time": time_rows[0].value_reference if time_rows else len(table),
+    }
+
+
+def _integer_arrays(table: tuple[ScalarVariable, ...]) -> dict[str, object]:
+    """Return the Integer variables' count, positions and C arrays."""
+    integers = [v for v in table if v.type == "Integer"]
+    int_index = {v.role: i for i, v in enumerate(integers)}
+    return {
+        "n_int": len(integers),
+        "vr_int0": integers[0].value_reference,
+        "int_max_halvings": int_index["max_substep_halvings"],
+        "int_max_substeps": int_index["max_substeps"],
+        "int_start": ", ".join(f"{int(v.start)}LL" for v in integers),  # type: ignore[arg-type]
+        "int_min": ", ".join(f"{int(v.min)}LL" for v in integers),  # type: ignore[arg-type]
+        "int_max": ", ".join(f"{int(v.max)}LL" for v in integers),  # type: ignore[arg-type]
+        "int_name": ", ".join(_c_string(v.name) for v in integers),
+    }
+
+
+def _real_arrays(table: tuple[ScalarVariable, ...]) -> dict[str, object]:
+    """Return the Real variables' (less time) count and C arrays."""
+    reals = [v for v in table if v.type == "Real" and v.role != "time"]
+    kinds = {"input": "KIND_INPUT", "output": "KIND_OUTPUT"}
+
+    def kind(v: ScalarVariable) -> str:
+        if v.causality in kinds:
+            return kinds[v.causality]
+        return "KIND_TUNABLE" if v.variability == "tunable" else "KIND_FIXED"
+
+    return {
+        "n_real": len(reals),
+        "real_start": ", ".join(_c_double(v.start, "0.0") for v in reals),  # type: ignore[arg-type]
+        "real_min": ", ".join(_c_double(v.min, "-HUGE_VAL") for v in reals),  # type: ignore[arg-type]
+        "real_max": ", ".join(_c_double(v.max, "HUGE_VAL") for v in reals),  # type: ignore[arg-type]
+        "real_kind": ", ".join(kind(v) for v in reals),
+        "real_name": ", ".join(_c_string(v.name) for v in reals),
+    }
+
+
+def _prototypes(step_model: StepModel) -> list[str]:
+    """Return the C prototypes and MODEL_* macros of the generated step functions."""
     prefix = step_model.name
     protos = [
         "#ifndef casadi_real",
@@ -234,46 +304,7 @@ def _config_header(
         protos.append(f"#define MODEL_{role.upper()}_WORK {sym}_work")
     # an engine-backed model (fmu.engine_scenes) adds HAS_ENGINE and its prototypes
     protos += list(getattr(step_model, "config_lines", ()))
-    time_rows = [v for v in table if v.role == "time"]
-    int_index = {v.role: i for i, v in enumerate(integers)}
-    values = {
-        "model": prefix,
-        "guid": guid,
-        "fmi_version": fmi_version,
-        "nx": step_model.nx,
-        "nu": step_model.nu,
-        "np": step_model.np,
-        "ny": step_model.ny,
-        "n_real": len(reals),
-        "vr_u": vr_of("input"),
-        "vr_p": vr_of("parameter") if step_model.np else vr_of("max_step"),
-        "vr_max_step": vr_of("max_step"),
-        "vr_newton_tolerance": vr_of("newton_tolerance"),
-        "vr_y": vr_of("output"),
-        "n_int": len(integers),
-        "vr_int0": integers[0].value_reference,
-        "int_max_halvings": int_index["max_substep_halvings"],
-        "int_max_substeps": int_index["max_substeps"],
-        "int_start": ", ".join(f"{int(v.start)}LL" for v in integers),  # type: ignore[arg-type]
-        "int_min": ", ".join(f"{int(v.min)}LL" for v in integers),  # type: ignore[arg-type]
-        "int_max": ", ".join(f"{int(v.max)}LL" for v in integers),  # type: ignore[arg-type]
-        "int_name": ", ".join(_c_string(v.name) for v in integers),
-        "vr_x0": next(v.value_reference for v in table if v.role == "state"),
-        "has_time": 1 if time_rows else 0,
-        "vr_time": time_rows[0].value_reference if time_rows else len(table),
-        "real_start": ", ".join(_c_double(v.start, "0.0") for v in reals),  # type: ignore[arg-type]
-        "real_min": ", ".join(_c_double(v.min, "-HUGE_VAL") for v in reals),  # type: ignore[arg-type]
-        "real_max": ", ".join(_c_double(v.max, "HUGE_VAL") for v in reals),  # type: ignore[arg-type]
-        "real_kind": ", ".join(kind(v) for v in reals),
-        "real_name": ", ".join(_c_string(v.name) for v in reals),
-        "n_categories": len(LOG_CATEGORIES),
-        "category_names": ", ".join(_c_string(n) for n, _ in LOG_CATEGORIES),
-        "casadi_file": casadi_file,
-        "has_reinit": 1 if step_model.reinit_fn is not None else 0,
-        "prototypes": "\n".join(protos),
-    }
-    template = Template((TEMPLATE_DIR / "model_config.h.tmpl").read_text())
-    return template.substitute(values)
+    return protos
 
 
 def _compile_check(directory: Path, c_file: str, compiler: str) -> None:
@@ -301,6 +332,66 @@ _CASADI_PREAMBLE = """/* ancfkit: prefix CasADi's internal symbols with {prefix}
 #endif
 #endif
 """
+
+
+def _write_casadi_source(
+    step_model: StepModel, out: Path, compiler: str
+) -> tuple[str, str]:
+    """Write and syntax-check the CasADi C of the step functions.
+
+    Returns the file name (under ``out``) and its text.
+    """
+    prefix = step_model.name
+    casadi_file = f"{prefix}_casadi.c"
+    # CasADi writes into the current directory (the name is a file name, not a path).
+    cg = ca.CodeGenerator(
+        casadi_file,
+        {"with_header": False, "casadi_int": "long long int", "casadi_real": "double"},
+    )
+    for role, fn in _functions(step_model).items():
+        cg.add(_renamed(fn, f"{prefix}_{role}"))
+    code = cg.dump()
+    error_lines = [
+        ln.strip() for ln in code.splitlines() if ln.lstrip().startswith("#error")
+    ]
+    if error_lines:
+        raise CodegenError(
+            f"CasADi could not generate C for {prefix!r}: {error_lines[0]}"
+        )
+    code = _CASADI_PREAMBLE.format(prefix=prefix) + code
+    (out / casadi_file).write_text(code)
+    _compile_check(out, casadi_file, compiler)
+    return casadi_file, code
+
+
+def _write_wrapper(
+    step_model: StepModel,
+    out: Path,
+    guid: str,
+    casadi_file: str,
+    templates: dict[str, str],
+    headers: Path,
+    c_files: tuple[str, ...],
+    fmi_version: int,
+) -> tuple[str, ...]:
+    """Write the configuration header, the wrapper and the FMI headers.
+
+    FMI 3.0 also gets its build description; returns the files written beyond the C
+    files and headers (``(BUILD_DESCRIPTION_FILE,)`` or ``()``).
+    """
+    (out / CONFIG_FILE).write_text(
+        _config_header(step_model, guid, casadi_file, fmi_version)
+    )
+    for name, text in templates.items():
+        (out / name).write_text(text)
+    for h in FMI_HEADERS[fmi_version]:
+        (out / h).write_bytes((headers / h).read_bytes())
+    if fmi_version == 3:
+        (out / BUILD_DESCRIPTION_FILE).write_text(
+            build_description_xml(step_model, c_files)
+        )
+        return (BUILD_DESCRIPTION_FILE,)
+    return ()
 
 
 def generate_sources(
@@ -345,26 +436,7 @@ def generate_sources(
     out = Path(directory)
     out.mkdir(parents=True, exist_ok=True)
     prefix = step_model.name
-    casadi_file = f"{prefix}_casadi.c"
-
-    # CasADi writes into the current directory (the name is a file name, not a path).
-    cg = ca.CodeGenerator(
-        casadi_file,
-        {"with_header": False, "casadi_int": "long long int", "casadi_real": "double"},
-    )
-    for role, fn in _functions(step_model).items():
-        cg.add(_renamed(fn, f"{prefix}_{role}"))
-    code = cg.dump()
-    error_lines = [
-        ln.strip() for ln in code.splitlines() if ln.lstrip().startswith("#error")
-    ]
-    if error_lines:
-        raise CodegenError(
-            f"CasADi could not generate C for {prefix!r}: {error_lines[0]}"
-        )
-    code = _CASADI_PREAMBLE.format(prefix=prefix) + code
-    (out / casadi_file).write_text(code)
-    _compile_check(out, casadi_file, compiler)
+    casadi_file, code = _write_casadi_source(step_model, out, compiler)
 
     api_file = API_FILES[fmi_version]
     templates = {
@@ -391,19 +463,9 @@ def generate_sources(
         ]
     )
     guid = guid_from_content(content)
-    (out / CONFIG_FILE).write_text(
-        _config_header(step_model, guid, casadi_file, fmi_version)
+    extra = _write_wrapper(
+        step_model, out, guid, casadi_file, templates, headers, c_files, fmi_version
     )
-    for name, text in templates.items():
-        (out / name).write_text(text)
-    for h in header_names:
-        (out / h).write_bytes((headers / h).read_bytes())
-    extra: tuple[str, ...] = ()
-    if fmi_version == 3:
-        (out / BUILD_DESCRIPTION_FILE).write_text(
-            build_description_xml(step_model, c_files)
-        )
-        extra = (BUILD_DESCRIPTION_FILE,)
     _compile_check(out, CORE_C, compiler)
     _compile_check(out, api_file, compiler)
     for name, _ in extra_sources:

@@ -39,7 +39,7 @@ from dataclasses import dataclass
 from typing import Literal
 from xml.sax.saxutils import quoteattr
 
-from fmu.step_model import MAX_SUBSTEPS_LIMIT, StepModel
+from fmu.step_model import MAX_SUBSTEPS_LIMIT, Quantity, StepModel
 
 __all__ = [
     "ScalarVariable",
@@ -149,145 +149,153 @@ def variable_table(
             f"step_model must be a StepModel, got {type(step_model).__name__}"
         )
     fmi_version = check_fmi_version(fmi_version)
-    rows: list[ScalarVariable] = []
-
-    def add(**kw: object) -> None:
-        rows.append(ScalarVariable(value_reference=len(rows), **kw))  # type: ignore[arg-type]
-
-    for i, q in enumerate(step_model.inputs):
-        add(
-            name=q.name,
-            type="Real",
-            causality="input",
-            variability="continuous",
-            initial=None,
-            start=q.start,
-            unit=_unit(q.unit),
-            description=q.description,
-            min=q.min,
-            max=q.max,
-            role="input",
-            index=i,
-        )
-    for i, q in enumerate(step_model.parameters):
-        add(
-            name=q.name,
-            type="Real",
-            causality="parameter",
-            variability="tunable" if q.tunable else "fixed",
-            initial="exact",
-            start=q.start,
-            unit=_unit(q.unit),
-            description=q.description,
-            min=q.min,
-            max=q.max,
-            role="parameter",
-            index=i,
-        )
-    add(
-        name="max_step",
-        type="Real",
-        causality="parameter",
-        variability="tunable",
-        initial="exact",
-        start=step_model.max_step,
-        unit="s",
-        description="largest internal substep of one doStep",
-        min=MIN_MAX_STEP,
-        max=None,
-        role="max_step",
-        index=0,
-    )
-    add(
-        name="newton_tolerance",
-        type="Real",
-        causality="parameter",
-        variability="tunable",
-        initial="exact",
-        start=step_model.newton_tolerance,
-        unit="",
-        # an engine-backed model (fmu.engine_scenes) says what its tolerance bounds
-        description=getattr(step_model, "newton_tolerance_description",
-                            "largest accepted Newton residual norm of a substep"),
-        min=MIN_NEWTON_TOLERANCE,
-        max=None,
-        role="newton_tolerance",
-        index=0,
-    )
-    for i, q in enumerate(step_model.outputs):
-        add(
-            name=q.name,
-            type="Real",
-            causality="output",
-            variability="continuous",
-            initial="calculated",
-            start=None,
-            unit=_unit(q.unit),
-            description=q.description,
-            min=q.min,
-            max=q.max,
-            role="output",
-            index=i,
-        )
-    add(
-        name="max_substep_halvings",
-        type="Integer",
-        causality="parameter",
-        variability="tunable",
-        initial="exact",
-        start=step_model.max_substep_halvings,
-        unit="",
-        description="how often a failed substep may be halved before doStep discards",
-        min=0,
-        max=30,
-        role="max_substep_halvings",
-        index=0,
-    )
-    add(
-        name="max_substeps",
-        type="Integer",
-        causality="parameter",
-        variability="tunable",
-        initial="exact",
-        start=step_model.max_substeps,
-        unit="",
-        description="most step evaluations of one doStep before it discards",
-        min=1,
-        max=MAX_SUBSTEPS_LIMIT,
-        role="max_substeps",
-        index=0,
-    )
-    for i in range(step_model.nx):
-        add(
-            name=f"{STATE_NAME}[{i + 1}]",
-            type="Real",
-            causality="local",
-            variability="continuous",
-            initial="calculated",
-            start=None,
-            unit="",
-            description=f"opaque integrator state x[{i}] (docs/CONTRACTS.md)",
-            min=None,
-            max=None,
-            role="state",
-            index=i,
-        )
+    rows = [
+        *(
+            _quantity_row(q, "input", i, "input", "continuous", None, q.start)
+            for i, q in enumerate(step_model.inputs)
+        ),
+        *(
+            _quantity_row(
+                q,
+                "parameter",
+                i,
+                "parameter",
+                "tunable" if q.tunable else "fixed",
+                "exact",
+                q.start,
+            )
+            for i, q in enumerate(step_model.parameters)
+        ),
+        *_real_wrapper_rows(step_model),
+        *(
+            _quantity_row(q, "output", i, "output", "continuous", "calculated", None)
+            for i, q in enumerate(step_model.outputs)
+        ),
+        *_integer_wrapper_rows(step_model),
+        *_state_rows(step_model.nx),
+    ]
     if fmi_version == 3:
-        add(
-            name="time",
-            type="Real",
-            causality="independent",
-            variability="continuous",
-            initial=None,
-            start=None,
-            unit="s",
-            description="simulation time",
-            min=None,
-            max=None,
-            role="time",
-            index=0,
-        )
-    return tuple(rows)
+        rows.append(_TIME_ROW)
+    return tuple(
+        ScalarVariable(value_reference=k, **row)  # type: ignore[arg-type]
+        for k, row in enumerate(rows)
+    )
+
+
+def _quantity_row(
+    q: Quantity,
+    role: Role,
+    index: int,
+    causality: str,
+    variability: str,
+    initial: str | None,
+    start: float | None,
+) -> dict[str, object]:
+    """Return the row (less its value reference) of an input, parameter or output."""
+    return {
+        "name": q.name,
+        "type": "Real",
+        "causality": causality,
+        "variability": variability,
+        "initial": initial,
+        "start": start,
+        "unit": _unit(q.unit),
+        "description": q.description,
+        "min": q.min,
+        "max": q.max,
+        "role": role,
+        "index": index,
+    }
+
+
+def _wrapper_row(
+    name: Role,
+    type_: str,
+    start: float | int,
+    unit: str,
+    description: str,
+    min_: float | int,
+    max_: float | int | None,
+) -> dict[str, object]:
+    """Return the row of one of the wrapper's own tunable parameters."""
+    return {
+        "name": name,
+        "type": type_,
+        "causality": "parameter",
+        "variability": "tunable",
+        "initial": "exact",
+        "start": start,
+        "unit": unit,
+        "description": description,
+        "min": min_,
+        "max": max_,
+        "role": name,
+        "index": 0,
+    }
+
+
+def _real_wrapper_rows(step_model: StepModel) -> list[dict[str, object]]:
+    """Return the rows of the wrapper's Real parameters max_step, newton_tolerance."""
+    # an engine-backed model (fmu.engine_scenes) says what its tolerance bounds
+    tolerance = getattr(step_model, "newton_tolerance_description",
+                        "largest accepted Newton residual norm of a substep")
+    return [
+        _wrapper_row("max_step", "Real", step_model.max_step, "s",
+                     "largest internal substep of one doStep", MIN_MAX_STEP, None),
+        _wrapper_row("newton_tolerance", "Real", step_model.newton_tolerance, "",
+                     tolerance, MIN_NEWTON_TOLERANCE, None),
+    ]
+
+
+def _integer_wrapper_rows(step_model: StepModel) -> list[dict[str, object]]:
+    """Return the rows of the wrapper's Integer parameters (the substep budgets)."""
+    return [
+        _wrapper_row(
+            "max_substep_halvings", "Integer", step_model.max_substep_halvings, "",
+            "how often a failed substep may be halved before doStep discards", 0, 30,
+        ),
+        _wrapper_row(
+            "max_substeps", "Integer", step_model.max_substeps, "",
+            "most step evaluations of one doStep before it discards",
+            1, MAX_SUBSTEPS_LIMIT,
+        ),
+    ]
+
+
+# The fields a row has unless it says otherwise.
+_ROW_DEFAULTS: dict[str, object] = {
+    "type": "Real", "initial": None, "start": None, "unit": "", "description": "",
+    "min": None, "max": None, "index": 0,
+}
+
+
+def _state_rows(nx: int) -> list[dict[str, object]]:
+    """Return the rows state[1] .. state[nx] of the exposed integrator state."""
+    return [
+        {
+            **_ROW_DEFAULTS,
+            "name": f"{STATE_NAME}[{i + 1}]",
+            "causality": "local",
+            "variability": "continuous",
+            "initial": "calculated",
+            "description": f"opaque integrator state x[{i}] (docs/CONTRACTS.md)",
+            "role": "state",
+            "index": i,
+        }
+        for i in range(nx)
+    ]
+
+
+# The independent variable FMI 3.0 requires (after all other rows).
+_TIME_ROW: dict[str, object] = {
+    **_ROW_DEFAULTS,
+    "name": "time",
+    "causality": "independent",
+    "variability": "continuous",
+    "unit": "s",
+    "description": "simulation time",
+    "role": "time",
+}
 
 
 def guid_from_content(content: bytes) -> str:
@@ -360,8 +368,25 @@ def model_description_xml(
     _check_source_files(source_files)
     fmi_version = check_fmi_version(fmi_version)
     table = variable_table(step_model, fmi_version)
+    step = step_model.communication_step or step_model.max_step
+    lines = [
+        *_header_lines(step_model, guid, fmi_version),
+        *_cosimulation_lines(step_model.name, source_files, fmi_version),
+        *_unit_lines(table),
+        *_log_category_lines(),
+        f'  <DefaultExperiment startTime="0.0" stopTime="{_num(step_model.stop_time)}"'
+        f' stepSize="{_num(step)}"/>',
+        *_variable_lines(table, fmi_version),
+        *_structure_lines(table, fmi_version),
+        "</fmiModelDescription>",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def _header_lines(step_model: StepModel, guid: str, fmi_version: int) -> list[str]:
+    """Return the XML declaration and the fmiModelDescription start tag."""
     ident = step_model.name
-    head = [
+    return [
         '<?xml version="1.0" encoding="UTF-8"?>',
         "<fmiModelDescription",
         f'  fmiVersion="{fmi_version}.0"',
@@ -372,28 +397,14 @@ def model_description_xml(
         '  variableNamingConvention="structured"'
         + ('\n  numberOfEventIndicators="0">' if fmi_version == 2 else ">"),
     ]
-    if fmi_version == 2:
-        lines = head + [
-            "  <CoSimulation",
-            f"    modelIdentifier={quoteattr(ident)}",
-            '    needsExecutionTool="false"',
-            '    canHandleVariableCommunicationStepSize="true"',
-            '    canInterpolateInputs="false"',
-            '    maxOutputDerivativeOrder="0"',
-            '    canRunAsynchronuously="false"',
-            '    canBeInstantiatedOnlyOncePerProcess="false"',
-            '    canNotUseMemoryManagementFunctions="false"',
-            '    canGetAndSetFMUstate="true"',
-            '    canSerializeFMUstate="true"',
-            '    providesDirectionalDerivative="true">',
-        ]
-        if source_files:
-            lines.append("    <SourceFiles>")
-            lines += [f"      <File name={quoteattr(f)}/>" for f in source_files]
-            lines.append("    </SourceFiles>")
-        lines.append("  </CoSimulation>")
-    else:
-        lines = head + [
+
+
+def _cosimulation_lines(
+    ident: str, source_files: tuple[str, ...], fmi_version: int
+) -> list[str]:
+    """Return the CoSimulation element (FMI 2.0 with its SourceFiles)."""
+    if fmi_version != 2:
+        return [
             "  <CoSimulation",
             f"    modelIdentifier={quoteattr(ident)}",
             '    needsExecutionTool="false"',
@@ -411,23 +422,55 @@ def model_description_xml(
             '    hasEventMode="false"',
             '    providesEvaluateDiscreteStates="false"/>',
         ]
-    units = sorted({v.unit for v in table if v.unit})
-    if units:
-        lines.append("  <UnitDefinitions>")
-        lines += [f"    <Unit name={quoteattr(u)}/>" for u in units]
-        lines.append("  </UnitDefinitions>")
-    lines.append("  <LogCategories>")
-    lines += [
-        f"    <Category name={quoteattr(n)} description={quoteattr(d)}/>"
-        for n, d in LOG_CATEGORIES
+    lines = [
+        "  <CoSimulation",
+        f"    modelIdentifier={quoteattr(ident)}",
+        '    needsExecutionTool="false"',
+        '    canHandleVariableCommunicationStepSize="true"',
+        '    canInterpolateInputs="false"',
+        '    maxOutputDerivativeOrder="0"',
+        '    canRunAsynchronuously="false"',
+        '    canBeInstantiatedOnlyOncePerProcess="false"',
+        '    canNotUseMemoryManagementFunctions="false"',
+        '    canGetAndSetFMUstate="true"',
+        '    canSerializeFMUstate="true"',
+        '    providesDirectionalDerivative="true">',
     ]
-    lines.append("  </LogCategories>")
-    step = step_model.communication_step or step_model.max_step
-    lines.append(
-        f'  <DefaultExperiment startTime="0.0" stopTime="{_num(step_model.stop_time)}"'
-        f' stepSize="{_num(step)}"/>'
-    )
-    lines.append("  <ModelVariables>")
+    if source_files:
+        lines.append("    <SourceFiles>")
+        lines += [f"      <File name={quoteattr(f)}/>" for f in source_files]
+        lines.append("    </SourceFiles>")
+    lines.append("  </CoSimulation>")
+    return lines
+
+
+def _unit_lines(table: tuple[ScalarVariable, ...]) -> list[str]:
+    """Return the UnitDefinitions of the units in the table (none if there are none)."""
+    units = sorted({v.unit for v in table if v.unit})
+    if not units:
+        return []
+    return [
+        "  <UnitDefinitions>",
+        *(f"    <Unit name={quoteattr(u)}/>" for u in units),
+        "  </UnitDefinitions>",
+    ]
+
+
+def _log_category_lines() -> list[str]:
+    """Return the LogCategories element (`LOG_CATEGORIES`)."""
+    return [
+        "  <LogCategories>",
+        *(
+            f"    <Category name={quoteattr(n)} description={quoteattr(d)}/>"
+            for n, d in LOG_CATEGORIES
+        ),
+        "  </LogCategories>",
+    ]
+
+
+def _variable_lines(table: tuple[ScalarVariable, ...], fmi_version: int) -> list[str]:
+    """Return the ModelVariables element, one variable per row of the table."""
+    lines = ["  <ModelVariables>"]
     for v in table:
         attrs = [
             f"name={quoteattr(v.name)}",
@@ -456,7 +499,12 @@ def model_description_xml(
             fmi3_type = {"Real": "Float64", "Integer": "Int32"}[v.type]
             lines.append(f"    <{fmi3_type} {' '.join(attrs + type_attrs)}/>")
     lines.append("  </ModelVariables>")
-    lines.append("  <ModelStructure>")
+    return lines
+
+
+def _structure_lines(table: tuple[ScalarVariable, ...], fmi_version: int) -> list[str]:
+    """Return the ModelStructure element: the outputs and the initial unknowns."""
+    lines = ["  <ModelStructure>"]
     outputs = [v for v in table if v.causality == "output"]
     initial_unknowns = [v for v in outputs if v.initial in ("calculated", "approx")]
     if fmi_version == 2:
@@ -479,8 +527,7 @@ def model_description_xml(
             for v in initial_unknowns
         ]
     lines.append("  </ModelStructure>")
-    lines.append("</fmiModelDescription>")
-    return "\n".join(lines) + "\n"
+    return lines
 
 
 def build_description_xml(step_model: StepModel, source_files: tuple[str, ...]) -> str:
