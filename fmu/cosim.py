@@ -333,35 +333,16 @@ def _run_libcosim_master(
     torque_output: str,
     parameters: dict[str, float],
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[str], str]:
-    import fmpy
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
     from libcosimpy.CosimSlave import CosimLocalSlave
 
     log_output_level(CosimLogLevel.ERROR)
-    for path in (scene_fmu, motor_fmu):
-        version = fmpy.read_model_description(str(path)).fmiVersion
-        if version != "2.0":
-            # measured: libcosimpy 0.0.6 dies with SIGSEGV loading an FMI 3.0 FMU
-            raise ValueError(
-                f"{os.path.basename(str(path))} is an FMI {version} FMU; libcosimpy "
-                "0.0.6 loads FMI 2.0 only (use FMI 2.0 FMUs or master='fmpy')"
-            )
-    step_ns = int(round(step * 1e9))  # libcosim's clock: integer nanoseconds
-    if step_ns <= 0 or not math.isclose(step_ns * 1e-9, step, rel_tol=1e-12):
-        raise ValueError(f"step={step!r} s is not a whole number of nanoseconds")
-    md_scene = fmpy.read_model_description(str(scene_fmu))
-    md_motor = fmpy.read_model_description(str(motor_fmu))
-    vr_s = {v.name: v.valueReference for v in md_scene.modelVariables}
-    vr_m = {v.name: v.valueReference for v in md_motor.modelVariables}
-    for name in (speed_input, torque_output, *parameters):
-        if name not in vr_s:
-            raise ValueError(f"the FMU has no variable {name!r}")
-    for name in ("voltage", "load_torque", "speed", "current"):
-        if name not in vr_m:
-            raise ValueError(f"the motor FMU has no variable {name!r}")
-    outputs = [v.name for v in md_scene.modelVariables if v.causality == "output"]
+    step_ns = _libcosim_step_ns(scene_fmu, motor_fmu, step)
+    vr_s, vr_m, outputs = _cosim_value_references(
+        scene_fmu, motor_fmu, speed_input, torque_output, parameters
+    )
     execution = CosimExecution.from_step_size(step_ns)
     i_scene = execution.add_local_slave(
         CosimLocalSlave(fmu_path=str(scene_fmu), instance_name="scene")
@@ -370,7 +351,6 @@ def _run_libcosim_master(
         CosimLocalSlave(fmu_path=str(motor_fmu), instance_name="motor")
     )
     from libcosimpy.CosimConstants import success
-    from libcosimpy.CosimEnums import CosimVariableType
 
     for ok in (
         # connect_* hand back libcosim's status code, real_initial_value a bool
@@ -396,16 +376,11 @@ def _run_libcosim_master(
             raise RuntimeError("libcosim refused a connection or an initial value")
     observer = CosimObserver.create_last_value()
     execution.add_observer(observer)
-    # the values after initialization (step 0) come from a time-series observer
-    initial = CosimObserver.create_time_series()
-    execution.add_observer(initial)
     watched = [(i_scene, vr) for vr in (vr_s[o] for o in outputs)] + [
         (i_motor, vr_m["speed"]),
         (i_motor, vr_m["current"]),
     ]
-    for index, vr in watched:
-        if not initial.start_time_series(index, vr, CosimVariableType.REAL):
-            raise RuntimeError("libcosim refused to observe a variable")
+    initial = _initial_value_observer(execution, watched)
     rows = np.full((n + 1, len(outputs)), np.nan)
     speed, current = np.full(n + 1, np.nan), np.full(n + 1, np.nan)
     out_vrs = [vr_s[o] for o in outputs]
@@ -424,6 +399,66 @@ def _run_libcosim_master(
         first.append(values[0] if list(steps)[:1] == [0] else math.nan)
     rows[0], (speed[0], current[0]) = first[: len(outputs)], first[len(outputs) :]
     return speed, current, rows, outputs, status
+
+
+def _libcosim_step_ns(
+    scene_fmu: str | os.PathLike[str], motor_fmu: str | os.PathLike[str], step: float
+) -> int:
+    """Return the step in libcosim's integer nanoseconds, after checking that both
+    FMUs are FMI 2.0 and the step is a whole number of nanoseconds."""
+    import fmpy
+
+    for path in (scene_fmu, motor_fmu):
+        version = fmpy.read_model_description(str(path)).fmiVersion
+        if version != "2.0":
+            # measured: libcosimpy 0.0.6 dies with SIGSEGV loading an FMI 3.0 FMU
+            raise ValueError(
+                f"{os.path.basename(str(path))} is an FMI {version} FMU; libcosimpy "
+                "0.0.6 loads FMI 2.0 only (use FMI 2.0 FMUs or master='fmpy')"
+            )
+    step_ns = int(round(step * 1e9))  # libcosim's clock: integer nanoseconds
+    if step_ns <= 0 or not math.isclose(step_ns * 1e-9, step, rel_tol=1e-12):
+        raise ValueError(f"step={step!r} s is not a whole number of nanoseconds")
+    return step_ns
+
+
+def _cosim_value_references(
+    scene_fmu: str | os.PathLike[str],
+    motor_fmu: str | os.PathLike[str],
+    speed_input: str,
+    torque_output: str,
+    parameters: dict[str, float],
+) -> tuple[dict[str, int], dict[str, int], list[str]]:
+    """Return the value references by name of the scene and the motor FMU and the
+    scene's outputs, after checking that the variables the coupling uses exist."""
+    import fmpy
+
+    md_scene = fmpy.read_model_description(str(scene_fmu))
+    md_motor = fmpy.read_model_description(str(motor_fmu))
+    vr_s = {v.name: v.valueReference for v in md_scene.modelVariables}
+    vr_m = {v.name: v.valueReference for v in md_motor.modelVariables}
+    for name in (speed_input, torque_output, *parameters):
+        if name not in vr_s:
+            raise ValueError(f"the FMU has no variable {name!r}")
+    for name in ("voltage", "load_torque", "speed", "current"):
+        if name not in vr_m:
+            raise ValueError(f"the motor FMU has no variable {name!r}")
+    outputs = [v.name for v in md_scene.modelVariables if v.causality == "output"]
+    return vr_s, vr_m, outputs
+
+
+def _initial_value_observer(execution: Any, watched: list[tuple[int, int]]) -> Any:
+    """Add and return a time-series observer of the watched (slave, value reference)
+    pairs: the values after initialization (step 0) come from it."""
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimObserver import CosimObserver
+
+    initial = CosimObserver.create_time_series()
+    execution.add_observer(initial)
+    for index, vr in watched:
+        if not initial.start_time_series(index, vr, CosimVariableType.REAL):
+            raise RuntimeError("libcosim refused to observe a variable")
+    return initial
 
 
 def cosimulate_motor_fmu_drive(

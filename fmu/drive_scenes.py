@@ -1,8 +1,8 @@
 """Drive-scene FMUs: the scene's own Model with its drive and tunable physics as inputs.
 
 This module owns the builder of the FMUs of the drive scenes of `fmu.scene_io`
-(``helicoseir``, ``rotating_strip``, ``stepped_beam``, and the torque-driven chain): from
-the scene's table (variables, roles, outputs) it builds the scene's Model with the
+(``helicoseir``, ``rotating_strip``, ``stepped_beam``, and the torque-driven chain):
+from the scene's table (variables, roles, outputs) it builds the scene's Model with the
 drives at zero (``fixed``), the input-driven system of ``ancf_core.model.inputs`` (load
 columns, frame rate, element and mass scales, Rayleigh, Kelvin-Voigt and servo terms)
 whose parameter vector [p; c] carries every FMU variable, the outputs as CasADi
@@ -13,7 +13,6 @@ scene. The native comparison is `fmu.native`.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -24,7 +23,7 @@ import numpy as np
 from ancf_core.parameters import Parameter
 from fmu.build_options import MAX_STEP, RHO_INF, TORQUE_INPUT, build_option, describe
 from fmu.engine_c import _CONFIG, _CONFIG_JUMP, _engine_c
-from fmu.engine_scenes import EngineStepModel
+from fmu.engine_scenes import EngineStepModel, _interface_functions, _xml_safe
 from fmu.scene_io import (
     SCENE_IO,
     ElementScale,
@@ -119,19 +118,54 @@ def build_drive_scene(
 ) -> tuple[DriveScene, float, float]:
     """Return the drive scene's input-driven system (see `fmu.scene_io`), max_step
     and rho_inf."""
-    from ancf_core.model.inputs import (
-        InputDrivenSystem,
-        frame_rate_term,
-        kelvin_voigt_term,
-        load_columns_of,
-        rayleigh_term,
-    )
-    from ancf_core.model.rotating_frame import RotatingFrameForces
+    from ancf_core.model.inputs import InputDrivenSystem, load_columns_of
     from ancf_core.scenes import get_scene
 
     io = SCENE_IO[scene]
     opts, check, max_step, rho_inf = _drive_options(scene, io, dict(options or {}))
     spec = get_scene(scene)
+    make = _scene_maker(spec, io, opts)
+    torque = io.torque if check.get("torque_input", 0.0) else None
+    variables = io.variables + ((torque.torque, torque.inertia) if torque else ())
+    names = [v.name for v in variables]
+    var = {v.name: v for v in variables}
+    load_vars = [r.var for r in io.roles if isinstance(r, Load)]
+    model, cols = load_columns_of(
+        lambda vals: make(vals).model, [var[n].param for n in load_vars], full=True
+    )
+    sm = make({var[n].param: 0.0 for n in load_vars})
+    starts = _start_values(variables, sm, spec.resolve(opts))
+    L_full = np.zeros((model.elim.n, len(names)))
+    for k, n in enumerate(load_vars):
+        L_full[:, names.index(n)] = cols[:, k]
+    ix = names.index
+
+    def ratio(name: str):
+        i, ref = ix(name), starts[name]
+        return lambda c: c[i] / ref
+
+    element_factors, mass_factor = _scale_factors(io, model, ratio)
+    terms, rate, servo = _input_terms(
+        scene, io, model, sm, ix, ratio, element_factors, mass_factor
+    )
+    system = InputDrivenSystem(
+        model, L_full[model.elim.free], [starts[n] for n in names], terms=terms,
+        element_factors=element_factors, mass_factor=mass_factor, loads_full=L_full,
+    )
+    if torque:
+        starts[torque.inertia.name] = float(
+            check.get(torque.inertia.name, torque.inertia.start))
+        starts[torque.rate] = 0.0  # the shaft starts at rest
+        system.c[ix(torque.rate)] = 0.0
+        system.c[ix(torque.inertia.name)] = starts[torque.inertia.name]
+    ds = DriveScene(scene, opts, check, sm, system, io, starts, rate, servo,
+                    tuple(variables), torque)
+    return ds, max_step, rho_inf
+
+
+def _scene_maker(spec: Any, io: SceneIO, opts: Mapping[str, Any]):
+    """Return ``make(values) -> SceneModel``: the scene with the build options, the
+    fixed drives and ``values``, each distinct set of values made once."""
     pnames = {p.name for p in spec.parameters}
     fixed_params = {k: v for k, v in io.fixed.items() if k in pnames}
     keywords = {k: v for k, v in io.fixed.items() if k not in pnames}
@@ -143,16 +177,14 @@ def build_drive_scene(
             made[key] = spec.make({**opts, **fixed_params, **values}, **keywords)
         return made[key]
 
-    torque = io.torque if check.get("torque_input", 0.0) else None
-    variables = io.variables + ((torque.torque, torque.inertia) if torque else ())
-    names = [v.name for v in variables]
-    var = {v.name: v for v in variables}
-    load_vars = [r.var for r in io.roles if isinstance(r, Load)]
-    model, cols = load_columns_of(
-        lambda vals: make(vals).model, [var[n].param for n in load_vars], full=True
-    )
-    sm = make({var[n].param: 0.0 for n in load_vars})
-    resolved = spec.resolve(opts)
+    return make
+
+
+def _start_values(
+    variables: tuple, sm: Any, resolved: Mapping[str, Any]
+) -> dict[str, float]:
+    """Return each FMU variable's start: a scene info entry, its scene parameter's
+    resolved value or its own start (0 without)."""
     starts: dict[str, float] = {}
     for v in variables:
         if v.param.startswith("info:"):
@@ -161,15 +193,15 @@ def build_drive_scene(
             starts[v.name] = float(resolved[v.param])
         else:
             starts[v.name] = float(v.start or 0.0)
-    L_full = np.zeros((model.elim.n, len(names)))
-    for k, n in enumerate(load_vars):
-        L_full[:, names.index(n)] = cols[:, k]
-    ix = names.index
+    return starts
 
-    def ratio(name: str):
-        i, ref = ix(name), starts[name]
-        return lambda c: c[i] / ref
 
+def _scale_factors(io: SceneIO, model: Any, ratio):
+    """Return (element_factors, mass_factor) of the ElementScale / MassScale roles.
+
+    element_factors(c) is the column of factors on the element's parameter rows (None
+    without a scale role); mass_factor(c) the mass scale (None without MassScale).
+    """
     rows = list(model.element.param_names)
     factors: dict[str, list] = {}
     mass_factor = None
@@ -190,15 +222,33 @@ def build_drive_scene(
                 out.append(f)
             return ca.vertcat(*out)
 
+    return element_factors, mass_factor
+
+
+def _input_terms(scene, io, model, sm, ix, ratio, element_factors, mass_factor):
+    """Return the force terms of the FrameRate, KelvinVoigt, Rayleigh and Servo roles,
+    the index of the frame rate in c (or None) and the scene's servo spring (or None).
+    """
+    from ancf_core.model.inputs import (
+        frame_rate_term,
+        kelvin_voigt_term,
+        rayleigh_term,
+    )
+    from ancf_core.model.rotating_frame import RotatingFrameForces
+
     terms, rate, servo = [], None, None
     for r in io.roles:
         if isinstance(r, FrameRate):
-            frames = [f for f in model.extra_forces if isinstance(f, RotatingFrameForces)]
+            frames = [
+                f for f in model.extra_forces if isinstance(f, RotatingFrameForces)
+            ]
             if len(frames) != 1:
                 raise ValueError(f"scene {scene!r}: FrameRate needs one rotating frame")
             fr = frames[0]
             rate = ix(r.var)
-            terms.append(frame_rate_term(fr.mesh, fr.M_full, fr.axis, rate, mass_factor))
+            terms.append(
+                frame_rate_term(fr.mesh, fr.M_full, fr.axis, rate, mass_factor)
+            )
         elif isinstance(r, KelvinVoigt):
             terms.append(kelvin_voigt_term(model.mesh, ix(r.var), element_factors))
         elif isinstance(r, Rayleigh):
@@ -214,19 +264,7 @@ def build_drive_scene(
             i_u, i_k, i_c = ix(r.command), ix(r.stiffness), ix(r.damping)
             terms.append(lambda qf, vf, t, c, s=servo, i=(i_u, i_k, i_c):
                          s.symbolic_with(qf, vf, c[i[0]], c[i[1]], c[i[2]]))
-    system = InputDrivenSystem(
-        model, L_full[model.elim.free], [starts[n] for n in names], terms=terms,
-        element_factors=element_factors, mass_factor=mass_factor, loads_full=L_full,
-    )
-    if torque:
-        starts[torque.inertia.name] = float(
-            check.get(torque.inertia.name, torque.inertia.start))
-        starts[torque.rate] = 0.0  # the shaft starts at rest
-        system.c[ix(torque.rate)] = 0.0
-        system.c[ix(torque.inertia.name)] = starts[torque.inertia.name]
-    ds = DriveScene(scene, opts, check, sm, system, io, starts, rate, servo,
-                    tuple(variables), torque)
-    return ds, max_step, rho_inf
+    return terms, rate, servo
 
 
 def _rotation(theta, x, y):
@@ -326,8 +364,6 @@ def drive_step_model(
     engine step at w_{n+1}. Stable while J_s exceeds the tiny inertia the crank point
     carries (its share of the consistent mass times a^2); the shaft starts at rest.
     """
-    from ancf_core.model.inputs import axis_cross_matrix
-    from ancf_core.scenes import get_scene
     from ancf_core.solvers.engine.build import band_layout, build_engine_functions
     from ancf_core.solvers.engine.integrator import ENGINE_NEWTON
     from ancf_core.solvers.integrators.alpha_scheme import AlphaScheme
@@ -335,14 +371,7 @@ def drive_step_model(
     ds, max_step, rho_inf = build_drive_scene(scene, options)
     io, system, model = ds.io, ds.system, ds.system.model
     torque = ds.torque
-    inputs, params = [], []
-    for v in ds.variables:
-        if torque and v.name == torque.rate:
-            continue  # a state of the torque-driven variant
-        kw = {"min": v.min, "max": v.max}
-        q = Quantity(v.name, v.unit, v.description, ds.starts[v.name],
-                     **{k: x for k, x in kw.items() if x is not None})
-        (params if v.tunable else inputs).append(q)
+    inputs, params = _fmu_quantities(ds)
     up_names = [q.name for q in inputs] + [q.name for q in params]
     # -1: the shaft speed, from the state (torque variant)
     c_from = [up_names.index(v.name) if v.name in up_names else -1
@@ -360,45 +389,13 @@ def drive_step_model(
     c = ca.vertcat(*[up[k] if k >= 0 else x[4 * n + 1] for k in c_from])
     out_rows = io.outputs + ((torque.output,) if torque else ())
     y = _drive_outputs(ds, x, c, t, out_rows)
-    output_fn = ca.Function("output", [x, u, p, t], [y], ["x", "u", "p", "t"], ["y"])
-    x0 = ca.vertcat(ca.DM(q0), ca.DM(v0), ca.DM.zeros(2 * n + n_aux))
-    init_fn = ca.Function("init", [u, p, t], [x0], ["u", "p", "t"], ["x0"])
-    step_fn = ca.Function(
-        "step",
-        [x, u, p, t, h],
-        [x, output_fn(x, u, p, t + h), ca.MX(math.inf), ca.MX(0.0)],
-        ["x", "u", "p", "t", "h"],
-        ["x_next", "y", "res_norm", "res_floor"],
+    init_fn, step_fn, output_fn = _interface_functions(
+        x, u, p, t, h, y, ca.vertcat(ca.DM(q0), ca.DM(v0), ca.DM.zeros(2 * n + n_aux))
     )
-    jump, extra_functions = None, ()
-    if ds.rate is not None:
-        # v_rel -= dw (e_z x e) on the free coordinates: the inertial velocity is kept
-        elim = model.elim
-        J = axis_cross_matrix(model.mesh)
-        ref = np.zeros(elim.n)
-        ref[elim.fixed] = elim.fixed_reference
-        Jf = J[elim.free]
-        rate_up = -1 if torque else up_names.index(ds.variables[ds.rate].name)
-        jump = (Jf[:, elim.free].tocsr(), np.asarray(Jf @ ref).ravel(), rate_up)
-    torque_idx = None
-    if torque:
-        # T_chain(x, t, [p_model; c]) for the adapter's staggered shaft
-        xs, ts = ca.MX.sym("x", 4 * n + 2), ca.MX.sym("t")
-        pc = ca.MX.sym("p", fns.n_p)
-        n_pm = fns.n_p - len(ds.variables)
-        chain = next(o for o in io.outputs if o.kind == "axial_torque")
-        tq = _drive_outputs(ds, xs, pc[n_pm:], ts, (chain,))
-        extra_functions = (ca.Function("eng_torque", [xs, ts, pc], [tq]),)
-        names = [v.name for v in ds.variables]
-        torque_idx = (names.index(torque.rate), names.index(torque.torque.name),
-                      names.index(torque.inertia.name))
-    build_opts = {k: float(v) for k, v in ds.options.items() if not isinstance(v, str)}
-    build_opts.update(ds.check)
-    build_opts.update(max_step=max_step, rho_inf=rho_inf)
-    spec = get_scene(scene)
+    jump = _rate_jump(ds, up_names)
+    extra_functions, torque_idx = _shaft_torque(ds, fns, n)
     name = f"{scene}_torque" if torque else scene
-    text = (f"{io.description}{', torque input' if torque else ''}, {model.n_dof} "
-            f"free coordinates, compiled engine (drive-scene: {spec.description})")
+    build_opts, text = _build_record(ds, max_step, rho_inf)
     config = _CONFIG.format(p=name)
     if jump and not torque:
         config += _CONFIG_JUMP.format(p=name)
@@ -412,9 +409,7 @@ def drive_step_model(
         outputs=tuple(Quantity(o.name, o.unit, o.description) for o in out_rows),
         max_step=max_step,
         newton_tolerance=ENGINE_NEWTON.increment_rtol,
-        description=describe(
-            text.replace('"', "'").replace("<", " ").replace("&", "and"), build_opts
-        ),
+        description=describe(_xml_safe(text), build_opts),
         stop_time=io.stop_time,
         communication_step=io.communication_step,
         build_options=tuple(sorted(build_opts.items())),
@@ -426,3 +421,73 @@ def drive_step_model(
         ),
         config_lines=(config,),
     )
+
+
+def _fmu_quantities(ds: DriveScene) -> tuple[list[Quantity], list[Quantity]]:
+    """Return the FMU inputs (non-tunable variables) and parameters (tunable ones);
+    the torque variant's shaft speed is a state, neither."""
+    inputs, params = [], []
+    for v in ds.variables:
+        if ds.torque and v.name == ds.torque.rate:
+            continue  # a state of the torque-driven variant
+        kw = {"min": v.min, "max": v.max}
+        q = Quantity(v.name, v.unit, v.description, ds.starts[v.name],
+                     **{k: x for k, x in kw.items() if x is not None})
+        (params if v.tunable else inputs).append(q)
+    return inputs, params
+
+
+def _rate_jump(ds: DriveScene, up_names: list[str]):
+    """Return the engine's jump of the relative velocities at a frame-rate change.
+
+    v_rel -= dw (e_z x e) on the free coordinates (the inertial velocity is kept):
+    (J_ff, J_f ref, index of the rate in [u; p], -1 for the torque variant's state),
+    or None without a frame rate.
+    """
+    from ancf_core.model.inputs import axis_cross_matrix
+
+    if ds.rate is None:
+        return None
+    model = ds.system.model
+    elim = model.elim
+    J = axis_cross_matrix(model.mesh)
+    ref = np.zeros(elim.n)
+    ref[elim.fixed] = elim.fixed_reference
+    Jf = J[elim.free]
+    rate_up = -1 if ds.torque else up_names.index(ds.variables[ds.rate].name)
+    return (Jf[:, elim.free].tocsr(), np.asarray(Jf @ ref).ravel(), rate_up)
+
+
+def _shaft_torque(ds: DriveScene, fns: Any, n: int):
+    """Return the torque variant's extra engine Function T_chain(x, t, [p_model; c])
+    and the indices (rate, torque, inertia) in c; ((), None) without it."""
+    torque = ds.torque
+    if not torque:
+        return (), None
+    xs, ts = ca.MX.sym("x", 4 * n + 2), ca.MX.sym("t")
+    pc = ca.MX.sym("p", fns.n_p)
+    n_pm = fns.n_p - len(ds.variables)
+    chain = next(o for o in ds.io.outputs if o.kind == "axial_torque")
+    tq = _drive_outputs(ds, xs, pc[n_pm:], ts, (chain,))
+    extra_functions = (ca.Function("eng_torque", [xs, ts, pc], [tq]),)
+    names = [v.name for v in ds.variables]
+    torque_idx = (names.index(torque.rate), names.index(torque.torque.name),
+                  names.index(torque.inertia.name))
+    return extra_functions, torque_idx
+
+
+def _build_record(
+    ds: DriveScene, max_step: float, rho_inf: float
+) -> tuple[dict[str, float], str]:
+    """Return the build options recorded in the FMU and its description text."""
+    from ancf_core.scenes import get_scene
+
+    build_opts = {k: float(v) for k, v in ds.options.items() if not isinstance(v, str)}
+    build_opts.update(ds.check)
+    build_opts.update(max_step=max_step, rho_inf=rho_inf)
+    spec = get_scene(ds.scene)
+    torque = ds.torque
+    text = (f"{ds.io.description}{', torque input' if torque else ''}, "
+            f"{ds.system.model.n_dof} free coordinates, compiled engine "
+            f"(drive-scene: {spec.description})")
+    return build_opts, text

@@ -249,21 +249,7 @@ def engine_step_model(
     defaults = spec.resolve(
         {k: v for k, v in es.options.items() if k not in io.make_options}
     )
-    inputs, params, c_from_kind = [], [], []
-    for inp in io.inputs:
-        if isinstance(inp, ParamInput):
-            q = Quantity(inp.name, inp.unit, inp.description, float(defaults[inp.name]))
-            (params if inp.tunable else inputs).append(q)
-            c_from_kind.append(("p" if inp.tunable else "u", q.name))
-        else:
-            q = Quantity(inp.name, inp.unit, inp.description, 0.0)
-            inputs.append(q)
-            c_from_kind.append(("u", q.name))
-    u_names, p_names = [q.name for q in inputs], [q.name for q in params]
-    c_from = [
-        u_names.index(n) if kind == "u" else len(u_names) + p_names.index(n)
-        for kind, n in c_from_kind
-    ]
+    inputs, params, c_from = _fmu_quantities(io, defaults)
     outputs = tuple(
         Quantity(o.name, _fmi_unit(o.unit), o.long_name) for o in es.outputs
     )
@@ -271,27 +257,13 @@ def engine_step_model(
     layout = band_layout(fns.pattern)
     n = fns.n
     q0, v0 = es.sm.initial_state or model.initial_state()
-    free, fixed = model.elim.free, model.elim.fixed
     x = ca.MX.sym("x", 4 * n)
     u = ca.MX.sym("u", len(inputs))
     p = ca.MX.sym("p", len(params))
     t, h = ca.MX.sym("t"), ca.MX.sym("h")
-    y = ca.DM(es.y_ref) + ca.mtimes(
-        ca.DM(es.G[:, free]), x[:n] - ca.DM(model.q_ref[free])
-    )
-    if fixed.size and np.any(es.G[:, fixed]) and model.elim.has_motion:
-        # outputs that read prescribed coordinates (a driven attachment) follow d(t)
-        d = model.elim.prescribed_fn(t)[0]
-        y = y + ca.mtimes(ca.DM(es.G[:, fixed]), d)
-    output_fn = ca.Function("output", [x, u, p, t], [y], ["x", "u", "p", "t"], ["y"])
-    x0 = ca.vertcat(ca.DM(q0), ca.DM(v0), ca.DM.zeros(2 * n))
-    init_fn = ca.Function("init", [u, p, t], [x0], ["u", "p", "t"], ["x0"])
-    step_fn = ca.Function(
-        "step",
-        [x, u, p, t, h],
-        [x, output_fn(x, u, p, t + h), ca.MX(math.inf), ca.MX(0.0)],
-        ["x", "u", "p", "t", "h"],
-        ["x_next", "y", "res_norm", "res_floor"],
+    init_fn, step_fn, output_fn = _interface_functions(
+        x, u, p, t, h, _affine_output(es, x[:n], t),
+        ca.vertcat(ca.DM(q0), ca.DM(v0), ca.DM.zeros(2 * n)),
     )
     prefix = scene
     left_out = [o.name for o in es.sm.output_table if o not in es.outputs]
@@ -311,9 +283,7 @@ def engine_step_model(
         outputs=outputs,
         max_step=max_step,
         newton_tolerance=ENGINE_NEWTON.increment_rtol,
-        description=describe(
-            text.replace('"', "'").replace("<", " ").replace("&", "and"), build_opts
-        ),
+        description=describe(_xml_safe(text), build_opts),
         stop_time=io.stop_time,
         communication_step=io.communication_step,
         build_options=tuple(sorted(build_opts.items())),
@@ -334,6 +304,71 @@ def engine_step_model(
     )
     return sm
 
+
+def _fmu_quantities(
+    io: SceneIO, defaults: Mapping[str, Any]
+) -> tuple[list[Quantity], list[Quantity], list[int]]:
+    """Return the FMU inputs, parameters and, per declared input, its index in [u; p].
+
+    A ParamInput starts at the scene parameter's value (tunable: an FMU parameter); a
+    conjugate input is an FMU input starting at 0.
+    """
+    inputs, params, c_from_kind = [], [], []
+    for inp in io.inputs:
+        if isinstance(inp, ParamInput):
+            q = Quantity(inp.name, inp.unit, inp.description, float(defaults[inp.name]))
+            (params if inp.tunable else inputs).append(q)
+            c_from_kind.append(("p" if inp.tunable else "u", q.name))
+        else:
+            q = Quantity(inp.name, inp.unit, inp.description, 0.0)
+            inputs.append(q)
+            c_from_kind.append(("u", q.name))
+    u_names, p_names = [q.name for q in inputs], [q.name for q in params]
+    c_from = [
+        u_names.index(n) if kind == "u" else len(u_names) + p_names.index(n)
+        for kind, n in c_from_kind
+    ]
+    return inputs, params, c_from
+
+
+def _affine_output(es: EngineScene, q_free: ca.MX, t: ca.MX) -> ca.MX:
+    """Return the affine outputs y_ref + G (q - q_ref) of the free coordinates (MX),
+    plus G d(t) of the prescribed ones where outputs read a driven attachment."""
+    model = es.system.model
+    free, fixed = model.elim.free, model.elim.fixed
+    y = ca.DM(es.y_ref) + ca.mtimes(
+        ca.DM(es.G[:, free]), q_free - ca.DM(model.q_ref[free])
+    )
+    if fixed.size and np.any(es.G[:, fixed]) and model.elim.has_motion:
+        # outputs that read prescribed coordinates (a driven attachment) follow d(t)
+        d = model.elim.prescribed_fn(t)[0]
+        y = y + ca.mtimes(ca.DM(es.G[:, fixed]), d)
+    return y
+
+
+def _interface_functions(
+    x: ca.MX, u: ca.MX, p: ca.MX, t: ca.MX, h: ca.MX, y: ca.MX, x0: ca.MX
+) -> tuple[ca.Function, ca.Function, ca.Function]:
+    """Return the CasADi (init, step, output) of an engine FMU (module docstring).
+
+    ``output`` is y(x, u, p, t); ``init`` gives x0; ``step`` keeps the state with
+    res_norm = inf (the C calls the engine instead).
+    """
+    output_fn = ca.Function("output", [x, u, p, t], [y], ["x", "u", "p", "t"], ["y"])
+    init_fn = ca.Function("init", [u, p, t], [x0], ["u", "p", "t"], ["x0"])
+    step_fn = ca.Function(
+        "step",
+        [x, u, p, t, h],
+        [x, output_fn(x, u, p, t + h), ca.MX(math.inf), ca.MX(0.0)],
+        ["x", "u", "p", "t", "h"],
+        ["x_next", "y", "res_norm", "res_floor"],
+    )
+    return init_fn, step_fn, output_fn
+
+
+def _xml_safe(text: str) -> str:
+    """Return a description line without '"', '<' and '&' (kept out of C strings)."""
+    return text.replace('"', "'").replace("<", " ").replace("&", "and")
 
 
 def _fmi_unit(unit: str) -> str:

@@ -74,6 +74,74 @@ def oscillator_step_model(
     newton_iterations = build_option(NEWTON_ITERATIONS, newton_iterations)
     max_step = build_option(MAX_STEP, max_step)
 
+    inputs, parameters, outputs = _oscillator_variables()
+    x = ca.SX.sym("x", 4)
+    u = ca.SX.sym("u", 1)
+    p = ca.SX.sym("p", len(parameters))
+    t = ca.SX.sym("t")
+    h = ca.SX.sym("h")
+    m, c, k, k3, q0, v0, rho_inf = (p[i] for i in range(len(parameters)))
+    force = u[0]
+
+    def spring(q: ca.SX) -> ca.SX:
+        return k * q + k3 * q**3
+
+    def acceleration(q: ca.SX, v: ca.SX, f: ca.SX) -> ca.SX:
+        return (f - c * v - spring(q)) / m
+
+    def outputs_of(xs: ca.SX) -> ca.SX:
+        return ca.vertcat(xs[0], xs[1], xs[2], spring(xs[0]))
+
+    step_fn = _alpha_step_function(
+        x,
+        u,
+        p,
+        h,
+        rho_inf,
+        lambda a1, q1, v1: m * a1 + c * v1 + spring(q1) - force,
+        ca.Function("outputs_of", [x, p], [outputs_of(x)]),
+        newton_iterations,
+    )
+    a0 = acceleration(q0, v0, force)
+    init_fn = ca.Function(
+        "init", [u, p, t], [ca.vertcat(q0, v0, a0, a0)], ["u", "p", "t"], ["x0"]
+    )
+    output_fn = ca.Function(
+        "output", [x, u, p, t], [outputs_of(x)], ["x", "u", "p", "t"], ["y"]
+    )
+    a_cons = acceleration(x[0], x[1], force)
+    reinit_fn = ca.Function(
+        "reinit",
+        [x, u, p, t],
+        [ca.vertcat(x[0], x[1], a_cons, a_cons)],
+        ["x", "u", "p", "t"],
+        ["x_new"],
+    )
+    return StepModel(
+        name="oscillator",
+        init_fn=init_fn,
+        step_fn=step_fn,
+        output_fn=output_fn,
+        reinit_fn=reinit_fn,
+        inputs=inputs,
+        parameters=parameters,
+        outputs=outputs,
+        max_step=max_step,
+        # The residual is a force [N]; 1e-9 N is far above round-off for forces
+        # O(1..100) N
+        # and far below anything the toy's outputs resolve.
+        newton_tolerance=1e-9,
+        description="Force-driven Duffing oscillator, generalized-alpha (toy scene)",
+        stop_time=10.0,
+        communication_step=1e-2,
+        build_options=(("newton_iterations", newton_iterations),),
+    )
+
+
+def _oscillator_variables() -> tuple[
+    tuple[Quantity, ...], tuple[Quantity, ...], tuple[Quantity, ...]
+]:
+    """Return the oscillator's inputs, parameters and outputs."""
     inputs = (Quantity("force", "N", "drive force on the mass", 0.0),)
     parameters = (
         Quantity("mass", "kg", "mass", 1.0, min=1e-12),
@@ -100,21 +168,24 @@ def oscillator_step_model(
         Quantity("acceleration", "m/s2", "acceleration of the mass"),
         Quantity("spring_force", "N", "spring force on the support, k q + k3 q^3"),
     )
+    return inputs, parameters, outputs
 
-    x = ca.SX.sym("x", 4)
-    u = ca.SX.sym("u", 1)
-    p = ca.SX.sym("p", len(parameters))
-    t = ca.SX.sym("t")
-    h = ca.SX.sym("h")
-    m, c, k, k3, q0, v0, rho_inf = (p[i] for i in range(len(parameters)))
-    force = u[0]
 
-    def spring(q: ca.SX) -> ca.SX:
-        return k * q + k3 * q**3
+def _alpha_step_function(
+    x: ca.SX,
+    u: ca.SX,
+    p: ca.SX,
+    h: ca.SX,
+    rho_inf: ca.SX,
+    residual_of: Callable[[ca.SX, ca.SX, ca.SX], ca.SX],
+    outputs_fn: ca.Function,
+    newton_iterations: int,
+) -> ca.Function:
+    """Return the oscillator's generalized-alpha step function (contract: step_fn).
 
-    def acceleration(q: ca.SX, v: ca.SX, f: ca.SX) -> ca.SX:
-        return (f - c * v - spring(q)) / m
-
+    [x, u, p, t, h] -> [x_next, y, res_norm]; ``residual_of(a_new, q_new, v_new)`` is
+    the equation of motion at t + h [N], solved for a_new by CasADi's 'fast_newton'.
+    """
     q, v, a, abar = x[0], x[1], x[2], x[3]
     from ancf_core.solvers.integrators.alpha_scheme import AlphaScheme
 
@@ -131,7 +202,7 @@ def oscillator_step_model(
         return q1, v1, abar1
 
     q1, v1, abar1 = update(a_new)
-    residual = m * a_new + c * v1 + spring(q1) - force
+    residual = residual_of(a_new, q1, v1)
     known = ca.vertcat(x, u, p, h)
     residual_fn = ca.Function("residual", [a_new, known], [residual])
     solver = ca.rootfinder(
@@ -148,7 +219,8 @@ def oscillator_step_model(
         },
     )
     # The step graph is MX: a rootfinder is an MX-level call node (SX cannot embed it).
-    xm, um, pm = ca.MX.sym("x", 4), ca.MX.sym("u", 1), ca.MX.sym("p", len(parameters))
+    n_p = p.size1()
+    xm, um, pm = ca.MX.sym("x", 4), ca.MX.sym("u", 1), ca.MX.sym("p", n_p)
     tm, hm = ca.MX.sym("t"), ca.MX.sym("h")
     known_m = ca.vertcat(xm, um, pm, hm)
     a1 = solver(xm[2], known_m)  # predictor: the old acceleration
@@ -156,52 +228,12 @@ def oscillator_step_model(
     q1v1abar1 = sub(a1, known_m)
     x_next = ca.vertcat(q1v1abar1[0], q1v1abar1[1], a1, q1v1abar1[2])
     res_norm = ca.fabs(residual_fn(a1, known_m))
-
-    def outputs_of(xs: ca.SX) -> ca.SX:
-        return ca.vertcat(xs[0], xs[1], xs[2], spring(xs[0]))
-
-    outputs_fn = ca.Function("outputs_of", [x, p], [outputs_of(x)])
-
-    a0 = acceleration(q0, v0, force)
-    init_fn = ca.Function(
-        "init", [u, p, t], [ca.vertcat(q0, v0, a0, a0)], ["u", "p", "t"], ["x0"]
-    )
-    step_fn = ca.Function(
+    return ca.Function(
         "step",
         [xm, um, pm, tm, hm],
         [x_next, outputs_fn(x_next, pm), res_norm],
         ["x", "u", "p", "t", "h"],
         ["x_next", "y", "res_norm"],
-    )
-    output_fn = ca.Function(
-        "output", [x, u, p, t], [outputs_of(x)], ["x", "u", "p", "t"], ["y"]
-    )
-    a_cons = acceleration(q, v, force)
-    reinit_fn = ca.Function(
-        "reinit",
-        [x, u, p, t],
-        [ca.vertcat(q, v, a_cons, a_cons)],
-        ["x", "u", "p", "t"],
-        ["x_new"],
-    )
-    return StepModel(
-        name="oscillator",
-        init_fn=init_fn,
-        step_fn=step_fn,
-        output_fn=output_fn,
-        reinit_fn=reinit_fn,
-        inputs=inputs,
-        parameters=parameters,
-        outputs=outputs,
-        max_step=max_step,
-        # The residual is a force [N]; 1e-9 N is far above round-off for forces
-        # O(1..100) N
-        # and far below anything the toy's outputs resolve.
-        newton_tolerance=1e-9,
-        description="Force-driven Duffing oscillator, generalized-alpha (toy scene)",
-        stop_time=10.0,
-        communication_step=1e-2,
-        build_options=(("newton_iterations", newton_iterations),),
     )
 
 
