@@ -163,6 +163,12 @@ def test_report_quick_produces_every_listed_figure(tmp_path):
             n += 1
     assert n >= len(quick)
     assert caption_mismatches(tmp_path, cars) == []
+    # the quick helicoseir report runs the direct method (seconds; the default inertial
+    # shooting takes minutes) and its caption says so
+    with xr.open_dataset(tmp_path / "helicoseir" / "branches.nc") as ds:
+        assert ds.attrs["study_method"] == "direct"
+    heli = next(c for c in cars if c["name"] == "helicoseir_report")
+    assert all("`--method direct`" in e["paragraph"] for e in heli["entries"])
     # the assembled README refuses to mix: a sidecar of another run is left out
     foreign = dict(cars[0], name="foreign", provenance={**cars[0]["provenance"],
                                                         "run_id": "another-run"})
