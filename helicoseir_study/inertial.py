@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Generator, Iterator, Sequence
 from typing import Literal
 
 import numpy as np
@@ -55,7 +55,11 @@ from ancf_core.solvers.errors import IntegratorError
 from ancf_core.solvers.integrators.alpha_scheme import AlphaScheme
 from helicoseir_study.alpha_flow import AlphaFlow
 from helicoseir_study.chain import ChainModel
-from helicoseir_study.continuation.protocol import NewtonDidNotConverge
+from helicoseir_study.continuation.branch import BranchPoint
+from helicoseir_study.continuation.protocol import (
+    ContinuationError,
+    NewtonDidNotConverge,
+)
 from helicoseir_study.shooting import PhaseCondition, ShootingProblem, one_blas_thread
 from helicoseir_study.theta_flow import FlowDidNotConverge
 
@@ -68,6 +72,57 @@ logger = logging.getLogger(__name__)
 #: rho_inf = 0.7 damps the axial waves the steps do not resolve.
 N_STEPS_DEFAULT = 64
 RHO_INF_DEFAULT = 0.7
+
+
+#: A point is marked ``near_resonance`` where a non-trivial Floquet multiplier is
+#: closer to 1 than this [1]: a neutral mode's rotating-frame frequency within
+#: 0.01 / (2 pi) = 0.16 % of omega of k omega.  At the default 64 steps per revolution
+#: that is a few times the scheme's own O(h^2) error of a multiplier near 1 (the
+#: trivial pair's distance from 1: 1.5e-3; the phase error of a k = 1 mode, ~(2 pi)^3
+#: / (12 N^2) = 5e-3), so a marked point is at a resonance to the scheme's accuracy,
+#: and the fixed-point problem's smallest singular value is 1e-2 of its typical O(1).
+#: Not the looser 0.1: with the ~15 neutral modes below 5 omega (the ones 64 steps
+#: resolve) their multipliers lie ~0.2 apart on the unit circle, and 0.1 marked 40 %
+#: of the 6-element chain's mode-2 points, none with a larger error against the
+#: direct branch or more corrector iterations.
+RESONANCE_THRESHOLD = 0.01
+
+
+def revolution_multipliers(s: NDArray[np.complex128], omega: float) -> NDArray:
+    """Return mu = exp(s T), T = 2 pi / omega, of rotating-frame eigenvalues s [1].
+
+    The coordinate change between the frames is the rotation R(omega t): T-periodic
+    and the identity after one revolution, so the multipliers of the inertial-frame
+    flow over T are exp(s T) of the rotating-frame (gyroscopic) eigenvalues s
+    [rad s-1].
+    """
+    if not (isinstance(omega, int | float) and math.isfinite(omega) and omega > 0):
+        raise ValueError(f"revolution_multipliers: omega must be > 0, got {omega!r}")
+    return np.exp(np.asarray(s, dtype=complex) * (2.0 * math.pi / omega))
+
+
+def gyroscopic_resonance_distance(
+    s: NDArray[np.complex128], omega: float, n_trivial: int
+) -> float:
+    """Return min |exp(s T) - 1|, T = 2 pi / omega, over rotating-frame eigenvalues s
+    [rad s-1] without the `n_trivial` of smallest modulus (the rotational symmetry's
+    zeros: 2 on a shape off the axis, 0 on the straight chain) [1]; NaN if none.
+
+    The exact flow's counterpart of ``ShootingProblem.resonance_distance``: its
+    multipliers are :func:`revolution_multipliers` of s. The symmetry's eigenvalues
+    are removed by modulus in s, where they are apart from a resonant pair (at
+    s = +-i k omega), not by distance from 1 in mu, where both are near 1.
+    """
+    s = np.asarray(s, dtype=complex).ravel()
+    s = s[np.isfinite(s)]
+    if isinstance(n_trivial, bool) or not 0 <= n_trivial:
+        raise ValueError(
+            f"gyroscopic_resonance_distance: n_trivial must be >= 0, got {n_trivial!r}"
+        )
+    rest = np.delete(s, np.argsort(np.abs(s), kind="stable")[:n_trivial])
+    if not rest.size:
+        return math.nan
+    return float(np.min(np.abs(revolution_multipliers(rest, omega) - 1.0)))
 
 
 def rotation_generator(chain: ChainModel) -> sp.csc_matrix:
@@ -313,7 +368,14 @@ class InertialChainShooting:
         return row / self.chain.n_nodes
 
     def record(self, u: FloatArray, param: float) -> dict[str, float]:
-        return self.problem.record(u, param)
+        """The chain's observables, L_z, sigma and ``resonance_distance`` (min |mu - 1|
+        over the non-trivial Floquet multipliers: the point's own, computed once for
+        its record and its stability)."""
+        out = self.problem.record(u, param)
+        out["resonance_distance"] = self._guard(
+            self.problem.resonance_distance, u, param
+        )
+        return out
 
     def stability(self, u: FloatArray, param: float):
         return self._guard(self.problem.stability, u, param)
@@ -351,9 +413,128 @@ class InertialChainShooting:
         return float((self.J @ q) @ (self.chain.M @ v))
 
 
+def _near_resonance(point: BranchPoint, threshold: float) -> bool:
+    return bool(point.record.get("resonance_distance", math.inf) < threshold)
+
+
+#: Resumptions tried after one resonance (successive direct points) before the branch
+#: ends there.
+RESUME_ATTEMPTS = 3
+
+
+def iter_past_resonances(
+    segment: Callable[[FloatArray, float], Iterator[BranchPoint]],
+    shooting: InertialChainShooting,
+    restarts: Sequence[tuple[float, FloatArray]],
+    *,
+    margin: float,
+    threshold: float = RESONANCE_THRESHOLD,
+) -> Generator[BranchPoint, None, tuple[str, str]]:
+    """Yield an inertial branch's points, stepping over the resonances it stops at.
+
+    Near a resonance (a non-trivial multiplier at 1) the discrete fixed-point
+    problem is nearly singular, and where the multiplier is real (a rotating-frame
+    eigenvalue through 0: the planar shape's out-of-plane bifurcation) its branch
+    folds back: the scheme's numerical dissipation acts like a drag in the inertial
+    frame and makes the pitchfork of the exact problem imperfect.  The direct
+    (rotating-frame) branch, the reference of the inertial one, goes on.  A segment
+    that folds at a point with ``resonance_distance < threshold``, or stops (a
+    ContinuationError) at one, ends there; the continuation resumes from the direct
+    shape at the first of ``restarts`` with omega >= (1 + margin) omega_stop (up to
+    RESUME_ATTEMPTS successive ones if the first corrector fails), and the passage
+    is added to the branch message.
+
+    Parameters
+    ----------
+    segment : callable (u0, omega0) -> iterator of BranchPoint -- one continuation
+        run (``iter_branch`` of the scaled inertial problem)
+    shooting : InertialChainShooting -- builds the unknowns of a restart shape
+    restarts : sequence of (omega [rad s-1], q3 free 3D coordinates) -- the direct
+        branch's points, by increasing omega; the first one starts the branch
+    margin : float -- relative omega gap left after a resonance [1] (> 0)
+    threshold : float -- |mu - 1| below which a point counts as near a resonance
+
+    Returns (generator value)
+    -------------------------
+    (status, message) of the last segment, the message extended by the passages.
+    """
+    if not restarts:
+        raise ValueError("iter_past_resonances: no direct point to start from")
+    if not (math.isfinite(margin) and margin > 0):
+        raise ValueError(f"iter_past_resonances: margin must be > 0, got {margin!r}")
+    passages: list[str] = []
+
+    def ended(status: str, message: str) -> tuple[str, str]:
+        if passages:
+            message += "; passed resonances (resumed from the direct shape): "
+            message += ", ".join(passages)
+        return status, message
+
+    omega0, q0 = restarts[0]
+    points = segment(shooting.initial_unknowns(q0, omega0), omega0)
+    while True:
+        last: BranchPoint | None = None
+        try:
+            while True:
+                last = next(points)
+                yield last
+                if last.point_type == "fold" and _near_resonance(last, threshold):
+                    why = "fold"
+                    break
+        except StopIteration as stop:
+            return ended(*stop.value)
+        except ContinuationError as exc:
+            if last is None or not _near_resonance(last, threshold):
+                return ended(exc.status, str(exc))
+            why = exc.status
+        points.close()
+        stop_omega = last.param
+        distance = last.record["resonance_distance"]
+        resumed = _resume(segment, shooting, restarts, (1.0 + margin) * stop_omega)
+        where = (
+            f"omega {stop_omega:.6g} rad/s ({why} at |mu - 1| = {distance:.2g})"
+        )
+        if resumed is None:
+            return ended(
+                "resonance",
+                f"stopped at a resonance: {where}; no direct point from "
+                f"{(1.0 + margin) * stop_omega:.6g} rad/s on to resume from "
+                f"({RESUME_ATTEMPTS} tried at most)",
+            )
+        points, first = resumed
+        passages.append(f"{where} -> {first.param:.6g} rad/s")
+        logger.info("inertial branch: passed a resonance at %s", passages[-1])
+        yield first
+
+
+def _resume(
+    segment: Callable[[FloatArray, float], Iterator[BranchPoint]],
+    shooting: InertialChainShooting,
+    restarts: Sequence[tuple[float, FloatArray]],
+    omega_min: float,
+) -> tuple[Iterator[BranchPoint], BranchPoint] | None:
+    """Start a segment from the first direct shape at omega >= omega_min whose
+    corrector converges (at most RESUME_ATTEMPTS tried); (segment, its start) or
+    None."""
+    beyond = [(w, q) for w, q in restarts if w >= omega_min][:RESUME_ATTEMPTS]
+    for omega, q in beyond:
+        try:
+            points = segment(shooting.initial_unknowns(q, omega), omega)
+            return points, next(points)
+        except (ContinuationError, FlowDidNotConverge, IntegratorError) as exc:
+            logger.info("inertial branch: no restart at omega=%.6g: %s", omega, exc)
+        except StopIteration:
+            continue
+    return None
+
+
 __all__: Sequence[str] = (
     "InertialChainShooting",
     "N_STEPS_DEFAULT",
+    "RESONANCE_THRESHOLD",
     "RHO_INF_DEFAULT",
+    "gyroscopic_resonance_distance",
+    "iter_past_resonances",
+    "revolution_multipliers",
     "rotation_generator",
 )

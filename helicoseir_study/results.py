@@ -19,6 +19,11 @@ import xarray as xr
 
 from ancf_core.results import attr_value, write_netcdf
 from helicoseir_study.continuation import Branch
+from helicoseir_study.inertial import (
+    RESONANCE_THRESHOLD,
+    gyroscopic_resonance_distance,
+)
+from helicoseir_study.shooting import resonance_distance
 
 POINT_TYPES = ("regular", "endpoint", "branch_point", "fold", "stability_change")
 N_EIGEN = 8
@@ -79,14 +84,17 @@ def build_dataset(
     params : ChainParameters; options : StudyOptions
     stats : wall times [s]
     """
-    table = _point_table(chain, results)
+    inertial = getattr(options, "frame", "rotating") == "inertial"
+    with_3d = any(s3 is not None for _, _, s3 in results)
+    table = _point_table(chain, results, inertial)
     labels = _eigen_labels(options)
     data = {
         **_scalar_variables(table, params),
         **_stability_variables(table, labels),
+        **_resonance_variables(table, inertial, with_3d),
         **_shape_and_status_variables(table),
     }
-    if any(s3 is not None for _, _, s3 in results):
+    if with_3d:
         data.update(_stability_3d_variables(table))
     attrs = _dataset_attrs(table, bifurcation_omega, params, options, stats)
     ds = xr.Dataset(
@@ -115,12 +123,15 @@ def _rotating_plane(r: np.ndarray) -> np.ndarray:
 def _point_table(
     chain: Any,
     results: list[tuple[StudyBranch, np.ndarray | None, list[dict] | None]],
+    inertial: bool = False,
 ) -> dict[str, Any]:
     """Return the per-branch and per-point arrays (NaN / -1 padded) of the results."""
     n_branch = len(results)
     n_point = max([len(sb.branch) for sb, _, _ in results] + [1])
     shape = (n_branch, n_point)
-    t: dict[str, Any] = {k: np.full(shape, np.nan) for k in ("omega", *SCALARS)}
+    t: dict[str, Any] = {
+        k: np.full(shape, np.nan) for k in ("omega", *SCALARS, "resonance")
+    }
     for k in ("crossings", "n_unstable", "newton", "n_unst3", "n_neg3"):
         t[k] = np.full(shape, -1, dtype=np.int64)
     for k in ("stable", "ptype", "stable3"):
@@ -151,6 +162,9 @@ def _point_table(
                 t["eig"][b, i, : ev.size] = ev
             if q_full is not None:
                 t["pos"][b, i] = _rotating_plane(chain.model.node_positions(q_full[i]))
+            t["resonance"][b, i] = _resonance_distance(
+                p, None if stab3 is None else stab3[i], sb.mode, inertial
+            )
             if stab3 is not None:
                 s3 = stab3[i]
                 t["n_unst3"][b, i] = s3["n_unstable"]
@@ -159,6 +173,83 @@ def _point_table(
                 ev = np.ravel(s3["eigenvalues"])[:N_EIGEN]
                 t["eig3"][b, i, : ev.size] = ev
     return t
+
+
+def _resonance_distance(
+    point: Any, s3: dict[str, Any] | None, mode: int, inertial: bool
+) -> float:
+    """Return the point's min |mu - 1| over the non-trivial multipliers over one
+    revolution: its own (inertial shooting: in its record), else exp(s T) of its
+    stored 3D gyroscopic eigenvalues s, else NaN."""
+    if "resonance_distance" in point.record:
+        return float(point.record["resonance_distance"])
+    # the straight chain has no symmetry zero (its rotation generator vanishes)
+    n_trivial = 0 if mode == 0 else 2
+    if s3 is not None:
+        return gyroscopic_resonance_distance(s3["eigenvalues"], point.param, n_trivial)
+    if inertial and mode == 0 and point.eigenvalues is not None:
+        # the inertial study's straight chain: its eigenvalues are exp(s T) already
+        return resonance_distance(point.eigenvalues, n_trivial)
+    return math.nan
+
+
+def _resonance_variables(
+    t: dict[str, Any], inertial: bool, with_3d: bool
+) -> dict[str, Variable]:
+    """Return ``resonance_distance`` and the ``near_resonance`` flag per point."""
+    bp = ("branch", "point")
+    gyroscopic = (
+        "exp(s T) of the stored 3D gyroscopic eigenvalues s (the 8 of smallest "
+        "modulus: the three slowest pairs besides the rotation's zeros, whose "
+        "resonances are the low-order ones, k = |s| / omega <~ 3; a faster mode's "
+        "are of high order and damped out by any dissipation, the shooting "
+        "scheme's included)"
+    )
+    if inertial:
+        source = (
+            "inertial-shooting branches: all Floquet multipliers of the discrete "
+            "one-revolution map (the two nearest 1, forced by the rotational "
+            "symmetry, excluded; where a resonant one is nearer 1 than those, the "
+            "larger of them is reported, itself ~1e-3 at 64 steps per revolution); "
+            "the straight chain: " + gyroscopic
+        )
+    elif with_3d:
+        source = (
+            "the relative equilibria of the direct or rotating-frame continuation: "
+            + gyroscopic
+        )
+    else:
+        source = "NaN throughout: no 3D eigenvalues (stability_3d off)"
+    res = t["resonance"]
+    near = np.where(np.isnan(res), -1, res < RESONANCE_THRESHOLD).astype(np.int8)
+    return {
+        "resonance_distance": (
+            bp,
+            res,
+            {
+                "units": "1",
+                "long_name": "distance from 1 of the nearest non-trivial Floquet "
+                "multiplier over one revolution T = 2 pi / omega, min |mu - 1|",
+                "description": "0 at a resonance: a rotating-frame frequency at an "
+                "integer multiple k of omega (k = 0: a static bifurcation), where "
+                "the inertial fixed-point problem Phi_T(x) = x is singular; from "
+                + source,
+                "comment": "NaN where absent",
+            },
+        ),
+        "near_resonance": (
+            bp,
+            near,
+            {
+                "units": "1",
+                "long_name": "near a resonance (1): resonance_distance < threshold",
+                "threshold": RESONANCE_THRESHOLD,
+                "flag_values": np.array([0, 1], dtype=np.int8),
+                "flag_meanings": "off_resonance near_resonance",
+                "comment": "-1 where resonance_distance is absent",
+            },
+        ),
+    }
 
 
 def _eigen_labels(options: Any) -> dict[str, str]:

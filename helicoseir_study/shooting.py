@@ -198,6 +198,9 @@ class ShootingProblem:
         self._cache_value: list[FlowResult] = []
         self._state_key: tuple[bytes, float] | None = None
         self._state_value: list[FloatArray] = []
+        self._stability_cache: dict[
+            tuple[bytes, float], tuple[int, NDArray[np.complex128]]
+        ] = {}
 
     # --- unknowns ---
     def segment_states(self, u: FloatArray) -> FloatArray:
@@ -340,13 +343,68 @@ class ShootingProblem:
     ) -> tuple[int, NDArray[np.complex128]]:
         """Return (n_unstable, Floquet multipliers sorted by decreasing modulus).
 
-        The `n_trivial` multipliers closest to 1 are excluded from the count.
+        The `n_trivial` multipliers closest to 1 are excluded from the count. The last
+        few results are kept (a point's record and its stability ask for the same
+        eigenvalues).
         """
+        key = (np.asarray(u, dtype=float).tobytes(), float(param))
+        if key in self._stability_cache:
+            return self._stability_cache[key]
         mult = np.linalg.eigvals(self.monodromy(u, param)).astype(complex)
         mult = mult[np.argsort(-np.abs(mult), kind="stable")]
-        trivial = np.argsort(np.abs(mult - 1.0), kind="stable")[: self.n_trivial]
-        rest = np.delete(mult, trivial)
-        return int(np.sum(np.abs(rest) > 1.0 + self.multiplier_tol)), mult
+        rest = nontrivial_multipliers(mult, self.n_trivial)
+        out = int(np.sum(np.abs(rest) > 1.0 + self.multiplier_tol)), mult
+        if len(self._stability_cache) >= _STABILITY_CACHE_SIZE:
+            self._stability_cache.pop(next(iter(self._stability_cache)))
+        self._stability_cache[key] = out
+        return out
+
+    def resonance_distance(self, u: FloatArray, param: float) -> float:
+        """Return min |mu - 1| over the non-trivial Floquet multipliers [1].
+
+        See :func:`resonance_distance`; the multipliers are :meth:`stability`'s.
+        """
+        return resonance_distance(self.stability(u, param)[1], self.n_trivial)
+
+
+#: Stability results kept per ShootingProblem (oldest dropped first).
+_STABILITY_CACHE_SIZE = 4
+
+
+def nontrivial_multipliers(
+    multipliers: NDArray[np.complex128], n_trivial: int
+) -> NDArray[np.complex128]:
+    """Return the multipliers without the `n_trivial` closest to 1 (those a symmetry
+    forces: a phase shift along the orbit or the group, and its Jordan partners),
+    in their order."""
+    mult = np.asarray(multipliers, dtype=complex).ravel()
+    if isinstance(n_trivial, bool) or not 0 <= n_trivial <= mult.size:
+        raise ValueError(
+            f"nontrivial_multipliers: n_trivial={n_trivial!r} must be in "
+            f"[0, {mult.size}] (the number of multipliers)"
+        )
+    trivial = np.argsort(np.abs(mult - 1.0), kind="stable")[:n_trivial]
+    return np.delete(mult, trivial)
+
+
+def resonance_distance(multipliers: NDArray[np.complex128], n_trivial: int) -> float:
+    """Return min |mu - 1| over the non-trivial multipliers [1] (NaN if none).
+
+    A non-trivial multiplier at 1 makes the fixed-point problem Phi_T(x) - x = 0
+    singular: a resonance (for a relative equilibrium turning at omega over
+    T = 2 pi / omega, a rotating-frame frequency at an integer multiple of omega).
+    Near one the fixed point responds to a residual in the resonant direction with a
+    gain of about 1 / |mu - 1|. NaN multipliers (absent values) are ignored.
+
+    Examples
+    --------
+    >>> float(resonance_distance(np.array([1.0, 1.0, 0.9 + 0.1j, 0.2]), 2))
+    0.14142135623730948
+    """
+    mult = np.asarray(multipliers, dtype=complex).ravel()
+    mult = mult[np.isfinite(mult)]
+    rest = nontrivial_multipliers(mult, min(n_trivial, mult.size))
+    return float(np.min(np.abs(rest - 1.0))) if rest.size else math.nan
 
 
 def forward_sensitivities(
