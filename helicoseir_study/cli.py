@@ -42,6 +42,14 @@ def add_helicoseir_parser(subparsers) -> argparse.ArgumentParser:
             "gravity [m/s^2] (9.81), model (2d|3d), top (pinned|clamped)."
         ),
     )
+    _add_method_arguments(p)
+    _add_output_arguments(p)
+    p.set_defaults(func=helicoseir_cli)
+    return p
+
+
+def _add_method_arguments(p: argparse.ArgumentParser) -> None:
+    """Add what the study computes: modes, model, method, frame, range, stability."""
     p.add_argument(
         "--modes",
         type=_positive_int,
@@ -104,6 +112,10 @@ def add_helicoseir_parser(subparsers) -> argparse.ArgumentParser:
         action="store_false",
         help="skip the 3D (Coriolis) stability of the planar shapes",
     )
+
+
+def _add_output_arguments(p: argparse.ArgumentParser) -> None:
+    """Add --set, the outputs, --two-parameter and the size and progress flags."""
     p.add_argument(
         "--set",
         action="append",
@@ -134,8 +146,6 @@ def add_helicoseir_parser(subparsers) -> argparse.ArgumentParser:
         action="store_true",
         help="lift the size limits (elements: ancf_core.limits)",
     )
-    p.set_defaults(func=helicoseir_cli)
-    return p
 
 
 #: Figure formats of --plot and --plot-shapes (matplotlib's Agg and vector backends).
@@ -263,12 +273,10 @@ def helicoseir_cli(args: argparse.Namespace) -> int:
     """Run the study from parsed arguments; return the exit code."""
     if args.two_parameter is not None:
         return _two_parameter_cli(args)
-    from tqdm import tqdm
-
     from helicoseir_study.chain import ChainParameters
     from helicoseir_study.plots import plot_bifurcation_diagram, plot_shapes
     from helicoseir_study.results import write_dataset
-    from helicoseir_study.study import StudyOptions, run_study, study_summary
+    from helicoseir_study.study import StudyOptions, study_summary
 
     values = _model_values(args)
     _resolve_method(args, values)
@@ -279,6 +287,40 @@ def helicoseir_cli(args: argparse.Namespace) -> int:
             "--frame inertial needs --method shooting and --model 3d "
             f"(got --method {args.method}, model {params.model})"
         )
+    options = StudyOptions(
+        modes=tuple(args.modes),
+        method=args.method,
+        omega_max=args.omega_max,
+        stability_3d=args.stability_3d,
+        frame=args.frame,
+        **_inertial_options(args),
+    )
+    ds = _run_with_progress(params, options, quiet=args.quiet)
+    # cut short by Ctrl-C or an error (not a branch that ends where the physics says)
+    branch_status = {str(s) for s in ds["status"].values.tolist()}
+    interrupted = "interrupted" in ds.attrs["status"] or "interrupted" in branch_status
+    completed = not (interrupted or "error" in branch_status)
+    written = None
+    if args.output:
+        written = write_dataset(ds, _target(args.output, completed))
+    if args.plot:
+        plot_bifurcation_diagram(ds, _target(args.plot, completed))
+    if args.plot_shapes:
+        plot_shapes(ds, _target(args.plot_shapes, completed))
+    _print_summary(args, study_summary(ds))
+    if interrupted:
+        sys.stderr.write(
+            "helicoseir: interrupted; the points computed so far were kept"
+            + (f" in {written}" if written else "")
+            + "\n"
+        )
+        return 130
+    return 0 if ds.attrs["status"] == "completed" else 1
+
+
+def _inertial_options(args: argparse.Namespace) -> dict[str, int]:
+    """Return the given --inertial-steps / --segments as StudyOptions keywords;
+    refuse them without --frame inertial."""
     inertial = {
         k: v
         for k, v in (
@@ -298,17 +340,19 @@ def helicoseir_cli(args: argparse.Namespace) -> int:
         ]
         verb = "apply" if len(given) > 1 else "applies"
         raise ValueError(f"{' and '.join(given)} {verb} only with --frame inertial")
-    options = StudyOptions(
-        modes=tuple(args.modes),
-        method=args.method,
-        omega_max=args.omega_max,
-        stability_3d=args.stability_3d,
-        frame=args.frame,
-        **inertial,
-    )
+    return inertial
+
+
+def _run_with_progress(params, options, *, quiet: bool):
+    """Run the study with a progress bar on stderr (none if ``quiet``) and a deferred
+    Ctrl-C; return its Dataset."""
+    from tqdm import tqdm
+
+    from helicoseir_study.study import run_study
+
     bar = (
         None
-        if args.quiet
+        if quiet
         else tqdm(desc="helicoseir", unit="pt", file=sys.stderr, dynamic_ncols=True)
     )
 
@@ -328,22 +372,14 @@ def helicoseir_cli(args: argparse.Namespace) -> int:
 
     try:
         with sigint:
-            ds = run_study(params, options, progress=progress)
+            return run_study(params, options, progress=progress)
     finally:
         if bar is not None:
             bar.close()
-    # cut short by Ctrl-C or an error (not a branch that ends where the physics says)
-    branch_status = {str(s) for s in ds["status"].values.tolist()}
-    interrupted = "interrupted" in ds.attrs["status"] or "interrupted" in branch_status
-    completed = not (interrupted or "error" in branch_status)
-    written = None
-    if args.output:
-        written = write_dataset(ds, _target(args.output, completed))
-    if args.plot:
-        plot_bifurcation_diagram(ds, _target(args.plot, completed))
-    if args.plot_shapes:
-        plot_shapes(ds, _target(args.plot_shapes, completed))
-    summary = study_summary(ds)
+
+
+def _print_summary(args: argparse.Namespace, summary: dict) -> None:
+    """Print the summary as JSON on stdout (--json) or as lines on stderr."""
     if args.json:
         emit_json(summary)
     elif not args.quiet:
@@ -353,11 +389,3 @@ def helicoseir_cli(args: argparse.Namespace) -> int:
             sys.stderr.write(
                 f"  mode {b['mode']}: {b['status']}, {b['n_points']} points\n"
             )
-    if interrupted:
-        sys.stderr.write(
-            "helicoseir: interrupted; the points computed so far were kept"
-            + (f" in {written}" if written else "")
-            + "\n"
-        )
-        return 130
-    return 0 if ds.attrs["status"] == "completed" else 1

@@ -49,6 +49,32 @@ def build_curve_dataset(
 ) -> xr.Dataset:
     """Build the (mode, point) Dataset of the branch-point curves (NaN padded)."""
     n_point = max((c.omega.size for c in curves), default=0)
+    coords = {
+        "mode": (
+            "mode",
+            np.array([c.mode for c in curves]),
+            {"units": "1", "long_name": "branch point index n"},
+        ),
+        "point": (
+            "point",
+            np.arange(n_point),
+            {"units": "1", "long_name": "point along the curve"},
+        ),
+    }
+    return xr.Dataset(
+        {
+            **_point_variables(curves, options.name, options.unit, n_point),
+            **_mode_variables(curves),
+        },
+        coords=coords,
+        attrs=_curve_attrs(curves, params, options, wall_time),
+    )
+
+
+def _point_variables(
+    curves: list[ModeCurve], name: str, unit: str, n_point: int
+) -> dict[str, Any]:
+    """Return the (mode, point) variables: omega, the parameter, ratios, point types."""
     n_mode = len(curves)
 
     def table(key: str) -> FloatArray:
@@ -61,9 +87,8 @@ def build_curve_dataset(
     types = np.full((n_mode, n_point), "", dtype=object)
     for i, c in enumerate(curves):
         types[i, : len(c.point_type)] = c.point_type
-    name, unit = options.name, options.unit
     dims = ("mode", "point")
-    data = {
+    return {
         "omega": (
             dims,
             table("omega"),
@@ -113,6 +138,12 @@ def build_curve_dataset(
                 + " (fold: turning point in the parameter; omega_turning: in omega)",
             },
         ),
+    }
+
+
+def _mode_variables(curves: list[ModeCurve]) -> dict[str, Any]:
+    """Return the per-mode variables: points, status, message, Kolodner's limit."""
+    return {
         "n_points": (
             ("mode",),
             np.array([c.omega.size for c in curves]),
@@ -146,18 +177,16 @@ def build_curve_dataset(
             },
         ),
     }
-    coords = {
-        "mode": (
-            "mode",
-            np.array([c.mode for c in curves]),
-            {"units": "1", "long_name": "branch point index n"},
-        ),
-        "point": (
-            "point",
-            np.arange(n_point),
-            {"units": "1", "long_name": "point along the curve"},
-        ),
-    }
+
+
+def _curve_attrs(
+    curves: list[ModeCurve],
+    params: ChainParameters,
+    options: TwoParameterOptions,
+    wall_time: float,
+) -> dict[str, Any]:
+    """Return the attrs: the chain, the range, the method, the work and the status."""
+    name, unit = options.name, options.unit
     attrs: dict[str, Any] = chain_attrs(params)
     attrs.update(
         title="rotating chain (helicoseir): branch points as curves in (omega, "
@@ -181,11 +210,7 @@ def build_curve_dataset(
         attrs["package_version"] = version("ancfkit")
     except Exception:  # not installed: metadata is optional
         attrs["package_version"] = "unknown"
-    return xr.Dataset(
-        {k: v for k, v in data.items()},
-        coords=coords,
-        attrs=attrs,
-    )
+    return attrs
 
 
 def curves_summary(ds: xr.Dataset) -> dict[str, Any]:

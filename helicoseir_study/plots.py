@@ -65,71 +65,10 @@ def plot_bifurcation_diagram(
     scale = float(ds.attrs["omega_scale"])
     fig = Figure(figsize=(7.0, 4.6))
     ax = fig.add_subplot()
-    for b in range(ds.sizes["branch"]):
-        sub = ds.isel(branch=b)
-        n = int(sub["n_points"])
-        if n == 0:
-            continue
-        mode = int(sub["mode"])
-        w = sub["omega"].values[:n] / scale
-        r = sub[quantity].values[:n] / L
-        stable = sub["stable"].values[:n] == 1
-        color = COLORS[mode % len(COLORS)]
-        label = "straight chain" if mode == 0 else f"branch {mode}"
-        for i0, i1, st in _segments(stable):
-            ax.plot(
-                w[i0:i1],
-                r[i0:i1],
-                color=color,
-                ls="-" if st else "--",
-                lw=1.8,
-                label=label,
-            )
-            label = None
+    _plot_branches(ax, ds, quantity, L, scale)
     if "stable_3d" in ds:
-        # Nontrivial points unstable against 3D motion (gyroscopic, undamped).
-        label3 = "unstable in 3D (gyroscopic)"
-        for b in range(ds.sizes["branch"]):
-            sub = ds.isel(branch=b)
-            n = int(sub["n_points"])
-            bad = (sub["stable_3d"].values[:n] == 0) & (int(sub["mode"]) > 0)
-            if np.any(bad):
-                ax.plot(
-                    sub["omega"].values[:n][bad] / scale,
-                    sub[quantity].values[:n][bad] / L,
-                    "x",
-                    color="crimson",
-                    ms=5,
-                    label=label3,
-                )
-                label3 = None
-    bif = np.atleast_1d(ds.attrs["bifurcation_omega"]) / scale
-    ax.plot(
-        bif,
-        np.zeros_like(bif),
-        "o",
-        mfc="white",
-        mec="k",
-        ms=6,
-        zorder=5,
-        label="located branch points",
-    )
-    kol = np.atleast_1d(ds.attrs["kolodner_omega"]) / scale
-    xmax = float(np.nanmax(ds["omega"].values)) / scale
-    for k, w in enumerate(kol[kol <= 1.02 * xmax]):
-        # Kolodner's value as a tick on the axis, its label rotated above the tick so
-        # that it names the tick and not the located point beside it
-        ax.axvline(w, ymin=0, ymax=0.06, color="k", lw=1.2)
-        ax.text(
-            w,
-            0.07,
-            f"$j_{{0,{k + 1}}}/2$ = {w:.2f}",
-            transform=ax.get_xaxis_transform(),
-            ha="center",
-            va="bottom",
-            rotation=90,
-            fontsize=7,
-        )
+        _plot_unstable_3d(ax, ds, quantity, L, scale)
+    xmax = _plot_branch_points(ax, ds, scale)
     inertial = str(ds.attrs.get("study_frame", "rotating")) == "inertial"
     kind = "3D, Floquet" if inertial else "in plane"
     ax.plot([], [], "k-", label=f"stable ({kind})")
@@ -157,20 +96,104 @@ def plot_bifurcation_diagram(
             fontsize=7,
             color="0.25",
         )
+    ax.set_title(_diagram_title(ds, L, inertial), fontsize=9)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _plot_branches(ax, ds: xr.Dataset, quantity: str, L: float, scale: float) -> None:
+    """Draw each branch, stable runs solid and unstable ones dashed."""
+    for b in range(ds.sizes["branch"]):
+        sub = ds.isel(branch=b)
+        n = int(sub["n_points"])
+        if n == 0:
+            continue
+        mode = int(sub["mode"])
+        w = sub["omega"].values[:n] / scale
+        r = sub[quantity].values[:n] / L
+        stable = sub["stable"].values[:n] == 1
+        color = COLORS[mode % len(COLORS)]
+        label = "straight chain" if mode == 0 else f"branch {mode}"
+        for i0, i1, st in _segments(stable):
+            ax.plot(
+                w[i0:i1],
+                r[i0:i1],
+                color=color,
+                ls="-" if st else "--",
+                lw=1.8,
+                label=label,
+            )
+            label = None
+
+
+def _plot_unstable_3d(
+    ax, ds: xr.Dataset, quantity: str, L: float, scale: float
+) -> None:
+    """Cross the nontrivial points unstable against 3D motion (gyroscopic, undamped)."""
+    label3 = "unstable in 3D (gyroscopic)"
+    for b in range(ds.sizes["branch"]):
+        sub = ds.isel(branch=b)
+        n = int(sub["n_points"])
+        bad = (sub["stable_3d"].values[:n] == 0) & (int(sub["mode"]) > 0)
+        if np.any(bad):
+            ax.plot(
+                sub["omega"].values[:n][bad] / scale,
+                sub[quantity].values[:n][bad] / L,
+                "x",
+                color="crimson",
+                ms=5,
+                label=label3,
+            )
+            label3 = None
+
+
+def _plot_branch_points(ax, ds: xr.Dataset, scale: float) -> float:
+    """Mark the located branch points and tick Kolodner's values; return the largest
+    omega / sqrt(g / L) of the Dataset."""
+    bif = np.atleast_1d(ds.attrs["bifurcation_omega"]) / scale
+    ax.plot(
+        bif,
+        np.zeros_like(bif),
+        "o",
+        mfc="white",
+        mec="k",
+        ms=6,
+        zorder=5,
+        label="located branch points",
+    )
+    kol = np.atleast_1d(ds.attrs["kolodner_omega"]) / scale
+    xmax = float(np.nanmax(ds["omega"].values)) / scale
+    for k, w in enumerate(kol[kol <= 1.02 * xmax]):
+        # Kolodner's value as a tick on the axis, its label rotated above the tick so
+        # that it names the tick and not the located point beside it
+        ax.axvline(w, ymin=0, ymax=0.06, color="k", lw=1.2)
+        ax.text(
+            w,
+            0.07,
+            f"$j_{{0,{k + 1}}}/2$ = {w:.2f}",
+            transform=ax.get_xaxis_transform(),
+            ha="center",
+            va="bottom",
+            rotation=90,
+            fontsize=7,
+        )
+    return xmax
+
+
+def _diagram_title(ds: xr.Dataset, L: float, inertial: bool) -> str:
+    """Return the title: model, method, frame, EI/(mu g L^3), elements, top."""
     weight = ds.attrs["chain_mu"] * ds.attrs["chain_gravity"]
     ei_ratio = ds.attrs["chain_EI"] / (weight * L**3)
-    how = f"{ds.attrs.get('chain_model', '?')} model, {ds.attrs.get('study_method', '?')}"
+    model = ds.attrs.get("chain_model", "?")
+    how = f"{model} model, {ds.attrs.get('study_method', '?')}"
     if str(ds.attrs.get("study_method", "")) == "shooting":
         how += f" ({ds.attrs.get('study_frame', 'rotating')} frame)"
     if int(ds.attrs.get("study_stability_3d", 0)) and not inertial:
         how += ", 3D stability"
-    ax.set_title(
+    return (
         f"rotating chain, {how}: EI/(mu g L^3) = {ei_ratio:.1e}, "
-        f"{ds.attrs['chain_n_elements']} elements, top {ds.attrs['chain_top']}",
-        fontsize=9,
+        f"{ds.attrs['chain_n_elements']} elements, top {ds.attrs['chain_top']}"
     )
-    fig.tight_layout()
-    return _save(fig, path)
 
 
 def plot_shapes(ds: xr.Dataset, path: str | Path, per_branch: int = 6) -> Path:

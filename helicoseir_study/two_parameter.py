@@ -473,10 +473,26 @@ def follow_branch_point_curves(
     name = options.name
     base = replace(params, **{name: float(options.start)})
     a0, b0 = _ratios(base)
-    scale0 = base.omega_scale
-    exponents = CURVE_PARAMETERS[name][1]
     pencil = StraightChainPencil(base)
     w_start, phis = pencil.branch_points(a0, b0, max(options.modes))
+    _check_branch_points(options, base, w_start)
+    cont = _curve_continuation_options(options)
+    algo = PseudoArclength(param_weight=1.0)
+    curves = [
+        _follow_mode(
+            mode, pencil, (a0, b0), phis[:, mode - 1], float(w_start[mode - 1]),
+            base.omega_scale, options, cont, algo, progress,
+        )
+        for mode in options.modes
+    ]
+    return build_curve_dataset(curves, base, options, time.perf_counter() - t0)
+
+
+def _check_branch_points(
+    options: TwoParameterOptions, base: ChainParameters, w_start: FloatArray
+) -> None:
+    """Refuse a mode the chain does not resolve or whose omega_n exceeds omega_max."""
+    scale0 = base.omega_scale
     for mode in options.modes:
         if mode > w_start.size:
             raise ValueError(
@@ -489,11 +505,16 @@ def follow_branch_point_curves(
         ):
             raise ValueError(
                 f"two-parameter: mode {mode} has no branch point in range: omega_{mode}"
-                f" = {w_start[mode - 1] * scale0:.6g} rad/s at {name}={options.start:g}"
+                f" = {w_start[mode - 1] * scale0:.6g} rad/s at "
+                f"{options.name}={options.start:g}"
                 f" exceeds omega_max={options.omega_max:g} rad/s"
             )
+
+
+def _curve_continuation_options(options: TwoParameterOptions) -> ContinuationOptions:
+    """Return the continuation in t = ln(s / start) from 0 to ln(stop / start)."""
     t_end = math.log(options.stop / options.start)
-    cont = ContinuationOptions(
+    return ContinuationOptions(
         ds=min(0.05, options.ds_max),
         ds_min=1e-7,
         ds_max=options.ds_max,
@@ -506,66 +527,67 @@ def follow_branch_point_curves(
         detect_branch_points=False,
         detect_stability_changes=False,
         locate_tol=1e-9,
-        # tol replaced per mode below
+        # tol replaced per mode (_follow_mode)
         newton=NewtonOptions.continuation(tol=1.0, max_iter=12),
     )
-    algo = PseudoArclength(param_weight=1.0)
-    curves = []
-    for mode in options.modes:
-        phi0 = phis[:, mode - 1]
-        w0 = float(w_start[mode - 1])
-        problem = BranchPointCurve(pencil, a0, b0, exponents, phi0)
-        # Residual scale: the centrifugal term w^2 |M P phi| of the null vector; the
-        # elastic round-off eps |K| |phi| is added (a = EA/(mu g L) up to 1e8).
-        Mphi = float(np.max(np.abs(pencil.Mc @ phi0)))
-        K0 = pencil.tangent(pencil.straight_state(a0, b0), a0, b0)
-        roundoff = 10 * np.finfo(float).eps * abs(K0).max() * np.max(np.abs(phi0))
-        tol = options.newton_tol * w0 * w0 * Mphi + roundoff
-        mode_cont = replace(
-            cont, newton=NewtonOptions.continuation(tol=tol, max_iter=12)
+
+
+def _follow_mode(
+    mode: int,
+    pencil: StraightChainPencil,
+    ratios: tuple[float, float],
+    phi0: FloatArray,
+    w0: float,
+    scale0: float,
+    options: TwoParameterOptions,
+    cont: ContinuationOptions,
+    algo: PseudoArclength,
+    progress,
+) -> ModeCurve:
+    """Continue one branch point (null vector phi0 at omega / sqrt(g/L) = w0)."""
+    a0, b0 = ratios
+    exponents = CURVE_PARAMETERS[options.name][1]
+    problem = BranchPointCurve(pencil, a0, b0, exponents, phi0)
+    # Residual scale: the centrifugal term w^2 |M P phi| of the null vector; the
+    # elastic round-off eps |K| |phi| is added (a = EA/(mu g L) up to 1e8).
+    Mphi = float(np.max(np.abs(pencil.Mc @ phi0)))
+    K0 = pencil.tangent(pencil.straight_state(a0, b0), a0, b0)
+    roundoff = 10 * np.finfo(float).eps * abs(K0).max() * np.max(np.abs(phi0))
+    tol = options.newton_tol * w0 * w0 * Mphi + roundoff
+    mode_cont = replace(
+        cont, newton=NewtonOptions.continuation(tol=tol, max_iter=12)
+    )
+    u0 = np.append(phi0, w0)
+    label = f"mode {mode}"
+    report = None if progress is None else (lambda p, lb=label: progress(lb, p))
+    branch = collect(
+        iter_branch(problem, algo, mode_cont, u0=u0, param0=0.0), report, label
+    )
+    points = list(branch.points)
+    for index, point in reversed(
+        locate_omega_turnings(problem, algo, mode_cont, branch)
+    ):
+        points.insert(index, point)
+    t = np.array([p.param for p in points])
+    w = np.array([p.u[problem.n] for p in points])
+    a = a0 * np.exp(exponents[0] * t)
+    b = b0 * np.exp(exponents[1] * t)
+    s = options.start * np.exp(t)
+    omega = w * scale0 * np.exp(exponents[2] * t)
+    status, message = branch.status, branch.message
+    if options.omega_max is not None and np.any(omega > options.omega_max):
+        # The curve is cut at the first point past omega_max (kept as its end).
+        last = int(np.argmax(omega > options.omega_max))
+        omega, s, w, a, b = (x[: last + 1] for x in (omega, s, w, a, b))
+        points = points[: last + 1]
+        status, message = (
+            "omega_bound",
+            (
+                f"omega_{mode} exceeded omega_max={options.omega_max:g} rad/s at "
+                f"{options.name}={s[-1]:.6g}"
+            ),
         )
-        u0 = np.append(phi0, w0)
-        label = f"mode {mode}"
-        report = None if progress is None else (lambda p, lb=label: progress(lb, p))
-        branch = collect(
-            iter_branch(problem, algo, mode_cont, u0=u0, param0=0.0), report, label
-        )
-        points = list(branch.points)
-        for index, point in reversed(
-            locate_omega_turnings(problem, algo, mode_cont, branch)
-        ):
-            points.insert(index, point)
-        t = np.array([p.param for p in points])
-        w = np.array([p.u[problem.n] for p in points])
-        a = a0 * np.exp(exponents[0] * t)
-        b = b0 * np.exp(exponents[1] * t)
-        s = options.start * np.exp(t)
-        omega = w * scale0 * np.exp(exponents[2] * t)
-        status, message = branch.status, branch.message
-        if options.omega_max is not None and np.any(omega > options.omega_max):
-            # The curve is cut at the first point past omega_max (kept as its end).
-            last = int(np.argmax(omega > options.omega_max))
-            omega, s, w, a, b = (x[: last + 1] for x in (omega, s, w, a, b))
-            points = points[: last + 1]
-            status, message = (
-                "omega_bound",
-                (
-                    f"omega_{mode} exceeded omega_max={options.omega_max:g} rad/s at "
-                    f"{name}={s[-1]:.6g}"
-                ),
-            )
-        curves.append(
-            ModeCurve(
-                mode,
-                omega,
-                s,
-                w,
-                a,
-                b,
-                [p.point_type for p in points],
-                status,
-                message,
-                int(sum(p.newton_iterations for p in points)),
-            )
-        )
-    return build_curve_dataset(curves, base, options, time.perf_counter() - t0)
+    return ModeCurve(
+        mode, omega, s, w, a, b, [p.point_type for p in points], status, message,
+        int(sum(p.newton_iterations for p in points)),
+    )
