@@ -265,71 +265,30 @@ class AlphaFlow:
             return self._flow(x0, param)
 
     def _flow(self, x0: FloatArray, param: float) -> FlowResult:
-        n = self.n
-        blocks = 2 if self.state == "qv" else 4
-        x0 = np.asarray(x0, dtype=float).ravel()
-        if x0.shape != (blocks * n,):
-            raise ValueError(f"x0 has shape {x0.shape}, expected ({blocks * n},)")
-        if not np.all(np.isfinite(x0)):
-            raise ValueError("AlphaFlow: x0 contains NaN or inf")
+        x0 = self._checked_state(x0)
         param = float(param)
         T, dT = self.duration(param)
         N = self.n_steps
         h, dh = T / N, dT / N
         scheme = self.scheme
         dq_da, dv_da = self._slopes(h)
-        q, v = x0[:n].copy(), x0[n : 2 * n].copy()
-        m = blocks * n
+        m = x0.size
         k = m + 1  # directions: the state, then the parameter
-        Sq = np.zeros((n, k))
-        Sv = np.zeros((n, k))
-        Sq[:, :n] = np.eye(n)
-        Sv[:, n : 2 * n] = np.eye(n)
-        c = self.acceleration_scale
-        if self.state == "full":
-            a, abar = x0[2 * n : 3 * n] / c, x0[3 * n :] / c
-            Sa = np.zeros((n, k))
-            Sab = np.zeros((n, k))
-            Sa[:, 2 * n : 3 * n] = np.eye(n) / c
-            Sab[:, 3 * n : 4 * n] = np.eye(n) / c
-        else:
-            # Consistent start: a0 = abar0 = M^-1 f(q0, v0),
-            # d a0 = M^-1 (-K dq - C dv + f_p dp).
-            a = self._mass_lu.solve(np.asarray(self.force(q, v, param), dtype=float))
-            K0, C0 = self.jacobians(q, v, param)
-            rhs = -(sp.csc_matrix(K0) @ Sq) - (sp.csc_matrix(C0) @ Sv)
-            fp = self._fparam(q, v, param)
-            if fp is not None:
-                rhs[:, -1] += fp
-            Sa = self._mass_lu.solve(rhs)
-            abar, Sab = a.copy(), Sa.copy()
+        q, v, a, abar, Sq, Sv, Sa, Sab = self._start(x0, param, k)
         e_par = np.zeros(k)
         e_par[-1] = 1.0
         a_prev = None
         last = self._nearest(x0, param)
+        d = None
         if last is not None:
             d = np.concatenate([x0 - last[0], [param - last[1]]])
         accels: list[FloatArray] = []
         tangents: list[FloatArray] = []
         for step in range(N):
-            # Predictor: the previous call's step linearized in (x0, param) when there
-            # is one (Newton then needs one or two iterations), else the linear
-            # extrapolation of the acceleration (a rotating state's acceleration turns
-            # by omega h per step; a1 = a leaves an O(omega h) error that the stiff
-            # axial terms amplify into a poor Newton start).
-            guesses = [None if a_prev is None else 2.0 * a - a_prev]
-            if last is not None:
-                guesses.insert(0, last[2][step] + last[3][step] @ d)
-            if a_prev is not None:
-                guesses.append(None)  # a1 = a
-            for i, guess in enumerate(guesses):
-                try:
-                    out = self._solve_step(q, v, a, abar, param, h, guess)
-                    break
-                except FlowDidNotConverge:
-                    if i == len(guesses) - 1:
-                        raise
-            q1, v1, a1, K, C, lu = out
+            q1, v1, a1, K, C, lu = self._predicted_step(
+                q, v, a, abar, a_prev, param, h,
+                None if last is None else last[2][step] + last[3][step] @ d,
+            )
             a_prev = a
             # Parts of d q1, d v1 without d a1: the predictor is linear in (q, v, a,
             # abar), so it maps their derivatives too (h depends on param through T).
@@ -355,6 +314,7 @@ class AlphaFlow:
             tangents.append(Sa1)
         self._history.append((x0.copy(), param, accels, tangents))
         del self._history[: -self.history_size]
+        c = self.acceleration_scale
         if self.state == "full":
             S = np.vstack([Sq, Sv, c * Sa, c * Sab])
             x = np.concatenate([q, v, c * a, c * abar])
@@ -362,6 +322,67 @@ class AlphaFlow:
             S = np.vstack([Sq, Sv])
             x = np.concatenate([q, v])
         return FlowResult(x, S[:, :m], S[:, -1])
+
+    def _checked_state(self, x0: FloatArray) -> FloatArray:
+        """Return x0 as a float vector of the map's state size, finite."""
+        blocks = 2 if self.state == "qv" else 4
+        x0 = np.asarray(x0, dtype=float).ravel()
+        if x0.shape != (blocks * self.n,):
+            raise ValueError(f"x0 has shape {x0.shape}, expected ({blocks * self.n},)")
+        if not np.all(np.isfinite(x0)):
+            raise ValueError("AlphaFlow: x0 contains NaN or inf")
+        return x0
+
+    def _start(self, x0: FloatArray, param: float, k: int) -> tuple[FloatArray, ...]:
+        """Return the start (q, v, a, abar) and its sensitivities (Sq, Sv, Sa, Sab) to
+        the k directions (the state, then the parameter)."""
+        n = self.n
+        q, v = x0[:n].copy(), x0[n : 2 * n].copy()
+        Sq = np.zeros((n, k))
+        Sv = np.zeros((n, k))
+        Sq[:, :n] = np.eye(n)
+        Sv[:, n : 2 * n] = np.eye(n)
+        c = self.acceleration_scale
+        if self.state == "full":
+            a, abar = x0[2 * n : 3 * n] / c, x0[3 * n :] / c
+            Sa = np.zeros((n, k))
+            Sab = np.zeros((n, k))
+            Sa[:, 2 * n : 3 * n] = np.eye(n) / c
+            Sab[:, 3 * n : 4 * n] = np.eye(n) / c
+        else:
+            # Consistent start: a0 = abar0 = M^-1 f(q0, v0),
+            # d a0 = M^-1 (-K dq - C dv + f_p dp).
+            a = self._mass_lu.solve(np.asarray(self.force(q, v, param), dtype=float))
+            K0, C0 = self.jacobians(q, v, param)
+            rhs = -(sp.csc_matrix(K0) @ Sq) - (sp.csc_matrix(C0) @ Sv)
+            fp = self._fparam(q, v, param)
+            if fp is not None:
+                rhs[:, -1] += fp
+            Sa = self._mass_lu.solve(rhs)
+            abar, Sab = a.copy(), Sa.copy()
+        return q, v, a, abar, Sq, Sv, Sa, Sab
+
+    def _predicted_step(self, q, v, a, abar, a_prev, param, h, remembered):
+        """Solve one step, trying the predictors in turn; return _solve_step's result.
+
+        Predictors: the previous call's step linearized in (x0, param) when there is
+        one (``remembered``: Newton then needs one or two iterations), else the linear
+        extrapolation of the acceleration (a rotating state's acceleration turns by
+        omega h per step; a1 = a leaves an O(omega h) error that the stiff axial terms
+        amplify into a poor Newton start), then a1 = a.
+        """
+        guesses = [None if a_prev is None else 2.0 * a - a_prev]
+        if remembered is not None:
+            guesses.insert(0, remembered)
+        if a_prev is not None:
+            guesses.append(None)  # a1 = a
+        for i, guess in enumerate(guesses):
+            try:
+                return self._solve_step(q, v, a, abar, param, h, guess)
+            except FlowDidNotConverge:
+                if i == len(guesses) - 1:
+                    raise
+        raise AssertionError("unreachable: the last predictor re-raises")
 
     def consistent_state(
         self, q: FloatArray, v: FloatArray, param: float

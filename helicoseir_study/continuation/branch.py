@@ -300,19 +300,7 @@ def iter_branch(
     cos_min = math.cos(opts.max_tangent_angle)
     ds = opts.ds
     for step in range(1, opts.max_steps + 1):
-        while True:
-            try:
-                new = algo.correct_at(problem, state, ds, opts)
-                cos = metric_dot(problem, state.tangent, new.tangent, algo.param_weight)
-                if cos < cos_min and ds * opts.shrink_factor >= opts.ds_min:
-                    angle = math.degrees(math.acos(max(cos, -1.0)))
-                    raise NewtonDidNotConverge(f"tangent turned by {angle:.1f} deg")
-                break
-            except NewtonDidNotConverge as exc:
-                ds *= opts.shrink_factor
-                logger.debug("step %d rejected (%s); ds -> %.3e", step, exc, ds)
-                if ds < opts.ds_min:
-                    raise algo.collapse_error(state, ds, str(exc)) from exc
+        new, ds = _accepted_step(problem, algo, state, ds, opts, cos_min, step)
         new_stab = _stability(problem, new)
         bound = None
         if new.param > opts.param_max:
@@ -351,6 +339,40 @@ def iter_branch(
             ds = min(ds * opts.grow_factor, opts.ds_max)
         state, stab = new, new_stab
     return "max_steps", f"max_steps={opts.max_steps} reached at param={state.param:.6g}"
+
+
+def _accepted_step(
+    problem: ContinuationProblem,
+    algo: Algorithm,
+    state: PointState,
+    ds: float,
+    opts: ContinuationOptions,
+    cos_min: float,
+    step: int,
+) -> tuple[PointState, float]:
+    """Return the next corrected point and the step size it took.
+
+    A step whose corrector fails, or whose tangent turns by more than
+    max_tangent_angle (while ds can still shrink), is retried with ds shrunk.
+
+    Raises
+    ------
+    StepSizeCollapsed (or the algorithm's collapse error)
+        When ds falls below ds_min.
+    """
+    while True:
+        try:
+            new = algo.correct_at(problem, state, ds, opts)
+            cos = metric_dot(problem, state.tangent, new.tangent, algo.param_weight)
+            if cos < cos_min and ds * opts.shrink_factor >= opts.ds_min:
+                angle = math.degrees(math.acos(max(cos, -1.0)))
+                raise NewtonDidNotConverge(f"tangent turned by {angle:.1f} deg")
+            return new, ds
+        except NewtonDidNotConverge as exc:
+            ds *= opts.shrink_factor
+            logger.debug("step %d rejected (%s); ds -> %.3e", step, exc, ds)
+            if ds < opts.ds_min:
+                raise algo.collapse_error(state, ds, str(exc)) from exc
 
 
 def continuation(

@@ -260,37 +260,9 @@ def correct(
             dparam = np.asarray(problem.dresidual_dparam(u, param), dtype=float)
             factor = _Factorized(bordered_matrix(jac, dparam, row_u, row_p))
             steps = []
-        step = factor.solve(-np.append(res, constraint))
-        if steps:
-            # Broyden: B_k^-1 from B0^-1 and the steps s_0 .. s_k taken with it
-            for s_j, s_next in zip(steps[:-1], steps[1:], strict=True):
-                step = step + s_next * (float(s_j @ step) / float(s_j @ s_j))
-            last = steps[-1]
-            denominator = 1.0 - float(last @ step) / float(last @ last)
-            if abs(denominator) < 1e-12:
-                steps = []
-                step = factor.solve(-np.append(res, constraint))
-            else:
-                step = step / denominator
+        step, steps = _broyden_step(factor, steps, np.append(res, constraint))
         prev_norm = norm
-        # A problem that cannot evaluate its residual at the full step (a flow map
-        # whose integration fails from a far-off start) signals NewtonDidNotConverge:
-        # damp the step (halving, 4 times) before giving up on this correction.
-        lam = 1.0
-        for halving in range(5):
-            u_try = u + lam * step[:-1]
-            param_try = param + lam * float(step[-1])
-            try:
-                res = np.asarray(problem.residual(u_try, param_try), dtype=float)
-                break
-            except NewtonDidNotConverge as exc:
-                if halving == 4:
-                    raise NewtonDidNotConverge(
-                        f"the residual failed at every damped Newton step from "
-                        f"param={param:.6g}: {exc}"
-                    ) from exc
-                lam *= 0.5
-        u, param = u_try, param_try
+        u, param, res, lam = _damped_update(problem, u, param, step)
         if chord:
             # the update formula holds for full steps: a damped one restarts it
             steps = steps + [step] if lam == 1.0 else []
@@ -298,6 +270,56 @@ def correct(
         f"Newton did not converge at param={param:.6g}: residual {norm:.3e} > "
         f"tol {options.tol:.1e} after {iteration} iterations"
     )
+
+
+def _broyden_step(
+    factor: _Factorized, steps: list[FloatArray], rhs: FloatArray
+) -> tuple[FloatArray, list[FloatArray]]:
+    """Return the Newton step for the bordered residual ``rhs`` and the steps kept.
+
+    With stored steps s_0 .. s_k (full steps taken with the factorized B0) the step is
+    Broyden's, B_k^-1 applied through them; a near-zero denominator drops them and
+    takes the plain B0 step.
+    """
+    step = factor.solve(-rhs)
+    if steps:
+        # Broyden: B_k^-1 from B0^-1 and the steps s_0 .. s_k taken with it
+        for s_j, s_next in zip(steps[:-1], steps[1:], strict=True):
+            step = step + s_next * (float(s_j @ step) / float(s_j @ s_j))
+        last = steps[-1]
+        denominator = 1.0 - float(last @ step) / float(last @ last)
+        if abs(denominator) < 1e-12:
+            steps = []
+            step = factor.solve(-rhs)
+        else:
+            step = step / denominator
+    return step, steps
+
+
+def _damped_update(
+    problem: ContinuationProblem, u: FloatArray, param: float, step: FloatArray
+) -> tuple[FloatArray, float, FloatArray, float]:
+    """Return (u, param, residual, lam) after the step, damped if need be.
+
+    A problem that cannot evaluate its residual at the full step (a flow map whose
+    integration fails from a far-off start) signals NewtonDidNotConverge: the step is
+    halved, 4 times, before this correction gives up.
+    """
+    lam = 1.0
+    for halving in range(5):
+        u_try = u + lam * step[:-1]
+        param_try = param + lam * float(step[-1])
+        try:
+            res = np.asarray(problem.residual(u_try, param_try), dtype=float)
+            break
+        except NewtonDidNotConverge as exc:
+            if halving == 4:
+                raise NewtonDidNotConverge(
+                    f"the residual failed at every damped Newton step from "
+                    f"param={param:.6g}: {exc}"
+                ) from exc
+            lam *= 0.5
+    return u_try, param_try, res, lam
 
 
 @dataclass(frozen=True)

@@ -129,5 +129,6 @@ class ContinuationOptions:
             "newton.residual_atol",
             self.newton.residual_atol,
             self.newton.residual_atol > 0,
-            "> 0 (the corrector's ||F||_inf tolerance: NewtonOptions.continuation(tol))",
+            "> 0 (the corrector's ||F||_inf tolerance: "
+            "NewtonOptions.continuation(tol))",
         )
