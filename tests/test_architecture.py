@@ -83,40 +83,14 @@ MAY_IMPORT: dict[str, set[str]] = {
 }
 
 #: Modules over MAX_LINES lines, with the reason they are not split yet.
-LONG_MODULES: dict[str, str] = {
-    "helicoseir_study/study.py": "the rotating-chain study's driver (issue 15)",
-}
+LONG_MODULES: dict[str, str] = {}
 
 #: Functions over MAX_FUNCTION_LINES lines of code ("path::Class.function"), with the
 #: reason they are not split yet; remove an entry when its function is split (the test
 #: says so).
 LONG_FUNCTIONS: dict[str, str] = {
-    # helicoseir_study: being reorganized under issue 15 (build_dataset is named there)
-    "helicoseir_study/results.py::build_dataset": "one Dataset in one function; issue "
-    "15 asks for a few functions that each build one part",
-    "helicoseir_study/curve_results.py::build_curve_dataset": "as build_dataset",
+    # the inertial problem's set-up (flows, bordering, phase condition); issue 15
     "helicoseir_study/inertial.py::InertialChainShooting.__init__": "issue 15",
-    "helicoseir_study/study.py::_run_study": "the study's driver (issue 15)",
-    "helicoseir_study/plots.py::plot_bifurcation_diagram": "one figure; issue 15",
-    "helicoseir_study/cli.py::add_helicoseir_parser": "argument table; issue 15",
-    "helicoseir_study/cli.py::helicoseir_cli": "issue 15",
-    "helicoseir_study/two_parameter.py::follow_branch_point_curves": "issue 15",
-    "helicoseir_study/alpha_flow.py::AlphaFlow._flow": "issue 15",
-    "helicoseir_study/continuation/corrector.py::correct": "issue 15",
-    "helicoseir_study/continuation/branch.py::iter_branch": "issue 15",
-    # fmu: being reorganized under issue 15 (physics out of fmu/, one schema)
-    "fmu/reference.py::simulate_in_process": "issue 15",
-    "fmu/model_description.py::variable_table": "the variable table; issue 15",
-    "fmu/model_description.py::model_description_xml": "issue 15",
-    "fmu/scenes.py::oscillator_step_model": "issue 15",
-    "fmu/drive_scenes.py::build_drive_scene": "issue 15",
-    "fmu/drive_scenes.py::drive_step_model": "issue 15",
-    "fmu/engine_scenes.py::engine_step_model": "issue 15",
-    "fmu/cosim.py::_run_libcosim_master": "issue 15",
-    "fmu/step_model.py::StepModel.__post_init__": "issue 15",
-    "fmu/codegen.py::generate_sources": "issue 15",
-    "fmu/codegen.py::_config_header": "C header text; issue 15",
-    "fmu/check.py::check_fmu": "issue 15",
 }
 
 #: Former module names kept as re-exports for code outside this repository.
