@@ -1,8 +1,10 @@
 """A DC motor as a co-simulation slave: voltage in, speed out, load torque in.
 
-This module owns the motor model of the co-simulation example (`fmu.cosim`), as a Python
-slave (`MotorState`) and as a `StepModel` (`motor_step_model`) that becomes an FMU by
-the same route as every scene (``ancf fmu build dc_motor``):
+The motor's physics (`DCMotor`, the Python slave `MotorState`, the generator
+`motor_generator`) lives in `ancf_core.model.dc_motor` and is re-exported here; this
+module owns its `StepModel` (`motor_step_model`), which becomes an FMU by the same
+route as every scene (``ancf fmu build dc_motor``), for the co-simulation example
+(`fmu.cosim`):
 
     L di/dt = V - R i - k omega,      J domega/dt = k i - b omega - T_load,
 
@@ -16,113 +18,25 @@ below 0.5^13 / 13! ~ 2e-14); a larger substep reports res_norm > 0 and the FMU h
 it. Steady state at constant load T (b = 0): omega = (V - R T / k) / k, the no-load
 speed V / k minus the load drop R T / k^2. It does not know the chain.
 
-References ---------- K. Ogata, Modern Control Engineering, 5th ed., sec. 3-4
+References
+----------
+K. Ogata, Modern Control Engineering, 5th ed., sec. 3-4
 (armature-controlled DC motor).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import casadi as ca
-import numpy as np
-import scipy.linalg
-from numpy.typing import NDArray
 
+from ancf_core.model.dc_motor import DCMotor, MotorState, motor_generator
 from fmu.step_model import Quantity, StepModel
 
 __all__ = ["DCMotor", "MotorState", "motor_step_model", "MOTOR_TAYLOR_DEGREE"]
 
 # Degree of the Taylor polynomial of exp(A h) in the motor FMU's step.
 MOTOR_TAYLOR_DEGREE = 12
-
-
-@dataclass(frozen=True)
-class DCMotor:
-    """Armature-controlled DC motor parameters.
-
-    Parameters
-    ----------
-    resistance : float -- armature resistance R [ohm], > 0
-    inductance : float -- armature inductance L [H], > 0
-    torque_constant : float -- k [N m / A] = back-emf constant [V s / rad], > 0
-    inertia : float -- rotor inertia J [kg m2], > 0
-    friction : float -- viscous friction b [N m s / rad], >= 0
-
-    Examples
-    --------
-    >>> m = DCMotor(1.0, 0.01, 0.5, 0.05)
-    >>> round(m.steady_speed(2.35, 0.0), 12), round(m.steady_speed(2.35, 0.1), 12)
-    (4.7, 4.3)
-    """
-
-    resistance: float
-    inductance: float
-    torque_constant: float
-    inertia: float
-    friction: float = 0.0
-
-    def __post_init__(self) -> None:
-        for name in ("resistance", "inductance", "torque_constant", "inertia"):
-            value = getattr(self, name)
-            if not (
-                isinstance(value, int | float) and math.isfinite(value) and value > 0
-            ):
-                raise ValueError(f"DCMotor {name}={value!r} must be finite and > 0")
-        if not (math.isfinite(self.friction) and self.friction >= 0):
-            raise ValueError(f"DCMotor friction={self.friction!r} must be >= 0")
-
-    def steady_speed(self, voltage: float, load_torque: float) -> float:
-        """Return the steady speed at constant voltage [V] and load [N m], in rad/s."""
-        R, k, b = self.resistance, self.torque_constant, self.friction
-        # 0 = V - R i - k w, 0 = k i - b w - T  ->  w (k + R b / k) = V - R T / k
-        return (voltage - R * load_torque / k) / (k + R * b / k)
-
-    def transition(self, h: float) -> NDArray[np.float64]:
-        """Return the exact one-step map of [i, omega, V, T] over h [s] (4x4)."""
-        R, L, k, J, b = (
-            self.resistance,
-            self.inductance,
-            self.torque_constant,
-            self.inertia,
-            self.friction,
-        )
-        A = np.array(
-            [
-                [-R / L, -k / L, 1.0 / L, 0.0],
-                [k / J, -b / J, 0.0, -1.0 / J],
-                [0.0, 0.0, 0.0, 0.0],
-                [0.0, 0.0, 0.0, 0.0],
-            ]
-        )
-        return scipy.linalg.expm(A * h)
-
-
-@dataclass
-class MotorState:
-    """Current i [A] and speed omega [rad/s] of a motor; ``step`` advances them."""
-
-    motor: DCMotor
-    current: float = 0.0
-    speed: float = 0.0
-
-    def step(self, h: float, voltage: float, load_torque: float) -> None:
-        """Advance by h [s] at constant voltage [V] and load torque [N m]."""
-        Phi = self.motor.transition(h)
-        y = Phi @ np.array([self.current, self.speed, voltage, load_torque])
-        self.current, self.speed = float(y[0]), float(y[1])
-
-
-def _motor_matrix(p: ca.SX) -> ca.SX:
-    """The 4x4 generator of [i, omega, V, T] for parameters p = (R, L, k, J, b)."""
-    R, L, k, J, b = (p[i] for i in range(5))
-    zero = ca.SX(0.0)
-    return ca.vertcat(
-        ca.horzcat(-R / L, -k / L, 1.0 / L, zero),
-        ca.horzcat(k / J, -b / J, zero, -1.0 / J),
-        ca.SX.zeros(2, 4),
-    )
 
 
 def motor_step_model(
@@ -172,7 +86,7 @@ def motor_step_model(
         raise ValueError(f"max_step={max_step!r} must be finite and > 0")
     x, u, p = ca.SX.sym("x", 2), ca.SX.sym("u", 2), ca.SX.sym("p", 7)
     t, h = ca.SX.sym("t"), ca.SX.sym("h")
-    A = _motor_matrix(p)
+    A = motor_generator(p)
     z = ca.vertcat(x, u)
     # Horner: exp(A h) z = z + A h (z + A h / 2 (z + ... (z + A h / N z)))
     y = z
