@@ -192,3 +192,10 @@ def test_committed_sidecars_record_their_provenance():
     cars = load_sidecars(REPORTS)
     missing = [c["name"] for c in cars if not PROVENANCE <= set(c.get("provenance", {}))]
     assert missing == [], f"sidecars without provenance (regenerate them): {missing}"
+
+
+def test_every_report_script_is_listed():
+    # a script that `ancf report` does not run makes outputs no report run reproduces
+    # (helpers are named with a leading underscore: _common.py, _exudyn_peer.py)
+    scripts = {p.name for p in REPORTS.glob("[a-z]*.py")}
+    assert scripts - {name for name, _, _ in REPORT_SCRIPTS} == set()

@@ -49,6 +49,7 @@ REPORT_SCRIPTS: tuple[tuple[str, str, bool], ...] = (
     ("sweep_bifurcation.py", "bifurcation points vs bending stiffness (Dask sweep)", True),
     # after the sweep: its full mode draws the sweep's studies on the curves
     ("helicoseir_two_parameter.py", "branch-point curves against bending stiffness", True),
+    ("bench_cold_start.py", "first run of every scene with an empty kernel cache", False),
     ("bench_static.py", "static solve and tangent cost vs elements", False),
     ("bench_elements.py", "tangent cost per element type", False),
     ("bench_simulate.py", "time-integration cost and the paper's CPU ratio", False),
