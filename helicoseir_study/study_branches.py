@@ -28,7 +28,7 @@ from helicoseir_study.continuation import (
     switch_branch,
 )
 from helicoseir_study.damped_stability import DampedChainStability
-from helicoseir_study.inertial import InertialChainShooting
+from helicoseir_study.inertial import InertialChainShooting, iter_past_resonances
 from helicoseir_study.results import StudyBranch
 from helicoseir_study.study_setup import (
     ProgressCallback,
@@ -135,13 +135,21 @@ def follow_inertial(
         easy_iterations=INERTIAL_EASY_ITERATIONS,
         locate_tol=INERTIAL_LOCATE_TOL,
     )
+    problem = ScaledProblem(shooting, length)
+    free = chain3d.model.elim.free
+    # the direct points from the start on: where a resonance stops the inertial
+    # branch, it resumes from the next direct shape beyond (iter_past_resonances)
+    restarts = [
+        (p.param, setup.chain.model.expand(setup.to_q(p.u))[free])
+        for p in planar.branch
+        if p.param >= start.param
+    ]
     branch = collect_branch(
-        iter_branch(
-            ScaledProblem(shooting, length),
-            setup.algo,
-            cont,
-            u0=shooting.initial_unknowns(q3, start.param),
-            param0=start.param,
+        iter_past_resonances(
+            lambda u0, w0: iter_branch(problem, setup.algo, cont, u0=u0, param0=w0),
+            shooting,
+            restarts,
+            margin=options.inertial_start,
         ),
         f"branch {mode} (inertial)",
         progress,
