@@ -14,7 +14,8 @@ Two figures under ``helicoseir/``:
   and 2 N steps per revolution against the direct branch of the same chain (the 3D
   cable restricted to its plane), and per branch the largest relative free-end-radius
   difference beyond 1.15 omega_n (or on the outer half of a shorter branch) at both:
-  the ratio 4 of the scheme's O(h^2).
+  the ratio 4 of the scheme's O(h^2); circled, the points the Dataset marks
+  ``near_resonance`` (a non-trivial Floquet multiplier within its threshold of 1).
 
 Usage: ``python reports/helicoseir_inertial.py [--out DIR] [--quick]``.
 """
@@ -109,10 +110,27 @@ def mode_agreement(n_elements: int, modes: tuple[int, ...], steps: int) -> dict:
             row[f"points_{n}"] = nb
             row[f"max_rel_diff_{n}"] = float(np.max(rel)) if rel.size else float("nan")
             row[f"unstable_points_{n}"] = int(np.sum(b["stable"].values[:nb] == 0))
-            curves[mode][n] = (w, r)
+            row[f"message_{n}"] = str(b["message"].values)
+            near = b["near_resonance"].values[:nb] == 1
+            res = b["resonance_distance"].values[:nb]
+            row[f"near_resonance_points_{n}"] = int(np.sum(near))
+            row[f"near_resonance_omega_scaled_{n}"] = [
+                float(x) for x in w[near] / p.omega_scale
+            ]
+            row[f"min_resonance_distance_{n}"] = (
+                float(np.nanmin(res)) if np.any(np.isfinite(res)) else float("nan")
+            )
+            curves[mode][n] = (w, r, near)
         row["ratio"] = row[f"max_rel_diff_{steps}"] / row[f"max_rel_diff_{2 * steps}"]
         rows.append(row)
-    return {"n_elements": n_elements, "steps": steps, "rows": rows, "curves": curves}
+    threshold = float(runs[steps]["near_resonance"].attrs["threshold"])
+    return {
+        "n_elements": n_elements,
+        "steps": steps,
+        "resonance_threshold": threshold,
+        "rows": rows,
+        "curves": curves,
+    }
 
 
 def main() -> None:
@@ -197,6 +215,13 @@ def main() -> None:
             ax.plot(c[n][0] / scale, c[n][1], mark, ms=4,
                     label=f"inertial, {n} steps: max rel. diff "
                     f"{row[f'max_rel_diff_{n}']:.1e}")
+            w_n, r_n, near_n = c[n]
+            if np.any(near_n):
+                ax.plot(w_n[near_n] / scale, r_n[near_n], "o", mfc="none",
+                        mec="C3" if n == 64 else "C4", ms=8,
+                        label=f"near a resonance, {n} steps "
+                        f"(|mu - 1| < {agree['resonance_threshold']:g}): "
+                        f"{int(np.sum(near_n))} points")
         ax.set_title(f"mode {row['mode']}: ratio {row['ratio']:.2f}")
         ax.set_xlabel("omega / sqrt(g/L)")
         ax.legend(fontsize=6)
@@ -276,7 +301,21 @@ def main() -> None:
                     f"{r['max_rel_diff_128']:.1e} at 128 steps (ratio {r['ratio']:.2f})"
                     for r in agree["rows"]
                 )
-                + ": the scheme's O(h^2) when the ratio is near 4.",
+                + ": the scheme's O(h^2) when the ratio is near 4. Circled: points "
+                "near a resonance (a non-trivial Floquet multiplier within "
+                f"{agree['resonance_threshold']:g} of 1, the Dataset's "
+                "near_resonance): "
+                + "; ".join(
+                    f"mode {r['mode']} {r['near_resonance_points_64']} at 64, "
+                    f"{r['near_resonance_points_128']} at 128 steps"
+                    for r in agree["rows"]
+                )
+                + ". Branch ends: "
+                + "; ".join(
+                    f"mode {r['mode']} {r['status_64']} / {r['status_128']}"
+                    for r in agree["rows"]
+                )
+                + ".",
                 "checks": [
                     check("helicoseir/inertial.json", f"modes.rows[{i}].ratio",
                           r["ratio"], text=f"{r['ratio']:.2f}")
