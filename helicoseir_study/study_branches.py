@@ -11,7 +11,6 @@ study is :func:`helicoseir_study.study.run_study`.
 from __future__ import annotations
 
 import logging
-import math
 from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
@@ -28,7 +27,11 @@ from helicoseir_study.continuation import (
     switch_branch,
 )
 from helicoseir_study.damped_stability import DampedChainStability
-from helicoseir_study.inertial import InertialChainShooting, iter_past_resonances
+from helicoseir_study.inertial import (
+    InertialChainShooting,
+    iter_past_resonances,
+    revolution_multipliers,
+)
 from helicoseir_study.results import StudyBranch
 from helicoseir_study.study_setup import (
     ProgressCallback,
@@ -159,7 +162,7 @@ def follow_inertial(
 
 def as_multipliers(point: BranchPoint, stab: dict[str, Any]) -> BranchPoint:
     """Return the point with the 3D stability ``stab`` as multipliers over T."""
-    mult = np.exp(np.asarray(stab["eigenvalues"]) * (2.0 * math.pi / point.param))
+    mult = revolution_multipliers(stab["eigenvalues"], point.param)
     mult = mult[np.argsort(-np.abs(mult), kind="stable")]
     return replace(point, n_unstable=int(stab["n_unstable"]), eigenvalues=mult)
 
