@@ -2,7 +2,8 @@
 
 For each element family the generated tangent dQ/de is mapped over N elements, compiled
 to C (ancf_core.compile, cached) and timed against CasADi's evaluator.  Writes
-reports/bench_elements.csv and reports/bench_elements.md.  Times are medians in one
+reports/bench_elements.csv and reports/bench_elements.md, the numbers its caption states
+in reports/bench_elements.json and the sidecar.  Times are medians in one
 process, so ratios between elements are meaningful on a shared machine; absolute times are
 not (the machine load is recorded).
 
@@ -19,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from _common import provenance_line
+from _common import check, provenance_line, write_json, write_sidecar
 
 from ancf_core.atomic import atomic_path, write_text
 from ancf_core.compile import compile_function
@@ -188,6 +189,36 @@ def main() -> None:
     n_el, repeat = (8, 3) if args.quick else (64, 9)
     rows = run(n_el, repeat, compile_plate=not args.quick)
     write(rows, args.out / "bench_elements", n_el)
+    write_caption(args.out, rows, n_el)
+
+
+def write_caption(out: Path, rows: list[dict], n_el: int) -> None:
+    """Write bench_elements.json (the caption's numbers) and the table's sidecar."""
+    js = "bench_elements.json"
+    write_json(out / js, {"n_elements": n_el,
+                          "elements": {r["element"]: {k: r[k] for k in (
+                              "n_dof", "tangent_compiled_us", "tangent_vm_us")}
+                              for r in rows}})
+    parts, checks = [], []
+    for r in rows:
+        us = r["tangent_compiled_us"]
+        if not np.isfinite(us):  # --quick: the plate is not compiled
+            parts.append(f"{r['element']} ({r['n_dof']} DOF) not compiled in this run")
+            continue
+        vm = r["tangent_vm_us"]
+        t_c, t_v = f"{us:.3g}", f"{vm:.3g}"
+        parts.append(f"{r['element']} ({r['n_dof']} DOF) {t_c} us ({t_v} us in the VM)")
+        key = f"elements.{r['element']}"
+        checks += [check(js, f"{key}.tangent_compiled_us", us, text=t_c),
+                   check(js, f"{key}.tangent_vm_us", vm, text=t_v)]
+    write_sidecar(out, "bench_elements", [{
+        "file": "bench_elements.md", "title": "Tangent cost per element type",
+        "paragraph": f"Element tangent dQ/de mapped over {n_el} elements, median time "
+                     "per element, compiled C against CasADi's evaluator: "
+                     + "; ".join(parts) + ". Ratios, not absolute times, carry "
+                     "over to another machine. Data: bench_elements.csv, "
+                     "bench_elements.json.",
+        "checks": checks}], order=91)
 
 
 if __name__ == "__main__":

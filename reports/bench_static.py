@@ -1,8 +1,9 @@
 """Benchmark: static solve and tangent evaluation against n_elements, compiled vs not.
 
-Prints a table and writes reports/bench_static.csv and reports/bench_static.md.  Times are
-medians of repeated runs measured in the same process, so ratios (compiled / interpreted,
-cost per element) are meaningful on a shared machine; absolute times are not.
+Prints a table and writes reports/bench_static.csv, reports/bench_static.md, the numbers
+its caption states in reports/bench_static.json and the sidecar.  Times are medians of
+repeated runs measured in the same process, so ratios (compiled / interpreted, cost per
+element) are meaningful on a shared machine; absolute times are not.
 
 Run: python reports/bench_static.py [--quick]
 """
@@ -16,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from _common import provenance_line
+from _common import check, provenance_line, write_json, write_sidecar
 
 from ancf_core.atomic import atomic_path, write_text
 from ancf_core.scenes import get_scene
@@ -91,6 +92,33 @@ def write(rows, stem: Path):
             f"{r['speedup_static']:.1f} | {r['tangent_per_element_us']:.2f} |")
     write_text(stem.with_suffix(".md"), "\n".join(lines) + "\n")
     print("\n".join(lines))
+    return slope
+
+
+def write_caption(out: Path, rows, slope: float) -> None:
+    """Write bench_static.json (the caption's numbers) and the sidecar of the table."""
+    big = rows[-1]
+    summary = {"tangent_slope": slope, "n_elements": [r["n_elements"] for r in rows],
+               "largest": big}
+    write_json(out / "bench_static.json", summary)
+    js = "bench_static.json"
+    s_t, n_t = f"{slope:.2f}", str(big["n_elements"])
+    rt_t, rs_t = f"{big['speedup_tangent']:.1f}", f"{big['speedup_static']:.1f}"
+    write_sidecar(out, "bench_static", [{
+        "file": "bench_static.md", "title": "Static solve and tangent cost vs elements",
+        "paragraph": "Planar cantilever (k = P L^2 / EI = 10, 4 load steps), medians "
+                     "in one process, compiled (C) against interpreted (CasADi's "
+                     "evaluator): "
+                     f"the compiled tangent's time grows as n_elements^{s_t} (log-log "
+                     f"slope); at {n_t} elements the compiled tangent is {rt_t} times "
+                     f"and the static solve {rs_t} times faster. Data: "
+                     "bench_static.csv, bench_static.json.",
+        "checks": [check(js, "tangent_slope", slope, text=s_t),
+                   check(js, "largest.n_elements", big["n_elements"], text=n_t),
+                   check(js, "largest.speedup_tangent", big["speedup_tangent"],
+                         text=rt_t),
+                   check(js, "largest.speedup_static", big["speedup_static"],
+                         text=rs_t)]}], order=90)
 
 
 def main():
@@ -100,7 +128,8 @@ def main():
     args = ap.parse_args()
     sizes = [8, 32, 128] if args.quick else [8, 16, 32, 64, 128, 256]
     args.out.mkdir(parents=True, exist_ok=True)
-    write(run(sizes, repeat=3 if args.quick else 5), args.out / "bench_static")
+    rows = run(sizes, repeat=3 if args.quick else 5)
+    write_caption(args.out, rows, write(rows, args.out / "bench_static"))
 
 
 if __name__ == "__main__":
