@@ -490,7 +490,11 @@ def test_plate_weight_kelvin_voigt_gives_zeta1_at_mode_1():
     zeta1 omega2 / omega1 at mode 2 (complex eigenvalues; exact for the discrete model,
     eigensolver tolerance as in test_modal_damping_ratios_are_eta_omega_over_two).
     """
-    sm = get_scene("plate_weight").make({"damping": "kelvin_voigt", "zeta1": 0.02})
+    # VM-evaluated kernels (compiled=False): an eigenproblem needs no C, and the
+    # compile of the plate's Kelvin-Voigt kernel took 79 s of a cold suite
+    sm = get_scene("plate_weight").make(
+        {"damping": "kelvin_voigt", "zeta1": 0.02}, compiled=False
+    )
     w12 = 2 * np.pi * sm.info["mode_frequencies_hz"]
     mag, zeta = complex_damping_ratios(sm.model, count=2)
     np.testing.assert_allclose(mag, w12, rtol=1e-7)
