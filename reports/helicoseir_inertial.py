@@ -211,15 +211,15 @@ def main() -> None:
         scale = p.omega_scale
         ax.plot(c["direct"][0] / scale, c["direct"][1], "k-", lw=2.5, alpha=0.35,
                 label="direct (rotating frame)")
-        for n, mark in ((64, "C0."), (128, "C1x")):
-            ax.plot(c[n][0] / scale, c[n][1], mark, ms=4,
-                    label=f"inertial, {n} steps: max rel. diff "
-                    f"{row[f'max_rel_diff_{n}']:.1e}")
-            w_n, r_n, near_n = c[n]
+        for steps_n, mark in ((64, "C0."), (128, "C1x")):
+            ax.plot(c[steps_n][0] / scale, c[steps_n][1], mark, ms=4,
+                    label=f"inertial, {steps_n} steps: max rel. diff "
+                    f"{row[f'max_rel_diff_{steps_n}']:.1e}")
+            w_n, r_n, near_n = c[steps_n]
             if np.any(near_n):
                 ax.plot(w_n[near_n] / scale, r_n[near_n], "o", mfc="none",
-                        mec="C3" if n == 64 else "C4", ms=8,
-                        label=f"near a resonance, {n} steps "
+                        mec="C3" if steps_n == 64 else "C4", ms=8,
+                        label=f"near a resonance, {steps_n} steps "
                         f"(|mu - 1| < {agree['resonance_threshold']:g}): "
                         f"{int(np.sum(near_n))} points")
         ax.set_title(f"mode {row['mode']}: ratio {row['ratio']:.2f}")
@@ -295,7 +295,14 @@ def main() -> None:
                 f"{agree['n_elements']}-element 3D chain at 64 and 128 steps per "
                 "revolution over the direct branch of the same chain (restricted to "
                 "its plane). Largest relative free-end-radius difference beyond 1.15 "
-                "omega_n (mode 3, whose branch ends at 1.12 omega_3: its outer half): "
+                "omega_n (or the outer half of a branch that ends sooner: "
+                + (", ".join(
+                    f"mode {r['mode']}, from {r['from_omega_64'] / r['omega_n']:.3f} "
+                    "omega_n"
+                    for r in agree["rows"]
+                    if r["from_omega_64"] < 1.15 * r["omega_n"] * (1 - 1e-12)
+                ) or "none")
+                + "): "
                 + "; ".join(
                     f"mode {r['mode']} {r['max_rel_diff_64']:.1e} at 64, "
                     f"{r['max_rel_diff_128']:.1e} at 128 steps (ratio {r['ratio']:.2f})"
