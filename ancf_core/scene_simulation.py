@@ -59,9 +59,11 @@ def make_integrator(name: str, rho_inf: float = 0.8):
     return INTEGRATORS[name](rho_inf=rho_inf)
 
 
-def trajectory_dataset(sm, scene: str, traj, extra_attrs: Mapping[str, Any] | None = None
-                       ) -> xr.Dataset:
-    """Return the Dataset of a (possibly partial) trajectory of scene model ``sm``."""
+def trajectory_dataset(sm, scene: str, traj, extra_attrs: Mapping[str, Any] | None = None,
+                       coordinates: bool = False) -> xr.Dataset:
+    """Return the Dataset of a (possibly partial) trajectory of scene model ``sm``;
+    with ``coordinates`` also the full coordinate vector q at every record (variable
+    ``coordinates``: shapes between the nodes through the element's shape functions)."""
     model = sm.model
     nt = traj.t.size
     dim = model.element.dim
@@ -71,10 +73,13 @@ def trajectory_dataset(sm, scene: str, traj, extra_attrs: Mapping[str, Any] | No
     pos = np.zeros((nt, n_nodes, dim))
     outs = {o.name: np.zeros(nt) for o in (*sm.output_table, *sm.dynamic_output_table)}
     energy = {k: np.zeros(nt) for k in ("kinetic", "strain", "potential")}
+    q_full = []
     for i in range(nt):
         q, v, t = traj.q[i], traj.v[i], float(traj.t[i])
         qf = model.expand(q, t)
         pos[i] = model.node_positions(qf)
+        if coordinates:
+            q_full.append(qf)
         for k, val in sm.outputs(qf).items():
             outs[k][i] = val
         if sm.dynamic_outputs is not None:
@@ -90,6 +95,11 @@ def trajectory_dataset(sm, scene: str, traj, extra_attrs: Mapping[str, Any] | No
     }
     data["position"] = xr.Variable(("time", "node", "component"), pos,
                                    {"units": "m", "long_name": "nodal position"})
+    if coordinates and nt:
+        data["coordinates"] = xr.Variable(
+            ("time", "coordinate"), np.array(q_full),
+            {"units": "m, 1 or rad (positions, slopes, angles of the element's nodes)",
+             "long_name": "full nodal coordinates q (the element's node layout)"})
     for k, val in energy.items():
         data[f"{k}_energy"] = xr.Variable("time", val, {"units": "J",
                                                         "long_name": f"{k} energy"})
@@ -118,6 +128,7 @@ def simulate_scene(
     checkpoint_interval: float = 30.0,
     compiled: bool = True,
     limits: SizeLimits = DEFAULT_LIMITS,
+    keep_coordinates: bool = False,
 ) -> xr.Dataset:
     """Time-integrate ``scene`` and return its Dataset.
 
@@ -137,6 +148,7 @@ def simulate_scene(
         seconds of wall time, so a killed run keeps what it computed
     limits : SizeLimits -- refuse more elements, fixed steps or recorded memory, before
         any work (``ancf simulate --allow-large`` lifts them)
+    keep_coordinates : bool -- also record the full coordinates q (``coordinates``)
     """
     spec = get_scene(scene)
     if "simulate" not in spec.analyses:
@@ -187,7 +199,7 @@ def simulate_scene(
                               {"t_end": t_end, "dt": dt, "rtol": rtol, "rho_inf": rho_inf
                                if name in ("compiled_alpha", "generalized_alpha",
                                            "generated_alpha")
-                               else None})
+                               else None}, coordinates=keep_coordinates)
 
 
 def _records_trajectory(records, integ):

@@ -13,6 +13,7 @@ from _common import check, parse_args, plt, save_figure, write_sidecar
 
 from ancf_core.results import write_netcdf
 from ancf_core.scene_simulation import simulate_scene
+from ancf_core.scenes import get_scene
 
 #: scene -> (params, simulate kwargs, quick params, quick kwargs, outputs to plot, text)
 RUNS = {
@@ -42,12 +43,14 @@ RUNS = {
     ),
     "plate_weight": (
         {"n_elements_length": 4, "n_elements_width": 2}, {"t_end": 2.0, "dt": 2e-3},
-        {"n_elements_length": 2, "n_elements_width": 1}, {"t_end": 0.5, "dt": 5e-3},
+        # quick: the coarse plate's Newton fails at t = 0.035 s with 5 ms steps and at
+        # 0.144 s with 2 ms; 1 ms completes (1.0 s CPU)
+        {"n_elements_length": 2, "n_elements_width": 1}, {"t_end": 0.5, "dt": 1e-3},
         ("tip_x", "tip_y", "tip_z"),
         "The paper's Figure 5: the {length_cm:.0f} x {width_cm:.1f} cm x "
         "{thickness_mm:.1f} mm steel plate, clamped along one short edge, with a "
         "{mass_g:.0f} g weight at a corner of its free edge, released from flat; "
-        "Kirchhoff ANCF plate elements drawn as the surface through the nodes, "
+        "Kirchhoff ANCF plate elements drawn through their shape functions, "
         "mass-proportional damping (zeta1 = {zeta1_pct:.0f}%; the scene's docstring says "
         "why not stiffness-proportional).",
     ),
@@ -167,27 +170,112 @@ def fixed_text(scene, ds, text):
                        zeta1_pct=100 * param(ds, "zeta1"))
 
 
-def snapshots(ax, ds, scene, n=6):
-    """Draw the deformed shape at ``n`` instants: curves through the nodes, for the plate
-    its surface (wireframe of the node grid) and the weight."""
-    pos = ds.position.values
-    idx = np.linspace(0, pos.shape[0] - 1, n).astype(int)
+#: snapshots per figure, and points per element side at which they are drawn through
+#: the element's shape functions (not only the nodes)
+N_SNAPSHOTS = 6
+SAMPLES = 6
+
+
+def snapshot_records(ds) -> np.ndarray:
+    """Indices of the N_SNAPSHOTS records drawn (evenly spaced, first and last)."""
+    return np.linspace(0, ds.sizes["time"] - 1, N_SNAPSHOTS).astype(int)
+
+
+def keep_snapshots(ds):
+    """Keep the full coordinates only at the drawn records (``snapshot_coordinates``,
+    ``snapshot_time``), so the figure is drawn from the data file at its size."""
+    idx = snapshot_records(ds)
+    attrs = dict(ds["coordinates"].attrs)
+    q = ds["coordinates"].values[idx]
+    ds = ds.drop_vars("coordinates")
+    return ds.assign(
+        snapshot_time=("snapshot", ds.time.values[idx],
+                       {"units": "s", "long_name": "time of a drawn snapshot"}),
+        snapshot_coordinates=(("snapshot", "coordinate"), q,
+                              {**attrs, "long_name": "full nodal coordinates q at the "
+                               "drawn snapshots (the element's node layout)"}))
+
+
+def _section_director(element):
+    """Return f(r', theta) -> the beam3d section director d2 (numeric), or None for an
+    element without a section."""
+    if not hasattr(element, "nodal_director"):
+        return None
+    import casadi as ca
+
+    rs, th = ca.SX.sym("rs", 3), ca.SX.sym("th")
+    f = ca.Function("d2", [rs, th], [element.nodal_director(rs, th)[1]])
+    return lambda r_slope, theta: np.asarray(f(r_slope, theta)).ravel()
+
+
+def shape_lines(mesh, q, width=None, width_along_d2=True):
+    """Return the polylines [(k, dim) arrays] drawing one configuration ``q`` (full
+    coordinates): per line element its centre line at SAMPLES points through the
+    shape functions, per plate element the SAMPLES x SAMPLES grid lines of its surface;
+    with ``width`` [m] also each beam3d node's cross-section (width direction d2, or
+    t x d2), which shows the twist."""
+    el = mesh.element
+    u = np.linspace(0.0, 1.0, SAMPLES)
+    lines = []
+    for dofs, prm in zip(mesh.element_dofs, mesh.params, strict=True):
+        e = q[dofs]
+        if el.n_nodes == 4:  # plate: x = (x1, x2) in the unit square, sizes (a, b)
+            g = np.array([[el.position((x1, x2), e, (prm[0], prm[1])) for x2 in u]
+                          for x1 in u])
+            lines += [g[i] for i in range(SAMPLES)] + [g[:, j] for j in range(SAMPLES)]
+        else:  # line element: x = p / l
+            lines.append(np.array([el.position(x, e, prm[0]) for x in u]))
+    director = _section_director(el) if width is not None else None
+    if director is not None:
+        pos, k = el.position_dofs(), el.n_node_dof
+        for i in range(mesh.n_nodes):
+            node = q[i * k:(i + 1) * k]
+            r, slope = node[pos], node[3:6]
+            d = director(slope, node[6])
+            if not width_along_d2:
+                d = np.cross(slope / np.linalg.norm(slope), d)
+            lines.append(np.array([r - 0.5 * width * d, r + 0.5 * width * d]))
+    return lines
+
+
+def check_through_nodes(mesh, lines_q, nodes) -> None:
+    """The drawn shapes pass through the recorded nodal positions (the shape functions
+    interpolate the nodes): raise if a node is further than 1e-9 m from every line."""
+    pts = np.concatenate(lines_q)
+    gap = max(float(np.min(np.linalg.norm(pts - r, axis=1))) for r in nodes)
+    if gap > 1e-9:
+        raise RuntimeError(f"snapshot drawn {gap:.3g} m away from a recorded node")
+
+
+def snapshots(ax, ds, scene, mesh):
+    """Draw the deformed shape at the snapshot records through the shape functions;
+    the plate's weight as a dot, the strip's cross-sections as bars (twist); return all
+    drawn points (for the axes' aspect)."""
     cmap = plt.get_cmap("viridis")
-    for k, i in enumerate(idx):
-        p = pos[i]
+    n = ds.sizes["snapshot"]
+    strip = scene == "rotating_strip"
+    width = param(ds, "width") if strip else None
+    along_d2 = ds.attrs.get("param_orientation", "edgewise") == "edgewise"
+    idx = snapshot_records(ds)
+    drawn = []
+    for k in range(n):
+        q = ds.snapshot_coordinates.values[k]
         c = cmap(k / max(n - 1, 1))
-        label = f"t = {float(ds.time[i]):.2f} s"
+        label = f"t = {float(ds.snapshot_time[k]):.2f} s"
+        lines = shape_lines(mesh, q, width=width, width_along_d2=along_d2)
+        body = lines[:len(lines) - (mesh.n_nodes if strip else 0)]
+        check_through_nodes(mesh, body, ds.position.values[idx[k]][:mesh.n_nodes])
+        for j, line in enumerate(lines):
+            section = strip and j >= len(body)
+            ax.plot(*line.T, "-", lw=1.6 if section else 0.9 if scene == "plate_weight"
+                    else 1.2, color=c, label=label if j == 0 else None)
         if scene == "plate_weight":
-            nl = int(ds.attrs["param_n_elements_length"]) + 1
-            g = p.reshape(-1, nl, 3)
-            ax.plot_wireframe(g[..., 0], g[..., 1], g[..., 2], color=c, lw=0.8)
+            i = idx[k]
             ax.scatter([ds.tip_x[i]], [ds.tip_y[i]], [ds.tip_z[i]], s=25, color=c,
-                       edgecolor="k", label=label)
-        elif p.shape[1] == 3:
-            ax.plot(p[:, 0], p[:, 1], p[:, 2], "-", lw=1.2, color=c, label=label)
-        else:
-            ax.plot(p[:, 0], p[:, 1], "-", lw=1.2, color=c, label=label)
+                       edgecolor="k")
+        drawn += lines
     ax.legend(fontsize=6, loc="best")
+    return np.concatenate(drawn)
 
 
 def main():
@@ -196,9 +284,10 @@ def main():
     entries = []
     for scene, (params, kw, qparams, qkw, outs, text) in RUNS.items():
         p, k = (qparams, qkw) if args.quick else (params, kw)
-        ds = simulate_scene(scene, p, **k)
+        ds = keep_snapshots(simulate_scene(scene, p, keep_coordinates=True, **k))
         nc = f"scenes/{scene}.nc"
         write_netcdf(ds, out / nc)
+        mesh = get_scene(scene).make(p, compiled=False).model.mesh
         pos = ds.position.values
         fig = plt.figure(figsize=(11, 4.5))
         if pos.shape[2] == 3:
@@ -207,18 +296,19 @@ def main():
         else:
             ax = fig.add_subplot(1, 2, 1)
             ax.set_aspect("equal")
-        snapshots(ax, ds, scene)
+        drawn = snapshots(ax, ds, scene, mesh)
         if pos.shape[2] == 3:
             from matplotlib.ticker import MaxNLocator
 
-            span = np.ptp(pos.reshape(-1, 3), axis=0)
+            span = np.ptp(drawn, axis=0)
             ax.set_box_aspect(np.maximum(span, 0.15 * span.max()))
             ax.tick_params(labelsize=6, pad=1)
             for axis in (ax.xaxis, ax.yaxis, ax.zaxis):  # few ticks: no overlapping
                 axis.set_major_locator(MaxNLocator(3))
         ax.set_xlabel("x [m]", labelpad=6)
         ax.set_ylabel("y [m]", labelpad=6)
-        ax.set_title(f"{scene}: shapes at 6 instants (dark: early)")
+        ax.set_title(f"{scene}: shapes at {N_SNAPSHOTS} instants (dark: early)"
+                     + ("; bars: cross-sections" if scene == "rotating_strip" else ""))
         ax2 = fig.add_subplot(1, 2, 2)
         for name in outs:
             ax2.plot(ds.time, ds[name], label=f"{name} [{ds[name].attrs['units']}]")
