@@ -398,8 +398,8 @@ def resonance_distance(multipliers: NDArray[np.complex128], n_trivial: int) -> f
 
     Examples
     --------
-    >>> float(resonance_distance(np.array([1.0, 1.0, 0.9 + 0.1j, 0.2]), 2))
-    0.14142135623730948
+    >>> round(resonance_distance(np.array([1.0, 1.0, 0.9 + 0.1j, 0.2]), 2), 12)
+    0.141421356237
     """
     mult = np.asarray(multipliers, dtype=complex).ravel()
     mult = mult[np.isfinite(mult)]
