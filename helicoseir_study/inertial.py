@@ -156,6 +156,127 @@ def rotation_generator(chain: ChainModel) -> sp.csc_matrix:
     return J[free][:, free].tocsc()
 
 
+def _check_arguments(
+    chain, q_ref, omega_ref, n_steps, n_segments, flow
+) -> sp.csc_matrix:
+    """Refuse bad arguments of `InertialChainShooting` (one line each); return the
+    chain's rotation generator J (the axis check needs it)."""
+    if flow not in ("engine", "python"):
+        raise ValueError(
+            f"InertialChainShooting: flow must be 'engine' or 'python', got {flow!r}"
+        )
+    if not isinstance(chain, ChainModel):
+        raise TypeError(
+            f"InertialChainShooting: chain must be a ChainModel, got {chain!r}"
+        )
+    J = rotation_generator(chain)
+    n = chain.n_dof
+    q_ref = np.asarray(q_ref, dtype=float).ravel()
+    if q_ref.shape != (n,) or not np.all(np.isfinite(q_ref)):
+        raise ValueError(
+            f"InertialChainShooting: q_ref must be {n} finite free coordinates, "
+            f"got shape {q_ref.shape}"
+        )
+    finite = isinstance(omega_ref, int | float) and math.isfinite(omega_ref)
+    if not (finite and omega_ref > 0):
+        raise ValueError(
+            f"InertialChainShooting: omega_ref must be > 0, got {omega_ref!r}"
+        )
+    for name, value in (("n_steps", n_steps), ("n_segments", n_segments)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ValueError(
+                f"InertialChainShooting: {name} must be an integer >= 1, got {value!r}"
+            )
+    if n_steps % n_segments:
+        raise ValueError(
+            f"InertialChainShooting: n_steps={n_steps} is not a multiple of "
+            f"n_segments={n_segments}"
+        )
+    if float(np.linalg.norm(J @ q_ref)) <= 1e-9 * chain.params.length:
+        raise ValueError(
+            "InertialChainShooting: q_ref lies on the axis (the straight chain): "
+            "the rotation does not act on it, so there is no phase to fix; use the "
+            "rotating-frame problem there"
+        )
+    return J
+
+
+def _segment_flows(
+    chain: ChainModel,
+    m: int,
+    steps: int,
+    rho_inf: float,
+    flow: FlowKind,
+    acceleration_scale: float,
+) -> tuple[FlowKind, list]:
+    """Return (the flow kind in use, the flow maps of the m segments of `steps` steps
+    each over T / m = 2 pi / (m omega)): the compiled engine's, or the Python one."""
+
+    def period(omega: float) -> tuple[float, float]:
+        if not (math.isfinite(omega) and omega > 0):
+            raise ValueError(f"omega must be > 0 for the inertial frame, got {omega!r}")
+        return 2.0 * math.pi / (m * omega), -2.0 * math.pi / (m * omega * omega)
+
+    if flow == "engine":
+        if not (isinstance(rho_inf, int | float) and 0.0 <= rho_inf < 1.0):
+            raise ValueError(
+                f"InertialChainShooting: rho_inf must be in [0, 1), got {rho_inf!r}"
+            )
+        try:
+            engine_flow = EngineFlow(
+                chain.model,
+                AlphaScheme(float(rho_inf)),
+                steps,
+                period=period,
+                acceleration_scale=acceleration_scale,
+            )
+        except RuntimeError as exc:  # no C compiler: the Python flow
+            logger.warning("inertial shooting: %s; using the Python flow", exc)
+        else:
+            # one compiled flow serves every segment (the system is autonomous)
+            return "engine", [engine_flow] * m
+
+    def force(q, v, omega):
+        return chain.model.force(q, v, 0.0)
+
+    def jacobians(q, v, omega):
+        return chain.jacobians(q, v, 0.0)
+
+    flows = [
+        AlphaFlow(
+            chain.M,
+            force,
+            jacobians,
+            None,
+            period,
+            n_steps=steps,
+            rho_inf=rho_inf,
+            state="full",
+            acceleration_scale=acceleration_scale,
+        )
+        for _ in range(m)
+    ]
+    return "python", flows
+
+
+def _angular_momentum_gradient(M: sp.spmatrix, J: sp.spmatrix) -> sp.csc_matrix:
+    """Return the matrix G with grad L_z(x) = G x on the state x = (q, v, c a, c abar),
+    L_z = (J q)^T M v: d/dq = J^T M v = -A v (J skew, commuting with M), d/dv = A q,
+    A = M J."""
+    n = M.shape[0]
+    A = (M @ J).tocsc()
+    Z = sp.csc_matrix((n, n))
+    return sp.bmat(
+        [
+            [None, -A, None, None],
+            [A, None, None, None],
+            [None, None, Z, None],
+            [None, None, None, Z],
+        ],
+        format="csc",
+    )
+
+
 class InertialChainShooting:
     """The chain's relative equilibria as fixed points of Phi_{2 pi / omega}.
 
@@ -201,118 +322,19 @@ class InertialChainShooting:
         multiplier_tol: float = 1e-6,
         flow: FlowKind = "engine",
     ) -> None:
-        if flow not in ("engine", "python"):
-            raise ValueError(
-                "InertialChainShooting: flow must be 'engine' or 'python', "
-                f"got {flow!r}"
-            )
-        if not isinstance(chain, ChainModel):
-            raise TypeError(
-                f"InertialChainShooting: chain must be a ChainModel, got {chain!r}"
-            )
-        self.J = rotation_generator(chain)
+        self.J = _check_arguments(chain, q_ref, omega_ref, n_steps, n_segments, flow)
         n = chain.n_dof
         q_ref = np.asarray(q_ref, dtype=float).ravel()
-        if q_ref.shape != (n,) or not np.all(np.isfinite(q_ref)):
-            raise ValueError(
-                f"InertialChainShooting: q_ref must be {n} finite free coordinates, "
-                f"got shape {q_ref.shape}"
-            )
-        if not (
-            isinstance(omega_ref, int | float)
-            and math.isfinite(omega_ref)
-            and omega_ref > 0
-        ):
-            raise ValueError(
-                f"InertialChainShooting: omega_ref must be > 0, got {omega_ref!r}"
-            )
-        for name, value in (("n_steps", n_steps), ("n_segments", n_segments)):
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(
-                    f"InertialChainShooting: {name} must be an integer >= 1, "
-                    f"got {value!r}"
-                )
-        if n_steps % n_segments:
-            raise ValueError(
-                f"InertialChainShooting: n_steps={n_steps} is not a multiple of "
-                f"n_segments={n_segments}"
-            )
-        if float(np.linalg.norm(self.J @ q_ref)) <= 1e-9 * chain.params.length:
-            raise ValueError(
-                "InertialChainShooting: q_ref lies on the axis (the straight chain): "
-                "the rotation does not act on it, so there is no phase to fix; use the "
-                "rotating-frame problem there"
-            )
         self.chain = chain
         self.n = n
         self.n_steps = int(n_steps)
         self.n_segments = int(n_segments)
         m = self.n_segments
-        steps = self.n_steps // m
         self.acceleration_scale = (2.0 * math.pi / omega_ref / self.n_steps) ** 2
-
-        def period(omega: float) -> tuple[float, float]:
-            if not (math.isfinite(omega) and omega > 0):
-                raise ValueError(
-                    f"omega must be > 0 for the inertial frame, got {omega!r}"
-                )
-            return 2.0 * math.pi / (m * omega), -2.0 * math.pi / (m * omega * omega)
-
-        self.flow_kind: FlowKind = flow
-        self.flows: list = []
-        if flow == "engine":
-            if not (isinstance(rho_inf, int | float) and 0.0 <= rho_inf < 1.0):
-                raise ValueError(
-                    f"InertialChainShooting: rho_inf must be in [0, 1), got {rho_inf!r}"
-                )
-            try:
-                engine_flow = EngineFlow(
-                    chain.model,
-                    AlphaScheme(float(rho_inf)),
-                    steps,
-                    period=period,
-                    acceleration_scale=self.acceleration_scale,
-                )
-            except RuntimeError as exc:  # no C compiler: the Python flow
-                logger.warning("inertial shooting: %s; using the Python flow", exc)
-                self.flow_kind = "python"
-            else:
-                # one compiled flow serves every segment (the system is autonomous)
-                self.flows = [engine_flow] * m
-        if self.flow_kind == "python":
-
-            def force(q, v, omega):
-                return chain.model.force(q, v, 0.0)
-
-            def jacobians(q, v, omega):
-                return chain.jacobians(q, v, 0.0)
-
-            self.flows = [
-                AlphaFlow(
-                    chain.M,
-                    force,
-                    jacobians,
-                    None,
-                    period,
-                    n_steps=steps,
-                    rho_inf=rho_inf,
-                    state="full",
-                    acceleration_scale=self.acceleration_scale,
-                )
-                for _ in range(m)
-            ]
-        A = (chain.M @ self.J).tocsc()
-        Z = sp.csc_matrix((n, n))
-        # grad L_z: d/dq = J^T M v = -A v (J skew, commuting with M), d/dv = A q.
-        grad = sp.bmat(
-            [
-                [None, -A, None, None],
-                [A, None, None, None],
-                [None, None, Z, None],
-                [None, None, None, Z],
-            ],
-            format="csc",
+        self.flow_kind, self.flows = _segment_flows(
+            chain, m, self.n_steps // m, rho_inf, flow, self.acceleration_scale
         )
+        grad = _angular_momentum_gradient(chain.M, self.J)
         self.angular_momentum_gradient = grad
         x_ref = self.state(q_ref, omega_ref)
         normal = np.concatenate([self.J @ q_ref, np.zeros(3 * n)])

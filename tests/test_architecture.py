@@ -88,10 +88,7 @@ LONG_MODULES: dict[str, str] = {}
 #: Functions over MAX_FUNCTION_LINES lines of code ("path::Class.function"), with the
 #: reason they are not split yet; remove an entry when its function is split (the test
 #: says so).
-LONG_FUNCTIONS: dict[str, str] = {
-    # the inertial problem's set-up (flows, bordering, phase condition); issue 15
-    "helicoseir_study/inertial.py::InertialChainShooting.__init__": "issue 15",
-}
+LONG_FUNCTIONS: dict[str, str] = {}
 
 #: Former module names kept as re-exports for code outside this repository.
 FORMER_NAMES: dict[str, str] = {
