@@ -247,5 +247,21 @@ def study_summary(ds: xr.Dataset) -> dict[str, Any]:
                 free_end_radius_end=float(last["free_end_radius"]),
                 stable_end=int(last["stable"]),
             )
+            entry.update(_resonance_summary(sub.isel(point=slice(0, n))))
         out["branches"].append(entry)
     return out
+
+
+def _resonance_summary(points: xr.Dataset) -> dict[str, Any]:
+    """The branch's near-resonance marks for the JSON summary: the omegas [rad s-1] of
+    the points marked ``near_resonance`` and the smallest ``resonance_distance`` [1]
+    (null where the Dataset has no such values)."""
+    if "near_resonance" not in points or "resonance_distance" not in points:
+        return {}
+    dist = np.asarray(points["resonance_distance"].values, dtype=float)
+    marked = np.asarray(points["near_resonance"].values) == 1
+    finite = dist[np.isfinite(dist)]
+    return {
+        "near_resonance_omega": [float(w) for w in points["omega"].values[marked]],
+        "resonance_distance_min": float(finite.min()) if finite.size else None,
+    }

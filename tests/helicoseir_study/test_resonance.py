@@ -290,3 +290,23 @@ def test_a_fold_off_resonance_or_no_restart_ends_the_branch():
     assert "no direct point from 3.06 rad/s on" in branch.message
     with pytest.raises(ValueError, match="margin must be > 0"):
         collect(iter_past_resonances(segment, _Shooting(), restarts, margin=0.0))
+
+
+def test_json_summary_marks_the_straight_chain_at_its_branch_points(capsys):
+    """At a branch point of the straight chain a rotating-frame frequency passes
+    through zero (the planar mode's k = 0 resonance: the linearization is singular
+    there, Kolodner's pitchfork), so --json lists each located bifurcation omega among
+    the straight chain's near-resonance omegas (the study puts a point on each branch
+    point: 1e-6 relative), with the smallest distance below the threshold."""
+    import json
+
+    from ancf_core.cli import main
+
+    assert main(["helicoseir", "--method", "direct", "--modes", "1", "--set",
+                 "n_elements=6", "--quiet", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    straight = next(b for b in summary["branches"] if b["mode"] == 0)
+    marked = np.array(straight["near_resonance_omega"])
+    assert straight["resonance_distance_min"] < RESONANCE_THRESHOLD
+    for w in summary["bifurcation_omega"]:
+        assert np.min(np.abs(marked - w)) < 1e-6 * w
