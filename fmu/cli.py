@@ -89,43 +89,6 @@ def _check_grid(md, args: argparse.Namespace) -> None:
     from ancf_core.limits import DEFAULT_LIMITS, SizeLimits
 
     exp = md.defaultExperiment
-    stop = args.stop_time if args.stop_time is not None else (
-        float(exp.stopTime) if exp is not None and exp.stopTime is not None else None)
-    step = args.step if args.step is not None else (
-        float(exp.stepSize) if exp is not None and exp.stepSize is not None else None)
-    if stop is None or step is None:
-        return
-    if step > stop:
-        raise ValueError(f"--step {step:g} s is longer than --stop-time {stop:g} s")
-    limits = SizeLimits.unlimited() if args.allow_large else DEFAULT_LIMITS
-    limits.check("max_steps", stop / step,
-                 f"--stop-time {stop:g} s at --step {step:g} s is "
-                 f"{stop / step:.3g} communication steps, which")
-
-
-def _check_parameters(md, parameters: dict[str, float], path: str) -> None:
-    """Refuse --param names that are not tunable parameters of the FMU."""
-    variables = {v.name: v for v in md.modelVariables}
-    settable = sorted(n for n, v in variables.items() if v.causality == "parameter")
-    for name in parameters:
-        var = variables.get(name)
-        if var is None:
-            raise ValueError(
-                f"--param {name}: {path!r} has no variable {name!r} "
-                f"(parameters: {', '.join(settable) or 'none'})"
-            )
-        if var.causality != "parameter":
-            raise ValueError(
-                f"--param {name}: {name!r} is an {var.causality} of {path!r}, not a "
-                f"parameter (parameters: {', '.join(settable) or 'none'})"
-            )
-
-
-def _check_grid(md, args: argparse.Namespace) -> None:
-    """Refuse a step longer than the stop time and a grid beyond the step limit."""
-    from ancf_core.limits import DEFAULT_LIMITS, SizeLimits
-
-    exp = md.defaultExperiment
     stop = args.stop_time
     if stop is None and exp is not None and exp.stopTime is not None:
         stop = float(exp.stopTime)

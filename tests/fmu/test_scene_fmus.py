@@ -134,9 +134,9 @@ def test_tuned_parameters_match_the_native_scene_built_with_them(
 def test_cli_check_compares_with_the_native_run(
     scene_fmus: dict[str, Path], capsys: pytest.CaptureFixture[str]
 ) -> None:
-    code = fmu_main(
-        ["check", str(scene_fmus["helicoseir"]), "--json", "--stop-time", "0.1"]
-    )
+    path = scene_fmus["helicoseir"]  # built on first use: its build prints the path
+    capsys.readouterr()
+    code = fmu_main(["check", str(path), "--json", "--stop-time", "0.1"])
     report = json.loads(capsys.readouterr().out)
     assert code == 0, report
     assert report["problems"] == []
