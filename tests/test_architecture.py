@@ -298,6 +298,32 @@ def test_no_private_names_across_packages(package):
     assert not bad, f"private names imported from another package: {bad}"
 
 
+def test_no_name_defined_twice_in_one_scope():
+    # a second def of the same name silently replaces the first (fmu/cli.py carried two
+    # copies of two checks, the first dead); properties' setters are decorated, not
+    # re-defined plain functions, so they are left out
+    def plain(node):
+        defs = ast.FunctionDef | ast.AsyncFunctionDef | ast.ClassDef
+        return isinstance(node, defs) and not any(
+            isinstance(d, ast.Attribute) for d in node.decorator_list
+        )
+
+    twice = []
+    for name, path in MODULES.items():
+        scopes = [("", ast.parse(path.read_text(encoding="utf-8")).body)]
+        while scopes:
+            where, body = scopes.pop()
+            seen: set[str] = set()
+            for node in body:
+                if isinstance(node, ast.ClassDef):
+                    scopes.append((f"{where}{node.name}.", node.body))
+                if plain(node):
+                    if node.name in seen:
+                        twice.append(f"{name}:{where}{node.name}")
+                    seen.add(node.name)
+    assert not twice, f"defined twice (the first is dead): {twice}"
+
+
 def test_module_length():
     lengths = {
         str(path.relative_to(ROOT)): len(path.read_text(encoding="utf-8").splitlines())
