@@ -111,7 +111,11 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="print a JSON summary (points, completed, failed, store) on stdout",
     )
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--quiet",
+        action="store_true",
+        help="no progress (a bar on a terminal, plain lines on a pipe)",
+    )
     p.add_argument(
         "--allow-large",
         action="store_true",
@@ -286,13 +290,16 @@ def _check_request(args: argparse.Namespace, study: SweepStudy, fixed: dict) -> 
 
 
 class _Bar:
-    """The progress callback: a tqdm bar on stderr (none with ``--quiet``), and the
-    dashboard address; with ``sigint``, a deferred Ctrl-C cancels the sweep."""
+    """The progress callback: a tqdm bar on stderr when it is a terminal, plain lines
+    (``sweep: DONE/TOTAL points (FAILED failed)``, at most one per tenth of the grid)
+    when it is piped or redirected, none with ``--quiet``; the dashboard address; with
+    ``sigint``, a deferred Ctrl-C cancels the sweep."""
 
     def __init__(self, quiet: bool, sigint: DeferredInterrupt | None):
         self.quiet, self.sigint = quiet, sigint
         self.started = False
         self.bar = None
+        self.next_line = 0  # the plain lines' next count of points
 
     def __call__(self, event: SweepProgress) -> None:
         from tqdm import tqdm
@@ -303,7 +310,7 @@ class _Bar:
             self.started = True
             if event.dashboard:
                 sys.stderr.write(f"Dask dashboard: {event.dashboard}\n")
-            if not self.quiet:
+            if not self.quiet and sys.stderr.isatty():
                 self.bar = tqdm(
                     total=event.total,
                     initial=event.done,
@@ -312,10 +319,24 @@ class _Bar:
                     file=sys.stderr,
                     dynamic_ncols=True,
                 )
+            elif not self.quiet:
+                self._line(event)
             return
         if self.bar is not None:
             self.bar.set_postfix_str(f"failed {event.failed}", refresh=False)
             self.bar.update(1)
+        elif not self.quiet:
+            self._line(event)
+
+    def _line(self, event: SweepProgress) -> None:
+        """One plain progress line per tenth of the grid (and the first and last)."""
+        if event.done >= self.next_line or event.done == event.total:
+            sys.stderr.write(
+                f"sweep: {event.done}/{event.total} points ({event.failed} failed)\n"
+            )
+            sys.stderr.flush()
+            step = max(1, event.total // 10)
+            self.next_line = (event.done // step + 1) * step
 
     def close(self) -> None:
         if self.bar is not None:

@@ -388,3 +388,20 @@ def test_library_is_given_the_study_not_its_name(tmp_path):
     with pytest.raises(ValueError, match="'simulate': expected a SweepStudy"):
         run_sweep("simulate", GRID, tmp_path / "s", FIXED, scheduler=IN_PROCESS)
     assert not (tmp_path / "s").exists()
+
+
+def test_piped_sweep_progress_is_plain_lines(tmp_path):
+    # issue 14: progress on a pipe is plain lines (no tqdm carriage returns), the first
+    # at 0 of N and the last at N of N
+    store = tmp_path / "store"
+    proc = subprocess.run(
+        [sys.executable, "-m", "ancf_core.cli", "sweep", "simulate", "pendulum",
+         "--grid", "n_elements=1:3:3", "--set", "t_end=0.01",
+         "--scheduler", "in-process", "-o", str(store)],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "\r" not in proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.startswith("sweep: ")]
+    assert lines[0] == "sweep: 0/3 points (0 failed)", proc.stderr
+    assert lines[-1] == "sweep: 3/3 points (0 failed)", proc.stderr
