@@ -56,7 +56,7 @@ from ancf_core.atomic import atomic_path, write_text  # noqa: E402
 from ancf_core.cli.sweep_studies import STUDIES  # noqa: E402
 from ancf_core.results import write_netcdf  # noqa: E402
 from ancf_core.sweep import IN_PROCESS, SweepStore, run_sweep  # noqa: E402
-from ancf_core.sweep.schedule import LOCAL_CLUSTER_CONFIG  # noqa: E402
+from ancf_core.sweep.schedule import local_cluster_client  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 G = 9.81  # [m s-2]; mu = 1 kg/m, L = 1 m: EI [N m2] = ratio * mu g L^3
@@ -110,21 +110,8 @@ def default_cluster(workers: int):
 
 def cluster_start_time(workers: int) -> float:
     """Return the wall time [s] to start and stop the sweep's LocalCluster."""
-    import dask
-    from dask.distributed import Client, LocalCluster
-
     t0 = time.perf_counter()
-    with (
-        dask.config.set(LOCAL_CLUSTER_CONFIG),
-        LocalCluster(
-            n_workers=workers,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=":0",
-            silence_logs=logging.ERROR,
-        ) as cluster,
-        Client(cluster) as client,
-    ):
+    with local_cluster_client(workers) as client:
         client.wait_for_workers(workers)
     return time.perf_counter() - t0
 

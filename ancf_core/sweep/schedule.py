@@ -123,7 +123,7 @@ LOCAL_CLUSTER_CONFIG: dict[str, Any] = {
 @contextlib.contextmanager
 def _dask_client(scheduler: Any, workers: int) -> Iterator[Any]:
     """Yield a Client: of ``scheduler`` (address or Client) or of a new LocalCluster."""
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client
 
     if isinstance(scheduler, Client):
         yield scheduler
@@ -135,7 +135,16 @@ def _dask_client(scheduler: Any, workers: int) -> Iterator[Any]:
         finally:
             client.close()
         return
+    with local_cluster_client(workers) as client:
+        yield client
+
+
+@contextlib.contextmanager
+def local_cluster_client(workers: int) -> Iterator[Any]:
+    """Yield a Client of the sweep's own LocalCluster of ``workers`` processes
+    (`LOCAL_CLUSTER_CONFIG`), closed on exit."""
     import dask
+    from dask.distributed import Client, LocalCluster
 
     # One thread per worker process: the study code is single-threaded Python/CasADi,
     # and threads would share the GIL.  ":0": a free port, never another user's 8787.
