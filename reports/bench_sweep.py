@@ -42,7 +42,6 @@ import argparse  # noqa: E402
 import contextlib  # noqa: E402
 import csv  # noqa: E402
 import heapq  # noqa: E402
-import logging  # noqa: E402
 import resource  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
@@ -90,18 +89,7 @@ def makespan(costs: list[float], workers: int) -> float:
 @contextlib.contextmanager
 def default_cluster(workers: int):
     """Yield a Client of a LocalCluster with Dask's default settings."""
-    from dask.distributed import Client, LocalCluster
-
-    with (
-        LocalCluster(
-            n_workers=workers,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=":0",
-            silence_logs=logging.ERROR,
-        ) as cluster,
-        Client(cluster) as client,
-    ):
+    with local_cluster_client(workers, config={}) as client:
         yield client
     # The nanny sets its spawn environment in this process too (distributed's
     # pre-spawn-environ): keep it out of later runs.

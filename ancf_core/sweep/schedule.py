@@ -140,16 +140,19 @@ def _dask_client(scheduler: Any, workers: int) -> Iterator[Any]:
 
 
 @contextlib.contextmanager
-def local_cluster_client(workers: int) -> Iterator[Any]:
-    """Yield a Client of the sweep's own LocalCluster of ``workers`` processes
-    (`LOCAL_CLUSTER_CONFIG`), closed on exit."""
+def local_cluster_client(
+    workers: int, config: Mapping[str, Any] = LOCAL_CLUSTER_CONFIG
+) -> Iterator[Any]:
+    """Yield a Client of the sweep's own LocalCluster of ``workers`` processes, closed
+    on exit; ``config``: the Dask settings (`LOCAL_CLUSTER_CONFIG`; ``{}``: Dask's
+    defaults, as reports/bench_sweep.py compares)."""
     import dask
     from dask.distributed import Client, LocalCluster
 
     # One thread per worker process: the study code is single-threaded Python/CasADi,
     # and threads would share the GIL.  ":0": a free port, never another user's 8787.
     with (
-        dask.config.set(LOCAL_CLUSTER_CONFIG),
+        dask.config.set(dict(config)),
         LocalCluster(
             n_workers=workers,
             threads_per_worker=1,
