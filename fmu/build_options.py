@@ -25,7 +25,9 @@ __all__ = [
     "NEWTON_ITERATIONS",
     "RHO_INF",
     "TORQUE_INPUT",
+    "INTEGRATOR_OPTIONS",
     "build_option",
+    "integrator_defaults",
     "describe",
     "parse_build_options",
 ]
@@ -50,6 +52,16 @@ NEWTON_ITERATIONS = Parameter(
     "newton_iterations", 20, "1", "most Newton iterations per substep",
     kind="int", bound=Bounds(1, 1000),
 )
+
+
+#: The integrator's build options every scene FMU takes, by name.
+INTEGRATOR_OPTIONS: dict[str, Parameter] = {p.name: p for p in (MAX_STEP, RHO_INF)}
+
+
+def integrator_defaults(max_step: float) -> dict[str, float]:
+    """Return the integrator options' values before any build option: the scene's
+    ``max_step`` [s] and `RHO_INF`'s default."""
+    return {MAX_STEP.name: max_step, RHO_INF.name: RHO_INF.default}
 
 
 def build_option(parameter: Parameter, value: Any) -> Any:

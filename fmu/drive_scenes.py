@@ -21,7 +21,13 @@ import casadi as ca
 import numpy as np
 
 from ancf_core.parameters import Parameter
-from fmu.build_options import MAX_STEP, RHO_INF, TORQUE_INPUT, build_option, describe
+from fmu.build_options import (
+    INTEGRATOR_OPTIONS,
+    TORQUE_INPUT,
+    build_option,
+    describe,
+    integrator_defaults,
+)
 from fmu.engine_c import _CONFIG, _CONFIG_JUMP, _engine_c
 from fmu.engine_scenes import EngineStepModel, _interface_functions, _xml_safe
 from fmu.scene_io import (
@@ -95,22 +101,20 @@ def _drive_options(
     )
     opts: dict[str, Any] = dict(io.build)
     check = {k: float(d) for k, (_, d) in io.check_options.items()}
-    max_step, rho_inf = io.max_step, 0.8
+    integ = integrator_defaults(io.max_step)
     for name, value in options.items():
         if name not in allowed:
             raise ValueError(
                 f"scene {scene!r} has no build option {name!r} "
                 f"(allowed: {', '.join(allowed)})"
             )
-        if name == "max_step":
-            max_step = build_option(MAX_STEP, value)
-        elif name == "rho_inf":
-            rho_inf = build_option(RHO_INF, value)
+        if name in INTEGRATOR_OPTIONS:
+            integ[name] = build_option(INTEGRATOR_OPTIONS[name], value)
         elif name in own:
             check[name] = float(build_option(own[name], value))
         else:
             opts[name] = numeric[name].convert(value)
-    return opts, check, max_step, rho_inf
+    return opts, check, integ["max_step"], integ["rho_inf"]
 
 
 def build_drive_scene(

@@ -36,10 +36,10 @@ from numpy.typing import NDArray
 from ancf_core.parameters import Parameter
 from fmu.build_options import (
     BUILD_TAG,
-    MAX_STEP,
-    RHO_INF,
+    INTEGRATOR_OPTIONS,
     build_option,
     describe,
+    integrator_defaults,
     parse_build_options,
 )
 from fmu.engine_c import _CONFIG, _engine_c
@@ -101,7 +101,7 @@ def _split_options(
         (set(numeric) - driven) | {"max_step", "rho_inf"} | set(io.make_options)
     )
     opts: dict[str, Any] = {**io.build, **io.make_options}
-    max_step, rho_inf = io.max_step, 0.8
+    integ = integrator_defaults(io.max_step)
     for name, value in options.items():
         if name not in allowed:
             why = (
@@ -113,15 +113,13 @@ def _split_options(
                 f"scene {scene!r} has no build option {name!r}{why} "
                 f"(allowed: {', '.join(allowed)})"
             )
-        if name == "max_step":
-            max_step = build_option(MAX_STEP, value)
-        elif name == "rho_inf":
-            rho_inf = build_option(RHO_INF, value)
+        if name in INTEGRATOR_OPTIONS:
+            integ[name] = build_option(INTEGRATOR_OPTIONS[name], value)
         elif name in io.make_options:
             opts[name] = build_option(_make_option(name, io.make_options[name]), value)
         else:
             opts[name] = numeric[name].convert(value)
-    return opts, max_step, rho_inf
+    return opts, integ["max_step"], integ["rho_inf"]
 
 
 def _make(spec, io: SceneIO, values: Mapping[str, Any]):
