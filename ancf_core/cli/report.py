@@ -11,6 +11,10 @@ the load and the date (``reports/_common.py``).  The README is assembled only fr
 sidecars of this run; sidecars of other runs in the directory are left out and named.
 ``ancf report --assemble`` rebuilds the README from the sidecars present and refuses when
 they come from more than one run.
+
+``--jobs N`` runs up to N report scripts at once (each its own process); the benchmarks
+(``bench_*.py``), whose timings need a quiet machine, always run one at a time after every
+other script has finished, and a script listed in ``AFTER`` waits for the scripts it reads.
 """
 
 from __future__ import annotations
@@ -20,12 +24,13 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 import time
 import uuid
 from pathlib import Path
 
 from ancf_core.atomic import check_output_directory, write_text
-from ancf_core.cli.types import positive_float
+from ancf_core.cli.types import positive_float, positive_int
 
 #: Report scripts in run order: (file name, what it makes, part of the --quick set).  A
 #: missing script is listed as missing in the README, not silently dropped.  The quick
@@ -57,6 +62,17 @@ REPORT_SCRIPTS: tuple[tuple[str, str, bool], ...] = (
     ("bench_fmu.py", "FMU doStep cost", False),
     ("bench_sweep.py", "sweep speed-up", False),
 )
+
+
+#: Scripts that read another script's outputs: they start only after those have ended.
+AFTER: dict[str, tuple[str, ...]] = {
+    "helicoseir_two_parameter.py": ("sweep_bifurcation.py",),
+}
+
+
+def is_benchmark(name: str) -> bool:
+    """Return True for a benchmark script (run alone: its timings need a quiet machine)."""
+    return name.startswith("bench_")
 
 
 #: Environment variable carrying the run id to the scripts (read by reports/_common.py).
@@ -95,6 +111,9 @@ def add_report_parser(sub) -> None:
                    help="seconds allowed per script (default 3600)")
     p.add_argument("--scripts", type=Path, default=None, metavar="DIR",
                    help="directory of the report scripts (default: the checkout's reports/)")
+    p.add_argument("--jobs", type=positive_int, default=1, metavar="N",
+                   help="run up to N non-benchmark scripts at once (default 1); the "
+                        "benchmarks always run alone, after the others")
     p.add_argument("--assemble", action="store_true",
                    help="run no script: rebuild README.md from the sidecars present, "
                         "refusing sidecars of more than one run")
@@ -116,7 +135,8 @@ def run_report(args: argparse.Namespace) -> int:
     run_id = f"{time.strftime('%Y%m%dT%H%M%SZ', time.gmtime())}-{uuid.uuid4().hex[:8]}"
     command = " ".join(["ancf", *sys.argv[1:]]) if Path(sys.argv[0]).name == "ancf" \
         else " ".join(["ancf report", *(["--quick"] if args.quick else []),
-                       *(["--only", *args.only] if args.only else [])])
+                       *(["--only", *args.only] if args.only else []),
+                       *(["--jobs", str(args.jobs)] if args.jobs > 1 else [])])
     env = {**os.environ, RUN_ID_ENV: run_id, "ANCF_REPORT_COMMAND": command}
     started = time.time()
     known = [name for name, _, _ in REPORT_SCRIPTS]
@@ -124,7 +144,7 @@ def run_report(args: argparse.Namespace) -> int:
         unknown = [s for s in args.only if s not in known]
         if unknown:
             raise ValueError(f"unknown report script(s) {unknown} (known: {', '.join(known)})")
-    results = []
+    results, tasks = [], []
     for name, what, in_quick in REPORT_SCRIPTS:
         if args.only and name not in args.only:
             continue
@@ -138,18 +158,10 @@ def run_report(args: argparse.Namespace) -> int:
         cmd = [sys.executable, str(script), "--out", str(out)]
         if args.quick and in_quick:
             cmd.append("--quick")
-        sys.stderr.write(f"ancf report: {name} ...\n")
-        t0 = time.perf_counter()
-        try:
-            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=args.timeout,
-                                  cwd=src, env=env)
-            status = "ok" if proc.returncode == 0 else f"failed (exit {proc.returncode})"
-            err = proc.stderr.strip().splitlines()[-1:] if proc.returncode else []
-        except subprocess.TimeoutExpired:
-            status, err = f"timed out after {args.timeout:.0f} s", []
-        dt = time.perf_counter() - t0
-        results.append((name, what, status, dt, err[0] if err else ""))
-        sys.stderr.write(f"ancf report: {name} {status} ({dt:.1f} s)\n")
+        tasks.append((name, what, cmd))
+    results += run_scripts(tasks, jobs=args.jobs, timeout=args.timeout, cwd=src, env=env)
+    order = {name: i for i, (name, _, _) in enumerate(REPORT_SCRIPTS)}
+    results.sort(key=lambda r: order[r[0]])
     cars = [c for c in load_sidecars(out) if run_of(c) == run_id]
     others = sorted(c["name"] for c in load_sidecars(out) if run_of(c) != run_id)
     for name in others:
@@ -164,6 +176,91 @@ def run_report(args: argparse.Namespace) -> int:
     failed = [r for r in results if r[2] not in ("ok", "missing", "skipped (--quick)")]
     print(f"wrote {readme}")
     return 1 if failed or missing_files else 0
+
+
+def run_scripts(tasks: list[tuple[str, str, list[str]]], *, jobs: int, timeout: float,
+                cwd: Path, env: dict) -> list[tuple[str, str, str, float, str]]:
+    """Run the report scripts, up to ``jobs`` at once, benchmarks alone and last.
+
+    Parameters
+    ----------
+    tasks : list of (name, what, command) -- in REPORT_SCRIPTS order
+    jobs : int -- most scripts running at once (benchmarks: always one)
+    timeout : float -- seconds allowed per script [s]
+    cwd, env : the scripts' working directory and environment
+
+    Returns
+    -------
+    list of (name, what, status, wall time [s], last stderr line of a failure)
+    """
+    pending = [t for t in tasks if not is_benchmark(t[0])]
+    benches = [t for t in tasks if is_benchmark(t[0])]
+    names = {t[0] for t in tasks}
+    running: dict[str, tuple[subprocess.Popen, float, str, Path]] = {}
+    done: dict[str, tuple[str, str, str, float, str]] = {}
+
+    def start(task) -> None:
+        name, what, cmd = task
+        sys.stderr.write(f"ancf report: {name} ...\n")
+        # stderr to a temporary file, not a pipe: a pipe left unread blocks a chatty script
+        err_path = Path(tempfile.mkstemp(prefix=f"ancf-report-{name}-", suffix=".err")[1])
+        with open(err_path, "w") as err:
+            proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=err, text=True,
+                                    cwd=cwd, env=env)
+        running[name] = (proc, time.perf_counter(), what, err_path)
+
+    def finish(name: str, code: int | None) -> None:
+        proc, t0, what, err_path = running.pop(name)
+        dt = time.perf_counter() - t0
+        if code is None:
+            proc.kill()
+            proc.wait()
+            status, last = f"timed out after {timeout:.0f} s", ""
+        else:
+            status = "ok" if code == 0 else f"failed (exit {code})"
+            tail = err_path.read_text(errors="replace").strip().splitlines()[-1:]
+            last = tail[0] if code and tail else ""
+        err_path.unlink(missing_ok=True)
+        done[name] = (name, what, status, dt, last)
+        sys.stderr.write(f"ancf report: {name} {status} ({dt:.1f} s)\n")
+
+    def ready(task) -> bool:
+        return all(dep in done or dep not in names for dep in AFTER.get(task[0], ()))
+
+    def poll(limit: int) -> None:
+        """Wait until fewer than ``limit`` scripts run, reaping finished ones."""
+        while len(running) >= limit:
+            for name, (proc, t0, _, _) in list(running.items()):
+                code = proc.poll()
+                if code is not None:
+                    finish(name, code)
+                elif time.perf_counter() - t0 > timeout:
+                    finish(name, None)
+            if len(running) >= limit:
+                time.sleep(0.2)
+
+    try:
+        while pending:
+            task = next((t for t in pending if ready(t)), None)
+            if task is None:  # every pending script waits for a running one
+                if not running:
+                    raise RuntimeError("ancf report: scripts wait for scripts that never "
+                                       f"ran: {[t[0] for t in pending]}")
+                poll(len(running))
+                continue
+            pending.remove(task)
+            poll(jobs)
+            start(task)
+        poll(1)
+        for task in benches:
+            start(task)
+            poll(1)
+    finally:  # Ctrl-C or an error: no report script left running behind
+        for proc, _, _, err_path in list(running.values()):
+            proc.kill()
+            proc.wait()
+            err_path.unlink(missing_ok=True)
+    return list(done.values())
 
 
 def run_of(car: dict) -> str | None:
