@@ -1,150 +1,39 @@
-"""Benchmark: time-integration cost at a given accuracy, and cost per step against mesh size.
+"""Benchmark: ancf's default time integration against Exudyn, and the rotating strip.
 
-``generated_alpha`` is the compiled generated generalized-alpha step (10 steps per C
-call) with Newton on ``Model.tangent_function``; ``generated_alpha_ad`` the same with AD
-of the force graph instead.
+1. ``pendulum`` (Berzeri-Shabana, 32 and 64 elements, h = 5e-4 and 2.5e-4 s, 1 s):
+   ancf's default integrator (the compiled generalized-alpha, ``CompiledAlpha``) and
+   Exudyn's ``SolveDynamic`` on the same mesh, step, rho_inf = 0.8 and quadrature; CPU of
+   the solve alone (medians of interleaved runs), tip errors against ancf's engine at h/16
+   on the same mesh, Newton iterations, tangents and factorizations (target: ancf / Exudyn
+   <= 0.5).
+2. Cost per step against the number of elements (32..256, h = 5e-4 s) for both codes, with
+   the log-log slope.
+3. ``ancf simulate rotating_strip`` with its defaults over 10 s: CPU / simulated time (the
+   paper: about 450 on a 1.7 GHz Pentium 4; target <= 0.05) and the tip error against the
+   same mesh at a fixed step of 2e-4 s.
+4. The rotating strip under mesh refinement (4..24 elements against 48, rtol 1e-6): the
+   tip errors, the observed order, and the ratio of the strip's weight to its
+   lateral-torsional buckling load (computed, ``buckling_ratio``).
 
-The generated step is left out on ``rotating_strip``: compiling its step Function (112
-DOF, thin 3D beams) takes several minutes (393 s measured with AD of the force graph),
-more than this benchmark's budget; see the pendulum for its per-step gain.
+All numbers come from this one run, so ratios are meaningful on a shared machine; absolute
+CPU times are not.  Writes ``bench_simulate.csv``, ``bench_simulate.md``,
+``bench_simulate_scaling.png`` and the sidecar ``bench_simulate.figures.json``.
 
-1. ``rotating_strip`` with 16 elements: CPU time / simulated time of the cheapest
-   setting of each integrator that reaches 1e-3 relative accuracy of the tip position
-   (the paper: about 450 on a 1.7 GHz Pentium 4; target < 0.05).  Accuracy against the
-   same 16-element mesh integrated by generalized-alpha at dt = 2.5e-4 s (the
-   time-integration error; the mesh error is the adequacy study's business), over the
-   2 s spin-up to 5 rpm.
-2. ``pendulum`` with 16 elements, 1 s: CPU time of the cheapest setting of each
-   integrator reaching 1e-4 relative tip accuracy (reference: the same mesh, CVODES
-   rtol 1e-8).
-3. Cost per step against the number of elements (8..256) on the planar cantilever
-   (small free vibration from its first mode): generalized-alpha (sparse LU of the
-   banded iteration matrix) and RK4 (sparse M solve), with the log-log slope.
-
-The error is max_k |r_tip(t_k) - r_ref(t_k)| / max_k |r_ref(t_k)| on 50 output
-intervals.  Settings of one integrator run from cheap to expensive and stop at the first
-that reaches the target.  All numbers come from this one run, so ratios between
-integrators are meaningful on a shared machine; absolute CPU times are not.
-Writes ``bench_simulate.csv``, ``bench_simulate.md``, ``bench_simulate_scaling.png``.
-
-``--strip`` runs only a focused section on ``rotating_strip`` (about 15 min, more when
-the generated step is not compiled yet) and replaces it in ``bench_simulate.md``:
-
-4. The generated step (``generated_alpha``, compiled, 10 steps per call; full Newton,
-   and modified Newton with one iteration matrix per step) on the 16 elements at
-   dt = 2e-3 s, the Python generalized-alpha's cheapest setting at 1e-3:
-   CPU / simulated of a run with the compiled library already cached, the compile wall
-   time (first run's wall time minus the second's), errors against both references.
-5. Mesh: the Python generalized-alpha at dt = 2e-3 s (1e-3 s where Newton fails) with
-   2..16 elements against the 24-element reference (mesh plus time error): the fewest
-   elements within 1e-3.
-
-Writes ``bench_simulate_strip.csv``.
-
-Run: python reports/bench_simulate.py [--quick] [--out DIR] [--strip]
+Run: python reports/bench_simulate.py [--quick] [--out DIR]  (needs the bench extra)
 """
 
 from __future__ import annotations
 
 import csv
 import io
-import dataclasses
 
 import numpy as np
 from _common import parse_args, plt, provenance_line, save_figure, write_sidecar
-from work_precision import METHODS, Case, build, reference, relative_error, run_once
 
 from ancf_core.atomic import write_text
 from ancf_core.scenes import get_scene
 from ancf_core.solvers.engine.integrator import CompiledAlpha
-from ancf_core.solvers.integrators import ExplicitRungeKutta, GeneralizedAlpha
 from ancf_core.solvers.simulate import simulate
-
-STRIP = Case("rotating_strip", {"t_end": 2.0}, "n_elements", (16,), 2.0, {},
-             reference_mesh=24, reference_rtol=0.0, reference_method="generalized_alpha",
-             reference_dt=2.5e-4)
-PENDULUM = Case("pendulum", {}, "n_elements", (16,), 1.0, {}, reference_mesh=32,
-                reference_rtol=1e-8)
-
-STRIP_SETTINGS = {
-    "generalized_alpha": (1e-2, 5e-3, 2e-3, 1e-3),
-    "generalized_alpha_adaptive": (1e-3, 1e-4),
-    "rk4": (1e-4,),
-    "cvodes": (1e-3,),
-}
-PENDULUM_SETTINGS = {
-    "generalized_alpha": (1e-3, 5e-4, 2.5e-4, 1.25e-4),
-    "generalized_alpha_adaptive": (1e-5, 1e-6, 1e-7),
-    "generated_alpha": (5e-4, 2.5e-4, 1.25e-4, 6.25e-5),
-    "generated_alpha_ad": (5e-4, 2.5e-4, 1.25e-4, 6.25e-5),
-    "rk4": (4e-3, 2e-3, 1e-3),
-    "dopri5": (1e-5, 1e-6, 1e-7),
-    "idas": (1e-5, 1e-6),
-    "cvodes": (1e-5, 1e-6, 1e-7),
-}
-
-
-class WithoutTangent:
-    """A system that hides ``tangent_function``: the generated step then uses AD of the
-    force graph (the comparison the symbolic tangent is for)."""
-
-    def __init__(self, system) -> None:
-        self._system = system
-
-    def __getattr__(self, name):
-        if name == "tangent_function":
-            raise AttributeError(name)
-        return getattr(self._system, name)
-
-
-def cheapest(case: Case, n_mesh: int, settings, target: float, out, budget: float):
-    """Return one row per integrator: the first (cheapest) setting reaching ``target``.
-
-    ``generated_alpha_ad`` is the generated step without the model's tangent_function.
-    """
-    ref = reference(case, out, n_mesh)
-    sm0 = build(case, n_mesh)
-    rows = []
-    for method, values in settings.items():
-        sm = sm0
-        if method == "generated_alpha_ad":
-            sm = dataclasses.replace(sm0, model=WithoutTangent(sm0.model))
-        make, kind = METHODS[method.removesuffix("_ad")]
-        row = {"scene": case.scene, "n_elements": n_mesh, "method": method,
-               "setting": kind, "value": np.nan, "error": np.nan, "cpu_time": np.nan,
-               "cpu_per_simulated": np.nan, "status": "not reached"}
-        for value in sorted(values, reverse=True):
-            r = run_once(sm, make(), case.t_end, case.n_output, budget=budget,
-                         **{kind: value})
-            err = relative_error(r["tips"], ref) if r["kind"] == "ok" else np.nan
-            print(f"{case.scene} {method} {kind}={value:g}: err={err:.3g} "
-                  f"cpu={r['cpu_time']:.3g} s {r['kind']}", flush=True)
-            row.update(value=value, error=err, cpu_time=r["cpu_time"],
-                       cpu_per_simulated=r["cpu_time"] / case.t_end,
-                       status="reached" if err <= target else r["kind"])
-            if err <= target or r["kind"] == "budget":
-                break
-        rows.append(row)
-    return rows
-
-
-def cost_per_step(sizes, n_steps: int) -> list[dict]:
-    """Return CPU time per step of generalized-alpha and RK4 on the cantilever."""
-    spec = get_scene("cantilever")
-    rows = []
-    for n in sizes:
-        sm = spec.make({"n_elements": n, "initial_mode": 1, "initial_amplitude": 1e-3})
-        row = {"n_elements": n, "n_dof": sm.model.n_dof}
-        for name, integ, dt in (("generalized_alpha", GeneralizedAlpha(rho_inf=0.8), 1e-3),
-                                ("rk4", ExplicitRungeKutta(method="rk4"), 1e-7)):
-            tr = simulate(sm.model, integ, n_steps * dt, dt=dt,
-                          initial_state=sm.initial_state)
-            row[f"{name}_us_per_step"] = 1e6 * tr.stats.cpu_time / max(tr.stats.steps, 1)
-            row[f"{name}_status"] = tr.status
-        print(f"n={n}: GA {row['generalized_alpha_us_per_step']:.0f} us/step, "
-              f"RK4 {row['rk4_us_per_step']:.0f} us/step", flush=True)
-        rows.append(row)
-    return rows
 
 
 def slope(x, y) -> float:
@@ -439,118 +328,6 @@ def main() -> None:
                       f"Exudyn {s_e:.2f}."}], order=43)
 
 
-STRIP_MESHES = (2, 3, 4, 6, 8, 12, 16)
-#: generated-step variants of the --strip section: name -> GeneratedGeneralizedAlpha options
-GENERATED_VARIANTS = {
-    "generated_alpha (full Newton, 4 iterations)": {"element_tangent": "kernel"},
-    "generated_alpha (modified Newton, 6 iterations, 1 matrix)":
-        {"newton_iterations": 6, "jacobian_updates": 1, "element_tangent": "kernel"},
-}
-
-
-def strip_study(out, budget: float = 120.0) -> tuple[list[dict], list[str]]:
-    """Return rows and markdown lines of the focused rotating_strip section."""
-    import tempfile
-    import time
-
-    from ancf_core.solvers.integrators import GeneratedGeneralizedAlpha
-
-    ref24 = reference(STRIP, out)
-    ref16 = reference(STRIP, out, 16)
-    rows = []
-    sm = build(STRIP, 16)
-    # a fresh compile cache: the first run compiles, the second finds the libraries
-    cache = tempfile.TemporaryDirectory()
-    for variant, opts in GENERATED_VARIANTS.items():
-        for attempt in ("compile", "cached"):
-            w0 = time.perf_counter()
-            integ = GeneratedGeneralizedAlpha(rho_inf=0.8, steps_per_call=10,
-                                              cache_dir=cache.name, **opts)
-            r = run_once(sm, integ, STRIP.t_end, STRIP.n_output, dt=2e-3, budget=budget)
-            rows.append({"study": "generated", "n_elements": 16, "method": variant,
-                         "dt": 2e-3, "attempt": attempt,
-                         "wall_time": time.perf_counter() - w0, "cpu_time": r["cpu_time"],
-                         "error_time": relative_error(r["tips"], ref16),
-                         "error_total": relative_error(r["tips"], ref24),
-                         "status": r["kind"], "t_reached": r["t_reached"]})
-            print(rows[-1], flush=True)
-    for n in STRIP_MESHES:
-        sm = build(STRIP, n)
-        for dt in (2e-3, 1e-3):
-            r = run_once(sm, GeneralizedAlpha(rho_inf=0.8), STRIP.t_end, STRIP.n_output,
-                         dt=dt, budget=budget)
-            rows.append({"study": "mesh", "n_elements": n, "method": "generalized_alpha",
-                         "dt": dt, "attempt": "", "wall_time": np.nan,
-                         "cpu_time": r["cpu_time"], "error_time": np.nan,
-                         "error_total": relative_error(r["tips"], ref24),
-                         "status": r["kind"], "t_reached": r["t_reached"]})
-            print(rows[-1], flush=True)
-            if r["kind"] == "ok":
-                break
-    cache.cleanup()
-    gen = {(r["method"], r["attempt"]): r for r in rows if r["study"] == "generated"}
-    ok = [r for r in rows if r["study"] == "mesh" and r["error_total"] <= 1e-3]
-    fewest = min((r["n_elements"] for r in ok), default=None)
-    lines = [
-        "## rotating_strip: generated step, and the elements the 1e-3 target needs", "",
-        provenance_line(), "",
-        "`python reports/bench_simulate.py --strip`; same references as above "
-        "(time: the 16-element mesh at dt = 2.5e-4 s; total: 24 elements at dt = "
-        "2.5e-4 s), 2 s spin-up to 5 rpm, relative tip error on 50 output intervals.", "",
-        "| integrator | elements | dt [s] | time error | total error | CPU [s] | "
-        "CPU / simulated | status |", "|---|---:|---:|---:|---:|---:|---:|---|",
-    ]
-    for variant in GENERATED_VARIANTS:
-        k = gen[variant, "cached"]
-        lines.append(
-            f"| {variant}, library cached | 16 | {k['dt']:g} | {k['error_time']:.2g} | "
-            f"{k['error_total']:.2g} | {k['cpu_time']:.3g} | "
-            f"{k['cpu_time'] / STRIP.t_end:.3g} | {k['status']} |")
-    compile_s = ", ".join(
-        f"{gen[v, 'compile']['wall_time'] - gen[v, 'cached']['wall_time']:.0f} s"
-        for v in GENERATED_VARIANTS)
-    lines += [
-        "", f"Compiling the generated step (the one-step Function, which the 10-step "
-        f"mapaccum calls; Newton on `Model.tangent_function('kernel')`, whose 14 x 14 "
-        f"Beam3D tangent kernel is one large SX function) took "
-        f"{compile_s} wall time (first run minus second, in the order of the table; "
-        "gcc's CPU time is not in the Python process's CPU time); it is cached by "
-        "content hash afterwards. The integrator's default element_tangent='auto' "
-        "takes forward derivatives of the force kernel for Beam3D instead (less C, a "
-        "faster compile, more CPU per step; not measured in this run). Python "
-        "generalized-alpha on the same 16 elements at "
-        "dt = 2e-3 s: the last row of the mesh table below.", "",
-        "Python generalized-alpha against the 24-element reference (mesh plus time error; "
-        "dt = 1e-3 s only where dt = 2e-3 s failed):", "",
-        "| elements | dt [s] | total error | CPU [s] | status | t reached [s] |",
-        "|---:|---:|---:|---:|---|---:|",
-    ]
-    lines += [f"| {r['n_elements']} | {r['dt']:g} | {r['error_total']:.2g} | "
-              f"{r['cpu_time']:.3g} | {r['status']} | {r['t_reached']:.3g} |"
-              for r in rows if r["study"] == "mesh"]
-    lines += ["", "Fewest elements within 1e-3 of the 24-element reference: "
-              + (f"{fewest}." if fewest is not None else
-                 f"none of {', '.join(map(str, STRIP_MESHES))}.")]
-    return rows, lines + [""]
-
-
-def strip_main() -> None:
-    args = parse_args(__doc__.splitlines()[0])
-    rows, lines = strip_study(args.out)
-    with open(args.out / "bench_simulate_strip.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    md = args.out / "bench_simulate.md"
-    head = md.read_text().split("## rotating_strip: generated step")[0] if md.exists() else ""
-    md.write_text(head.rstrip("\n") + "\n\n" + "\n".join(lines))
-
 
 if __name__ == "__main__":
-    import sys
-
-    if "--strip" in sys.argv:
-        sys.argv.remove("--strip")
-        strip_main()
-    else:
-        main()
+    main()

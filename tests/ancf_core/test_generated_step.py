@@ -75,7 +75,7 @@ def test_steel_cantilever_runs_with_generated_alpha_and_matches_python():
 
 def test_steel_rotating_strip_generated_step_matches_python():
     # the thin 3D beam in the spinning hub frame (CasADi's evaluator: compiling this
-    # step takes minutes, see reports/bench_simulate.md)
+    # step takes minutes: 233 s wall measured at 7b1f1f9, `bench_simulate.py --strip`)
     sm = get_scene("rotating_strip").make(STEEL_STRIP)
     times = np.linspace(0.0, 0.2, 11)
     runs = [
