@@ -124,6 +124,13 @@ def git_commit(path: Path = HERE) -> dict:
         return unknown
 
 
+def run_id() -> str:
+    """Return this run's id: ``ancf report``'s (``ANCF_REPORT_RUN``, shared by every script
+    of one report run), else one of this script process (``script-DATE-PID``)."""
+    date = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(_STARTED))
+    return os.environ.get(RUN_ID_ENV) or f"script-{date}-{os.getpid()}"
+
+
 def provenance() -> dict:
     """Return the provenance of this script run: run id, commit, command, cores, load, date.
 
@@ -134,7 +141,7 @@ def provenance() -> dict:
     load_end = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     argv = [Path(sys.argv[0]).name, *sys.argv[1:]] if sys.argv and sys.argv[0] else []
     return {
-        "run_id": os.environ.get(RUN_ID_ENV) or f"script-{date}-{os.getpid()}",
+        "run_id": run_id(),
         **git_commit(),
         "command": os.environ.get("ANCF_REPORT_COMMAND") or " ".join(["python", *argv]),
         "script_command": " ".join(["python", *argv]),

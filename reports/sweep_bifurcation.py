@@ -3,8 +3,10 @@
 A sweep (``ancf_core.sweep.run_sweep``, study ``helicoseir`` with ``branches=0``: the
 branch points omega_n of the straight hanging chain only) over EI / (mu g L^3) from 1e-5
 to 1e-2, three decades, on a LocalCluster of 2 workers.  The store is
-``sweep_bifurcation/`` (resumable: a rerun computes only missing points); the figure is
-drawn from its ``sweep.nc``.  The limit of a perfectly flexible chain is Kolodner's
+``sweep_bifurcation/``; every run computes its points afresh in
+``sweep_bifurcation.partial/`` and puts it in place of the old store when complete (an
+interrupted run's partial store is resumed by the next run at the same clean commit, and
+discarded otherwise: ``fresh_store``); the figure is drawn from its ``sweep.nc``.  The limit of a perfectly flexible chain is Kolodner's
 string, omega_n = (j0_n / 2) sqrt(g / L), drawn as dashed lines.  Quick: 4 points,
 8 elements.
 
@@ -13,10 +15,14 @@ Run: python reports/sweep_bifurcation.py [--quick] [--out DIR]
 
 from __future__ import annotations
 
+import shutil
+from pathlib import Path
+
 import numpy as np
 import xarray as xr
-from _common import parse_args, plt, save_figure, write_sidecar
+from _common import git_commit, parse_args, plt, save_figure, write_sidecar
 
+from ancf_core.atomic import write_text
 from ancf_core.cli.sweep_studies import STUDIES
 from ancf_core.sweep import run_sweep
 
@@ -48,6 +54,37 @@ def trend_text(ds: xr.Dataset, x: np.ndarray, scale: float) -> str:
             + (": bending stiffness raises the higher modes more." if order else "."))
 
 
+def fresh_store(store: Path) -> Path:
+    """Return the partial store this run computes into, beside ``store``.
+
+    A partial store left by an interrupted run is resumed only when it was begun at this
+    same clean commit (the file ``<store>.partial.commit`` beside it); otherwise it is
+    discarded, so the figure's points are all made by the commit its sidecar names.
+    """
+    partial = store.with_name(store.name + ".partial")
+    mark = store.with_name(store.name + ".partial.commit")
+    here = git_commit()
+    begun = mark.read_text().strip() if mark.is_file() else ""
+    if partial.exists() and (here["dirty"] or begun != here["commit"]):
+        shutil.rmtree(partial)
+    if not partial.exists():
+        write_text(mark, here["commit"] + "\n")
+    return partial
+
+
+def replace_store(partial: Path, store: Path) -> None:
+    """Put the completed ``partial`` store in place of ``store`` (the old one removed)."""
+    old = store.with_name(store.name + ".old")
+    if old.exists():
+        shutil.rmtree(old)
+    if store.exists():
+        store.rename(old)
+    partial.rename(store)
+    store.with_name(store.name + ".partial.commit").unlink(missing_ok=True)
+    if old.exists():
+        shutil.rmtree(old)
+
+
 def main() -> None:
     args = parse_args(__doc__.splitlines()[0])
     quick = args.quick
@@ -64,13 +101,15 @@ def main() -> None:
         "omega_max": 12.0 * np.sqrt(G / L),
     }
     store = args.out / ("sweep_bifurcation_quick" if quick else "sweep_bifurcation")
+    partial = fresh_store(store)
     result = run_sweep(
         STUDIES["helicoseir"],
         {"EI": [float(r * MU * G * L**3) for r in ratios]},
-        store,
+        partial,
         fixed,
         workers=2,
     )
+    replace_store(partial, store)
     computed = int(result.attrs["n_computed"])
     with xr.open_dataset(store / "sweep.nc", engine="h5netcdf") as f:
         ds = f.load()

@@ -49,7 +49,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 import xarray as xr
-from _common import check, parse_args, plt, save_figure, write_sidecar
+from _common import check, parse_args, plt, run_id, save_figure, write_sidecar
 
 from ancf_core.results import write_netcdf
 from ancf_core.scenes import get_scene
@@ -242,7 +242,7 @@ def relative_error(tips: np.ndarray, ref: np.ndarray) -> float:
 
 
 def reference(case: Case, out: Path, n_mesh: int | None = None) -> np.ndarray:
-    """Return a reference tip history of ``case`` (computed once, kept as .nc).
+    """Return a reference tip history of ``case`` (computed once per run, kept as .nc).
 
     ``n_mesh`` None: the converged reference (``reference_mesh``); otherwise the
     time-converged run of that mesh (same tolerance), which isolates the time-integration
@@ -256,9 +256,9 @@ def reference(case: Case, out: Path, n_mesh: int | None = None) -> np.ndarray:
     path = out / "work_precision" / f"reference_{case.scene}_{n_ref}.nc"
     key = (f"{case.scene} {case.params} {case.mesh_key}={n_ref} "
            f"{reference_label(case)} t_end={case.t_end:g} n={case.n_output}")
-    if path.exists():
+    if path.exists():  # computed earlier in this run (never reused from another run)
         with xr.open_dataset(path, engine="h5netcdf") as ds:
-            if ds.attrs.get("key") == key:
+            if ds.attrs.get("key") == key and ds.attrs.get("run_id") == run_id():
                 return ds.tip.values
     sm = build(case, n_ref)
     if case.reference_method == "generalized_alpha":
@@ -289,7 +289,8 @@ def reference(case: Case, out: Path, n_mesh: int | None = None) -> np.ndarray:
         coords={"time": xr.Variable("time", grid, {"units": "s", "long_name": "time"}),
                 "component": xr.Variable("component", tip_names(sm),
                                          {"units": "1", "long_name": "tip output"})},
-        attrs={"key": key, "scene": case.scene, "cpu_time": r["cpu_time"],
+        attrs={"key": key, "run_id": run_id(), "scene": case.scene,
+               "cpu_time": r["cpu_time"],
                "steps": r["steps"], "n_mesh": n_ref, "method": method,
                "settings": reference_label(case)})
     write_netcdf(ds, path)
