@@ -2,12 +2,15 @@
 
 For ``pendulum``, ``stepped_beam`` and ``rotating_strip``, every integrator runs at
 several step sizes (fixed-step methods) or tolerances (error-controlled methods) and
-mesh sizes.  The error is
+mesh sizes; ``compiled_alpha`` is the default integrator (the compiled engine's
+generalized-alpha), and it alone also runs the finest meshes (``Case.fine_meshes``), where
+the other methods would only spend their CPU budget.  The error is
 
     err = max_k |r_tip(t_k) - r_ref(t_k)| / max_k |r_ref(t_k)|
 
 over a uniform output grid t_k, with r_ref from a converged reference: a finer mesh and a
-tighter tolerance (CVODES, or generalized-alpha at a small step), stated per scene in ``CASES`` and in the figure text.  The
+tighter tolerance (CVODES, or generalized-alpha at a small step), stated per scene in
+``full_cases`` and in the figure text.  The
 error therefore includes the spatial discretization error of the coarser meshes, which
 is the point: it shows where refining the time step stops paying.  CPU time is the run's
 ``cpu_time`` (``time.process_time`` around the time loop; building and compiling the
@@ -32,7 +35,7 @@ still run: every row of ``runs.nc`` comes from this script's own runs.
 
 Writes ``work_precision/runs.nc`` (every run), ``work_precision/reference_*.nc``,
 ``work_precision.csv`` and ``work_precision_<scene>.png``; figures and tables are made
-from the ``.nc`` files.  The runner functions are imported by ``bench_simulate.py``.
+from the ``.nc`` files.
 
 Run: python reports/work_precision.py [--quick] [--out DIR]
 """
@@ -66,6 +69,7 @@ from ancf_core.solvers.simulate import simulate
 #: is the compiled generated step (fixed step only; Newton on the model's
 #: ``tangent_function`` where it has one, else AD of the force graph).
 METHODS: dict[str, tuple[Callable[[], Any], str]] = {
+    "compiled_alpha": (lambda: CompiledAlpha(rho_inf=0.8), "dt"),
     "generalized_alpha": (lambda: GeneralizedAlpha(rho_inf=0.8), "dt"),
     "generalized_alpha_adaptive": (lambda: GeneralizedAlpha(rho_inf=0.8), "rtol"),
     "generated_alpha": (
@@ -79,7 +83,7 @@ METHODS: dict[str, tuple[Callable[[], Any], str]] = {
 #: Exudyn's generalized-alpha on the pendulum (fixed step), where Exudyn is installed.
 EXUDYN = "exudyn_generalized_alpha"
 
-COLORS = {"generalized_alpha": "C0", "generalized_alpha_adaptive": "C1",
+COLORS = {"compiled_alpha": "C9", "generalized_alpha": "C0", "generalized_alpha_adaptive": "C1",
           "generated_alpha": "C2", "rk4": "C3", "dopri5": "C4", "idas": "C5",
           "cvodes": "C6", EXUDYN: "k"}
 
@@ -121,13 +125,17 @@ class Case:
     reference_dt: float = 0.0
     options: dict[str, Any] = field(default_factory=dict)
     n_output: int = 50
+    #: finer meshes run only by ``fine_methods`` (and Exudyn on the pendulum)
+    fine_meshes: tuple[int, ...] = ()
+    fine_methods: tuple[str, ...] = ("compiled_alpha",)
 
 
 def full_cases() -> list[Case]:
     """Return the study of the full run (meshes refined toward 1e-4 total error)."""
     return [
         Case("pendulum", {}, "n_elements", (4, 8, 16, 32), 1.0,
-             {"generalized_alpha": (4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4),
+             {"compiled_alpha": (4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4, 1.25e-4, 6.25e-5),
+              "generalized_alpha": (4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4),
               "generalized_alpha_adaptive": (1e-3, 1e-4, 1e-5),
               "generated_alpha": (4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4),
               "rk4": (1e-2, 4e-3, 2e-3, 1e-3),
@@ -135,13 +143,16 @@ def full_cases() -> list[Case]:
               "idas": (1e-4, 1e-6, 1e-8),
               "cvodes": (1e-4, 1e-6, 1e-8)},
              # CVODES at rtol 1e-8 on 64 elements took over 2 min of CPU without
-             # finishing on the loaded machine; generalized-alpha's error at this step
-             # is about 1e-6 (second order from its 2e-4 at 5e-4 s on 4 elements)
-             reference_mesh=64, reference_rtol=0.0, reference_method="generalized_alpha",
-             reference_dt=2.5e-5),
+             # finishing on the loaded machine; generalized-alpha's time error at this
+             # step is about 3e-6 (second order from 2.6e-4 at 2.5e-4 s on 256
+             # elements, measured 2026-12-22); the mesh error falls about 8x per halving
+             # from 32 elements on (h^3), so 128 elements reach 1e-4 against 256
+             reference_mesh=256, reference_rtol=0.0, reference_method="generalized_alpha",
+             reference_dt=2.5e-5, fine_meshes=(64, 128)),
         Case("stepped_beam", {"model": "ancf", "n_elements_stiff": 2}, "n_elements_thin",
              (3, 6, 12, 24), 0.4,
-             {"generalized_alpha": (2e-3, 1e-3, 5e-4),
+             {"compiled_alpha": (2e-3, 1e-3, 5e-4, 2.5e-4),
+              "generalized_alpha": (2e-3, 1e-3, 5e-4),
               "generalized_alpha_adaptive": (1e-3, 1e-4),
               "generated_alpha": (2e-3, 1e-3, 5e-4, 2.5e-4),
               "rk4": (1e-5, 3.5e-6),
@@ -153,7 +164,8 @@ def full_cases() -> list[Case]:
              reference_mesh=48, reference_rtol=0.0, reference_method="generalized_alpha",
              reference_dt=2.5e-5, options={"base_motion": base_motion}),
         Case("rotating_strip", {"t_end": 2.0}, "n_elements", (8, 16), 2.0,
-             {"generalized_alpha": (4e-3, 2e-3, 1e-3),
+             {"compiled_alpha": (4e-3, 2e-3, 1e-3, 5e-4),
+              "generalized_alpha": (4e-3, 2e-3, 1e-3),
               "generalized_alpha_adaptive": (1e-3, 1e-4),
               "rk4": (2e-4, 1e-4, 5e-5),
               "idas": (1e-4, 1e-6),
@@ -167,7 +179,8 @@ def quick_cases() -> list[Case]:
     """Return the reduced study of ``--quick`` (CI): the pendulum only, short."""
     return [
         Case("pendulum", {}, "n_elements", (4, 8), 0.5,
-             {"generalized_alpha": (4e-3, 1e-3),
+             {"compiled_alpha": (4e-3, 1e-3),
+              "generalized_alpha": (4e-3, 1e-3),
               "generalized_alpha_adaptive": (1e-4,),
               "rk4": (1e-2, 2e-3),
               "dopri5": (1e-6,),
@@ -329,7 +342,7 @@ def run_case(case: Case, out: Path, budget: float) -> list[dict[str, Any]]:
                  "error_time": np.nan, "cpu_time": np.nan, "steps": 0,
                  "status": "failed", "kind": "reference failed", "message": str(exc)}]
     rows = []
-    for n_mesh in case.meshes:
+    for n_mesh in (*case.meshes, *case.fine_meshes):
         try:
             ref_time = reference(case, out, n_mesh)
         except RuntimeError as exc:  # e.g. the reference's own Newton failed
@@ -337,6 +350,8 @@ def run_case(case: Case, out: Path, budget: float) -> list[dict[str, Any]]:
             ref_time = None
         sm = build(case, n_mesh)
         for method, settings in case.settings.items():
+            if n_mesh in case.fine_meshes and method not in case.fine_methods:
+                continue
             make, kind = METHODS[method]
             order = sorted(settings, reverse=True)
             skip = False
@@ -367,7 +382,8 @@ def run_case(case: Case, out: Path, budget: float) -> list[dict[str, Any]]:
 
 
 def exudyn_rows(case: Case, n_mesh: int, ref: np.ndarray) -> list[dict[str, Any]]:
-    """Run Exudyn's generalized-alpha on the pendulum at our fixed steps (if installed)."""
+    """Run Exudyn's generalized-alpha on the pendulum at our generalized-alpha steps (if
+    installed)."""
     if case.scene != "pendulum" or case.params:
         return []
     try:
@@ -375,7 +391,9 @@ def exudyn_rows(case: Case, n_mesh: int, ref: np.ndarray) -> list[dict[str, Any]
     except ImportError:  # Exudyn is the optional bench extra
         return []
     rows = []
-    for h in sorted(case.settings.get("generalized_alpha", ()), reverse=True):
+    steps = {*case.settings.get("generalized_alpha", ()),
+             *case.settings.get("compiled_alpha", ())}
+    for h in sorted(steps, reverse=True):
         row = {"scene": case.scene, "n_elements": n_mesh, "method": EXUDYN,
                "setting": "dt", "value": h, "error_time": np.nan}
         try:
@@ -433,7 +451,7 @@ def plot_scene(ds: xr.Dataset, scene: str, path: Path) -> None:
     """Two panels: error against the converged reference, and against the same mesh."""
     sel = ds.isel(run=np.flatnonzero(ds.scene.values == scene))
     meshes = sorted({int(n) for n in sel.n_elements.values})
-    markers = ["o", "s", "^", "D", "v"]
+    markers = ["o", "s", "^", "D", "v", "P", "*"]
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.4), sharex=True)
     ok = sel.kind.values == "ok"
     for ax, var, label in ((axes[0], "error", "against the converged reference"),
@@ -449,8 +467,8 @@ def plot_scene(ds: xr.Dataset, scene: str, path: Path) -> None:
                 good = m & ok
                 idx = np.argsort(sel.cpu_time.values[good])
                 ax.loglog(sel.cpu_time.values[good][idx], vals[good][idx],
-                          marker=markers[j % len(markers)], color=COLORS[method], ms=4, lw=1,
-                          label=f"{method}, {n} el" if good.any() else None)
+                          marker=markers[j % len(markers)], color=COLORS[method], ms=4,
+                          lw=1)
                 bad = m & ~ok & (sel.kind.values != "skipped")
                 # one row of failure marks per method above the dotted line, the kind
                 # written once per method and kind: legible where several fail
@@ -468,8 +486,15 @@ def plot_scene(ds: xr.Dataset, scene: str, path: Path) -> None:
         ax.set_xlabel("CPU time [s]")
         ax.set_ylabel("relative tip-position error [1]")
         ax.set_title(f"{scene}: {label}", fontsize=8)
-    # beside the panels, not over the mesh floors in the lower left
-    axes[0].legend(fontsize=6, ncol=1, loc="upper left", bbox_to_anchor=(2.25, 1.0))
+    # beside the panels, not over the mesh floors in the lower left: colour = method,
+    # marker = mesh
+    from matplotlib.lines import Line2D
+    drawn = [m for m in [*METHODS, EXUDYN] if (sel.method.values == m).any()]
+    handles = [Line2D([], [], color=COLORS[m], lw=1.5, label=m) for m in drawn]
+    handles += [Line2D([], [], color="k", lw=0, marker=markers[j % len(markers)], ms=4,
+                       label=f"{n} elements") for j, n in enumerate(meshes)]
+    axes[1].legend(handles=handles, fontsize=6, loc="upper left",
+                   bbox_to_anchor=(1.02, 1.0))
     fig.suptitle("x above the dotted line: failed run (one row per method, kind "
                  "annotated)", fontsize=8)
     save_figure(fig, path)
