@@ -13,7 +13,7 @@ import time
 from ancf_core.cli import report
 
 
-def _task(name: str, log, seconds: float = 0.6, code: int = 0):
+def _task(name: str, log, seconds: float = 1.5, code: int = 0):
     """A stand-in report script: logs 'start'/'end' with times, sleeps, exits with code."""
     src = (f"import time,sys; f=open({str(log)!r},'a'); f.write('{name} start %r\\n' % "
            f"time.time()); f.flush(); time.sleep({seconds}); f.write('{name} end %r\\n' "
