@@ -16,6 +16,11 @@ nor give wrong numbers.  A cache directory that cannot be created or written is 
 by a temporary one for the rest of the process (one warning); when that fails too,
 CasADi's evaluator is used.
 
+A build that takes more than a second says so on stderr: what is compiled, how much C,
+and roughly how long it will take (from this machine's last measured compile rate, kept
+in the cache as ``compile_rate``; before any, ``DEFAULT_COMPILE_RATE``), then how long
+it took.
+
 This module owns the cache and the compiler call; it does not know what the Functions
 compute.
 """
@@ -31,7 +36,10 @@ import logging
 import os
 import shutil
 import subprocess
+import sys
 import tempfile
+import threading
+import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import TypeVar
@@ -47,6 +55,15 @@ log = logging.getLogger(__name__)
 CFLAGS = ("-O2", "-shared", "-fPIC", "-fvisibility=default")
 #: Suffix of the file holding a library's SHA-256 (hex), written when it is built.
 HASH_SUFFIX = ".sha256"
+#: A build running longer than this says on stderr what it compiles [s].
+NOTICE_AFTER = 1.0
+#: Bytes of C that gcc -O2 compiles per second of wall time on CasADi's generated code,
+#: for the first estimate on a machine [B s-1]: measured 2026-12-22 on the project's
+#: 2-core machine: 1.2e5-2.4e5 for the engines of pendulum, helicoseir and
+#: plate_weight and the plate's tangent kernel (0.16-2.9 MB of C, 1.4-12 s).
+DEFAULT_COMPILE_RATE = 2e5
+#: File in the cache directory holding this machine's last measured rate [B s-1].
+RATE_FILE = "compile_rate"
 
 T = TypeVar("T")
 
@@ -128,6 +145,59 @@ def _usable_dir(cache: Path, fallback: str) -> Path | None:
         return _fallback_cache_dir(cache, exc.strerror or type(exc).__name__, fallback)
 
 
+def _compile_rate(cache: Path) -> float:
+    """Return the compile rate last measured in ``cache`` [B s-1] (else the default)."""
+    try:
+        rate = float((cache / RATE_FILE).read_text().strip())
+    except (OSError, ValueError):
+        return DEFAULT_COMPILE_RATE
+    return rate if rate > 0 and rate == rate and rate != float("inf") else \
+        DEFAULT_COMPILE_RATE
+
+
+@contextlib.contextmanager
+def build_notice(what: str, n_bytes: int, rate_dir: Path | None = None,
+                 where: str = ""):
+    """Say on stderr what is being compiled when it takes more than NOTICE_AFTER s.
+
+    Parameters
+    ----------
+    what : str -- what is compiled, as the user should read it
+    n_bytes : int -- size of its C [B]
+    rate_dir : Path, optional -- where the machine's compile rate is read and recorded
+        (default :func:`default_cache_dir`)
+    where : str -- appended to the first line (e.g. where the result goes)
+
+    The estimate is ``n_bytes`` over the last measured rate; a build that took over
+    NOTICE_AFTER records its own rate for the next estimate.
+    """
+    rate_dir = default_cache_dir() if rate_dir is None else rate_dir
+    estimate = n_bytes / _compile_rate(rate_dir)
+    said = threading.Event()
+
+    def say() -> None:
+        said.set()
+        sys.stderr.write(f"ancf: compiling {what} ({n_bytes / 1e3:.0f} kB of C, about "
+                         f"{max(estimate, 1.0):.0f} s){where} ...\n")
+        sys.stderr.flush()
+
+    timer = threading.Timer(NOTICE_AFTER, say)
+    timer.daemon = True
+    t0 = time.perf_counter()
+    timer.start()
+    try:
+        yield
+    finally:
+        timer.cancel()
+        took = time.perf_counter() - t0
+        if said.is_set():
+            sys.stderr.write(f"ancf: compiled {what} in {took:.1f} s\n")
+            sys.stderr.flush()
+        if took > NOTICE_AFTER:
+            with contextlib.suppress(OSError):
+                write_bytes(rate_dir / RATE_FILE, f"{n_bytes / took:.6g}\n".encode())
+
+
 def _build(
     cc: str,
     lib: Path,
@@ -139,6 +209,22 @@ def _build(
 
     Returns None on success, else a one-line reason.
     """
+    n_bytes = sum(len(v) for k, v in sources.items() if k.endswith(".c"))
+    name = lib.name.rsplit("_", 1)[0]
+    what = "the integration engine" if name == "engine" else name
+    with build_notice(what, n_bytes, lib.parent, where=f", into {lib.parent}"):
+        failure = _build_quiet(cc, lib, sources, flags, link)
+    return failure
+
+
+def _build_quiet(
+    cc: str,
+    lib: Path,
+    sources: Mapping[str, bytes],
+    flags: tuple[str, ...],
+    link: tuple[str, ...],
+) -> str | None:
+    """:func:`_build` without the notice."""
     try:
         with atomic_path(lib) as tmp_lib:
             with tempfile.TemporaryDirectory(prefix="ancfkit-src-") as src_dir:

@@ -25,6 +25,7 @@ import zipfile
 from pathlib import Path
 
 from ancf_core.atomic import atomic_path
+from ancf_core.compile import build_notice
 from fmu.codegen import GeneratedSources, generate_sources
 from fmu.model_description import check_fmi_version
 from fmu.step_model import StepModel
@@ -91,7 +92,9 @@ def compile_binary(
     cmd = [compiler, *COMPILE_FLAGS, "-I.", *sources.c_files, "-o", str(output), "-lm"]
     # Relative file names, run inside the sources directory: no build path in the
     # binary.
-    proc = subprocess.run(cmd, cwd=sources.directory, capture_output=True, text=True)
+    n_bytes = sum((Path(sources.directory) / f).stat().st_size for f in sources.c_files)
+    with build_notice(f"the FMU binary {output.name}", n_bytes):
+        proc = subprocess.run(cmd, cwd=sources.directory, capture_output=True, text=True)
     if proc.returncode != 0:
         first = next(
             (ln for ln in proc.stderr.splitlines() if "error" in ln),

@@ -218,8 +218,10 @@ def test_command_with_unusable_cache_warns_without_traceback(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     assert "Traceback" not in proc.stderr
-    lines = [ln for ln in proc.stderr.splitlines() if "unusable" in ln]
-    assert len(lines) == 1 and len(proc.stderr.splitlines()) == 1, proc.stderr
+    # the build notices (a compile over a second says so) are not warnings
+    said = [ln for ln in proc.stderr.splitlines() if not ln.startswith("ancf: compil")]
+    lines = [ln for ln in said if "unusable" in ln]
+    assert len(lines) == 1 and len(said) == 1, proc.stderr
     f1 = json.loads(proc.stdout)["frequency"][0]
     # 4 cubic elements: the first frequency is converged to about 1e-5 relative.
     np.testing.assert_allclose(f1, 1.875104**2 / (2 * np.pi), rtol=1e-4, atol=0)
@@ -245,3 +247,40 @@ def test_compile_c_sources_builds_several_files(tmp_path):
     assert verified(so)
     with pytest.raises(ValueError, match="no .c file"):
         compile_c_sources("pair", {"twice.h": "x"}, cache_dir=tmp_path)
+
+
+@needs_cc
+def test_a_build_over_the_notice_time_says_what_it_compiles(tmp_path, monkeypatch, capsys):
+    # A build longer than NOTICE_AFTER names the library, its size of C and an estimate
+    # from the rate in the cache, then how long it took, and records its own rate; a
+    # quicker build (or a cached load) says nothing.
+    import ancf_core.compile as comp
+
+    src = {"slow.c": "double one(void) { return 1.0; }\n"}
+    n_bytes = len(src["slow.c"])
+    (tmp_path / comp.RATE_FILE).write_text(f"{n_bytes / 7.0}\n")  # 7 s for this file
+    monkeypatch.setattr(comp, "NOTICE_AFTER", 0.0)
+    real_build = comp._build_quiet
+
+    def slow_build(*args):
+        import time
+
+        time.sleep(0.3)  # a build that outlasts the (zero) notice time
+        return real_build(*args)
+
+    monkeypatch.setattr(comp, "_build_quiet", slow_build)
+    assert comp.compile_c_sources("slow", src, lambda lib: lib, cache_dir=tmp_path)
+    err = capsys.readouterr().err.splitlines()
+    assert err[0] == f"ancf: compiling slow (0 kB of C, about 7 s), into {tmp_path} ..."
+    assert err[1].startswith("ancf: compiled slow in ") and len(err) == 2
+    rate = float((tmp_path / comp.RATE_FILE).read_text())
+    assert 0 < rate < n_bytes / 0.3  # bytes over a build time above the 0.3 s slept
+    # cached: no build, no notice
+    assert comp.compile_c_sources("slow", src, lambda lib: lib, cache_dir=tmp_path)
+    assert capsys.readouterr().err == ""
+    # a build under the notice time: silent
+    monkeypatch.setattr(comp, "NOTICE_AFTER", 60.0)
+    monkeypatch.setattr(comp, "_build_quiet", real_build)
+    assert comp.compile_c_sources("quick", {"quick.c": src["slow.c"] + "\n"},
+                                  lambda lib: lib, cache_dir=tmp_path)
+    assert capsys.readouterr().err == ""
