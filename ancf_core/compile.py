@@ -17,8 +17,8 @@ by a temporary one for the rest of the process (one warning); when that fails to
 CasADi's evaluator is used.
 
 A build that takes more than a second says so on stderr: what is compiled, how much C,
-and roughly how long it will take (from this machine's last measured compile rate, kept
-in the cache as ``compile_rate``; before any, ``DEFAULT_COMPILE_RATE``), then how long
+and roughly how long it will take (from this machine's measured compile rates, kept in
+the cache as ``compile_rates.json``; before any, ``DEFAULT_COMPILE_RATE``), then how long
 it took.
 
 This module owns the cache and the compiler call; it does not know what the Functions
@@ -32,7 +32,9 @@ import contextlib
 import ctypes
 import functools
 import hashlib
+import json
 import logging
+import math
 import os
 import shutil
 import subprocess
@@ -62,8 +64,9 @@ NOTICE_AFTER = 1.0
 #: 2-core machine: 1.2e5-2.4e5 for the engines of pendulum, helicoseir and
 #: plate_weight and the plate's tangent kernel (0.16-2.9 MB of C, 1.4-12 s).
 DEFAULT_COMPILE_RATE = 2e5
-#: File in the cache directory holding this machine's last measured rate [B s-1].
-RATE_FILE = "compile_rate"
+#: File in the cache directory holding this machine's measured rates [B s-1] (JSON:
+#: library name -> rate of its last build, "_last" -> the latest build's).
+RATE_FILE = "compile_rates.json"
 
 T = TypeVar("T")
 
@@ -145,40 +148,49 @@ def _usable_dir(cache: Path, fallback: str) -> Path | None:
         return _fallback_cache_dir(cache, exc.strerror or type(exc).__name__, fallback)
 
 
-def _compile_rate(cache: Path) -> float:
-    """Return the compile rate last measured in ``cache`` [B s-1] (else the default)."""
+def _compile_rates(cache: Path) -> dict[str, float]:
+    """Return the compile rates measured in ``cache`` [B s-1], by library name
+    (``"_last"``: the latest build of any); {} when none or unreadable."""
     try:
-        rate = float((cache / RATE_FILE).read_text().strip())
+        rates = json.loads((cache / RATE_FILE).read_text())
     except (OSError, ValueError):
-        return DEFAULT_COMPILE_RATE
-    return rate if rate > 0 and rate == rate and rate != float("inf") else \
-        DEFAULT_COMPILE_RATE
+        return {}
+    if not isinstance(rates, dict):
+        return {}
+    return {str(k): float(v) for k, v in rates.items()
+            if isinstance(v, int | float) and math.isfinite(v) and v > 0}
 
 
 @contextlib.contextmanager
 def build_notice(what: str, n_bytes: int, rate_dir: Path | None = None,
-                 where: str = ""):
+                 where: str = "", key: str | None = None):
     """Say on stderr what is being compiled when it takes more than NOTICE_AFTER s.
 
     Parameters
     ----------
     what : str -- what is compiled, as the user should read it
     n_bytes : int -- size of its C [B]
-    rate_dir : Path, optional -- where the machine's compile rate is read and recorded
+    rate_dir : Path, optional -- where the machine's compile rates are read and recorded
         (default :func:`default_cache_dir`)
     where : str -- appended to the first line (e.g. where the result goes)
+    key : str, optional -- the library's name: its own measured rate gives the estimate
+        ("about N s"); without one the latest build's rate does ("perhaps N s": gcc's
+        time grows faster than the size of one large generated function, so a first
+        build can take several times that)
 
-    The estimate is ``n_bytes`` over the last measured rate; a build that took over
-    NOTICE_AFTER records its own rate for the next estimate.
+    A build that took over NOTICE_AFTER records its rate under ``key`` and ``"_last"``.
     """
     rate_dir = default_cache_dir() if rate_dir is None else rate_dir
-    estimate = n_bytes / _compile_rate(rate_dir)
+    rates = _compile_rates(rate_dir)
+    known = key is not None and key in rates
+    rate = rates[key] if known else rates.get("_last", DEFAULT_COMPILE_RATE)
+    estimate = f"{'about' if known else 'perhaps'} {max(n_bytes / rate, 1.0):.0f} s"
     said = threading.Event()
 
     def say() -> None:
         said.set()
-        sys.stderr.write(f"ancf: compiling {what} ({n_bytes / 1e3:.0f} kB of C, about "
-                         f"{max(estimate, 1.0):.0f} s){where} ...\n")
+        sys.stderr.write(f"ancf: compiling {what} ({n_bytes / 1e3:.0f} kB of C, "
+                         f"{estimate}){where} ...\n")
         sys.stderr.flush()
 
     timer = threading.Timer(NOTICE_AFTER, say)
@@ -194,8 +206,11 @@ def build_notice(what: str, n_bytes: int, rate_dir: Path | None = None,
             sys.stderr.write(f"ancf: compiled {what} in {took:.1f} s\n")
             sys.stderr.flush()
         if took > NOTICE_AFTER:
+            measured = n_bytes / took
+            rates = {**_compile_rates(rate_dir), "_last": measured,
+                     **({key: measured} if key is not None else {})}
             with contextlib.suppress(OSError):
-                write_bytes(rate_dir / RATE_FILE, f"{n_bytes / took:.6g}\n".encode())
+                write_bytes(rate_dir / RATE_FILE, json.dumps(rates, indent=0).encode())
 
 
 def _build(
@@ -212,7 +227,8 @@ def _build(
     n_bytes = sum(len(v) for k, v in sources.items() if k.endswith(".c"))
     name = lib.name.rsplit("_", 1)[0]
     what = "the integration engine" if name == "engine" else name
-    with build_notice(what, n_bytes, lib.parent, where=f", into {lib.parent}"):
+    with build_notice(what, n_bytes, lib.parent, where=f", into {lib.parent}",
+                      key=name):
         failure = _build_quiet(cc, lib, sources, flags, link)
     return failure
 

@@ -93,7 +93,7 @@ def compile_binary(
     # Relative file names, run inside the sources directory: no build path in the
     # binary.
     n_bytes = sum((Path(sources.directory) / f).stat().st_size for f in sources.c_files)
-    with build_notice(f"the FMU binary {output.name}", n_bytes):
+    with build_notice(f"the FMU binary {output.name}", n_bytes, key="fmu_binary"):
         proc = subprocess.run(cmd, cwd=sources.directory, capture_output=True, text=True)
     if proc.returncode != 0:
         first = next(

@@ -258,7 +258,9 @@ def test_a_build_over_the_notice_time_says_what_it_compiles(tmp_path, monkeypatc
 
     src = {"slow.c": "double one(void) { return 1.0; }\n"}
     n_bytes = len(src["slow.c"])
-    (tmp_path / comp.RATE_FILE).write_text(f"{n_bytes / 7.0}\n")  # 7 s for this file
+    # 7 s for this file by the rate of its own last build, 70 s by the latest build's
+    (tmp_path / comp.RATE_FILE).write_text(json.dumps({"slow": n_bytes / 7.0,
+                                                        "_last": n_bytes / 70.0}))
     monkeypatch.setattr(comp, "NOTICE_AFTER", 0.0)
     real_build = comp._build_quiet
 
@@ -273,14 +275,20 @@ def test_a_build_over_the_notice_time_says_what_it_compiles(tmp_path, monkeypatc
     err = capsys.readouterr().err.splitlines()
     assert err[0] == f"ancf: compiling slow (0 kB of C, about 7 s), into {tmp_path} ..."
     assert err[1].startswith("ancf: compiled slow in ") and len(err) == 2
-    rate = float((tmp_path / comp.RATE_FILE).read_text())
-    assert 0 < rate < n_bytes / 0.3  # bytes over a build time above the 0.3 s slept
+    rates = json.loads((tmp_path / comp.RATE_FILE).read_text())
+    # bytes over a build time above the 0.3 s slept, as its own and the latest rate
+    assert 0 < rates["slow"] == rates["_last"] < n_bytes / 0.3
     # cached: no build, no notice
     assert comp.compile_c_sources("slow", src, lambda lib: lib, cache_dir=tmp_path)
     assert capsys.readouterr().err == ""
+    # a library never built here: the latest build's rate, said as a guess
+    assert comp.compile_c_sources("other", {"other.c": src["slow.c"] + "\n"},
+                                  lambda lib: lib, cache_dir=tmp_path)
+    err = capsys.readouterr().err.splitlines()
+    assert err[0].startswith("ancf: compiling other (0 kB of C, perhaps 1 s)"), err
     # a build under the notice time: silent
     monkeypatch.setattr(comp, "NOTICE_AFTER", 60.0)
     monkeypatch.setattr(comp, "_build_quiet", real_build)
-    assert comp.compile_c_sources("quick", {"quick.c": src["slow.c"] + "\n"},
+    assert comp.compile_c_sources("quick", {"quick.c": src["slow.c"] + "\n\n"},
                                   lambda lib: lib, cache_dir=tmp_path)
     assert capsys.readouterr().err == ""
