@@ -1,7 +1,8 @@
 """Benchmark: tangent (and force) evaluation cost per element for every element type.
 
 For each element family the generated tangent dQ/de is mapped over N elements, compiled
-to C (ancf_core.compile, cached) and timed against CasADi's evaluator.  Writes
+to C (ancf_core.compile, into an empty temporary cache: its compile time is a cold
+build) and timed against CasADi's evaluator.  Writes
 reports/bench_elements.csv and reports/bench_elements.md, the numbers its caption states
 in reports/bench_elements.json and the sidecar.  Times are medians in one
 process, so ratios between elements are meaningful on a shared machine; absolute times are
@@ -15,6 +16,7 @@ from __future__ import annotations
 import argparse
 import csv
 import os
+import tempfile
 import time
 from pathlib import Path
 
@@ -95,7 +97,10 @@ def median_time(fn, repeat: int) -> float:
     return float(np.median(ts))
 
 
-def run(n_el: int, repeat: int, compile_plate: bool) -> list[dict]:
+def run(n_el: int, repeat: int, compile_plate: bool, cache: Path) -> list[dict]:
+    """Time every element's mapped tangent and force, VM and compiled; the compiled
+    libraries are built into ``cache`` (an empty directory: the compile column is a
+    cold build, code generation and gcc -O2)."""
     rows = []
     rng = np.random.default_rng(0)
     for label, el, params, note in CASES:
@@ -123,7 +128,7 @@ def run(n_el: int, repeat: int, compile_plate: bool) -> list[dict]:
                 row[f"{what}_compile_s"] = float("nan")
                 continue
             t0 = time.perf_counter()
-            cf = compile_function(mapped)
+            cf = compile_function(mapped, cache_dir=cache)
             row[f"{what}_compile_s"] = time.perf_counter() - t0
             row[f"{what}_compiled_us"] = (
                 1e6 * median_time(lambda f=cf: f(E, P), repeat) / n_el
@@ -149,10 +154,10 @@ def write(rows: list[dict], stem: Path, n_el: int) -> None:
         "",
         f"Mapped over {n_el} elements, medians in one process (load average {load:.1f} "
         f"on {os.cpu_count()} cores: compare ratios, not absolute times).  Compiled: C "
-        "from CasADi's code generator at -O2, cached; VM: CasADi's evaluator.  The "
+        "from CasADi's code generator at -O2; VM: CasADi's evaluator.  The "
         "plate's tangent is generated per Gauss point and summed by a mapped call "
-        "(instructions: per point times 25 points).  A compile time near 0 means the "
-        "library was cached by an earlier run.",
+        "(instructions: per point times 25 points).  Compile: code generation and gcc "
+        "-O2 of the mapped tangent into an empty temporary cache (a cold build).",
         "",
         "| element | DOF | tangent [us] compiled | tangent [us] VM | force [us] compiled "
         "| compile tangent [s] | SX instructions (tangent) | quadrature and why |",
@@ -187,7 +192,8 @@ def main() -> None:
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     n_el, repeat = (8, 3) if args.quick else (64, 9)
-    rows = run(n_el, repeat, compile_plate=not args.quick)
+    with tempfile.TemporaryDirectory(prefix="bench_elements-cache-") as cache:
+        rows = run(n_el, repeat, compile_plate=not args.quick, cache=Path(cache))
     write(rows, args.out / "bench_elements", n_el)
     write_caption(args.out, rows, n_el)
 

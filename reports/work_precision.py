@@ -459,6 +459,8 @@ def plot_scene(ds: xr.Dataset, scene: str, path: Path) -> None:
         written: set[tuple[str, str]] = set()
         vals = sel[var].values
         top = np.nanmax(vals[ok]) * 3 if ok.any() and np.isfinite(vals[ok]).any() else 1.0
+        cpu = sel.cpu_time.values
+        x_right = float(np.nanmax(cpu)) if np.isfinite(cpu).any() else 1.0
         for method in [*METHODS, EXUDYN]:
             for j, n in enumerate(meshes):
                 m = (sel.method.values == method) & (sel.n_elements.values == n)
@@ -479,8 +481,11 @@ def plot_scene(ds: xr.Dataset, scene: str, path: Path) -> None:
                     ax.plot(x, y, marker="x", color=COLORS[method], ms=6, mew=1.5)
                     if (method, k) not in written:
                         written.add((method, k))
+                        # near the right edge the label goes to the left of its mark
+                        left = x > 0.2 * x_right
                         ax.annotate(f"{method}: {k}", (x, y), fontsize=6,
-                                    color=COLORS[method], xytext=(4, -2),
+                                    color=COLORS[method], xytext=(-5 if left else 4, -2),
+                                    ha="right" if left else "left",
                                     textcoords="offset points")
         ax.axhline(top, color="k", lw=0.5, ls=":")
         ax.set_xlabel("CPU time [s]")
