@@ -224,23 +224,6 @@ def _build(
 
     Returns None on success, else a one-line reason.
     """
-    n_bytes = sum(len(v) for k, v in sources.items() if k.endswith(".c"))
-    name = lib.name.rsplit("_", 1)[0]
-    what = "the integration engine" if name == "engine" else name
-    with build_notice(what, n_bytes, lib.parent, where=f", into {lib.parent}",
-                      key=name):
-        failure = _build_quiet(cc, lib, sources, flags, link)
-    return failure
-
-
-def _build_quiet(
-    cc: str,
-    lib: Path,
-    sources: Mapping[str, bytes],
-    flags: tuple[str, ...],
-    link: tuple[str, ...],
-) -> str | None:
-    """:func:`_build` without the notice."""
     try:
         with atomic_path(lib) as tmp_lib:
             with tempfile.TemporaryDirectory(prefix="ancfkit-src-") as src_dir:
@@ -366,7 +349,10 @@ def compile_c_sources(
             ok, result = _load(lib, loader, ": rebuilding it")
             if ok:
                 return result
-    failure = _build(cc, lib, encoded, flags, link)
+    n_bytes = sum(len(v) for k, v in encoded.items() if k.endswith(".c"))
+    what = "the integration engine" if name == "engine" else name
+    with build_notice(what, n_bytes, lib.parent, where=f", into {lib.parent}", key=name):
+        failure = _build(cc, lib, encoded, flags, link)
     if failure is not None:
         log.warning("%s: %s; %s", name, failure, fallback)
         return None

@@ -262,7 +262,7 @@ def test_a_build_over_the_notice_time_says_what_it_compiles(tmp_path, monkeypatc
     (tmp_path / comp.RATE_FILE).write_text(json.dumps({"slow": n_bytes / 7.0,
                                                         "_last": n_bytes / 70.0}))
     monkeypatch.setattr(comp, "NOTICE_AFTER", 0.0)
-    real_build = comp._build_quiet
+    real_build = comp._build
 
     def slow_build(*args):
         import time
@@ -270,7 +270,7 @@ def test_a_build_over_the_notice_time_says_what_it_compiles(tmp_path, monkeypatc
         time.sleep(0.3)  # a build that outlasts the (zero) notice time
         return real_build(*args)
 
-    monkeypatch.setattr(comp, "_build_quiet", slow_build)
+    monkeypatch.setattr(comp, "_build", slow_build)
     assert comp.compile_c_sources("slow", src, lambda lib: lib, cache_dir=tmp_path)
     err = capsys.readouterr().err.splitlines()
     assert err[0] == f"ancf: compiling slow (0 kB of C, about 7 s), into {tmp_path} ..."
@@ -288,7 +288,7 @@ def test_a_build_over_the_notice_time_says_what_it_compiles(tmp_path, monkeypatc
     assert err[0].startswith("ancf: compiling other (0 kB of C, perhaps 1 s)"), err
     # a build under the notice time: silent
     monkeypatch.setattr(comp, "NOTICE_AFTER", 60.0)
-    monkeypatch.setattr(comp, "_build_quiet", real_build)
+    monkeypatch.setattr(comp, "_build", real_build)
     assert comp.compile_c_sources("quick", {"quick.c": src["slow.c"] + "\n\n"},
                                   lambda lib: lib, cache_dir=tmp_path)
     assert capsys.readouterr().err == ""
